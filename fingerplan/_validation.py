@@ -1,0 +1,75 @@
+"""Input checks shared by the whole package (internal)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fingerplan.errors import DomainError, InvalidInputError, NonFiniteError, ShapeError
+
+FloatArray = NDArray[np.float64]
+
+
+def as_vector(name: str, value: Any, dim: int | None = None) -> FloatArray:
+    """Return ``value`` as a finite float vector (a new array), of length ``dim`` if given."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a vector of numbers, got {value!r}", value) from exc
+    if arr.ndim != 1 or (dim is not None and arr.shape[0] != dim):
+        raise ShapeError(name, arr, (dim if dim is not None else -1,))
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(name, arr)
+    return arr
+
+
+def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> FloatArray:
+    """Return ``value`` as a finite float matrix of the given shape (None: any size)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a matrix of numbers, got {value!r}", value) from exc
+    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        raise ShapeError(name, arr, tuple(-1 if s is None else s for s in shape))
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(name, arr)
+    return arr
+
+
+def as_finite(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a number, got {value!r}", value) from exc
+    if not math.isfinite(out):
+        raise NonFiniteError(name, value)
+    return out
+
+
+def as_positive(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float > 0."""
+    out = as_finite(name, value)
+    if out <= 0.0:
+        raise DomainError(f"{name} must be > 0, got {out!r}", value)
+    return out
+
+
+def as_nonnegative(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float >= 0."""
+    out = as_finite(name, value)
+    if out < 0.0:
+        raise DomainError(f"{name} must be >= 0, got {out!r}", value)
+    return out
+
+
+def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
+    """Return ``value`` as an int >= ``minimum`` (bools and non-integral floats refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidInputError(f"{name} must be an integer >= {minimum}, got {value!r}", value)
+    if int(value) < minimum:
+        raise DomainError(f"{name} must be an integer >= {minimum}, got {value!r}", value)
+    return int(value)

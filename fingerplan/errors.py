@@ -1,0 +1,114 @@
+"""The exception hierarchy of fingerplan.
+
+Every error the package raises on purpose derives from :class:`FingerplanError`. Errors
+about the caller's input also derive from :class:`ValueError` so that generic code that
+catches ``ValueError`` keeps working. Each error keeps the offending value as an
+attribute and says, in its message, what was wrong with it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "ConvergenceError",
+    "DimensionMismatchError",
+    "DomainError",
+    "FingerplanError",
+    "InvalidInputError",
+    "NonFiniteError",
+    "PlanningError",
+    "RankDeficientError",
+    "ShapeError",
+]
+
+
+class FingerplanError(Exception):
+    """Root of every error raised by fingerplan."""
+
+
+class InvalidInputError(FingerplanError, ValueError):
+    """An argument has a value the function cannot work with.
+
+    Attributes:
+        value: The offending value, as it was passed.
+    """
+
+    def __init__(self, message: str, value: Any = None) -> None:
+        super().__init__(message)
+        self.value = value
+
+
+class ShapeError(InvalidInputError):
+    """An array has the wrong shape.
+
+    Attributes:
+        value: The offending array.
+        expected: The shape that was expected.
+    """
+
+    def __init__(self, name: str, value: Any, expected: tuple[int, ...]) -> None:
+        shape = getattr(value, "shape", None)
+        super().__init__(f"{name} must have shape {expected}, got shape {shape}", value)
+        self.expected = expected
+
+
+class NonFiniteError(InvalidInputError):
+    """An array or number holds NaN or infinity."""
+
+    def __init__(self, name: str, value: Any) -> None:
+        super().__init__(f"{name} must be finite, got {value!r}", value)
+
+
+class DimensionMismatchError(InvalidInputError):
+    """Objects that must share a dimension do not.
+
+    Attributes:
+        expected: The dimension required.
+        got: The dimension found.
+    """
+
+    def __init__(self, message: str, value: Any, expected: int, got: int) -> None:
+        super().__init__(f"{message}: expected dimension {expected}, got {got}", value)
+        self.expected = expected
+        self.got = got
+
+
+class DomainError(InvalidInputError):
+    """A value lies outside the domain where it is defined (e.g. T <= 0)."""
+
+
+class PlanningError(FingerplanError):
+    """A planner could not produce a plan that meets its contract."""
+
+
+class RankDeficientError(PlanningError):
+    """The (extended) vector fields do not span the space at a point.
+
+    Attributes:
+        rank: The rank found.
+        dimension: The dimension the fields had to span.
+        point: The point where the rank was evaluated.
+    """
+
+    def __init__(self, message: str, rank: int, dimension: int, point: Any) -> None:
+        super().__init__(f"{message}: rank {rank} < {dimension} at x = {point!r}")
+        self.rank = rank
+        self.dimension = dimension
+        self.point = point
+
+
+class ConvergenceError(PlanningError):
+    """An iterative method stopped before reaching its tolerance.
+
+    Attributes:
+        error: The last error reached.
+        tolerance: The tolerance asked for.
+        iterations: The number of iterations done.
+    """
+
+    def __init__(self, message: str, error: float, tolerance: float, iterations: int) -> None:
+        super().__init__(f"{message}: error {error:.3g} > tolerance {tolerance:.3g} after {iterations} iterations")
+        self.error = error
+        self.tolerance = tolerance
+        self.iterations = iterations

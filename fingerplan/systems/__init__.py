@@ -1,0 +1,5 @@
+"""Ready-made systems from the thesis and the control literature."""
+
+from fingerplan.systems.smooth import brockett_integrator, chained_form, thesis_example3, thesis_example4
+
+__all__ = ["brockett_integrator", "chained_form", "thesis_example3", "thesis_example4"]
