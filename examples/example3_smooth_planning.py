@@ -28,6 +28,5 @@ print(f"distance to x_F: {plan.error:.6f}  (one shot of Algorithm 1; the system 
 
 iterated = plan_smooth_iterated(system, x_i, x_f, tolerance=1e-6, max_step=1.0)
 print(
-    f"Algorithm 2 (D_a = 1): {len(iterated.steps)} steps, {len(iterated.flows)} flows, "
-    f"final error {iterated.error:.3e}"
+    f"Algorithm 2 (D_a = 1): {len(iterated.steps)} steps, {len(iterated.flows)} flows, final error {iterated.error:.3e}"
 )

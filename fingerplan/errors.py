@@ -16,10 +16,14 @@ __all__ = [
     "DomainError",
     "FingerplanError",
     "InvalidInputError",
+    "JointLimitError",
+    "ModelError",
     "NonFiniteError",
     "PlanningError",
     "RankDeficientError",
     "ShapeError",
+    "SingularConfigurationError",
+    "UnreachableError",
 ]
 
 
@@ -112,3 +116,61 @@ class ConvergenceError(PlanningError):
         self.error = error
         self.tolerance = tolerance
         self.iterations = iterations
+
+
+class ModelError(FingerplanError):
+    """A robot model (URDF) is malformed or lacks the expected structure."""
+
+
+class UnreachableError(PlanningError):
+    """A fingertip target is outside the finger's reach.
+
+    Attributes:
+        finger: The finger index (1-based).
+        target: The target point [m] in the palm frame.
+        residual: The remaining position error of the best attempt [m].
+    """
+
+    def __init__(self, message: str, finger: int, target: object, residual: float) -> None:
+        super().__init__(f"finger {finger}: {message} (target {target!r}, residual {residual:.3g} m)")
+        self.finger = finger
+        self.target = target
+        self.residual = residual
+
+
+class SingularConfigurationError(PlanningError):
+    """A finger Jacobian is (near) singular where it must be inverted.
+
+    Attributes:
+        finger: The finger index (1-based).
+        q: The finger's joint angles [rad].
+        sigma_min: The smallest singular value of its 3x3 Jacobian.
+    """
+
+    def __init__(self, finger: int, q: object, sigma_min: float, threshold: float) -> None:
+        super().__init__(
+            f"finger {finger} is singular at q = {q!r}: smallest singular value {sigma_min:.3g} < {threshold:.3g}"
+        )
+        self.finger = finger
+        self.q = q
+        self.sigma_min = sigma_min
+
+
+class JointLimitError(PlanningError):
+    """A joint angle is outside its limits.
+
+    Attributes:
+        finger: The finger index (1-based).
+        joint: The joint name.
+        value: The angle [rad].
+        lower: Lower limit [rad].
+        upper: Upper limit [rad].
+    """
+
+    def __init__(self, finger: int, joint: str, value: float, lower: float, upper: float) -> None:
+        super().__init__(f"finger {finger}: joint {joint} not within limits: {lower:.4f} <= {value:.4f} <= {upper:.4f}")
+        self.finger = finger
+        self.joint = joint
+        self.value = value
+        self.lower = lower
+        self.upper = upper

@@ -10,6 +10,10 @@ import fingerplan.core.hall
 import fingerplan.core.oscillatory
 import fingerplan.core.smooth
 import fingerplan.errors
+import fingerplan.model.contacts
+import fingerplan.model.grasp
+import fingerplan.model.hand
+import fingerplan.model.surfaces
 import fingerplan.systems
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -25,6 +29,10 @@ def test_every_name_in_all_resolves_and_is_sorted():
         fingerplan.core.oscillatory,
         fingerplan.core.smooth,
         fingerplan.errors,
+        fingerplan.model.contacts,
+        fingerplan.model.grasp,
+        fingerplan.model.hand,
+        fingerplan.model.surfaces,
         fingerplan.systems,
     ):
         names = mod.__all__
@@ -38,3 +46,9 @@ def test_ci_runs_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text()
     assert TEST_COMMAND in readme
     assert TEST_COMMAND in ci
+
+
+def test_robot_files_ship_as_package_data():
+    from fingerplan.model.hand import thesis_hand_urdf
+
+    assert "<robot name=\"fingerplan_hand\">" in thesis_hand_urdf()

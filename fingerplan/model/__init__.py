@@ -1,0 +1,1 @@
+"""The model layer: the hand (Pinocchio), object surfaces, and contact geometry (coal)."""

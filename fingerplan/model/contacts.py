@@ -1,0 +1,220 @@
+r"""Contact geometry with coal: fingertip distances, strata, link collisions.
+
+:class:`GraspedObject` puts a :class:`~fingerplan.model.surfaces.ParametricSurface` at a
+pose in the palm frame, with a coal ``Convex`` of its tessellation (the surfaces are
+convex). coal answers the broad questions (distance of a fingertip or a link capsule to
+the mesh); the exact fitted coordinates :math:`(u, v, z)` of a point come from the
+surface's Newton projection seeded by coal's nearest point, and :math:`z` is the exact
+signed distance.
+
+:class:`ContactModel` joins a :class:`~fingerplan.model.hand.Hand` and an object: signed
+fingertip distances, the stratum (which fingers touch, e.g. ``S1234`` or ``S234``),
+link-object and link-link distances through Pinocchio's ``GeometryModel``, and a
+clearance report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray, as_matrix, as_positive, as_vector
+from fingerplan.errors import InvalidInputError
+from fingerplan.model.hand import Hand
+from fingerplan.model.surfaces import ParametricSurface
+
+__all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_name"]
+
+
+def pose_from(rotation: Any = None, translation: Any = None) -> pin.SE3:
+    """An SE(3) pose from a rotation matrix and a translation (defaults: identity, 0).
+
+    Raises:
+        InvalidInputError: the rotation is not orthonormal with determinant +1.
+    """
+    rot = np.eye(3) if rotation is None else as_matrix("rotation", rotation, (3, 3))
+    if np.linalg.norm(rot.T @ rot - np.eye(3)) > 1e-9 or np.linalg.det(rot) < 0:
+        raise InvalidInputError(f"rotation must be a rotation matrix, got {rot.tolist()}", rotation)
+    trans = np.zeros(3) if translation is None else as_vector("translation", translation, 3)
+    return pin.SE3(rot, trans)
+
+
+def stratum_name(touching: Any) -> str:
+    """Name of the stratum where exactly the fingers ``touching`` are in contact (``S1234``)."""
+    fingers = sorted(int(i) for i in touching)
+    return "S" + "".join(str(i) for i in fingers) if fingers else "S0"
+
+
+class GraspedObject:
+    """A convex parametric surface at a pose, with its coal collision geometry.
+
+    Args:
+        surface: The object's surface (object frame).
+        n_u: Latitude bands of the tessellation.
+        n_v: Longitude sectors of the tessellation.
+    """
+
+    def __init__(self, surface: ParametricSurface, n_u: int = 48, n_v: int = 96) -> None:
+        self.surface = surface
+        self.tessellation = surface.tessellate(n_u, n_v)
+        verts = coal.StdVec_Vec3s()
+        verts.extend([np.asarray(v, dtype=float) for v in self.tessellation.vertices])
+        tris = coal.StdVec_Triangle()
+        tris.extend([coal.Triangle(int(a), int(b), int(c)) for a, b, c in self.tessellation.triangles])
+        self.geometry = coal.Convex(verts, tris)
+        self._probe = coal.Sphere(1e-9)
+        self._request = coal.DistanceRequest()
+        self._request.epa_max_iterations = 1000
+        self._result = coal.DistanceResult()
+
+    @property
+    def mesh_inset(self) -> float:
+        """How far the mesh lies inside the true surface [m], measured on samples.
+
+        coal's distances to the mesh agree with the exact signed distance within
+        1.5 times this value, inside and outside (checked in the tests).
+        """
+        return self.tessellation.inset
+
+    def coal_distance(self, point: Any, pose: pin.SE3) -> tuple[float, FloatArray]:
+        """The coal signed distance [m] from a palm-frame point to the mesh, and the nearest mesh point."""
+        p = as_vector("point", point, 3)
+        self._result.clear()
+        d = coal.distance(
+            self._probe,
+            coal.Transform3s(np.eye(3), p),
+            self.geometry,
+            coal.Transform3s(pose.rotation, pose.translation),
+            self._request,
+            self._result,
+        )
+        return float(d), np.array(self._result.getNearestPoint2())
+
+    def point_to_fitted(self, point: Any, pose: pin.SE3) -> FloatArray:
+        """Exact fitted coordinates ``(u, v, z)`` of a palm-frame point.
+
+        Seeded by coal's nearest point on the mesh, refined by Newton on the surface.
+        """
+        p = as_vector("point", point, 3)
+        _, nearest = self.coal_distance(p, pose)
+        seed = self.surface.seed(pose.actInv(nearest))
+        return self.surface.point_to_fitted(pose.actInv(p), seed=seed)
+
+    def fitted_to_point(self, uvz: Any, pose: pin.SE3) -> FloatArray:
+        """The palm-frame point of fitted coordinates ``(u, v, z)``."""
+        return pose.act(self.surface.fitted_to_point(uvz))
+
+
+@dataclass(frozen=True)
+class ClearanceReport:
+    """Distances between the hand and the object at one configuration.
+
+    Attributes:
+        fingertip: Exact signed fingertip-object distance [m] per finger.
+        fingertip_coal: coal's fingertip-mesh distance [m] per finger.
+        stratum: Name of the stratum (fingers within the contact tolerance).
+        link_object: Signed distance [m] of every link capsule to the object, by name.
+        link_link: Signed distance [m] of every pair of links of different fingers.
+        tolerance: The contact tolerance [m]: a fingertip deeper than this penetrates.
+    """
+
+    fingertip: FloatArray
+    fingertip_coal: FloatArray
+    stratum: str
+    link_object: dict[str, float]
+    link_link: dict[tuple[str, str], float]
+    tolerance: float
+
+    @property
+    def min_link_object(self) -> float:
+        """Smallest link-object distance [m]."""
+        return min(self.link_object.values()) if self.link_object else float("inf")
+
+    @property
+    def min_link_link(self) -> float:
+        """Smallest link-link distance [m]."""
+        return min(self.link_link.values()) if self.link_link else float("inf")
+
+    @property
+    def penetrating(self) -> bool:
+        """True when a fingertip or a link is inside the object."""
+        return bool(np.min(self.fingertip) < -self.tolerance or self.min_link_object < 0.0)
+
+
+class ContactModel:
+    """The hand and one object: fingertip distances, strata and collisions.
+
+    Args:
+        hand: The hand.
+        obj: The object.
+        contact_tolerance: A fingertip within this distance [m] of the surface touches.
+    """
+
+    def __init__(self, hand: Hand, obj: GraspedObject, contact_tolerance: float = 1e-6) -> None:
+        self.hand = hand
+        self.obj = obj
+        self.contact_tolerance = as_positive("contact_tolerance", contact_tolerance)
+        self.geom_model = pin.GeometryModel()
+        for g in hand.collision_model.geometryObjects:
+            self.geom_model.addGeometryObject(g.copy())
+        self._link_ids = list(range(self.geom_model.ngeoms))
+        obj_geom = pin.GeometryObject("object", 0, 0, pin.SE3.Identity(), obj.geometry)
+        self._obj_id = self.geom_model.addGeometryObject(obj_geom)
+        self._finger_of = {k: self._finger_of_geom(k) for k in self._link_ids}
+        self._pairs: list[tuple[str, int, int]] = []
+        for k in self._link_ids:
+            self._pairs.append(("object", k, self._obj_id))
+        for a in self._link_ids:
+            for b in self._link_ids:
+                if a < b and self._finger_of[a] != self._finger_of[b]:
+                    self._pairs.append(("link", a, b))
+        for _, a, b in self._pairs:
+            self.geom_model.addCollisionPair(pin.CollisionPair(a, b))
+        self.geom_data = pin.GeometryData(self.geom_model)
+        for req in self.geom_data.distanceRequests:
+            req.epa_max_iterations = 1000
+
+    def _finger_of_geom(self, k: int) -> int:
+        jid = self.geom_model.geometryObjects[k].parentJoint
+        for f in self.hand.fingers:
+            if self.hand.model.names[jid] in f.joint_names:
+                return f.index
+        return 0
+
+    def fingertip_distances(self, q: Any, pose: pin.SE3) -> FloatArray:
+        """Exact signed distance [m] of every fingertip to the object surface."""
+        tips = self.hand.fingertip_positions(q)
+        return np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
+
+    def touching(self, q: Any, pose: pin.SE3) -> tuple[int, ...]:
+        """The fingers whose tips are within the contact tolerance of the surface."""
+        d = self.fingertip_distances(q, pose)
+        return tuple(int(i + 1) for i in np.flatnonzero(np.abs(d) <= self.contact_tolerance))
+
+    def stratum(self, q: Any, pose: pin.SE3) -> str:
+        """The stratum at ``(q, pose)``, e.g. ``S1234`` (all touch) or ``S234``."""
+        return stratum_name(self.touching(q, pose))
+
+    def clearances(self, q: Any, pose: pin.SE3) -> ClearanceReport:
+        """Fingertip, link-object and link-link distances at ``(q, pose)``."""
+        qv = self.hand.check_q(q)
+        self.geom_model.geometryObjects[self._obj_id].placement = pose
+        pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
+        names = [g.name for g in self.geom_model.geometryObjects]
+        link_obj: dict[str, float] = {}
+        link_link: dict[tuple[str, str], float] = {}
+        for k, (kind, a, b) in enumerate(self._pairs):
+            d = float(self.geom_data.distanceResults[k].min_distance)
+            if kind == "object":
+                link_obj[names[a]] = d
+            else:
+                link_link[(names[a], names[b])] = d
+        tips = self.hand.fingertip_positions(qv)
+        exact = np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
+        coal_d = np.array([self.obj.coal_distance(p, pose)[0] for p in tips])
+        touching = [i + 1 for i in np.flatnonzero(np.abs(exact) <= self.contact_tolerance)]
+        return ClearanceReport(exact, coal_d, stratum_name(touching), link_obj, link_link, self.contact_tolerance)

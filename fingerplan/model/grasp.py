@@ -1,0 +1,76 @@
+r"""The thesis' initial grasp (Section 4.1).
+
+The contacts are where the lines :math:`x = \pm y` of the palm plane :math:`z = 0` meet
+the object, one in each finger's quadrant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import brentq
+
+from fingerplan._validation import FloatArray
+from fingerplan.errors import PlanningError
+from fingerplan.model.contacts import GraspedObject
+from fingerplan.model.hand import Branch, Hand
+
+__all__ = ["Grasp", "diagonal_contact", "thesis_grasp"]
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """One contact per finger.
+
+    Attributes:
+        points: Contact points [m] in the palm frame, ``(F, 3)``.
+        fitted: Fitted coordinates ``(u, v, 0)`` of the contacts, ``(F, 3)``.
+        q: The hand configuration that reaches them [rad].
+    """
+
+    points: FloatArray
+    fitted: FloatArray
+    q: FloatArray
+
+
+def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s_max: float = 10.0) -> FloatArray:
+    """The point where the ray ``s * direction`` (``s > 0``, from the palm origin) leaves the object.
+
+    A root of the exact signed distance along the ray (Brent's method). The palm origin
+    must lie inside the object.
+
+    Raises:
+        PlanningError: the palm origin is outside the object, or the ray never leaves it
+            within ``s_max``.
+    """
+    d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+
+    def signed(s: float) -> float:
+        return float(obj.point_to_fitted(s * d, pose)[2])
+
+    if signed(1e-9) >= 0.0:
+        raise PlanningError("the palm origin is not inside the object: no diagonal contact")
+    if signed(s_max) <= 0.0:
+        raise PlanningError(f"the ray along {d.tolist()} does not leave the object within {s_max} m")
+    s = brentq(signed, 1e-9, s_max, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    return s * d
+
+
+def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3, branch: Branch = "down") -> Grasp:
+    r"""Contacts on the lines :math:`x = \pm y`, :math:`z = 0`, and the joints that reach them."""
+    points, fitted = [], []
+    q = hand.neutral()
+    for f in hand.fingers:
+        if f.quadrant is None:
+            raise PlanningError(f"finger {f.index} owns no quadrant: the thesis grasp needs one")
+        p = diagonal_contact(obj, pose, np.array([f.quadrant[0], f.quadrant[1], 0.0]))
+        uvz = obj.point_to_fitted(p, pose)
+        uvz[2] = 0.0
+        exact = obj.fitted_to_point(uvz, pose)
+        points.append(exact)
+        fitted.append(uvz)
+        ik = hand.inverse_kinematics(f.index, exact, branch=branch)
+        q = hand.set_finger_q(q, f.index, ik.q)
+    return Grasp(np.array(points), np.array(fitted), q)

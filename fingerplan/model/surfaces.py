@@ -1,0 +1,283 @@
+r"""Smooth object surfaces with fitted coordinates :math:`(u, v, z)`.
+
+A :class:`ParametricSurface` is a latitude-longitude chart :math:`c(u, v)` of a closed
+convex surface in the object frame, :math:`u \in (-\pi/2, \pi/2)` (from the lower to the
+upper pole), :math:`v \in (-\pi, \pi]`. The outward unit normal is
+:math:`n = (c_v \times c_u) / \|c_v \times c_u\|`. A point with fitted coordinates
+:math:`(u, v, z)` is :math:`c(u, v) + z\, n(u, v)` (thesis Section 4.1; BRIEF section 2):
+:math:`z = 0` on the surface, :math:`z > 0` outside.
+
+The chart is given symbolically (sympy), so the first and second derivatives used by the
+projection's Newton step are exact. :func:`egg` is eq. (4.1), with a sphere and an
+ellipsoid beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from fingerplan._validation import FloatArray, as_finite, as_positive, as_positive_int, as_vector
+from fingerplan.errors import ConvergenceError, DomainError
+
+__all__ = ["ParametricSurface", "Tessellation", "egg", "ellipsoid", "sphere"]
+
+HALF_PI = 0.5 * np.pi
+
+
+@dataclass(frozen=True)
+class Tessellation:
+    """A closed triangle mesh of a surface, with triangles wound outward.
+
+    Attributes:
+        vertices: ``(V, 3)`` points in the object frame.
+        triangles: ``(F, 3)`` vertex indices.
+        inset: Largest distance by which the mesh lies inside the true surface,
+            measured at face centres and edge midpoints (a spread-out sample of at most
+            1500 of them).
+    """
+
+    vertices: FloatArray
+    triangles: np.ndarray
+    inset: float
+
+
+class ParametricSurface:
+    r"""A closed convex surface given by a latitude-longitude chart.
+
+    Args:
+        name: A label.
+        components: The three components of :math:`c(u, v)` as sympy expressions in the
+            symbols ``u`` and ``v``.
+        u: The latitude symbol.
+        v: The longitude symbol.
+        seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
+        pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
+            are refused: the chart degenerates at the poles.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        components: tuple[sp.Expr, sp.Expr, sp.Expr],
+        u: sp.Symbol,
+        v: sp.Symbol,
+        seed: Callable[[FloatArray], tuple[float, float]],
+        pole_margin: float = 1e-3,
+    ) -> None:
+        self.name = name
+        self._c = sp.Matrix(components)
+        self._u, self._v = u, v
+        self._seed = seed
+        self.pole_margin = as_positive("pole_margin", pole_margin)
+
+    @cached_property
+    def _funcs(self) -> Callable[[float, float], Any]:
+        c = self._c
+        cu, cv = c.diff(self._u), c.diff(self._v)
+        exprs = [c, cu, cv, cu.diff(self._u), cu.diff(self._v), cv.diff(self._v)]
+        return sp.lambdify((self._u, self._v), [list(e) for e in exprs], modules="math", cse=True)
+
+    # -- domain ----------------------------------------------------------------------
+    def check_uv(self, u: float, v: float) -> tuple[float, float]:
+        """Validate and return ``(u, v)``; ``v`` is wrapped into ``(-pi, pi]``.
+
+        Raises:
+            DomainError: ``u`` outside ``(-pi/2, pi/2)`` less the pole margin.
+        """
+        uu = as_finite("u", u)
+        vv = as_finite("v", v)
+        if abs(uu) > HALF_PI - self.pole_margin:
+            raise DomainError(
+                f"u = {uu!r} is outside the chart of {self.name!r}: |u| must be <= pi/2 - {self.pole_margin}",
+                u,
+            )
+        vv = float(np.pi - np.mod(np.pi - vv, 2.0 * np.pi))
+        return uu, vv
+
+    # -- geometry --------------------------------------------------------------------
+    def point(self, u: float, v: float) -> FloatArray:
+        """:math:`c(u, v)` in the object frame."""
+        uu, vv = self.check_uv(u, v)
+        return np.array(self._funcs(uu, vv)[0], dtype=float)
+
+    def derivatives(self, u: float, v: float) -> tuple[FloatArray, FloatArray]:
+        """The partial derivatives :math:`(c_u, c_v)`."""
+        uu, vv = self.check_uv(u, v)
+        out = self._funcs(uu, vv)
+        return np.array(out[1], dtype=float), np.array(out[2], dtype=float)
+
+    def _frame(self, u: float, v: float) -> tuple[FloatArray, ...]:
+        c, cu, cv, cuu, cuv, cvv = np.array(self._funcs(u, v), dtype=float)
+        m = _cross(cv, cu)
+        norm = float(np.sqrt(m @ m))
+        n = m / norm
+        mu = _cross(cuv, cu) + _cross(cv, cuu)
+        mv = _cross(cvv, cu) + _cross(cv, cuv)
+        nu = (mu - n * (n @ mu)) / norm
+        nv = (mv - n * (n @ mv)) / norm
+        return c, cu, cv, n, nu, nv
+
+    def normal(self, u: float, v: float) -> FloatArray:
+        """The outward unit normal :math:`n(u, v)`."""
+        uu, vv = self.check_uv(u, v)
+        return self._frame(uu, vv)[3]
+
+    def fitted_to_point(self, uvz: Any) -> FloatArray:
+        """The point :math:`c(u, v) + z n(u, v)` of fitted coordinates ``(u, v, z)``."""
+        u, v, z = as_vector("uvz", uvz, 3)
+        uu, vv = self.check_uv(u, v)
+        c, _, _, n, _, _ = self._frame(uu, vv)
+        return c + z * n
+
+    def fitted_jacobian(self, uvz: Any) -> FloatArray:
+        r"""The Jacobian :math:`\partial p / \partial (u, v, z)`.
+
+        Columns :math:`c_u + z n_u`, :math:`c_v + z n_v`, :math:`n` (3 x 3).
+        """
+        u, v, z = as_vector("uvz", uvz, 3)
+        uu, vv = self.check_uv(u, v)
+        _, cu, cv, n, nu, nv = self._frame(uu, vv)
+        return np.column_stack([cu + z * nu, cv + z * nv, n])
+
+    def seed(self, point: Any) -> tuple[float, float]:
+        """A rough ``(u, v)`` for a point near the surface (start of the projection)."""
+        return self._seed(as_vector("point", point, 3))
+
+    def point_to_fitted(
+        self, point: Any, seed: tuple[float, float] | None = None, tol: float = 1e-13, max_iter: int = 50
+    ) -> FloatArray:
+        """Fitted coordinates ``(u, v, z)`` of a point (projection along the normal).
+
+        Newton on :math:`c(u, v) + z n(u, v) = p`, started from ``seed`` (default: the
+        surface's rough inverse at the point). ``z`` is the signed distance to the
+        surface for convex surfaces.
+
+        Raises:
+            DomainError: the point projects onto (or too near) a pole.
+            ConvergenceError: Newton did not converge (point far inside the object).
+        """
+        p = as_vector("point", point, 3)
+        u, v = seed if seed is not None else self._seed(p)
+        u = float(np.clip(u, -HALF_PI + 2 * self.pole_margin, HALF_PI - 2 * self.pole_margin))
+        x = np.array([u, v, 0.0])
+        c, cu, cv, n, nu, nv = self._frame(x[0], x[1])
+        x[2] = float(n @ (p - c))
+        err = np.inf
+        for _ in range(max_iter):
+            c, cu, cv, n, nu, nv = self._frame(x[0], x[1])
+            r = c + x[2] * n - p
+            err = float(np.linalg.norm(r))
+            if err <= tol * max(1.0, float(np.linalg.norm(p))):
+                break
+            jac = np.column_stack([cu + x[2] * nu, cv + x[2] * nv, n])
+            step = np.linalg.solve(jac, -r)
+            # Keep the latitude step inside the chart.
+            scale = 1.0
+            while abs(x[0] + scale * step[0]) >= HALF_PI and scale > 1e-6:
+                scale *= 0.5
+            x = x + scale * step
+        else:
+            raise ConvergenceError(f"projection of {p.tolist()} onto {self.name!r}", err, tol, max_iter)
+        uu, vv = self.check_uv(x[0], x[1])
+        return np.array([uu, vv, x[2]])
+
+    # -- meshes ------------------------------------------------------------------------
+    def tessellate(self, n_u: int = 64, n_v: int = 128) -> Tessellation:
+        """A latitude-longitude mesh with the two poles as vertices."""
+        n_u = as_positive_int("n_u", n_u, 2)
+        n_v = as_positive_int("n_v", n_v, 3)
+        us = np.linspace(-HALF_PI, HALF_PI, n_u + 1)[1:-1]
+        vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
+        funcs = self._funcs
+        pole_lo = np.array(funcs(-HALF_PI, 0.0)[0], dtype=float)
+        pole_hi = np.array(funcs(HALF_PI, 0.0)[0], dtype=float)
+        verts = [pole_lo] + [np.array(funcs(u, v)[0], dtype=float) for u in us for v in vs] + [pole_hi]
+        tris = []
+        ring = lambda i, j: 1 + i * n_v + (j % n_v)  # noqa: E731
+        for j in range(n_v):
+            tris.append((0, ring(0, j + 1), ring(0, j)))
+        for i in range(len(us) - 1):
+            for j in range(n_v):
+                a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
+                tris.extend([(a, b, d), (a, d, c)])
+        top = len(verts) - 1
+        for j in range(n_v):
+            tris.append((top, ring(len(us) - 1, j), ring(len(us) - 1, j + 1)))
+        vertices = np.array(verts)
+        triangles = np.array(tris, dtype=np.int64)
+        inset = self._mesh_inset(vertices, triangles)
+        return Tessellation(vertices, triangles, inset)
+
+    def _mesh_inset(self, vertices: FloatArray, triangles: np.ndarray, max_probes: int = 1500) -> float:
+        # Face centres and edge midpoints are where a mesh of a convex surface lies
+        # deepest inside it; probe a spread-out sample of them (every face on meshes
+        # with few faces).
+        stride = max(1, (2 * len(triangles)) // max_probes)
+        sel = triangles[::stride]
+        probes = np.vstack([vertices[sel].mean(axis=1), 0.5 * (vertices[sel[:, 0]] + vertices[sel[:, 1]])])
+        return max(0.0, max(-float(self.point_to_fitted(p)[2]) for p in probes))
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product of two 3-vectors (numpy's is slow for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _latlong_seed(sx: float, sy: float, sz: float, z_offset: Callable[[float], float] | None = None):
+    def seed(p: FloatArray) -> tuple[float, float]:
+        v = float(np.arctan2(p[1] / sy, p[0] / sx))
+        r = float(np.linalg.norm(p / np.array([sx, sy, sz])))
+        u = float(np.arcsin(np.clip(p[2] / (sz * r) if r > 0 else 0.0, -1.0, 1.0)))
+        return u, v
+
+    return seed
+
+
+def egg() -> ParametricSurface:
+    r"""The egg of eq. (4.1): blunt end up, radius 1 at the equator, height 3.
+
+    .. math::
+
+        c(u, v) = ((1 + u/\pi) \cos u \cos v,\ (1 + u/\pi) \cos u \sin v,\ 1.5 \sin u).
+    """
+    u, v = sp.symbols("u v", real=True)
+    a = 1 + u / sp.pi
+    return ParametricSurface(
+        "egg",
+        (a * sp.cos(u) * sp.cos(v), a * sp.cos(u) * sp.sin(v), sp.Rational(3, 2) * sp.sin(u)),
+        u,
+        v,
+        _latlong_seed(1.0, 1.0, 1.5),
+    )
+
+
+def sphere(radius: float = 1.0) -> ParametricSurface:
+    """A sphere of the given radius [m] about the object origin."""
+    r = as_positive("radius", radius)
+    u, v = sp.symbols("u v", real=True)
+    return ParametricSurface(
+        f"sphere({r:g})",
+        (r * sp.cos(u) * sp.cos(v), r * sp.cos(u) * sp.sin(v), r * sp.sin(u)),
+        u,
+        v,
+        _latlong_seed(r, r, r),
+    )
+
+
+def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3) -> ParametricSurface:
+    """An ellipsoid with semi-axes ``a, b, c`` [m] along the object axes."""
+    aa, bb, cc = as_positive("a", a), as_positive("b", b), as_positive("c", c)
+    u, v = sp.symbols("u v", real=True)
+    return ParametricSurface(
+        f"ellipsoid({aa:g},{bb:g},{cc:g})",
+        (aa * sp.cos(u) * sp.cos(v), bb * sp.cos(u) * sp.sin(v), cc * sp.sin(u)),
+        u,
+        v,
+        _latlong_seed(aa, bb, cc),
+    )

@@ -1,0 +1,1 @@
+"""Robot description files shipped with fingerplan (installed as ``fingerplan.robots``)."""

@@ -1,0 +1,144 @@
+"""The hand on Pinocchio: Jacobian vs eq. (4.3) and finite differences, IK round trips."""
+
+import numpy as np
+import pytest
+
+from fingerplan.errors import (
+    FingerplanError,
+    InvalidInputError,
+    ModelError,
+    NonFiniteError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+from fingerplan.model.hand import Hand, load_thesis_hand, thesis_hand_urdf
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_thesis_hand()
+
+
+def random_q(hand, rng):
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    return rng.uniform(lo + 0.05, hi - 0.05)
+
+
+def eq_4_3(q1, q2, q3):
+    """The thesis' printed Jacobian of finger 1 in its base frame (column 3 as printed)."""
+    rho = np.sin(q2) + np.sin(q2 - q3)
+    drho2 = np.cos(q2) + np.cos(q2 - q3)
+    dh2 = -np.sin(q2) - np.sin(q2 - q3)
+    c1 = [-rho * np.sin(q1), rho * np.cos(q1), 0.0]
+    c2 = [drho2 * np.cos(q1), drho2 * np.sin(q1), dh2]
+    c3_printed = [np.cos(q2 - q3) * np.cos(q1), np.cos(q2 - q3) * np.sin(q1), -np.sin(q2 - q3)]
+    return np.column_stack([c1, c2, c3_printed])
+
+
+def test_forward_kinematics_closed_form(hand):
+    rng = np.random.default_rng(10)
+    for _ in range(20):
+        q = random_q(hand, rng)
+        for f in hand.fingers:
+            q1, q2, q3 = hand.finger_q(q, f.index)
+            rho, h = np.sin(q2) + np.sin(q2 - q3), np.cos(q2) + np.cos(q2 - q3)
+            expect = f.base.act(np.array([rho * np.cos(q1), rho * np.sin(q1), h]))
+            np.testing.assert_allclose(hand.fingertip_position(q, f.index), expect, atol=1e-14)
+
+
+def test_jacobian_against_eq_4_3_and_finite_differences(hand):
+    rng = np.random.default_rng(11)
+    rot = hand.finger(1).base.rotation
+    for _ in range(20):
+        q = random_q(hand, rng)
+        jac_palm = hand.fingertip_jacobian(q, 1)
+        jac_base = rot.T @ jac_palm
+        printed = eq_4_3(*hand.finger_q(q, 1))
+        np.testing.assert_allclose(jac_base[:, :2], printed[:, :2], atol=1e-12)
+        # Column 3 of (4.3) has the wrong sign in all three rows.
+        np.testing.assert_allclose(jac_base[:, 2], -printed[:, 2], atol=1e-12)
+        for f in hand.fingers:
+            eps = 1e-6
+            fd = np.column_stack(
+                [
+                    (
+                        hand.fingertip_position(q + eps * np.eye(hand.nq)[k], f.index)
+                        - hand.fingertip_position(q - eps * np.eye(hand.nq)[k], f.index)
+                    )
+                    / (2 * eps)
+                    for k in f.q_indices
+                ]
+            )
+            np.testing.assert_allclose(hand.fingertip_jacobian(q, f.index), fd, atol=1e-8)
+
+
+def test_ik_round_trips(hand):
+    rng = np.random.default_rng(12)
+    worst = 0.0
+    for _ in range(100):
+        q = random_q(hand, rng)
+        for f in hand.fingers:
+            target = hand.fingertip_position(q, f.index)
+            ik = hand.inverse_kinematics(f.index, target)
+            reached = hand.fingertip_position(hand.set_finger_q(q, f.index, ik.q), f.index)
+            worst = max(worst, float(np.linalg.norm(reached - target)))
+            np.testing.assert_allclose(ik.q, hand.finger_q(q, f.index), atol=1e-7)
+    assert worst < 1e-12
+
+
+def test_ik_warm_start_and_branches(hand):
+    target = np.array([0.6, 0.75, 0.1])
+    down = hand.inverse_kinematics(1, target, branch="down")
+    up = hand.inverse_kinematics(1, target, branch="up", check_limits=False)
+    assert down.q[2] > 0 > up.q[2]
+    warm = hand.inverse_kinematics(1, target + np.array([0.01, 0.0, 0.0]), q_init=down.q)
+    assert warm.residual < 1e-12 and warm.iterations <= 6
+
+
+def test_initial_grasp_joint_values_are_equal(hand):
+    qs = [hand.inverse_kinematics(f.index, 0.5 * np.sqrt(2) * np.array([*f.quadrant, 0.0])).q for f in hand.fingers]
+    for q in qs[1:]:
+        np.testing.assert_allclose(q, qs[0], atol=1e-12)
+    np.testing.assert_allclose(qs[0][0], np.pi / 4, atol=1e-12)
+    # BRIEF: the contact is (0.293, 0.293, 0) in finger 1's base frame; q2 ~ 2.93 elbow down.
+    np.testing.assert_allclose(
+        hand.finger(1).base.actInv(np.array([1, 1, 0]) / np.sqrt(2)), [0.2929, 0.2929, 0], atol=1e-4
+    )
+    assert qs[0][1] == pytest.approx(2.933, abs=1e-3)
+
+
+def test_errors(hand):
+    with pytest.raises(UnreachableError) as err:
+        hand.inverse_kinematics(1, [-2.0, -2.0, 0.0])
+    assert err.value.finger == 1
+    # Fully stretched: reach exactly 2, the Jacobian is singular there.
+    f = hand.finger(2)
+    stretched = f.base.act(np.array([np.sqrt(2.0), np.sqrt(2.0), 0.0]) / np.sqrt(2.0) * 2.0 / np.sqrt(2.0))
+    with pytest.raises(SingularConfigurationError) as serr:
+        hand.inverse_kinematics(2, stretched)
+    assert serr.value.sigma_min < 1e-6
+    with pytest.raises(NonFiniteError):
+        hand.fingertip_positions(np.full(12, np.nan))
+    with pytest.raises(InvalidInputError):
+        hand.finger(5)
+    assert issubclass(UnreachableError, FingerplanError)
+
+
+def test_bad_urdfs():
+    urdf = thesis_hand_urdf()
+    with pytest.raises(ModelError, match="no fingertip frame 'f9_tip'"):
+        Hand(urdf, ["f1_tip", "f9_tip"])
+    with pytest.raises(ModelError, match="has 2 joints"):
+        Hand(urdf, ["f1_link1"])
+    with pytest.raises(ModelError):
+        Hand("<robot name='x'><link name='a'><joint></robot>", ["a"])
+    with pytest.raises(ModelError):
+        Hand("not a urdf", ["f1_tip"])
+
+
+def test_link_capsules_loaded(hand):
+    import coal
+
+    geoms = hand.collision_model.geometryObjects
+    assert len(geoms) == 8
+    assert all(isinstance(g.geometry, coal.Capsule) and g.geometry.radius == pytest.approx(0.02) for g in geoms)

@@ -1,0 +1,130 @@
+"""Surfaces, fitted coordinates, coal distances, strata and the thesis' initial grasp."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from fingerplan.errors import DomainError, InvalidInputError
+from fingerplan.model.contacts import ContactModel, GraspedObject, pose_from
+from fingerplan.model.grasp import thesis_grasp
+from fingerplan.model.hand import load_thesis_hand
+from fingerplan.model.surfaces import egg, ellipsoid, sphere
+
+
+@pytest.fixture(scope="module")
+def egg_object():
+    return GraspedObject(egg())
+
+
+@pytest.fixture(scope="module")
+def contact_model(egg_object):
+    return ContactModel(load_thesis_hand(), egg_object)
+
+
+def test_egg_eq_4_1_and_normal():
+    s = egg()
+    u, v = 0.4, -1.1
+    a = 1 + u / np.pi
+    np.testing.assert_allclose(s.point(u, v), [a * np.cos(u) * np.cos(v), a * np.cos(u) * np.sin(v), 1.5 * np.sin(u)])
+    cu, cv = s.derivatives(u, v)
+    n = s.normal(u, v)
+    assert abs(n @ cu) < 1e-14 and abs(n @ cv) < 1e-14 and n @ s.point(u, v) > 0
+    np.testing.assert_allclose(s.point(np.pi / 2 - 0.01, 0)[2], 1.5 * np.cos(0.01), atol=1e-12)
+
+
+@pytest.mark.parametrize("surface", [egg(), sphere(1.3), ellipsoid(1.0, 0.7, 1.4)], ids=lambda s: s.name)
+def test_fitted_round_trip(surface):
+    rng = np.random.default_rng(20)
+    for _ in range(100):
+        uvz = np.array([rng.uniform(-1.2, 1.2), rng.uniform(-np.pi, np.pi), rng.uniform(-0.2, 0.5)])
+        back = surface.point_to_fitted(surface.fitted_to_point(uvz))
+        np.testing.assert_allclose(back, uvz, atol=1e-12)
+
+
+def test_fitted_jacobian_finite_differences():
+    s = egg()
+    uvz = np.array([0.3, 0.9, 0.2])
+    eps = 1e-6
+    fd = np.column_stack(
+        [(s.fitted_to_point(uvz + eps * e) - s.fitted_to_point(uvz - eps * e)) / (2 * eps) for e in np.eye(3)]
+    )
+    np.testing.assert_allclose(s.fitted_jacobian(uvz), fd, atol=1e-8)
+
+
+def test_sphere_distance_closed_form():
+    s = sphere(1.3)
+    p = np.array([0.4, -1.0, 1.1])
+    assert s.point_to_fitted(p)[2] == pytest.approx(np.linalg.norm(p) - 1.3, abs=1e-13)
+
+
+def test_coal_distance_within_tessellation_error(egg_object):
+    rng = np.random.default_rng(21)
+    pose = pose_from(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix(), [0.05, -0.02, 0.1])
+    inset = egg_object.mesh_inset
+    assert 0 < inset < 3e-3
+    for _ in range(60):
+        uvz = np.array([rng.uniform(-1.2, 1.2), rng.uniform(-np.pi, np.pi), rng.uniform(-0.3, 0.4)])
+        p = egg_object.fitted_to_point(uvz, pose)
+        d_coal, _ = egg_object.coal_distance(p, pose)
+        exact = egg_object.point_to_fitted(p, pose)
+        np.testing.assert_allclose(exact, uvz, atol=1e-12)
+        assert abs(d_coal - uvz[2]) <= 1.5 * inset
+
+
+def test_initial_grasp(contact_model, egg_object):
+    hand = contact_model.hand
+    grasp = thesis_grasp(hand, egg_object, pose_from())
+    expect = np.array([[1, 1, 0], [1, -1, 0], [-1, 1, 0], [-1, -1, 0]]) / np.sqrt(2)
+    np.testing.assert_allclose(grasp.points, expect, atol=1e-12)
+    np.testing.assert_allclose(hand.fingertip_positions(grasp.q), expect, atol=1e-12)
+    report = contact_model.clearances(grasp.q, pose_from())
+    assert report.stratum == "S1234"
+    assert not report.penetrating
+    assert np.max(np.abs(report.fingertip)) < 1e-12
+    # Elbow down: the links keep a few centimetres from the egg (capsule radius 0.02).
+    assert 0.03 < report.min_link_object < 0.1
+    assert report.min_link_link > 1.0
+
+
+def test_initial_grasp_rotated_pose(contact_model, egg_object):
+    pose = pose_from(Rotation.from_rotvec(np.array([1, 1, 1]) / np.sqrt(3) * 0.4).as_matrix())
+    grasp = thesis_grasp(contact_model.hand, egg_object, pose)
+    for p, uvz in zip(grasp.points, grasp.fitted):
+        assert abs(p[0]) == pytest.approx(abs(p[1]), abs=1e-12) and abs(p[2]) < 1e-12
+        np.testing.assert_allclose(egg_object.fitted_to_point(uvz, pose), p, atol=1e-12)
+    assert contact_model.stratum(grasp.q, pose) == "S1234"
+
+
+def _lift(contact_model, q, pose, fingers, height=0.05):
+    hand, obj = contact_model.hand, contact_model.obj
+    for i in fingers:
+        uvz = obj.point_to_fitted(hand.fingertip_position(q, i), pose)
+        target = obj.fitted_to_point([uvz[0], uvz[1], height], pose)
+        q = hand.set_finger_q(q, i, hand.inverse_kinematics(i, target, q_init=hand.finger_q(q, i)).q)
+    return q
+
+
+def test_stratum_identification(contact_model, egg_object):
+    pose = pose_from()
+    q0 = thesis_grasp(contact_model.hand, egg_object, pose).q
+    for k in range(1, 5):
+        q = _lift(contact_model, q0, pose, [k])
+        others = "".join(str(i) for i in range(1, 5) if i != k)
+        assert contact_model.stratum(q, pose) == "S" + others
+        assert contact_model.fingertip_distances(q, pose)[k - 1] == pytest.approx(0.05, abs=1e-12)
+    assert contact_model.stratum(_lift(contact_model, q0, pose, [1, 2]), pose) == "S34"
+    assert contact_model.stratum(_lift(contact_model, q0, pose, [1, 2, 3, 4]), pose) == "S0"
+
+
+def test_bad_surface_input():
+    s = egg()
+    with pytest.raises(DomainError):
+        s.point(1.6, 0.0)
+    with pytest.raises(DomainError):
+        s.fitted_to_point([np.pi / 2, 0.0, 0.0])
+    with pytest.raises(InvalidInputError):
+        s.point(float("nan"), 0.0)
+    with pytest.raises(InvalidInputError):
+        pose_from(np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(DomainError):
+        sphere(-1.0)
