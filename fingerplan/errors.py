@@ -18,11 +18,14 @@ __all__ = [
     "InvalidInputError",
     "JointLimitError",
     "ModelError",
+    "NonCommutingError",
     "NonFiniteError",
+    "NotControllableError",
     "PlanningError",
     "RankDeficientError",
     "ShapeError",
     "SingularConfigurationError",
+    "TimeBudgetError",
     "UnreachableError",
 ]
 
@@ -119,7 +122,47 @@ class ConvergenceError(PlanningError):
 
 
 class ModelError(FingerplanError):
-    """A robot model (URDF) is malformed or lacks the expected structure."""
+    """A model (a URDF, a stratified system) is malformed or lacks the expected structure."""
+
+
+class NonCommutingError(ModelError):
+    """Moving-off fields do not commute with moving-on fields, so strata cannot be switched.
+
+    Goodwine's planner reorders flows across switches (thesis Proposition 1 and
+    Corollary 1); that needs every such bracket to vanish.
+
+    Attributes:
+        pairs: The failing ``(stratum, moving-on field, moving-off field, bracket)`` tuples,
+            the bracket as text.
+    """
+
+    def __init__(self, message: str, pairs: list[tuple[str, str, str, str]]) -> None:
+        shown = "; ".join(f"[{off}, {on}] = {br} in {st}" for st, on, off, br in pairs[:4])
+        more = f" (and {len(pairs) - 4} more)" if len(pairs) > 4 else ""
+        super().__init__(f"{message}: {shown}{more}")
+        self.pairs = pairs
+
+
+class NotControllableError(RankDeficientError):
+    """A stratified system fails the controllability test of Theorem 4 (or its BSS does not span)."""
+
+
+class TimeBudgetError(PlanningError):
+    """A prescribed time is too short for the flows a segment needs.
+
+    Attributes:
+        segment: Index of the segment.
+        available: The time prescribed for it [s].
+        required: The time its moving-off flows alone take [s].
+    """
+
+    def __init__(self, segment: int, available: float, required: float) -> None:
+        super().__init__(
+            f"segment {segment} is given {available:.6g} s but its moving-off flows alone take {required:.6g} s"
+        )
+        self.segment = segment
+        self.available = available
+        self.required = required
 
 
 class UnreachableError(PlanningError):

@@ -28,8 +28,8 @@ def test_cbh_word_eq_2_16_and_2_27():
         (0, -np.sqrt(2)),
         (1, -np.sqrt(2)),
     ]
-    # Negative time: [X2, X1] order.
-    assert [i for i, _ in bracket_word(basis, 2, -1.0)] == [1, 0, 1, 0]
+    # Negative time: [-X1, X2], the order the thesis prints in eq. (3.22).
+    assert bracket_word(basis, 2, -1.0) == [(0, -1.0), (1, 1.0), (0, 1.0), (1, -1.0)]
 
 
 def test_bracket_word_has_leading_term_t_b():

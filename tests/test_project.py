@@ -51,4 +51,4 @@ def test_ci_runs_the_readme_test_command():
 def test_robot_files_ship_as_package_data():
     from fingerplan.model.hand import thesis_hand_urdf
 
-    assert "<robot name=\"fingerplan_hand\">" in thesis_hand_urdf()
+    assert '<robot name="fingerplan_hand">' in thesis_hand_urdf()

@@ -1,1 +1,1 @@
-"""The robot-free core: fields, brackets, P. Hall basis, flows and smooth planning."""
+"""The robot-free core: fields, brackets, P. Hall basis, flows, smooth and stratified planning."""

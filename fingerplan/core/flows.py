@@ -48,13 +48,16 @@ class Flow:
         field: The vector field.
         time: Duration [s], >= 0.
         amplitude: The constant input (signed).
-        stratum: Name of the stratum the flow runs in, if any.
+        stratum: Name of the stratum the flow runs in, if any (for a moving-off flow,
+            the higher of the two strata it joins: the one it is in after it starts).
+        moving_off: True for a flow that switches strata (Definition 17).
     """
 
     field: VectorField
     time: float
     amplitude: float = 1.0
     stratum: str | None = None
+    moving_off: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.field, VectorField):
@@ -80,7 +83,8 @@ class Flow:
     def describe(self) -> str:
         """Short text such as ``Phi(g1, 0.5, -4)``."""
         where = f" in {self.stratum}" if self.stratum else ""
-        return f"Phi({self.field.name}, {self.time:.6g}, {self.amplitude:+.6g}){where}"
+        kind = " (moving off)" if self.moving_off else ""
+        return f"Phi({self.field.name}, {self.time:.6g}, {self.amplitude:+.6g}){where}{kind}"
 
 
 def flow_map(field: VectorField, x: Any, parameter: float, rtol: float = 1e-12, atol: float = 1e-12) -> FloatArray:
@@ -214,11 +218,11 @@ class FlowSequence:
         for f in self.flows:
             if f.parameter == 0.0:
                 continue
-            if out and out[-1].field is f.field and out[-1].stratum == f.stratum:
+            if out and out[-1].field is f.field and (out[-1].stratum, out[-1].moving_off) == (f.stratum, f.moving_off):
                 p = out[-1].parameter + f.parameter
                 out.pop()
                 if p != 0.0:
-                    out.append(Flow.signed(f.field, p, f.stratum))
+                    out.append(replace(Flow.signed(f.field, p, f.stratum), moving_off=f.moving_off))
             else:
                 out.append(f)
         return FlowSequence(tuple(out))
@@ -251,8 +255,10 @@ def bracket_word(basis: HallBasis, index: int, t: float) -> Word:
     For a generator this is the flow itself. For :math:`B = [X, Y]` of degree ``d`` and
     :math:`s = |t|^{1/d}`, it is the group commutator of the words of ``X`` (time
     :math:`s^{\deg X}`) and ``Y`` (time :math:`s^{\deg Y}`): first ``X``, then ``Y``,
-    then their inverses (eq. 2.16); for ``t < 0`` the roles of ``X`` and ``Y`` swap. The
-    logarithm of the product is :math:`t B` plus terms of degree above ``d``.
+    then their inverses (eq. 2.16). For ``t < 0`` the left factor is reversed, as the
+    thesis writes :math:`[-g_{1,1}, g_{2,2}]` in eq. (3.22): first ``X`` backwards, then
+    ``Y``, then ``X`` forwards and ``Y`` backwards. The logarithm of the product is
+    :math:`t B` plus terms of degree above ``d``.
     """
     e = basis[index]
     tt = as_finite("t", t)
@@ -261,10 +267,9 @@ def bracket_word(basis: HallBasis, index: int, t: float) -> Word:
     if e.left is None or e.right is None:  # pragma: no cover - construction guarantees it
         raise InvalidInputError("malformed Hall element", e)
     s = abs(tt) ** (1.0 / e.degree)
-    p = bracket_word(basis, e.left, s ** basis[e.left].degree)
+    sign = 1.0 if tt > 0 else -1.0
+    p = bracket_word(basis, e.left, sign * s ** basis[e.left].degree)
     q = bracket_word(basis, e.right, s ** basis[e.right].degree)
-    if tt < 0:
-        p, q = q, p
     return p + q + _inverse(p) + _inverse(q)
 
 

@@ -36,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from fingerplan._validation import FloatArray, as_positive, as_positive_int, as_vector
+from fingerplan.core.adaptive import AdaptiveEvent, SegmentResult, adaptive_segments
 from fingerplan.core.coordinates import forward_hall_coordinates
 from fingerplan.core.fields import VectorField, lie_bracket
 from fingerplan.core.flows import FlowSequence, bracket_word, realize_group_element
@@ -43,17 +44,20 @@ from fingerplan.core.hall import HallBasis, WordPolynomial
 from fingerplan.errors import ConvergenceError, InvalidInputError, RankDeficientError
 
 __all__ = [
+    "AdaptivePlan",
     "DriftlessSystem",
     "IteratedPlan",
     "PlanningMode",
     "SmoothPlan",
     "plan_smooth",
+    "plan_smooth_adaptive",
     "plan_smooth_iterated",
 ]
 
 PlanningMode = Literal["thesis", "exact"]
 
 MAX_DEGREE = 8
+ROUNDOFF = 1e-12
 
 
 class DriftlessSystem:
@@ -271,6 +275,9 @@ def plan_smooth(
             basis, lambda t: extended_input(xi + (t / T) * (xf - xi)), T, "exact", rtol=rtol, atol=1e-14
         )
 
+    # Coordinates that are zero up to round-off (a cancelling bracket term, say) would
+    # otherwise become flows of times ~1e-8 after the square roots of the CBH words.
+    h = np.where(np.abs(h) <= ROUNDOFF * max(1.0, float(np.max(np.abs(h)))), 0.0, h)
     fields = system.hall_fields(deg)
     zero = [i for i, f in enumerate(fields) if f.is_zero]
     if mode == "thesis":
@@ -333,11 +340,7 @@ def plan_smooth_iterated(
 
     Raises:
         ConvergenceError: the error is still above ``tolerance`` after ``max_iterations``
-            attempted steps.
-
-    Raises:
-        ConvergenceError: the error is still above ``tolerance`` after ``max_iterations``
-            or has grown above its start value (the step is beyond the critical distance).
+            attempted steps (discarded ones included).
     """
     xi = as_vector("x_initial", x_initial, system.dim)
     xf = as_vector("x_goal", x_goal, system.dim)
@@ -363,3 +366,67 @@ def plan_smooth_iterated(
         x = step.reached
         err = float(np.linalg.norm(xf - x))
     return IteratedPlan(tuple(steps), x, err)
+
+
+@dataclass(frozen=True)
+class AdaptivePlan:
+    """The result of :func:`plan_smooth_adaptive`: one time-scaled plan per segment.
+
+    Attributes:
+        segments: The segments; ``segment.plan`` is the :class:`SmoothPlan`.
+        events: Points inserted or deleted by Algorithm 4.
+    """
+
+    segments: tuple[SegmentResult[SmoothPlan], ...]
+    events: tuple[AdaptiveEvent, ...]
+
+    @property
+    def reached(self) -> FloatArray:
+        """The final state."""
+        return self.segments[-1].reached
+
+    @property
+    def flows(self) -> FlowSequence:
+        """All flows, each segment scaled to its prescribed duration (Proposition 3)."""
+        out = FlowSequence()
+        for s in self.segments:
+            if len(s.plan.flows):
+                out = out + s.plan.flows.scaled_to(s.duration)
+        return out
+
+
+def plan_smooth_adaptive(
+    system: DriftlessSystem,
+    points: Any,
+    times: Any,
+    adaptive: bool = True,
+    mode: PlanningMode = "thesis",
+    degree: int | None = None,
+    F: float = 1.0 / 3.0,
+    S: float = 0.5,
+    k: int = 3,
+) -> AdaptivePlan:
+    """Pass representative points at prescribed times (thesis Algorithm 4 with Algorithm 1).
+
+    Each segment is planned by :func:`plan_smooth` from the state reached so far and then
+    time-scaled (Proposition 3) to end at its prescribed time. See
+    :mod:`fingerplan.core.adaptive` for the insertion and deletion rules.
+
+    Args:
+        system: The driftless system.
+        points: Representative points, shape ``(r + 1, n)``.
+        times: Prescribed times, strictly increasing.
+        adaptive: False plans the segments as given.
+        mode: Convention of :func:`plan_smooth`.
+        degree: P. Hall degree (None: smallest that spans).
+        F: Insertion threshold fraction.
+        S: Deletion safety factor.
+        k: Points inserted at a time.
+    """
+
+    def segment(start: FloatArray, target: FloatArray, _i: int) -> tuple[FloatArray, SmoothPlan]:
+        p = plan_smooth(system, start, target, 1.0, mode, degree)
+        return p.reached, p
+
+    segs, events = adaptive_segments(points, times, segment, adaptive, F, S, k)
+    return AdaptivePlan(tuple(segs), tuple(events))
