@@ -15,6 +15,7 @@ __all__ = [
     "DimensionMismatchError",
     "DomainError",
     "FingerplanError",
+    "GraspUnreachableError",
     "InvalidInputError",
     "JointLimitError",
     "ModelError",
@@ -26,7 +27,9 @@ __all__ = [
     "ShapeError",
     "SingularConfigurationError",
     "TimeBudgetError",
+    "TransformError",
     "UnreachableError",
+    "VerificationError",
 ]
 
 
@@ -217,3 +220,52 @@ class JointLimitError(PlanningError):
         self.value = value
         self.lower = lower
         self.upper = upper
+
+
+class TransformError(PlanningError):
+    """The fitted-to-joint transform failed at a sample of a plan.
+
+    Attributes:
+        finger: The finger index (1-based).
+        subsegment: The subsegment of the plan (1-based).
+        time: Time of the sample [s].
+        reason: What went wrong (the underlying error's message).
+    """
+
+    def __init__(self, finger: int, subsegment: int, time: float, reason: str) -> None:
+        super().__init__(f"finger {finger}, subsegment {subsegment}, t = {time:.4f} s: {reason}")
+        self.finger = finger
+        self.subsegment = subsegment
+        self.time = time
+        self.reason = reason
+
+
+class VerificationError(PlanningError):
+    """A plan failed the independent verifier.
+
+    Attributes:
+        failures: One message per failed check.
+        report: The verifier's report.
+    """
+
+    def __init__(self, failures: list[str], report: object) -> None:
+        shown = "; ".join(failures[:5]) + (f" (and {len(failures) - 5} more)" if len(failures) > 5 else "")
+        super().__init__(f"the plan fails verification: {shown}")
+        self.failures = failures
+        self.report = report
+
+
+class GraspUnreachableError(PlanningError):
+    """No grasp under the contact rule at a subsegment end: a finger cannot reach its contact.
+
+    Attributes:
+        finger: The finger (1-based; 0 when the contact itself does not exist).
+        subsegment: The subsegment whose end pose it is (0: the initial pose).
+        reason: The underlying error's message.
+    """
+
+    def __init__(self, finger: int, subsegment: int, reason: str) -> None:
+        super().__init__(f"no grasp for finger {finger} at the end of subsegment {subsegment}: {reason}")
+        self.finger = finger
+        self.subsegment = subsegment
+        self.reason = reason

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from fingerplan._validation import FloatArray, as_matrix, as_nonnegative, as_positive_int, as_vector
+from fingerplan._validation import FloatArray, as_matrix, as_nonnegative, as_positive, as_positive_int, as_vector
 from fingerplan.core.adaptive import AdaptiveEvent, SegmentResult, adaptive_segments, check_times
 from fingerplan.core.fields import VectorField, _vanishes, lie_bracket
 from fingerplan.core.flows import Flow, FlowSequence
@@ -285,16 +285,19 @@ class StratifiedSystem:
     def commutation_failures(self) -> list[tuple[str, str, str, str]]:
         """Pairs that violate Corollary 1: moving-on fields that do not commute with a moving-off field.
 
-        A field of stratum ``S`` runs between the moving-off flows that lift the levels
-        free in ``S``; Goodwine's reordering (eq. 2.49-2.52) needs its bracket with each of
-        those moving-off fields to vanish on ``S``.
+        A switch between two declared strata that differ in one level ``l`` uses the
+        moving-off field of ``l``; Goodwine's reordering (eq. 2.49-2.52) needs it to
+        commute with the moving-on fields of both strata (on each stratum).
 
         Returns:
             ``(stratum, moving-on field, moving-off field, bracket)`` for each failure.
         """
         out = []
+        declared = {st.constrained for st in self.strata.values()}
         for st in self.strata.values():
-            for lname in self.free_levels(st):
+            for lname in self.levels:
+                if st.constrained ^ {lname} not in declared:
+                    continue
                 off = self.moving_off[lname]
                 for g in st.fields:
                     br = lie_bracket(off, g)
@@ -540,9 +543,12 @@ class StratifiedPlan:
 
 
 def _full_flows(
-    system: StratifiedSystem, smooth: SmoothPlan, duration: float, t_f: float, index: int
+    system: StratifiedSystem, smooth: SmoothPlan, duration: float | None, t_f: float, off_input: float, index: int
 ) -> StratifiedSegment:
-    """Turn a BSS plan into full-state flows with moving-off flows, scaled to ``duration``."""
+    """Turn a BSS plan into full-state flows with moving-off flows, scaled to ``duration``.
+
+    ``duration`` None keeps unit inputs (the segment lasts as long as its flows).
+    """
     bss = system.bss
     by_name = {f.name: i for i, f in enumerate(bss.system.fields)}
     plan: list[tuple[str, Flow]] = []
@@ -555,11 +561,11 @@ def _full_flows(
     def switch_to(free: list[str]) -> None:
         # Land first, then lift: never fewer constraints than the two strata hold.
         for lv in [lv for lv in lifted if lv not in free]:
-            out.append(Flow(system.moving_off[lv], t_f, -1.0, system.name_of(lifted), moving_off=True))
+            out.append(Flow(system.moving_off[lv], t_f, -off_input, system.name_of(lifted), moving_off=True))
             lifted.remove(lv)
         for lv in [lv for lv in free if lv not in lifted]:
             lifted.append(lv)
-            out.append(Flow(system.moving_off[lv], t_f, 1.0, system.name_of(lifted), moving_off=True))
+            out.append(Flow(system.moving_off[lv], t_f, off_input, system.name_of(lifted), moving_off=True))
 
     for sname, f in plan:
         switch_to(system.free_levels(system.strata[sname]))
@@ -567,6 +573,8 @@ def _full_flows(
     switch_to([])
     count = sum(1 for f in out if f.moving_off)
     on_time = sum(f.time for _, f in plan)
+    if duration is None:
+        return StratifiedSegment(smooth, FlowSequence(tuple(out)), count, on_time)
     smooth_time = duration - count * t_f
     if smooth_time <= 0.0 and on_time > 0.0:
         raise TimeBudgetError(index, duration, count * t_f)
@@ -584,6 +592,7 @@ def plan_stratified(
     points: Any,
     times: Any | None = None,
     t_f: float = 0.0,
+    off_input: float = 1.0,
     adaptive: bool = True,
     mode: PlanningMode = "thesis",
     degree: int | None = None,
@@ -598,8 +607,11 @@ def plan_stratified(
         points: Representative points on the bottom stratum, full states, shape
             ``(r + 1, n)``; two rows make a point-to-point problem.
         times: Prescribed times of the points (stratified time, moving-off flows
-            included). Default ``0, 1, ..., r`` (then ``t_f`` must leave room).
+            included). None keeps unit inputs: each segment then lasts as long as its
+            flows, and the times follow.
         t_f: Duration of every moving-off flow [s], >= 0 (Proposition 4).
+        off_input: Input of the moving-off flows (> 0): a lift moves its level by
+            ``off_input * t_f``.
         adaptive: Apply Algorithm 4 (insert and delete representative points).
         mode: Convention of :func:`fingerplan.core.smooth.plan_smooth` on the BSS.
         degree: P. Hall degree for the bottom stratified extended system.
@@ -620,6 +632,7 @@ def plan_stratified(
         system.check_in_bottom(f"points[{j}]", p)
     ts = check_times(np.arange(len(pts), dtype=float) if times is None else times, len(pts))
     t_f = as_nonnegative("t_f", t_f)
+    off_input = as_positive("off_input", off_input)
     bss = system.bss
     keep = list(bss.coordinates)
     x0 = pts[0].copy()
@@ -637,16 +650,11 @@ def plan_stratified(
         return p.reached, p
 
     segs, events = adaptive_segments(pts[:, keep], ts, segment, adaptive, F, S, k)
-    out = [
-        SegmentResult(
-            s.index,
-            s.start,
-            s.target,
-            s.reached,
-            s.t_start,
-            s.t_end,
-            _full_flows(system, s.plan, s.duration, t_f, s.index),
-        )
-        for s in segs
-    ]
+    out: list[SegmentResult[StratifiedSegment]] = []
+    t = float(ts[0])
+    for s in segs:
+        st = _full_flows(system, s.plan, None if times is None else s.duration, t_f, off_input, s.index)
+        t_end = t + st.flows.total_time if times is None else s.t_end
+        out.append(SegmentResult(s.index, s.start, s.target, s.reached, t, t_end, st))
+        t = t_end
     return StratifiedPlan(system, x0, tuple(out), tuple(events), t_f)

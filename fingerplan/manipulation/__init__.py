@@ -1,0 +1,1 @@
+"""Manipulation planning with fingertip relocations (thesis Chapter 4)."""

@@ -1,0 +1,251 @@
+r"""Phases, sampled object-and-fingertip trajectories and the fitted-to-joint transform.
+
+Every planner describes its plan as a list of :class:`Phase` objects of two kinds:
+
+* an object phase: the object moves (rotation ``R(s)``, position ``p(s)``,
+  ``s`` in [0, 1]) and every finger is glued, :math:`p_i = p_o + R_o c_i`;
+* a finger phase: the object holds still and one free fingertip follows a path in the
+  object frame (lift along the normal, move at constant height, land; or a free-space
+  relocation).
+
+:func:`sample_phases` samples them at a chosen time step into a
+:class:`FittedTrajectory`; :func:`joint_trajectory` turns that into joint angles, the
+position-level form of (4.21), (4.23): at every sample each fingertip's palm target is
+solved by Newton on Pinocchio's forward kinematics, warm-started from the previous
+sample, so the joints never drift. The rate formula :math:`\dot q_i = J_i^{-1} \dot p_i`
+is evaluated beside it as a check (:attr:`JointTrajectory.rate_error`). Singular
+Jacobians, joint limits and jumps between IK branches stop the transform with a named
+error instead of producing a trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from fingerplan._validation import FloatArray, as_positive
+from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError, UnreachableError
+from fingerplan.model.hand import Hand
+
+__all__ = [
+    "FittedTrajectory",
+    "JointTrajectory",
+    "Phase",
+    "joint_trajectory",
+    "sample_phases",
+]
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a manipulation plan.
+
+    Attributes:
+        kind: ``"object"``, ``"lift"``, ``"move"``, ``"land"`` or ``"relocate"``.
+        stratum: The stratum it runs in (``S1234`` for object phases).
+        duration: Its duration [s].
+        inputs: The fictitious inputs active in it (e.g. ``("wx",)``, ``("du1",)``).
+        subsegment: 1-based subsegment number.
+        finger: The free finger of a finger phase, else None.
+        rotation: ``s -> R`` (object phases).
+        position: ``s -> p`` (object phases).
+        path: ``s -> point`` of the free fingertip in the object frame (finger phases).
+        touching_start: The free fingertip is on the surface at ``s = 0``.
+        touching_end: The free fingertip is on the surface at ``s = 1``.
+    """
+
+    kind: str
+    stratum: str
+    duration: float
+    inputs: tuple[str, ...]
+    subsegment: int
+    finger: int | None = None
+    rotation: Callable[[float], FloatArray] | None = None
+    position: Callable[[float], FloatArray] | None = None
+    path: Callable[[float], FloatArray] | None = None
+    touching_start: bool = False
+    touching_end: bool = False
+
+    def describe(self) -> dict[str, Any]:
+        """The phase's data without its functions (for reports and exports)."""
+        return {
+            "kind": self.kind,
+            "stratum": self.stratum,
+            "duration": self.duration,
+            "inputs": list(self.inputs),
+            "subsegment": self.subsegment,
+            "finger": self.finger,
+        }
+
+
+@dataclass(frozen=True)
+class FittedTrajectory:
+    """Samples of the object pose and the fingertips (object frame).
+
+    Attributes:
+        t: Times [s], shape ``(N,)``.
+        rotation: Object rotations, ``(N, 3, 3)``.
+        position: Object positions [m], ``(N, 3)``.
+        tips: Fingertips in the object frame [m], ``(N, F, 3)``.
+        label: The planned stratum at every sample (the bottom stratum where the free
+            fingertip is planned on the surface).
+        phase: Index of the phase of every sample.
+        phases: The phases.
+        bottom: Name of the bottom stratum.
+    """
+
+    t: FloatArray
+    rotation: FloatArray
+    position: FloatArray
+    tips: FloatArray
+    label: tuple[str, ...]
+    phase: np.ndarray
+    phases: tuple[Phase, ...]
+    bottom: str
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def tips_palm(self) -> FloatArray:
+        """Fingertip targets in the palm frame, ``(N, F, 3)``."""
+        return np.einsum("nij,nfj->nfi", self.rotation, self.tips) + self.position[:, None, :]
+
+
+def sample_phases(
+    phases: list[Phase], rotation0: Any, position0: Any, tips0: Any, bottom: str, dt: float = 0.02
+) -> FittedTrajectory:
+    """Sample phases at (at most) ``dt`` apart, phase boundaries included once.
+
+    Args:
+        phases: The phases, in order.
+        rotation0: Object rotation at the start.
+        position0: Object position at the start [m].
+        tips0: Fingertips in the object frame at the start, ``(F, 3)``.
+        bottom: Name of the bottom stratum (label where every fingertip touches).
+        dt: Largest time step [s].
+    """
+    dt = as_positive("dt", dt)
+    r = np.array(rotation0, dtype=float)
+    p = np.array(position0, dtype=float)
+    tips = np.array(tips0, dtype=float)
+    ts, rs, ps, tp, labels, idx = [0.0], [r], [p], [tips.copy()], [bottom], [0]
+    t = 0.0
+    for k, ph in enumerate(phases):
+        if ph.duration <= 0.0:
+            continue
+        n = max(1, int(np.ceil(ph.duration / dt - 1e-9)))
+        if ph.kind != "object" and ph.touching_start:
+            labels[-1] = bottom
+        for j in range(1, n + 1):
+            s = j / n
+            if ph.kind == "object":
+                assert ph.rotation is not None and ph.position is not None
+                r, p = ph.rotation(s), ph.position(s)
+                label = ph.stratum
+            else:
+                assert ph.path is not None and ph.finger is not None
+                tips = tips.copy()
+                tips[ph.finger - 1] = ph.path(s)
+                label = bottom if (j == n and ph.touching_end) else ph.stratum
+            ts.append(t + s * ph.duration)
+            rs.append(np.asarray(r, dtype=float))
+            ps.append(np.asarray(p, dtype=float))
+            tp.append(tips.copy())
+            labels.append(label)
+            idx.append(k)
+        t += ph.duration
+    return FittedTrajectory(
+        np.array(ts), np.array(rs), np.array(ps), np.array(tp), tuple(labels), np.array(idx), tuple(phases), bottom
+    )
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    r"""Joint angles along a :class:`FittedTrajectory`.
+
+    Attributes:
+        t: Times [s].
+        q: Configurations [rad], ``(N, nq)``.
+        residual: Largest IK residual [m] over all samples and fingers.
+        rate_error: Largest difference [rad/s] between the finite-difference joint
+            rates and :math:`J^{-1} \dot p` (central differences inside phases).
+        sigma_min: Smallest singular value of a finger Jacobian along the trajectory.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    residual: float
+    rate_error: float
+    sigma_min: float
+
+
+def joint_trajectory(
+    hand: Hand,
+    traj: FittedTrajectory,
+    q0: Any,
+    singular_threshold: float = 1e-3,
+    max_joint_step: float = 0.35,
+) -> JointTrajectory:
+    """Solve the joints of every sample (position-level fitted-to-joint transform).
+
+    Args:
+        hand: The hand.
+        traj: The sampled trajectory.
+        q0: Configuration at the first sample (it must reach the first targets).
+        singular_threshold: Smallest admissible singular value of a finger Jacobian.
+        max_joint_step: Largest admissible joint change [rad] between samples (a bigger
+            one means the IK jumped to another branch).
+
+    Raises:
+        TransformError: at the first sample where a target is out of reach, a finger
+            passes near a singularity, a joint leaves its limits or jumps by more than
+            ``max_joint_step``; it names the finger, the subsegment and the time.
+    """
+    targets = traj.tips_palm()
+    q = hand.check_q(q0).copy()
+    out = np.empty((len(traj), hand.nq))
+    worst, smin_all = 0.0, np.inf
+    for n in range(len(traj)):
+        sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
+        for f in hand.fingers:
+            idx = list(f.q_indices)
+            qi_prev = q[idx]
+            try:
+                ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=qi_prev, check_limits=False)
+                if ik.sigma_min < singular_threshold:
+                    raise SingularConfigurationError(f.index, ik.q.tolist(), ik.sigma_min, singular_threshold)
+                q[idx] = ik.q
+                hand.check_limits(q, f.index)
+            except (UnreachableError, SingularConfigurationError, JointLimitError) as exc:
+                raise TransformError(f.index, sub, float(traj.t[n]), str(exc)) from exc
+            jump = float(np.max(np.abs(ik.q - qi_prev))) if n > 0 else 0.0
+            if jump > max_joint_step:
+                raise TransformError(
+                    f.index,
+                    sub,
+                    float(traj.t[n]),
+                    f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch",
+                )
+            worst = max(worst, ik.residual)
+            smin_all = min(smin_all, ik.sigma_min)
+        out[n] = q
+    return JointTrajectory(traj.t.copy(), out, worst, _rate_error(hand, traj, out, targets), float(smin_all))
+
+
+def _rate_error(hand: Hand, traj: FittedTrajectory, q: FloatArray, targets: FloatArray) -> float:
+    """Largest gap between finite-difference joint rates and J^-1 p_dot, inside phases."""
+    worst = 0.0
+    for n in range(1, len(traj) - 1):
+        if traj.phase[n - 1] != traj.phase[n] or traj.phase[n + 1] != traj.phase[n]:
+            continue
+        h = traj.t[n + 1] - traj.t[n - 1]
+        for f in hand.fingers:
+            idx = list(f.q_indices)
+            p_dot = (targets[n + 1, f.index - 1] - targets[n - 1, f.index - 1]) / h
+            q_dot = (q[n + 1, idx] - q[n - 1, idx]) / h
+            jac = hand.fingertip_jacobian(q[n], f.index)
+            worst = max(worst, float(np.max(np.abs(q_dot - np.linalg.solve(jac, p_dot)))))
+    return worst

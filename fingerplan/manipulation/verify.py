@@ -1,0 +1,224 @@
+"""The independent verifier: replay a joint trajectory through Pinocchio and coal.
+
+It uses only the joint angles, the object pose at every sample and the planned stratum
+labels, never the planner's fitted coordinates: fingertips come from Pinocchio's forward
+kinematics, distances from coal (link capsules against the object mesh, link against
+link) and from the exact surface projection (fingertips). Checks, at every sample:
+
+* glued fingertips stay on their object points: a finger that touches over a run of
+  samples keeps the object-frame point it had at the run's first sample (drift);
+* no penetration: no fingertip below the surface by more than the contact tolerance,
+  no link capsule inside the object;
+* the free fingertip is clear of the surface between its lift-off and landing;
+* no link-link collision between different fingers;
+* joint limits and Jacobian conditioning;
+* every fingertip in its own quadrant of the palm;
+* the stratum that the distances give equals the plan's label;
+* the final object pose equals the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray, as_positive, as_positive_int
+from fingerplan.errors import VerificationError
+from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory
+from fingerplan.model.contacts import ContactModel, stratum_name
+
+__all__ = ["VerificationReport", "verify_plan"]
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """What the verifier measured (distances [m], angles [rad]).
+
+    Attributes:
+        samples: Number of samples checked.
+        max_contact_drift: Largest distance of a glued fingertip from its object point.
+        max_contact_gap: Largest exact distance of a touching fingertip from the surface.
+        min_fingertip_distance: Smallest signed fingertip-surface distance (< 0 inside).
+        min_free_clearance: Smallest distance of a free fingertip between lift-off and
+            landing (at samples labelled free).
+        min_link_object: Smallest link-object distance (coal).
+        min_link_link: Smallest distance between links of different fingers (coal).
+        min_joint_margin: Smallest distance of a joint to its limits.
+        min_sigma: Smallest singular value of a finger Jacobian.
+        quadrant_violations: Samples with a fingertip outside its quadrant.
+        stratum_mismatches: Samples whose measured stratum differs from the label.
+        final_rotation_error: Angle of :math:`R_{final} R_{goal}^T`.
+        final_position_error: Distance of the final object position from the goal.
+        strata: Count of samples per measured stratum.
+        failures: One message per failed check (empty: the plan passes).
+    """
+
+    samples: int
+    max_contact_drift: float
+    max_contact_gap: float
+    min_fingertip_distance: float
+    min_free_clearance: float
+    min_link_object: float
+    min_link_link: float
+    min_joint_margin: float
+    min_sigma: float
+    quadrant_violations: int
+    stratum_mismatches: int
+    final_rotation_error: float
+    final_position_error: float
+    strata: dict[str, int] = field(default_factory=dict)
+    failures: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when every check passed."""
+        return not self.failures
+
+    def summary(self) -> str:
+        """A short multi-line account."""
+        lines = [
+            f"samples checked          {self.samples}",
+            f"max contact drift        {self.max_contact_drift:.3e} m",
+            f"max contact gap          {self.max_contact_gap:.3e} m",
+            f"min fingertip distance   {self.min_fingertip_distance:.3e} m",
+            f"min free clearance       {self.min_free_clearance:.4f} m",
+            f"min link-object distance {self.min_link_object:.4f} m",
+            f"min link-link distance   {self.min_link_link:.4f} m",
+            f"min joint-limit margin   {self.min_joint_margin:.4f} rad",
+            f"min Jacobian sigma       {self.min_sigma:.4f}",
+            f"quadrant violations      {self.quadrant_violations}",
+            f"stratum mismatches       {self.stratum_mismatches}",
+            f"final orientation error  {self.final_rotation_error:.3e} rad",
+            f"final position error     {self.final_position_error:.3e} m",
+            f"samples per stratum      {self.strata}",
+            "verdict                  " + ("PASS" if self.ok else "FAIL: " + "; ".join(self.failures)),
+        ]
+        return "\n".join(lines)
+
+    def raise_if_failed(self) -> None:
+        """Raise :class:`VerificationError` unless every check passed."""
+        if self.failures:
+            raise VerificationError(list(self.failures), self)
+
+
+def verify_plan(
+    model: ContactModel,
+    traj: FittedTrajectory,
+    joints: JointTrajectory,
+    goal_rotation: Any,
+    goal_position: Any,
+    drift_tolerance: float = 1e-9,
+    pose_tolerance: float = 1e-9,
+    min_free_clearance: float = 1e-4,
+    link_margin: float = 0.0,
+    singular_threshold: float = 1e-3,
+    collision_stride: int = 1,
+) -> VerificationReport:
+    """Check a joint trajectory against the object motion (see the module documentation).
+
+    Args:
+        model: The hand, the object and the contact tolerance.
+        traj: The planned object poses and stratum labels (its fingertips are not used).
+        joints: The joint trajectory to check.
+        goal_rotation: The goal orientation of the object.
+        goal_position: The goal position of the object [m].
+        drift_tolerance: Largest admissible drift of a glued fingertip [m].
+        pose_tolerance: Largest admissible final pose error [rad, m].
+        min_free_clearance: Smallest admissible clearance of a lifted fingertip [m].
+        link_margin: Smallest admissible link-object and link-link distance [m].
+        singular_threshold: Smallest admissible Jacobian singular value.
+        collision_stride: Check link collisions every this many samples (1: all).
+    """
+    hand, obj = model.hand, model.obj
+    drift_tolerance = as_positive("drift_tolerance", drift_tolerance)
+    stride = as_positive_int("collision_stride", collision_stride)
+    q = joints.q
+    if q.shape[0] != len(traj):
+        raise VerificationError([f"{q.shape[0]} joint samples for {len(traj)} trajectory samples"], None)
+    nf = hand.num_fingers
+    tol = model.contact_tolerance
+    failures: list[str] = []
+    anchor: list[FloatArray | None] = [None] * nf
+    drift = gap = 0.0
+    min_tip = min_free = min_lo = min_ll = min_margin = min_sigma = np.inf
+    quad_bad = mismatches = 0
+    strata: dict[str, int] = {}
+    first_fail: dict[str, str] = {}
+
+    def fail(key: str, message: str) -> None:
+        first_fail.setdefault(key, message)
+
+    for n in range(len(traj)):
+        pose = pin.SE3(traj.rotation[n], traj.position[n])
+        tips = hand.fingertip_positions(q[n])
+        dist = np.array([obj.point_to_fitted(p, pose)[2] for p in tips])
+        measured = stratum_name([i + 1 for i in range(nf) if abs(dist[i]) <= tol])
+        strata[measured] = strata.get(measured, 0) + 1
+        label = traj.label[n]
+        if measured != label:
+            mismatches += 1
+            fail("stratum", f"t = {traj.t[n]:.4f} s: measured stratum {measured} but the plan says {label}")
+        min_tip = min(min_tip, float(dist.min()))
+        for i in range(nf):
+            finger = i + 1
+            glued = str(finger) in label[1:]
+            if glued:
+                gap = max(gap, abs(float(dist[i])))
+                local = pose.actInv(tips[i])
+                if anchor[i] is None:
+                    anchor[i] = local
+                d = float(np.linalg.norm(pose.act(anchor[i]) - tips[i]))
+                drift = max(drift, d)
+                if d > drift_tolerance:
+                    fail(f"drift{finger}", f"finger {finger} slides {d:.2e} m on the object at t = {traj.t[n]:.4f} s")
+            else:
+                anchor[i] = None
+                min_free = min(min_free, float(dist[i]))
+            if hand.quadrant_of(tips[i]) != finger:
+                quad_bad += 1
+                fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant at t = {traj.t[n]:.4f} s")
+            min_sigma = min(min_sigma, hand.sigma_min(q[n], finger))
+        min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
+        if n % stride == 0 or n == len(traj) - 1:
+            rep = model.clearances(q[n], pose)
+            min_lo = min(min_lo, rep.min_link_object)
+            min_ll = min(min_ll, rep.min_link_link)
+            if rep.min_link_object <= link_margin:
+                fail("links", f"a link touches the object at t = {traj.t[n]:.4f} s ({rep.min_link_object:.4f} m)")
+            if rep.min_link_link <= link_margin:
+                fail("linklink", f"two fingers collide at t = {traj.t[n]:.4f} s ({rep.min_link_link:.4f} m)")
+    if gap > tol:
+        fail("gap", f"a glued fingertip is {gap:.2e} m off the surface")
+    if min_tip < -tol:
+        fail("penetration", f"a fingertip is {-min_tip:.2e} m inside the object")
+    if min_free < min_free_clearance:
+        fail("free", f"a free fingertip comes within {min_free:.2e} m of the object")
+    if min_margin < -1e-12:
+        fail("limits", f"a joint is {-min_margin:.2e} rad beyond its limits")
+    if min_sigma < singular_threshold:
+        fail("singular", f"a finger Jacobian reaches sigma_min = {min_sigma:.2e}")
+    r_err = float(np.linalg.norm(pin.log3(traj.rotation[-1] @ np.asarray(goal_rotation, dtype=float).T)))
+    p_err = float(np.linalg.norm(traj.position[-1] - np.asarray(goal_position, dtype=float)))
+    if r_err > pose_tolerance or p_err > pose_tolerance:
+        fail("goal", f"final pose off the goal by {r_err:.2e} rad, {p_err:.2e} m")
+    failures.extend(first_fail.values())
+    return VerificationReport(
+        len(traj),
+        drift,
+        gap,
+        float(min_tip),
+        float(min_free),
+        float(min_lo),
+        float(min_ll),
+        float(min_margin),
+        float(min_sigma),
+        quad_bad,
+        mismatches,
+        r_err,
+        p_err,
+        strata,
+        tuple(failures),
+    )
