@@ -8,8 +8,6 @@ folder, then a rename), so a failed run never leaves half a file behind.
 from __future__ import annotations
 
 import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -22,23 +20,17 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-__all__ = ["atomic_write", "new_figure", "plot_planar_run", "save_figure"]
+from fingerplan._io import atomic_write
 
-
-def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> Path:
-    """Call ``write(tmp_path)`` and move the result to ``path`` only if it succeeds."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return target
+__all__ = [
+    "new_figure",
+    "object_angles",
+    "plot_angles_and_contact",
+    "plot_contact_evolution",
+    "plot_joints",
+    "plot_planar_run",
+    "save_figure",
+]
 
 
 def new_figure(width: float = 6.4, height: float = 4.8) -> tuple[Figure, Axes]:
@@ -89,3 +81,70 @@ def plot_planar_run(
     ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
+
+
+def object_angles(rotations: Any) -> np.ndarray:
+    r"""The integrated angular velocity :math:`\int \omega\,dt` of a sampled rotation, ``(N, 3)``.
+
+    The thesis' object "angles" (Figures 4.10, 4.18): their derivatives are the palm-frame
+    angular velocity. Between samples the rotation is taken along the geodesic.
+    """
+    import pinocchio as pin
+
+    rs = np.asarray(rotations, dtype=float)
+    steps = [np.zeros(3)] + [pin.log3(rs[n + 1] @ rs[n].T) for n in range(len(rs) - 1)]
+    return np.cumsum(np.array(steps), axis=0)
+
+
+def plot_angles_and_contact(ax: Axes, t: Any, rotations: Any, uv: Any, title: str = "") -> None:
+    """Figures 4.10 / 4.18: object angles and finger 1's ``u``, ``v`` against time."""
+    ang = object_angles(rotations)
+    for k, name in enumerate(("x", "y", "z")):
+        ax.plot(t, ang[:, k], label=f"object angle {name} [rad]")
+    uv = np.asarray(uv, dtype=float)
+    ax.plot(t, uv[:, 0], "--", label="u1 [rad]")
+    ax.plot(t, uv[:, 1], "--", label="v1 [rad]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+
+
+def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:
+    """Figure 4.11: one finger's joint angles against time."""
+    qq = np.asarray(q, dtype=float)
+    for k, name in enumerate(names):
+        ax.plot(t, qq[:, k], label=f"{name} [rad]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+
+
+def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "") -> Axes:
+    """Figure 4.7: the fingertip paths in the palm frame around the object, contacts marked.
+
+    Args:
+        fig: The figure (a 3-D axes is added).
+        vertices: Object surface points to draw (at the initial pose), ``(V, 3)``.
+        tips_palm: Fingertips at every sample, ``(N, F, 3)``.
+        marks: The contacts to mark with ``*`` (e.g. at subsegment ends), ``(M, F, 3)``.
+        title: Axes title.
+    """
+    ax = fig.add_subplot(projection="3d")
+    v = np.asarray(vertices, dtype=float)
+    ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=1, color="0.8", alpha=0.4)
+    tips = np.asarray(tips_palm, dtype=float)
+    for i in range(tips.shape[1]):
+        ax.plot(tips[:, i, 0], tips[:, i, 1], tips[:, i, 2], lw=0.8, label=f"fingertip {i + 1}")
+    m = np.asarray(marks, dtype=float).reshape(-1, 3)
+    ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="*", color="k", s=20, label="contacts at subsegment ends")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z (up)")
+    ax.legend(loc="upper left", fontsize=7)
+    if title:
+        ax.set_title(title)
+    return ax

@@ -2,39 +2,25 @@
 
 import importlib
 import pathlib
+import pkgutil
 
-import fingerplan.core.coordinates
-import fingerplan.core.fields
-import fingerplan.core.flows
-import fingerplan.core.hall
-import fingerplan.core.oscillatory
-import fingerplan.core.smooth
-import fingerplan.errors
-import fingerplan.model.contacts
-import fingerplan.model.grasp
-import fingerplan.model.hand
-import fingerplan.model.surfaces
-import fingerplan.systems
+import fingerplan
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TEST_COMMAND = 'python -m pip install -e ".[test]" && python -m pytest'
 
 
+def _modules():
+    for info in pkgutil.walk_packages(fingerplan.__path__, "fingerplan."):
+        mod = importlib.import_module(info.name)
+        if hasattr(mod, "__all__"):
+            yield mod
+
+
 def test_every_name_in_all_resolves_and_is_sorted():
-    for mod in (
-        fingerplan.core.coordinates,
-        fingerplan.core.fields,
-        fingerplan.core.flows,
-        fingerplan.core.hall,
-        fingerplan.core.oscillatory,
-        fingerplan.core.smooth,
-        fingerplan.errors,
-        fingerplan.model.contacts,
-        fingerplan.model.grasp,
-        fingerplan.model.hand,
-        fingerplan.model.surfaces,
-        fingerplan.systems,
-    ):
+    mods = list(_modules())
+    assert len(mods) >= 20
+    for mod in mods:
         names = mod.__all__
         assert names == sorted(names), mod.__name__
         for name in names:

@@ -123,7 +123,9 @@ def direct_system(num_fingers: int = 4) -> StratifiedSystem:
         ang = [field(f"w{a}", zero, e[:, k], glued) for k, a in enumerate("xyz")]
         return lin + ang
 
-    strata = [Stratum(stratum_name(sorted(everyone)), frozenset(f"H{i}" for i in everyone), object_fields(everyone))]
+    strata = [
+        Stratum(stratum_name(sorted(everyone)), frozenset(f"H{i}" for i in everyone), tuple(object_fields(everyone)))
+    ]
     off = {}
     levels = {}
     for i in sorted(everyone):
@@ -133,7 +135,7 @@ def direct_system(num_fingers: int = 4) -> StratifiedSystem:
             comps = [0] * n
             comps[6 + 3 * (i - 1) + k] = 1
             fields.append(VectorField(comps, syms, f"p{i}{a}"))
-        strata.append(Stratum(stratum_name(sorted(others)), frozenset(f"H{j}" for j in others), fields))
+        strata.append(Stratum(stratum_name(sorted(others)), frozenset(f"H{j}" for j in others), tuple(fields)))
         quadrant = [(1, 1), (1, -1), (-1, 1), (-1, -1)][(i - 1) % 4]
         normal = sp.Matrix([quadrant[0], quadrant[1], 0]) / sp.sqrt(2)
         comps = [0] * n

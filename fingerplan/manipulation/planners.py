@@ -34,12 +34,20 @@ import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_finite, as_positive, as_vector
 from fingerplan.core.stratified import StratifiedSystem, plan_stratified
-from fingerplan.errors import DomainError, GraspUnreachableError, InvalidInputError, PlanningError, UnreachableError
+from fingerplan.errors import (
+    DomainError,
+    GraspUnreachableError,
+    InvalidInputError,
+    JointLimitError,
+    PlanningError,
+    SingularConfigurationError,
+    UnreachableError,
+)
 from fingerplan.manipulation.fitted import fitted_state, fitted_system, rotation_angles
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase, joint_trajectory, sample_phases
 from fingerplan.manipulation.verify import VerificationReport, verify_plan
 from fingerplan.model.contacts import ContactModel, GraspedObject
-from fingerplan.model.grasp import thesis_grasp
+from fingerplan.model.grasp import Grasp, thesis_grasp
 from fingerplan.model.hand import Hand, load_thesis_hand
 from fingerplan.model.surfaces import egg
 
@@ -124,7 +132,7 @@ class PlannerSettings:
         branch: IK branch of the initial grasp.
     """
 
-    max_step: float = math.radians(15.0)
+    max_step: float = math.radians(2.0)
     dt: float = 0.02
     lift_height: float = 0.05
     lift_time: float = 0.25
@@ -167,19 +175,23 @@ class ManipulationSetup:
         """The object's surface."""
         return self.obj.surface
 
-    def thesis_contacts(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> FloatArray:
-        """Fitted ``(u, v, 0)`` of the x = +-y, z = 0 contacts at a pose, ``(F, 3)``.
+    def thesis_grasp(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> Grasp:
+        """The x = +-y, z = 0 contacts at a pose and the elbow-down joints that reach them.
 
         Raises:
-            GraspUnreachableError: a finger cannot reach its contact.
+            GraspUnreachableError: a finger cannot reach its contact (it is named), or the
+                contacts do not exist (the palm origin is outside the object, or on a pole).
         """
-        pose = pin.SE3(rotation, position)
         try:
-            return thesis_grasp(self.hand, self.obj, pose, "down").fitted
-        except UnreachableError as exc:
+            return thesis_grasp(self.hand, self.obj, pin.SE3(rotation, position), "down")
+        except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
             raise GraspUnreachableError(exc.finger, subsegment, str(exc)) from exc
-        except PlanningError as exc:
+        except (PlanningError, DomainError) as exc:
             raise GraspUnreachableError(0, subsegment, str(exc)) from exc
+
+    def thesis_contacts(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> FloatArray:
+        """Fitted ``(u, v, 0)`` of the thesis contacts at a pose, ``(F, 3)`` (see :meth:`thesis_grasp`)."""
+        return self.thesis_grasp(rotation, position, subsegment).fitted
 
 
 @dataclass(frozen=True)
@@ -220,6 +232,17 @@ class ManipulationPlan:
             out[ph.kind] = out.get(ph.kind, 0) + 1
         return out
 
+    @property
+    def setup_joint_names(self) -> list[tuple[str, ...]]:
+        """Joint names per finger, in the order of the configuration vector."""
+        return list(self.extra.get("joint_names", []))
+
+    def export(self, path: Any) -> Any:
+        """Write the plan to ``.json``, ``.npz`` or ``.csv`` (atomically); returns the path."""
+        from fingerplan.manipulation.export import export_plan
+
+        return export_plan(self, path)
+
     def fitted_coordinates(self, finger: int) -> FloatArray:
         """``(u, v, z)`` of a fingertip at every sample (exact projection, ``v`` unwrapped), ``(N, 3)``."""
         out = np.array([self.surface.point_to_fitted(p) for p in self.trajectory.tips[:, finger - 1]])
@@ -230,6 +253,33 @@ class ManipulationPlan:
 # ---------------------------------------------------------------------------------------
 # Phase builders
 # ---------------------------------------------------------------------------------------
+Path = Callable[[float], FloatArray]
+
+
+def _constant(value: FloatArray) -> Path:
+    return lambda s: value.copy()
+
+
+def _segment(a: FloatArray, b: FloatArray) -> Path:
+    """The straight line from ``a`` to ``b``."""
+    return lambda s: a + s * (b - a)
+
+
+def _fitted_segment(surface: Any, a: FloatArray, b: FloatArray) -> Path:
+    """The point of fitted coordinates moving linearly from ``a`` to ``b``."""
+    return lambda s: surface.fitted_to_point(a + s * (b - a))
+
+
+def _about_axis(k: int, angle: float, r0: FloatArray) -> Path:
+    """A flow of omega_k: rotation about palm axis ``k`` by ``s * angle``, applied to ``r0``."""
+    return lambda s: _axis_rotation(k, s * angle) @ r0
+
+
+def _geodesic(r0: FloatArray, rel: FloatArray) -> Path:
+    """The desired rotation: about the fixed axis of ``rel`` by ``s * |rel|``."""
+    return lambda s: np.asarray(pin.exp3(s * rel) @ r0, dtype=float)
+
+
 def _axis_rotation(k: int, angle: float) -> FloatArray:
     e = np.zeros(3)
     e[k] = angle
@@ -244,7 +294,7 @@ def _object_phase(
     inputs: tuple[str, ...],
     sub: int,
 ) -> Phase:
-    return Phase("object", "S1234", duration, inputs, sub, rotation=rot, position=lambda s, p0=p0: p0.copy())
+    return Phase("object", "S1234", duration, inputs, sub, rotation=rot, position=_constant(p0))
 
 
 def _stratum_without(finger: int, nf: int) -> str:
@@ -297,19 +347,15 @@ def _stratified_phases(
                     f.time,
                     (name,),
                     sub,
-                    rotation=lambda s, rr=rr: rr,
-                    position=lambda s, pp=pp, step=step: pp + s * step,
+                    rotation=_constant(rr),
+                    position=_segment(pp, pp + step),
                 )
             )
             p = p + step
         elif name in ("wx", "wy", "wz"):
             k = "xyz".index(name[1])
             rr = r.copy()
-            phases.append(
-                _object_phase(
-                    rr, p, lambda s, rr=rr, k=k, par=par: _axis_rotation(k, s * par) @ rr, f.time, (name,), sub
-                )
-            )
+            phases.append(_object_phase(rr, p, _about_axis(k, par, rr), f.time, (name,), sub))
             r = _axis_rotation(k, par) @ rr
         else:
             i = int(name[2:])
@@ -326,7 +372,7 @@ def _stratified_phases(
                     (name,),
                     sub,
                     finger=i,
-                    path=lambda s, a=start, b=end: surf.fitted_to_point(a + s * (b - a)),
+                    path=_fitted_segment(surf, start, end),
                     touching_start=kind == "lift",
                     touching_end=kind == "land",
                 )
@@ -355,9 +401,9 @@ def _straight_relocation(a_uv: FloatArray, b_uv: FloatArray, setup: Manipulation
     across = float(np.linalg.norm(pb - pa)) / settings.finger_speed
     t_lift = settings.lift_time * h / settings.lift_height
     return [
-        ("lift", t_lift, lambda s: a + s * h * na),
-        ("relocate", max(across, settings.dt), lambda s: pa + s * (pb - pa)),
-        ("land", t_lift, lambda s: b + (1.0 - s) * h * nb),
+        ("lift", t_lift, _segment(a, pa)),
+        ("relocate", max(across, settings.dt), _segment(pa, pb)),
+        ("land", t_lift, _segment(pb, b)),
     ]
 
 
@@ -379,13 +425,13 @@ def _constant_distance_relocation(
     )
     up = np.array([0.0, 0.0, h])
     return [
-        ("lift", settings.lift_time, lambda s: surf.fitted_to_point(a + s * up)),
+        ("lift", settings.lift_time, _fitted_segment(surf, a, a + up)),
         (
             "move",
             max(length / settings.finger_speed, settings.dt),
-            lambda s: surf.fitted_to_point(a + up + s * (b - a)),
+            _fitted_segment(surf, a + up, b + up),
         ),
-        ("land", settings.lift_time, lambda s: surf.fitted_to_point(b + (1.0 - s) * up)),
+        ("land", settings.lift_time, _fitted_segment(surf, b + up, b)),
     ]
 
 
@@ -454,15 +500,13 @@ def _finish(
     joints = joint_trajectory(setup.hand, traj, q0)
     report = verify_plan(setup.model, traj, joints, task.goal_rotation, task.position)
     report.raise_if_failed()
-    return ManipulationPlan(planner, task, settings, traj, joints, report, subsegments, surf, extra or {})
+    info = dict(extra or {})
+    info["joint_names"] = [f.joint_names for f in setup.hand.fingers]
+    return ManipulationPlan(planner, task, settings, traj, joints, report, subsegments, surf, info)
 
 
 def _initial(setup: ManipulationSetup, task: RotationTask) -> tuple[FloatArray, FloatArray]:
-    pose = pin.SE3(task.rotation0, task.position)
-    try:
-        grasp = thesis_grasp(setup.hand, setup.obj, pose, "down")
-    except UnreachableError as exc:
-        raise GraspUnreachableError(exc.finger, 0, str(exc)) from exc
+    grasp = setup.thesis_grasp(task.rotation0, task.position, 0)
     return grasp.fitted, grasp.q
 
 
@@ -620,7 +664,7 @@ def plan_decomposed(
                     _object_phase(
                         r0,
                         task.position,
-                        lambda s, r0=r0, rel=rel: pin.exp3(s * rel) @ r0,
+                        _geodesic(r0, rel),
                         duration,
                         ("wx", "wy", "wz"),
                         j,

@@ -151,6 +151,10 @@ def verify_plan(
     def fail(key: str, message: str) -> None:
         first_fail.setdefault(key, message)
 
+    def where(n: int) -> str:
+        sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
+        return f"at t = {traj.t[n]:.4f} s (subsegment {sub})"
+
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
         tips = hand.fingertip_positions(q[n])
@@ -160,7 +164,7 @@ def verify_plan(
         label = traj.label[n]
         if measured != label:
             mismatches += 1
-            fail("stratum", f"t = {traj.t[n]:.4f} s: measured stratum {measured} but the plan says {label}")
+            fail("stratum", f"measured stratum {measured} but the plan says {label} {where(n)}")
         min_tip = min(min_tip, float(dist.min()))
         for i in range(nf):
             finger = i + 1
@@ -173,13 +177,13 @@ def verify_plan(
                 d = float(np.linalg.norm(pose.act(anchor[i]) - tips[i]))
                 drift = max(drift, d)
                 if d > drift_tolerance:
-                    fail(f"drift{finger}", f"finger {finger} slides {d:.2e} m on the object at t = {traj.t[n]:.4f} s")
+                    fail(f"drift{finger}", f"finger {finger} slides {d:.2e} m on the object {where(n)}")
             else:
                 anchor[i] = None
                 min_free = min(min_free, float(dist[i]))
             if hand.quadrant_of(tips[i]) != finger:
                 quad_bad += 1
-                fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant at t = {traj.t[n]:.4f} s")
+                fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant {where(n)}")
             min_sigma = min(min_sigma, hand.sigma_min(q[n], finger))
         min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
@@ -187,9 +191,11 @@ def verify_plan(
             min_lo = min(min_lo, rep.min_link_object)
             min_ll = min(min_ll, rep.min_link_link)
             if rep.min_link_object <= link_margin:
-                fail("links", f"a link touches the object at t = {traj.t[n]:.4f} s ({rep.min_link_object:.4f} m)")
+                link = min(rep.link_object, key=rep.link_object.__getitem__)
+                fail("links", f"link {link} hits the object ({rep.min_link_object:.4f} m) {where(n)}")
             if rep.min_link_link <= link_margin:
-                fail("linklink", f"two fingers collide at t = {traj.t[n]:.4f} s ({rep.min_link_link:.4f} m)")
+                pair = min(rep.link_link, key=rep.link_link.__getitem__)
+                fail("linklink", f"links {pair[0]} and {pair[1]} collide ({rep.min_link_link:.4f} m) {where(n)}")
     if gap > tol:
         fail("gap", f"a glued fingertip is {gap:.2e} m off the surface")
     if min_tip < -tol:

@@ -1,0 +1,271 @@
+"""The fitted models, the joint transform, the verifier and the three planners (thesis Chapter 4)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from fingerplan.core.smooth import plan_smooth
+from fingerplan.errors import (
+    DomainError,
+    GraspUnreachableError,
+    InvalidInputError,
+    NonCommutingError,
+    NonFiniteError,
+    PlanningError,
+    TransformError,
+    VerificationError,
+)
+from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.fitted import direct_system, fitted_state, rotation_angles, rotation_of_angles
+from fingerplan.manipulation.planners import (
+    ManipulationSetup,
+    PlannerSettings,
+    plan_decomposed,
+    plan_fitted_stratified,
+    plan_semi_stratified,
+    rotation_task,
+    strata_order_cost,
+)
+from fingerplan.manipulation.trajectory import Phase, joint_trajectory, sample_phases
+from fingerplan.manipulation.verify import verify_plan
+
+PLANNERS = [plan_fitted_stratified, plan_semi_stratified, plan_decomposed]
+FAST = PlannerSettings(max_step=np.radians(2.0), dt=0.05)
+
+
+@pytest.fixture(scope="module")
+def setup() -> ManipulationSetup:
+    return ManipulationSetup()
+
+
+@pytest.fixture(scope="module")
+def small_plans(setup):
+    task = rotation_task([1, 1, 1], np.radians(4.0))
+    return {fn.__name__: fn(task, setup, FAST) for fn in PLANNERS}
+
+
+# -- the fitted model (Propositions 5 and 6) ---------------------------------------------
+def test_fitted_system_switches_and_its_bss_is_holonomic(setup):
+    fs = setup.fitted
+    assert fs.dim == 18
+    assert fs.commutation_failures() == []
+    bss = fs.bss.system
+    assert bss.dim == 14
+    deg, chosen = bss.extension(np.zeros(14))
+    assert deg == 1 and chosen == list(range(14))  # no Lie bracket needed (Corollary 3)
+    # Theorem 4 along a single chain S1234 < S_jkl does not certify this system: one
+    # chain reaches the object (6) and one finger (3) of the 15 directions of S_jkl. The
+    # other fingers' directions come from the other strata, which the BSS collects.
+    for top in ("S234", "S134", "S124", "S123"):
+        rep = fs.controllability(np.zeros(18), ["S1234", top])
+        assert (rep.ranks, rep.rank, rep.dimension, rep.holds) == ((6, 9), 9, 15, False)
+
+
+def test_direct_model_is_rejected_with_the_brackets_of_proposition_5():
+    ds = direct_system()
+    failures = ds.commutation_failures()
+    assert {(st, on) for st, on, off, _ in failures if off == "n1"} == {
+        ("S1234", "wx"),
+        ("S1234", "wy"),
+        ("S1234", "wz"),
+    }
+    # [n1, w_z] moves fingertip 1 along e_z x n1 = (-1, 1, 0)/sqrt(2): the thesis' [f3, g_k] != 0.
+    br = next(f for f in failures if f[1:3] == ("wz", "n1"))[3]
+    assert br.startswith("[0, 0, 0, 0, 0, 0, -sqrt(2)/2, sqrt(2)/2, 0")
+    with pytest.raises(NonCommutingError, match=r"\[n1, wx\]"):
+        ds.check_commutation()
+
+
+def test_object_flows_reach_the_orientation_exactly():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        r0 = pin.exp3(rng.normal(size=3))
+        r1 = pin.exp3(rng.normal(size=3))
+        a = rotation_angles(r1 @ r0.T)
+        np.testing.assert_allclose(rotation_of_angles(a), r1 @ r0.T, atol=1e-14)
+        # Flows about the palm axes x, then y, then z, each a left multiplication.
+        r = r0
+        for k in range(3):
+            r = pin.exp3(np.eye(3)[k] * a[k]) @ r
+        assert np.linalg.norm(pin.log3(r @ r1.T)) < 1e-13
+    # The shorter of the two angle sets is taken.
+    big = rotation_of_angles([np.pi - 0.1, np.pi - 0.2, np.pi - 0.3])
+    assert np.sum(np.abs(rotation_angles(big))) < 1.0
+
+
+def test_smooth_plan_on_the_fitted_bss_is_one_flow_per_coordinate(setup):
+    bss = setup.fitted.bss.system
+    x0 = np.zeros(14)
+    x1 = np.arange(1.0, 15.0) / 10
+    plan = plan_smooth(bss, x0, x1)
+    assert [f.field.name for f in plan.flows] == [f.name for f in bss.fields]
+    np.testing.assert_allclose([f.parameter for f in plan.flows], x1, atol=1e-14)
+
+
+# -- the joint transform --------------------------------------------------------------------
+def test_joint_trajectory_follows_the_targets_and_the_rate_formula(setup):
+    hand, surf = setup.hand, setup.surface
+    task = rotation_task([0, 0, 1], 0.1)
+    uvz0 = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    phase = Phase(
+        "object", "S1234", 1.0, ("wz",), 1, rotation=lambda s: task.rotation_at(s), position=lambda s: np.zeros(3)
+    )
+    traj = sample_phases([phase], np.eye(3), np.zeros(3), tips0, "S1234", 0.01)
+    q0 = pin.neutral(hand.model)
+    for f in hand.fingers:
+        q0 = hand.set_finger_q(q0, f.index, hand.inverse_kinematics(f.index, traj.tips_palm()[0, f.index - 1]).q)
+    jt = joint_trajectory(hand, traj, q0)
+    tips = np.array([hand.fingertip_positions(q) for q in jt.q])
+    np.testing.assert_allclose(tips, traj.tips_palm(), atol=1e-12)
+    assert jt.residual < 1e-12
+    # Finite-difference joint rates agree with J^-1 p_dot to O(dt^2).
+    assert jt.rate_error < 1e-3
+
+
+def test_joint_trajectory_stops_at_the_reach_limit_with_a_named_error(setup):
+    hand, surf = setup.hand, setup.surface
+    uvz0 = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    away = Phase(
+        "relocate", "S134", 1.0, ("p2",), 3, finger=2, path=lambda s: tips0[1] + s * np.array([1.5, -1.5, 0.0])
+    )
+    traj = sample_phases([away], np.eye(3), np.zeros(3), tips0, "S1234", 0.05)
+    q0 = hand.neutral()
+    for f in hand.fingers:
+        q0 = hand.set_finger_q(q0, f.index, hand.inverse_kinematics(f.index, traj.tips_palm()[0, f.index - 1]).q)
+    with pytest.raises(TransformError, match="finger 2, subsegment 3") as info:
+        joint_trajectory(hand, traj, q0)
+    assert info.value.finger == 2 and info.value.subsegment == 3
+
+
+# -- the planners ----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", [fn.__name__ for fn in PLANNERS])
+def test_planners_return_verified_plans(setup, small_plans, name):
+    plan = small_plans[name]
+    rep = plan.report
+    assert rep.ok, rep.summary()
+    assert rep.max_contact_drift <= 1e-9
+    assert rep.min_fingertip_distance >= -1e-9
+    assert rep.final_rotation_error <= 1e-12
+    assert rep.quadrant_violations == 0 and rep.stratum_mismatches == 0
+    assert plan.subsegments == 2
+    counts = plan.phase_counts()
+    assert counts["lift"] == counts["land"] == 8  # every finger relocated in each subsegment
+    # Never two fingers off the object: every label keeps at least three contacts.
+    assert all(len(label) >= 4 for label in plan.trajectory.label)
+    # The plan ends at the thesis contacts of the goal pose.
+    uv_goal = setup.thesis_contacts(plan.task.goal_rotation, plan.task.position, 2)
+    tips_goal = np.array([plan.surface.fitted_to_point(c) for c in uv_goal])
+    np.testing.assert_allclose(plan.trajectory.tips[-1], tips_goal, atol=1e-9)
+
+
+def test_stratified_plan_has_one_input_at_a_time(small_plans):
+    plan = small_plans["plan_fitted_stratified"]
+    assert all(len(p.inputs) == 1 for p in plan.phases)
+    kinds = [p.kind for p in plan.phases if p.subsegment == 1]
+    assert kinds[:3] == ["object"] * 3  # rotations about x, y, z
+    assert kinds[3:] == ["lift", "move", "move", "land"] * 4
+
+
+def test_decomposed_plan_moves_the_object_along_the_desired_rotation(small_plans):
+    plan = small_plans["plan_decomposed"]
+    traj = plan.trajectory
+    for n in np.flatnonzero([traj.phases[k].kind == "object" for k in traj.phase]):
+        # Every object sample lies on the geodesic about (1, 1, 1).
+        rel = pin.log3(traj.rotation[n] @ plan.task.rotation0.T)
+        assert np.linalg.norm(np.cross(rel, np.ones(3))) < 1e-12
+    orders = plan.extra["strata_orders"]
+    assert len(orders) == 2 and all(sorted(o) == [0, 1, 2, 3, 4] for o in orders)
+
+
+def test_strata_order_cost_eq_4_30():
+    # One finger, object turning 0.2 rad about z while the finger moves 0.1 in u: the
+    # group times are 0.2 and 0.1. Either order leaves one basis point off the desired
+    # trajectory by 0.2/3 in angle and 0.2/3 in u: cost 0.2 sqrt(2) / 3.
+    r0, r1 = np.eye(3), pin.exp3(np.array([0.0, 0.0, 0.2]))
+    uv0, uv1 = np.zeros((1, 2)), np.array([[0.1, 0.0]])
+    for order in [(0, 1), (1, 0)]:
+        assert strata_order_cost(order, r0, r1, uv0, uv1) == pytest.approx(0.2 * np.sqrt(2) / 3, rel=1e-12)
+    assert strata_order_cost((0, 1), r0, r0, uv0, uv0) == 0.0
+
+
+def test_verifier_catches_a_slipping_finger(setup, small_plans):
+    plan = small_plans["plan_fitted_stratified"]
+    q = plan.joints.q.copy()
+    n = len(q) // 3
+    q[n:, 0] += 1e-5  # finger 1's yaw drifts from one sample on
+    bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
+    rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.position)
+    assert not rep.ok
+    assert any("finger 1 slides" in f for f in rep.failures)
+    with pytest.raises(VerificationError):
+        rep.raise_if_failed()
+
+
+def test_verifier_catches_a_wrong_goal(setup, small_plans):
+    plan = small_plans["plan_semi_stratified"]
+    rep = verify_plan(setup.model, plan.trajectory, plan.joints, np.eye(3), plan.task.position)
+    assert any("final pose" in f for f in rep.failures)
+
+
+def test_exports_round_trip(tmp_path, small_plans):
+    plan = small_plans["plan_decomposed"]
+    js = export_plan(plan, tmp_path / "plan.json")
+    data = json.loads(js.read_text())
+    assert data["report"]["failures"] == []
+    np.testing.assert_allclose(data["samples"]["q"], plan.joints.q)
+    npz = np.load(export_plan(plan, tmp_path / "plan.npz"))
+    np.testing.assert_array_equal(npz["q"], plan.joints.q)
+    assert list(npz["stratum"]) == list(plan.trajectory.label)
+    rows = (export_plan(plan, tmp_path / "plan.csv")).read_text().splitlines()
+    assert len(rows) == len(plan.trajectory) + 1
+    last = rows[-1].split(",")
+    np.testing.assert_allclose([float(v) for v in last[11:]], plan.joints.q[-1], atol=0)
+    with pytest.raises(InvalidInputError, match="unknown export format"):
+        export_plan(plan, tmp_path / "plan.xml")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.csv", "plan.json", "plan.npz"]
+
+
+def test_bad_tasks_are_refused(setup):
+    with pytest.raises(DomainError, match="axis must be nonzero"):
+        rotation_task([0, 0, 0], 0.3)
+    with pytest.raises(NonFiniteError):
+        rotation_task([1, 0, 0], float("nan"))
+    with pytest.raises(NonFiniteError):
+        rotation_task([np.inf, 0, 0], 0.3)
+    with pytest.raises(DomainError, match="rotation matrix"):
+        rotation_task([1, 0, 0], 0.3, rotation0=np.diag([1.0, 1.0, -1.0]))
+    # Poses the hand cannot hold: the object beside the palm origin (no diagonal
+    # contacts), or turned so far that finger 2's contact is out at its base.
+    with pytest.raises(GraspUnreachableError, match="finger 0 at the end of subsegment 0") as info:
+        plan_fitted_stratified(rotation_task([0, 0, 1], 0.1, position=[0.9, 0.9, 0]), setup, FAST)
+    assert "not inside the object" in info.value.reason
+    turned = pin.exp3(np.radians(100.0) * np.ones(3) / np.sqrt(3))
+    with pytest.raises(GraspUnreachableError, match="finger 2 at the end of subsegment 0"):
+        plan_decomposed(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
+    with pytest.raises(InvalidInputError):
+        PlannerSettings(relocation="teleport")  # type: ignore[arg-type]
+    assert fitted_state(np.zeros(3), np.zeros(3), np.zeros((4, 3))).shape == (18,)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+def test_thirty_degrees_about_111(setup, fn):
+    plan = fn(rotation_task([1, 1, 1], np.radians(30.0)), setup)
+    assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
+    assert plan.report.final_rotation_error <= 1e-12
+
+
+@pytest.mark.slow
+def test_large_rotations_fail_with_a_named_error(setup):
+    # Past about 50 degrees about (1, 1, 1) finger 2's contact moves out towards its
+    # base and its joints leave their limits (or a link meets the egg): the planner
+    # names the finger and the subsegment instead of returning a plan.
+    with pytest.raises(PlanningError, match=r"finger \d") as info:
+        plan_decomposed(rotation_task([1, 1, 1], np.radians(60.0)), setup)
+    assert "subsegment" in str(info.value)
