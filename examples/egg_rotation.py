@@ -27,8 +27,8 @@ from fingerplan.manipulation.planners import (
     plan_decomposed,
     plan_fitted_stratified,
     plan_semi_stratified,
-    rotation_task,
 )
+from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.plots import new_figure, plot_angles_and_contact, plot_contact_evolution, plot_joints, save_figure
 
 PLANNERS = {

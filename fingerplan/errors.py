@@ -22,6 +22,7 @@ __all__ = [
     "NonCommutingError",
     "NonFiniteError",
     "NotControllableError",
+    "PathError",
     "PlanningError",
     "RankDeficientError",
     "ShapeError",
@@ -266,6 +267,22 @@ class GraspUnreachableError(PlanningError):
 
     def __init__(self, finger: int, subsegment: int, reason: str) -> None:
         super().__init__(f"no grasp for finger {finger} at the end of subsegment {subsegment}: {reason}")
+        self.finger = finger
+        self.subsegment = subsegment
+        self.reason = reason
+
+
+class PathError(InvalidInputError):
+    """A fingertip path for a relocation is unusable (it misses its ends or hits the object).
+
+    Attributes:
+        finger: The finger (1-based).
+        subsegment: The subsegment (1-based).
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, finger: int, subsegment: int, reason: str) -> None:
+        super().__init__(f"finger {finger}'s path in subsegment {subsegment}: {reason}", reason)
         self.finger = finger
         self.subsegment = subsegment
         self.reason = reason

@@ -15,7 +15,7 @@ from fingerplan.errors import (
     InvalidInputError,
     NonCommutingError,
     NonFiniteError,
-    PlanningError,
+    PathError,
     TransformError,
     VerificationError,
 )
@@ -27,9 +27,9 @@ from fingerplan.manipulation.planners import (
     plan_decomposed,
     plan_fitted_stratified,
     plan_semi_stratified,
-    rotation_task,
     strata_order_cost,
 )
+from fingerplan.manipulation.tasks import path_task, pose_task, rotation_task
 from fingerplan.manipulation.trajectory import Phase, joint_trajectory, sample_phases
 from fingerplan.manipulation.verify import verify_plan
 
@@ -159,7 +159,7 @@ def test_planners_return_verified_plans(setup, small_plans, name):
     # Never two fingers off the object: every label keeps at least three contacts.
     assert all(len(label) >= 4 for label in plan.trajectory.label)
     # The plan ends at the thesis contacts of the goal pose.
-    uv_goal = setup.thesis_contacts(plan.task.goal_rotation, plan.task.position, 2)
+    uv_goal = setup.thesis_contacts(plan.task.goal_rotation, plan.task.goal_position, 2)
     tips_goal = np.array([plan.surface.fitted_to_point(c) for c in uv_goal])
     np.testing.assert_allclose(plan.trajectory.tips[-1], tips_goal, atol=1e-9)
 
@@ -200,7 +200,7 @@ def test_verifier_catches_a_slipping_finger(setup, small_plans):
     n = len(q) // 3
     q[n:, 0] += 1e-5  # finger 1's yaw drifts from one sample on
     bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
-    rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.position)
+    rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position)
     assert not rep.ok
     assert any("finger 1 slides" in f for f in rep.failures)
     with pytest.raises(VerificationError):
@@ -209,7 +209,7 @@ def test_verifier_catches_a_slipping_finger(setup, small_plans):
 
 def test_verifier_catches_a_wrong_goal(setup, small_plans):
     plan = small_plans["plan_semi_stratified"]
-    rep = verify_plan(setup.model, plan.trajectory, plan.joints, np.eye(3), plan.task.position)
+    rep = verify_plan(setup.model, plan.trajectory, plan.joints, np.eye(3), plan.task.goal_position)
     assert any("final pose" in f for f in rep.failures)
 
 
@@ -262,10 +262,85 @@ def test_thirty_degrees_about_111(setup, fn):
 
 
 @pytest.mark.slow
-def test_large_rotations_fail_with_a_named_error(setup):
-    # Past about 50 degrees about (1, 1, 1) finger 2's contact moves out towards its
-    # base and its joints leave their limits (or a link meets the egg): the planner
-    # names the finger and the subsegment instead of returning a plan.
-    with pytest.raises(PlanningError, match=r"finger \d") as info:
-        plan_decomposed(rotation_task([1, 1, 1], np.radians(60.0)), setup)
-    assert "subsegment" in str(info.value)
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
+    # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
+    # capsule) meets the egg at the diagonal contact from about 42 degrees on: the
+    # planners stop there, naming finger and subsegment, instead of returning a plan.
+    with pytest.raises(GraspUnreachableError, match="finger 3 at the end of subsegment 21") as info:
+        fn(rotation_task([1, 1, 1], np.radians(60.0)), setup)
+    assert "link f3_link2_0" in info.value.reason
+
+
+# -- the task API ----------------------------------------------------------------------------
+def test_pose_task_moves_and_turns_the_object(setup):
+    goal_r = pin.exp3(np.array([0.0, 0.0, np.radians(3.0)]))
+    task = pose_task(goal_r, [0.01, -0.01, 0.02])
+    assert task.translation_length == pytest.approx(np.sqrt(6) * 0.01)
+    for fn in (plan_fitted_stratified, plan_decomposed):
+        plan = fn(task, setup, FAST)
+        assert plan.report.ok and plan.report.final_position_error <= 1e-12
+        np.testing.assert_allclose(plan.trajectory.position[-1], [0.01, -0.01, 0.02], atol=1e-12)
+        assert plan.subsegments == 2  # 0.0245 m in steps of at most 0.02 m
+
+
+def test_regrasp_ends_at_the_given_contacts(setup):
+    goal = pin.exp3(np.radians(2.0) * np.ones(3) / np.sqrt(3))
+    contacts = setup.thesis_contacts(goal, np.zeros(3), 1)[:, :2].copy()
+    contacts[0] += [0.05, 0.08]  # finger 1 ends higher and further round
+    task = rotation_task([1, 1, 1], np.radians(2.0), final_contacts=contacts)
+    plan = plan_semi_stratified(task, setup, FAST)
+    got = plan.fitted_coordinates(1)[-1]
+    np.testing.assert_allclose(got[:2], contacts[0], atol=1e-9)
+    assert abs(got[2]) < 1e-9
+
+
+def test_bad_contacts_and_paths_are_refused(setup):
+    with pytest.raises(DomainError, match="finger 2 is off the surface"):
+        rotation_task([0, 0, 1], 0.1, final_contacts=[[0, 0.8, 0], [0, -0.8, 0.01], [0, 2.4, 0], [0, -2.4, 0]])
+    at_pole = [[1.5705, 0.8], [0, -0.8], [0, 2.4], [0, -2.4]]
+    with pytest.raises(DomainError, match="final contact of finger 1"):
+        plan_fitted_stratified(rotation_task([0, 0, 1], 0.01, final_contacts=at_pole), setup, FAST)
+    with pytest.raises(DomainError, match="jumps"):
+        path_task(lambda s: np.eye(3) if s < 0.5 else pin.exp3(np.array([0, 0, 1.0])), lambda s: np.zeros(3))
+
+    def through_the_egg(a_uv, b_uv, st, settings):
+        a = st.surface.fitted_to_point([a_uv[0], a_uv[1], 0.0])
+        b = st.surface.fitted_to_point([b_uv[0], b_uv[1], 0.0])
+        return [("relocate", 0.5, lambda s: a + s * (b - a) - 0.3 * np.sin(np.pi * s) * a)]
+
+    with pytest.raises(PathError, match="finger 1's path in subsegment 1") as info:
+        plan_decomposed(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST, finger_path=through_the_egg)
+    assert "comes within" in info.value.reason
+
+
+def test_prescribed_object_path_is_followed_by_the_decomposed_planner(setup):
+    # A wobble: turn about z while tilting about x and back.
+    def rot(s):
+        return pin.exp3(np.array([0.03 * np.sin(np.pi * s), 0.0, 0.06 * s]))
+
+    task = path_task(rot, lambda s: np.zeros(3))
+    plan = plan_decomposed(task, setup, FAST)
+    traj = plan.trajectory
+    assert plan.report.ok
+    for n in np.flatnonzero([traj.phases[k].kind == "object" for k in traj.phase])[::5]:
+        # The sample lies on the prescribed path: some s reproduces it.
+        s_grid = np.linspace(0, 1, 2001)
+        best = min(np.linalg.norm(pin.log3(traj.rotation[n] @ rot(s).T)) for s in s_grid)
+        assert best < 1e-4
+
+
+def test_straight_relocations(setup):
+    task = rotation_task([1, 1, 1], np.radians(2.0))
+    plan = plan_semi_stratified(task, setup, PlannerSettings(relocation="straight", dt=0.05))
+    assert plan.report.ok
+    assert plan.phase_counts()["relocate"] == 4
+
+
+@pytest.mark.slow
+def test_full_turn_about_z(setup):
+    # About z the contacts stay on the egg's equator: a full turn (and more) works.
+    settings = PlannerSettings(max_step=np.radians(10.0), dt=0.05)
+    plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(370.0)), setup, settings)
+    assert plan.report.ok and plan.subsegments == 37
+    assert plan.report.final_rotation_error <= 1e-12

@@ -39,12 +39,7 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     rep["failures"] = list(rep["failures"])
     return {
         "planner": plan.planner,
-        "task": {
-            "axis": plan.task.axis.tolist(),
-            "angle": plan.task.angle,
-            "rotation0": plan.task.rotation0.tolist(),
-            "position": plan.task.position.tolist(),
-        },
+        "task": plan.task.to_dict(),
         "settings": dataclasses.asdict(plan.settings),
         "subsegments": plan.subsegments,
         "phases": [p.describe() for p in plan.phases],

@@ -32,18 +32,20 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_finite, as_positive, as_vector
+from fingerplan._validation import FloatArray, as_positive
 from fingerplan.core.stratified import StratifiedSystem, plan_stratified
 from fingerplan.errors import (
     DomainError,
     GraspUnreachableError,
     InvalidInputError,
     JointLimitError,
+    PathError,
     PlanningError,
     SingularConfigurationError,
     UnreachableError,
 )
 from fingerplan.manipulation.fitted import fitted_state, fitted_system, rotation_angles
+from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase, joint_trajectory, sample_phases
 from fingerplan.manipulation.verify import VerificationReport, verify_plan
 from fingerplan.model.contacts import ContactModel, GraspedObject
@@ -56,11 +58,9 @@ __all__ = [
     "ManipulationPlan",
     "ManipulationSetup",
     "PlannerSettings",
-    "RotationTask",
     "plan_decomposed",
     "plan_fitted_stratified",
     "plan_semi_stratified",
-    "rotation_task",
     "strata_order_cost",
 ]
 
@@ -70,58 +70,14 @@ FingerPath = Callable[[FloatArray, FloatArray, "ManipulationSetup", "PlannerSett
 
 
 @dataclass(frozen=True)
-class RotationTask:
-    """Rotate the object about a fixed palm axis through its (fixed) position.
-
-    Attributes:
-        axis: Unit axis in the palm frame.
-        angle: Signed angle [rad]; any size.
-        rotation0: Initial orientation.
-        position: Object position [m] (held fixed).
-    """
-
-    axis: FloatArray
-    angle: float
-    rotation0: FloatArray
-    position: FloatArray
-
-    def rotation_at(self, fraction: float) -> FloatArray:
-        """Orientation after ``fraction`` of the rotation (the desired path)."""
-        return np.asarray(pin.exp3(self.axis * self.angle * fraction) @ self.rotation0, dtype=float)
-
-    @property
-    def goal_rotation(self) -> FloatArray:
-        """The goal orientation."""
-        return self.rotation_at(1.0)
-
-
-def rotation_task(axis: Any, angle: float, rotation0: Any | None = None, position: Any | None = None) -> RotationTask:
-    """Validate and build a :class:`RotationTask`.
-
-    Raises:
-        ShapeError, NonFiniteError: malformed axis, angle or pose.
-        DomainError: a zero axis or a zero angle.
-    """
-    a = as_vector("axis", axis, 3)
-    norm = float(np.linalg.norm(a))
-    if norm < 1e-12:
-        raise DomainError(f"the rotation axis must be nonzero, got {a.tolist()}", axis)
-    th = as_finite("angle", angle)
-    if th == 0.0:
-        raise DomainError("the rotation angle must be nonzero", angle)
-    r0 = np.eye(3) if rotation0 is None else np.asarray(rotation0, dtype=float)
-    if r0.shape != (3, 3) or not np.allclose(r0 @ r0.T, np.eye(3), atol=1e-9) or np.linalg.det(r0) < 0:
-        raise DomainError("rotation0 must be a rotation matrix", rotation0)
-    p = np.zeros(3) if position is None else as_vector("position", position, 3)
-    return RotationTask(a / norm, th, r0, p)
-
-
-@dataclass(frozen=True)
 class PlannerSettings:
     """Knobs shared by the planners.
 
     Attributes:
-        max_step: Largest rotation of one subsegment [rad].
+        max_step: Largest rotation of one subsegment [rad]. With the thesis hand's
+            0.02 m link capsules, steps much above 2 degrees about (1, 1, 1) make finger
+            3's last link cut into the egg while the contacts are held.
+        max_translation: Largest translation of one subsegment [m].
         dt: Sample spacing of the trajectories [s].
         lift_height: Height of a lifted fingertip above the surface [m].
         lift_time: Duration of a lift or a landing (moving-off flow) [s].
@@ -133,6 +89,7 @@ class PlannerSettings:
     """
 
     max_step: float = math.radians(2.0)
+    max_translation: float = 0.02
     dt: float = 0.02
     lift_height: float = 0.05
     lift_time: float = 0.25
@@ -142,7 +99,15 @@ class PlannerSettings:
     branch: Literal["down", "up"] = "down"
 
     def __post_init__(self) -> None:
-        for name in ("max_step", "dt", "lift_height", "lift_time", "finger_speed", "quadrant_margin"):
+        for name in (
+            "max_step",
+            "max_translation",
+            "dt",
+            "lift_height",
+            "lift_time",
+            "finger_speed",
+            "quadrant_margin",
+        ):
             as_positive(name, getattr(self, name))
         if self.relocation not in ("straight", "constant"):
             raise InvalidInputError(f"relocation must be 'straight' or 'constant', got {self.relocation!r}")
@@ -179,15 +144,25 @@ class ManipulationSetup:
         """The x = +-y, z = 0 contacts at a pose and the elbow-down joints that reach them.
 
         Raises:
-            GraspUnreachableError: a finger cannot reach its contact (it is named), or the
-                contacts do not exist (the palm origin is outside the object, or on a pole).
+            GraspUnreachableError: a finger cannot reach its contact, or one of its links
+                would touch the object there (the finger is named), or the contacts do not
+                exist (the palm origin is outside the object, or on a pole).
         """
+        pose = pin.SE3(rotation, position)
         try:
-            return thesis_grasp(self.hand, self.obj, pin.SE3(rotation, position), "down")
+            grasp = thesis_grasp(self.hand, self.obj, pose, "down")
         except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
             raise GraspUnreachableError(exc.finger, subsegment, str(exc)) from exc
         except (PlanningError, DomainError) as exc:
             raise GraspUnreachableError(0, subsegment, str(exc)) from exc
+        rep = self.model.clearances(grasp.q, pose)
+        link = min(rep.link_object, key=rep.link_object.__getitem__)
+        if rep.link_object[link] <= 0.0:
+            finger = int(link[1]) if link[:1] == "f" and link[1:2].isdigit() else 0
+            raise GraspUnreachableError(
+                finger, subsegment, f"link {link} would be {rep.link_object[link]:.4f} m into the object at its contact"
+            )
+        return grasp
 
     def thesis_contacts(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> FloatArray:
         """Fitted ``(u, v, 0)`` of the thesis contacts at a pose, ``(F, 3)`` (see :meth:`thesis_grasp`)."""
@@ -211,7 +186,7 @@ class ManipulationPlan:
     """
 
     planner: str
-    task: RotationTask
+    task: ObjectTask
     settings: PlannerSettings
     trajectory: FittedTrajectory
     joints: JointTrajectory
@@ -311,6 +286,7 @@ def _stratified_phases(
     p0: FloatArray,
     uvz0: FloatArray,
     r1: FloatArray,
+    p1: FloatArray,
     uv1: FloatArray,
     settings: PlannerSettings,
     sub: int,
@@ -321,7 +297,7 @@ def _stratified_phases(
     target[:, 1] = [_unwrap_to(v, v0) for v, v0 in zip(uv1[:, 1], uvz0[:, 1])]
     target[:, 2] = 0.0
     x_i = fitted_state(p0, np.zeros(3), uvz0)
-    x_f = fitted_state(p0, rotation_angles(r1 @ r0.T), target)
+    x_f = fitted_state(p1, rotation_angles(r1 @ r0.T), target)
     plan = plan_stratified(
         setup.fitted,
         np.array([x_i, x_f]),
@@ -378,9 +354,9 @@ def _stratified_phases(
                 )
             )
             uvz[i - 1] = end
-    err = float(np.linalg.norm(pin.log3(r @ r1.T)))
+    err = float(np.linalg.norm(pin.log3(r @ r1.T))) + float(np.linalg.norm(p - p1))
     if err > 1e-12:
-        raise PlanningError(f"subsegment {sub}: the object flows miss the target orientation by {err:.2e} rad")
+        raise PlanningError(f"subsegment {sub}: the object flows miss the target pose by {err:.2e}")
     return phases, r, uvz
 
 
@@ -449,6 +425,10 @@ def _finger_phases(
 ) -> list[Phase]:
     nf = setup.hand.num_fingers
     pieces = (path or _RELOCATIONS[settings.relocation])(a_uv, b_uv, setup, settings)
+    surf = setup.surface
+    a = surf.fitted_to_point([a_uv[0], a_uv[1], 0.0])
+    b = surf.fitted_to_point([b_uv[0], b_uv[1], 0.0])
+    _check_finger_path(pieces, a, b, surf, finger, sub, _clearance(settings))
     stratum = _stratum_without(finger, nf)
     out = []
     for j, (kind, duration, fn) in enumerate(pieces):
@@ -471,15 +451,77 @@ def _finger_phases(
 # ---------------------------------------------------------------------------------------
 # Planners
 # ---------------------------------------------------------------------------------------
-def _subsegment_poses(task: RotationTask, settings: PlannerSettings) -> list[FloatArray]:
-    n = max(1, math.ceil(abs(task.angle) / settings.max_step - 1e-12))
-    return [task.rotation_at(j / n) for j in range(n + 1)]
+def _check_finger_path(
+    pieces: list[tuple[str, float, Any]],
+    a: FloatArray,
+    b: FloatArray,
+    surface: Any,
+    finger: int,
+    sub: int,
+    clearance: float,
+) -> None:
+    """A relocation path must start at ``a``, end at ``b``, be continuous and stay above the surface."""
+    if not pieces:
+        raise PathError(finger, sub, "the path has no pieces")
+    ends = [pieces[0][2](0.0), *(fn(1.0) for _, _, fn in pieces)]
+    starts = [fn(0.0) for _, _, fn in pieces]
+    if np.linalg.norm(ends[0] - a) > 1e-9 or np.linalg.norm(ends[-1] - b) > 1e-9:
+        raise PathError(finger, sub, f"the path must run from {a.tolist()} to {b.tolist()}")
+    for j in range(1, len(pieces)):
+        if np.linalg.norm(starts[j] - ends[j]) > 1e-9:
+            raise PathError(finger, sub, f"piece {j + 1} does not start where piece {j} ends")
+    for j, (kind, duration, fn) in enumerate(pieces):
+        if not np.isfinite(duration) or duration <= 0.0:
+            raise PathError(finger, sub, f"piece {j + 1} ({kind}) has duration {duration!r}")
+        for s in np.linspace(0.0, 1.0, 21):
+            if (j == 0 and s == 0.0) or (j == len(pieces) - 1 and s == 1.0):
+                continue
+            z = float(surface.point_to_fitted(fn(s))[2])
+            if z < clearance:
+                raise PathError(
+                    finger, sub, f"piece {j + 1} ({kind}) comes within {z:.3g} m of the object at s = {s:.3g}"
+                )
+
+
+def _ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
+    return task.fractions(settings.max_step, settings.max_translation)
+
+
+def _targets(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int, last: bool) -> FloatArray:
+    """Contacts at the end of a subsegment: the thesis rule, or the task's final contacts at the end."""
+    r, p = task.rotation_at(frac), task.position_at(frac)
+    if not last or task.final_contacts is None:
+        return setup.thesis_contacts(r, p, sub)
+    fc = task.final_contacts
+    nf = setup.hand.num_fingers
+    if fc.shape[0] != nf:
+        raise DomainError(f"{fc.shape[0]} final contacts given for {nf} fingers", fc)
+    out = np.zeros((nf, 3))
+    pose = pin.SE3(r, p)
+    for f in setup.hand.fingers:
+        u, v = fc[f.index - 1]
+        try:
+            uu, vv = setup.surface.check_uv(u, v)
+        except DomainError as exc:
+            raise DomainError(f"final contact of finger {f.index}: {exc}", fc) from exc
+        out[f.index - 1] = (uu, vv, 0.0)
+        point = pose.act(setup.surface.fitted_to_point(out[f.index - 1]))
+        try:
+            setup.hand.inverse_kinematics(f.index, point, branch="down")
+        except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
+            raise GraspUnreachableError(f.index, sub, str(exc)) from exc
+    return out
+
+
+def _clearance(settings: PlannerSettings) -> float:
+    """Smallest admissible distance of a free fingertip from the object between lift-off and landing [m]."""
+    return 0.02 * settings.lift_height
 
 
 def _finish(
     planner: str,
     setup: ManipulationSetup,
-    task: RotationTask,
+    task: ObjectTask,
     settings: PlannerSettings,
     phases: list[Phase],
     uvz0: FloatArray,
@@ -492,94 +534,101 @@ def _finish(
     traj = sample_phases(
         phases,
         task.rotation0,
-        task.position,
+        task.position0,
         tips0,
         "S" + "".join(str(f.index) for f in setup.hand.fingers),
         settings.dt,
     )
     joints = joint_trajectory(setup.hand, traj, q0)
-    report = verify_plan(setup.model, traj, joints, task.goal_rotation, task.position)
+    report = verify_plan(
+        setup.model, traj, joints, task.goal_rotation, task.goal_position, min_free_clearance=_clearance(settings)
+    )
     report.raise_if_failed()
     info = dict(extra or {})
     info["joint_names"] = [f.joint_names for f in setup.hand.fingers]
     return ManipulationPlan(planner, task, settings, traj, joints, report, subsegments, surf, info)
 
 
-def _initial(setup: ManipulationSetup, task: RotationTask) -> tuple[FloatArray, FloatArray]:
-    grasp = setup.thesis_grasp(task.rotation0, task.position, 0)
+def _initial(setup: ManipulationSetup, task: ObjectTask) -> tuple[FloatArray, FloatArray]:
+    grasp = setup.thesis_grasp(task.rotation0, task.position0, 0)
     return grasp.fitted, grasp.q
 
 
 def plan_fitted_stratified(
-    task: RotationTask, setup: ManipulationSetup | None = None, settings: PlannerSettings | None = None
+    task: ObjectTask, setup: ManipulationSetup | None = None, settings: PlannerSettings | None = None
 ) -> ManipulationPlan:
-    """Algorithm 7 on the thesis task (see the module documentation).
+    """Algorithm 7 (see the module documentation).
 
     Raises:
         GraspUnreachableError: no grasp under the contact rule at a subsegment end.
+        DomainError: final contacts outside the surface chart (at a pole).
         TransformError: the joints cannot follow (reach, singularity, limits).
         VerificationError: the replay fails a check.
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
     uvz0, q0 = _initial(setup, task)
-    poses = _subsegment_poses(task, settings)
+    fr = _ends(task, settings)
     phases: list[Phase] = []
-    r, uvz = task.rotation0, uvz0.copy()
-    for j in range(1, len(poses)):
-        target = setup.thesis_contacts(poses[j], task.position, j)
-        ph, r, uvz = _stratified_phases(setup, r, task.position, uvz, poses[j], target, settings, j)
+    r, p, uvz = task.rotation0, task.position0, uvz0.copy()
+    for j in range(1, len(fr)):
+        target = _targets(setup, task, fr[j], j, j == len(fr) - 1)
+        r1, p1 = task.rotation_at(fr[j]), task.position_at(fr[j])
+        ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j)
+        p = p1
         phases.extend(ph)
-    return _finish("fitted stratified (Algorithm 7)", setup, task, settings, phases, uvz0, q0, len(poses) - 1)
+    return _finish("fitted stratified (Algorithm 7)", setup, task, settings, phases, uvz0, q0, len(fr) - 1)
 
 
 def _snapshot_fraction(
-    setup: ManipulationSetup, task: RotationTask, start: float, contacts: FloatArray, settings: PlannerSettings
+    setup: ManipulationSetup, task: ObjectTask, start: float, contacts: FloatArray, settings: PlannerSettings
 ) -> float:
-    """Algorithm 8's snapshot: the largest step (<= max_step) before a fingertip nears its quadrant border."""
-    total = abs(task.angle)
-    limit = min(1.0, start + settings.max_step / total)
+    """Algorithm 8's snapshot: the largest step (within the limits) before a fingertip nears its quadrant border."""
+    fr = _ends(task, settings)
+    limit = min(1.0, start + fr[1])
     surf = setup.surface
     local = np.array([surf.fitted_to_point(c) for c in contacts])
-    r_start = task.rotation_at(start)
-    grid = np.linspace(start, limit, 61)[1:]
     best = start
-    for frac in grid:
-        r = task.rotation_at(frac) @ r_start.T
+    for frac in np.linspace(start, limit, 61)[1:]:
+        pose = pin.SE3(task.rotation_at(frac), task.position_at(frac))
         for f, c in zip(setup.hand.fingers, local):
-            p = task.position + r @ (r_start @ c)
+            tip = pose.act(c)
             qx, qy = f.quadrant or (0, 0)
-            if min(p[0] * qx, p[1] * qy) < settings.quadrant_margin:
+            if min(tip[0] * qx, tip[1] * qy) < settings.quadrant_margin:
                 return best
         best = float(frac)
     return best
 
 
 def plan_semi_stratified(
-    task: RotationTask, setup: ManipulationSetup | None = None, settings: PlannerSettings | None = None
+    task: ObjectTask, setup: ManipulationSetup | None = None, settings: PlannerSettings | None = None
 ) -> ManipulationPlan:
-    """Algorithm 8 on the thesis task (see the module documentation).
+    """Algorithm 8 (see the module documentation).
 
     Raises:
-        GraspUnreachableError, TransformError, VerificationError: as for
+        GraspUnreachableError, DomainError, TransformError, VerificationError: as for
             :func:`plan_fitted_stratified`.
+        PathError: a relocation path cannot clear the object.
         PlanningError: a snapshot cannot advance (a fingertip is already at its border).
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
     uvz0, q0 = _initial(setup, task)
     phases: list[Phase] = []
-    r, uvz = task.rotation0, uvz0.copy()
+    r, p, uvz = task.rotation0, task.position0, uvz0.copy()
     frac, sub = 0.0, 0
     while frac < 1.0 - 1e-12:
         sub += 1
         nxt = _snapshot_fraction(setup, task, frac, uvz, settings)
         if nxt <= frac:
             raise PlanningError(f"subsegment {sub}: a fingertip is at its quadrant border; no snapshot can advance")
-        r1 = task.rotation_at(nxt)
-        ph, r, uvz = _stratified_phases(setup, r, task.position, uvz, r1, uvz, settings, sub)
+        if nxt > 1.0 - 1e-12:
+            nxt = 1.0
+        r1, p1 = task.rotation_at(nxt), task.position_at(nxt)
+        ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, uvz, settings, sub)
+        p = p1
         phases.extend(ph)
-        target = setup.thesis_contacts(r1, task.position, sub)
+        target = _targets(setup, task, nxt, sub, nxt == 1.0)
         for f in setup.hand.fingers:
             i = f.index
             phases.extend(_finger_phases(i, uvz[i - 1, :2], target[i - 1, :2], setup, settings, sub))
@@ -592,7 +641,15 @@ def _angle_between(r_a: FloatArray, r_b: FloatArray) -> float:
     return float(np.linalg.norm(pin.log3(r_a @ r_b.T)))
 
 
-def strata_order_cost(order: Sequence[int], r0: FloatArray, r1: FloatArray, uv0: FloatArray, uv1: FloatArray) -> float:
+def strata_order_cost(
+    order: Sequence[int],
+    r0: FloatArray,
+    r1: FloatArray,
+    uv0: FloatArray,
+    uv1: FloatArray,
+    p0: FloatArray | None = None,
+    p1: FloatArray | None = None,
+) -> float:
     r"""Eq. (4.30)-(4.32): summed distance of the basis points to the desired trajectory.
 
     ``order`` lists the groups: 0 is the object (stratum S1234), ``i`` is finger ``i``'s
@@ -600,74 +657,85 @@ def strata_order_cost(order: Sequence[int], r0: FloatArray, r1: FloatArray, uv0:
     angles; finger: :math:`|\Delta u| + |\Delta v|`); the desired trajectory goes
     linearly in time from the start to the goal (the rotation along its geodesic). The
     distance of a state to the trajectory point at the same time is
-    :math:`\sqrt{\angle(R, R_d)^2 + \sum_i \|(u, v)_i - (u, v)_{d,i}\|^2}`.
+    :math:`\sqrt{\|p - p_d\|^2 + \angle(R, R_d)^2 + \sum_i \|(u, v)_i - (u, v)_{d,i}\|^2}`
+    (positions default to zero).
     """
-    times = {0: float(np.sum(np.abs(rotation_angles(r1 @ r0.T))))}
+    pa = np.zeros(3) if p0 is None else np.asarray(p0, dtype=float)
+    pb = pa if p1 is None else np.asarray(p1, dtype=float)
+    times = {0: float(np.sum(np.abs(rotation_angles(r1 @ r0.T)))) + float(np.sum(np.abs(pb - pa)))}
     for i in range(1, uv0.shape[0] + 1):
         times[i] = float(np.sum(np.abs(uv1[i - 1] - uv0[i - 1])))
     total = sum(times.values())
     rel = pin.log3(r1 @ r0.T)
-    r, uv, t, cost = r0, uv0.copy(), 0.0, 0.0
+    r, p, uv, t, cost = r0, pa, uv0.copy(), 0.0, 0.0
     for g in order:
         t += times[g]
         if g == 0:
-            r = r1
+            r, p = r1, pb
         else:
             uv[g - 1] = uv1[g - 1]
         s = t / total if total > 0 else 1.0
         r_d = pin.exp3(s * rel) @ r0
+        p_d = pa + s * (pb - pa)
         uv_d = uv0 + s * (uv1 - uv0)
-        cost += math.sqrt(_angle_between(r, r_d) ** 2 + float(np.sum((uv - uv_d) ** 2)))
+        d2 = float(np.sum((p - p_d) ** 2)) + _angle_between(r, r_d) ** 2 + float(np.sum((uv - uv_d) ** 2))
+        cost += math.sqrt(d2)
     return cost
 
 
 def plan_decomposed(
-    task: RotationTask,
+    task: ObjectTask,
     setup: ManipulationSetup | None = None,
     settings: PlannerSettings | None = None,
     finger_path: FingerPath | None = None,
 ) -> ManipulationPlan:
-    """Algorithm 9 on the thesis task (see the module documentation).
+    """Algorithm 9 (see the module documentation).
 
     Args:
-        task: The rotation task.
+        task: The object task; its path is followed exactly in the object phases.
         setup: Hand and object.
         settings: Planner settings.
-        finger_path: The free fingertip path between two surface points (default: the
-            ``settings.relocation`` strategy); it must stay above the surface.
+        finger_path: The free fingertip path between two surface points, as
+            ``(a_uv, b_uv, setup, settings) -> [(kind, duration, s -> point), ...]`` in
+            the object frame (default: the ``settings.relocation`` strategy).
 
     Raises:
-        GraspUnreachableError, TransformError, VerificationError: as for
+        PathError: a fingertip path that does not join its contacts or comes too close
+            to the object (finger and subsegment named).
+        GraspUnreachableError, DomainError, TransformError, VerificationError: as for
             :func:`plan_fitted_stratified`.
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
     uvz0, q0 = _initial(setup, task)
-    poses = _subsegment_poses(task, settings)
+    fr = _ends(task, settings)
     nf = setup.hand.num_fingers
     phases: list[Phase] = []
     uvz = uvz0.copy()
     orders = []
-    for j in range(1, len(poses)):
-        r0, r1 = poses[j - 1], poses[j]
-        target = setup.thesis_contacts(r1, task.position, j)
+    for j in range(1, len(fr)):
+        f0, f1 = fr[j - 1], fr[j]
+        r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
+        p0, p1 = task.position_at(f0), task.position_at(f1)
+        target = _targets(setup, task, f1, j, j == len(fr) - 1)
         uv0 = uvz[:, :2].copy()
         uv1 = target[:, :2].copy()
         uv1[:, 1] = [_unwrap_to(v, v0) for v, v0 in zip(uv1[:, 1], uv0[:, 1])]
-        best = min(itertools.permutations(range(nf + 1)), key=lambda o: strata_order_cost(o, r0, r1, uv0, uv1))
+        best = min(itertools.permutations(range(nf + 1)), key=lambda o: strata_order_cost(o, r0, r1, uv0, uv1, p0, p1))
         orders.append(best)
-        rel = pin.log3(r1 @ r0.T)
-        duration = float(np.linalg.norm(rel)) / math.radians(30.0)
+        angle = float(np.linalg.norm(pin.log3(r1 @ r0.T)))
+        duration = max(angle / math.radians(30.0), float(np.linalg.norm(p1 - p0)) / 0.1, settings.dt)
         for g in best:
             if g == 0:
                 phases.append(
-                    _object_phase(
-                        r0,
-                        task.position,
-                        _geodesic(r0, rel),
+                    Phase(
+                        "object",
+                        "S1234",
                         duration,
-                        ("wx", "wy", "wz"),
+                        ("vx", "vy", "vz", "wx", "wy", "wz"),
                         j,
+                        rotation=_along(task.rotation_at, f0, f1),
+                        position=_along(task.position_at, f0, f1),
                     )
                 )
             else:
@@ -681,6 +749,11 @@ def plan_decomposed(
         phases,
         uvz0,
         q0,
-        len(poses) - 1,
+        len(fr) - 1,
         {"strata_orders": orders},
     )
+
+
+def _along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Path:
+    """The task's own path between two of its parameters."""
+    return lambda s: path(f0 + s * (f1 - f0))

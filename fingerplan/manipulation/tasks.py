@@ -1,0 +1,234 @@
+r"""What a user asks of the manipulation planners: an object motion, optionally final contacts.
+
+An :class:`ObjectTask` is a desired object path :math:`s \mapsto (R(s), p(s))`,
+:math:`s \in [0, 1]`, plus optional final contacts (a regrasp). Build one with
+
+* :func:`rotation_task`: turn about a fixed palm axis by any angle (360 degrees and more),
+  the position held;
+* :func:`pose_task`: reach a target pose (rotation along the geodesic, position along the
+  straight line);
+* :func:`path_task`: any prescribed path (two callables), checked for continuity.
+
+The planners cut the path into subsegments of at most ``max_step`` of rotation and
+``max_translation`` of translation; between the subsegment ends, only the decomposed
+planner (Algorithm 9) follows the prescribed path itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive_int, as_vector
+from fingerplan.errors import DomainError
+
+__all__ = ["ObjectTask", "path_task", "pose_task", "rotation_task"]
+
+Path = Callable[[float], Any]
+
+
+def _check_rotation(name: str, r: Any) -> FloatArray:
+    m = as_matrix(name, r, (3, 3))
+    if not np.allclose(m @ m.T, np.eye(3), atol=1e-9) or np.linalg.det(m) < 0:
+        raise DomainError(f"{name} must be a rotation matrix, got {m.tolist()}", r)
+    return m
+
+
+def _check_contacts(contacts: Any | None) -> FloatArray | None:
+    if contacts is None:
+        return None
+    c = np.array(contacts, dtype=float)
+    if c.ndim != 2 or c.shape[1] not in (2, 3):
+        raise DomainError(f"final contacts must be (F, 2) fitted (u, v) or (F, 3) (u, v, 0), got shape {c.shape}", c)
+    if not np.all(np.isfinite(c)):
+        raise DomainError(f"final contacts must be finite, got {c.tolist()}", c)
+    if c.shape[1] == 3:
+        off = np.flatnonzero(np.abs(c[:, 2]) > 0.0)
+        if off.size:
+            i = int(off[0])
+            raise DomainError(f"final contact of finger {i + 1} is off the surface: z = {c[i, 2]!r} (must be 0)", c)
+        c = c[:, :2]
+    return c
+
+
+@dataclass(frozen=True)
+class ObjectTask:
+    """A desired object path and, optionally, the contacts to end at.
+
+    Attributes:
+        rotation_path: ``s -> R`` for ``s`` in [0, 1].
+        position_path: ``s -> p`` [m].
+        rotation_length: Total rotation along the path [rad].
+        translation_length: Total translation along the path [m].
+        final_contacts: Fitted ``(u, v)`` of each finger at the end, ``(F, 2)``; None
+            ends at the thesis contacts (x = +-y, z = 0).
+        axis: The fixed axis of a :func:`rotation_task` (else None).
+        angle: Its angle [rad] (else None).
+        description: A readable summary.
+    """
+
+    rotation_path: Path
+    position_path: Path
+    rotation_length: float
+    translation_length: float
+    final_contacts: FloatArray | None = None
+    axis: FloatArray | None = None
+    angle: float | None = None
+    description: str = ""
+
+    def rotation_at(self, s: float) -> FloatArray:
+        """Desired orientation at path parameter ``s``."""
+        return np.asarray(self.rotation_path(float(s)), dtype=float)
+
+    def position_at(self, s: float) -> FloatArray:
+        """Desired position [m] at path parameter ``s``."""
+        return np.asarray(self.position_path(float(s)), dtype=float)
+
+    @property
+    def rotation0(self) -> FloatArray:
+        """Start orientation."""
+        return self.rotation_at(0.0)
+
+    @property
+    def position0(self) -> FloatArray:
+        """Start position [m]."""
+        return self.position_at(0.0)
+
+    @property
+    def goal_rotation(self) -> FloatArray:
+        """Goal orientation."""
+        return self.rotation_at(1.0)
+
+    @property
+    def goal_position(self) -> FloatArray:
+        """Goal position [m]."""
+        return self.position_at(1.0)
+
+    def fractions(self, max_step: float, max_translation: float) -> list[float]:
+        """Path parameters of the subsegment ends: equal steps within ``max_step`` [rad], ``max_translation`` [m]."""
+        n = max(
+            1,
+            math.ceil(self.rotation_length / max_step - 1e-12),
+            math.ceil(self.translation_length / max_translation - 1e-12),
+        )
+        return [j / n for j in range(n + 1)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for exports."""
+        return {
+            "description": self.description,
+            "axis": None if self.axis is None else self.axis.tolist(),
+            "angle": self.angle,
+            "rotation0": self.rotation0.tolist(),
+            "position0": self.position0.tolist(),
+            "goal_rotation": self.goal_rotation.tolist(),
+            "goal_position": self.goal_position.tolist(),
+            "final_contacts": None if self.final_contacts is None else self.final_contacts.tolist(),
+        }
+
+
+def rotation_task(
+    axis: Any,
+    angle: float,
+    rotation0: Any | None = None,
+    position: Any | None = None,
+    final_contacts: Any | None = None,
+) -> ObjectTask:
+    """Rotate the object by ``angle`` [rad] about the palm axis ``axis`` through its fixed position.
+
+    Raises:
+        ShapeError, NonFiniteError: malformed axis, angle or position.
+        DomainError: a zero axis, a zero angle, a ``rotation0`` that is no rotation, or
+            final contacts off the surface.
+    """
+    a = as_vector("axis", axis, 3)
+    norm = float(np.linalg.norm(a))
+    if norm < 1e-12:
+        raise DomainError(f"the rotation axis must be nonzero, got {a.tolist()}", axis)
+    th = as_finite("angle", angle)
+    if th == 0.0:
+        raise DomainError("the rotation angle must be nonzero", angle)
+    r0 = np.eye(3) if rotation0 is None else _check_rotation("rotation0", rotation0)
+    p = np.zeros(3) if position is None else as_vector("position", position, 3)
+    unit = a / norm
+    return ObjectTask(
+        lambda s: np.asarray(pin.exp3(unit * th * s) @ r0, dtype=float),
+        lambda s: p.copy(),
+        abs(th),
+        0.0,
+        _check_contacts(final_contacts),
+        unit,
+        th,
+        f"rotate {math.degrees(th):.4g} deg about {np.round(unit, 4).tolist()}",
+    )
+
+
+def pose_task(
+    goal_rotation: Any,
+    goal_position: Any,
+    rotation0: Any | None = None,
+    position0: Any | None = None,
+    final_contacts: Any | None = None,
+) -> ObjectTask:
+    """Reach a target pose: the rotation along the geodesic, the position along the line.
+
+    Raises:
+        DomainError: a matrix that is no rotation, contacts off the surface.
+    """
+    r1 = _check_rotation("goal_rotation", goal_rotation)
+    p1 = as_vector("goal_position", goal_position, 3)
+    r0 = np.eye(3) if rotation0 is None else _check_rotation("rotation0", rotation0)
+    p0 = np.zeros(3) if position0 is None else as_vector("position0", position0, 3)
+    rel = np.asarray(pin.log3(r1 @ r0.T), dtype=float)
+    return ObjectTask(
+        lambda s: np.asarray(pin.exp3(rel * s) @ r0, dtype=float),
+        lambda s: p0 + s * (p1 - p0),
+        float(np.linalg.norm(rel)),
+        float(np.linalg.norm(p1 - p0)),
+        _check_contacts(final_contacts),
+        description=f"reach {np.round(p1, 4).tolist()}, turned {math.degrees(np.linalg.norm(rel)):.4g} deg",
+    )
+
+
+def path_task(
+    rotation_path: Path,
+    position_path: Path,
+    final_contacts: Any | None = None,
+    samples: int = 400,
+    max_jump: float = 0.05,
+) -> ObjectTask:
+    """A prescribed object path, checked at ``samples`` points.
+
+    Raises:
+        DomainError: a sample that is no rotation or not finite, or a jump of more than
+            ``max_jump`` [rad or m] between neighbouring samples (the path must be
+            continuous for the planners to follow it).
+    """
+    n = as_positive_int("samples", samples, 2)
+    rs, ps = [], []
+    for j in range(n + 1):
+        s = j / n
+        rs.append(_check_rotation(f"rotation_path({s:.4g})", rotation_path(s)))
+        ps.append(as_vector(f"position_path({s:.4g})", position_path(s), 3))
+    steps_r = [float(np.linalg.norm(pin.log3(rs[j + 1] @ rs[j].T))) for j in range(n)]
+    steps_p = [float(np.linalg.norm(ps[j + 1] - ps[j])) for j in range(n)]
+    for j in range(n):
+        if steps_r[j] > max_jump or steps_p[j] > max_jump:
+            raise DomainError(
+                f"the object path jumps by {max(steps_r[j], steps_p[j]):.4g} between s = {j / n:.4g} and "
+                f"{(j + 1) / n:.4g} (at most {max_jump} allowed)",
+                j,
+            )
+    return ObjectTask(
+        rotation_path,
+        position_path,
+        float(sum(steps_r)),
+        float(sum(steps_p)),
+        _check_contacts(final_contacts),
+        description="prescribed path",
+    )
