@@ -14,7 +14,10 @@ link) and from the exact surface projection (fingertips). Checks, at every sampl
 * joint limits and Jacobian conditioning;
 * every fingertip in its own quadrant of the palm;
 * the stratum that the distances give equals the plan's label;
-* the final object pose equals the goal.
+* the final object pose equals the goal;
+* every phase's contacts hold the object's weight with friction (the least-effort forces
+  of :class:`~fingerplan.model.stability.ContactForceQP`, at the first, middle and last
+  sample of each phase), with the force-closure margin reported per phase.
 """
 
 from __future__ import annotations
@@ -29,8 +32,30 @@ from fingerplan._validation import FloatArray, as_positive, as_positive_int
 from fingerplan.errors import VerificationError
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory
 from fingerplan.model.contacts import ContactModel, stratum_name
+from fingerplan.model.stability import ContactForceQP, StabilitySpec, force_closure_margin
 
-__all__ = ["VerificationReport", "verify_plan"]
+__all__ = ["PhaseStability", "VerificationReport", "verify_plan"]
+
+
+@dataclass(frozen=True)
+class PhaseStability:
+    """How well one phase's contacts hold the object.
+
+    Attributes:
+        phase: Phase index.
+        kind: Phase kind.
+        fingers: The fingers in contact.
+        holds: True when the contacts balance the weight at every checked sample.
+        margin: Smallest force-closure margin over the checked samples (<= 0: none).
+        max_force: Largest least-effort contact force norm [N].
+    """
+
+    phase: int
+    kind: str
+    fingers: tuple[int, ...]
+    holds: bool
+    margin: float
+    max_force: float
 
 
 @dataclass(frozen=True)
@@ -53,6 +78,7 @@ class VerificationReport:
         final_rotation_error: Angle of :math:`R_{final} R_{goal}^T`.
         final_position_error: Distance of the final object position from the goal.
         strata: Count of samples per measured stratum.
+        stability: Per phase, how the contacts hold the object (empty if not checked).
         failures: One message per failed check (empty: the plan passes).
     """
 
@@ -70,7 +96,18 @@ class VerificationReport:
     final_rotation_error: float
     final_position_error: float
     strata: dict[str, int] = field(default_factory=dict)
+    stability: tuple[PhaseStability, ...] = ()
     failures: tuple[str, ...] = ()
+
+    @property
+    def min_stability_margin(self) -> float:
+        """Smallest force-closure margin over the phases (inf if not checked)."""
+        return min((s.margin for s in self.stability), default=float("inf"))
+
+    @property
+    def max_contact_force(self) -> float:
+        """Largest least-effort contact force norm over the phases [N]."""
+        return max((s.max_force for s in self.stability), default=0.0)
 
     @property
     def ok(self) -> bool:
@@ -94,6 +131,9 @@ class VerificationReport:
             f"final orientation error  {self.final_rotation_error:.3e} rad",
             f"final position error     {self.final_position_error:.3e} m",
             f"samples per stratum      {self.strata}",
+            f"grasps that hold         {sum(s.holds for s in self.stability)} of {len(self.stability)} phases",
+            f"min force-closure margin {self.min_stability_margin:.4f}",
+            f"max contact force        {self.max_contact_force:.3f} N",
             "verdict                  " + ("PASS" if self.ok else "FAIL: " + "; ".join(self.failures)),
         ]
         return "\n".join(lines)
@@ -116,6 +156,7 @@ def verify_plan(
     link_margin: float = 0.0,
     singular_threshold: float = 1e-3,
     collision_stride: int = 1,
+    stability: StabilitySpec | None = None,
 ) -> VerificationReport:
     """Check a joint trajectory against the object motion (see the module documentation).
 
@@ -131,6 +172,8 @@ def verify_plan(
         link_margin: Smallest admissible link-object and link-link distance [m].
         singular_threshold: Smallest admissible Jacobian singular value.
         collision_stride: Check link collisions every this many samples (1: all).
+        stability: Friction and weight for the grasp check (default
+            :class:`~fingerplan.model.stability.StabilitySpec`: mu 0.5, 1 kg, gravity -z).
     """
     hand, obj = model.hand, model.obj
     drift_tolerance = as_positive("drift_tolerance", drift_tolerance)
@@ -210,6 +253,15 @@ def verify_plan(
     p_err = float(np.linalg.norm(traj.position[-1] - np.asarray(goal_position, dtype=float)))
     if r_err > pose_tolerance or p_err > pose_tolerance:
         fail("goal", f"final pose off the goal by {r_err:.2e} rad, {p_err:.2e} m")
+    spec = stability or StabilitySpec()
+    phases = _phase_stability(model, traj, q, spec)
+    for ps in phases:
+        if not ps.holds:
+            sub = traj.phases[ps.phase].subsegment if traj.phases else 0
+            fail(
+                f"hold{ps.phase}",
+                f"fingers {ps.fingers} cannot hold the object in phase {ps.phase} ({ps.kind}, subsegment {sub})",
+            )
     failures.extend(first_fail.values())
     return VerificationReport(
         len(traj),
@@ -226,5 +278,41 @@ def verify_plan(
         r_err,
         p_err,
         strata,
+        tuple(phases),
         tuple(failures),
     )
+
+
+def _phase_stability(
+    model: ContactModel, traj: FittedTrajectory, q: FloatArray, spec: StabilitySpec
+) -> list[PhaseStability]:
+    """Least-effort forces and force-closure margin at the first, middle and last sample of each phase."""
+    hand, obj = model.hand, model.obj
+    surf = obj.surface
+    qps: dict[int, ContactForceQP] = {}
+    out = []
+    for k in sorted(set(int(p) for p in traj.phase)):
+        idx = np.flatnonzero(traj.phase == k)
+        holds, margin, force = True, np.inf, 0.0
+        fingers: tuple[int, ...] = ()
+        for n in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
+            pose = pin.SE3(traj.rotation[n], traj.position[n])
+            fingers = tuple(int(c) for c in traj.label[n][1:])
+            if len(fingers) < 3:
+                holds, margin = False, min(margin, -1.0)
+                continue
+            tips = hand.fingertip_positions(q[n])[[f - 1 for f in fingers]]
+            normals, tangents = [], []
+            for p in tips:
+                u, v, _ = obj.point_to_fitted(p, pose)
+                normals.append(-(pose.rotation @ surf.normal(u, v)))
+                tangents.append(pose.rotation @ surf.derivatives(u, v)[0])
+            qp = qps.setdefault(len(fingers), ContactForceQP(len(fingers), spec.mu, spec.facets))
+            sol = qp.solve(tips, normals, spec.weight(), center=traj.position[n], tangents=tangents)
+            holds = holds and sol.feasible
+            if sol.feasible:
+                force = max(force, float(np.max(np.linalg.norm(sol.forces, axis=1))))
+            margin = min(margin, force_closure_margin(tips, normals, spec.mu, spec.facets, traj.position[n], tangents))
+        ph = traj.phases[k] if traj.phases else None
+        out.append(PhaseStability(k, ph.kind if ph else "", fingers, holds, float(margin), force))
+    return out
