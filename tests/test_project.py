@@ -17,14 +17,17 @@ def _modules():
             yield mod
 
 
-def test_every_name_in_all_resolves_and_is_sorted():
+def test_every_name_in_all_resolves():
     mods = list(_modules())
     assert len(mods) >= 20
     for mod in mods:
-        names = mod.__all__
-        assert names == sorted(names), mod.__name__
+        names = mod.__all__  # their order is ruff's (RUF022)
         for name in names:
             assert getattr(importlib.import_module(mod.__name__), name) is not None
+
+
+def test_readme_main_job_is_the_demo():
+    assert "python -m pip install . && fingerplan demo" in (ROOT / "README.md").read_text()
 
 
 def test_ci_runs_the_readme_test_command():

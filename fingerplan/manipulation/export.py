@@ -13,6 +13,7 @@ import csv
 import dataclasses
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,11 +22,77 @@ import pinocchio as pin
 
 from fingerplan._io import atomic_write
 from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase
 
 if TYPE_CHECKING:  # pragma: no cover
     from fingerplan.manipulation.planners import ManipulationPlan
 
-__all__ = ["export_plan", "plan_to_dict"]
+__all__ = ["LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
+
+
+@dataclass(frozen=True)
+class LoadedPlan:
+    """A plan read back from JSON: what the verifier needs to check it again.
+
+    Attributes:
+        data: The whole JSON document.
+        trajectory: Object poses, labels and phases (the fingertips are not stored).
+        joints: The joint trajectory.
+        goal_rotation: The task's goal orientation.
+        goal_position: The task's goal position [m].
+    """
+
+    data: dict[str, Any]
+    trajectory: FittedTrajectory
+    joints: JointTrajectory
+    goal_rotation: np.ndarray
+    goal_position: np.ndarray
+
+
+def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
+    """Read a plan written by :func:`export_plan` as JSON.
+
+    Raises:
+        InvalidInputError: the file is not JSON or not a fingerplan plan (a key is
+            missing or an array has the wrong shape).
+    """
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(f"cannot read a plan from {str(path)!r}: {exc}", str(path)) from exc
+    try:
+        smp = data["samples"]
+        t = np.asarray(smp["t"], dtype=float)
+        q = np.asarray(smp["q"], dtype=float)
+        pos = np.asarray(smp["object_position"], dtype=float)
+        quat = np.asarray(smp["object_quaternion_xyzw"], dtype=float)
+        labels = tuple(str(s) for s in smp["stratum"])
+        phase = np.asarray(smp["phase"], dtype=int)
+        phases = tuple(
+            Phase(p["kind"], p["stratum"], float(p["duration"]), tuple(p["inputs"]), int(p["subsegment"]), p["finger"])
+            for p in data["phases"]
+        )
+        goal_r = np.asarray(data["task"]["goal_rotation"], dtype=float)
+        goal_p = np.asarray(data["task"]["goal_position"], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{str(path)!r} is not a fingerplan plan: {exc!r}", str(path)) from exc
+    n = t.shape[0]
+    shapes = {"q": q.shape[:1], "object_position": pos.shape, "object_quaternion_xyzw": quat.shape}
+    if (
+        q.ndim != 2
+        or pos.shape != (n, 3)
+        or quat.shape != (n, 4)
+        or len(labels) != n
+        or phase.shape != (n,)
+        or goal_r.shape != (3, 3)
+        or goal_p.shape != (3,)
+        or (n and phase.max() >= len(phases))
+    ):
+        raise InvalidInputError(f"{str(path)!r} is not a fingerplan plan: inconsistent sample arrays {shapes}", shapes)
+    rot = np.array([pin.Quaternion(np.asarray(c)).normalized().matrix() for c in quat])
+    bottom = max(labels, key=len) if labels else ""
+    traj = FittedTrajectory(t, rot, pos, np.zeros((n, 0, 3)), labels, phase, phases, bottom)
+    return LoadedPlan(data, traj, JointTrajectory(t, q, 0.0, 0.0, 0.0), goal_r, goal_p)
 
 
 def _quaternions(rotations: np.ndarray) -> np.ndarray:

@@ -54,6 +54,7 @@ from fingerplan.model.hand import Hand, load_thesis_hand
 from fingerplan.model.surfaces import egg
 
 __all__ = [
+    "PLANNERS",
     "FingerPath",
     "ManipulationPlan",
     "ManipulationSetup",
@@ -757,3 +758,11 @@ def plan_decomposed(
 def _along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Path:
     """The task's own path between two of its parameters."""
     return lambda s: path(f0 + s * (f1 - f0))
+
+
+#: The planners by their command-line names.
+PLANNERS: dict[str, Callable[..., ManipulationPlan]] = {
+    "decomposed": plan_decomposed,
+    "semi": plan_semi_stratified,
+    "stratified": plan_fitted_stratified,
+}

@@ -1,0 +1,229 @@
+"""The ``fingerplan`` command.
+
+Subcommands:
+
+``demo``
+    The egg rotation with the planners, writing figures, HTML playback, plans and a
+    summary into an output folder (the README's main job).
+``plan``
+    One planner on one rotation; writes the plan (``.json``, ``.npz`` or ``.csv``) and
+    optionally the HTML playback; ``--json`` prints the summary as JSON.
+``verify``
+    Re-verify an exported JSON plan from its joint angles and object poses.
+``view``
+    Plan and play back live in a local meshcat server (opens in a browser).
+
+Exit codes: 0 success (a plan that passes), 1 a plan that fails verification, 2 bad
+input (unknown names, malformed numbers, unreadable or unwritable files), 3 a planning
+failure (no verified plan exists for the request). Errors print one line, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fingerplan.errors import FingerplanError, InvalidInputError, PlanningError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING = 0, 1, 2, 3
+
+
+def _axis(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}") from exc
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}")
+    return values
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    from fingerplan.manipulation.planners import PLANNERS
+
+    p = argparse.ArgumentParser(
+        prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def task_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--angle", type=_finite, default=30.0, help="rotation angle [deg] (default 30)")
+        sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1")
+        sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg]")
+        sp.add_argument("--rate", type=_positive, default=50.0, help="samples per second of the trajectory")
+        sp.add_argument("--relocation", choices=["constant", "straight"], default="constant")
+
+    d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
+    d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
+    d.add_argument("--planner", choices=[*sorted(PLANNERS), "all"], default="all")
+    d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
+    task_args(d)
+
+    pl = sub.add_parser("plan", help="plan one rotation and write the plan")
+    pl.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
+    pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
+    pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
+    pl.add_argument("--json", action="store_true", help="print the summary as JSON")
+    task_args(pl)
+
+    v = sub.add_parser("verify", help="re-verify an exported JSON plan")
+    v.add_argument("plan", type=Path)
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+
+    w = sub.add_parser("view", help="plan and play back live in meshcat")
+    w.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
+    w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
+    task_args(w)
+    return p
+
+
+def _settings(args: argparse.Namespace) -> Any:
+    from fingerplan.manipulation.planners import PlannerSettings
+
+    return PlannerSettings(max_step=math.radians(args.step), dt=1.0 / args.rate, relocation=args.relocation)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from fingerplan.demo import run_demo
+    from fingerplan.manipulation.planners import PLANNERS
+
+    names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
+    bar = tqdm(total=len(names), desc="planning", unit="planner", file=sys.stderr, disable=not sys.stderr.isatty())
+
+    def progress(name: str) -> None:
+        bar.set_postfix_str(name)
+        bar.update(0)
+
+    try:
+        summary = run_demo(args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress)
+    finally:
+        bar.close()
+    for name, s in summary["plans"].items():
+        print(
+            f"{name:10s} {s['planner']}: {s['subsegments']} subsegments, {s['samples']} samples, "
+            f"drift {s['max_contact_drift_m']:.1e} m, orientation error {s['final_orientation_error_rad']:.1e} rad, "
+            f"min link clearance {s['min_link_object_m']:.4f} m, force-closure margin "
+            f"{s['min_force_closure_margin']:.3f}, {s['planning_time_s']:.1f} s -> verified"
+        )
+    print(f"wrote {args.out}/ (summary.json, figures, playback HTML, plans)")
+    return EXIT_OK
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from fingerplan.demo import plan_summary
+    from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
+    from fingerplan.manipulation.tasks import rotation_task
+
+    if args.out.suffix.lower() not in (".json", ".npz", ".csv"):
+        raise InvalidInputError(f"--out must end in .json, .npz or .csv, got {str(args.out)!r}", str(args.out))
+    setup = ManipulationSetup()
+    t0 = time.perf_counter()
+    plan = PLANNERS[args.planner](rotation_task(args.axis, math.radians(args.angle)), setup, _settings(args))
+    summary = plan_summary(plan, time.perf_counter() - t0)
+    plan.export(args.out)
+    if args.html is not None:
+        from fingerplan.viz.playback import save_html
+
+        save_html(plan, setup, args.html)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(plan.report.summary())
+        print(f"wrote {args.out}" + (f" and {args.html}" if args.html else ""))
+    return EXIT_OK
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from fingerplan.manipulation.export import load_plan
+    from fingerplan.manipulation.planners import ManipulationSetup
+    from fingerplan.manipulation.verify import verify_plan
+
+    loaded = load_plan(args.plan)
+    setup = ManipulationSetup()
+    if loaded.joints.q.shape[1] != setup.hand.nq:
+        raise InvalidInputError(f"the plan has {loaded.joints.q.shape[1]} joints, the hand {setup.hand.nq}", args.plan)
+    rep = verify_plan(setup.model, loaded.trajectory, loaded.joints, loaded.goal_rotation, loaded.goal_position)
+    if args.json:
+        d = dataclasses.asdict(rep)
+        d["ok"] = rep.ok
+        print(json.dumps(d, default=str, indent=2))
+    else:
+        print(rep.summary())
+    return EXIT_OK if rep.ok else EXIT_FAILED
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
+    from fingerplan.manipulation.tasks import rotation_task
+    from fingerplan.viz.playback import PlaybackScene
+
+    setup = ManipulationSetup()
+    plan = PLANNERS[args.planner](rotation_task(args.axis, math.radians(args.angle)), setup, _settings(args))
+    with PlaybackScene(plan, setup) as scene:
+        print(f"open {scene.play()} (the plan passed verification); Ctrl-C to stop")
+        try:
+            if args.seconds is None:
+                while True:
+                    time.sleep(1.0)
+            else:
+                time.sleep(args.seconds)
+        except KeyboardInterrupt:
+            pass
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; returns the exit code (see the module documentation)."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    commands = {"demo": _cmd_demo, "plan": _cmd_plan, "verify": _cmd_verify, "view": _cmd_view}
+    try:
+        return commands[args.command](args)
+    except InvalidInputError as exc:
+        print(f"fingerplan: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except PlanningError as exc:
+        print(f"fingerplan: no verified plan: {exc}", file=sys.stderr)
+        return EXIT_PLANNING
+    except FingerplanError as exc:
+        print(f"fingerplan: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as exc:
+        print(f"fingerplan: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""The egg rotation demo (the README's main job): plan, verify, plot, play back, export.
+
+:func:`run_demo` plans the thesis task with the chosen planners, and writes into one
+output folder, per planner: Figures 4.7, 4.10 (or 4.18) and 4.11 as PNG, the meshcat
+playback as a self-contained HTML page, the plan as JSON, and one ``summary.json``. All
+files are written into a temporary folder first and moved into place only when every
+plan has passed the verifier, so a failed run leaves no partial output.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.planners import PLANNERS, ManipulationPlan, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.tasks import rotation_task
+
+__all__ = ["plan_summary", "run_demo", "write_plan_outputs"]
+
+ANGLES_FIGURE = {"stratified": "figure_4_10", "semi": "figure_4_10", "decomposed": "figure_4_18"}
+
+
+def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[str, Any]:
+    """The facts a user checks first: counts, verifier figures, timing."""
+    rep = plan.report
+    out: dict[str, Any] = {
+        "planner": plan.planner,
+        "task": plan.task.description,
+        "subsegments": plan.subsegments,
+        "phases": plan.phase_counts(),
+        "samples": len(plan.trajectory),
+        "duration_s": float(plan.trajectory.t[-1]),
+        "verified": rep.ok,
+        "max_contact_drift_m": rep.max_contact_drift,
+        "min_fingertip_distance_m": rep.min_fingertip_distance,
+        "min_free_clearance_m": rep.min_free_clearance,
+        "min_link_object_m": rep.min_link_object,
+        "min_link_link_m": rep.min_link_link,
+        "final_orientation_error_rad": rep.final_rotation_error,
+        "final_position_error_m": rep.final_position_error,
+        "min_force_closure_margin": rep.min_stability_margin,
+        "max_contact_force_N": rep.max_contact_force,
+    }
+    if seconds is not None:
+        out["planning_time_s"] = seconds
+    return out
+
+
+def write_plan_outputs(
+    plan: ManipulationPlan, setup: ManipulationSetup, name: str, folder: Path, html: bool
+) -> list[Path]:
+    """Figures, playback and JSON of one plan into ``folder``."""
+    from fingerplan.plots import new_figure, plot_angles_and_contact, plot_contact_evolution, plot_joints, save_figure
+
+    traj = plan.trajectory
+    subs = np.array([traj.phases[k].subsegment for k in traj.phase])
+    ends = [0, *np.flatnonzero(np.diff(subs)).tolist(), len(traj) - 1]
+    written = []
+    fig = new_figure(7, 6)[0]
+    fig.clf()
+    plot_contact_evolution(
+        fig, setup.obj.tessellation.vertices, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7 ({plan.planner})"
+    )
+    written.append(save_figure(fig, folder / f"figure_4_7_{name}.png"))
+    fig, ax = new_figure(8, 4.5)
+    plot_angles_and_contact(ax, traj.t, traj.rotation, plan.fitted_coordinates(1), plan.planner)
+    written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name, 'figure_4_10')}_{name}.png"))
+    fig, ax = new_figure(8, 4.5)
+    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.setup_joint_names[0], f"Figure 4.11: finger 1 ({name})")
+    written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
+    written.append(plan.export(folder / f"plan_{name}.json"))
+    if html:
+        from fingerplan.viz.playback import save_html
+
+        written.append(save_html(plan, setup, folder / f"playback_{name}.html"))
+    return written
+
+
+def run_demo(
+    out: str | os.PathLike[str] = "out/demo",
+    angle_deg: float = 30.0,
+    axis: Sequence[float] = (1.0, 1.0, 1.0),
+    planners: Sequence[str] = ("stratified", "semi", "decomposed"),
+    settings: PlannerSettings | None = None,
+    html: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Plan the egg rotation with each planner and write everything into ``out``.
+
+    Returns:
+        The summary (also written as ``summary.json``).
+
+    Raises:
+        InvalidInputError: an unknown planner name.
+        PlanningError: a planner fails (nothing is written).
+        OSError: the output folder cannot be written (nothing is left half-written).
+    """
+    unknown = [p for p in planners if p not in PLANNERS]
+    if unknown:
+        raise InvalidInputError(f"unknown planner {unknown[0]!r}; choose from {sorted(PLANNERS)}", unknown[0])
+    target = Path(out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    task = rotation_task(axis, math.radians(angle_deg))
+    settings = settings or PlannerSettings()
+    setup = ManipulationSetup()
+    summary: dict[str, Any] = {"task": task.description, "plans": {}}
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        import time
+
+        for name in planners:
+            if progress:
+                progress(name)
+            t0 = time.perf_counter()
+            plan = PLANNERS[name](task, setup, settings)
+            seconds = time.perf_counter() - t0
+            files = write_plan_outputs(plan, setup, name, tmp, html)
+            summary["plans"][name] = plan_summary(plan, seconds) | {
+                "files": [f.name for f in files],
+                "report": plan.report.summary(),
+            }
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+        target.mkdir(parents=True, exist_ok=True)
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, target / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return summary

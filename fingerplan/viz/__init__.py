@@ -1,0 +1,1 @@
+"""Visualisation: meshcat playback (planners never import this package)."""

@@ -1,0 +1,163 @@
+"""meshcat playback of a manipulation plan: live in a browser, or as one self-contained HTML file.
+
+The scene: the hand (Pinocchio's visual model, posed at every sample), the egg mesh posed
+over time, a marker on every fingertip, green while it touches the object and orange
+while it is free (the stratum), and each fingertip's whole path as a thin trail. The
+static HTML file adds a caption with the planner, the task and the verifier's verdict
+(meshcat has no text in the 3-D scene). Planners never import this module.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from pathlib import Path
+from typing import Any
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation
+from pinocchio.visualize import MeshcatVisualizer
+
+from fingerplan._io import atomic_write
+from fingerplan._validation import as_positive
+from fingerplan.manipulation.planners import ManipulationPlan, ManipulationSetup
+
+__all__ = ["PlaybackScene", "frame_indices", "save_html"]
+
+TOUCH = 0x2CA02C
+FREE = 0xFF7F0E
+TRAIL = 0x1F77B4
+EGG = 0xE8D9B0
+HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
+
+
+def frame_indices(t: Any, fps: float, speed: float) -> np.ndarray:
+    """Sample indices shown at ``fps`` frames per second when time runs ``speed`` times faster."""
+    t = np.asarray(t, dtype=float)
+    fps = as_positive("fps", fps)
+    speed = as_positive("speed", speed)
+    n = max(2, int(np.floor((t[-1] - t[0]) / speed * fps)) + 1)
+    wanted = np.linspace(t[0], t[-1], n)
+    return np.unique(np.clip(np.searchsorted(t, wanted), 0, len(t) - 1))
+
+
+class PlaybackScene:
+    """A meshcat scene for one plan (it starts a local meshcat server; call :meth:`close`).
+
+    Args:
+        plan: The plan to show.
+        setup: The hand and object it was planned with.
+        fps: Animation frame rate.
+        speed: Playback speed relative to the plan's time.
+    """
+
+    def __init__(self, plan: ManipulationPlan, setup: ManipulationSetup, fps: float = 30.0, speed: float = 2.0):
+        self.plan, self.setup = plan, setup
+        self.fps, self.speed = fps, speed
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
+            self.vis = meshcat.Visualizer()
+        hand = setup.hand
+        self.viz = MeshcatVisualizer(hand.model, hand.collision_model, hand.visual_model)
+        self.viz.initViewer(viewer=self.vis)
+        self.viz.loadViewerModel("hand", visual_color=[0.35, 0.35, 0.4, 1.0])
+        tess = setup.obj.tessellation
+        self.vis["object"].set_object(
+            mg.TriangularMeshGeometry(tess.vertices, tess.triangles),
+            mg.MeshLambertMaterial(color=EGG, opacity=0.85, transparent=True),
+        )
+        tips = plan.trajectory.tips_palm()
+        for f in hand.fingers:
+            i = f.index
+            self.vis[f"markers/touch{i}"].set_object(mg.Sphere(0.035), mg.MeshLambertMaterial(color=TOUCH))
+            self.vis[f"markers/free{i}"].set_object(mg.Sphere(0.035), mg.MeshLambertMaterial(color=FREE))
+            path = tips[:, i - 1, :].T.astype(np.float32)
+            self.vis[f"trails/f{i}"].set_object(mg.Line(mg.PointsGeometry(path), mg.LineBasicMaterial(color=TRAIL)))
+        self.frames = frame_indices(plan.trajectory.t, fps, speed)
+        self._show(0, self.vis)
+
+    def _show(self, n: int, target: Any) -> None:
+        """Pose everything at sample ``n`` on ``target`` (the viewer or an animation frame)."""
+        plan = self.plan
+        traj = plan.trajectory
+        q = plan.joints.q[n]
+        self.viz.viewer = target
+        try:
+            self.viz.display(q)
+        finally:
+            self.viz.viewer = self.vis
+        target["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
+        tips = self.setup.hand.fingertip_positions(q)
+        touching = traj.label[n][1:]
+        for f in self.setup.hand.fingers:
+            i = f.index
+            at = np.eye(4)
+            at[:3, 3] = tips[i - 1]
+            on, off = (at, at @ HIDDEN) if str(i) in touching else (at @ HIDDEN, at)
+            target[f"markers/touch{i}"].set_transform(on)
+            target[f"markers/free{i}"].set_transform(off)
+
+    def animation(self) -> Animation:
+        """The plan as a meshcat animation (one frame per shown sample)."""
+        anim = Animation(default_framerate=self.fps)
+        for k, n in enumerate(self.frames):
+            with anim.at_frame(self.vis, k) as frame:
+                self._show(int(n), frame)
+        return anim
+
+    def play(self) -> str:
+        """Send the animation to the live viewer; returns its URL."""
+        self.vis.set_animation(self.animation(), play=True, repetitions=1)
+        return str(self.vis.url())
+
+    def static_html(self, play: bool = False) -> str:
+        """A self-contained HTML page with the animation and a caption."""
+        self.vis.set_animation(self.animation(), play=play, repetitions=1)
+        html = self.vis.static_html()
+        rep = self.plan.report
+        caption = (
+            '<div id="fingerplan-caption" style="position:absolute;top:8px;left:8px;z-index:10;'
+            'font:13px sans-serif;background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px">'
+            f"<b>{self.plan.planner}</b><br>{self.plan.task.description}; {self.plan.subsegments} subsegments<br>"
+            f"verifier: {'PASS' if rep.ok else 'FAIL'}, contact drift {rep.max_contact_drift:.1e} m, "
+            f"final orientation error {rep.final_rotation_error:.1e} rad<br>"
+            f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
+            f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
+            "open the Animations menu to play</div>"
+        )
+        return html.strip().replace("<body>", "<body>" + caption, 1)
+
+    def close(self) -> None:
+        """Stop the meshcat server this scene started."""
+        proc = getattr(self.vis.window, "server_proc", None)
+        if proc is not None:
+            proc.kill()
+            proc.wait()
+
+    def __enter__(self) -> PlaybackScene:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def save_html(
+    plan: ManipulationPlan,
+    setup: ManipulationSetup,
+    path: str | os.PathLike[str],
+    fps: float = 30.0,
+    speed: float = 2.0,
+    play: bool = False,
+) -> Path:
+    """Write the plan's playback as one self-contained HTML file (atomically)."""
+    with PlaybackScene(plan, setup, fps, speed) as scene:
+        html = scene.static_html(play)
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(html)
+
+    return atomic_write(path, write)

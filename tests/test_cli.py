@@ -1,0 +1,73 @@
+"""The fingerplan command: exit codes, one-line errors, no partial output."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, EXIT_PLANNING, main
+
+FAST = ["--angle", "2", "--rate", "20"]
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "plan.json"
+    assert main(["plan", "--planner", "decomposed", "--out", str(path), *FAST]) == EXIT_OK
+    return path
+
+
+def test_plan_and_verify(plan_file, capsys):
+    assert main(["verify", str(plan_file), "--json"]) == EXIT_OK
+    report = json.loads(capsys.readouterr().out)
+    assert report["ok"] and report["max_contact_drift"] <= 1e-9
+
+
+def test_an_edited_plan_fails_verification(plan_file, tmp_path, capsys):
+    data = json.loads(plan_file.read_text())
+    data["samples"]["q"][len(data["samples"]["q"]) // 2][1] += 1e-4
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps(data))
+    assert main(["verify", str(edited)]) == EXIT_FAILED
+    assert "slides" in capsys.readouterr().out
+
+
+def test_bad_input_gives_one_line_errors(tmp_path, capsys):
+    not_a_plan = tmp_path / "x.json"
+    not_a_plan.write_text('{"hello": 1}')
+    assert main(["verify", str(not_a_plan)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a fingerplan plan" in err
+    assert main(["verify", str(tmp_path / "missing.json")]) == EXIT_INPUT
+    with pytest.raises(SystemExit) as info:
+        main(["plan", "--planner", "teleport", "--out", "p.json"])
+    assert info.value.code == 2
+    with pytest.raises(SystemExit):
+        main(["plan", "--angle", "nan", "--out", "p.json"])
+    assert main(["plan", "--out", str(tmp_path / "p.xml"), *FAST]) == EXIT_INPUT
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    assert main(["plan", "--out", str(blocked / "p.json"), *FAST]) == EXIT_INPUT
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "x.json"]
+
+
+def test_demo_writes_everything_or_nothing(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--planner", "semi", "--no-html", *FAST]) == EXIT_OK
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plans"]["semi"]["verified"] is True
+    assert sorted(p.name for p in out.iterdir()) == [
+        "figure_4_10_semi.png",
+        "figure_4_11_semi.png",
+        "figure_4_7_semi.png",
+        "plan_semi.json",
+        "summary.json",
+    ]
+    failed = tmp_path / "failed"
+    assert (
+        main(["demo", "--out", str(failed), "--planner", "stratified", "--angle", "60", "--no-html"]) == EXIT_PLANNING
+    )
+    assert "finger 3" in capsys.readouterr().err
+    assert not failed.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
