@@ -46,24 +46,22 @@ def _axis(text: str) -> list[float]:
     return values
 
 
-def _positive(text: str) -> float:
+def _number(text: str, positive: bool) -> float:
     try:
         v = float(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise argparse.ArgumentTypeError(f"expected a {'positive' if positive else 'finite'} number, got {text!r}")
     return v
+
+
+def _positive(text: str) -> float:
+    return _number(text, True)
 
 
 def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
+    return _number(text, False)
 
 
 def _parser() -> argparse.ArgumentParser:

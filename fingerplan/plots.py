@@ -104,6 +104,10 @@ def plot_angles_and_contact(ax: Axes, t: Any, rotations: Any, uv: Any, title: st
     uv = np.asarray(uv, dtype=float)
     ax.plot(t, uv[:, 0], "--", label="u1 [rad]")
     ax.plot(t, uv[:, 1], "--", label="v1 [rad]")
+    _time_axes(ax, title)
+
+
+def _time_axes(ax: Axes, title: str) -> None:
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
@@ -116,11 +120,7 @@ def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:
     qq = np.asarray(q, dtype=float)
     for k, name in enumerate(names):
         ax.plot(t, qq[:, k], label=f"{name} [rad]")
-    ax.set_xlabel("t [s]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    _time_axes(ax, title)
 
 
 def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "") -> Axes:

@@ -344,3 +344,44 @@ def test_full_turn_about_z(setup):
     plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(370.0)), setup, settings)
     assert plan.report.ok and plan.subsegments == 37
     assert plan.report.final_rotation_error <= 1e-12
+
+
+# -- contact selection -----------------------------------------------------------------------
+def test_selected_contacts_are_the_thesis_ones_when_those_are_good(setup):
+    from fingerplan.manipulation.contact_selection import select_contacts
+
+    chosen = select_contacts(setup, np.eye(3), np.zeros(3))
+    np.testing.assert_allclose(chosen.fitted, setup.thesis_contacts(np.eye(3), np.zeros(3), 0), atol=1e-12)
+
+
+def test_selected_contacts_where_the_thesis_rule_fails(setup):
+    from fingerplan.manipulation.contact_selection import select_contacts
+    from fingerplan.model.stability import ContactForceQP, StabilitySpec
+
+    r = pin.exp3(np.radians(45.0) * np.ones(3) / np.sqrt(3))
+    with pytest.raises(GraspUnreachableError, match="finger 3"):
+        setup.thesis_grasp(r, np.zeros(3), 1)
+    grasp = select_contacts(setup, r, np.zeros(3))
+    pose = pin.SE3(r, np.zeros(3))
+    rep = setup.model.clearances(grasp.q, pose)
+    assert rep.min_link_object >= 0.02 and rep.min_link_link > 0.0
+    tips = setup.hand.fingertip_positions(grasp.q)
+    np.testing.assert_allclose(tips, grasp.points, atol=1e-12)
+    assert [setup.hand.quadrant_of(p) for p in tips] == [1, 2, 3, 4]
+    assert np.all(np.abs(rep.fingertip) < 1e-12)
+    spec = StabilitySpec()
+    qp = ContactForceQP(3, spec.mu, spec.facets)
+    surf = setup.surface
+    for drop in range(4):
+        keep = [i for i in range(4) if i != drop]
+        normals = [-(r @ surf.normal(*grasp.fitted[i, :2])) for i in keep]
+        assert qp.solve(grasp.points[keep], normals, spec.weight()).feasible
+
+
+@pytest.mark.slow
+def test_selected_contacts_go_past_the_thesis_rule(setup):
+    # 48 degrees about (1, 1, 1): the thesis rule stops at 42 (finger 3's link).
+    settings = PlannerSettings(contacts="selected")
+    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(48.0)), setup, settings)
+    assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
+    assert all(s.holds for s in plan.report.stability)

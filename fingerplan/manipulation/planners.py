@@ -86,6 +86,8 @@ class PlannerSettings:
         relocation: ``"straight"`` (three segments) or ``"constant"`` (constant distance).
         quadrant_margin: Algorithm 8 snapshots before a fingertip comes this close to
             its quadrant's border [m].
+        contacts: The contacts at the subsegment ends: ``"thesis"`` (x = +-y, z = 0) or
+            ``"selected"`` (:func:`~fingerplan.manipulation.contact_selection.select_contacts`).
         branch: IK branch of the initial grasp.
     """
 
@@ -98,6 +100,7 @@ class PlannerSettings:
     relocation: Relocation = "constant"
     quadrant_margin: float = 0.05
     branch: Literal["down", "up"] = "down"
+    contacts: Literal["thesis", "selected"] = "thesis"
 
     def __post_init__(self) -> None:
         for name in (
@@ -110,6 +113,8 @@ class PlannerSettings:
             "quadrant_margin",
         ):
             as_positive(name, getattr(self, name))
+        if self.contacts not in ("thesis", "selected"):
+            raise InvalidInputError(f"contacts must be 'thesis' or 'selected', got {self.contacts!r}")
         if self.relocation not in ("straight", "constant"):
             raise InvalidInputError(f"relocation must be 'straight' or 'constant', got {self.relocation!r}")
 
@@ -164,6 +169,24 @@ class ManipulationSetup:
                 finger, subsegment, f"link {link} would be {rep.link_object[link]:.4f} m into the object at its contact"
             )
         return grasp
+
+    def grasp(
+        self,
+        rotation: FloatArray,
+        position: FloatArray,
+        subsegment: int,
+        rule: str = "thesis",
+        lookahead: Sequence[tuple[FloatArray, FloatArray]] = (),
+    ) -> Grasp:
+        """The grasp at a pose by the contact ``rule`` (``"thesis"`` or ``"selected"``).
+
+        ``lookahead``: later poses the selected contacts must still be held at.
+        """
+        if rule == "selected":
+            from fingerplan.manipulation.contact_selection import select_contacts
+
+            return select_contacts(self, rotation, position, subsegment, lookahead=lookahead)
+        return self.thesis_grasp(rotation, position, subsegment)
 
     def thesis_contacts(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> FloatArray:
         """Fitted ``(u, v, 0)`` of the thesis contacts at a pose, ``(F, 3)`` (see :meth:`thesis_grasp`)."""
@@ -488,11 +511,13 @@ def _ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
     return task.fractions(settings.max_step, settings.max_translation)
 
 
-def _targets(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int, last: bool) -> FloatArray:
+def _targets(
+    setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings, frac: float, sub: int, last: bool
+) -> FloatArray:
     """Contacts at the end of a subsegment: the thesis rule, or the task's final contacts at the end."""
     r, p = task.rotation_at(frac), task.position_at(frac)
     if not last or task.final_contacts is None:
-        return setup.thesis_contacts(r, p, sub)
+        return setup.grasp(r, p, sub, settings.contacts, _lookahead(task, settings, frac)).fitted
     fc = task.final_contacts
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
@@ -511,6 +536,18 @@ def _targets(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int, 
             setup.hand.inverse_kinematics(f.index, point, branch="down")
         except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
             raise GraspUnreachableError(f.index, sub, str(exc)) from exc
+    return out
+
+
+def _lookahead(task: ObjectTask, settings: PlannerSettings, frac: float) -> list[tuple[FloatArray, FloatArray]]:
+    """The next subsegment's middle and end poses (where contacts chosen now must still hold)."""
+    fr = _ends(task, settings)
+    step = fr[1] if len(fr) > 1 else 1.0
+    out = []
+    for f in (frac + 0.5 * step, frac + step):
+        if f <= 1.0 + 1e-12:
+            f = min(f, 1.0)
+            out.append((task.rotation_at(f), task.position_at(f)))
     return out
 
 
@@ -550,8 +587,8 @@ def _finish(
     return ManipulationPlan(planner, task, settings, traj, joints, report, subsegments, surf, info)
 
 
-def _initial(setup: ManipulationSetup, task: ObjectTask) -> tuple[FloatArray, FloatArray]:
-    grasp = setup.thesis_grasp(task.rotation0, task.position0, 0)
+def _initial(setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings) -> tuple[FloatArray, FloatArray]:
+    grasp = setup.grasp(task.rotation0, task.position0, 0, settings.contacts, _lookahead(task, settings, 0.0))
     return grasp.fitted, grasp.q
 
 
@@ -568,12 +605,12 @@ def plan_fitted_stratified(
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
-    uvz0, q0 = _initial(setup, task)
+    uvz0, q0 = _initial(setup, task, settings)
     fr = _ends(task, settings)
     phases: list[Phase] = []
     r, p, uvz = task.rotation0, task.position0, uvz0.copy()
     for j in range(1, len(fr)):
-        target = _targets(setup, task, fr[j], j, j == len(fr) - 1)
+        target = _targets(setup, task, settings, fr[j], j, j == len(fr) - 1)
         r1, p1 = task.rotation_at(fr[j]), task.position_at(fr[j])
         ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j)
         p = p1
@@ -614,7 +651,7 @@ def plan_semi_stratified(
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
-    uvz0, q0 = _initial(setup, task)
+    uvz0, q0 = _initial(setup, task, settings)
     phases: list[Phase] = []
     r, p, uvz = task.rotation0, task.position0, uvz0.copy()
     frac, sub = 0.0, 0
@@ -629,7 +666,7 @@ def plan_semi_stratified(
         ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, uvz, settings, sub)
         p = p1
         phases.extend(ph)
-        target = _targets(setup, task, nxt, sub, nxt == 1.0)
+        target = _targets(setup, task, settings, nxt, sub, nxt == 1.0)
         for f in setup.hand.fingers:
             i = f.index
             phases.extend(_finger_phases(i, uvz[i - 1, :2], target[i - 1, :2], setup, settings, sub))
@@ -708,7 +745,7 @@ def plan_decomposed(
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
-    uvz0, q0 = _initial(setup, task)
+    uvz0, q0 = _initial(setup, task, settings)
     fr = _ends(task, settings)
     nf = setup.hand.num_fingers
     phases: list[Phase] = []
@@ -718,7 +755,7 @@ def plan_decomposed(
         f0, f1 = fr[j - 1], fr[j]
         r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
         p0, p1 = task.position_at(f0), task.position_at(f1)
-        target = _targets(setup, task, f1, j, j == len(fr) - 1)
+        target = _targets(setup, task, settings, f1, j, j == len(fr) - 1)
         uv0 = uvz[:, :2].copy()
         uv1 = target[:, :2].copy()
         uv1[:, 1] = [_unwrap_to(v, v0) for v, v0 in zip(uv1[:, 1], uv0[:, 1])]

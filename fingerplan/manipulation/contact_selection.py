@@ -1,0 +1,184 @@
+r"""Contact selection: one contact per finger that the hand can hold the object with.
+
+The thesis takes the contacts where the lines :math:`x = \pm y` of the palm plane meet
+the object. That rule fails once the object has turned far (about 42 degrees about
+(1, 1, 1) for the shipped hand: finger 3's last link meets the egg). :func:`select_contacts`
+searches a grid of surface points instead and takes, for each finger, the one nearest to
+its preferred point (the thesis contact's direction, radius 1 in the palm plane) that
+
+* lies in the finger's quadrant, at least ``quadrant_margin`` from its borders;
+* stays ``pole_margin`` away from the chart's poles;
+* is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
+  inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
+* leaves the finger's links at least ``clearance`` from the object (coal);
+
+It keeps the ``candidates`` best contacts of each finger and takes the combination of
+smallest summed rank in which every three-finger subset (the grasps during relocations)
+holds the object's weight with friction (:class:`~fingerplan.model.stability.ContactForceQP`)
+and no two fingers collide.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray
+from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
+from fingerplan.model.grasp import Grasp
+from fingerplan.model.stability import ContactForceQP, StabilitySpec
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fingerplan.manipulation.planners import ManipulationSetup
+
+__all__ = ["select_contacts"]
+
+
+@lru_cache(maxsize=8)
+def _grid(surface: Any, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
+    us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
+    vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
+    uv = np.array([(u, v) for u in us for v in vs])
+    return uv, np.array([surface.point(u, v) for u, v in uv])
+
+
+def _holds_later(
+    setup: ManipulationSetup,
+    finger: int,
+    uv: FloatArray,
+    q_contact: FloatArray,
+    pose: pin.SE3,
+    later: list[pin.SE3],
+    lift_height: float,
+    clearance: float,
+) -> bool:
+    """The finger lands on the contact from above now, holds it at the later poses and lifts off at the last."""
+    hand, model, surf = setup.hand, setup.model, setup.obj.surface
+    c, n = surf.point(*uv), surf.normal(*uv)
+    targets = [(pose, c + lift_height * n)]
+    for j, later_pose in enumerate(later):
+        targets.append((later_pose, c))
+        if j == len(later) - 1:
+            targets.append((later_pose, c + lift_height * n))
+    qi = q_contact
+    for target_pose, point in targets:
+        try:
+            ik = hand.inverse_kinematics(finger, target_pose.act(point), q_init=qi, check_limits=True)
+        except (UnreachableError, SingularConfigurationError, JointLimitError):
+            return False
+        qi = ik.q
+        rep = model.clearances(hand.set_finger_q(hand.neutral(), finger, qi), target_pose)
+        if min(d for name, d in rep.link_object.items() if name.startswith(f"f{finger}_")) < 0.5 * clearance:
+            return False
+    return True
+
+
+def select_contacts(
+    setup: ManipulationSetup,
+    rotation: Any,
+    position: Any,
+    subsegment: int = 0,
+    quadrant_margin: float = 0.15,
+    clearance: float = 0.02,
+    joint_margin: float = 0.15,
+    sigma_min: float = 0.1,
+    pole_margin: float = 0.35,
+    stability: StabilitySpec | None = None,
+    grid: tuple[int, int] = (25, 72),
+    max_tries: int = 400,
+    candidates: int = 5,
+    lookahead: Sequence[tuple[Any, Any]] = (),
+    lift_height: float = 0.05,
+) -> Grasp:
+    """Choose a contact per finger at the object pose (see the module documentation).
+
+    ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
+    contact must still be held, with the fingertip lifted ``lift_height`` off it at the
+    last one (where the finger will relocate): a contact is admitted only if the finger
+    reaches all of these within its joint limits with its links clear.
+
+    Raises:
+        GraspUnreachableError: a finger has no admissible contact (it is named), or no
+            three-finger subset can hold the weight.
+    """
+    hand, obj, model = setup.hand, setup.obj, setup.model
+    surf = obj.surface
+    pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
+    uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
+    later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
+    pts = pts_obj @ pose.rotation.T + pose.translation
+    options: list[list[tuple[int, FloatArray]]] = []
+    for f in hand.fingers:
+        qx, qy = f.quadrant or (1, 1)
+        inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
+        preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
+        dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
+        found: list[tuple[int, FloatArray]] = []
+        for k in np.argsort(dist)[:max_tries]:
+            if not np.isfinite(dist[k]) or len(found) >= candidates:
+                break
+            seed = hand.analytic_seed(f.index, pts[k], "down")
+            if seed is None:
+                continue
+            try:
+                ik = hand.inverse_kinematics(f.index, pts[k], q_init=seed, check_limits=False)
+            except (UnreachableError, SingularConfigurationError):
+                continue
+            if np.any(ik.q < f.lower + joint_margin) or np.any(ik.q > f.upper - joint_margin):
+                continue
+            if ik.sigma_min < sigma_min:
+                continue
+            rep = model.clearances(hand.set_finger_q(hand.neutral(), f.index, ik.q), pose)
+            own = min(d for name, d in rep.link_object.items() if name.startswith(f"f{f.index}_"))
+            if own >= clearance and _holds_later(setup, f.index, uv[k], ik.q, pose, later, lift_height, clearance):
+                found.append((int(k), ik.q))
+        if not found:
+            raise GraspUnreachableError(
+                f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
+            )
+        options.append(found)
+    spec = stability or StabilitySpec()
+    qp = ContactForceQP(3, spec.mu, spec.facets)
+    frame = {}
+    for k in {k for opts in options for k, _ in opts}:
+        c = uv[k]
+        frame[k] = (
+            pose.act(surf.point(*c)),
+            -(pose.rotation @ surf.normal(*c)),
+            pose.rotation @ surf.derivatives(*c)[0],
+        )
+    # Combinations in order of their summed preference rank: the first that holds wins.
+    combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
+    reason = ""
+    for ranks in combos:
+        ks = [options[i][r][0] for i, r in enumerate(ranks)]
+        points = np.array([frame[k][0] for k in ks])
+        normals = np.array([frame[k][1] for k in ks])
+        tangents = np.array([frame[k][2] for k in ks])
+        weak = None
+        for subset in itertools.combinations(range(hand.num_fingers), 3):
+            idx = list(subset)
+            sol = qp.solve(points[idx], normals[idx], spec.weight(), center=pose.translation, tangents=tangents[idx])
+            if not sol.feasible:
+                weak = tuple(i + 1 for i in idx)
+                break
+        if weak is not None:
+            reason = f"fingers {weak} cannot hold the object"
+            continue
+        q = hand.neutral()
+        for f, r in zip(hand.fingers, ranks):
+            q = hand.set_finger_q(q, f.index, options[f.index - 1][r][1])
+        if model.clearances(q, pose).min_link_link <= 0.0:
+            reason = "the fingers collide"
+            continue
+        chosen_uv = np.array([uv[k] for k in ks])
+        break
+    else:
+        raise GraspUnreachableError(0, subsegment, f"no stable grasp among the candidate contacts ({reason})")
+    fitted = np.column_stack([chosen_uv, np.zeros(hand.num_fingers)])
+    return Grasp(points, fitted, q)  # points, q of the chosen combination

@@ -1,0 +1,38 @@
+site_name: fingerplan
+site_description: Stratified motion and manipulation planning for multi-fingered hands
+repo_url: https://example.invalid/fingerplan
+strict: true
+theme:
+  name: material
+nav:
+  - Home: index.md
+  - Installation: installation.md
+  - Tutorial (the egg rotation): tutorial.md
+  - Concepts: concepts.md
+  - Thesis examples:
+      - Example 3 and Algorithm 2: examples/example3.md
+      - Example 4 (oscillatory inputs): examples/example4.md
+      - Section 3.3 (hexapod): examples/hexapod.md
+      - Section 4.3 (egg rotation): examples/egg.md
+  - API reference:
+      - Core: api/core.md
+      - Systems: api/systems.md
+      - Model: api/model.md
+      - Manipulation: api/manipulation.md
+      - Visualisation and command line: api/viz.md
+      - Errors: api/errors.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            heading_level: 2
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
