@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -569,6 +570,7 @@ def _finish(
 ) -> ManipulationPlan:
     surf = setup.surface
     tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    t0 = time.perf_counter()
     traj = sample_phases(
         phases,
         task.rotation0,
@@ -577,13 +579,17 @@ def _finish(
         "S" + "".join(str(f.index) for f in setup.hand.fingers),
         settings.dt,
     )
+    t1 = time.perf_counter()
     joints = joint_trajectory(setup.hand, traj, q0)
+    t2 = time.perf_counter()
     report = verify_plan(
         setup.model, traj, joints, task.goal_rotation, task.goal_position, min_free_clearance=_clearance(settings)
     )
+    t3 = time.perf_counter()
     report.raise_if_failed()
     info = dict(extra or {})
     info["joint_names"] = [f.joint_names for f in setup.hand.fingers]
+    info["timing_s"] = {"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2}
     return ManipulationPlan(planner, task, settings, traj, joints, report, subsegments, surf, info)
 
 

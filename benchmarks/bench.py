@@ -1,0 +1,295 @@
+"""fingerplan benchmarks: how fast and how exact, with baselines run side by side.
+
+Cases (all through the public API, warmed up, repeated; median and percentiles):
+
+* ``egg/<planner>/<axis>/<angle>``: the egg rotation end to end, with the time split by
+  stage (planning, sampling, joint transform, verification);
+* ``transform/<method>``: the fitted-to-joint transform on the same fingertip targets (a
+  90 degree turn about z at 100 Hz): fingerplan's position-level Newton, differential IK
+  with pink (a QP per sample, as a Pinocchio user would write it) and open-loop
+  integration of (4.21) as the thesis does; with the largest contact drift of each;
+* ``floor/fk_jacobians``: bare Pinocchio FK plus the four fingertip Jacobians at the same
+  samples;
+* ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z) and
+  the sample rate, with the fitted slope and R^2;
+* ``core/...``: Lafferriere-Sussmann on Example 3, one hexapod subsegment, the P. Hall basis
+  and coordinates to degree 5, highly oscillatory inputs at j = 500.
+
+Run: python benchmarks/bench.py [--quick] [--out benchmarks/results.json]
+     python benchmarks/bench.py --compare A.json B.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import statistics
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan.core.coordinates import forward_hall_coordinates
+from fingerplan.core.hall import HallBasis
+from fingerplan.core.oscillatory import simulate_oscillatory_bracket
+from fingerplan.core.smooth import plan_smooth
+from fingerplan.core.stratified import plan_stratified
+from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.manipulation.trajectory import joint_trajectory
+from fingerplan.systems import hexapod, thesis_example3, thesis_example4
+
+
+def measure(fn: Callable[[], object], repeats: int, warmup: int = 1) -> dict[str, float]:
+    """Median and percentiles of wall time [s] over ``repeats`` runs after ``warmup``."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    q = np.percentile(times, [10, 50, 90])
+    return {"median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "repeats": repeats}
+
+
+def drift(setup: ManipulationSetup, q: np.ndarray, targets: np.ndarray) -> float:
+    """Largest distance between the fingertips of ``q`` and their targets [m]."""
+    return float(
+        max(np.max(np.linalg.norm(setup.hand.fingertip_positions(qn) - tn, axis=1)) for qn, tn in zip(q, targets))
+    )
+
+
+def transform_pink(setup: ManipulationSetup, q0: np.ndarray, t: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Differential IK with pink: one QP per sample toward the next targets."""
+    from pink import Configuration, solve_ik
+    from pink.tasks import FrameTask
+
+    hand = setup.hand
+    conf = Configuration(hand.model, hand.model.createData(), q0.copy())
+    tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0) for f in hand.fingers]
+    out = [q0.copy()]
+    for n in range(1, len(t)):
+        for task, tgt in zip(tasks, targets[n]):
+            task.set_target(pin.SE3(np.eye(3), tgt))
+        dt = float(t[n] - t[n - 1])
+        v = solve_ik(conf, tasks, dt, solver="osqp")
+        conf.integrate_inplace(v, dt)
+        out.append(conf.q.copy())
+    return np.array(out)
+
+
+def transform_open_loop(setup: ManipulationSetup, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Open-loop Euler integration of (4.21): q += J^-1 (p_{n+1} - p_n), no correction."""
+    hand = setup.hand
+    q = q0.copy()
+    out = [q.copy()]
+    for n in range(1, len(targets)):
+        for f in hand.fingers:
+            idx = list(f.q_indices)
+            jac = hand.fingertip_jacobian(q, f.index)
+            q[idx] += np.linalg.solve(jac, targets[n, f.index - 1] - targets[n - 1, f.index - 1])
+        out.append(q.copy())
+    return np.array(out)
+
+
+def floor(setup: ManipulationSetup, q: np.ndarray) -> None:
+    """Pinocchio FK and the four fingertip Jacobians at every sample."""
+    model = setup.hand.model
+    data = model.createData()
+    fids = [model.getFrameId(f.tip_frame) for f in setup.hand.fingers]
+    for qn in q:
+        pin.computeJointJacobians(model, data, qn)
+        pin.updateFramePlacements(model, data)
+        for fid in fids:
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+
+def linear_fit(x: list[float], y: list[float]) -> dict[str, float]:
+    slope, icpt = np.polyfit(x, y, 1)
+    pred = np.polyval([slope, icpt], x)
+    ss = float(np.sum((np.asarray(y) - np.mean(y)) ** 2))
+    r2 = 1.0 - float(np.sum((np.asarray(y) - pred) ** 2)) / ss if ss > 0 else 1.0
+    return {"slope": float(slope), "intercept": float(icpt), "r2": r2}
+
+
+def run(quick: bool) -> dict[str, object]:
+    warnings.simplefilter("ignore")
+    setup = ManipulationSetup()
+    rep = 1 if quick else 3
+    results: dict[str, object] = {
+        "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "pinocchio": pin.__version__},
+        "quick": quick,
+        "cases": {},
+    }
+    cases: dict[str, object] = results["cases"]  # type: ignore[assignment]
+
+    # -- end to end -------------------------------------------------------------------------
+    jobs = (
+        [("decomposed", (1, 1, 1), 30)]
+        if quick
+        else [
+            (name, axis, angle)
+            for name in sorted(PLANNERS)
+            for axis, angle in [((1, 1, 1), 30), ((0, 0, 1), 90), ((0, 0, 1), 360)]
+        ]
+    )
+    for name, axis, angle in jobs:
+        settings = PlannerSettings(dt=0.01, max_step=math.radians(2.0 if axis == (1, 1, 1) else 10.0))
+        task = rotation_task(axis, math.radians(angle))
+        stages: list[dict[str, float]] = []
+
+        def one(name=name, task=task, settings=settings, stages=stages) -> None:
+            t0 = time.perf_counter()
+            plan = PLANNERS[name](task, setup, settings)
+            total = time.perf_counter() - t0
+            tm = plan.extra["timing_s"]
+            stages.append({"total": total, "planning": total - sum(tm.values()), **tm, "samples": len(plan.trajectory)})
+
+        stat = measure(one, rep, warmup=0)
+        split = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
+        cases[f"egg/{name}/{','.join(map(str, axis))}/{angle}"] = stat | {"stages_s": split}
+        print(f"egg {name:10s} {angle:4d} deg about {axis}: {stat['median_s']:.2f} s  {split}", flush=True)
+
+    # -- transform against baselines, and the floor -------------------------------------
+    plan = PLANNERS["decomposed"](
+        rotation_task((0, 0, 1), math.radians(30 if quick else 90)),
+        setup,
+        PlannerSettings(dt=0.01, max_step=math.radians(10.0)),
+    )
+    traj = plan.trajectory
+    targets = traj.tips_palm()
+    q0 = plan.joints.q[0]
+    out: dict[str, np.ndarray] = {}
+
+    def ours() -> None:
+        out["fingerplan"] = joint_trajectory(setup.hand, traj, q0).q
+
+    def pink_() -> None:
+        out["pink"] = transform_pink(setup, q0, traj.t, targets)
+
+    def open_loop() -> None:
+        out["open_loop"] = transform_open_loop(setup, q0, targets)
+
+    for label, fn in (("fingerplan", ours), ("pink", pink_), ("open_loop", open_loop)):
+        stat = measure(fn, rep)
+        d = drift(setup, out[label], targets)
+        cases[f"transform/{label}"] = stat | {"max_drift_m": d, "samples": len(traj)}
+        print(
+            f"transform {label:10s}: {stat['median_s']:.3f} s for {len(traj)} samples, max drift {d:.2e} m", flush=True
+        )
+    stat = measure(lambda: floor(setup, out["fingerplan"]), rep * 3)
+    cases["floor/fk_jacobians"] = stat | {"samples": len(traj)}
+    print(f"floor (FK + 4 Jacobians): {stat['median_s']:.4f} s", flush=True)
+
+    # -- scaling ---------------------------------------------------------------------------
+    angles = [30, 90, 180] if quick else [30, 90, 180, 360, 720]
+    t_angle = []
+    for a in angles:
+        s = measure(
+            lambda a=a: PLANNERS["decomposed"](
+                rotation_task((0, 0, 1), math.radians(a)), setup, PlannerSettings(max_step=math.radians(10.0))
+            ),
+            1,
+            0,
+        )
+        t_angle.append(s["median_s"])
+    cases["scaling/angle"] = {"angles_deg": angles, "median_s": t_angle} | linear_fit(angles, t_angle)
+    rates = [10, 25, 50] if quick else [10, 25, 50, 100]
+    t_rate = []
+    for r in rates:
+        s = measure(
+            lambda r=r: PLANNERS["decomposed"](
+                rotation_task((0, 0, 1), math.radians(90)),
+                setup,
+                PlannerSettings(dt=1.0 / r, max_step=math.radians(10.0)),
+            ),
+            1,
+            0,
+        )
+        t_rate.append(s["median_s"])
+    cases["scaling/rate"] = {"rates_hz": rates, "median_s": t_rate} | linear_fit(rates, t_rate)
+    print(
+        f"scaling: angle R^2 {cases['scaling/angle']['r2']:.4f}, rate R^2 {cases['scaling/rate']['r2']:.4f}", flush=True
+    )
+
+    # -- core ------------------------------------------------------------------------------
+    ex3 = thesis_example3()
+    cases["core/example3"] = measure(lambda: plan_smooth(ex3, [0, 0, 0], [0.5, 1, 2], 2.0), 5 if quick else 20)
+    hx = hexapod()
+    pts = np.zeros((2, 7))
+    pts[1, :2] = (4, 4)
+    cases["core/hexapod_subsegment"] = measure(
+        lambda: plan_stratified(hx, pts, [0, 2], adaptive=False), 5 if quick else 20
+    )
+    cases["core/hall_basis_2_5"] = measure(lambda: HallBasis(2, 5), 5 if quick else 20)
+    basis = HallBasis(2, 5)
+    v = np.zeros(len(basis))
+    v[:2] = (0.3, -0.2)
+    cases["core/coordinates_degree_5"] = measure(
+        lambda: forward_hall_coordinates(basis, v, 1.0, "exact"), 3 if quick else 10
+    )
+    f1, f2 = thesis_example4().fields
+    cases["core/hos_j500"] = measure(
+        lambda: simulate_oscillatory_bracket(f1, f2, [0, 0, 0], 1.0, 500.0), 1 if quick else 3
+    )
+    for key in [k for k in cases if k.startswith("core/")]:
+        print(f"{key}: {cases[key]['median_s'] * 1e3:.2f} ms", flush=True)
+
+    # -- targets ---------------------------------------------------------------------------
+    ours_t = cases["transform/fingerplan"]["median_s"]
+    targets_ = {
+        "transform >= 10x faster than pink": cases["transform/pink"]["median_s"] / ours_t >= 10.0,
+        "drift >= 1e4x smaller than both baselines": all(
+            cases[f"transform/{b}"]["max_drift_m"] >= 1e4 * max(cases["transform/fingerplan"]["max_drift_m"], 1e-300)
+            for b in ("pink", "open_loop")
+        ),
+        "transform within 3x of the FK+Jacobian floor": ours_t <= 3.0 * cases["floor/fk_jacobians"]["median_s"],
+        "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,
+        "time linear in rate (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
+    }
+    results["targets"] = targets_
+    for k, ok in targets_.items():
+        print(f"target: {k}: {'pass' if ok else 'short'}")
+    ratio = {
+        "pink_over_fingerplan": cases["transform/pink"]["median_s"] / ours_t,
+        "fingerplan_over_floor": ours_t / cases["floor/fk_jacobians"]["median_s"],
+    }
+    results["ratios"] = ratio
+    print(f"ratios: {ratio}")
+    return results
+
+
+def compare(a: Path, b: Path) -> None:
+    """Print the median ratio B/A of every case the two files share."""
+    ca = json.loads(a.read_text())["cases"]
+    cb = json.loads(b.read_text())["cases"]
+    for key in sorted(set(ca) & set(cb)):
+        ma, mb = ca[key].get("median_s"), cb[key].get("median_s")
+        if isinstance(ma, (int, float)) and isinstance(mb, (int, float)) and ma > 0:
+            print(f"{key:40s} {ma:10.4f} s -> {mb:10.4f} s  ({mb / ma:5.2f}x)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="fingerplan benchmarks")
+    parser.add_argument("--quick", action="store_true", help="a small subset (a minute or so)")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
+    parser.add_argument("--compare", nargs=2, type=Path, metavar=("A", "B"))
+    args = parser.parse_args()
+    if args.compare:
+        compare(*args.compare)
+        return
+    results = run(args.quick)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
