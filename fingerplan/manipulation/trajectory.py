@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError, UnreachableError
@@ -205,47 +206,123 @@ def joint_trajectory(
             ``max_joint_step``; it names the finger, the subsegment and the time.
     """
     targets = traj.tips_palm()
-    q = hand.check_q(q0).copy()
-    out = np.empty((len(traj), hand.nq))
-    worst, smin_all = 0.0, np.inf
-    for n in range(len(traj)):
-        sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
-        for f in hand.fingers:
-            idx = list(f.q_indices)
-            qi_prev = q[idx]
-            try:
-                ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=qi_prev, check_limits=False)
-                if ik.sigma_min < singular_threshold:
-                    raise SingularConfigurationError(f.index, ik.q.tolist(), ik.sigma_min, singular_threshold)
-                q[idx] = ik.q
-                hand.check_limits(q, f.index)
-            except (UnreachableError, SingularConfigurationError, JointLimitError) as exc:
-                raise TransformError(f.index, sub, float(traj.t[n]), str(exc)) from exc
-            jump = float(np.max(np.abs(ik.q - qi_prev))) if n > 0 else 0.0
+    q_start = hand.check_q(q0).copy()
+    n_samples = len(traj)
+    out = np.repeat(q_start[None, :], n_samples, axis=0)
+    # Fast path: the closed form of the thesis finger for all samples at once, checked
+    # below with Pinocchio's forward kinematics at every sample.
+    fast = True
+    for f in hand.fingers:
+        path = hand.analytic_ik_path(f.index, targets[:, f.index - 1], q_start[list(f.q_indices)])
+        if path is None:
+            fast = False
+            break
+        out[:, list(f.q_indices)] = path
+    if fast:
+        tips, jac = _tips_and_jacobians(hand, out)
+        residual = np.linalg.norm(tips - targets, axis=2)
+        fast = bool(np.max(residual) <= 1e-11)
+    if not fast:
+        out = _newton_path(hand, traj, targets, q_start, max_joint_step)
+        tips, jac = _tips_and_jacobians(hand, out)
+        residual = np.linalg.norm(tips - targets, axis=2)
+    sigma = np.linalg.svd(jac, compute_uv=False)[..., -1]  # (N, F)
+    # Find the first sample that breaks a rule (vectorised); _check_sample names it.
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
+    bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
+    for n in np.flatnonzero(bad)[:1]:
+        _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
+    rate = _rate_error(traj, out, targets, jac, hand)
+    return JointTrajectory(traj.t.copy(), out, float(np.max(residual)), rate, float(np.min(sigma)))
+
+
+def _tips_and_jacobians(hand: Hand, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Fingertips ``(N, F, 3)`` and 3x3 fingertip Jacobians ``(N, F, 3, 3)`` at every configuration."""
+    model, data = hand.model, hand.data
+    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
+    cols = [
+        slice(f.q_indices[0], f.q_indices[0] + 3)
+        if list(f.q_indices) == list(range(f.q_indices[0], f.q_indices[0] + 3))
+        else list(f.q_indices)
+        for f in hand.fingers
+    ]
+    tips = np.empty((q.shape[0], len(fids), 3))
+    jac = np.empty((q.shape[0], len(fids), 3, 3))
+    frame = pin.LOCAL_WORLD_ALIGNED
+    for n, qn in enumerate(q):
+        pin.computeJointJacobians(model, data, qn)
+        pin.updateFramePlacements(model, data)
+        for k, fid in enumerate(fids):
+            tips[n, k] = data.oMf[fid].translation
+            jac[n, k] = pin.getFrameJacobian(model, data, fid, frame)[:3, cols[k]]
+    return tips, jac
+
+
+def _where(traj: FittedTrajectory, n: int) -> tuple[int, float]:
+    return (traj.phases[traj.phase[n]].subsegment if traj.phases else 0), float(traj.t[n])
+
+
+def _check_sample(
+    hand: Hand,
+    traj: FittedTrajectory,
+    q: FloatArray,
+    n: int,
+    sigma: FloatArray,
+    singular_threshold: float,
+    max_joint_step: float,
+) -> None:
+    sub, t = _where(traj, n)
+    for k, f in enumerate(hand.fingers):
+        idx = list(f.q_indices)
+        if sigma[k] < singular_threshold:
+            exc = SingularConfigurationError(f.index, q[n, idx].tolist(), float(sigma[k]), singular_threshold)
+            raise TransformError(f.index, sub, t, str(exc))
+        try:
+            hand.check_limits(q[n], f.index)
+        except JointLimitError as exc:
+            raise TransformError(f.index, sub, t, str(exc)) from exc
+        if n > 0:
+            jump = float(np.max(np.abs(q[n, idx] - q[n - 1, idx])))
             if jump > max_joint_step:
                 raise TransformError(
-                    f.index,
-                    sub,
-                    float(traj.t[n]),
-                    f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch",
+                    f.index, sub, t, f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch"
                 )
-            worst = max(worst, ik.residual)
-            smin_all = min(smin_all, ik.sigma_min)
-        out[n] = q
-    return JointTrajectory(traj.t.copy(), out, worst, _rate_error(hand, traj, out, targets), float(smin_all))
 
 
-def _rate_error(hand: Hand, traj: FittedTrajectory, q: FloatArray, targets: FloatArray) -> float:
-    """Largest gap between finite-difference joint rates and J^-1 p_dot, inside phases."""
-    worst = 0.0
-    for n in range(1, len(traj) - 1):
-        if traj.phase[n - 1] != traj.phase[n] or traj.phase[n + 1] != traj.phase[n]:
-            continue
-        h = traj.t[n + 1] - traj.t[n - 1]
+def _newton_path(
+    hand: Hand, traj: FittedTrajectory, targets: FloatArray, q_start: FloatArray, max_joint_step: float
+) -> FloatArray:
+    """Newton on Pinocchio FK at every sample, warm-started from the previous one (any hand)."""
+    q = q_start.copy()
+    out = np.empty((len(traj), hand.nq))
+    for n in range(len(traj)):
         for f in hand.fingers:
             idx = list(f.q_indices)
-            p_dot = (targets[n + 1, f.index - 1] - targets[n - 1, f.index - 1]) / h
-            q_dot = (q[n + 1, idx] - q[n - 1, idx]) / h
-            jac = hand.fingertip_jacobian(q[n], f.index)
-            worst = max(worst, float(np.max(np.abs(q_dot - np.linalg.solve(jac, p_dot)))))
+            try:
+                ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=q[idx], check_limits=False)
+            except (UnreachableError, SingularConfigurationError) as exc:
+                sub, t = _where(traj, n)
+                raise TransformError(f.index, sub, t, str(exc)) from exc
+            q[idx] = ik.q
+        out[n] = q
+    return out
+
+
+def _rate_error(traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: FloatArray, hand: Hand) -> float:
+    """Largest gap between central-difference joint rates and J^-1 p_dot, inside phases."""
+    n = len(traj)
+    if n < 3:
+        return 0.0
+    inner = np.flatnonzero((traj.phase[:-2] == traj.phase[1:-1]) & (traj.phase[2:] == traj.phase[1:-1])) + 1
+    if inner.size == 0:
+        return 0.0
+    h = (traj.t[inner + 1] - traj.t[inner - 1])[:, None, None]
+    p_dot = (targets[inner + 1] - targets[inner - 1]) / h  # (M, F, 3)
+    worst = 0.0
+    for k, f in enumerate(hand.fingers):
+        idx = list(f.q_indices)
+        q_dot = (q[inner + 1][:, idx] - q[inner - 1][:, idx]) / h[:, :, 0]
+        formula = np.linalg.solve(jac[inner, k], p_dot[:, k, :, None])[..., 0]
+        worst = max(worst, float(np.max(np.abs(q_dot - formula))))
     return worst

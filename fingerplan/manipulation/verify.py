@@ -230,15 +230,15 @@ def verify_plan(
             min_sigma = min(min_sigma, hand.sigma_min(q[n], finger))
         min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
-            rep = model.clearances(q[n], pose)
-            min_lo = min(min_lo, rep.min_link_object)
-            min_ll = min(min_ll, rep.min_link_link)
-            if rep.min_link_object <= link_margin:
-                link = min(rep.link_object, key=rep.link_object.__getitem__)
-                fail("links", f"link {link} hits the object ({rep.min_link_object:.4f} m) {where(n)}")
-            if rep.min_link_link <= link_margin:
-                pair = min(rep.link_link, key=rep.link_link.__getitem__)
-                fail("linklink", f"links {pair[0]} and {pair[1]} collide ({rep.min_link_link:.4f} m) {where(n)}")
+            link_obj, link_link = model.link_distances(q[n], pose)
+            link = min(link_obj, key=link_obj.__getitem__)
+            pair = min(link_link, key=link_link.__getitem__)
+            min_lo = min(min_lo, link_obj[link])
+            min_ll = min(min_ll, link_link[pair])
+            if link_obj[link] <= link_margin:
+                fail("links", f"link {link} hits the object ({link_obj[link]:.4f} m) {where(n)}")
+            if link_link[pair] <= link_margin:
+                fail("linklink", f"links {pair[0]} and {pair[1]} collide ({link_link[pair]:.4f} m) {where(n)}")
     if gap > tol:
         fail("gap", f"a glued fingertip is {gap:.2e} m off the surface")
     if min_tip < -tol:
@@ -307,7 +307,9 @@ def _phase_stability(
                 u, v, _ = obj.point_to_fitted(p, pose)
                 normals.append(-(pose.rotation @ surf.normal(u, v)))
                 tangents.append(pose.rotation @ surf.derivatives(u, v)[0])
-            qp = qps.setdefault(len(fingers), ContactForceQP(len(fingers), spec.mu, spec.facets))
+            if len(fingers) not in qps:
+                qps[len(fingers)] = ContactForceQP(len(fingers), spec.mu, spec.facets)
+            qp = qps[len(fingers)]
             sol = qp.solve(tips, normals, spec.weight(), center=traj.position[n], tangents=tangents)
             holds = holds and sol.feasible
             if sol.feasible:

@@ -199,8 +199,8 @@ class ContactModel:
         """The stratum at ``(q, pose)``, e.g. ``S1234`` (all touch) or ``S234``."""
         return stratum_name(self.touching(q, pose))
 
-    def clearances(self, q: Any, pose: pin.SE3) -> ClearanceReport:
-        """Fingertip, link-object and link-link distances at ``(q, pose)``."""
+    def link_distances(self, q: Any, pose: pin.SE3) -> tuple[dict[str, float], dict[tuple[str, str], float]]:
+        """Signed link-object and link-link distances [m] from coal at ``(q, pose)``, by geometry name."""
         qv = self.hand.check_q(q)
         self.geom_model.geometryObjects[self._obj_id].placement = pose
         pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
@@ -213,7 +213,12 @@ class ContactModel:
                 link_obj[names[a]] = d
             else:
                 link_link[(names[a], names[b])] = d
-        tips = self.hand.fingertip_positions(qv)
+        return link_obj, link_link
+
+    def clearances(self, q: Any, pose: pin.SE3) -> ClearanceReport:
+        """Fingertip, link-object and link-link distances at ``(q, pose)``."""
+        link_obj, link_link = self.link_distances(q, pose)
+        tips = self.hand.fingertip_positions(q)
         exact = np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
         coal_d = np.array([self.obj.coal_distance(p, pose)[0] for p in tips])
         touching = [i + 1 for i in np.flatnonzero(np.abs(exact) <= self.contact_tolerance)]

@@ -288,6 +288,39 @@ class Hand:
                 return cand
         return candidates[0]
 
+    def analytic_ik_path(self, i: int, targets: Any, q_start: Any, branch: Branch = "down") -> FloatArray | None:
+        """Closed-form IK of the thesis finger along a sequence of targets, continuous from ``q_start``.
+
+        The formula of :meth:`analytic_seed`, vectorised over the targets; of the two yaw
+        representations the one nearest ``q_start`` is kept, and the angles are unwrapped
+        along the sequence. Returns None if a target is out of reach. The caller must
+        check the answer with the forward kinematics (the formula assumes the thesis
+        finger's geometry).
+        """
+        f = self.finger(i)
+        pts = np.asarray(targets, dtype=float)
+        rot, trans = f.base.rotation, f.base.translation
+        local = (pts - trans) @ rot  # base frame
+        rho = np.hypot(local[:, 0], local[:, 1])
+        h = local[:, 2]
+        c3 = (rho * rho + h * h - 2.0) / 2.0
+        if np.any(np.abs(c3) > 1.0):
+            return None
+        q3 = np.arccos(c3) * (1.0 if branch == "down" else -1.0)
+        ref = as_vector("q_start", q_start, 3)
+        best = None
+        for s in (1.0, -1.0):
+            q = np.column_stack([np.arctan2(s * local[:, 1], s * local[:, 0]), np.arctan2(s * rho, h) + q3 / 2.0, q3])
+            for k in (0, 1):
+                shift = ref[k] - q[0, k]
+                q[:, k] += 2.0 * np.pi * np.round(shift / (2.0 * np.pi))
+                q[:, k] = np.unwrap(q[:, k])
+            gap = float(np.max(np.abs(q[0] - ref)))
+            if best is None or gap < best[0]:
+                best = (gap, q)
+        assert best is not None
+        return best[1]
+
     def inverse_kinematics(
         self,
         i: int,
