@@ -29,7 +29,7 @@ from fingerplan.manipulation.planners import (
     plan_semi_stratified,
     strata_order_cost,
 )
-from fingerplan.manipulation.tasks import path_task, pose_task, rotation_task
+from fingerplan.manipulation.tasks import path_task, pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.trajectory import Phase, joint_trajectory, sample_phases
 from fingerplan.manipulation.verify import verify_plan
 
@@ -385,3 +385,17 @@ def test_selected_contacts_go_past_the_thesis_rule(setup):
     plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(48.0)), setup, settings)
     assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
     assert all(s.holds for s in plan.report.stability)
+
+
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+def test_regrasp_with_the_object_held_still(setup, fn):
+    start = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)[:, :2]
+    goal = start + np.array([[0.06, 0.05], [-0.05, -0.04], [0.04, -0.05], [-0.06, 0.05]])
+    plan = fn(regrasp_task(goal), setup, FAST)
+    assert plan.report.ok and plan.subsegments == 1
+    np.testing.assert_allclose(plan.trajectory.rotation, np.broadcast_to(np.eye(3), plan.trajectory.rotation.shape))
+    for finger in range(1, 5):
+        np.testing.assert_allclose(plan.fitted_coordinates(finger)[-1, :2], goal[finger - 1], atol=1e-9)
+    assert plan.phase_counts()["lift"] == 4
+    with pytest.raises(DomainError, match="needs final contacts"):
+        regrasp_task(None)

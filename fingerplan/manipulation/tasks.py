@@ -7,7 +7,8 @@ An :class:`ObjectTask` is a desired object path :math:`s \mapsto (R(s), p(s))`,
   the position held;
 * :func:`pose_task`: reach a target pose (rotation along the geodesic, position along the
   straight line);
-* :func:`path_task`: any prescribed path (two callables), checked for continuity.
+* :func:`path_task`: any prescribed path (two callables), checked for continuity;
+* :func:`regrasp_task`: hold the object still and move the contacts (finger gaiting).
 
 The planners cut the path into subsegments of at most ``max_step`` of rotation and
 ``max_translation`` of translation; between the subsegment ends, only the decomposed
@@ -27,7 +28,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive_int, as_vector
 from fingerplan.errors import DomainError
 
-__all__ = ["ObjectTask", "path_task", "pose_task", "rotation_task"]
+__all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_task"]
 
 Path = Callable[[float], Any]
 
@@ -232,3 +233,18 @@ def path_task(
         _check_contacts(final_contacts),
         description="prescribed path",
     )
+
+
+def regrasp_task(final_contacts: Any, rotation: Any | None = None, position: Any | None = None) -> ObjectTask:
+    """Hold the object still at a pose and move the fingers to ``final_contacts`` (finger gaiting).
+
+    Raises:
+        DomainError: no final contacts, contacts off the surface, or a matrix that is no
+            rotation.
+    """
+    contacts = _check_contacts(final_contacts)
+    if contacts is None:
+        raise DomainError("a regrasp needs final contacts", final_contacts)
+    r = np.eye(3) if rotation is None else _check_rotation("rotation", rotation)
+    p = np.zeros(3) if position is None else as_vector("position", position, 3)
+    return ObjectTask(lambda s: r.copy(), lambda s: p.copy(), 0.0, 0.0, contacts, description="regrasp")
