@@ -175,6 +175,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     rep = verify_plan(setup.model, loaded.trajectory, loaded.joints, loaded.goal_rotation, loaded.goal_position)
     if args.json:
         d = dataclasses.asdict(rep)
+        d.pop("series", None)
         d["ok"] = rep.ok
         print(json.dumps(d, default=str, indent=2))
     else:

@@ -59,7 +59,15 @@ def write_plan_outputs(
     plan: ManipulationPlan, setup: ManipulationSetup, name: str, folder: Path, html: bool
 ) -> list[Path]:
     """Figures, playback and JSON of one plan into ``folder``."""
-    from fingerplan.plots import new_figure, plot_angles_and_contact, plot_contact_evolution, plot_joints, save_figure
+    from fingerplan.plots import (
+        new_figure,
+        plot_angles_and_contact,
+        plot_clearances_and_stability,
+        plot_contact_evolution,
+        plot_joints,
+        save_figure,
+        shade_phases,
+    )
 
     traj = plan.trajectory
     subs = np.array([traj.phases[k].subsegment for k in traj.phase])
@@ -71,12 +79,21 @@ def write_plan_outputs(
         fig, setup.obj.tessellation.vertices, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7 ({plan.planner})"
     )
     written.append(save_figure(fig, folder / f"figure_4_7_{name}.png"))
+    kinds = [p.kind for p in traj.phases]
     fig, ax = new_figure(8, 4.5)
+    shade_phases(ax, traj.t, traj.phase, kinds)
     plot_angles_and_contact(ax, traj.t, traj.rotation, plan.fitted_coordinates(1), plan.planner)
     written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name, 'figure_4_10')}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
+    shade_phases(ax, traj.t, traj.phase, kinds)
     plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.setup_joint_names[0], f"Figure 4.11: finger 1 ({name})")
     written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
+    rep = plan.report
+    mids = [float(np.mean(traj.t[traj.phase == s.phase])) for s in rep.stability]
+    fig, ax = new_figure(8, 4.5)
+    shade_phases(ax, traj.t, traj.phase, kinds)
+    plot_clearances_and_stability(ax, rep.series, rep.stability, mids, f"clearances and stability ({name})")
+    written.append(save_figure(fig, folder / f"clearances_{name}.png"))
     written.append(plan.export(folder / f"plan_{name}.json"))
     if html:
         from fingerplan.viz.playback import save_html

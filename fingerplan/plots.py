@@ -26,10 +26,12 @@ __all__ = [
     "new_figure",
     "object_angles",
     "plot_angles_and_contact",
+    "plot_clearances_and_stability",
     "plot_contact_evolution",
     "plot_joints",
     "plot_planar_run",
     "save_figure",
+    "shade_phases",
 ]
 
 
@@ -113,6 +115,29 @@ def _time_axes(ax: Axes, title: str) -> None:
     ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
+
+
+def shade_phases(ax: Axes, t: Any, phase: Any, kinds: Any) -> None:
+    """Shade the finger phases (grey) behind a time plot; object phases stay white."""
+    t = np.asarray(t, dtype=float)
+    ph = np.asarray(phase)
+    start = 0
+    for n in range(1, len(t) + 1):
+        if n == len(t) or ph[n] != ph[start]:
+            if kinds[int(ph[start])] != "object":
+                ax.axvspan(t[start], t[min(n, len(t) - 1)], color="0.9", lw=0, zorder=0)
+            start = n
+
+
+def plot_clearances_and_stability(ax: Axes, series: Any, stability: Any, t_phase_mid: Any, title: str = "") -> None:
+    """Clearances (free fingertip, links) and each phase's force-closure margin against time."""
+    t = np.asarray(series["t"], dtype=float)
+    d = np.asarray(series["fingertip_distance"], dtype=float)
+    ax.plot(t, np.max(d, axis=1), label="free fingertip height [m]")
+    ok = ~np.isnan(series["min_link_object"])
+    ax.plot(t[ok], np.asarray(series["min_link_object"])[ok], label="min link-object distance [m]")
+    ax.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=3, label="force-closure margin (per phase)")
+    _time_axes(ax, title)
 
 
 def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:

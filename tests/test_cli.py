@@ -58,6 +58,7 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["plans"]["semi"]["verified"] is True
     assert sorted(p.name for p in out.iterdir()) == [
+        "clearances_semi.png",
         "figure_4_10_semi.png",
         "figure_4_11_semi.png",
         "figure_4_7_semi.png",

@@ -103,6 +103,7 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     """Everything in a plan as plain JSON-ready data."""
     traj = plan.trajectory
     rep = dataclasses.asdict(plan.report)
+    rep.pop("series", None)  # per-sample measurements: 'fingerplan verify' recomputes them
     rep["failures"] = list(rep["failures"])
     return {
         "planner": plan.planner,

@@ -80,6 +80,8 @@ class VerificationReport:
         strata: Count of samples per measured stratum.
         stability: Per phase, how the contacts hold the object (empty if not checked).
         failures: One message per failed check (empty: the plan passes).
+        series: Per-sample measurements for plots: ``t``, ``fingertip_distance``
+            ``(N, F)``, ``min_link_object`` and ``min_link_link`` (NaN where not checked).
     """
 
     samples: int
@@ -98,6 +100,7 @@ class VerificationReport:
     strata: dict[str, int] = field(default_factory=dict)
     stability: tuple[PhaseStability, ...] = ()
     failures: tuple[str, ...] = ()
+    series: dict[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def min_stability_margin(self) -> float:
@@ -198,6 +201,9 @@ def verify_plan(
         sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
         return f"at t = {traj.t[n]:.4f} s (subsegment {sub})"
 
+    tip_series = np.empty((len(traj), nf))
+    lo_series = np.full(len(traj), np.nan)
+    ll_series = np.full(len(traj), np.nan)
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
         tips = hand.fingertip_positions(q[n])
@@ -209,6 +215,7 @@ def verify_plan(
             mismatches += 1
             fail("stratum", f"measured stratum {measured} but the plan says {label} {where(n)}")
         min_tip = min(min_tip, float(dist.min()))
+        tip_series[n] = dist
         for i in range(nf):
             finger = i + 1
             glued = str(finger) in label[1:]
@@ -233,6 +240,7 @@ def verify_plan(
             link_obj, link_link = model.link_distances(q[n], pose)
             link = min(link_obj, key=link_obj.__getitem__)
             pair = min(link_link, key=link_link.__getitem__)
+            lo_series[n], ll_series[n] = link_obj[link], link_link[pair]
             min_lo = min(min_lo, link_obj[link])
             min_ll = min(min_ll, link_link[pair])
             if link_obj[link] <= link_margin:
@@ -280,6 +288,12 @@ def verify_plan(
         strata,
         tuple(phases),
         tuple(failures),
+        {
+            "t": traj.t.copy(),
+            "fingertip_distance": tip_series,
+            "min_link_object": lo_series,
+            "min_link_link": ll_series,
+        },
     )
 
 
