@@ -210,16 +210,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands = {"demo": _cmd_demo, "plan": _cmd_plan, "verify": _cmd_verify, "view": _cmd_view}
     try:
         return commands[args.command](args)
-    except InvalidInputError as exc:
-        print(f"fingerplan: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
     except PlanningError as exc:
         print(f"fingerplan: no verified plan: {exc}", file=sys.stderr)
         return EXIT_PLANNING
-    except FingerplanError as exc:
-        print(f"fingerplan: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except OSError as exc:
+    except (FingerplanError, OSError) as exc:  # bad input (InvalidInputError) and unusable files
         print(f"fingerplan: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
 

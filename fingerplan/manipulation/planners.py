@@ -275,11 +275,6 @@ def _about_axis(k: int, angle: float, r0: FloatArray) -> Path:
     return lambda s: _axis_rotation(k, s * angle) @ r0
 
 
-def _geodesic(r0: FloatArray, rel: FloatArray) -> Path:
-    """The desired rotation: about the fixed axis of ``rel`` by ``s * |rel|``."""
-    return lambda s: np.asarray(pin.exp3(s * rel) @ r0, dtype=float)
-
-
 def _axis_rotation(k: int, angle: float) -> FloatArray:
     e = np.zeros(3)
     e[k] = angle

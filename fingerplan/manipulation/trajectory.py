@@ -28,7 +28,13 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError, UnreachableError
+from fingerplan.errors import (
+    InvalidInputError,
+    JointLimitError,
+    SingularConfigurationError,
+    TransformError,
+    UnreachableError,
+)
 from fingerplan.model.hand import Hand
 
 __all__ = [
@@ -143,11 +149,13 @@ def sample_phases(
         for j in range(1, n + 1):
             s = j / n
             if ph.kind == "object":
-                assert ph.rotation is not None and ph.position is not None
+                if ph.rotation is None or ph.position is None:
+                    raise InvalidInputError(f"object phase {k} needs a rotation and a position path", ph)
                 r, p = ph.rotation(s), ph.position(s)
                 label = ph.stratum
             else:
-                assert ph.path is not None and ph.finger is not None
+                if ph.path is None or ph.finger is None:
+                    raise InvalidInputError(f"finger phase {k} ({ph.kind}) needs a finger and a path", ph)
                 tips = tips.copy()
                 tips[ph.finger - 1] = ph.path(s)
                 label = bottom if (j == n and ph.touching_end) else ph.stratum

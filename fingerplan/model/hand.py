@@ -308,7 +308,7 @@ class Hand:
             return None
         q3 = np.arccos(c3) * (1.0 if branch == "down" else -1.0)
         ref = as_vector("q_start", q_start, 3)
-        best = None
+        best: tuple[float, FloatArray] = (np.inf, np.empty((0, 3)))
         for s in (1.0, -1.0):
             q = np.column_stack([np.arctan2(s * local[:, 1], s * local[:, 0]), np.arctan2(s * rho, h) + q3 / 2.0, q3])
             for k in (0, 1):
@@ -316,9 +316,8 @@ class Hand:
                 q[:, k] += 2.0 * np.pi * np.round(shift / (2.0 * np.pi))
                 q[:, k] = np.unwrap(q[:, k])
             gap = float(np.max(np.abs(q[0] - ref)))
-            if best is None or gap < best[0]:
+            if gap < best[0]:
                 best = (gap, q)
-        assert best is not None
         return best[1]
 
     def inverse_kinematics(
