@@ -1,0 +1,209 @@
+r"""Decomposed trajectories with highly oscillatory inputs (thesis Chapter 6, Algorithm 13).
+
+The BSS flows of a stratified plan are regrouped by stratum: first every flow of one
+stratum's distribution, then the next stratum's, and so on. Between groups the system
+passes basis points :math:`b_0, \dots, b_l` (Theorem 8); inside a group it may follow
+any path in that distribution's integral manifold, e.g. a straight line, which the highly
+oscillatory inputs of Section 2.1.3 (Theorem 9) track with the group's own fields and
+their bracket only (no coupled brackets between strata).
+
+* :func:`involutive_generators`: the P. Hall generators of one distribution's
+  involutive closure at a point (Definition 34's ``pgen``);
+* :func:`dlarc`: the decoupled LARC of Proposition 12 (the closures of the chosen
+  distributions, each built from its own fields, span the bottom stratum);
+* :func:`decompose`: regroup a flow sequence by stratum (only across flows whose fields
+  commute, so the end point is unchanged) and return the basis points;
+* :func:`track_line_with_hos`: inputs :math:`u = a + \sqrt{2|a_3| j}\,(\cos jt, \pm\sin jt)`
+  whose trajectories converge, as ``j`` grows, to a straight line that the fields
+  :math:`g_1, g_2, [g_1, g_2]` span.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from fingerplan._validation import FloatArray, as_positive, as_positive_int, as_vector
+from fingerplan.core.fields import VectorField, _vanishes, lie_bracket
+from fingerplan.core.flows import FlowSequence
+from fingerplan.core.smooth import DriftlessSystem
+from fingerplan.errors import DomainError, InvalidInputError, NonCommutingError, PlanningError
+
+__all__ = ["Decomposition", "HosTracking", "decompose", "dlarc", "involutive_generators", "track_line_with_hos"]
+
+
+def involutive_generators(fields: Sequence[VectorField], x: Any, degree: int = 3) -> list[VectorField]:
+    """The P. Hall fields of ``fields`` up to ``degree`` that are independent at ``x``, in basis order."""
+    xv = as_vector("x", x)
+    out: list[VectorField] = []
+    cols: list[FloatArray] = []
+    for f in DriftlessSystem(list(fields)).hall_fields(as_positive_int("degree", degree)):
+        if f.is_zero:
+            continue
+        trial = np.column_stack([*cols, f(xv)])
+        if np.linalg.matrix_rank(trial, tol=1e-9) > len(cols):
+            cols.append(trial[:, -1])
+            out.append(f)
+    return out
+
+
+def dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> tuple[bool, int, int]:
+    """Proposition 12: do the groups' own involutive closures span the state space at ``x``?
+
+    Returns:
+        ``(holds, rank, dimension)``.
+    """
+    xv = as_vector("x", x)
+    cols = [f(xv) for g in groups for f in involutive_generators(g, xv, degree)]
+    rank = int(np.linalg.matrix_rank(np.column_stack(cols), tol=1e-9)) if cols else 0
+    return rank == xv.shape[0], rank, int(xv.shape[0])
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    r"""Flows regrouped by stratum, with the basis points between the groups.
+
+    Attributes:
+        groups: The stratum of each group, in order.
+        flows: One flow sequence per group.
+        basis_points: :math:`b_0, \dots, b_l`, shape ``(l + 1, n)``.
+    """
+
+    groups: tuple[str, ...]
+    flows: tuple[FlowSequence, ...]
+    basis_points: FloatArray
+
+
+def decompose(flows: FlowSequence, x0: Any, order: Sequence[str] | None = None) -> Decomposition:
+    """Regroup ``flows`` by their strata (``order``, default: first appearance) and give the basis points.
+
+    A flow may move past another only if their fields commute (then the composition, and
+    so the end point, is unchanged).
+
+    Raises:
+        InvalidInputError: a flow without a stratum, or a stratum missing from ``order``.
+        NonCommutingError: two flows that must swap places do not commute.
+    """
+    items = list(flows)
+    if any(f.stratum is None for f in items):
+        raise InvalidInputError("every flow needs its stratum to be decomposed", flows)
+    seen = list(dict.fromkeys(str(f.stratum) for f in items))
+    groups = list(order) if order is not None else seen
+    missing = set(seen) - set(groups)
+    if missing:
+        raise InvalidInputError(f"strata {sorted(missing)} are not in the order {groups}", order)
+    rank = {g: k for k, g in enumerate(groups)}
+    # A stable sort by group, checking every pair it reverses.
+    bad = []
+    for a in range(len(items)):
+        for b in range(a + 1, len(items)):
+            fa, fb = items[a], items[b]
+            if rank[str(fa.stratum)] > rank[str(fb.stratum)]:
+                br = lie_bracket(fa.field, fb.field)
+                if not all(_vanishes(e, br.symbols) for e in br.expressions):
+                    bad.append((str(fb.stratum), fb.field.name, fa.field.name, str(list(br.expressions))))
+    if bad:
+        raise NonCommutingError("the flows cannot be regrouped by stratum", bad)
+    ordered = sorted(range(len(items)), key=lambda k: rank[str(items[k].stratum)])
+    seqs = [FlowSequence(tuple(items[k] for k in ordered if items[k].stratum == g)) for g in groups]
+    pts = [as_vector("x0", x0)]
+    for s in seqs:
+        pts.append(s.simulate(pts[-1]))
+    return Decomposition(tuple(groups), tuple(seqs), np.array(pts))
+
+
+@dataclass(frozen=True)
+class HosTracking:
+    """The result of :func:`track_line_with_hos`.
+
+    Attributes:
+        j: Oscillation frequency.
+        t: Times [s].
+        x: States along the oscillatory trajectory.
+        reference: The straight line at the same times.
+        max_error: Largest distance to the reference.
+        end_error: Distance to the goal at ``T``.
+        span_residual: Part of the line's velocity outside the span of
+            :math:`g_1, g_2, [g_1, g_2]` (the least-squares residual, relative).
+        input_at: ``t -> (u1, u2)``, the inputs that were applied.
+    """
+
+    j: float
+    t: FloatArray
+    x: FloatArray
+    reference: FloatArray
+    max_error: float
+    end_error: float
+    span_residual: float
+    input_at: Callable[[float], FloatArray] = field(repr=False, compare=False, default=lambda t: np.zeros(2))
+
+
+def track_line_with_hos(
+    g1: VectorField,
+    g2: VectorField,
+    x_start: Any,
+    x_goal: Any,
+    T: float,
+    j: float,
+    max_residual: float = 0.01,
+    samples: int = 400,
+) -> HosTracking:
+    r"""Follow the straight line from ``x_start`` to ``x_goal`` in time ``T`` with two inputs.
+
+    At each time the line's velocity is written :math:`a_1 g_1 + a_2 g_2 + a_3 [g_1, g_2]`
+    at the reference point (least squares); the inputs
+    :math:`u_1 = a_1 + \sqrt{2|a_3| j} \cos jt`, :math:`u_2 = a_2 \pm \sqrt{2|a_3| j} \sin jt`
+    then produce, on average, :math:`a_3 [g_1, g_2]` besides :math:`a_1 g_1 + a_2 g_2`.
+
+    Raises:
+        DomainError: the line leaves the slice: its velocity is more than
+            ``max_residual`` (relative) outside that span somewhere.
+    """
+    x0 = as_vector("x_start", x_start, g1.dim)
+    x1 = as_vector("x_goal", x_goal, g1.dim)
+    T = as_positive("T", T)
+    j = as_positive("j", j)
+    g3 = lie_bracket(g1, g2)
+    vel = (x1 - x0) / T
+    worst = 0.0
+
+    def coefficients(t: float) -> FloatArray:
+        nonlocal worst
+        xd = x0 + (t / T) * (x1 - x0)
+        basis = np.column_stack([g1(xd), g2(xd), g3(xd)])
+        a, *_ = np.linalg.lstsq(basis, vel, rcond=None)
+        res = float(np.linalg.norm(basis @ a - vel)) / max(float(np.linalg.norm(vel)), 1e-300)
+        worst = max(worst, res)
+        return np.asarray(a, dtype=float)
+
+    for t in np.linspace(0.0, T, 21):
+        coefficients(float(t))
+    if worst > max_residual:
+        raise DomainError(
+            f"the straight line leaves the slice: {worst:.3g} of its velocity is outside span(g1, g2, [g1, g2])",
+            worst,
+        )
+
+    def inputs(t: float) -> FloatArray:
+        a = coefficients(t)
+        amp = np.sqrt(2.0 * abs(a[2]) * j)
+        return np.array([a[0] + amp * np.cos(j * t), a[1] + np.sign(a[2]) * amp * np.sin(j * t)])
+
+    def rhs(t: float, x: FloatArray) -> FloatArray:
+        u1, u2 = inputs(t)
+        return u1 * g1.evaluate_unchecked(x) + u2 * g2.evaluate_unchecked(x)
+
+    t_eval = np.linspace(0.0, T, as_positive_int("samples", samples, 2))
+    sol = solve_ivp(
+        rhs, (0.0, T), x0, method="DOP853", t_eval=t_eval, rtol=1e-9, atol=1e-11, max_step=2.0 * np.pi / j / 16.0
+    )
+    if not sol.success:
+        raise PlanningError(f"integration of the oscillatory inputs failed: {sol.message}")
+    xs = sol.y.T
+    ref = x0 + (t_eval[:, None] / T) * (x1 - x0)
+    err = np.linalg.norm(xs - ref, axis=1)
+    return HosTracking(j, t_eval, xs, ref, float(err.max()), float(err[-1]), worst, inputs)

@@ -1,0 +1,89 @@
+"""Decomposed trajectories with oscillatory inputs on the hexapod: thesis Section 6.3."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from fingerplan.core.decomposed import decompose, dlarc, involutive_generators, track_line_with_hos
+from fingerplan.core.fields import VectorField
+from fingerplan.core.flows import Flow, FlowSequence
+from fingerplan.core.smooth import plan_smooth
+from fingerplan.errors import DomainError, NonCommutingError
+from fingerplan.systems.hexapod import hexapod
+
+
+@pytest.fixture(scope="module")
+def section_6_3():
+    hx = hexapod(bss_order=None)  # the BSS of eq. (6.13)
+    bss = hx.bss
+    plan = plan_smooth(bss.system, np.zeros(5), [0.4, 0.4, 0, 0, 0], T=2.0)
+    names = [f.name for f in bss.system.fields]
+    flows = FlowSequence(
+        tuple(
+            Flow(f.field, f.time, f.amplitude, bss.origins[names.index(f.field.name)])
+            for f in plan.flows.scaled_to(2.0)
+        )
+    )
+    return bss, plan, flows
+
+
+def test_flows_and_reached_state_as_printed(section_6_3):
+    _, plan, flows = section_6_3
+    np.testing.assert_allclose(np.round([abs(f.amplitude) for f in flows], 4), 1.2485, atol=1e-12)
+    times = sorted({round(f.time, 4) for f in flows})
+    assert times == [0.1602, 0.3398]
+    np.testing.assert_allclose(np.round(plan.reached, 4), [0.3973, 0.3945, 0, 0, 0], atol=1e-12)
+
+
+def test_basis_points_eq_6_20(section_6_3):
+    _, _, flows = section_6_3
+    d = decompose(flows, np.zeros(5))
+    assert d.groups == ("S12", "S1", "S2")
+    printed = [[0, 0, 0, 0, 0], [0.3973, 0.3945, 0, 0.2, 0.2], [0.3973, 0.3945, 0, 0.2, 0], [0.3973, 0.3945, 0, 0, 0]]
+    np.testing.assert_allclose(np.round(d.basis_points, 4), printed, atol=1e-12)
+    # Regrouping only swaps commuting flows: the end point is the plan's own.
+    np.testing.assert_allclose(d.basis_points[-1], flows.simulate(np.zeros(5)), atol=1e-13)
+
+
+def test_dlarc_and_generators(section_6_3):
+    bss, _, _ = section_6_3
+    g = bss.system.fields
+    pgen = involutive_generators([g[0], g[1]], np.zeros(5))
+    # pgen of the S12 closure (6.16): g1,1, g1,2, g1,3 = [g1,1, g1,2] and a degree-3 bracket.
+    # The thesis takes [g1,2, g1,3] = (2 cos, 2 sin, 0, 0, 0); the first one in P. Hall order
+    # is [g1,1, g1,3] = -(2 cos, 2 sin, 0, 0, 0): the same direction.
+    assert len(pgen) == 4
+    assert pgen[3].name == "[g12,1,[g12,1,g12,2]]"
+    th = 0.7
+    x = np.array([0.0, 0.0, th, 0.0, 0.0])
+    np.testing.assert_allclose(pgen[2](x), [-2 * np.sin(th), 2 * np.cos(th), 0, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(pgen[3](x), [-2 * np.cos(th), -2 * np.sin(th), 0, 0, 0], atol=1e-15)
+    assert dlarc([[g[0], g[1]], [g[2]], [g[3]]], np.zeros(5)) == (True, 5, 5)
+    assert dlarc([[g[2]], [g[3]]], np.zeros(5)) == (False, 2, 5)
+
+
+def test_hos_tracks_the_straight_line_better_as_j_grows(section_6_3):
+    bss, _, flows = section_6_3
+    g = bss.system.fields
+    b = decompose(flows, np.zeros(5)).basis_points
+    errs = [track_line_with_hos(g[0], g[1], b[0], b[1], 1.66, j).max_error for j in (50, 200, 800)]
+    assert errs[0] > errs[1] > errs[2]
+    slope = np.polyfit(np.log([50, 200, 800]), np.log(errs), 1)[0]
+    assert -0.7 < slope < -0.3  # the HOS rate j^(-1/2) of Example 4
+
+
+def test_bad_decompositions_are_refused():
+    x, y = sp.symbols("x y", real=True)
+    f = VectorField([1, 0], (x, y), "f")
+    g = VectorField([0, x], (x, y), "g")
+    seq = FlowSequence((Flow(g, 1.0, 1.0, "A"), Flow(f, 1.0, 1.0, "B")))
+    with pytest.raises(NonCommutingError, match=r"\[g, f\]|\[f, g\]|cannot be regrouped"):
+        decompose(seq, [0, 0], order=["B", "A"])
+    # Two inputs on R^3 with f = e_x, g = e_y: their bracket is zero, the line along z leaves the slice.
+    z = sp.symbols("z", real=True)
+    e1 = VectorField([1, 0, 0], (x, y, z), "e1")
+    e2 = VectorField([0, 1, 0], (x, y, z), "e2")
+    with pytest.raises(DomainError, match="leaves the slice"):
+        track_line_with_hos(e1, e2, [0, 0, 0], [0, 0, 1], 1.0, 100.0)
