@@ -13,6 +13,7 @@ nav:
       - Example 3 and Algorithm 2: examples/example3.md
       - Example 4 (oscillatory inputs): examples/example4.md
       - Section 3.3 (hexapod): examples/hexapod.md
+      - Section 5.5 (modified hexapod, CIRs): examples/modified_hexapod.md
       - Section 6.3 (decomposed, HOS): examples/hexapod_hos.md
       - Section 4.3 (egg rotation): examples/egg.md
   - API reference:

@@ -87,3 +87,58 @@ def test_bad_decompositions_are_refused():
     e2 = VectorField([0, 1, 0], (x, y, z), "e2")
     with pytest.raises(DomainError, match="leaves the slice"):
         track_line_with_hos(e1, e2, [0, 0, 0], [0, 0, 1], 1.0, 100.0)
+
+
+# -- Chapter 5: the modified (holonomic) hexapod of Section 5.5 --------------------------
+def _bss_fields(system):
+    bss = system.bss
+    out: dict[str, list] = {}
+    for name, f in zip(bss.origins, bss.system.fields):
+        out.setdefault(name, []).append(f)
+    return out
+
+
+def test_six_cirs_of_eq_5_46():
+    from fingerplan.core.decomposed import complete_involutive_representations
+    from fingerplan.systems.hexapod import modified_hexapod
+
+    fields = _bss_fields(modified_hexapod())
+    cirs = complete_involutive_representations(fields, [0, 0, 0.5, 0, 0])
+    labels = {c.label for c in cirs}
+    assert labels == {
+        "((1,2),(1,2),(1))",
+        "((1,2),(1,2),(2))",
+        "((1,2),(1,2),(1,2))",
+        "((1),(1,2),(1,2))",
+        "((1,2),(1),(1,2))",
+        "((1,2),(2),(1,2))",
+    }
+    # ((2),(1,2),(1,2)) is not one: g12,2, g1,1 and g2,1 move the body only along its heading.
+    assert "((2),(1,2),(1,2))" not in labels
+    assert cirs[0].label == "((1,2),(1,2),(1,2))" and cirs[0].dimension == 6  # the ODR
+
+
+def test_basis_points_of_section_5_5_and_a_straight_line_on_the_first_slice():
+    from fingerplan.core.decomposed import complete_involutive_representations, follow_line_on_slice
+    from fingerplan.core.smooth import DriftlessSystem
+    from fingerplan.systems.hexapod import modified_hexapod
+
+    fields = _bss_fields(modified_hexapod())
+    x0 = np.array([0, 0, 0.5, 0, 0])
+    cir = next(c for c in complete_involutive_representations(fields, x0) if c.label == "((1,2),(1,2),(1))")
+    plan = plan_smooth(DriftlessSystem(list(cir.fields)), x0, [0.4, 0.5, 0.2, 0.3, 0.1], T=1.0)
+    states = plan.flows.states(x0)
+    printed = [  # the paper's b1..b5 (the thesis' own integration error is about 0.01)
+        [-0.11, 0.21, 0.5, 0, 0],
+        [-0.38, 0.06, 0.5, 0, 0],
+        [-0.15, 0.24, 0.8, 0.3, 0],
+        [-0.15, 0.24, 0.8, 0.3, -0.5],
+        [0.36, 0.53, 0.2, 0.3, 0.1],
+    ]
+    np.testing.assert_allclose(states[1:], printed, atol=0.015)
+    # Figure 5.3: on the slice of S12 (theta and the leg angles fixed) the straight line
+    # from x(0) to the end of the S12 flows is followed exactly.
+    _, _, dev = follow_line_on_slice(fields["S12"], x0, states[2], 1.0)
+    assert dev < 1e-9
+    with pytest.raises(DomainError, match="leaves the slice"):
+        follow_line_on_slice(fields["S12"], x0, states[3], 1.0)

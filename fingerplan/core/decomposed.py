@@ -20,6 +20,7 @@ their bracket only (no coupled brackets between strata).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,7 +34,18 @@ from fingerplan.core.flows import FlowSequence
 from fingerplan.core.smooth import DriftlessSystem
 from fingerplan.errors import DomainError, InvalidInputError, NonCommutingError, PlanningError
 
-__all__ = ["Decomposition", "HosTracking", "decompose", "dlarc", "involutive_generators", "track_line_with_hos"]
+__all__ = [
+    "CIR",
+    "Decomposition",
+    "HosTracking",
+    "complete_involutive_representations",
+    "decompose",
+    "dlarc",
+    "follow_line_on_slice",
+    "involutive_generators",
+    "involutive_interiors",
+    "track_line_with_hos",
+]
 
 
 def involutive_generators(fields: Sequence[VectorField], x: Any, degree: int = 3) -> list[VectorField]:
@@ -49,6 +61,122 @@ def involutive_generators(fields: Sequence[VectorField], x: Any, degree: int = 3
             cols.append(trial[:, -1])
             out.append(f)
     return out
+
+
+def involutive_interiors(fields: Sequence[VectorField], x: Any) -> list[tuple[int, ...]]:
+    """The nonempty subsets of ``fields`` (as index tuples) whose brackets stay in their span.
+
+    The bracket of every pair must vanish or lie in the subset's span at ``x`` (the
+    subset's distribution is involutive there); each single field is involutive.
+    """
+    xv = as_vector("x", x)
+    fs = list(fields)
+    out = []
+    for size in range(1, len(fs) + 1):
+        for subset in itertools.combinations(range(len(fs)), size):
+            span = np.column_stack([fs[i](xv) for i in subset])
+            rank = np.linalg.matrix_rank(span, tol=1e-9)
+            ok = True
+            for a, b in itertools.combinations(subset, 2):
+                br = lie_bracket(fs[a], fs[b])
+                if br.is_zero:
+                    continue
+                if np.linalg.matrix_rank(np.column_stack([span, br(xv)]), tol=1e-9) > rank:
+                    ok = False
+                    break
+            if ok:
+                out.append(subset)
+    return out
+
+
+@dataclass(frozen=True)
+class CIR:
+    """A completely involutive representation: one involutive interior per stratum.
+
+    Attributes:
+        strata: The strata, in order.
+        interiors: For each stratum, the indices of its fields used.
+        fields: The fields, in order (stratum by stratum).
+    """
+
+    strata: tuple[str, ...]
+    interiors: tuple[tuple[int, ...], ...]
+    fields: tuple[VectorField, ...]
+
+    @property
+    def dimension(self) -> int:
+        """Total number of fields (the optimal dimension representation maximises it)."""
+        return len(self.fields)
+
+    @property
+    def label(self) -> str:
+        """The thesis' notation, e.g. ``((1,2),(1,2),(1))`` (1-based field numbers)."""
+        return "(" + ",".join("(" + ",".join(str(i + 1) for i in it) + ")" for it in self.interiors) + ")"
+
+
+def complete_involutive_representations(strata_fields: dict[str, Sequence[VectorField]], x: Any) -> list[CIR]:
+    """Every choice of one involutive interior per stratum whose fields span the state space at ``x``.
+
+    Each stratum contributes a nonempty involutive subset of its own fields (no coupled
+    brackets); the union must have full rank. Sorted by decreasing dimension, so the first
+    is an optimal dimension representation (Section 5.2).
+
+    Raises:
+        PlanningError: no CIR exists (the reason is the best rank reached).
+    """
+    xv = as_vector("x", x)
+    names = list(strata_fields)
+    choices = [involutive_interiors(strata_fields[n], xv) for n in names]
+    out = []
+    best = 0
+    for combo in itertools.product(*choices):
+        fs = tuple(strata_fields[n][i] for n, sub in zip(names, combo) for i in sub)
+        rank = int(np.linalg.matrix_rank(np.column_stack([f(xv) for f in fs]), tol=1e-9))
+        best = max(best, rank)
+        if rank == xv.shape[0]:
+            out.append(CIR(tuple(names), tuple(combo), fs))
+    if not out:
+        raise PlanningError(
+            f"no completely involutive representation: the strata's involutive interiors reach rank {best} "
+            f"of {xv.shape[0]} without coupled brackets"
+        )
+    return sorted(out, key=lambda c: -c.dimension)
+
+
+def follow_line_on_slice(
+    fields: Sequence[VectorField], x_start: Any, x_goal: Any, T: float, samples: int = 200, tol: float = 1e-9
+) -> tuple[FloatArray, FloatArray, float]:
+    """Follow the straight line between two points of one slice with the slice's own fields.
+
+    At every point the line's velocity is written in the fields (least squares) and
+    integrated; on a slice that contains the line this follows it exactly (the thesis'
+    Figure 5.3), otherwise the line leaves the slice.
+
+    Returns:
+        ``(t, x, max_deviation)``.
+
+    Raises:
+        DomainError: the line's velocity is not in the span of the fields somewhere.
+    """
+    x0 = as_vector("x_start", x_start)
+    x1 = as_vector("x_goal", x_goal, x0.shape[0])
+    T = as_positive("T", T)
+    vel = (x1 - x0) / T
+    fs = list(fields)
+
+    def rhs(_t: float, x: FloatArray) -> FloatArray:
+        basis = np.column_stack([f.evaluate_unchecked(x) for f in fs])
+        a, *_ = np.linalg.lstsq(basis, vel, rcond=None)
+        if np.linalg.norm(basis @ a - vel) > tol * max(1.0, float(np.linalg.norm(vel))):
+            raise DomainError(f"the straight line leaves the slice of {[f.name for f in fs]} at x = {x.tolist()}", x)
+        return basis @ a
+
+    t_eval = np.linspace(0.0, T, as_positive_int("samples", samples, 2))
+    sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", t_eval=t_eval, rtol=1e-12, atol=1e-13)
+    if not sol.success:
+        raise PlanningError(f"integration on the slice failed: {sol.message}")
+    ref = x0 + (t_eval[:, None] / T) * (x1 - x0)
+    return t_eval, sol.y.T, float(np.max(np.linalg.norm(sol.y.T - ref, axis=1)))
 
 
 def dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> tuple[bool, int, int]:

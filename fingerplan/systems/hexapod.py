@@ -56,6 +56,7 @@ __all__ = [
     "hexapod",
     "hexapod_inputs",
     "hexapod_velocity",
+    "modified_hexapod",
     "simulate_hexapod",
 ]
 
@@ -112,6 +113,39 @@ def hexapod(bss_order: Sequence[tuple[str, str]] | None = BSS_ORDER) -> Stratifi
         "h2": VectorField(list(e[:, 6]), syms, "e_h2"),
     }
     return StratifiedSystem(syms, {"h1": h1, "h2": h2}, off, strata, bss_order, "hexapod")
+
+
+def modified_hexapod() -> StratifiedSystem:
+    r"""The modified, holonomic hexapod of Chapter 5 (eq. 5.39-5.41).
+
+    S12's two fields are replaced by the brackets of the original ones,
+    :math:`g_{12,1} = [g^o_{12,1}, g^o_{12,2}] = (-2\sin	heta, 2\cos	heta, 0, 0, 0)` and
+    :math:`g_{12,2} = [g^o_{12,2}, [g^o_{12,1}, g^o_{12,2}]] = (2\cos	heta, 2\sin	heta, 0, 0, 0)`;
+    S1 and S2 keep their body field and free swing (eq. 5.40, 5.41). The BSS (5.42) holds
+    all six fields, in the order S12, S1, S2.
+    """
+    syms = HEXAPOD_SYMBOLS
+    th = syms[2]
+    c, s = sp.cos(th), sp.sin(th)
+    u1_s1, u2_s1 = _input_fields(1, 0)
+    u1_s2, u2_s2 = _input_fields(0, 1)
+    strata = [
+        Stratum(
+            "S12",
+            frozenset({"h1", "h2"}),
+            (
+                VectorField([-2 * s, 2 * c, 0, 0, 0, 0, 0], syms, "g12,1"),
+                VectorField([2 * c, 2 * s, 0, 0, 0, 0, 0], syms, "g12,2"),
+            ),
+        ),
+        Stratum("S1", frozenset({"h1"}), (VectorField(u1_s1, syms, "g1,1"), VectorField(u2_s1, syms, "g1,2"))),
+        # Eq. (5.41) lists S2's body field first: g2,1 = u2's column, g2,2 = the swing of group 1.
+        Stratum("S2", frozenset({"h2"}), (VectorField(u2_s2, syms, "g2,1"), VectorField(u1_s2, syms, "g2,2"))),
+    ]
+    e = sp.eye(7)
+    off = {"h1": VectorField(list(e[:, 5]), syms, "e_h1"), "h2": VectorField(list(e[:, 6]), syms, "e_h2")}
+    order = [(st.name, f.name) for st in strata for f in st.fields]
+    return StratifiedSystem(syms, {"h1": syms[5], "h2": syms[6]}, off, strata, order, "modified hexapod")
 
 
 def hexapod_velocity(x: Any, u: Any, tol: float = 1e-9) -> FloatArray:
