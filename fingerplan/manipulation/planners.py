@@ -1,9 +1,11 @@
 r"""The fitted manipulation planners of thesis Section 4.2 and the task they solve.
 
-All three plan the egg's re-orientation by the hand in subsegments. At the end of every
-subsegment the contacts are back where the lines :math:`x = \pm y` of the palm plane
-:math:`z = 0` meet the object in its new pose (the thesis' contact rule), and every
-plan is turned into joint trajectories and checked by
+All three plan an object task (:mod:`fingerplan.manipulation.tasks`) in subsegments. At
+the end of every subsegment the contacts are back where the lines :math:`x = \pm y` of
+the palm plane :math:`z = 0` meet the object in its new pose (the thesis' contact rule),
+or at contacts chosen by :func:`~fingerplan.manipulation.contact_selection.select_contacts`
+(``PlannerSettings(contacts="selected")``), or at the task's final contacts. Every plan is
+turned into joint trajectories and checked by
 :func:`~fingerplan.manipulation.verify.verify_plan`; a planner returns only a plan that
 passes, and raises otherwise.
 
@@ -67,7 +69,7 @@ __all__ = [
 ]
 
 Relocation = Literal["straight", "constant"]
-#: A free fingertip path: ``(start, end, surface, settings) -> list of (kind, duration, path, inputs)``.
+#: A free fingertip path: ``(a_uv, b_uv, setup, settings) -> [(kind, duration, s -> point), ...]`` (object frame).
 FingerPath = Callable[[FloatArray, FloatArray, "ManipulationSetup", "PlannerSettings"], list[tuple[str, float, Any]]]
 
 
@@ -89,7 +91,6 @@ class PlannerSettings:
             its quadrant's border [m].
         contacts: The contacts at the subsegment ends: ``"thesis"`` (x = +-y, z = 0) or
             ``"selected"`` (:func:`~fingerplan.manipulation.contact_selection.select_contacts`).
-        branch: IK branch of the initial grasp.
     """
 
     max_step: float = math.radians(2.0)
@@ -100,7 +101,6 @@ class PlannerSettings:
     finger_speed: float = 0.5
     relocation: Relocation = "constant"
     quadrant_margin: float = 0.05
-    branch: Literal["down", "up"] = "down"
     contacts: Literal["thesis", "selected"] = "thesis"
 
     def __post_init__(self) -> None:
