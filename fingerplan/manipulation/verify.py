@@ -201,13 +201,18 @@ def verify_plan(
         sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
         return f"at t = {traj.t[n]:.4f} s (subsegment {sub})"
 
+    seeds: list[tuple[float, float] | None] = [None] * nf
     tip_series = np.empty((len(traj), nf))
     lo_series = np.full(len(traj), np.nan)
     ll_series = np.full(len(traj), np.nan)
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
         tips = hand.fingertip_positions(q[n])
-        dist = np.array([obj.point_to_fitted(p, pose)[2] for p in tips])
+        # Each fingertip's projection starts from its previous sample's (u, v) (coal's
+        # nearest point seeds the first one and any that fails).
+        fitted = [obj.point_to_fitted(p, pose, seeds[i]) for i, p in enumerate(tips)]
+        seeds = [(float(f[0]), float(f[1])) for f in fitted]
+        dist = np.array([f[2] for f in fitted])
         measured = stratum_name([i + 1 for i in range(nf) if abs(dist[i]) <= tol])
         strata[measured] = strata.get(measured, 0) + 1
         label = traj.label[n]

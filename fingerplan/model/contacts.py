@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_matrix, as_positive, as_vector
-from fingerplan.errors import InvalidInputError
+from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
 from fingerplan.model.surfaces import ParametricSurface
 
@@ -94,15 +94,21 @@ class GraspedObject:
         )
         return float(d), np.array(self._result.getNearestPoint2())
 
-    def point_to_fitted(self, point: Any, pose: pin.SE3) -> FloatArray:
+    def point_to_fitted(self, point: Any, pose: pin.SE3, seed: tuple[float, float] | None = None) -> FloatArray:
         """Exact fitted coordinates ``(u, v, z)`` of a palm-frame point.
 
-        Seeded by coal's nearest point on the mesh, refined by Newton on the surface.
+        Newton on the surface, started from ``seed`` (e.g. the answer for a nearby point)
+        or, without one or if that fails, from coal's nearest point on the mesh.
         """
         p = as_vector("point", point, 3)
+        local = pose.actInv(p)
+        if seed is not None:
+            try:
+                return self.surface.point_to_fitted(local, seed=seed)
+            except ConvergenceError:
+                pass
         _, nearest = self.coal_distance(p, pose)
-        seed = self.surface.seed(pose.actInv(nearest))
-        return self.surface.point_to_fitted(pose.actInv(p), seed=seed)
+        return self.surface.point_to_fitted(local, seed=self.surface.seed(pose.actInv(nearest)))
 
     def fitted_to_point(self, uvz: Any, pose: pin.SE3) -> FloatArray:
         """The palm-frame point of fitted coordinates ``(u, v, z)``."""
