@@ -5,7 +5,10 @@
      vertical), joint 3 pitch about -y at the end of link 1; unit links; fingertip frame
      f<i>_tip at the end of link 2. In the base frame the fingertip is at
      (rho cos q1, rho sin q1, h), rho = sin q2 + sin(q2 - q3), h = cos q2 + cos(q2 - q3).
-     Joint limits keep every finger in the "elbow down" branch (0 < q3 < pi).
+     Joint limits keep every finger in the "elbow down" branch (0 < q3 < pi). The thesis
+     gives no limits; joint 2 may swing its link past straight down (up to 3.9 rad) so that
+     a finger reaches contacts near its own base (needed past about 50 degrees of
+     rotation about (1, 1, 1)); collisions are checked by coal, not by the limits.
      Link collision shapes: capsules of radius 0.02 [m] (the cylinders named *_capsule
      are turned into coal capsules by the collision_checking tags). The collision capsule of
      link 2 stops 0.2 short of the fingertip: the last part of the finger is the fingertip,
@@ -28,7 +31,7 @@
   <joint name="f1_j2" type="revolute">
     <parent link="f1_yaw"/><child link="f1_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.5" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
   </joint>
   <link name="f1_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -68,7 +71,7 @@
   <joint name="f2_j2" type="revolute">
     <parent link="f2_yaw"/><child link="f2_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.5" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
   </joint>
   <link name="f2_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -108,7 +111,7 @@
   <joint name="f3_j2" type="revolute">
     <parent link="f3_yaw"/><child link="f3_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.5" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
   </joint>
   <link name="f3_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -148,7 +151,7 @@
   <joint name="f4_j2" type="revolute">
     <parent link="f4_yaw"/><child link="f4_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.5" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
   </joint>
   <link name="f4_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>

@@ -379,11 +379,15 @@ def test_selected_contacts_where_the_thesis_rule_fails(setup):
 
 
 @pytest.mark.slow
-def test_selected_contacts_go_past_the_thesis_rule(setup):
-    # 48 degrees about (1, 1, 1): the thesis rule stops at 42 (finger 3's link).
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+def test_sixty_degrees_about_111_with_selected_contacts(setup, fn):
+    # The thesis rule stops at 42 degrees (finger 3's link); selected contacts, checked
+    # through the next subsegment, with a relocation order that keeps every grasp stable,
+    # take the egg to 60 with all three planners.
     settings = PlannerSettings(contacts="selected")
-    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(48.0)), setup, settings)
+    plan = fn(rotation_task([1, 1, 1], np.radians(60.0)), setup, settings)
     assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
+    assert plan.report.final_rotation_error <= 1e-12
     assert all(s.holds for s in plan.report.stability)
 
 
@@ -399,3 +403,18 @@ def test_regrasp_with_the_object_held_still(setup, fn):
     assert plan.phase_counts()["lift"] == 4
     with pytest.raises(DomainError, match="needs final contacts"):
         regrasp_task(None)
+
+
+def test_stable_relocation_order(setup):
+    from fingerplan.manipulation.contact_selection import grasp_holds, stable_relocation_order
+    from fingerplan.model.stability import StabilitySpec
+
+    c = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    assert stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1) == (1, 2, 3, 4)
+    # Upside down (gravity along +z) with friction below the equator normal's tilt
+    # (1/pi)/1.5, no equator grasp can pull the egg down: no order works.
+    spec = StabilitySpec(mu=0.1, gravity=(0.0, 0.0, 9.81))
+    assert grasp_holds(setup, np.eye(3), np.zeros(3), c[:3])
+    assert not grasp_holds(setup, np.eye(3), np.zeros(3), c[:3], spec)
+    with pytest.raises(GraspUnreachableError, match="no order of relocating"):
+        stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1, stability=spec)

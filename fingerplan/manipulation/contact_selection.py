@@ -36,7 +36,7 @@ from fingerplan.model.stability import ContactForceQP, StabilitySpec
 if TYPE_CHECKING:  # pragma: no cover
     from fingerplan.manipulation.planners import ManipulationSetup
 
-__all__ = ["select_contacts"]
+__all__ = ["grasp_holds", "select_contacts", "stable_relocation_order"]
 
 
 @lru_cache(maxsize=8)
@@ -94,13 +94,18 @@ def select_contacts(
     candidates: int = 5,
     lookahead: Sequence[tuple[Any, Any]] = (),
     lift_height: float = 0.05,
+    previous: Any | None = None,
+    orders: Sequence[Sequence[int]] | None = None,
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
 
     ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
     contact must still be held, with the fingertip lifted ``lift_height`` off it at the
     last one (where the finger will relocate): a contact is admitted only if the finger
-    reaches all of these within its joint limits with its links clear.
+    reaches all of these within its joint limits with its links clear. With
+    ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
+    if some order of relocating the fingers to it (of ``orders``, default any) keeps every
+    grasp stable.
 
     Raises:
         GraspUnreachableError: a finger has no admissible contact (it is named), or no
@@ -176,9 +181,81 @@ def select_contacts(
         if model.clearances(q, pose).min_link_link <= 0.0:
             reason = "the fingers collide"
             continue
+        if previous is not None:
+            try:
+                stable_relocation_order(
+                    setup, pose.rotation, pose.translation, previous, uv[ks], subsegment, spec, orders
+                )
+            except GraspUnreachableError:
+                reason = "no relocation order from the current contacts keeps a stable grasp"
+                continue
         chosen_uv = np.array([uv[k] for k in ks])
         break
     else:
         raise GraspUnreachableError(0, subsegment, f"no stable grasp among the candidate contacts ({reason})")
     fitted = np.column_stack([chosen_uv, np.zeros(hand.num_fingers)])
     return Grasp(points, fitted, q)  # points, q of the chosen combination
+
+
+def grasp_holds(
+    setup: ManipulationSetup,
+    rotation: Any,
+    position: Any,
+    fitted: Any,
+    stability: StabilitySpec | None = None,
+    safety: float = 1.0,
+) -> bool:
+    """Do these fitted contacts ``(k, 2 or 3)`` hold the object's weight at the pose (friction cones)?
+
+    ``safety`` < 1 checks with that fraction of the friction coefficient, for a margin.
+    """
+    spec = stability or StabilitySpec()
+    spec = StabilitySpec(spec.mu * safety, spec.facets, spec.mass, spec.gravity)
+    surf = setup.obj.surface
+    pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
+    uv = np.asarray(fitted, dtype=float)[:, :2]
+    points = np.array([pose.act(surf.point(*c)) for c in uv])
+    normals = np.array([-(pose.rotation @ surf.normal(*c)) for c in uv])
+    tangents = np.array([pose.rotation @ surf.derivatives(*c)[0] for c in uv])
+    qp = ContactForceQP(len(uv), spec.mu, spec.facets)
+    return qp.solve(points, normals, spec.weight(), center=pose.translation, tangents=tangents).feasible
+
+
+def stable_relocation_order(
+    setup: ManipulationSetup,
+    rotation: Any,
+    position: Any,
+    old: Any,
+    new: Any,
+    subsegment: int,
+    stability: StabilitySpec | None = None,
+    orders: Sequence[Sequence[int]] | None = None,
+) -> tuple[int, ...]:
+    """The first order (1-based fingers) in which relocating one finger at a time keeps a stable grasp.
+
+    While finger ``k`` moves, the fingers before it in the order hold at their ``new``
+    contacts and the ones after it at their ``old`` contacts; those three must hold the
+    object's weight. ``orders`` are tried in turn (default: 1, 2, 3, 4 first, then every
+    other permutation).
+
+    Raises:
+        GraspUnreachableError: no order keeps every three-finger grasp stable.
+    """
+    nf = setup.hand.num_fingers
+    o = np.asarray(old, dtype=float)[:, :2]
+    n = np.asarray(new, dtype=float)[:, :2]
+    candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(range(1, nf + 1)))
+    for order in candidates:
+        ok = True
+        for k, moving in enumerate(order):
+            done = set(order[:k])
+            holding = [f for f in range(1, nf + 1) if f != moving]
+            contacts = np.array([n[f - 1] if f in done else o[f - 1] for f in holding])
+            if not grasp_holds(setup, rotation, position, contacts, stability):
+                ok = False
+                break
+        if ok:
+            return tuple(int(f) for f in order)
+    raise GraspUnreachableError(
+        0, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"
+    )

@@ -47,6 +47,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from fingerplan.manipulation.contact_selection import grasp_holds, stable_relocation_order
 from fingerplan.manipulation.fitted import fitted_state, fitted_system, rotation_angles
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase, joint_trajectory, sample_phases
@@ -91,6 +92,11 @@ class PlannerSettings:
             its quadrant's border [m].
         contacts: The contacts at the subsegment ends: ``"thesis"`` (x = +-y, z = 0) or
             ``"selected"`` (:func:`~fingerplan.manipulation.contact_selection.select_contacts`).
+        relocation_order: ``"stable"`` relocates the fingers in the first order (1, 2, 3, 4
+            first) whose three-finger grasps all hold the weight
+            (:func:`~fingerplan.manipulation.contact_selection.stable_relocation_order`);
+            ``"thesis"`` always uses 1, 2, 3, 4 (Algorithm 8) and leaves the check to the
+            verifier. The decomposed planner skips strata orders whose grasps would not hold.
     """
 
     max_step: float = math.radians(2.0)
@@ -102,6 +108,7 @@ class PlannerSettings:
     relocation: Relocation = "constant"
     quadrant_margin: float = 0.05
     contacts: Literal["thesis", "selected"] = "thesis"
+    relocation_order: Literal["stable", "thesis"] = "stable"
 
     def __post_init__(self) -> None:
         for name in (
@@ -114,6 +121,8 @@ class PlannerSettings:
             "quadrant_margin",
         ):
             as_positive(name, getattr(self, name))
+        if self.relocation_order not in ("stable", "thesis"):
+            raise InvalidInputError(f"relocation_order must be 'stable' or 'thesis', got {self.relocation_order!r}")
         if self.contacts not in ("thesis", "selected"):
             raise InvalidInputError(f"contacts must be 'thesis' or 'selected', got {self.contacts!r}")
         if self.relocation not in ("straight", "constant"):
@@ -178,15 +187,20 @@ class ManipulationSetup:
         subsegment: int,
         rule: str = "thesis",
         lookahead: Sequence[tuple[FloatArray, FloatArray]] = (),
+        previous: FloatArray | None = None,
+        orders: Sequence[Sequence[int]] | None = None,
     ) -> Grasp:
         """The grasp at a pose by the contact ``rule`` (``"thesis"`` or ``"selected"``).
 
-        ``lookahead``: later poses the selected contacts must still be held at.
+        ``lookahead``: later poses the selected contacts must still be held at;
+        ``previous``: the contacts held now (the fingers must be able to move from them).
         """
         if rule == "selected":
             from fingerplan.manipulation.contact_selection import select_contacts
 
-            return select_contacts(self, rotation, position, subsegment, lookahead=lookahead)
+            return select_contacts(
+                self, rotation, position, subsegment, lookahead=lookahead, previous=previous, orders=orders
+            )
         return self.thesis_grasp(rotation, position, subsegment)
 
     def thesis_contacts(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> FloatArray:
@@ -508,12 +522,19 @@ def _ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
 
 
 def _targets(
-    setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings, frac: float, sub: int, last: bool
+    setup: ManipulationSetup,
+    task: ObjectTask,
+    settings: PlannerSettings,
+    frac: float,
+    sub: int,
+    last: bool,
+    current: FloatArray | None = None,
+    orders: Sequence[Sequence[int]] | None = None,
 ) -> FloatArray:
     """Contacts at the end of a subsegment: the thesis rule, or the task's final contacts at the end."""
     r, p = task.rotation_at(frac), task.position_at(frac)
     if not last or task.final_contacts is None:
-        return setup.grasp(r, p, sub, settings.contacts, _lookahead(task, settings, frac)).fitted
+        return setup.grasp(r, p, sub, settings.contacts, _lookahead(task, settings, frac), current, orders).fitted
     fc = task.final_contacts
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
@@ -611,7 +632,9 @@ def plan_fitted_stratified(
     phases: list[Phase] = []
     r, p, uvz = task.rotation0, task.position0, uvz0.copy()
     for j in range(1, len(fr)):
-        target = _targets(setup, task, settings, fr[j], j, j == len(fr) - 1)
+        # Algorithm 7 relocates the fingers in the order of the BSS fields: 1, 2, 3, 4.
+        in_order = [tuple(f.index for f in setup.hand.fingers)]
+        target = _targets(setup, task, settings, fr[j], j, j == len(fr) - 1, uvz, in_order)
         r1, p1 = task.rotation_at(fr[j]), task.position_at(fr[j])
         ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j)
         p = p1
@@ -667,9 +690,12 @@ def plan_semi_stratified(
         ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, uvz, settings, sub)
         p = p1
         phases.extend(ph)
-        target = _targets(setup, task, settings, nxt, sub, nxt == 1.0)
-        for f in setup.hand.fingers:
-            i = f.index
+        allowed = None if settings.relocation_order == "stable" else [tuple(f.index for f in setup.hand.fingers)]
+        target = _targets(setup, task, settings, nxt, sub, nxt == 1.0, uvz, allowed)
+        order = tuple(f.index for f in setup.hand.fingers)
+        if settings.relocation_order == "stable":
+            order = stable_relocation_order(setup, r1, p1, uvz, target, sub)
+        for i in order:
             phases.extend(_finger_phases(i, uvz[i - 1, :2], target[i - 1, :2], setup, settings, sub))
             uvz[i - 1] = target[i - 1]
         frac = nxt
@@ -791,6 +817,61 @@ def plan_decomposed(
         len(fr) - 1,
         {"strata_orders": orders},
     )
+
+
+def _first_stable_strata_order(
+    setup: ManipulationSetup,
+    ranked: list[tuple[int, ...]],
+    r0: FloatArray,
+    p0: FloatArray,
+    r1: FloatArray,
+    p1: FloatArray,
+    old: FloatArray,
+    new: FloatArray,
+    sub: int,
+) -> tuple[int, ...]:
+    """The cheapest strata order (0 = object) whose three-finger grasps hold at the pose they happen at."""
+    for order in ranked:
+        k = order.index(0)
+        if _order_holds(setup, order[:k], order[k + 1 :], r0, p0, r1, p1, old, new):
+            return order
+    raise GraspUnreachableError(0, sub, "no order of the strata keeps a stable three-finger grasp")
+
+
+def _mixed(old: FloatArray, new: FloatArray, moved: Sequence[int]) -> FloatArray:
+    out = np.asarray(old, dtype=float).copy()
+    for f in moved:
+        out[f - 1] = new[f - 1]
+    return out
+
+
+def _order_holds(
+    setup: ManipulationSetup,
+    before: Sequence[int],
+    after: Sequence[int],
+    r0: FloatArray,
+    p0: FloatArray,
+    r1: FloatArray,
+    p1: FloatArray,
+    old: FloatArray,
+    new: FloatArray,
+) -> bool:
+    """Fingers ``before`` relocate at the start pose, the object moves, fingers ``after`` at the end pose.
+
+    Every three-finger grasp during a relocation, and the four-finger grasp at both ends
+    of the object motion, must hold the weight.
+    """
+    nf = setup.hand.num_fingers
+    moved: list[int] = []
+    for group, (r, p) in ((before, (r0, p0)), (after, (r1, p1))):
+        if not grasp_holds(setup, r, p, _mixed(old, new, moved)):
+            return False
+        for f in group:
+            holding = [g for g in range(1, nf + 1) if g != f]
+            if not grasp_holds(setup, r, p, _mixed(old, new, moved)[[g - 1 for g in holding]]):
+                return False
+            moved.append(f)
+    return True
 
 
 def _along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Path:

@@ -225,12 +225,22 @@ class ContactForceQP:
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-        if not solved or res.x is None or not np.all(np.isfinite(res.x)):
-            nan = np.full((self.num_contacts, 3), np.nan)
-            return ContactForces(False, nan, np.full((self.num_contacts, self.facets), np.nan), np.inf, status)
-        lam = np.maximum(np.asarray(res.x, dtype=float), 0.0)
-        residual = float(np.linalg.norm(g @ lam + w))
         d = cone_generators(n, self.mu, self.facets, tangents)
+        lam = np.maximum(np.asarray(res.x, dtype=float), 0.0) if solved and res.x is not None else None
+        if (
+            lam is None
+            or not np.all(np.isfinite(lam))
+            or float(np.linalg.norm(g @ lam + w)) > 1e-6 * max(1.0, float(np.linalg.norm(w)))
+        ):
+            # osqp stopped short (ill-conditioned grasps near the friction limit): decide
+            # feasibility exactly with a linear program instead (HiGHS, min sum of weights).
+            lp = linprog(np.ones(self._nv), A_eq=g, b_eq=-w, bounds=[(0, None)] * self._nv, method="highs")
+            if lp.status != 0:
+                nan = np.full((self.num_contacts, 3), np.nan)
+                return ContactForces(False, nan, np.full((self.num_contacts, self.facets), np.nan), np.inf, status)
+            lam = np.maximum(np.asarray(lp.x, dtype=float), 0.0)
+            status = f"{status}; HiGHS LP feasible"
+        residual = float(np.linalg.norm(g @ lam + w))
         weights = lam.reshape(self.num_contacts, self.facets)
         forces = np.einsum("km,kmi->ki", weights, d)
         return ContactForces(residual <= 1e-6 * max(1.0, float(np.linalg.norm(w))), forces, weights, residual, status)
