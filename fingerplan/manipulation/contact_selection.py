@@ -36,7 +36,7 @@ from fingerplan.model.stability import ContactForceQP, StabilitySpec
 if TYPE_CHECKING:  # pragma: no cover
     from fingerplan.manipulation.planners import ManipulationSetup
 
-__all__ = ["grasp_holds", "select_contacts", "stable_relocation_order"]
+__all__ = ["grasp_holds", "relocations_hold", "select_contacts", "stable_relocation_order"]
 
 
 @lru_cache(maxsize=8)
@@ -221,6 +221,34 @@ def grasp_holds(
     return qp.solve(points, normals, spec.weight(), center=pose.translation, tangents=tangents).feasible
 
 
+def relocations_hold(
+    setup: ManipulationSetup,
+    groups: Sequence[tuple[Any, Any, Sequence[int]]],
+    old: Any,
+    new: Any,
+    stability: StabilitySpec | None = None,
+) -> bool:
+    """Do the grasps hold while fingers move from ``old`` to ``new`` contacts one at a time?
+
+    ``groups`` lists ``(rotation, position, fingers)``: at each object pose the named
+    fingers relocate in that order. The four-finger grasp at each pose and every
+    three-finger grasp during a relocation (moved fingers at ``new``, the others at
+    ``old``) must hold the weight.
+    """
+    nf = setup.hand.num_fingers
+    state = np.asarray(old, dtype=float)[:, :2].copy()
+    target = np.asarray(new, dtype=float)[:, :2]
+    for rotation, position, fingers in groups:
+        if not grasp_holds(setup, rotation, position, state, stability):
+            return False
+        for f in fingers:
+            holding = [g - 1 for g in range(1, nf + 1) if g != f]
+            if not grasp_holds(setup, rotation, position, state[holding], stability):
+                return False
+            state[f - 1] = target[f - 1]
+    return True
+
+
 def stable_relocation_order(
     setup: ManipulationSetup,
     rotation: Any,
@@ -235,26 +263,16 @@ def stable_relocation_order(
 
     While finger ``k`` moves, the fingers before it in the order hold at their ``new``
     contacts and the ones after it at their ``old`` contacts; those three must hold the
-    object's weight. ``orders`` are tried in turn (default: 1, 2, 3, 4 first, then every
-    other permutation).
+    object's weight (:func:`relocations_hold`). ``orders`` are tried in turn (default:
+    1, 2, 3, 4 first, then every other permutation).
 
     Raises:
         GraspUnreachableError: no order keeps every three-finger grasp stable.
     """
     nf = setup.hand.num_fingers
-    o = np.asarray(old, dtype=float)[:, :2]
-    n = np.asarray(new, dtype=float)[:, :2]
     candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(range(1, nf + 1)))
     for order in candidates:
-        ok = True
-        for k, moving in enumerate(order):
-            done = set(order[:k])
-            holding = [f for f in range(1, nf + 1) if f != moving]
-            contacts = np.array([n[f - 1] if f in done else o[f - 1] for f in holding])
-            if not grasp_holds(setup, rotation, position, contacts, stability):
-                ok = False
-                break
-        if ok:
+        if relocations_hold(setup, [(rotation, position, order)], old, new, stability):
             return tuple(int(f) for f in order)
     raise GraspUnreachableError(
         0, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"

@@ -47,7 +47,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.contact_selection import grasp_holds, stable_relocation_order
+from fingerplan.manipulation.contact_selection import relocations_hold, stable_relocation_order
 from fingerplan.manipulation.fitted import fitted_state, fitted_system, rotation_angles
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase, joint_trajectory, sample_phases
@@ -822,56 +822,18 @@ def plan_decomposed(
 def _first_stable_strata_order(
     setup: ManipulationSetup,
     ranked: list[tuple[int, ...]],
-    r0: FloatArray,
-    p0: FloatArray,
-    r1: FloatArray,
-    p1: FloatArray,
+    start: tuple[FloatArray, FloatArray],
+    end: tuple[FloatArray, FloatArray],
     old: FloatArray,
     new: FloatArray,
     sub: int,
 ) -> tuple[int, ...]:
-    """The cheapest strata order (0 = object) whose three-finger grasps hold at the pose they happen at."""
+    """The cheapest strata order (0 = object) whose grasps hold: fingers before 0 move at the start pose."""
     for order in ranked:
         k = order.index(0)
-        if _order_holds(setup, order[:k], order[k + 1 :], r0, p0, r1, p1, old, new):
+        if relocations_hold(setup, [(*start, order[:k]), (*end, order[k + 1 :])], old, new):
             return order
     raise GraspUnreachableError(0, sub, "no order of the strata keeps a stable three-finger grasp")
-
-
-def _mixed(old: FloatArray, new: FloatArray, moved: Sequence[int]) -> FloatArray:
-    out = np.asarray(old, dtype=float).copy()
-    for f in moved:
-        out[f - 1] = new[f - 1]
-    return out
-
-
-def _order_holds(
-    setup: ManipulationSetup,
-    before: Sequence[int],
-    after: Sequence[int],
-    r0: FloatArray,
-    p0: FloatArray,
-    r1: FloatArray,
-    p1: FloatArray,
-    old: FloatArray,
-    new: FloatArray,
-) -> bool:
-    """Fingers ``before`` relocate at the start pose, the object moves, fingers ``after`` at the end pose.
-
-    Every three-finger grasp during a relocation, and the four-finger grasp at both ends
-    of the object motion, must hold the weight.
-    """
-    nf = setup.hand.num_fingers
-    moved: list[int] = []
-    for group, (r, p) in ((before, (r0, p0)), (after, (r1, p1))):
-        if not grasp_holds(setup, r, p, _mixed(old, new, moved)):
-            return False
-        for f in group:
-            holding = [g for g in range(1, nf + 1) if g != f]
-            if not grasp_holds(setup, r, p, _mixed(old, new, moved)[[g - 1 for g in holding]]):
-                return False
-            moved.append(f)
-    return True
 
 
 def _along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Path:
