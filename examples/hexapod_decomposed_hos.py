@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fingerplan.core.decomposed import decompose, dlarc, track_line_with_hos
+from fingerplan.core.decomposed import best_strata_order, decompose, dlarc, track_line_with_hos
 from fingerplan.core.flows import Flow, FlowSequence
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.plots import new_figure, save_figure
@@ -40,6 +40,11 @@ print(f"DLARC for (S12, S1, S2): rank {rank} of {dim} -> {'holds' if holds else 
 d = decompose(flows, np.zeros(5))
 for k, b in enumerate(d.basis_points):
     print(f"b{k} = {np.round(b, 4).tolist()}")
+# Eq. (5.29): which order of the strata keeps the basis points nearest a straight line?
+total = flows.total_time
+_, _, costs = best_strata_order(flows, np.zeros(5), lambda t: (t / total) * plan.reached)
+for order, cost in sorted(costs.items(), key=lambda kv: kv[1]):
+    print(f"strata order {' -> '.join(order)}: summed distance to the straight line {cost:.4f}")
 
 t, x = flows.trajectory(np.zeros(5), samples_per_flow=40)
 fig, ax = new_figure(8, 4.5)

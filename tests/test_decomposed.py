@@ -142,3 +142,25 @@ def test_basis_points_of_section_5_5_and_a_straight_line_on_the_first_slice():
     assert dev < 1e-9
     with pytest.raises(DomainError, match="leaves the slice"):
         follow_line_on_slice(fields["S12"], x0, states[3], 1.0)
+
+
+def test_best_strata_order_eq_5_29():
+    from fingerplan.core.decomposed import best_strata_order
+
+    x, y = sp.symbols("x y", real=True)
+    ex = VectorField([1, 0], (x, y), "ex")
+    ey = VectorField([0, 1], (x, y), "ey")
+    flows = FlowSequence((Flow(ey, 1.0, 1.0, "B"), Flow(ex, 2.0, 1.0, "A")))
+
+    def along_x_then_y(t):
+        return [min(t, 2.0), max(0.0, t - 2.0)]
+
+    d, cost, costs = best_strata_order(flows, [0, 0], along_x_then_y)
+    assert d.groups == ("A", "B") and cost == 0.0
+    # B first reaches (0, 1) at t = 1, where the desired point is (1, 0): cost sqrt(2).
+    assert costs[("B", "A")] == pytest.approx(np.sqrt(2.0), rel=1e-12)
+    # Orders that would swap non-commuting flows are not candidates.
+    g = VectorField([0, x], (x, y), "g")
+    stuck = FlowSequence((Flow(g, 1.0, 1.0, "B"), Flow(ex, 1.0, 1.0, "A")))
+    _, _, costs = best_strata_order(stuck, [0, 0], along_x_then_y)
+    assert list(costs) == [("B", "A")]

@@ -38,6 +38,7 @@ __all__ = [
     "CIR",
     "Decomposition",
     "HosTracking",
+    "best_strata_order",
     "complete_involutive_representations",
     "decompose",
     "dlarc",
@@ -242,6 +243,46 @@ def decompose(flows: FlowSequence, x0: Any, order: Sequence[str] | None = None) 
     for s in seqs:
         pts.append(s.simulate(pts[-1]))
     return Decomposition(tuple(groups), tuple(seqs), np.array(pts))
+
+
+def best_strata_order(
+    flows: FlowSequence,
+    x0: Any,
+    desired: Callable[[float], Any],
+    orders: Sequence[Sequence[str]] | None = None,
+) -> tuple[Decomposition, float, dict[tuple[str, ...], float]]:
+    r"""Eq. (5.28)-(5.29): the order of the strata whose basis points lie closest to ``desired``.
+
+    For each order (default: every permutation of the strata in ``flows``) the flows are
+    regrouped (:func:`decompose`; orders that would swap non-commuting flows are skipped)
+    and the basis points :math:`b_i` are compared with the desired trajectory at the
+    times they are reached, :math:`D = \sum_i \|b_i - x_d(\sum_{j \le i} t_j)\|`.
+
+    Returns:
+        The best decomposition, its cost, and the cost of every order tried.
+
+    Raises:
+        PlanningError: no order can be decomposed.
+    """
+    strata = list(dict.fromkeys(str(f.stratum) for f in flows))
+    candidates = [tuple(o) for o in orders] if orders is not None else list(itertools.permutations(strata))
+    costs: dict[tuple[str, ...], float] = {}
+    best: tuple[Decomposition, float] | None = None
+    for order in candidates:
+        try:
+            d = decompose(flows, x0, order)
+        except NonCommutingError:
+            continue
+        t, cost = 0.0, 0.0
+        for seq, b in zip(d.flows, d.basis_points[1:]):
+            t += seq.total_time
+            cost += float(np.linalg.norm(b - np.asarray(desired(t), dtype=float)))
+        costs[tuple(order)] = cost
+        if best is None or cost < best[1]:
+            best = (d, cost)
+    if best is None:
+        raise PlanningError(f"no order of the strata {strata} can regroup these flows (they do not commute)")
+    return best[0], best[1], costs
 
 
 @dataclass(frozen=True)
