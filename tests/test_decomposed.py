@@ -164,3 +164,42 @@ def test_best_strata_order_eq_5_29():
     stuck = FlowSequence((Flow(g, 1.0, 1.0, "B"), Flow(ex, 1.0, 1.0, "A")))
     _, _, costs = best_strata_order(stuck, [0, 0], along_x_then_y)
     assert list(costs) == [("B", "A")]
+
+
+def test_slice_chart_algorithm_11():
+    from fingerplan.core.decomposed import SliceChart, follow_line_on_slice
+    from fingerplan.core.smooth import DriftlessSystem
+    from fingerplan.systems.hexapod import modified_hexapod
+
+    fields = _bss_fields(modified_hexapod())
+    x0 = np.array([0, 0, 0.5, 0, 0])
+    order = [*fields["S12"], *fields["S1"], fields["S2"][0]]
+    plan = plan_smooth(DriftlessSystem(order), x0, [0.4, 0.5, 0.2, 0.3, 0.1], T=1.0)
+    states = plan.flows.states(x0)
+    b1, b2 = states[2], states[4]  # the ends of the S12 and S1 flows (the thesis' b1, b2)
+    chart = SliceChart(fields["S1"], [*fields["S12"], fields["S2"][0]], b1)
+    # Psi^-1 round trip, and both points on one slice of S1's distribution.
+    z2 = chart.to_coordinates(b2, [0.3, -0.5, 0, 0, 0])
+    np.testing.assert_allclose(chart.to_point(z2), b2, atol=1e-10)
+    np.testing.assert_allclose(z2[2:], 0.0, atol=1e-9)
+    _, xs = chart.line(b1, b2, samples=201)
+    np.testing.assert_allclose(xs[0], b1, atol=1e-10)
+    np.testing.assert_allclose(xs[-1], b2, atol=1e-10)
+
+    def off_slice(path):
+        # Largest part of the path's tangent outside span(g1,1, g1,2) (central differences).
+        worst = 0.0
+        for k in range(1, len(path) - 1):
+            tangent = path[k + 1] - path[k - 1]
+            basis = np.column_stack([f(path[k]) for f in fields["S1"]])
+            a, *_ = np.linalg.lstsq(basis, tangent, rcond=None)
+            worst = max(worst, np.linalg.norm(basis @ a - tangent) / np.linalg.norm(tangent))
+        return worst
+
+    assert off_slice(xs) < 1e-4  # the mapped path stays on the slice (to O(h^2))
+    chord = np.linspace(b1, b2, 201)
+    assert off_slice(chord) > 1e-2  # the straight chord in x does not
+    with pytest.raises(DomainError, match="leaves the slice"):
+        follow_line_on_slice(fields["S1"], b1, b2, 1.0)
+    with pytest.raises(DomainError, match="not on one slice"):
+        chart.line(b1, states[5])

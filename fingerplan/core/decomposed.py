@@ -30,7 +30,7 @@ from scipy.integrate import solve_ivp
 
 from fingerplan._validation import FloatArray, as_positive, as_positive_int, as_vector
 from fingerplan.core.fields import VectorField, _vanishes, lie_bracket
-from fingerplan.core.flows import FlowSequence
+from fingerplan.core.flows import FlowSequence, flow_map
 from fingerplan.core.smooth import DriftlessSystem
 from fingerplan.errors import DomainError, InvalidInputError, NonCommutingError, PlanningError
 
@@ -38,6 +38,7 @@ __all__ = [
     "CIR",
     "Decomposition",
     "HosTracking",
+    "SliceChart",
     "best_strata_order",
     "complete_involutive_representations",
     "decompose",
@@ -178,6 +179,93 @@ def follow_line_on_slice(
         raise PlanningError(f"integration on the slice failed: {sol.message}")
     ref = x0 + (t_eval[:, None] / T) * (x1 - x0)
     return t_eval, sol.y.T, float(np.max(np.linalg.norm(sol.y.T - ref, axis=1)))
+
+
+class SliceChart:
+    r"""Flat coordinates of the slices of an involutive distribution (proof of Frobenius; Algorithm 11).
+
+    With the distribution's fields :math:`g_1, \dots, g_d` and an ``extension``
+    :math:`g_{d+1}, \dots, g_n` that spans the rest at ``x0``,
+
+    .. math:: \Psi(z) = \Phi(g_1, z_1) \circ \cdots \circ \Phi(g_n, z_n)(x_0)
+
+    (eq. 5.33) maps coordinates to states; the flows are integrated numerically instead of
+    the thesis' Taylor series (5.34). A slice is where :math:`z_{d+1}, \dots, z_n` are
+    constant, so a path between two points of one slice is any path of
+    :math:`(z_1, \dots, z_d)`, mapped back by :math:`\Psi`.
+
+    Raises:
+        RankDeficientError: the fields and the extension do not span at ``x0``.
+    """
+
+    def __init__(self, fields: Sequence[VectorField], extension: Sequence[VectorField], x0: Any) -> None:
+        self.fields = tuple(fields)
+        self.extension = tuple(extension)
+        self.x0 = as_vector("x0", x0)
+        allf = self.fields + self.extension
+        rank = int(np.linalg.matrix_rank(np.column_stack([f(self.x0) for f in allf]), tol=1e-9))
+        if len(allf) != self.x0.shape[0] or rank < self.x0.shape[0]:
+            from fingerplan.errors import RankDeficientError
+
+            raise RankDeficientError(
+                "the slice's fields and the extension do not span", rank, self.x0.shape[0], self.x0
+            )
+
+    @property
+    def d(self) -> int:
+        """Dimension of the slices."""
+        return len(self.fields)
+
+    def to_point(self, z: Any) -> FloatArray:
+        r""":math:`\Psi(z)`: the flows of :math:`g_n, \dots, g_1` for :math:`z_n, \dots, z_1`, in that order."""
+        zz = as_vector("z", z, self.x0.shape[0])
+        x = self.x0.copy()
+        for f, t in zip(reversed(self.fields + self.extension), reversed(zz)):
+            x = flow_map(f, x, float(t), 1e-12, 1e-13)
+        return x
+
+    def to_coordinates(self, x: Any, guess: Any | None = None, tol: float = 1e-11) -> FloatArray:
+        r""":math:`\Psi^{-1}(x)` by Newton with finite-difference Jacobians.
+
+        Raises:
+            ConvergenceError: Newton does not reach ``tol`` (``x`` is far from ``x0``).
+        """
+        target = as_vector("x", x, self.x0.shape[0])
+        z = np.zeros_like(target) if guess is None else as_vector("guess", guess, target.shape[0])
+        err = np.inf
+        for _ in range(50):
+            r = self.to_point(z) - target
+            err = float(np.linalg.norm(r))
+            if err <= tol:
+                return z
+            h = 1e-7
+            jac = np.column_stack(
+                [(self.to_point(z + h * e) - self.to_point(z - h * e)) / (2 * h) for e in np.eye(len(z))]
+            )
+            z = z - np.linalg.solve(jac, r)
+        from fingerplan.errors import ConvergenceError
+
+        raise ConvergenceError("the slice chart's inverse", err, tol, 50)
+
+    def line(self, x_start: Any, x_goal: Any, samples: int = 50, tol: float = 1e-7) -> tuple[FloatArray, FloatArray]:
+        """Points of the path between two points of one slice that is straight in flat coordinates.
+
+        Returns:
+            ``(z, x)``: coordinates and states along the path, ``(samples, n)`` each.
+
+        Raises:
+            DomainError: the two points are not on one slice (their last ``n - d``
+                coordinates differ by more than ``tol``).
+        """
+        za = self.to_coordinates(x_start)
+        zb = self.to_coordinates(x_goal, za)
+        gap = float(np.max(np.abs(za[self.d :] - zb[self.d :]))) if self.d < len(za) else 0.0
+        if gap > tol:
+            raise DomainError(f"the points are not on one slice: their transverse coordinates differ by {gap:.3g}", gap)
+        s = np.linspace(0.0, 1.0, as_positive_int("samples", samples, 2))
+        zs = np.array([za + si * (zb - za) for si in s])
+        zs[:, self.d :] = za[self.d :]
+        return zs, np.array([self.to_point(z) for z in zs])
 
 
 def dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> tuple[bool, int, int]:
