@@ -14,6 +14,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -132,8 +133,6 @@ def run_demo(
     summary: dict[str, Any] = {"task": task.description, "plans": {}}
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        import time
-
         for name in planners:
             if progress:
                 progress(name)

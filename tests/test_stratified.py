@@ -268,3 +268,15 @@ def test_planner_refuses_uncontrollable_systems_and_points_off_the_bottom(hx):
     pts[0, 5] = 0.3
     with pytest.raises(DomainError, match=r"points\[0\].*lies in stratum 'S2'"):
         plan_stratified(hx, pts)
+
+
+def test_smooth_algorithm_4_on_the_bss_with_time_scaling(hx):
+    from fingerplan.core.smooth import plan_smooth_adaptive
+
+    pts = thesis_points()[:, :5]
+    plan = plan_smooth_adaptive(hx.bss.system, pts, [0, 2, 4])
+    np.testing.assert_allclose([s.t_end for s in plan.segments], [2, 2.5, 3, 3.5, 4])
+    assert round(float(plan.reached[0]), 2) == 7.78 and round(float(plan.reached[1]), 2) == 9.90
+    # Proposition 3: the scaled flows take exactly the prescribed 4 s and reach the same state.
+    assert plan.flows.total_time == pytest.approx(4.0, abs=1e-12)
+    np.testing.assert_allclose(plan.flows.simulate(pts[0]), plan.reached, atol=1e-10)

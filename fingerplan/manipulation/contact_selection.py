@@ -31,7 +31,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray
 from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
 from fingerplan.model.grasp import Grasp
-from fingerplan.model.stability import ContactForceQP, StabilitySpec
+from fingerplan.model.stability import StabilitySpec, shared_qp
 
 if TYPE_CHECKING:  # pragma: no cover
     from fingerplan.manipulation.planners import ManipulationSetup
@@ -148,7 +148,7 @@ def select_contacts(
             )
         options.append(found)
     spec = stability or StabilitySpec()
-    qp = ContactForceQP(3, spec.mu, spec.facets)
+    qp = shared_qp(3, spec.mu, spec.facets)
     frame = {}
     for k in {k for opts in options for k, _ in opts}:
         c = uv[k]
@@ -217,7 +217,7 @@ def grasp_holds(
     points = np.array([pose.act(surf.point(*c)) for c in uv])
     normals = np.array([-(pose.rotation @ surf.normal(*c)) for c in uv])
     tangents = np.array([pose.rotation @ surf.derivatives(*c)[0] for c in uv])
-    qp = ContactForceQP(len(uv), spec.mu, spec.facets)
+    qp = shared_qp(len(uv), spec.mu, spec.facets)
     return qp.solve(points, normals, spec.weight(), center=pose.translation, tangents=tangents).feasible
 
 

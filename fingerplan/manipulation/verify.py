@@ -32,7 +32,7 @@ from fingerplan._validation import FloatArray, as_positive, as_positive_int
 from fingerplan.errors import VerificationError
 from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory
 from fingerplan.model.contacts import ContactModel, stratum_name
-from fingerplan.model.stability import ContactForceQP, StabilitySpec, force_closure_margin
+from fingerplan.model.stability import StabilitySpec, force_closure_margin, shared_qp
 
 __all__ = ["PhaseStability", "VerificationReport", "verify_plan"]
 
@@ -308,7 +308,6 @@ def _phase_stability(
     """Least-effort forces and force-closure margin at the first, middle and last sample of each phase."""
     hand, obj = model.hand, model.obj
     surf = obj.surface
-    qps: dict[int, ContactForceQP] = {}
     out = []
     for k in sorted(set(int(p) for p in traj.phase)):
         idx = np.flatnonzero(traj.phase == k)
@@ -326,9 +325,7 @@ def _phase_stability(
                 u, v, _ = obj.point_to_fitted(p, pose)
                 normals.append(-(pose.rotation @ surf.normal(u, v)))
                 tangents.append(pose.rotation @ surf.derivatives(u, v)[0])
-            if len(fingers) not in qps:
-                qps[len(fingers)] = ContactForceQP(len(fingers), spec.mu, spec.facets)
-            qp = qps[len(fingers)]
+            qp = shared_qp(len(fingers), spec.mu, spec.facets)
             sol = qp.solve(tips, normals, spec.weight(), center=traj.position[n], tangents=tangents)
             holds = holds and sol.feasible
             if sol.feasible:

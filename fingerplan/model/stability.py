@@ -26,6 +26,7 @@ wrench :math:`\sum_i (f_i, (p_i - c) \times f_i)` about the reference point ``c`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,7 @@ __all__ = [
     "cone_generators",
     "force_closure_margin",
     "grasp_matrix",
+    "shared_qp",
 ]
 
 
@@ -216,7 +218,8 @@ class ContactForceQP:
         if p.shape[0] != self.num_contacts:
             raise InvalidInputError(f"this QP was set up for {self.num_contacts} contacts, got {p.shape[0]}", p)
         w = as_vector("wrench", wrench, 6)
-        g = grasp_matrix(p, cone_generators(n, self.mu, self.facets, tangents), center)
+        d = cone_generators(n, self.mu, self.facets, tangents)
+        g = grasp_matrix(p, d, center)
         # Column-major values of the dense block followed by the identity's ones.
         values = np.concatenate([np.concatenate([g[:, k], [1.0]]) for k in range(self._nv)])
         self._solver.update(
@@ -225,7 +228,6 @@ class ContactForceQP:
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-        d = cone_generators(n, self.mu, self.facets, tangents)
         lam = np.maximum(np.asarray(res.x, dtype=float), 0.0) if solved and res.x is not None else None
         if (
             lam is None
@@ -244,6 +246,16 @@ class ContactForceQP:
         weights = lam.reshape(self.num_contacts, self.facets)
         forces = np.einsum("km,kmi->ki", weights, d)
         return ContactForces(residual <= 1e-6 * max(1.0, float(np.linalg.norm(w))), forces, weights, residual, status)
+
+
+@lru_cache(maxsize=32)
+def shared_qp(num_contacts: int, mu: float, facets: int = 8) -> ContactForceQP:
+    """One :class:`ContactForceQP` per ``(num_contacts, mu, facets)``, set up once and reused.
+
+    Every :meth:`ContactForceQP.solve` replaces all of the problem's data, so callers can
+    share an instance (not across threads).
+    """
+    return ContactForceQP(num_contacts, mu, facets)
 
 
 def force_closure_margin(
