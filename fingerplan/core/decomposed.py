@@ -29,10 +29,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from fingerplan._validation import FloatArray, as_positive, as_positive_int, as_vector
-from fingerplan.core.fields import VectorField, _vanishes, lie_bracket
+from fingerplan.core.fields import VectorField, _vanishes, lie_bracket, rank_at
 from fingerplan.core.flows import FlowSequence, flow_map
 from fingerplan.core.smooth import DriftlessSystem
-from fingerplan.errors import DomainError, InvalidInputError, NonCommutingError, PlanningError
+from fingerplan.errors import DomainError, InvalidInputError, NonCommutingError, NotControllableError, PlanningError
 
 __all__ = [
     "CIR",
@@ -40,6 +40,7 @@ __all__ = [
     "HosTracking",
     "SliceChart",
     "best_strata_order",
+    "check_dlarc",
     "complete_involutive_representations",
     "decompose",
     "dlarc",
@@ -117,30 +118,47 @@ class CIR:
 
 
 def complete_involutive_representations(strata_fields: dict[str, Sequence[VectorField]], x: Any) -> list[CIR]:
-    """Every choice of one involutive interior per stratum whose fields span the state space at ``x``.
+    """Every choice of involutive interiors, at most one a stratum, that is a CIR at ``x``.
 
     Each stratum contributes a nonempty involutive subset of its own fields (no coupled
-    brackets); the union must have full rank. Sorted by decreasing dimension, so the first
-    is an optimal dimension representation (Section 5.2).
+    brackets) or nothing; the union must have full rank (AS1), and every interior must
+    have an independent core: a field outside the span of the other interiors' fields
+    (CIR2, Definition 23). Sorted by decreasing dimension, so the first is an optimal
+    dimension representation (Section 5.2). Sequences that split an interior into
+    several (the thesis' "degenerated" CIRs) are not listed.
 
     Raises:
         PlanningError: no CIR exists (the reason is the best rank reached).
     """
     xv = as_vector("x", x)
+    n = xv.shape[0]
     names = list(strata_fields)
-    choices = [involutive_interiors(strata_fields[n], xv) for n in names]
+    choices = [[(), *involutive_interiors(strata_fields[name], xv)] for name in names]
     out = []
     best = 0
     for combo in itertools.product(*choices):
-        fs = tuple(strata_fields[n][i] for n, sub in zip(names, combo) for i in sub)
-        rank = int(np.linalg.matrix_rank(np.column_stack([f(xv) for f in fs]), tol=1e-9))
+        used = [(name, sub) for name, sub in zip(names, combo) if sub]
+        if not used:
+            continue
+        groups = [[strata_fields[name][i] for i in sub] for name, sub in used]
+        fs = tuple(f for g in groups for f in g)
+        rank = rank_at(fs, xv)
         best = max(best, rank)
-        if rank == xv.shape[0]:
-            out.append(CIR(tuple(names), tuple(combo), fs))
+        if rank < n:
+            continue
+        cores = True
+        for j, g in enumerate(groups):
+            others = [f for k, h in enumerate(groups) if k != j for f in h]
+            base = rank_at(others, xv)
+            if not any(rank_at([*others, f], xv) > base for f in g):
+                cores = False
+                break
+        if cores:
+            out.append(CIR(tuple(name for name, _ in used), tuple(sub for _, sub in used), fs))
     if not out:
         raise PlanningError(
             f"no completely involutive representation: the strata's involutive interiors reach rank {best} "
-            f"of {xv.shape[0]} without coupled brackets"
+            f"of {n} without coupled brackets"
         )
     return sorted(out, key=lambda c: -c.dimension)
 
@@ -278,6 +296,23 @@ def dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> t
     cols = [f(xv) for g in groups for f in involutive_generators(g, xv, degree)]
     rank = int(np.linalg.matrix_rank(np.column_stack(cols), tol=1e-9)) if cols else 0
     return rank == xv.shape[0], rank, int(xv.shape[0])
+
+
+def check_dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> None:
+    """Raise :class:`~fingerplan.errors.NotControllableError` if :func:`dlarc` fails at ``x``.
+
+    A decomposed nonholonomic representation (DNR) whose groups' closures do not span
+    cannot be planned along: the error names the rank reached and the groups.
+    """
+    holds, rank, dim = dlarc(groups, x, degree)
+    if not holds:
+        names = [[f.name for f in g] for g in groups]
+        raise NotControllableError(
+            f"the DNR {names} fails the decoupled LARC (Proposition 12): its closures span rank {rank} of {dim}",
+            rank,
+            dim,
+            as_vector("x", x),
+        )
 
 
 @dataclass(frozen=True)

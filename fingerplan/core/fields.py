@@ -29,7 +29,7 @@ import sympy as sp
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.errors import DimensionMismatchError, InvalidInputError, NonFiniteError
 
-__all__ = ["VectorField", "lie_bracket", "state_symbols"]
+__all__ = ["VectorField", "lie_bracket", "rank_at", "state_symbols"]
 
 
 def state_symbols(n: int, prefix: str = "x") -> tuple[sp.Symbol, ...]:
@@ -229,3 +229,11 @@ def lie_bracket(f: VectorField, g: VectorField, name: str | None = None) -> Vect
         return VectorField([0] * f.dim, f.symbols, label)
     expr = g.jacobian_matrix * f.matrix - f.jacobian_matrix * g.matrix
     return VectorField([sp.expand(e) for e in expr], f.symbols, label)
+
+
+def rank_at(fields: Sequence[VectorField], x: Any, tol: float = 1e-9) -> int:
+    """Rank of the fields' values at ``x`` (0 for no fields)."""
+    if not fields:
+        return 0
+    xv = as_vector("x", x)
+    return int(np.linalg.matrix_rank(np.column_stack([f(xv) for f in fields]), tol=tol))

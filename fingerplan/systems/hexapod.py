@@ -58,6 +58,7 @@ __all__ = [
     "hexapod_velocity",
     "modified_hexapod",
     "simulate_hexapod",
+    "slice_coordinates_5_47",
 ]
 
 HEXAPOD_SYMBOLS: tuple[sp.Symbol, ...] = tuple(sp.symbols("x y theta alpha1 alpha2 h1 h2", real=True))
@@ -119,8 +120,8 @@ def modified_hexapod() -> StratifiedSystem:
     r"""The modified, holonomic hexapod of Chapter 5 (eq. 5.39-5.41).
 
     S12's two fields are replaced by the brackets of the original ones,
-    :math:`g_{12,1} = [g^o_{12,1}, g^o_{12,2}] = (-2\sin	heta, 2\cos	heta, 0, 0, 0)` and
-    :math:`g_{12,2} = [g^o_{12,2}, [g^o_{12,1}, g^o_{12,2}]] = (2\cos	heta, 2\sin	heta, 0, 0, 0)`;
+    :math:`g_{12,1} = [g^o_{12,1}, g^o_{12,2}] = (-2\sin\theta, 2\cos\theta, 0, 0, 0)` and
+    :math:`g_{12,2} = [g^o_{12,2}, [g^o_{12,1}, g^o_{12,2}]] = (2\cos\theta, 2\sin\theta, 0, 0, 0)`;
     S1 and S2 keep their body field and free swing (eq. 5.40, 5.41). The BSS (5.42) holds
     all six fields, in the order S12, S1, S2.
     """
@@ -146,6 +147,35 @@ def modified_hexapod() -> StratifiedSystem:
     off = {"h1": VectorField(list(e[:, 5]), syms, "e_h1"), "h2": VectorField(list(e[:, 6]), syms, "e_h2")}
     order = [(st.name, f.name) for st in strata for f in st.fields]
     return StratifiedSystem(syms, {"h1": syms[5], "h2": syms[6]}, off, strata, order, "modified hexapod")
+
+
+def slice_coordinates_5_47(taylor: bool = False) -> tuple[sp.Expr, ...]:
+    r"""The thesis' flat coordinates (5.47) of the slices of S1 in the modified hexapod.
+
+    On the bottom coordinates :math:`(x, y, \theta, \alpha_1, \alpha_2)`:
+
+    .. math::
+
+        \Psi_2 = \bigl(x,\ \alpha_2,\ x - \tfrac25 - (\sin\theta - \sin(\theta - \alpha_1)),\
+        y - \tfrac25 + (\cos\theta - \cos(\theta - \alpha_1)),\ \theta - \alpha_1\bigr).
+
+    The printed (5.47) is garbled: it shows the third-order Taylor series of the two
+    brackets in :math:`\alpha_1` about :math:`\theta - \alpha_1` (the thesis expands the
+    flows in series), with ``x(1)`` for ``x(2)`` in the fourth row; ``taylor=True`` gives
+    that series. The last three coordinates are first integrals of S1's fields, so they
+    are constant on a slice; the first two move along it, and the fields carried to them
+    are (5.48).
+    """
+    x, y, th, a1, a2 = HEXAPOD_SYMBOLS[:5]
+    c = th - a1
+    if taylor:
+        dsin = a1 * sp.cos(c) - a1**2 / 2 * sp.sin(c) - a1**3 / 6 * sp.cos(c)
+        dcos = -a1 * sp.sin(c) - a1**2 / 2 * sp.cos(c) + a1**3 / 6 * sp.sin(c)
+    else:
+        dsin = sp.sin(th) - sp.sin(c)
+        dcos = sp.cos(th) - sp.cos(c)
+    two_fifths = sp.Rational(2, 5)
+    return (x, a2, x - two_fifths - dsin, y - two_fifths + dcos, c)
 
 
 def hexapod_velocity(x: Any, u: Any, tol: float = 1e-9) -> FloatArray:
