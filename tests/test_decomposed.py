@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fingerplan.core.decomposed import decompose, dlarc, involutive_generators, track_line_with_hos
+from fingerplan.core.decomposed import (
+    decompose,
+    dlarc,
+    extended_generators,
+    fundamental_generators,
+    involutive_generators,
+    track_line_with_hos,
+)
 from fingerplan.core.fields import VectorField
 from fingerplan.core.flows import Flow, FlowSequence
 from fingerplan.core.smooth import plan_smooth
@@ -61,6 +68,14 @@ def test_dlarc_and_generators(section_6_3):
     np.testing.assert_allclose(pgen[2](x), [-2 * np.sin(th), 2 * np.cos(th), 0, 0, 0], atol=1e-15)
     np.testing.assert_allclose(pgen[3](x), [-2 * np.cos(th), -2 * np.sin(th), 0, 0, 0], atol=1e-15)
     assert dlarc([[g[0], g[1]], [g[2]], [g[3]]], np.zeros(5)) == (True, 5, 5)
+    # Definitions 36-37 for the CDNR (6.17): fgen lists the strata's fields (6.18), egen
+    # replaces S12's by the P. Hall generators of its closure (6.19; the thesis lists the
+    # fields of S1 and S2 twice, they are equal on the bottom).
+    groups = [[g[0], g[1]], [g[2]], [g[3]]]
+    assert [f.name for f in fundamental_generators(groups)] == [f.name for f in g]
+    egen = extended_generators(groups, np.zeros(5))
+    assert [f.name for f in egen] == [*(f.name for f in pgen), g[2].name, g[3].name]
+    assert np.linalg.matrix_rank(np.column_stack([f(np.zeros(5)) for f in egen])) == 5
     assert dlarc([[g[2]], [g[3]]], np.zeros(5)) == (False, 2, 5)
 
 

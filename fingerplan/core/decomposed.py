@@ -44,7 +44,9 @@ __all__ = [
     "complete_involutive_representations",
     "decompose",
     "dlarc",
+    "extended_generators",
     "follow_line_on_slice",
+    "fundamental_generators",
     "involutive_generators",
     "involutive_interiors",
     "track_line_with_hos",
@@ -296,6 +298,20 @@ def dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> t
     cols = [f(xv) for g in groups for f in involutive_generators(g, xv, degree)]
     rank = int(np.linalg.matrix_rank(np.column_stack(cols), tol=1e-9)) if cols else 0
     return rank == xv.shape[0], rank, int(xv.shape[0])
+
+
+def fundamental_generators(groups: Sequence[Sequence[VectorField]]) -> tuple[VectorField, ...]:
+    """Definition 36: the fields of a DNR's distributions, group by group (eq. 6.3)."""
+    return tuple(f for g in groups for f in g)
+
+
+def extended_generators(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> tuple[VectorField, ...]:
+    """Definition 37: the P. Hall generators of each group's involutive closure at ``x``, group by group (eq. 6.4).
+
+    No bracket couples two groups (Remark 24).
+    """
+    xv = as_vector("x", x)
+    return tuple(f for g in groups for f in involutive_generators(g, xv, degree))
 
 
 def check_dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> None:
