@@ -52,8 +52,9 @@ print(f"the flows end {np.linalg.norm(states[-1] - xT):.4f} from x(T) (generator
 
 syms = HEXAPOD_SYMBOLS[:5]
 psi = sp.lambdify(syms, list(slice_coordinates_5_47()))
-print(f"(5.49) b^z_1 = Psi_2(bp2) = {np.round(psi(*states[2]), 3).tolist()}  (printed (-0.38, 0, -0.78, -0.33, 0.5))")
-print(f"(5.49) b^z_2 = Psi_2(bp4) = {np.round(psi(*states[4]), 3).tolist()}  (printed (-0.15, -0.5, -0.78, -0.33, 0.5))")
+printed_5_49 = (("b^z_1", 2, "(-0.38, 0, -0.78, -0.33, 0.5)"), ("b^z_2", 4, "(-0.15, -0.5, -0.78, -0.33, 0.5)"))
+for label, k, printed in printed_5_49:
+    print(f"(5.49) {label} = Psi_2(bp{k}) = {np.round(psi(*states[k]), 3).tolist()}  (printed {printed})")
 
 plan = plan_decomposed_holonomic(system, [*x0, 0, 0], [*xT, 0, 0])
 print(f"\nAlgorithm 12 along {plan.cir.label} with generators {plan.generators}:")

@@ -78,6 +78,15 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg]")
         sp.add_argument("--rate", type=_positive, default=50.0, help="samples per second of the trajectory")
         sp.add_argument("--relocation", choices=["constant", "straight"], default="constant")
+        sp.add_argument(
+            "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
+        )
+        sp.add_argument(
+            "--contacts",
+            choices=["thesis", "selected"],
+            default="thesis",
+            help="contacts at the subsegment ends: the thesis rule or contact selection",
+        )
 
     d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
@@ -106,7 +115,15 @@ def _parser() -> argparse.ArgumentParser:
 def _settings(args: argparse.Namespace) -> Any:
     from fingerplan.manipulation.planners import PlannerSettings
 
-    return PlannerSettings(max_step=math.radians(args.step), dt=1.0 / args.rate, relocation=args.relocation)
+    return PlannerSettings(
+        max_step=math.radians(args.step), dt=1.0 / args.rate, relocation=args.relocation, contacts=args.contacts
+    )
+
+
+def _task(args: argparse.Namespace) -> Any:
+    from fingerplan.manipulation.tasks import rotation_task
+
+    return rotation_task(args.axis, math.radians(args.angle), position=[0.0, 0.0, args.height])
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -123,7 +140,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         bar.update(0)
 
     try:
-        summary = run_demo(args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress)
+        summary = run_demo(
+            args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress, [0, 0, args.height]
+        )
     finally:
         bar.close()
     for name, s in summary["plans"].items():
@@ -140,13 +159,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from fingerplan.demo import plan_summary
     from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
-    from fingerplan.manipulation.tasks import rotation_task
 
     if args.out.suffix.lower() not in (".json", ".npz", ".csv"):
         raise InvalidInputError(f"--out must end in .json, .npz or .csv, got {str(args.out)!r}", str(args.out))
     setup = ManipulationSetup()
     t0 = time.perf_counter()
-    plan = PLANNERS[args.planner](rotation_task(args.axis, math.radians(args.angle)), setup, _settings(args))
+    plan = PLANNERS[args.planner](_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
     plan.export(args.out)
     if args.html is not None:
@@ -185,11 +203,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
-    from fingerplan.manipulation.tasks import rotation_task
     from fingerplan.viz.playback import PlaybackScene
 
     setup = ManipulationSetup()
-    plan = PLANNERS[args.planner](rotation_task(args.axis, math.radians(args.angle)), setup, _settings(args))
+    plan = PLANNERS[args.planner](_task(args), setup, _settings(args))
     with PlaybackScene(plan, setup) as scene:
         print(f"open {scene.play()} (the plan passed verification); Ctrl-C to stop")
         try:

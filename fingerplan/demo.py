@@ -111,8 +111,13 @@ def run_demo(
     settings: PlannerSettings | None = None,
     html: bool = True,
     progress: Callable[[str], None] | None = None,
+    position: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> dict[str, Any]:
     """Plan the egg rotation with each planner and write everything into ``out``.
+
+    ``position`` is the object's centre [m] (the thesis: the palm origin). A full turn
+    about (1, 1, 1) needs it raised (e.g. 0.7 above the palm) with
+    ``PlannerSettings(contacts="selected")``: at the origin the egg reaches finger 1's base.
 
     Returns:
         The summary (also written as ``summary.json``).
@@ -127,7 +132,7 @@ def run_demo(
         raise InvalidInputError(f"unknown planner {unknown[0]!r}; choose from {sorted(PLANNERS)}", unknown[0])
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
-    task = rotation_task(axis, math.radians(angle_deg))
+    task = rotation_task(axis, math.radians(angle_deg), position=position)
     settings = settings or PlannerSettings()
     setup = ManipulationSetup()
     summary: dict[str, Any] = {"task": task.description, "plans": {}}

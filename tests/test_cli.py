@@ -45,6 +45,14 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     assert info.value.code == 2
     with pytest.raises(SystemExit):
         main(["plan", "--angle", "nan", "--out", "p.json"])
+    with pytest.raises(SystemExit):
+        main(["plan", "--height", "inf", "--out", "p.json"])
+    with pytest.raises(SystemExit):
+        main(["plan", "--contacts", "magic", "--out", "p.json"])
+    # A half turn about (1, 1, 1) with the egg at the palm origin: it reaches finger 1's base.
+    args = ["plan", "--angle", "180", "--contacts", "selected", "--out", str(tmp_path / "p.json")]
+    assert main(args) == EXIT_PLANNING
+    assert "finger 1" in capsys.readouterr().err
     assert main(["plan", "--out", str(tmp_path / "p.xml"), *FAST]) == EXIT_INPUT
     blocked = tmp_path / "file"
     blocked.write_text("")

@@ -240,11 +240,11 @@ def test_bad_tasks_are_refused(setup):
         rotation_task([np.inf, 0, 0], 0.3)
     with pytest.raises(DomainError, match="rotation matrix"):
         rotation_task([1, 0, 0], 0.3, rotation0=np.diag([1.0, 1.0, -1.0]))
-    # Poses the hand cannot hold: the object beside the palm origin (no diagonal
-    # contacts), or turned so far that finger 2's contact is out at its base.
-    with pytest.raises(GraspUnreachableError, match="finger 0 at the end of subsegment 0") as info:
+    # Poses the hand cannot hold: the object over finger 1's base, or turned so far that
+    # finger 2's contact is out at its base.
+    with pytest.raises(GraspUnreachableError, match="finger 1 at the end of subsegment 0") as info:
         plan_fitted_stratified(rotation_task([0, 0, 1], 0.1, position=[0.9, 0.9, 0]), setup, FAST)
-    assert "not inside the object" in info.value.reason
+    assert "m from the finger's base" in info.value.reason
     turned = pin.exp3(np.radians(100.0) * np.ones(3) / np.sqrt(3))
     with pytest.raises(GraspUnreachableError, match="finger 2 at the end of subsegment 0"):
         plan_decomposed(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
@@ -344,6 +344,58 @@ def test_full_turn_about_z(setup):
     plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(370.0)), setup, settings)
     assert plan.report.ok and plan.subsegments == 37
     assert plan.report.final_rotation_error <= 1e-12
+
+
+def _inside_egg(point_object_frame):
+    """Closed form of eq. (4.1): is the point inside the egg (radial slack > 0)?"""
+    x, y, z = point_object_frame
+    if abs(z) >= 1.5:
+        return False
+    u = np.arcsin(z / 1.5)
+    return (1 + u / np.pi) * np.cos(u) > np.hypot(x, y)
+
+
+def test_full_turns_about_111_at_the_palm_origin_are_refused(setup):
+    # Half way round (1, 1, 1) the egg, centred at the palm origin, holds finger 1's base:
+    # no joint angles keep that finger's links out of it, whatever the contacts.
+    half = pin.exp3(np.pi * np.ones(3) / np.sqrt(3))
+    base = setup.hand.finger(1).base.translation
+    assert _inside_egg(half.T @ base)
+    with pytest.raises(GraspUnreachableError, match="finger 1 at the end of subsegment") as info:
+        plan_decomposed(rotation_task([1, 1, 1], 2 * np.pi), setup, PlannerSettings(contacts="selected"))
+    assert "from the finger's base" in info.value.reason
+    # Raised 0.7 above the palm every base stays outside the egg all the way round.
+    for k in range(0, 360, 5):
+        r = pin.exp3(np.radians(k) * np.ones(3) / np.sqrt(3))
+        for f in setup.hand.fingers:
+            assert not _inside_egg(r.T @ (f.base.translation - [0, 0, 0.7]))
+
+
+@pytest.mark.slow
+def test_full_turn_about_111_with_the_egg_raised(setup):
+    settings = PlannerSettings(contacts="selected", dt=0.05)
+    task = rotation_task([1, 1, 1], 2 * np.pi, position=[0, 0, 0.7])
+    plan = plan_semi_stratified(task, setup, settings)
+    rep = plan.report
+    assert rep.ok and rep.max_contact_drift <= 1e-9 and rep.min_fingertip_distance >= -1e-9
+    assert rep.final_rotation_error <= 1e-12 and rep.final_position_error <= 1e-12
+    three = [s for s in rep.stability if len(s.fingers) == 3]
+    assert len(three) >= 4 * 180 and all(s.holds for s in three)
+
+
+def test_target_pose_and_target_contacts(setup):
+    from fingerplan.manipulation.contact_selection import select_contacts
+
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    goal_r = pin.exp3(np.radians(12.0) * axis)
+    goal_p = np.array([0.02, -0.03, 0.05])
+    target = select_contacts(setup, goal_r, goal_p).fitted[:, :2] + [[0.05, 0.05], [0, 0], [-0.04, 0.03], [0, 0]]
+    task = pose_task(goal_r, goal_p, final_contacts=target)
+    plan = plan_decomposed(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    assert plan.report.ok and plan.report.final_rotation_error <= 1e-12 and plan.report.final_position_error <= 1e-12
+    for finger in range(1, 5):
+        np.testing.assert_allclose(plan.fitted_coordinates(finger)[-1, :2], target[finger - 1], atol=1e-9)
+    assert all(s.holds for s in plan.report.stability)
 
 
 # -- contact selection -----------------------------------------------------------------------

@@ -4,13 +4,23 @@ The thesis takes the contacts where the lines :math:`x = \pm y` of the palm plan
 the object. That rule fails once the object has turned far (about 42 degrees about
 (1, 1, 1) for the shipped hand: finger 3's last link meets the egg). :func:`select_contacts`
 searches a grid of surface points instead and takes, for each finger, the one nearest to
-its preferred point (the thesis contact's direction, radius 1 in the palm plane) that
+its preferred point (the thesis contact's direction at radius 1, level with the object's
+centre or ``prefer_below`` under it) that
 
 * lies in the finger's quadrant, at least ``quadrant_margin`` from its borders;
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
 * leaves the finger's links at least ``clearance`` from the object (coal);
+* can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
+  the margin inside their limits, and lifted off at the last;
+* is reached from the finger's ``previous`` contact by the lifted fingertip within the
+  joint limits, along the straight line in ``(u, v)`` and both axis-aligned paths (how
+  Algorithms 7-9 relocate).
+
+Each finger's candidates are at least ``spread`` apart (so that a second choice is a
+real alternative), gathered lazily: ``candidates`` first, twice as many only if no
+combination of those holds.
 
 It keeps the ``candidates`` best contacts of each finger and takes the combination of
 smallest summed rank in which every three-finger subset (the grasps during relocations)
@@ -21,7 +31,7 @@ and no two fingers collide.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
@@ -56,8 +66,13 @@ def _holds_later(
     later: list[pin.SE3],
     lift_height: float,
     clearance: float,
+    joint_margin: float,
 ) -> bool:
-    """The finger lands on the contact from above now, holds it at the later poses and lifts off at the last."""
+    """The finger lands on the contact from above now, holds it at the later poses and lifts off at the last.
+
+    At each of these the joints must stay ``joint_margin`` inside their limits and the
+    links half the ``clearance`` away from the object.
+    """
     hand, model, surf = setup.hand, setup.model, setup.obj.surface
     c, n = surf.point(*uv), surf.normal(*uv)
     targets = [(pose, c + lift_height * n)]
@@ -72,9 +87,53 @@ def _holds_later(
         except (UnreachableError, SingularConfigurationError, JointLimitError):
             return False
         qi = ik.q
-        rep = model.clearances(hand.set_finger_q(hand.neutral(), finger, qi), target_pose)
+        q_full = hand.set_finger_q(hand.neutral(), finger, qi)
+        if hand.joint_limit_margin(q_full, finger) < joint_margin:
+            return False
+        rep = model.clearances(q_full, target_pose)
         if min(d for name, d in rep.link_object.items() if name.startswith(f"f{finger}_")) < 0.5 * clearance:
             return False
+    return True
+
+
+def _relocation_reachable(
+    setup: ManipulationSetup,
+    finger: int,
+    old: FloatArray,
+    new: FloatArray,
+    poses: Sequence[pin.SE3],
+    lift_height: float,
+    joint_margin: float,
+    clearance: float,
+    samples: int = 6,
+) -> bool:
+    """Can the lifted fingertip go from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
+
+    Checked at ``lift_height`` along the straight line in ``(u, v)`` (Algorithms 8 and
+    9) and along ``u`` first, then ``v`` (Algorithm 7), with the joints ``joint_margin``
+    inside their limits and the finger's links ``clearance`` away from the object.
+    """
+    hand, model, surf = setup.hand, setup.model, setup.obj.surface
+    a = np.array([old[0], old[1], lift_height])
+    b = np.array([new[0], old[1] + float(np.mod(new[1] - old[1] + np.pi, 2 * np.pi) - np.pi), lift_height])
+    paths = ([a, b], [a, np.array([b[0], a[1], b[2]]), b])
+    for pose in poses:
+        for polyline in paths:
+            qi = None
+            for p0, p1 in itertools.pairwise(polyline):
+                for s in np.linspace(0.0, 1.0, samples):
+                    point = pose.act(surf.fitted_to_point(p0 + s * (p1 - p0)))
+                    try:
+                        ik = hand.inverse_kinematics(finger, point, q_init=qi, check_limits=True)
+                    except (UnreachableError, SingularConfigurationError, JointLimitError):
+                        return False
+                    qi = ik.q
+                    q_full = hand.set_finger_q(hand.neutral(), finger, qi)
+                    if hand.joint_limit_margin(q_full, finger) < joint_margin:
+                        return False
+                    links = model.link_distances(q_full, pose)[0]
+                    if min(d for name, d in links.items() if name.startswith(f"f{finger}_")) < clearance:
+                        return False
     return True
 
 
@@ -96,6 +155,9 @@ def select_contacts(
     lift_height: float = 0.05,
     previous: Any | None = None,
     orders: Sequence[Sequence[int]] | None = None,
+    spread: float = 0.1,
+    prefer_below: float = 0.0,
+    relocation_poses: Sequence[tuple[Any, Any]] = (),
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
 
@@ -105,7 +167,9 @@ def select_contacts(
     reaches all of these within its joint limits with its links clear. With
     ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
     if some order of relocating the fingers to it (of ``orders``, default any) keeps every
-    grasp stable.
+    grasp stable, and each finger's lifted path from its previous contact is checked at
+    this pose and at ``relocation_poses`` (e.g. the subsegment's start, where Algorithm 9
+    may relocate).
 
     Raises:
         GraspUnreachableError: a finger has no admissible contact (it is named), or no
@@ -116,17 +180,21 @@ def select_contacts(
     pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
     uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
     later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
+    moving = [pose] + [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in relocation_poses]
     pts = pts_obj @ pose.rotation.T + pose.translation
-    options: list[list[tuple[int, FloatArray]]] = []
-    for f in hand.fingers:
+
+    def admissible(f: Any) -> Iterator[tuple[int, FloatArray]]:
+        """The finger's admissible contacts, nearest to its preferred point first."""
         qx, qy = f.quadrant or (1, 1)
         inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
-        preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
+        preferred = np.array([qx / np.sqrt(2.0), qy / np.sqrt(2.0), -prefer_below]) + pose.translation
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
-        found: list[tuple[int, FloatArray]] = []
+        taken: list[FloatArray] = []
         for k in np.argsort(dist)[:max_tries]:
-            if not np.isfinite(dist[k]) or len(found) >= candidates:
-                break
+            if not np.isfinite(dist[k]):
+                return
+            if any(np.linalg.norm(pts[k] - c) < spread for c in taken):
+                continue
             seed = hand.analytic_seed(f.index, pts[k], "down")
             if seed is None:
                 continue
@@ -140,13 +208,65 @@ def select_contacts(
                 continue
             rep = model.clearances(hand.set_finger_q(hand.neutral(), f.index, ik.q), pose)
             own = min(d for name, d in rep.link_object.items() if name.startswith(f"f{f.index}_"))
-            if own >= clearance and _holds_later(setup, f.index, uv[k], ik.q, pose, later, lift_height, clearance):
-                found.append((int(k), ik.q))
-        if not found:
-            raise GraspUnreachableError(
-                f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
-            )
-        options.append(found)
+            if (
+                own >= clearance
+                and _holds_later(setup, f.index, uv[k], ik.q, pose, later, lift_height, clearance, 0.5 * joint_margin)
+                and (
+                    previous is None
+                    or _relocation_reachable(
+                        setup,
+                        f.index,
+                        np.asarray(previous)[f.index - 1],
+                        uv[k],
+                        moving,
+                        lift_height,
+                        0.5 * joint_margin,
+                        0.5 * clearance,
+                    )
+                )
+            ):
+                taken.append(pts[k])
+                yield int(k), ik.q
+
+    sources = [admissible(f) for f in hand.fingers]
+    options: list[list[tuple[int, FloatArray]]] = [[] for _ in hand.fingers]
+    reason = ""
+    holds: dict[tuple[int, ...], bool] = {}
+    # The candidates are gathered lazily: ``candidates`` a finger first, twice as many
+    # only if no combination of those holds (then only the new combinations are tried).
+    tried = 0
+    for count in (candidates, 2 * candidates):
+        for f, src, found in zip(hand.fingers, sources, options):
+            found.extend(itertools.islice(src, count - len(found)))
+            if not found:
+                raise GraspUnreachableError(
+                    f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
+                )
+        chosen = _best_combination(setup, pose, uv, options, tried, holds, subsegment, stability, previous, orders)
+        if isinstance(chosen, tuple):
+            return Grasp(*chosen)
+        reason, tried = chosen, count
+    raise GraspUnreachableError(0, subsegment, f"no stable grasp among the candidate contacts ({reason})")
+
+
+def _best_combination(
+    setup: ManipulationSetup,
+    pose: pin.SE3,
+    uv: FloatArray,
+    options: list[list[tuple[int, FloatArray]]],
+    tried: int,
+    holds: dict[tuple[int, ...], bool],
+    subsegment: int,
+    stability: StabilitySpec | None,
+    previous: Any | None,
+    orders: Sequence[Sequence[int]] | None,
+) -> tuple[FloatArray, FloatArray, FloatArray] | str:
+    """The combination of candidates of smallest summed rank that holds: ``(points, fitted, q)``, or why none does.
+
+    Combinations whose ranks are all below ``tried`` were tried before and are skipped;
+    ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
+    """
+    hand, model, surf = setup.hand, setup.model, setup.obj.surface
     spec = stability or StabilitySpec()
     qp = shared_qp(3, spec.mu, spec.facets)
     frame = {}
@@ -159,8 +279,10 @@ def select_contacts(
         )
     # Combinations in order of their summed preference rank: the first that holds wins.
     combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
-    reason = ""
+    reason = "no candidates"
     for ranks in combos:
+        if max(ranks) < tried:
+            continue
         ks = [options[i][r][0] for i, r in enumerate(ranks)]
         points = np.array([frame[k][0] for k in ks])
         normals = np.array([frame[k][1] for k in ks])
@@ -168,8 +290,12 @@ def select_contacts(
         weak = None
         for subset in itertools.combinations(range(hand.num_fingers), 3):
             idx = list(subset)
-            sol = qp.solve(points[idx], normals[idx], spec.weight(), center=pose.translation, tangents=tangents[idx])
-            if not sol.feasible:
+            key = tuple(ks[i] for i in idx)
+            if key not in holds:
+                holds[key] = qp.solve(
+                    points[idx], normals[idx], spec.weight(), center=pose.translation, tangents=tangents[idx]
+                ).feasible
+            if not holds[key]:
                 weak = tuple(i + 1 for i in idx)
                 break
         if weak is not None:
@@ -189,12 +315,9 @@ def select_contacts(
             except GraspUnreachableError:
                 reason = "no relocation order from the current contacts keeps a stable grasp"
                 continue
-        chosen_uv = np.array([uv[k] for k in ks])
-        break
-    else:
-        raise GraspUnreachableError(0, subsegment, f"no stable grasp among the candidate contacts ({reason})")
-    fitted = np.column_stack([chosen_uv, np.zeros(hand.num_fingers)])
-    return Grasp(points, fitted, q)  # points, q of the chosen combination
+        fitted = np.column_stack([uv[ks], np.zeros(hand.num_fingers)])
+        return points, fitted, q
+    return reason
 
 
 def grasp_holds(

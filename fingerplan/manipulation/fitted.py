@@ -20,6 +20,7 @@ commutation test rejects (Proposition 5).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ import sympy as sp
 from fingerplan._validation import FloatArray, as_matrix, as_positive_int
 from fingerplan.core.fields import VectorField
 from fingerplan.core.stratified import StratifiedSystem, Stratum
+from fingerplan.errors import InvalidInputError
 from fingerplan.model.contacts import stratum_name
 
 __all__ = [
@@ -58,14 +60,18 @@ def _unit(k: int, n: int, syms: tuple[sp.Symbol, ...], name: str) -> VectorField
     return VectorField(e, syms, name)
 
 
-def fitted_system(num_fingers: int = 4) -> StratifiedSystem:
+def fitted_system(num_fingers: int = 4, finger_order: Sequence[int] | None = None) -> StratifiedSystem:
     """The fitted stratified system (4.19), (4.22) with one stratum per lifted finger.
 
     Strata: the bottom ``S12..n`` (all fingers glued) and, for each finger ``i``, the
     stratum without ``i``. The thesis never lifts two fingers at once, so no other
-    strata are declared. BSS generator order: the object fields, then ``du1, dv1, du2,
-    ...``, which makes every subsegment move the object first (x, y, z, then the
-    rotations about x, y, z) and then relocate the fingers in order.
+    strata are declared. BSS generator order: the object fields, then ``du_i, dv_i`` for
+    the fingers in ``finger_order`` (default 1, 2, ..., n), which makes every subsegment
+    move the object first (x, y, z, then the rotations about x, y, z) and then relocate
+    the fingers in that order.
+
+    Raises:
+        InvalidInputError: ``finger_order`` is not a permutation of the fingers.
     """
     syms = fitted_symbols(num_fingers)
     n = len(syms)
@@ -80,7 +86,15 @@ def fitted_system(num_fingers: int = 4) -> StratifiedSystem:
         strata.append(Stratum(stratum_name(sorted(others)), frozenset(f"z{j}" for j in others), fields))
         off[f"z{i}"] = _unit(base + 2, n, syms, f"dz{i}")
     levels = {f"z{i}": syms[6 + 3 * (i - 1) + 2] for i in sorted(everyone)}
-    return StratifiedSystem(syms, levels, off, strata, name="fitted hand-object system")
+    order = list(range(1, num_fingers + 1)) if finger_order is None else [int(i) for i in finger_order]
+    if sorted(order) != sorted(everyone):
+        raise InvalidInputError(f"finger_order must be a permutation of 1..{num_fingers}, got {finger_order!r}")
+    bottom = strata[0].name
+    bss_order = [(bottom, name) for name in OBJECT_FIELDS]
+    for i in order:
+        without = stratum_name(sorted(everyone - {i}))
+        bss_order += [(without, f"du{i}"), (without, f"dv{i}")]
+    return StratifiedSystem(syms, levels, off, strata, bss_order, name="fitted hand-object system")
 
 
 def direct_system(num_fingers: int = 4) -> StratifiedSystem:

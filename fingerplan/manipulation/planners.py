@@ -11,8 +11,8 @@ passes, and raises otherwise.
 
 * :func:`plan_fitted_stratified` (Algorithm 7): the stratified planner (Algorithm 6) on
   the fitted system: one fictitious input at a time, the object flows (fixed-axis
-  rotations x, y, z) first, then for each finger: lift, move along ``u``, then ``v`` at
-  constant height, land.
+  rotations x, y, z) first, then for each finger, in the order of the BSS fields: lift,
+  move along ``u``, then ``v`` at constant height, land.
 * :func:`plan_semi_stratified` (Algorithm 8): the object moves with fixed contacts up to
   a snapshot taken before a fingertip would leave its quadrant (or at a step limit); the
   snapshot is reached by fitted stratified object flows; then fingers 1-4 are relocated
@@ -95,8 +95,10 @@ class PlannerSettings:
         relocation_order: ``"stable"`` relocates the fingers in the first order (1, 2, 3, 4
             first) whose three-finger grasps all hold the weight
             (:func:`~fingerplan.manipulation.contact_selection.stable_relocation_order`);
-            ``"thesis"`` always uses 1, 2, 3, 4 (Algorithm 8) and leaves the check to the
-            verifier. The decomposed planner skips strata orders whose grasps would not hold.
+            ``"thesis"`` always uses 1, 2, 3, 4 and leaves the check to the verifier. In
+            Algorithm 7 the order is that of the finger fields in the fitted system's BSS
+            (:meth:`ManipulationSetup.fitted_for`). The decomposed planner skips strata
+            orders whose grasps would not hold.
     """
 
     max_step: float = math.radians(2.0)
@@ -142,19 +144,59 @@ class ManipulationSetup:
         self.hand = hand if hand is not None else load_thesis_hand()
         self.obj = obj if obj is not None else GraspedObject(egg())
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
-        self._fitted: StratifiedSystem | None = None
+        self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
 
     @property
     def fitted(self) -> StratifiedSystem:
-        """The fitted stratified system of this hand (built on first use)."""
-        if self._fitted is None:
-            self._fitted = fitted_system(self.hand.num_fingers)
-        return self._fitted
+        """The fitted stratified system of this hand, fingers relocated 1, 2, ..., n (built on first use)."""
+        return self.fitted_for(tuple(f.index for f in self.hand.fingers))
+
+    def fitted_for(self, finger_order: Sequence[int]) -> StratifiedSystem:
+        """The fitted system whose BSS relocates the fingers in ``finger_order`` (cached)."""
+        key = tuple(int(i) for i in finger_order)
+        if key not in self._fitted:
+            self._fitted[key] = fitted_system(self.hand.num_fingers, key)
+        return self._fitted[key]
 
     @property
     def surface(self) -> Any:
         """The object's surface."""
         return self.obj.surface
+
+    def check_bases_clear(self, task: ObjectTask, ends: Sequence[float]) -> None:
+        """Refuse a task whose object comes nearer a finger's base than the finger's link radius.
+
+        Checked at the subsegment ends ``ends`` (path parameters) and their midpoints.
+
+        A base inside (or against) the object leaves no joint angles with the links clear,
+        whatever the contacts: e.g. a half turn about (1, 1, 1) with the egg centred at the
+        palm origin puts finger 1's base 0.15 m inside it.
+
+        Raises:
+            GraspUnreachableError: names the finger, the path parameter and the distance.
+        """
+        geoms = self.model.geom_model.geometryObjects
+        for f in self.hand.fingers:
+            radii = [
+                float(g.geometry.radius)
+                for k, g in enumerate(geoms)
+                if self.model._finger_of.get(k) == f.index and hasattr(g.geometry, "radius")
+            ]
+            radius = max(radii, default=0.0)
+            base = f.base.translation
+            samples = [(0, ends[0])] + [
+                (k, s) for k in range(1, len(ends)) for s in ((ends[k - 1] + ends[k]) / 2, ends[k])
+            ]
+            for k, s in samples:
+                pose = pin.SE3(task.rotation_at(s), task.position_at(s))
+                d, _ = self.obj.coal_distance(base, pose)
+                if d < radius:
+                    raise GraspUnreachableError(
+                        f.index,
+                        k,
+                        f"at s = {s:.4g} of the task the object is {d:.3f} m from the finger's base (its links are "
+                        f"{radius} m thick): no grasp exists there; move the object away from the base (e.g. raise it)",
+                    )
 
     def thesis_grasp(self, rotation: FloatArray, position: FloatArray, subsegment: int) -> Grasp:
         """The x = +-y, z = 0 contacts at a pose and the elbow-down joints that reach them.
@@ -189,17 +231,26 @@ class ManipulationSetup:
         lookahead: Sequence[tuple[FloatArray, FloatArray]] = (),
         previous: FloatArray | None = None,
         orders: Sequence[Sequence[int]] | None = None,
+        relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = (),
     ) -> Grasp:
         """The grasp at a pose by the contact ``rule`` (``"thesis"`` or ``"selected"``).
 
         ``lookahead``: later poses the selected contacts must still be held at;
-        ``previous``: the contacts held now (the fingers must be able to move from them).
+        ``previous``: the contacts held now (the fingers must be able to move from them,
+        at this pose and at ``relocation_poses``).
         """
         if rule == "selected":
             from fingerplan.manipulation.contact_selection import select_contacts
 
             return select_contacts(
-                self, rotation, position, subsegment, lookahead=lookahead, previous=previous, orders=orders
+                self,
+                rotation,
+                position,
+                subsegment,
+                lookahead=lookahead,
+                previous=previous,
+                orders=orders,
+                relocation_poses=relocation_poses,
             )
         return self.thesis_grasp(rotation, position, subsegment)
 
@@ -324,16 +375,22 @@ def _stratified_phases(
     uv1: FloatArray,
     settings: PlannerSettings,
     sub: int,
+    finger_order: Sequence[int] | None = None,
 ) -> tuple[list[Phase], FloatArray, FloatArray]:
-    """Algorithm 7 for one subsegment: Algorithm 6 on the fitted system, turned into phases."""
+    """Algorithm 7 for one subsegment: Algorithm 6 on the fitted system, turned into phases.
+
+    ``finger_order`` is the BSS order of the finger fields (default 1, 2, ..., n): the
+    order in which the fingers relocate.
+    """
     target = uvz0.copy()
     target[:, 0] = uv1[:, 0]
     target[:, 1] = [_unwrap_to(v, v0) for v, v0 in zip(uv1[:, 1], uvz0[:, 1])]
     target[:, 2] = 0.0
     x_i = fitted_state(p0, np.zeros(3), uvz0)
     x_f = fitted_state(p1, rotation_angles(r1 @ r0.T), target)
+    system = setup.fitted if finger_order is None else setup.fitted_for(finger_order)
     plan = plan_stratified(
-        setup.fitted,
+        system,
         np.array([x_i, x_f]),
         t_f=settings.lift_time,
         off_input=settings.lift_height / settings.lift_time,
@@ -530,11 +587,13 @@ def _targets(
     last: bool,
     current: FloatArray | None = None,
     orders: Sequence[Sequence[int]] | None = None,
+    relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = (),
 ) -> FloatArray:
-    """Contacts at the end of a subsegment: the thesis rule, or the task's final contacts at the end."""
+    """Contacts at the end of a subsegment: the contact rule, or the task's final contacts at the end."""
     r, p = task.rotation_at(frac), task.position_at(frac)
     if not last or task.final_contacts is None:
-        return setup.grasp(r, p, sub, settings.contacts, _lookahead(task, settings, frac), current, orders).fitted
+        look = _lookahead(task, settings, frac)
+        return setup.grasp(r, p, sub, settings.contacts, look, current, orders, relocation_poses).fitted
     fc = task.final_contacts
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
@@ -610,6 +669,7 @@ def _finish(
 
 
 def _initial(setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings) -> tuple[FloatArray, FloatArray]:
+    setup.check_bases_clear(task, _ends(task, settings))
     grasp = setup.grasp(task.rotation0, task.position0, 0, settings.contacts, _lookahead(task, settings, 0.0))
     return grasp.fitted, grasp.q
 
@@ -631,12 +691,15 @@ def plan_fitted_stratified(
     fr = _ends(task, settings)
     phases: list[Phase] = []
     r, p, uvz = task.rotation0, task.position0, uvz0.copy()
+    default = tuple(f.index for f in setup.hand.fingers)
+    stable = settings.relocation_order == "stable"
     for j in range(1, len(fr)):
-        # Algorithm 7 relocates the fingers in the order of the BSS fields: 1, 2, 3, 4.
-        in_order = [tuple(f.index for f in setup.hand.fingers)]
-        target = _targets(setup, task, settings, fr[j], j, j == len(fr) - 1, uvz, in_order)
+        # Algorithm 7 relocates the fingers in the order of the BSS fields: 1, 2, 3, 4, or
+        # (relocation_order="stable") the BSS ordered so that every grasp holds.
+        target = _targets(setup, task, settings, fr[j], j, j == len(fr) - 1, uvz, None if stable else [default])
         r1, p1 = task.rotation_at(fr[j]), task.position_at(fr[j])
-        ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j)
+        order = stable_relocation_order(setup, r1, p1, uvz, target, j) if stable else default
+        ph, r, uvz = _stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j, order)
         p = p1
         phases.extend(ph)
     return _finish("fitted stratified (Algorithm 7)", setup, task, settings, phases, uvz0, q0, len(fr) - 1)
@@ -782,11 +845,18 @@ def plan_decomposed(
         f0, f1 = fr[j - 1], fr[j]
         r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
         p0, p1 = task.position_at(f0), task.position_at(f1)
-        target = _targets(setup, task, settings, f1, j, j == len(fr) - 1)
+        # Fingers may relocate before the object moves (at the start pose) or after it.
+        target = _targets(setup, task, settings, f1, j, j == len(fr) - 1, uvz, None, [(r0, p0)])
         uv0 = uvz[:, :2].copy()
         uv1 = target[:, :2].copy()
         uv1[:, 1] = [_unwrap_to(v, v0) for v, v0 in zip(uv1[:, 1], uv0[:, 1])]
-        best = min(itertools.permutations(range(nf + 1)), key=lambda o: strata_order_cost(o, r0, r1, uv0, uv1, p0, p1))
+        ranked = sorted(
+            itertools.permutations(range(nf + 1)), key=lambda o: strata_order_cost(o, r0, r1, uv0, uv1, p0, p1)
+        )
+        if settings.relocation_order == "stable":
+            best = _first_stable_strata_order(setup, ranked, (r0, p0), (r1, p1), uvz, target, j)
+        else:
+            best = ranked[0]
         orders.append(best)
         angle = float(np.linalg.norm(pin.log3(r1 @ r0.T)))
         duration = max(angle / math.radians(30.0), float(np.linalg.norm(p1 - p0)) / 0.1, settings.dt)

@@ -271,6 +271,15 @@ def _where(traj: FittedTrajectory, n: int) -> tuple[int, float]:
     return (traj.phases[traj.phase[n]].subsegment if traj.phases else 0), float(traj.t[n])
 
 
+def _during(traj: FittedTrajectory, n: int) -> str:
+    """Which phase sample ``n`` is in, for error messages."""
+    if not traj.phases:
+        return ""
+    ph = traj.phases[traj.phase[n]]
+    who = f" of finger {ph.finger}" if ph.finger else ""
+    return f"in a {ph.kind} phase{who} (stratum {ph.stratum}): "
+
+
 def _check_sample(
     hand: Hand,
     traj: FittedTrajectory,
@@ -285,17 +294,16 @@ def _check_sample(
         idx = list(f.q_indices)
         if sigma[k] < singular_threshold:
             exc = SingularConfigurationError(f.index, q[n, idx].tolist(), float(sigma[k]), singular_threshold)
-            raise TransformError(f.index, sub, t, str(exc))
+            raise TransformError(f.index, sub, t, _during(traj, n) + str(exc))
         try:
             hand.check_limits(q[n], f.index)
         except JointLimitError as exc:
-            raise TransformError(f.index, sub, t, str(exc)) from exc
+            raise TransformError(f.index, sub, t, _during(traj, n) + str(exc)) from exc
         if n > 0:
             jump = float(np.max(np.abs(q[n, idx] - q[n - 1, idx])))
             if jump > max_joint_step:
-                raise TransformError(
-                    f.index, sub, t, f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch"
-                )
+                reason = f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch"
+                raise TransformError(f.index, sub, t, _during(traj, n) + reason)
 
 
 def _newton_path(
@@ -311,7 +319,7 @@ def _newton_path(
                 ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=q[idx], check_limits=False)
             except (UnreachableError, SingularConfigurationError) as exc:
                 sub, t = _where(traj, n)
-                raise TransformError(f.index, sub, t, str(exc)) from exc
+                raise TransformError(f.index, sub, t, _during(traj, n) + str(exc)) from exc
             q[idx] = ik.q
         out[n] = q
     return out
