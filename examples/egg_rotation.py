@@ -34,4 +34,11 @@ print(f"task: {summary['task']}")
 for s in summary["plans"].values():
     print(f"\n== {s['planner']}: {s['subsegments']} subsegments, phases {s['phases']}, {s['planning_time_s']:.1f} s")
     print(s["report"])
+    print("stability per phase (force-closure margin of the contacts; * = three fingers), by subsegment:")
+    by_sub: dict[int, list[str]] = {}
+    for st in s["stability"]:
+        mark = "*" if len(st["fingers"]) == 3 else ""
+        by_sub.setdefault(st["subsegment"], []).append(f"{st['margin']:.3f}{mark}" if st["holds"] else "FAILS")
+    for sub, margins in sorted(by_sub.items()):
+        print(f"  {sub:3d}: " + " ".join(margins))
     print("files: " + ", ".join(s["files"]))

@@ -50,6 +50,18 @@ def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[s
         "final_position_error_m": rep.final_position_error,
         "min_force_closure_margin": rep.min_stability_margin,
         "max_contact_force_N": rep.max_contact_force,
+        "stability": [
+            {
+                "phase": st.phase,
+                "subsegment": plan.trajectory.phases[st.phase].subsegment,
+                "kind": st.kind,
+                "fingers": list(st.fingers),
+                "holds": st.holds,
+                "margin": st.margin,
+                "max_force_N": st.max_force,
+            }
+            for st in rep.stability
+        ],
     }
     if seconds is not None:
         out["planning_time_s"] = seconds

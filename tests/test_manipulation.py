@@ -298,6 +298,9 @@ def test_regrasp_ends_at_the_given_contacts(setup):
 def test_bad_contacts_and_paths_are_refused(setup):
     with pytest.raises(DomainError, match="finger 2 is off the surface"):
         rotation_task([0, 0, 1], 0.1, final_contacts=[[0, 0.8, 0], [0, -0.8, 0.01], [0, 2.4, 0], [0, -2.4, 0]])
+    swapped = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)[[1, 0, 2, 3], :2]
+    with pytest.raises(DomainError, match=r"final contact of finger 1 .* is outside its quadrant"):
+        plan_decomposed(regrasp_task(swapped), setup, FAST)
     at_pole = [[1.5705, 0.8], [0, -0.8], [0, 2.4], [0, -2.4]]
     with pytest.raises(DomainError, match="final contact of finger 1"):
         plan_fitted_stratified(rotation_task([0, 0, 1], 0.01, final_contacts=at_pole), setup, FAST)

@@ -40,7 +40,7 @@ from fingerplan.core.decomposed import CIR, SliceChart, complete_involutive_repr
 from fingerplan.core.fields import VectorField, lie_bracket, rank_at
 from fingerplan.core.flows import Flow, flow_map
 from fingerplan.core.smooth import DriftlessSystem, plan_smooth
-from fingerplan.core.stratified import StratifiedSystem
+from fingerplan.core.stratified import StratifiedSystem, moving_off_flows
 from fingerplan.errors import ConvergenceError, DomainError, PathError, PlanningError
 
 __all__ = [
@@ -446,18 +446,6 @@ class DecomposedHolonomicPlan:
         return sum(1 for s in self.steps if isinstance(s, Flow))
 
 
-def _switch(system: StratifiedSystem, lifted: list[str], free: list[str], t_f: float, off_input: float) -> list[Flow]:
-    """Moving-off flows from the lifted levels to ``free``: land first, then lift (as Algorithm 6)."""
-    out = []
-    for lv in [lv for lv in lifted if lv not in free]:
-        out.append(Flow(system.moving_off[lv], t_f, -off_input, system.name_of(lifted), moving_off=True))
-        lifted.remove(lv)
-    for lv in [lv for lv in free if lv not in lifted]:
-        lifted.append(lv)
-        out.append(Flow(system.moving_off[lv], t_f, off_input, system.name_of(lifted), moving_off=True))
-    return out
-
-
 def _slice_motion(
     chart: SliceChart,
     fields: Sequence[VectorField],
@@ -591,7 +579,7 @@ def plan_decomposed_holonomic(
         else:
             free = np.array([za[:d], zb[:d]])
         waypoints = np.column_stack([free, np.repeat(za[None, d:], len(free), axis=0)])
-        for fl in _switch(system, lifted, system.free_levels(system.strata[stratum]), t_f, off_input):
+        for fl in moving_off_flows(system, lifted, system.free_levels(system.strata[stratum]), t_f, off_input):
             steps.append(fl)
             t += fl.time
         duration = float(np.sum(np.abs(times[start:end])))
@@ -599,7 +587,7 @@ def plan_decomposed_holonomic(
         steps.append(SliceSegment(stratum, tuple(f.name for f in independent), tt, xx, zz, uu, waypoints, edges))
         t += duration
         start = end
-    for fl in _switch(system, lifted, [], t_f, off_input):
+    for fl in moving_off_flows(system, lifted, [], t_f, off_input):
         steps.append(fl)
         t += fl.time
     replay_t, replay_x, errors, path_error = _replay(system, full_of, steps, xs_full, basis, bss.coordinates)

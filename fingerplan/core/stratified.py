@@ -58,6 +58,7 @@ __all__ = [
     "StratifiedSegment",
     "StratifiedSystem",
     "Stratum",
+    "moving_off_flows",
     "plan_stratified",
 ]
 
@@ -542,6 +543,24 @@ class StratifiedPlan:
         return "\n".join(lines)
 
 
+def moving_off_flows(
+    system: StratifiedSystem, lifted: list[str], free: Sequence[str], t_f: float, off_input: float
+) -> list[Flow]:
+    """The moving-off flows that take the lifted levels to ``free`` (``lifted`` is updated in place).
+
+    Land first, then lift: the system never holds fewer constraints than the two strata
+    it switches between.
+    """
+    out = []
+    for lv in [lv for lv in lifted if lv not in free]:
+        out.append(Flow(system.moving_off[lv], t_f, -off_input, system.name_of(lifted), moving_off=True))
+        lifted.remove(lv)
+    for lv in [lv for lv in free if lv not in lifted]:
+        lifted.append(lv)
+        out.append(Flow(system.moving_off[lv], t_f, off_input, system.name_of(lifted), moving_off=True))
+    return out
+
+
 def _full_flows(
     system: StratifiedSystem, smooth: SmoothPlan, duration: float | None, t_f: float, off_input: float, index: int
 ) -> StratifiedSegment:
@@ -557,20 +576,10 @@ def _full_flows(
         plan.append((bss.origins[i], replace(f, field=bss.full_fields[i], stratum=bss.origins[i])))
     lifted: list[str] = []
     out: list[Flow] = []
-
-    def switch_to(free: list[str]) -> None:
-        # Land first, then lift: never fewer constraints than the two strata hold.
-        for lv in [lv for lv in lifted if lv not in free]:
-            out.append(Flow(system.moving_off[lv], t_f, -off_input, system.name_of(lifted), moving_off=True))
-            lifted.remove(lv)
-        for lv in [lv for lv in free if lv not in lifted]:
-            lifted.append(lv)
-            out.append(Flow(system.moving_off[lv], t_f, off_input, system.name_of(lifted), moving_off=True))
-
     for sname, f in plan:
-        switch_to(system.free_levels(system.strata[sname]))
+        out.extend(moving_off_flows(system, lifted, system.free_levels(system.strata[sname]), t_f, off_input))
         out.append(f)
-    switch_to([])
+    out.extend(moving_off_flows(system, lifted, [], t_f, off_input))
     count = sum(1 for f in out if f.moving_off)
     on_time = sum(f.time for _, f in plan)
     if duration is None:

@@ -57,6 +57,30 @@ def _grid(surface: Any, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatAr
     return uv, np.array([surface.point(u, v) for u, v in uv])
 
 
+def _reach_clear(
+    setup: ManipulationSetup,
+    finger: int,
+    point: FloatArray,
+    pose: pin.SE3,
+    q_init: FloatArray | None,
+    joint_margin: float,
+    clearance: float,
+) -> FloatArray | None:
+    """The joints that put the fingertip at ``point`` with ``joint_margin`` and link ``clearance``, or None."""
+    hand = setup.hand
+    try:
+        ik = hand.inverse_kinematics(finger, point, q_init=q_init, check_limits=True)
+    except (UnreachableError, SingularConfigurationError, JointLimitError):
+        return None
+    q_full = hand.set_finger_q(hand.neutral(), finger, ik.q)
+    if hand.joint_limit_margin(q_full, finger) < joint_margin:
+        return None
+    links = setup.model.link_distances(q_full, pose)[0]
+    if min(d for name, d in links.items() if name.startswith(f"f{finger}_")) < clearance:
+        return None
+    return ik.q
+
+
 def _holds_later(
     setup: ManipulationSetup,
     finger: int,
@@ -71,27 +95,19 @@ def _holds_later(
     """The finger lands on the contact from above now, holds it at the later poses and lifts off at the last.
 
     At each of these the joints must stay ``joint_margin`` inside their limits and the
-    links half the ``clearance`` away from the object.
+    links ``clearance`` away from the object.
     """
-    hand, model, surf = setup.hand, setup.model, setup.obj.surface
+    surf = setup.obj.surface
     c, n = surf.point(*uv), surf.normal(*uv)
     targets = [(pose, c + lift_height * n)]
     for j, later_pose in enumerate(later):
         targets.append((later_pose, c))
         if j == len(later) - 1:
             targets.append((later_pose, c + lift_height * n))
-    qi = q_contact
+    qi: FloatArray | None = q_contact
     for target_pose, point in targets:
-        try:
-            ik = hand.inverse_kinematics(finger, target_pose.act(point), q_init=qi, check_limits=True)
-        except (UnreachableError, SingularConfigurationError, JointLimitError):
-            return False
-        qi = ik.q
-        q_full = hand.set_finger_q(hand.neutral(), finger, qi)
-        if hand.joint_limit_margin(q_full, finger) < joint_margin:
-            return False
-        rep = model.clearances(q_full, target_pose)
-        if min(d for name, d in rep.link_object.items() if name.startswith(f"f{finger}_")) < 0.5 * clearance:
+        qi = _reach_clear(setup, finger, target_pose.act(point), target_pose, qi, joint_margin, clearance)
+        if qi is None:
             return False
     return True
 
@@ -113,7 +129,7 @@ def _relocation_reachable(
     9) and along ``u`` first, then ``v`` (Algorithm 7), with the joints ``joint_margin``
     inside their limits and the finger's links ``clearance`` away from the object.
     """
-    hand, model, surf = setup.hand, setup.model, setup.obj.surface
+    surf = setup.obj.surface
     a = np.array([old[0], old[1], lift_height])
     b = np.array([new[0], old[1] + float(np.mod(new[1] - old[1] + np.pi, 2 * np.pi) - np.pi), lift_height])
     paths = ([a, b], [a, np.array([b[0], a[1], b[2]]), b])
@@ -123,16 +139,8 @@ def _relocation_reachable(
             for p0, p1 in itertools.pairwise(polyline):
                 for s in np.linspace(0.0, 1.0, samples):
                     point = pose.act(surf.fitted_to_point(p0 + s * (p1 - p0)))
-                    try:
-                        ik = hand.inverse_kinematics(finger, point, q_init=qi, check_limits=True)
-                    except (UnreachableError, SingularConfigurationError, JointLimitError):
-                        return False
-                    qi = ik.q
-                    q_full = hand.set_finger_q(hand.neutral(), finger, qi)
-                    if hand.joint_limit_margin(q_full, finger) < joint_margin:
-                        return False
-                    links = model.link_distances(q_full, pose)[0]
-                    if min(d for name, d in links.items() if name.startswith(f"f{finger}_")) < clearance:
+                    qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
+                    if qi is None:
                         return False
     return True
 
@@ -210,7 +218,9 @@ def select_contacts(
             own = min(d for name, d in rep.link_object.items() if name.startswith(f"f{f.index}_"))
             if (
                 own >= clearance
-                and _holds_later(setup, f.index, uv[k], ik.q, pose, later, lift_height, clearance, 0.5 * joint_margin)
+                and _holds_later(
+                    setup, f.index, uv[k], ik.q, pose, later, lift_height, 0.5 * clearance, 0.5 * joint_margin
+                )
                 and (
                     previous is None
                     or _relocation_reachable(

@@ -608,6 +608,12 @@ def _targets(
             raise DomainError(f"final contact of finger {f.index}: {exc}", fc) from exc
         out[f.index - 1] = (uu, vv, 0.0)
         point = pose.act(setup.surface.fitted_to_point(out[f.index - 1]))
+        if f.quadrant is not None and setup.hand.quadrant_of(point) != f.index:
+            raise DomainError(
+                f"final contact of finger {f.index} at {np.round(point, 4).tolist()} (palm frame) is outside its "
+                f"quadrant (signs {f.quadrant})",
+                fc,
+            )
         try:
             setup.hand.inverse_kinematics(f.index, point, branch="down")
         except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
