@@ -31,7 +31,7 @@ parser.add_argument("--turns", type=int, nargs="+", default=[1, 2], help="full t
 parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
 parser.add_argument("--height", type=float, default=0.7, help="height of the egg's centre above the palm [m]")
 parser.add_argument("--out", type=Path, default=Path("out/full_turns"))
-parser.add_argument("--html", action="store_true", help="also write a playback page (25x speed)")
+parser.add_argument("--html", action="store_true", help="also write a playback page (at most 60 s long)")
 args = parser.parse_args()
 
 axis = np.ones(3) / np.sqrt(3.0)
@@ -59,11 +59,7 @@ for turns in args.turns:
         f"margin min {margins.min():.3f}, median {np.median(margins):.3f}; planning {seconds:.0f} s"
     )
     name = f"{args.planner}_{360 * turns}"
-    files = write_plan_outputs(plan, setup, name, args.out, html=False)
-    if args.html:
-        from fingerplan.viz.playback import save_html
-
-        files.append(save_html(plan, setup, args.out / f"playback_{name}.html", fps=10.0, speed=25.0))
+    files = write_plan_outputs(plan, setup, name, args.out, html=args.html)
     summary[name] = plan_summary(plan, seconds) | {"files": [f.name for f in files]}
     print("wrote " + ", ".join(str(f) for f in files))
 (args.out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -27,6 +27,9 @@ from fingerplan.manipulation.tasks import rotation_task
 
 __all__ = ["plan_summary", "run_demo", "write_plan_outputs"]
 
+#: Largest number of frames in a playback page (60 s at 30 frames per second).
+MAX_FRAMES = 1800
+
 ANGLES_FIGURE = {"stratified": "figure_4_10", "semi": "figure_4_10", "decomposed": "figure_4_18"}
 
 
@@ -96,7 +99,7 @@ def write_plan_outputs(
     fig, ax = new_figure(8, 4.5)
     shade_phases(ax, traj.t, traj.phase, kinds)
     plot_angles_and_contact(ax, traj.t, traj.rotation, plan.fitted_coordinates(1), plan.planner)
-    written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name, 'figure_4_10')}_{name}.png"))
+    written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name.split('_')[0], 'figure_4_10')}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
     shade_phases(ax, traj.t, traj.phase, kinds)
     plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.setup_joint_names[0], f"Figure 4.11: finger 1 ({name})")
@@ -111,7 +114,9 @@ def write_plan_outputs(
     if html:
         from fingerplan.viz.playback import save_html
 
-        written.append(save_html(plan, setup, folder / f"playback_{name}.html"))
+        # Long plans play faster: at most MAX_FRAMES frames at 30 per second.
+        speed = max(2.0, float(traj.t[-1] - traj.t[0]) * 30.0 / MAX_FRAMES)
+        written.append(save_html(plan, setup, folder / f"playback_{name}.html", fps=30.0, speed=speed))
     return written
 
 

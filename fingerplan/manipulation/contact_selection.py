@@ -19,8 +19,8 @@ centre or ``prefer_below`` under it) that
   Algorithms 7-9 relocate).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
-real alternative), gathered lazily: ``candidates`` first, twice as many only if no
-combination of those holds.
+real alternative), gathered lazily: ``candidates`` first, then twice and four times as
+many only if no combination of those holds.
 
 It keeps the ``candidates`` best contacts of each finger and takes the combination of
 smallest summed rank in which every three-finger subset (the grasps during relocations)
@@ -242,10 +242,10 @@ def select_contacts(
     options: list[list[tuple[int, FloatArray]]] = [[] for _ in hand.fingers]
     reason = ""
     holds: dict[tuple[int, ...], bool] = {}
-    # The candidates are gathered lazily: ``candidates`` a finger first, twice as many
-    # only if no combination of those holds (then only the new combinations are tried).
+    # The candidates are gathered lazily: ``candidates`` a finger first, twice and four
+    # times as many only if no combination of those holds (then only new combinations).
     tried = 0
-    for count in (candidates, 2 * candidates):
+    for count in (candidates, 2 * candidates, 4 * candidates):
         for f, src, found in zip(hand.fingers, sources, options):
             found.extend(itertools.islice(src, count - len(found)))
             if not found:

@@ -198,8 +198,11 @@ def verify_plan(
         first_fail.setdefault(key, message)
 
     def where(n: int) -> str:
-        sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
-        return f"at t = {traj.t[n]:.4f} s (subsegment {sub})"
+        if not traj.phases:
+            return f"at t = {traj.t[n]:.4f} s"
+        ph = traj.phases[traj.phase[n]]
+        who = f" of finger {ph.finger}" if ph.finger else ""
+        return f"at t = {traj.t[n]:.4f} s (subsegment {ph.subsegment}, {ph.kind} phase{who})"
 
     seeds: list[tuple[float, float] | None] = [None] * nf
     tip_series = np.empty((len(traj), nf))
