@@ -123,16 +123,18 @@ def _relocation_reachable(
     clearance: float,
     samples: int = 6,
 ) -> bool:
-    """Can the lifted fingertip go from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
+    """Can the fingertip relocate from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
 
-    Checked at ``lift_height`` along the straight line in ``(u, v)`` (Algorithms 8 and
-    9) and along ``u`` first, then ``v`` (Algorithm 7), with the joints ``joint_margin``
-    inside their limits and the finger's links ``clearance`` away from the object.
+    Checked on the way up from the old contact, at ``lift_height`` along the straight line
+    in ``(u, v)`` (Algorithms 8 and 9) and along ``u`` first, then ``v`` (Algorithm 7), and
+    on the way down onto the new contact, with the joints ``joint_margin`` inside their
+    limits and the finger's links ``clearance`` away from the object.
     """
     surf = setup.obj.surface
     a = np.array([old[0], old[1], lift_height])
     b = np.array([new[0], old[1] + float(np.mod(new[1] - old[1] + np.pi, 2 * np.pi) - np.pi), lift_height])
-    paths = ([a, b], [a, np.array([b[0], a[1], b[2]]), b])
+    a0, b0 = a * [1, 1, 0], b * [1, 1, 0]
+    paths = ([a0, a, b, b0], [a0, a, np.array([b[0], a[1], b[2]]), b, b0])
     for pose in poses:
         for polyline in paths:
             qi = None
