@@ -388,6 +388,7 @@ class SliceSegment:
         waypoints: Corners of the path in flat coordinates.
         edges: Index of the first sample of each straight piece (the inputs jump at the
             corners, whose samples appear once for each side).
+        end_point: Index of the basis point the segment ends at.
     """
 
     stratum: str
@@ -398,6 +399,7 @@ class SliceSegment:
     u: FloatArray
     waypoints: FloatArray
     edges: tuple[int, ...] = (0,)
+    end_point: int = 1
 
     def pieces(self) -> list[slice]:
         """Sample ranges of the straight pieces."""
@@ -419,7 +421,8 @@ class DecomposedHolonomicPlan:
         steps: The plan in order: :class:`SliceSegment` and moving-off :class:`Flow`.
         replay_t: Times of the full-state replay.
         replay_x: Full states of the replay.
-        basis_errors: Distance of the replay from each basis point where it reaches it.
+        basis_errors: Distance of the replay from ``x(0)`` at the start and from each
+            slice's end basis point where the slice ends.
         path_error: Largest distance of the replay from the planned path.
     """
 
@@ -579,12 +582,16 @@ def plan_decomposed_holonomic(
         else:
             free = np.array([za[:d], zb[:d]])
         waypoints = np.column_stack([free, np.repeat(za[None, d:], len(free), axis=0)])
+        duration = float(np.sum(np.abs(times[start:end])))
+        if duration == 0.0 or np.linalg.norm(zb[:d]) <= 1e-12:
+            start = end  # the basis point repeats: nothing to do on this slice
+            continue
         for fl in moving_off_flows(system, lifted, system.free_levels(system.strata[stratum]), t_f, off_input):
             steps.append(fl)
             t += fl.time
-        duration = float(np.sum(np.abs(times[start:end])))
         tt, xx, zz, uu, edges = _slice_motion(chart, independent, waypoints, t, duration, samples)
-        steps.append(SliceSegment(stratum, tuple(f.name for f in independent), tt, xx, zz, uu, waypoints, edges))
+        names = tuple(f.name for f in independent)
+        steps.append(SliceSegment(stratum, names, tt, xx, zz, uu, waypoints, edges, b_index + 1))
         t += duration
         start = end
     for fl in moving_off_flows(system, lifted, [], t_f, off_input):
@@ -655,5 +662,5 @@ def _replay(
             t = float(tp[-1])
             ts.extend(sol.t[1:].tolist())
             xs.extend(sol.y.T[1:])
-        errors.append(float(np.linalg.norm(x[k] - basis[len(errors)])))
+        errors.append(float(np.linalg.norm(x[k] - basis[st.end_point])))
     return np.array(ts), np.array(xs), np.array(errors), path_error

@@ -5,7 +5,7 @@ the object. That rule fails once the object has turned far (about 42 degrees abo
 (1, 1, 1) for the shipped hand: finger 3's last link meets the egg). :func:`select_contacts`
 searches a grid of surface points instead and takes, for each finger, the one nearest to
 its preferred point (the thesis contact's direction at radius 1, level with the object's
-centre or ``prefer_below`` under it) that
+centre) that
 
 * lies in the finger's quadrant, at least ``quadrant_margin`` from its borders;
 * stays ``pole_margin`` away from the chart's poles;
@@ -14,9 +14,9 @@ centre or ``prefer_below`` under it) that
 * leaves the finger's links at least ``clearance`` from the object (coal);
 * can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
   the margin inside their limits, and lifted off at the last;
-* is reached from the finger's ``previous`` contact by the lifted fingertip within the
-  joint limits, along the straight line in ``(u, v)`` and both axis-aligned paths (how
-  Algorithms 7-9 relocate).
+* is reached from the finger's ``previous`` contact with the joints inside their limits
+  and the links clear: lift-off, the lifted path along the straight line in ``(u, v)``
+  (Algorithms 8, 9) and along ``u`` then ``v`` (Algorithm 7), and landing.
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
@@ -166,7 +166,6 @@ def select_contacts(
     previous: Any | None = None,
     orders: Sequence[Sequence[int]] | None = None,
     spread: float = 0.1,
-    prefer_below: float = 0.0,
     relocation_poses: Sequence[tuple[Any, Any]] = (),
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
@@ -197,7 +196,7 @@ def select_contacts(
         """The finger's admissible contacts, nearest to its preferred point first."""
         qx, qy = f.quadrant or (1, 1)
         inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
-        preferred = np.array([qx / np.sqrt(2.0), qy / np.sqrt(2.0), -prefer_below]) + pose.translation
+        preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
         taken: list[FloatArray] = []
         for k in np.argsort(dist)[:max_tries]:

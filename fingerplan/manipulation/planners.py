@@ -175,14 +175,8 @@ class ManipulationSetup:
         Raises:
             GraspUnreachableError: names the finger, the path parameter and the distance.
         """
-        geoms = self.model.geom_model.geometryObjects
         for f in self.hand.fingers:
-            radii = [
-                float(g.geometry.radius)
-                for k, g in enumerate(geoms)
-                if self.model._finger_of.get(k) == f.index and hasattr(g.geometry, "radius")
-            ]
-            radius = max(radii, default=0.0)
+            radius = self.model.link_radius(f.index)
             base = f.base.translation
             samples = [(0, ends[0])] + [
                 (k, s) for k in range(1, len(ends)) for s in ((ends[k - 1] + ends[k]) / 2, ends[k])

@@ -191,6 +191,15 @@ class ContactModel:
                 return f.index
         return 0
 
+    def link_radius(self, finger: int) -> float:
+        """The largest radius of finger ``finger``'s collision shapes that have one (capsules) [m], else 0."""
+        radii = [
+            float(g.geometry.radius)
+            for k, g in enumerate(self.geom_model.geometryObjects)
+            if self._finger_of.get(k) == finger and hasattr(g.geometry, "radius")
+        ]
+        return max(radii, default=0.0)
+
     def fingertip_distances(self, q: Any, pose: pin.SE3) -> FloatArray:
         """Exact signed distance [m] of every fingertip to the object surface."""
         tips = self.hand.fingertip_positions(q)
