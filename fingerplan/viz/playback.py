@@ -76,6 +76,10 @@ class PlaybackScene:
             self.vis[f"markers/free{i}"].set_object(mg.Sphere(0.035), mg.MeshLambertMaterial(color=FREE))
             path = tips[:, i - 1, :].T.astype(np.float32)
             self.vis[f"trails/f{i}"].set_object(mg.Line(mg.PointsGeometry(path), mg.LineBasicMaterial(color=TRAIL)))
+        # Aim the camera at the object's mean position (the palm origin in the thesis task).
+        centre = np.mean(plan.trajectory.position, axis=0)
+        self.vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [4.5, 2.0, 1.5])
         self.frames = frame_indices(plan.trajectory.t, fps, speed)
         self._show(0, self.vis)
 
