@@ -18,7 +18,7 @@ import numpy as np
 from fingerplan.core.decomposed import best_strata_order, decompose, dlarc, track_line_with_hos
 from fingerplan.core.flows import Flow, FlowSequence
 from fingerplan.core.smooth import plan_smooth
-from fingerplan.plots import new_figure, save_figure
+from fingerplan.plots import new_figure, plot_series, save_figure
 from fingerplan.systems.hexapod import hexapod
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -48,11 +48,7 @@ for order, cost in sorted(costs.items(), key=lambda kv: kv[1]):
 
 t, x = flows.trajectory(np.zeros(5), samples_per_flow=40)
 fig, ax = new_figure(8, 4.5)
-for k, label in enumerate(["x", "y", "theta", "alpha1", "alpha2"]):
-    ax.plot(t, x[:, k], label=label)
-ax.set_xlabel("t [s]")
-ax.legend(fontsize=8)
-ax.set_title("Figure 6.1: BSS states along the flow sequence")
+plot_series(ax, t, x, ["x", "y", "theta", "alpha1", "alpha2"], "Figure 6.1: BSS states along the flow sequence")
 print(f"wrote {save_figure(fig, args.out / 'figure_6_1.png')}")
 
 T1 = float(sum(f.time for f in d.flows[0]))

@@ -20,7 +20,7 @@ import sympy as sp
 from fingerplan.core.decomposed import complete_involutive_representations
 from fingerplan.core.holonomic import optimal_cir, plan_decomposed_holonomic, theorem5_conditions
 from fingerplan.core.smooth import DriftlessSystem, plan_smooth
-from fingerplan.plots import new_figure, save_figure
+from fingerplan.plots import new_figure, plot_series, save_figure
 from fingerplan.systems.hexapod import HEXAPOD_SYMBOLS, modified_hexapod, slice_coordinates_5_47
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -103,9 +103,5 @@ az.set_title("the S1 slice in the chart of Algorithm 11")
 print(f"wrote {save_figure(fig, args.out / 'figure_5_3.png')}")
 
 fig, ax = new_figure(8, 4.5)
-for k, label in enumerate(["x", "y", "theta", "alpha1", "alpha2"]):
-    ax.plot(t, x[:, k], label=label)
-ax.set_xlabel("t [s]")
-ax.legend(fontsize=8)
-ax.set_title("Figure 5.4: configuration evolution from x0 to bp5")
+plot_series(ax, t, x, ["x", "y", "theta", "alpha1", "alpha2"], "Figure 5.4: configuration evolution from x0 to bp5")
 print(f"wrote {save_figure(fig, args.out / 'figure_5_4.png')}")

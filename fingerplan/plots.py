@@ -30,6 +30,7 @@ __all__ = [
     "plot_contact_evolution",
     "plot_joints",
     "plot_planar_run",
+    "plot_series",
     "save_figure",
     "shade_phases",
 ]
@@ -140,12 +141,17 @@ def plot_clearances_and_stability(ax: Axes, series: Any, stability: Any, t_phase
     _time_axes(ax, title)
 
 
+def plot_series(ax: Axes, t: Any, values: Any, labels: Any, title: str = "") -> None:
+    """Columns of ``values`` against time, one labelled line each (e.g. Figures 5.4, 6.1)."""
+    vv = np.asarray(values, dtype=float)
+    for k, label in enumerate(labels):
+        ax.plot(t, vv[:, k], label=label)
+    _time_axes(ax, title)
+
+
 def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:
     """Figure 4.11: one finger's joint angles against time."""
-    qq = np.asarray(q, dtype=float)
-    for k, name in enumerate(names):
-        ax.plot(t, qq[:, k], label=f"{name} [rad]")
-    _time_axes(ax, title)
+    plot_series(ax, t, q, [f"{name} [rad]" for name in names], title)
 
 
 def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "") -> Axes:
