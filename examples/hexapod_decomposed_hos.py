@@ -15,8 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fingerplan.core.decomposed import best_strata_order, decompose, dlarc, track_line_with_hos
+from fingerplan.core.decomposed import best_strata_order, decompose
 from fingerplan.core.flows import Flow, FlowSequence
+from fingerplan.core.involutive import dlarc
+from fingerplan.core.oscillatory import track_line_with_hos
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.plots import new_figure, plot_series, save_figure
 from fingerplan.systems.hexapod import hexapod

@@ -17,9 +17,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
 
-from fingerplan.core.decomposed import complete_involutive_representations
-from fingerplan.core.holonomic import optimal_cir, plan_decomposed_holonomic, theorem5_conditions
+from fingerplan.core.holonomic import plan_decomposed_holonomic
+from fingerplan.core.involutive import complete_involutive_representations
 from fingerplan.core.smooth import DriftlessSystem, plan_smooth
+from fingerplan.core.theorem5 import optimal_cir, theorem5_conditions
 from fingerplan.plots import new_figure, plot_series, save_figure
 from fingerplan.systems.hexapod import HEXAPOD_SYMBOLS, modified_hexapod, slice_coordinates_5_47
 

@@ -6,16 +6,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fingerplan.core.decomposed import (
-    decompose,
-    dlarc,
-    extended_generators,
-    fundamental_generators,
-    involutive_generators,
-    track_line_with_hos,
-)
+from fingerplan.core.decomposed import decompose
 from fingerplan.core.fields import VectorField
 from fingerplan.core.flows import Flow, FlowSequence
+from fingerplan.core.involutive import dlarc, extended_generators, fundamental_generators, involutive_generators
+from fingerplan.core.oscillatory import track_line_with_hos
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.errors import DomainError, NonCommutingError
 from fingerplan.systems.hexapod import hexapod
@@ -114,7 +109,7 @@ def _bss_fields(system):
 
 
 def test_six_cirs_of_eq_5_46():
-    from fingerplan.core.decomposed import complete_involutive_representations
+    from fingerplan.core.involutive import complete_involutive_representations
     from fingerplan.systems.hexapod import modified_hexapod
 
     fields = _bss_fields(modified_hexapod())
@@ -134,7 +129,8 @@ def test_six_cirs_of_eq_5_46():
 
 
 def test_basis_points_of_section_5_5_and_a_straight_line_on_the_first_slice():
-    from fingerplan.core.decomposed import complete_involutive_representations, follow_line_on_slice
+    from fingerplan.core.involutive import complete_involutive_representations
+    from fingerplan.core.slices import follow_line_on_slice
     from fingerplan.core.smooth import DriftlessSystem
     from fingerplan.systems.hexapod import modified_hexapod
 
@@ -182,7 +178,7 @@ def test_best_strata_order_eq_5_29():
 
 
 def test_slice_chart_algorithm_11():
-    from fingerplan.core.decomposed import SliceChart, follow_line_on_slice
+    from fingerplan.core.slices import SliceChart, follow_line_on_slice
     from fingerplan.core.smooth import DriftlessSystem
     from fingerplan.systems.hexapod import modified_hexapod
 

@@ -6,19 +6,18 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fingerplan.core.decomposed import CIR, check_dlarc, complete_involutive_representations
 from fingerplan.core.fields import VectorField, lie_bracket
-from fingerplan.core.holonomic import (
-    avoiding_path,
-    exact_flow_times,
+from fingerplan.core.holonomic import exact_flow_times, plan_decomposed_holonomic
+from fingerplan.core.involutive import CIR, check_dlarc, complete_involutive_representations
+from fingerplan.core.slices import avoiding_path
+from fingerplan.core.smooth import DriftlessSystem, plan_smooth
+from fingerplan.core.theorem5 import (
     nilpotency_step,
     optimal_basis_representations,
     optimal_cir,
     optimal_dimension_representations,
-    plan_decomposed_holonomic,
     theorem5_conditions,
 )
-from fingerplan.core.smooth import DriftlessSystem, plan_smooth
 from fingerplan.errors import DomainError, NotControllableError, PathError, PlanningError
 from fingerplan.systems.hexapod import HEXAPOD_SYMBOLS, modified_hexapod, slice_coordinates_5_47
 

@@ -10,7 +10,8 @@ import sympy as sp
 
 from fingerplan.core.adaptive import adaptive_segments
 from fingerplan.core.fields import VectorField
-from fingerplan.core.stratified import StratifiedSystem, Stratum, plan_stratified
+from fingerplan.core.strata import StratifiedSystem, Stratum
+from fingerplan.core.stratified import plan_stratified
 from fingerplan.errors import (
     DimensionMismatchError,
     DomainError,

@@ -1,25 +1,16 @@
-r"""Decomposed holonomic stratified planning (thesis Chapter 5: Theorem 5, Algorithms 10-12).
+r"""Decomposed holonomic stratified planning end to end (thesis Chapter 5, Algorithm 12).
 
-A completely involutive representation (CIR, :class:`~fingerplan.core.decomposed.CIR`)
+A completely involutive representation (CIR, :class:`~fingerplan.core.involutive.CIR`)
 takes one involutive interior of each stratum's distribution; a decomposed trajectory runs
 on one slice (integral manifold) of each interior in turn, passing basis points between
-them. This module adds what it takes to plan along one:
-
-* :func:`theorem5_conditions`: the sufficient conditions AS1-AS3 of Theorem 5 at a point,
-  with the generator set (Definition 27) and structure vector (Definition 28);
-* :func:`optimal_basis_representations`, :func:`optimal_dimension_representations`,
-  :func:`optimal_cir`: Propositions 10-11 and the heuristic optimum of Algorithm 10
-  (the largest number of fields per interior, eq. 5.19);
-* :func:`exact_flow_times`: flow times of the generators that reach the goal exactly
-  (Newton on the composition of flows), where the thesis accepts the smooth planner's
-  approximation for generators that are not nilpotent;
-* :func:`avoiding_path`: a shortest path in a slice's flat coordinates around obstacle
-  points mapped into them (Remark 23);
-* :func:`plan_decomposed_holonomic`: Algorithm 12 end to end: CIR, basis points, a path on
-  every slice through the Frobenius chart of Algorithm 11
-  (:class:`~fingerplan.core.decomposed.SliceChart`) with its inputs, moving-off flows at
-  the basis points (as Algorithm 6 inserts them), and a replay of those inputs on the full
-  system that must reach every basis point.
+them. :func:`plan_decomposed_holonomic` is Algorithm 12: the optimal CIR
+(:func:`~fingerplan.core.theorem5.optimal_cir`), basis points with exact flow times
+(:func:`exact_flow_times`: Newton on the composition of flows, where the thesis accepts the
+smooth planner's approximation for generators that are not nilpotent), a path on every
+slice through the Frobenius chart of Algorithm 11
+(:class:`~fingerplan.core.slices.SliceChart`) with its inputs, moving-off flows at the
+basis points (as Algorithm 6 inserts them), and a replay of those inputs on the full
+system that must reach every basis point.
 """
 
 from __future__ import annotations
@@ -27,234 +18,29 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
-from scipy.sparse.csgraph import dijkstra
 
 from fingerplan._validation import FloatArray, as_matrix, as_positive, as_positive_int, as_vector
-from fingerplan.core.decomposed import CIR, SliceChart, complete_involutive_representations
-from fingerplan.core.fields import VectorField, lie_bracket, rank_at
+from fingerplan.core.fields import VectorField, rank_at
 from fingerplan.core.flows import Flow, flow_map
+from fingerplan.core.involutive import CIR, complete_involutive_representations
+from fingerplan.core.slices import SliceChart, avoiding_path
 from fingerplan.core.smooth import DriftlessSystem, plan_smooth
-from fingerplan.core.stratified import StratifiedSystem, moving_off_flows
-from fingerplan.errors import ConvergenceError, DomainError, PathError, PlanningError
+from fingerplan.core.strata import StratifiedSystem
+from fingerplan.core.stratified import moving_off_flows
+from fingerplan.core.theorem5 import Theorem5Report, interior_positions, optimal_cir, theorem5_conditions
+from fingerplan.errors import ConvergenceError, DomainError, PlanningError
 
 __all__ = [
     "DecomposedHolonomicPlan",
     "SliceSegment",
-    "Theorem5Report",
-    "avoiding_path",
     "exact_flow_times",
-    "nilpotency_step",
-    "optimal_basis_representations",
-    "optimal_cir",
-    "optimal_dimension_representations",
     "plan_decomposed_holonomic",
-    "theorem5_conditions",
 ]
-
-
-def _interior_of(cir: CIR) -> list[int]:
-    """For each field of the CIR, the position of its interior."""
-    return [j for j, it in enumerate(cir.interiors) for _ in it]
-
-
-def nilpotency_step(fields: Sequence[VectorField], max_degree: int = 5) -> int | None:
-    r"""The step of the Lie algebra the fields generate, or None if brackets of ``max_degree`` remain.
-
-    Left-normed brackets :math:`[g_{i_1}, [g_{i_2}, \dots]]` of degree ``d`` span the
-    degree-``d`` part; the algebra is nilpotent of step ``d - 1`` when they all vanish.
-    """
-    gens = list(fields)
-    level = list(gens)
-    for d in range(2, as_positive_int("max_degree", max_degree, 2) + 1):
-        nxt: list[VectorField] = []
-        for g in gens:
-            for b in level:
-                br = lie_bracket(g, b)
-                if br.is_zero or any(br.equals(o) for o in nxt):
-                    continue
-                nxt.append(br)
-        if not nxt:
-            return d - 1
-        level = nxt
-    return None
-
-
-@dataclass(frozen=True)
-class Theorem5Report:
-    """The conditions of Theorem 5 for one CIR at one point.
-
-    Attributes:
-        cir: The sequence of involutive interiors checked.
-        rank: Rank of all its fields at the point (AS1 needs ``n``).
-        dimension: ``n``.
-        nonsingular: Per interior, whether its rank at the point is its rank nearby (AS2).
-        generators: Indices (into ``cir.fields``) of ``n`` independent fields, one or more
-            in each interior's independent core, that generate a nilpotent Lie algebra
-            (AS3, Definition 27), or None.
-        candidate: The first ``n`` fields that satisfy AS3 (i)-(ii) but not (iii): the set
-            Algorithm 10 "assumes" nilpotent (an approximation), or None.
-        step: Nilpotency step of ``generators`` (None without them).
-        reasons: Why a condition fails, one line each.
-    """
-
-    cir: CIR
-    rank: int
-    dimension: int
-    nonsingular: tuple[bool, ...]
-    generators: tuple[int, ...] | None
-    candidate: tuple[int, ...] | None
-    step: int | None
-    reasons: tuple[str, ...]
-
-    @property
-    def as1(self) -> bool:
-        """AS1: the interiors span the state space."""
-        return self.rank == self.dimension
-
-    @property
-    def as2(self) -> bool:
-        """AS2: every interior is nonsingular."""
-        return all(self.nonsingular)
-
-    @property
-    def as3(self) -> bool:
-        """AS3: a nilpotent generator set exists."""
-        return self.generators is not None
-
-    @property
-    def holds(self) -> bool:
-        """All of AS1-AS3 (the sequence is a CIR by Theorem 5)."""
-        return self.as1 and self.as2 and self.as3
-
-    @property
-    def generator_set(self) -> tuple[int, ...] | None:
-        """The generators to plan with: the nilpotent set, else the approximate candidate."""
-        return self.generators if self.generators is not None else self.candidate
-
-    def generator_names(self) -> tuple[str, ...]:
-        """Names of :attr:`generator_set`'s fields."""
-        return tuple(self.cir.fields[i].name for i in self.generator_set or ())
-
-    def structure_vector(self) -> tuple[int, ...]:
-        """Definition 28: how many generators each interior holds."""
-        where = _interior_of(self.cir)
-        return tuple(sum(1 for i in self.generator_set or () if where[i] == j) for j in range(len(self.cir.interiors)))
-
-
-def theorem5_conditions(
-    cir: CIR, x: Any, max_degree: int = 5, samples: int = 8, radius: float = 1e-3, seed: int = 0
-) -> Theorem5Report:
-    """Check AS1-AS3 of Theorem 5 for ``cir`` at ``x``.
-
-    AS2 (nonsingular interiors) compares each interior's rank at ``x`` with its rank at
-    ``samples`` random points within ``radius``: a rank that rises nearby is singular at
-    ``x``. AS3 searches the ``n``-subsets of the CIR's fields for one that is independent
-    at ``x``, holds a field of every interior that is independent of the other interiors
-    (its independent core, Definition 23), and generates a nilpotent Lie algebra (all
-    brackets of some degree up to ``max_degree`` vanish).
-    """
-    xv = as_vector("x", x)
-    n = xv.shape[0]
-    fields = list(cir.fields)
-    where = _interior_of(cir)
-    reasons: list[str] = []
-    rank = rank_at(fields, xv)
-    if rank < n:
-        reasons.append(f"AS1: the interiors span rank {rank} of {n}")
-    rng = np.random.default_rng(seed)
-    nearby = xv + radius * rng.standard_normal((as_positive_int("samples", samples), n))
-    nonsingular = []
-    for j, name in enumerate(cir.strata):
-        own = [f for f, w in zip(fields, where) if w == j]
-        r0 = rank_at(own, xv)
-        r_near = max(rank_at(own, p) for p in nearby)
-        nonsingular.append(r0 == r_near)
-        if r0 != r_near:
-            reasons.append(f"AS2: the interior of {name} has rank {r0} at x but {r_near} nearby (singular)")
-    generators = candidate = None
-    step = None
-    # A subalgebra of a nilpotent algebra is nilpotent: a pair that is not rules out
-    # every set that holds it, before the (costlier) check of whole sets.
-    bad_pairs = {
-        pair for pair in itertools.combinations(range(len(fields)), 2) if _step(fields, pair, max_degree) is None
-    }
-    for subset in itertools.combinations(range(len(fields)), n):
-        chosen = [fields[i] for i in subset]
-        if rank_at(chosen, xv) < n:
-            continue
-        cores = True
-        for j in range(len(cir.interiors)):
-            others = [f for f, w in zip(fields, where) if w != j]
-            base = rank_at(others, xv)
-            if not any(where[i] == j and rank_at([*others, fields[i]], xv) == base + 1 for i in subset):
-                cores = False
-                break
-        if not cores:
-            continue
-        if candidate is None:
-            candidate = tuple(subset)
-        if any(pair in bad_pairs for pair in itertools.combinations(subset, 2)):
-            continue
-        s = _step(fields, subset, max_degree)
-        if s is not None:
-            generators, step = tuple(subset), s
-            break
-    if generators is None:
-        if candidate is None:
-            reasons.append("AS3: no n independent fields with one in every interior's independent core (AS3 i-ii)")
-        else:
-            names = [fields[i].name for i in candidate]
-            reasons.append(f"AS3 (iii): no generator set is nilpotent up to degree {max_degree} (e.g. {names} is not)")
-    if generators is not None:
-        candidate = None
-    return Theorem5Report(cir, rank, n, tuple(nonsingular), generators, candidate, step, tuple(reasons))
-
-
-@lru_cache(maxsize=4096)
-def _step_of(fields: frozenset[VectorField], max_degree: int) -> int | None:
-    return nilpotency_step(sorted(fields, key=lambda f: f.name), max_degree)
-
-
-def _step(fields: Sequence[VectorField], subset: Sequence[int], max_degree: int) -> int | None:
-    return _step_of(frozenset(fields[i] for i in subset), max_degree)
-
-
-# -- Algorithm 10 ----------------------------------------------------------------------
-def optimal_basis_representations(cirs: Sequence[CIR]) -> list[CIR]:
-    """Proposition 10: the CIRs with the fewest interiors (fewest basis points)."""
-    if not cirs:
-        raise PlanningError("no completely involutive representation to choose from")
-    fewest = min(len(c.interiors) for c in cirs)
-    return [c for c in cirs if len(c.interiors) == fewest]
-
-
-def optimal_dimension_representations(cirs: Sequence[CIR]) -> dict[int, list[CIR]]:
-    """Proposition 11: for each length ``l``, the CIRs of that length with the most fields."""
-    if not cirs:
-        raise PlanningError("no completely involutive representation to choose from")
-    out: dict[int, list[CIR]] = {}
-    for length in sorted({len(c.interiors) for c in cirs}):
-        same = [c for c in cirs if len(c.interiors) == length]
-        most = max(c.dimension for c in same)
-        out[length] = [c for c in same if c.dimension == most]
-    return out
-
-
-def optimal_cir(cirs: Sequence[CIR]) -> CIR:
-    """Algorithm 10's heuristic optimum (eq. 5.19): of the OBRs and ODRs, the most fields per interior.
-
-    Ties go to the larger CIR, then to the first listed.
-    """
-    pool = [*optimal_basis_representations(cirs)]
-    for group in optimal_dimension_representations(cirs).values():
-        pool.extend(c for c in group if c not in pool)
-    return max(pool, key=lambda c: (c.dimension / len(c.interiors), c.dimension))
 
 
 # -- exact basis points ------------------------------------------------------------------
@@ -305,72 +91,6 @@ def exact_flow_times(
     if err <= tol:
         return s
     raise ConvergenceError("the flow times that reach the goal exactly", err, tol, max_iter)
-
-
-# -- Remark 23: obstacles on a slice -----------------------------------------------------
-def _segment_clear(a: FloatArray, b: FloatArray, obstacles: FloatArray, radius: float) -> bool:
-    if obstacles.size == 0:
-        return True
-    ab = b - a
-    length2 = float(ab @ ab)
-    t = np.clip(((obstacles - a) @ ab) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(obstacles))
-    closest = a + t[:, None] * ab
-    return bool(np.all(np.linalg.norm(obstacles - closest, axis=1) >= radius * (1 - 1e-9)))
-
-
-def avoiding_path(start: Any, goal: Any, obstacles: Any, radius: float, ring: int = 12) -> FloatArray:
-    """The shortest polyline from ``start`` to ``goal`` keeping ``radius`` from every obstacle point.
-
-    A visibility graph on the start, the goal and ``ring`` points on a circle of
-    ``1.1 * radius / cos(pi / ring)`` around each obstacle (in the plane of the
-    start-goal line and the obstacle), searched with Dijkstra's algorithm. All points
-    live in one space (a slice's flat coordinates, Remark 23).
-
-    Raises:
-        DomainError: the start or the goal is within ``radius`` of an obstacle.
-        PathError: no polyline through those points stays clear.
-    """
-    a = as_vector("start", start)
-    b = as_vector("goal", goal, a.shape[0])
-    obs = (
-        np.zeros((0, a.shape[0]))
-        if obstacles is None or len(obstacles) == 0
-        else as_matrix("obstacles", obstacles, (None, a.shape[0]))
-    )
-    r = as_positive("radius", radius)
-    for name, p in (("start", a), ("goal", b)):
-        if obs.size and np.min(np.linalg.norm(obs - p, axis=1)) < r:
-            raise DomainError(f"the {name} {p.tolist()} is within {r} of an obstacle", p)
-    if _segment_clear(a, b, obs, r):
-        return np.array([a, b])
-    if a.shape[0] < 2:
-        raise PathError(0, 0, "an obstacle blocks a one-dimensional slice; there is no way around it")
-    u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-300)
-    nodes = [a, b]
-    big = 1.1 * r / np.cos(np.pi / ring)
-    for o in obs:
-        w = o - a - ((o - a) @ u) * u
-        if np.linalg.norm(w) < 1e-12:  # on the line: any direction across it
-            w = np.eye(a.shape[0])[int(np.argmin(np.abs(u)))]
-            w = w - (w @ u) * u
-        w /= np.linalg.norm(w)
-        for k in range(ring):
-            ang = 2 * np.pi * k / ring
-            nodes.append(o + big * (np.cos(ang) * u + np.sin(ang) * w))
-    pts = np.array(nodes)
-    m = len(pts)
-    graph = np.zeros((m, m))
-    for i in range(m):
-        for j in range(i + 1, m):
-            if _segment_clear(pts[i], pts[j], obs, r):
-                graph[i, j] = graph[j, i] = np.linalg.norm(pts[i] - pts[j])
-    dist, pred = dijkstra(graph, indices=0, return_predecessors=True)
-    if not np.isfinite(dist[1]):
-        raise PathError(0, 0, f"no polyline around the {len(obs)} obstacles keeps {r} from them")
-    path = [1]
-    while path[-1] != 0:
-        path.append(int(pred[path[-1]]))
-    return pts[path[::-1]]
 
 
 # -- Algorithm 12 --------------------------------------------------------------------------
@@ -537,7 +257,7 @@ def plan_decomposed_holonomic(
     if not (report.as1 and report.as2) or report.generator_set is None:
         raise PlanningError(f"the CIR {chosen.label} cannot be planned along: " + "; ".join(report.reasons))
     gens = [chosen.fields[i] for i in report.generator_set]
-    where = _interior_of(chosen)
+    where = interior_positions(chosen)
     smooth = plan_smooth(DriftlessSystem(gens), xb0, xbg, T)
     by_name = {f.name: k for k, f in enumerate(gens)}
     guess = np.zeros(n)

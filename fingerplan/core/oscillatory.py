@@ -8,16 +8,16 @@ converge to those of :math:`\dot x = \tfrac12 [f_1, f_2](x)` as :math:`j \to \in
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fingerplan._validation import FloatArray, as_positive, as_vector
+from fingerplan._validation import FloatArray, as_positive, as_positive_int, as_vector
 from fingerplan.core.fields import VectorField, lie_bracket
 from fingerplan.core.flows import flow_map
-from fingerplan.errors import InvalidInputError, PlanningError
+from fingerplan.errors import DomainError, InvalidInputError, PlanningError
 
 __all__ = ["OscillatoryRun", "oscillatory_input", "simulate_inputs", "simulate_oscillatory_bracket"]
 
@@ -94,3 +94,96 @@ def simulate_oscillatory_bracket(
     x_lim = np.array([flow_map(half, x[0], ti) for ti in t])
     dist = np.linalg.norm(x - x_lim, axis=1)
     return OscillatoryRun(float(j), t, x, x_lim, float(dist[-1]), float(dist.max()))
+
+
+@dataclass(frozen=True)
+class HosTracking:
+    """The result of :func:`track_line_with_hos`.
+
+    Attributes:
+        j: Oscillation frequency.
+        t: Times [s].
+        x: States along the oscillatory trajectory.
+        reference: The straight line at the same times.
+        max_error: Largest distance to the reference.
+        end_error: Distance to the goal at ``T``.
+        span_residual: Part of the line's velocity outside the span of
+            :math:`g_1, g_2, [g_1, g_2]` (the least-squares residual, relative).
+        input_at: ``t -> (u1, u2)``, the inputs that were applied.
+    """
+
+    j: float
+    t: FloatArray
+    x: FloatArray
+    reference: FloatArray
+    max_error: float
+    end_error: float
+    span_residual: float
+    input_at: Callable[[float], FloatArray] = field(repr=False, compare=False, default=lambda t: np.zeros(2))
+
+
+def track_line_with_hos(
+    g1: VectorField,
+    g2: VectorField,
+    x_start: Any,
+    x_goal: Any,
+    T: float,
+    j: float,
+    max_residual: float = 0.01,
+    samples: int = 400,
+) -> HosTracking:
+    r"""Follow the straight line from ``x_start`` to ``x_goal`` in time ``T`` with two inputs.
+
+    At each time the line's velocity is written :math:`a_1 g_1 + a_2 g_2 + a_3 [g_1, g_2]`
+    at the reference point (least squares); the inputs
+    :math:`u_1 = a_1 + \sqrt{2|a_3| j} \cos jt`, :math:`u_2 = a_2 \pm \sqrt{2|a_3| j} \sin jt`
+    then produce, on average, :math:`a_3 [g_1, g_2]` besides :math:`a_1 g_1 + a_2 g_2`.
+
+    Raises:
+        DomainError: the line leaves the slice: its velocity is more than
+            ``max_residual`` (relative) outside that span somewhere.
+    """
+    x0 = as_vector("x_start", x_start, g1.dim)
+    x1 = as_vector("x_goal", x_goal, g1.dim)
+    T = as_positive("T", T)
+    j = as_positive("j", j)
+    g3 = lie_bracket(g1, g2)
+    vel = (x1 - x0) / T
+    worst = 0.0
+
+    def coefficients(t: float) -> FloatArray:
+        nonlocal worst
+        xd = x0 + (t / T) * (x1 - x0)
+        basis = np.column_stack([g1(xd), g2(xd), g3(xd)])
+        a, *_ = np.linalg.lstsq(basis, vel, rcond=None)
+        res = float(np.linalg.norm(basis @ a - vel)) / max(float(np.linalg.norm(vel)), 1e-300)
+        worst = max(worst, res)
+        return np.asarray(a, dtype=float)
+
+    for t in np.linspace(0.0, T, 21):
+        coefficients(float(t))
+    if worst > max_residual:
+        raise DomainError(
+            f"the straight line leaves the slice: {worst:.3g} of its velocity is outside span(g1, g2, [g1, g2])",
+            worst,
+        )
+
+    def inputs(t: float) -> FloatArray:
+        a = coefficients(t)
+        amp = np.sqrt(2.0 * abs(a[2]) * j)
+        return np.array([a[0] + amp * np.cos(j * t), a[1] + np.sign(a[2]) * amp * np.sin(j * t)])
+
+    def rhs(t: float, x: FloatArray) -> FloatArray:
+        u1, u2 = inputs(t)
+        return u1 * g1.evaluate_unchecked(x) + u2 * g2.evaluate_unchecked(x)
+
+    t_eval = np.linspace(0.0, T, as_positive_int("samples", samples, 2))
+    sol = solve_ivp(
+        rhs, (0.0, T), x0, method="DOP853", t_eval=t_eval, rtol=1e-9, atol=1e-11, max_step=2.0 * np.pi / j / 16.0
+    )
+    if not sol.success:
+        raise PlanningError(f"integration of the oscillatory inputs failed: {sol.message}")
+    xs = sol.y.T
+    ref = x0 + (t_eval[:, None] / T) * (x1 - x0)
+    err = np.linalg.norm(xs - ref, axis=1)
+    return HosTracking(j, t_eval, xs, ref, float(err.max()), float(err[-1]), worst, inputs)

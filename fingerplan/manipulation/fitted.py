@@ -29,7 +29,7 @@ import sympy as sp
 
 from fingerplan._validation import FloatArray, as_matrix, as_positive_int
 from fingerplan.core.fields import VectorField
-from fingerplan.core.stratified import StratifiedSystem, Stratum
+from fingerplan.core.strata import StratifiedSystem, Stratum
 from fingerplan.errors import InvalidInputError
 from fingerplan.model.contacts import stratum_name
 

@@ -36,7 +36,8 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.core.stratified import StratifiedSystem, plan_stratified
+from fingerplan.core.strata import StratifiedSystem
+from fingerplan.core.stratified import plan_stratified
 from fingerplan.errors import (
     DomainError,
     GraspUnreachableError,

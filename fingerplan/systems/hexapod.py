@@ -46,7 +46,7 @@ from scipy.integrate import solve_ivp
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.core.fields import VectorField
 from fingerplan.core.flows import FlowSequence
-from fingerplan.core.stratified import StratifiedSystem, Stratum
+from fingerplan.core.strata import StratifiedSystem, Stratum
 from fingerplan.errors import InvalidInputError, PlanningError
 
 __all__ = [
