@@ -40,9 +40,11 @@ from fingerplan.core.hall import HallBasis
 from fingerplan.core.oscillatory import simulate_oscillatory_bracket
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.core.stratified import plan_stratified
-from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.planners import PLANNERS
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
-from fingerplan.manipulation.trajectory import joint_trajectory
+from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.systems import hexapod, thesis_example3, thesis_example4
 
 
@@ -149,7 +151,7 @@ def run(quick: bool) -> dict[str, object]:
             t0 = time.perf_counter()
             plan = PLANNERS[name](task, setup, settings)
             total = time.perf_counter() - t0
-            tm = plan.extra["timing_s"]
+            tm = plan.timing
             stages.append({"total": total, "planning": total - sum(tm.values()), **tm, "samples": len(plan.trajectory)})
 
         stat = measure(one, rep, warmup=0)

@@ -23,7 +23,9 @@ import numpy as np
 
 from fingerplan.demo import plan_summary, write_plan_outputs
 from fingerplan.errors import GraspUnreachableError
-from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.planners import PLANNERS
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 
 from fingerplan.demo import run_demo
-from fingerplan.manipulation.planners import PlannerSettings
+from fingerplan.manipulation.settings import PlannerSettings
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--angle", type=float, default=30.0, help="rotation angle [deg]")

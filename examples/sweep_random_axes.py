@@ -18,7 +18,9 @@ from collections import Counter
 import numpy as np
 
 from fingerplan.errors import PlanningError
-from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.planners import PLANNERS
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

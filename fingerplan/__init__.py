@@ -1,3 +1,115 @@
-"""fingerplan: stratified motion and manipulation planning for multi-fingered hands."""
+"""fingerplan: stratified motion and manipulation planning for multi-fingered hands.
+
+The public API of the manipulation layer, in the order data flows through it::
+
+    import fingerplan as fp
+
+    task = fp.rotation_task([1, 1, 1], np.radians(30))          # what to do
+    setup = fp.ManipulationSetup()                               # the hand and the object
+    plan = fp.plan(task, setup, planner="decomposed")            # a verified plan (or a named error)
+    fp.export_plan(plan, "plan.json")                            # JSON, NPZ or CSV
+    report = fp.verify(fp.load_plan("plan.json"), setup)         # checked again from the file
+
+The robot-free core (Lie brackets, P. Hall basis, stratified and decomposed planning) is
+in :mod:`fingerplan.core`; the hand, object and contact models in :mod:`fingerplan.model`.
+"""
+
+from fingerplan.errors import (
+    FingerplanError,
+    GraspUnreachableError,
+    InvalidInputError,
+    PathError,
+    PlanningError,
+    TransformError,
+    VerificationError,
+)
+from fingerplan.manipulation.contact_rules import (
+    ContactRule,
+    GraspRequest,
+    SelectedContacts,
+    ThesisContacts,
+    thesis_contacts,
+)
+from fingerplan.manipulation.contact_selection import select_contacts
+from fingerplan.manipulation.decomposed_planner import plan_decomposed
+from fingerplan.manipulation.export import LoadedPlan, export_plan, load_plan
+from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.planners import PLANNERS, get_planner, plan
+from fingerplan.manipulation.relocation import (
+    AxisAligned,
+    ConstantDistance,
+    FingerPath,
+    PathParams,
+    PathPiece,
+    Straight,
+)
+from fingerplan.manipulation.semi_stratified import plan_semi_stratified
+from fingerplan.manipulation.settings import CostWeights, PlannerSettings, RelocationOrder
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.stratified_planner import plan_fitted_stratified
+from fingerplan.manipulation.tasks import ObjectTask, path_task, pose_task, regrasp_task, rotation_task
+from fingerplan.manipulation.trajectory import Phase, PhaseKind
+from fingerplan.manipulation.verify import VerificationReport, verify, verify_plan
+from fingerplan.model.contacts import GraspedObject
+from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.surfaces import ParametricSurface, Surface, egg, ellipsoid, sphere
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "PLANNERS",
+    "AxisAligned",
+    "ConstantDistance",
+    "ContactRule",
+    "CostWeights",
+    "FingerPath",
+    "FingerplanError",
+    "GraspRequest",
+    "GraspUnreachableError",
+    "GraspedObject",
+    "Hand",
+    "InvalidInputError",
+    "LoadedPlan",
+    "ManipulationPlan",
+    "ManipulationSetup",
+    "ObjectTask",
+    "ParametricSurface",
+    "PathError",
+    "PathParams",
+    "PathPiece",
+    "Phase",
+    "PhaseKind",
+    "PlannerSettings",
+    "PlanningError",
+    "RelocationOrder",
+    "SelectedContacts",
+    "Straight",
+    "Surface",
+    "ThesisContacts",
+    "TransformError",
+    "VerificationError",
+    "VerificationReport",
+    "__version__",
+    "egg",
+    "ellipsoid",
+    "export_plan",
+    "get_planner",
+    "grasp_holds",
+    "load_plan",
+    "load_thesis_hand",
+    "path_task",
+    "plan",
+    "plan_decomposed",
+    "plan_fitted_stratified",
+    "plan_semi_stratified",
+    "pose_task",
+    "regrasp_task",
+    "rotation_task",
+    "select_contacts",
+    "sphere",
+    "stable_relocation_order",
+    "thesis_contacts",
+    "verify",
+    "verify_plan",
+]

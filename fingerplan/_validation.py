@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,8 @@ from numpy.typing import NDArray
 from fingerplan.errors import DomainError, InvalidInputError, NonFiniteError, ShapeError
 
 FloatArray = NDArray[np.float64]
+#: A path ``s -> value`` over the path parameter ``s`` in [0, 1] (a rotation, a position, a point).
+Curve = Callable[[float], Any]
 
 
 def as_vector(name: str, value: Any, dim: int | None = None) -> FloatArray:
@@ -73,3 +76,21 @@ def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
     if int(value) < minimum:
         raise DomainError(f"{name} must be an integer >= {minimum}, got {value!r}", value)
     return int(value)
+
+
+def as_rotation(name: str, value: Any, tol: float = 1e-9) -> FloatArray:
+    """Return ``value`` as a 3x3 rotation matrix (orthonormal, determinant +1).
+
+    Raises:
+        ShapeError, NonFiniteError: not a finite 3x3 matrix.
+        DomainError: not a rotation (the offending matrix is in the message).
+    """
+    m = as_matrix(name, value, (3, 3))
+    if np.linalg.norm(m @ m.T - np.eye(3)) > tol or np.linalg.det(m) < 0:
+        raise DomainError(f"{name} must be a rotation matrix, got {m.tolist()}", value)
+    return m
+
+
+def nearest_angle(angle: float, reference: float) -> float:
+    """``angle`` shifted by a multiple of 2 pi to lie within pi of ``reference`` [rad]."""
+    return reference + float(np.mod(angle - reference + np.pi, 2 * np.pi) - np.pi)

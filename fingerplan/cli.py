@@ -29,7 +29,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
+from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, PlanningError
+from fingerplan.manipulation.export import export_plan, load_plan
+from fingerplan.manipulation.planners import PLANNERS, get_planner
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.manipulation.verify import verify
+from fingerplan.viz.playback import PlaybackScene, save_html
 
 __all__ = ["main"]
 
@@ -65,7 +75,6 @@ def _finite(text: str) -> float:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fingerplan.manipulation.planners import PLANNERS
 
     p = argparse.ArgumentParser(
         prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
@@ -113,25 +122,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _settings(args: argparse.Namespace) -> Any:
-    from fingerplan.manipulation.planners import PlannerSettings
-
     return PlannerSettings(
         max_step=math.radians(args.step), dt=1.0 / args.rate, relocation=args.relocation, contacts=args.contacts
     )
 
 
 def _task(args: argparse.Namespace) -> Any:
-    from fingerplan.manipulation.tasks import rotation_task
-
     return rotation_task(args.axis, math.radians(args.angle), position=[0.0, 0.0, args.height])
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from fingerplan.demo import run_demo
-    from fingerplan.manipulation.planners import PLANNERS
-
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
     bar = tqdm(total=len(names), desc="planning", unit="planner", file=sys.stderr, disable=not sys.stderr.isatty())
 
@@ -157,18 +157,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from fingerplan.demo import plan_summary
-    from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
-
     if args.out.suffix.lower() not in (".json", ".npz", ".csv"):
         raise InvalidInputError(f"--out must end in .json, .npz or .csv, got {str(args.out)!r}", str(args.out))
     setup = ManipulationSetup()
     t0 = time.perf_counter()
-    plan = PLANNERS[args.planner](_task(args), setup, _settings(args))
+    plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
-    plan.export(args.out)
+    export_plan(plan, args.out)
     if args.html is not None:
-        from fingerplan.viz.playback import save_html
 
         save_html(plan, setup, args.html)
     if args.json:
@@ -182,15 +178,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_verify(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from fingerplan.manipulation.export import load_plan
-    from fingerplan.manipulation.planners import ManipulationSetup
-    from fingerplan.manipulation.verify import verify_plan
 
-    loaded = load_plan(args.plan)
-    setup = ManipulationSetup()
-    if loaded.joints.q.shape[1] != setup.hand.nq:
-        raise InvalidInputError(f"the plan has {loaded.joints.q.shape[1]} joints, the hand {setup.hand.nq}", args.plan)
-    rep = verify_plan(setup.model, loaded.trajectory, loaded.joints, loaded.goal_rotation, loaded.goal_position)
+    rep = verify(load_plan(args.plan), ManipulationSetup())
     if args.json:
         d = dataclasses.asdict(rep)
         d.pop("series", None)
@@ -202,11 +191,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from fingerplan.manipulation.planners import PLANNERS, ManipulationSetup
-    from fingerplan.viz.playback import PlaybackScene
-
     setup = ManipulationSetup()
-    plan = PLANNERS[args.planner](_task(args), setup, _settings(args))
+    plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     with PlaybackScene(plan, setup) as scene:
         print(f"open {scene.play()} (the plan passed verification); Ctrl-C to stop")
         try:

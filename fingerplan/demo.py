@@ -21,9 +21,22 @@ from typing import Any
 
 import numpy as np
 
-from fingerplan.errors import InvalidInputError
-from fingerplan.manipulation.planners import PLANNERS, ManipulationPlan, ManipulationSetup, PlannerSettings
+from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.planners import get_planner
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.plots import (
+    new_figure,
+    plot_angles_and_contact,
+    plot_clearances_and_stability,
+    plot_contact_evolution,
+    plot_joints,
+    save_figure,
+    shade_phases,
+)
+from fingerplan.viz.playback import save_html
 
 __all__ = ["plan_summary", "run_demo", "write_plan_outputs"]
 
@@ -75,16 +88,6 @@ def write_plan_outputs(
     plan: ManipulationPlan, setup: ManipulationSetup, name: str, folder: Path, html: bool
 ) -> list[Path]:
     """Figures, playback and JSON of one plan into ``folder``."""
-    from fingerplan.plots import (
-        new_figure,
-        plot_angles_and_contact,
-        plot_clearances_and_stability,
-        plot_contact_evolution,
-        plot_joints,
-        save_figure,
-        shade_phases,
-    )
-
     traj = plan.trajectory
     subs = np.array([traj.phases[k].subsegment for k in traj.phase])
     ends = [0, *np.flatnonzero(np.diff(subs)).tolist(), len(traj) - 1]
@@ -102,7 +105,7 @@ def write_plan_outputs(
     written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name.split('_')[0], 'figure_4_10')}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
     shade_phases(ax, traj.t, traj.phase, kinds)
-    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.setup_joint_names[0], f"Figure 4.11: finger 1 ({name})")
+    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.joint_names[0], f"Figure 4.11: finger 1 ({name})")
     written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
     rep = plan.report
     mids = [float(np.mean(traj.t[traj.phase == s.phase])) for s in rep.stability]
@@ -110,10 +113,8 @@ def write_plan_outputs(
     shade_phases(ax, traj.t, traj.phase, kinds)
     plot_clearances_and_stability(ax, rep.series, rep.stability, mids, f"clearances and stability ({name})")
     written.append(save_figure(fig, folder / f"clearances_{name}.png"))
-    written.append(plan.export(folder / f"plan_{name}.json"))
+    written.append(export_plan(plan, folder / f"plan_{name}.json"))
     if html:
-        from fingerplan.viz.playback import save_html
-
         # Long plans play faster: at most MAX_FRAMES frames at 30 per second.
         speed = max(2.0, float(traj.t[-1] - traj.t[0]) * 30.0 / MAX_FRAMES)
         written.append(save_html(plan, setup, folder / f"playback_{name}.html", fps=30.0, speed=speed))
@@ -144,9 +145,7 @@ def run_demo(
         PlanningError: a planner fails (nothing is written).
         OSError: the output folder cannot be written (nothing is left half-written).
     """
-    unknown = [p for p in planners if p not in PLANNERS]
-    if unknown:
-        raise InvalidInputError(f"unknown planner {unknown[0]!r}; choose from {sorted(PLANNERS)}", unknown[0])
+    chosen = {name: get_planner(name) for name in planners}
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     task = rotation_task(axis, math.radians(angle_deg), position=position)
@@ -159,7 +158,7 @@ def run_demo(
             if progress:
                 progress(name)
             t0 = time.perf_counter()
-            plan = PLANNERS[name](task, setup, settings)
+            plan = chosen[name](task, setup, settings)
             seconds = time.perf_counter() - t0
             files = write_plan_outputs(plan, setup, name, tmp, html)
             summary["plans"][name] = plan_summary(plan, seconds) | {

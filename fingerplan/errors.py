@@ -260,13 +260,13 @@ class GraspUnreachableError(PlanningError):
     """No grasp under the contact rule at a subsegment end: a finger cannot reach its contact.
 
     Attributes:
-        finger: The finger (1-based; 0 when no single finger is to blame, e.g. the
-            contact does not exist or no combination of contacts holds the object).
+        finger: The finger (1-based), or None when no single finger is to blame (the
+            contact does not exist, or no combination of contacts holds the object).
         subsegment: The subsegment whose end pose it is (0: the initial pose).
         reason: The underlying error's message.
     """
 
-    def __init__(self, finger: int, subsegment: int, reason: str) -> None:
+    def __init__(self, finger: int | None, subsegment: int, reason: str) -> None:
         who = f" for finger {finger}" if finger else ""
         super().__init__(f"no grasp{who} at the end of subsegment {subsegment}: {reason}")
         self.finger = finger

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
 import pinocchio as pin
 import pytest
+import sympy as sp
 
+from fingerplan.core.decomposed import best_strata_order
+from fingerplan.core.fields import VectorField
+from fingerplan.core.flows import Flow, FlowSequence
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.errors import (
     DomainError,
@@ -19,18 +24,17 @@ from fingerplan.errors import (
     TransformError,
     VerificationError,
 )
+from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.manipulation.decomposed_planner import plan_decomposed
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.fitted import direct_system, fitted_state, rotation_angles, rotation_of_angles
-from fingerplan.manipulation.planners import (
-    ManipulationSetup,
-    PlannerSettings,
-    plan_decomposed,
-    plan_fitted_stratified,
-    plan_semi_stratified,
-    strata_order_cost,
-)
+from fingerplan.manipulation.semi_stratified import plan_semi_stratified
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.stratified_planner import plan_fitted_stratified
 from fingerplan.manipulation.tasks import path_task, pose_task, regrasp_task, rotation_task
-from fingerplan.manipulation.trajectory import Phase, joint_trajectory, sample_phases
+from fingerplan.manipulation.trajectory import Phase, sample_phases
+from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
 PLANNERS = [plan_fitted_stratified, plan_semi_stratified, plan_decomposed]
@@ -110,7 +114,7 @@ def test_smooth_plan_on_the_fitted_bss_is_one_flow_per_coordinate(setup):
 def test_joint_trajectory_follows_the_targets_and_the_rate_formula(setup):
     hand, surf = setup.hand, setup.surface
     task = rotation_task([0, 0, 1], 0.1)
-    uvz0 = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    uvz0 = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
     tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
     phase = Phase(
         "object", "S1234", 1.0, ("wz",), 1, rotation=lambda s: task.rotation_at(s), position=lambda s: np.zeros(3)
@@ -129,7 +133,7 @@ def test_joint_trajectory_follows_the_targets_and_the_rate_formula(setup):
 
 def test_joint_trajectory_stops_at_the_reach_limit_with_a_named_error(setup):
     hand, surf = setup.hand, setup.surface
-    uvz0 = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    uvz0 = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
     tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
     away = Phase(
         "relocate", "S134", 1.0, ("p2",), 3, finger=2, path=lambda s: tips0[1] + s * np.array([1.5, -1.5, 0.0])
@@ -153,13 +157,15 @@ def test_planners_return_verified_plans(setup, small_plans, name):
     assert rep.min_fingertip_distance >= -1e-9
     assert rep.final_rotation_error <= 1e-12
     assert rep.quadrant_violations == 0 and rep.stratum_mismatches == 0
-    assert plan.subsegments == 2
+    # Algorithms 7 and 9 cut 4 degrees into two 2-degree subsegments; Algorithm 8 turns
+    # the object as far as the contacts can be held (here all the way) before relocating.
+    assert plan.subsegments == (1 if name == "plan_semi_stratified" else 2)
     counts = plan.phase_counts()
-    assert counts["lift"] == counts["land"] == 8  # every finger relocated in each subsegment
+    assert counts["lift"] == counts["land"] == 4 * plan.subsegments  # every finger relocated in each subsegment
     # Never two fingers off the object: every label keeps at least three contacts.
     assert all(len(label) >= 4 for label in plan.trajectory.label)
     # The plan ends at the thesis contacts of the goal pose.
-    uv_goal = setup.thesis_contacts(plan.task.goal_rotation, plan.task.goal_position, 2)
+    uv_goal = thesis_contacts(setup, plan.task.goal_rotation, plan.task.goal_position).fitted
     tips_goal = np.array([plan.surface.fitted_to_point(c) for c in uv_goal])
     np.testing.assert_allclose(plan.trajectory.tips[-1], tips_goal, atol=1e-9)
 
@@ -172,26 +178,107 @@ def test_stratified_plan_has_one_input_at_a_time(small_plans):
     assert kinds[3:] == ["lift", "move", "move", "land"] * 4
 
 
-def test_decomposed_plan_moves_the_object_along_the_desired_rotation(small_plans):
-    plan = small_plans["plan_decomposed"]
+def _independent_strata_costs(setup, task, f0, f1):
+    """Eq. (4.30)-(4.32) by hand: group displacements of the fitted state, times at unit input, straight x_d."""
+    r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
+    uv0 = thesis_contacts(setup, r0, task.position_at(f0)).fitted[:, :2]
+    uv1 = thesis_contacts(setup, r1, task.position_at(f1)).fitted[:, :2]
+    uv1[:, 1] = uv0[:, 1] + np.mod(uv1[:, 1] - uv0[:, 1] + np.pi, 2 * np.pi) - np.pi
+    moves = {0: np.concatenate([np.zeros(3), rotation_angles(r1 @ r0.T), np.zeros(12)])}
+    for i in range(1, 5):
+        d = np.zeros(18)
+        d[6 + 3 * (i - 1) : 8 + 3 * (i - 1)] = uv1[i - 1] - uv0[i - 1]
+        moves[i] = d
+    total_move = sum(moves.values())
+    total_time = sum(float(np.sum(np.abs(m))) for m in moves.values())
+    costs = {}
+    for order in itertools.permutations(range(5)):
+        x, t, cost = np.zeros(18), 0.0, 0.0
+        for g in order:
+            x = x + moves[g]
+            t += float(np.sum(np.abs(moves[g])))
+            cost += float(np.linalg.norm(x - (t / total_time) * total_move))
+        costs[order] = cost
+    return costs
+
+
+def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
+    # relocation_order="thesis": the cheapest order of all, no stability filter.
+    task = rotation_task([1, 1, 1], np.radians(4.0))
+    plan = plan_decomposed(task, setup, PlannerSettings(max_step=np.radians(2.0), dt=0.05, relocation_order="thesis"))
     traj = plan.trajectory
     for n in np.flatnonzero([traj.phases[k].kind == "object" for k in traj.phase]):
         # Every object sample lies on the geodesic about (1, 1, 1).
         rel = pin.log3(traj.rotation[n] @ plan.task.rotation0.T)
         assert np.linalg.norm(np.cross(rel, np.ones(3))) < 1e-12
-    orders = plan.extra["strata_orders"]
-    assert len(orders) == 2 and all(sorted(o) == [0, 1, 2, 3, 4] for o in orders)
+    orders, reported = plan.extra["strata_orders"], plan.extra["strata_costs"]
+    assert len(orders) == 2
+    for j, (f0, f1) in enumerate([(0.0, 0.5), (0.5, 1.0)]):
+        costs = _independent_strata_costs(setup, task, f0, f1)
+        # The chosen order is an argmin (symmetric fingers can tie), the orders really cost
+        # differently, and the planner's figures are these.
+        least = min(costs.values())
+        assert costs[tuple(orders[j])] == pytest.approx(least, rel=1e-12)
+        assert max(costs.values()) > 1.15 * least
+        assert sum(c < least + 1e-9 for c in costs.values()) < 10
+        assert len(reported[j]) == 120
+        for order, cost in costs.items():
+            name = " -> ".join("S" + "".join(str(k) for k in range(1, 5) if k != g) for g in order)
+            assert reported[j][name] == pytest.approx(cost, rel=1e-9, abs=1e-12)
+        # Each group lasts as long as its flows: the object's phase its summed flow angles.
+        k = next(p for p in plan.phases if p.subsegment == j + 1 and p.kind == "object")
+        angles = rotation_angles(task.rotation_at(f1) @ task.rotation_at(f0).T)
+        assert k.duration == pytest.approx(float(np.sum(np.abs(angles))), rel=1e-12)
 
 
-def test_strata_order_cost_eq_4_30():
-    # One finger, object turning 0.2 rad about z while the finger moves 0.1 in u: the
-    # group times are 0.2 and 0.1. Either order leaves one basis point off the desired
-    # trajectory by 0.2/3 in angle and 0.2/3 in u: cost 0.2 sqrt(2) / 3.
-    r0, r1 = np.eye(3), pin.exp3(np.array([0.0, 0.0, 0.2]))
-    uv0, uv1 = np.zeros((1, 2)), np.array([[0.1, 0.0]])
-    for order in [(0, 1), (1, 0)]:
-        assert strata_order_cost(order, r0, r1, uv0, uv1) == pytest.approx(0.2 * np.sqrt(2) / 3, rel=1e-12)
-    assert strata_order_cost((0, 1), r0, r0, uv0, uv0) == 0.0
+def test_semi_stratified_takes_large_steps_and_relocates_less_often(setup):
+    # Algorithm 8 holds the contacts while the object turns, snapshotting only where a
+    # finger could no longer hold its contact; Algorithm 7 relocates every max_step.
+    task = rotation_task([1, 1, 1], np.radians(12.0))
+    semi = plan_semi_stratified(task, setup, FAST)
+    strat = plan_fitted_stratified(task, setup, FAST)
+    assert semi.report.ok and strat.report.ok
+    assert strat.subsegments == 6 and strat.phase_counts()["lift"] == 24
+    assert semi.subsegments < strat.subsegments
+    assert semi.phase_counts()["lift"] == 4 * semi.subsegments < strat.phase_counts()["lift"]
+    # Its steps are larger than max_step: the object turns more than 2 degrees between relocations.
+    subs = np.array([semi.trajectory.subsegment_at(n) for n in range(len(semi.trajectory))])
+    first = semi.trajectory.rotation[np.flatnonzero(subs == 1)[-1]]
+    assert np.degrees(np.linalg.norm(pin.log3(first))) > 2.0
+
+
+def test_core_strata_order_cost_differs_between_orders_and_follows_the_weights():
+    # Eq. (4.30) on three strata with constant fields: a moves x by 0.3, b moves y by 0.1,
+    # c moves z by 0.1 (times 0.3, 0.1, 0.1); x_d goes straight from 0 to (0.3, 0.1, 0.1) in 0.5.
+    syms = sp.symbols("x y z", real=True)
+    e = [VectorField.constant(v, syms, n) for v, n in (([1, 0, 0], "ex"), ([0, 1, 0], "ey"), ([0, 0, 1], "ez"))]
+    flows = FlowSequence((Flow(e[0], 0.3, 1.0, "a"), Flow(e[1], 0.1, 1.0, "b"), Flow(e[2], 0.1, 1.0, "c")))
+    goal = np.array([0.3, 0.1, 0.1])
+
+    def desired(t):
+        return (t / 0.5) * goal
+
+    def by_hand(order, w):
+        step = {"a": np.array([0.3, 0, 0]), "b": np.array([0, 0.1, 0]), "c": np.array([0, 0, 0.1])}
+        x, t, cost = np.zeros(3), 0.0, 0.0
+        for g in order:
+            x = x + step[g]
+            t += float(np.sum(step[g]))
+            cost += float(np.linalg.norm(w * (x - desired(t))))
+        return cost
+
+    for w in (np.ones(3), np.array([1.0, 0.0, 5.0])):
+        best, cost, costs = best_strata_order(flows, np.zeros(3), desired, weights=w)
+        assert len(costs) == 6
+        for order, c in costs.items():
+            assert c == pytest.approx(by_hand(order, w), rel=1e-12)
+        assert cost == min(costs.values()) and best.groups == min(costs, key=costs.__getitem__)
+        assert max(costs.values()) > 1.1 * min(costs.values())
+    # An admissibility rule that refuses the best order gives the next best one.
+    _, _, costs = best_strata_order(flows, np.zeros(3), desired)
+    ranked = sorted(costs, key=costs.__getitem__)
+    second, _, _ = best_strata_order(flows, np.zeros(3), desired, admissible=lambda o: o != ranked[0])
+    assert second.groups == ranked[1]
 
 
 def test_verifier_catches_a_slipping_finger(setup, small_plans):
@@ -286,7 +373,7 @@ def test_pose_task_moves_and_turns_the_object(setup):
 
 def test_regrasp_ends_at_the_given_contacts(setup):
     goal = pin.exp3(np.radians(2.0) * np.ones(3) / np.sqrt(3))
-    contacts = setup.thesis_contacts(goal, np.zeros(3), 1)[:, :2].copy()
+    contacts = thesis_contacts(setup, goal, np.zeros(3), 1).fitted[:, :2].copy()
     contacts[0] += [0.05, 0.08]  # finger 1 ends higher and further round
     task = rotation_task([1, 1, 1], np.radians(2.0), final_contacts=contacts)
     plan = plan_semi_stratified(task, setup, FAST)
@@ -298,7 +385,7 @@ def test_regrasp_ends_at_the_given_contacts(setup):
 def test_bad_contacts_and_paths_are_refused(setup):
     with pytest.raises(DomainError, match="finger 2 is off the surface"):
         rotation_task([0, 0, 1], 0.1, final_contacts=[[0, 0.8, 0], [0, -0.8, 0.01], [0, 2.4, 0], [0, -2.4, 0]])
-    swapped = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)[[1, 0, 2, 3], :2]
+    swapped = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[[1, 0, 2, 3], :2]
     with pytest.raises(DomainError, match=r"final contact of finger 1 .* is outside its quadrant"):
         plan_decomposed(regrasp_task(swapped), setup, FAST)
     at_pole = [[1.5705, 0.8], [0, -0.8], [0, 2.4], [0, -2.4]]
@@ -307,9 +394,9 @@ def test_bad_contacts_and_paths_are_refused(setup):
     with pytest.raises(DomainError, match="jumps"):
         path_task(lambda s: np.eye(3) if s < 0.5 else pin.exp3(np.array([0, 0, 1.0])), lambda s: np.zeros(3))
 
-    def through_the_egg(a_uv, b_uv, st, settings):
-        a = st.surface.fitted_to_point([a_uv[0], a_uv[1], 0.0])
-        b = st.surface.fitted_to_point([b_uv[0], b_uv[1], 0.0])
+    def through_the_egg(surface, a_uv, b_uv, params):
+        a = surface.fitted_to_point([a_uv[0], a_uv[1], 0.0])
+        b = surface.fitted_to_point([b_uv[0], b_uv[1], 0.0])
         return [("relocate", 0.5, lambda s: a + s * (b - a) - 0.3 * np.sin(np.pi * s) * a)]
 
     with pytest.raises(PathError, match="finger 1's path in subsegment 1") as info:
@@ -406,7 +493,7 @@ def test_selected_contacts_are_the_thesis_ones_when_those_are_good(setup):
     from fingerplan.manipulation.contact_selection import select_contacts
 
     chosen = select_contacts(setup, np.eye(3), np.zeros(3))
-    np.testing.assert_allclose(chosen.fitted, setup.thesis_contacts(np.eye(3), np.zeros(3), 0), atol=1e-12)
+    np.testing.assert_allclose(chosen.fitted, thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted, atol=1e-12)
 
 
 def test_selected_contacts_where_the_thesis_rule_fails(setup):
@@ -415,7 +502,7 @@ def test_selected_contacts_where_the_thesis_rule_fails(setup):
 
     r = pin.exp3(np.radians(45.0) * np.ones(3) / np.sqrt(3))
     with pytest.raises(GraspUnreachableError, match="finger 3"):
-        setup.thesis_grasp(r, np.zeros(3), 1)
+        thesis_contacts(setup, r, np.zeros(3), 1)
     grasp = select_contacts(setup, r, np.zeros(3))
     pose = pin.SE3(r, np.zeros(3))
     rep = setup.model.clearances(grasp.q, pose)
@@ -448,7 +535,7 @@ def test_sixty_degrees_about_111_with_selected_contacts(setup, fn):
 
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
 def test_regrasp_with_the_object_held_still(setup, fn):
-    start = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)[:, :2]
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[:, :2]
     goal = start + np.array([[0.06, 0.05], [-0.05, -0.04], [0.04, -0.05], [-0.06, 0.05]])
     plan = fn(regrasp_task(goal), setup, FAST)
     assert plan.report.ok and plan.subsegments == 1
@@ -461,11 +548,29 @@ def test_regrasp_with_the_object_held_still(setup, fn):
 
 
 def test_stable_relocation_order(setup):
-    from fingerplan.manipulation.contact_selection import grasp_holds, stable_relocation_order
+    from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
     from fingerplan.model.stability import StabilitySpec
 
-    c = setup.thesis_contacts(np.eye(3), np.zeros(3), 0)
+    c = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
     assert stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1) == (1, 2, 3, 4)
+    # Gravity sideways and new contacts far round: relocating 1, 2, 3, 4 in turn drops the
+    # egg on the way, another order holds it at every step (checked grasp by grasp).
+    side = StabilitySpec(mu=0.5, gravity=(7.2, 6.0, 2.88))
+    new = c.copy()
+    new[:, :2] += [[-0.27, -0.27], [-0.095, -0.18], [-0.41, 0.05], [-0.2, 0.1]]
+    order = stable_relocation_order(setup, np.eye(3), np.zeros(3), c, new, 1, stability=side)
+    assert order != (1, 2, 3, 4) and sorted(order) == [1, 2, 3, 4]
+
+    def every_grasp_holds(order):
+        state = c[:, :2].copy()
+        for f in order:
+            held = [g - 1 for g in range(1, 5) if g != f]
+            if not grasp_holds(setup, np.eye(3), np.zeros(3), state[held], side):
+                return False
+            state[f - 1] = new[f - 1, :2]
+        return grasp_holds(setup, np.eye(3), np.zeros(3), state, side)
+
+    assert every_grasp_holds(order) and not every_grasp_holds((1, 2, 3, 4))
     # Upside down (gravity along +z) with friction below the equator normal's tilt
     # (1/pi)/1.5, no equator grasp can pull the egg down: no order works.
     spec = StabilitySpec(mu=0.1, gravity=(0.0, 0.0, 9.81))

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from fingerplan.manipulation.planners import ManipulationSetup, PlannerSettings, plan_decomposed
+from fingerplan.manipulation.decomposed_planner import plan_decomposed
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.viz.playback import frame_indices, save_html
 

@@ -74,6 +74,8 @@ def decompose(flows: FlowSequence, x0: Any, order: Sequence[str] | None = None) 
         for b in range(a + 1, len(items)):
             fa, fb = items[a], items[b]
             if rank[str(fa.stratum)] > rank[str(fb.stratum)]:
+                if fa.field.is_constant and fb.field.is_constant:
+                    continue  # constant fields commute
                 br = lie_bracket(fa.field, fb.field)
                 if not all(_vanishes(e, br.symbols) for e in br.expressions):
                     bad.append((str(fb.stratum), fb.field.name, fa.field.name, str(list(br.expressions))))
@@ -92,38 +94,53 @@ def best_strata_order(
     x0: Any,
     desired: Callable[[float], Any],
     orders: Sequence[Sequence[str]] | None = None,
+    weights: Any | None = None,
+    admissible: Callable[[tuple[str, ...]], bool] | None = None,
 ) -> tuple[Decomposition, float, dict[tuple[str, ...], float]]:
-    r"""Eq. (5.28)-(5.29): the order of the strata whose basis points lie closest to ``desired``.
+    r"""Eq. (4.30)-(4.32), (5.28)-(5.29): the order of the strata whose basis points lie closest to ``desired``.
 
     For each order (default: every permutation of the strata in ``flows``) the flows are
     regrouped (:func:`decompose`; orders that would swap non-commuting flows are skipped)
     and the basis points :math:`b_i` are compared with the desired trajectory at the
-    times they are reached, :math:`D = \sum_i \|b_i - x_d(\sum_{j \le i} t_j)\|`.
+    times they are reached, :math:`D = \sum_i \|W (b_i - x_d(\sum_{j \le i} t_j))\|`,
+    :math:`W` the diagonal of ``weights`` (default: the identity). Running Algorithm 6
+    for each permutation in the form (4.31) gives these same groups when the flows
+    commute, which :func:`decompose` checks.
+
+    Args:
+        flows: The flows, each with its stratum.
+        x0: The start state.
+        desired: ``t -> x_d(t)``, the desired trajectory.
+        orders: The orders to try (default: every permutation).
+        weights: Per-coordinate weights of the distance (default: all 1).
+        admissible: Orders for which it returns False are costed but never chosen
+            (e.g. orders whose grasps would not hold).
 
     Returns:
-        The best decomposition, its cost, and the cost of every order tried.
+        The best admissible decomposition, its cost, and the cost of every order tried.
 
     Raises:
-        PlanningError: no order can be decomposed.
+        PlanningError: no order can be decomposed, or none is admissible.
     """
     strata = list(dict.fromkeys(str(f.stratum) for f in flows))
     candidates = [tuple(o) for o in orders] if orders is not None else list(itertools.permutations(strata))
+    start = as_vector("x0", x0)
+    w = np.ones(start.shape[0]) if weights is None else as_vector("weights", weights, start.shape[0])
     costs: dict[tuple[str, ...], float] = {}
     best: tuple[Decomposition, float] | None = None
     for order in candidates:
         try:
-            d = decompose(flows, x0, order)
+            d = decompose(flows, start, order)
         except NonCommutingError:
             continue
         t, cost = 0.0, 0.0
         for seq, b in zip(d.flows, d.basis_points[1:]):
             t += seq.total_time
-            cost += float(np.linalg.norm(b - np.asarray(desired(t), dtype=float)))
+            cost += float(np.linalg.norm(w * (b - np.asarray(desired(t), dtype=float))))
         costs[tuple(order)] = cost
-        if best is None or cost < best[1]:
+        if (best is None or cost < best[1]) and (admissible is None or admissible(tuple(order))):
             best = (d, cost)
     if best is None:
-        raise PlanningError(f"no order of the strata {strata} can regroup these flows (they do not commute)")
+        why = "they do not commute" if not costs else "no order is admissible"
+        raise PlanningError(f"no order of the strata {strata} can regroup these flows ({why})")
     return best[0], best[1], costs
-
-

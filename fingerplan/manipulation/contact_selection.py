@@ -15,8 +15,8 @@ centre) that
 * can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
   the margin inside their limits, and lifted off at the last;
 * is reached from the finger's ``previous`` contact with the joints inside their limits
-  and the links clear: lift-off, the lifted path along the straight line in ``(u, v)``
-  (Algorithms 8, 9) and along ``u`` then ``v`` (Algorithm 7), and landing.
+  and the links clear, along the relocation path that the planner will run
+  (:mod:`fingerplan.manipulation.relocation`: lift-off, the lifted path, landing).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
@@ -25,7 +25,8 @@ many only if no combination of those holds.
 It keeps the ``candidates`` best contacts of each finger and takes the combination of
 smallest summed rank in which every three-finger subset (the grasps during relocations)
 holds the object's weight with friction (:class:`~fingerplan.model.stability.ContactForceQP`)
-and no two fingers collide.
+and no two fingers collide. Contact rules (:mod:`fingerplan.manipulation.contact_rules`)
+call it with the planner's own lift height and relocation path.
 """
 
 from __future__ import annotations
@@ -33,24 +34,31 @@ from __future__ import annotations
 import itertools
 from collections.abc import Iterator, Sequence
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
-from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
+from fingerplan.errors import (
+    GraspUnreachableError,
+    JointLimitError,
+    PlanningError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+from fingerplan.manipulation.holding import stable_relocation_order
+from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.grasp import Grasp
 from fingerplan.model.stability import StabilitySpec, shared_qp
+from fingerplan.model.surfaces import Surface
 
-if TYPE_CHECKING:  # pragma: no cover
-    from fingerplan.manipulation.planners import ManipulationSetup
-
-__all__ = ["grasp_holds", "relocations_hold", "select_contacts", "stable_relocation_order"]
+__all__ = ["select_contacts"]
 
 
 @lru_cache(maxsize=8)
-def _grid(surface: Any, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
+def _grid(surface: Surface, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
     us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
     vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
     uv = np.array([(u, v) for u in us for v in vs])
@@ -75,8 +83,7 @@ def _reach_clear(
     q_full = hand.set_finger_q(hand.neutral(), finger, ik.q)
     if hand.joint_limit_margin(q_full, finger) < joint_margin:
         return None
-    links = setup.model.link_distances(q_full, pose)[0]
-    if min(d for name, d in links.items() if name.startswith(f"f{finger}_")) < clearance:
+    if setup.link_clearance(q_full, pose, finger)[1] < clearance:
         return None
     return ik.q
 
@@ -118,32 +125,31 @@ def _relocation_reachable(
     old: FloatArray,
     new: FloatArray,
     poses: Sequence[pin.SE3],
-    lift_height: float,
+    relocation: FingerPath,
+    params: PathParams,
     joint_margin: float,
     clearance: float,
     samples: int = 6,
 ) -> bool:
     """Can the fingertip relocate from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
 
-    Checked on the way up from the old contact, at ``lift_height`` along the straight line
-    in ``(u, v)`` (Algorithms 8 and 9) and along ``u`` first, then ``v`` (Algorithm 7), and
-    on the way down onto the new contact, with the joints ``joint_margin`` inside their
-    limits and the finger's links ``clearance`` away from the object.
+    Checked at ``samples`` points of every piece of the ``relocation`` path (the one the
+    planner will run), with the joints ``joint_margin`` inside their limits and the
+    finger's links ``clearance`` away from the object.
     """
-    surf = setup.obj.surface
-    a = np.array([old[0], old[1], lift_height])
-    b = np.array([new[0], old[1] + float(np.mod(new[1] - old[1] + np.pi, 2 * np.pi) - np.pi), lift_height])
-    a0, b0 = a * [1, 1, 0], b * [1, 1, 0]
-    paths = ([a0, a, b, b0], [a0, a, np.array([b[0], a[1], b[2]]), b, b0])
+    try:
+        pieces = relocation(
+            setup.obj.surface, np.asarray(old, dtype=float)[:2], np.asarray(new, dtype=float)[:2], params
+        )
+    except PlanningError:  # e.g. no straight path clears the object
+        return False
+    points = np.array([piece[2](s) for piece in pieces for s in np.linspace(0.0, 1.0, samples)])
     for pose in poses:
-        for polyline in paths:
-            qi = None
-            for p0, p1 in itertools.pairwise(polyline):
-                for s in np.linspace(0.0, 1.0, samples):
-                    point = pose.act(surf.fitted_to_point(p0 + s * (p1 - p0)))
-                    qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
-                    if qi is None:
-                        return False
+        qi = None
+        for point in points @ pose.rotation.T + pose.translation:
+            qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
+            if qi is None:
+                return False
     return True
 
 
@@ -162,30 +168,34 @@ def select_contacts(
     max_tries: int = 400,
     candidates: int = 5,
     lookahead: Sequence[tuple[Any, Any]] = (),
-    lift_height: float = 0.05,
     previous: Any | None = None,
     orders: Sequence[Sequence[int]] | None = None,
     spread: float = 0.1,
     relocation_poses: Sequence[tuple[Any, Any]] = (),
+    relocation: FingerPath | None = None,
+    params: PathParams | None = None,
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
 
     ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
-    contact must still be held, with the fingertip lifted ``lift_height`` off it at the
-    last one (where the finger will relocate): a contact is admitted only if the finger
-    reaches all of these within its joint limits with its links clear. With
+    contact must still be held, with the fingertip lifted ``params.lift_height`` off it at
+    the last one (where the finger will relocate): a contact is admitted only if the
+    finger reaches all of these within its joint limits with its links clear. With
     ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
     if some order of relocating the fingers to it (of ``orders``, default any) keeps every
-    grasp stable, and each finger's lifted path from its previous contact is checked at
-    this pose and at ``relocation_poses`` (e.g. the subsegment's start, where Algorithm 9
-    may relocate).
+    grasp stable, and each finger's ``relocation`` path (default
+    :class:`~fingerplan.manipulation.relocation.ConstantDistance`) from its previous
+    contact is checked at this pose and at ``relocation_poses`` (e.g. the subsegment's
+    start, where Algorithm 9 may relocate).
 
     Raises:
         GraspUnreachableError: a finger has no admissible contact (it is named), or no
             three-finger subset can hold the weight.
     """
-    hand, obj, model = setup.hand, setup.obj, setup.model
+    hand, obj = setup.hand, setup.obj
     surf = obj.surface
+    path = relocation if relocation is not None else ConstantDistance()
+    params = params if params is not None else PathParams()
     pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
     uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
     later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
@@ -215,12 +225,11 @@ def select_contacts(
                 continue
             if ik.sigma_min < sigma_min:
                 continue
-            rep = model.clearances(hand.set_finger_q(hand.neutral(), f.index, ik.q), pose)
-            own = min(d for name, d in rep.link_object.items() if name.startswith(f"f{f.index}_"))
+            own = setup.link_clearance(hand.set_finger_q(hand.neutral(), f.index, ik.q), pose, f.index)[1]
             if (
                 own >= clearance
                 and _holds_later(
-                    setup, f.index, uv[k], ik.q, pose, later, lift_height, 0.5 * clearance, 0.5 * joint_margin
+                    setup, f.index, uv[k], ik.q, pose, later, params.lift_height, 0.5 * clearance, 0.5 * joint_margin
                 )
                 and (
                     previous is None
@@ -230,7 +239,8 @@ def select_contacts(
                         np.asarray(previous)[f.index - 1],
                         uv[k],
                         moving,
-                        lift_height,
+                        path,
+                        params,
                         0.5 * joint_margin,
                         0.5 * clearance,
                     )
@@ -257,7 +267,7 @@ def select_contacts(
         if isinstance(chosen, tuple):
             return Grasp(*chosen)
         reason, tried = chosen, count
-    raise GraspUnreachableError(0, subsegment, f"no stable grasp among the candidate contacts ({reason})")
+    raise GraspUnreachableError(None, subsegment, f"no stable grasp among the candidate contacts ({reason})")
 
 
 def _best_combination(
@@ -277,17 +287,11 @@ def _best_combination(
     Combinations whose ranks are all below ``tried`` were tried before and are skipped;
     ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
     """
-    hand, model, surf = setup.hand, setup.model, setup.obj.surface
+    hand, model = setup.hand, setup.model
     spec = stability or StabilitySpec()
-    qp = shared_qp(3, spec.mu, spec.facets)
-    frame = {}
-    for k in {k for opts in options for k, _ in opts}:
-        c = uv[k]
-        frame[k] = (
-            pose.act(surf.point(*c)),
-            -(pose.rotation @ surf.normal(*c)),
-            pose.rotation @ surf.derivatives(*c)[0],
-        )
+    qp = shared_qp(hand.num_fingers - 1, spec.mu, spec.facets)
+    ids = sorted({k for opts in options for k, _ in opts})
+    frame = dict(zip(ids, zip(*setup.obj.contact_frames(uv[ids], pose))))
     # Combinations in order of their summed preference rank: the first that holds wins.
     combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
     reason = "no candidates"
@@ -299,7 +303,7 @@ def _best_combination(
         normals = np.array([frame[k][1] for k in ks])
         tangents = np.array([frame[k][2] for k in ks])
         weak = None
-        for subset in itertools.combinations(range(hand.num_fingers), 3):
+        for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
             idx = list(subset)
             key = tuple(ks[i] for i in idx)
             if key not in holds:
@@ -329,85 +333,3 @@ def _best_combination(
         fitted = np.column_stack([uv[ks], np.zeros(hand.num_fingers)])
         return points, fitted, q
     return reason
-
-
-def grasp_holds(
-    setup: ManipulationSetup,
-    rotation: Any,
-    position: Any,
-    fitted: Any,
-    stability: StabilitySpec | None = None,
-    safety: float = 1.0,
-) -> bool:
-    """Do these fitted contacts ``(k, 2 or 3)`` hold the object's weight at the pose (friction cones)?
-
-    ``safety`` < 1 checks with that fraction of the friction coefficient, for a margin.
-    """
-    spec = stability or StabilitySpec()
-    spec = StabilitySpec(spec.mu * safety, spec.facets, spec.mass, spec.gravity)
-    surf = setup.obj.surface
-    pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
-    uv = np.asarray(fitted, dtype=float)[:, :2]
-    points = np.array([pose.act(surf.point(*c)) for c in uv])
-    normals = np.array([-(pose.rotation @ surf.normal(*c)) for c in uv])
-    tangents = np.array([pose.rotation @ surf.derivatives(*c)[0] for c in uv])
-    qp = shared_qp(len(uv), spec.mu, spec.facets)
-    return qp.solve(points, normals, spec.weight(), center=pose.translation, tangents=tangents).feasible
-
-
-def relocations_hold(
-    setup: ManipulationSetup,
-    groups: Sequence[tuple[Any, Any, Sequence[int]]],
-    old: Any,
-    new: Any,
-    stability: StabilitySpec | None = None,
-) -> bool:
-    """Do the grasps hold while fingers move from ``old`` to ``new`` contacts one at a time?
-
-    ``groups`` lists ``(rotation, position, fingers)``: at each object pose the named
-    fingers relocate in that order. The four-finger grasp at each pose and every
-    three-finger grasp during a relocation (moved fingers at ``new``, the others at
-    ``old``) must hold the weight.
-    """
-    nf = setup.hand.num_fingers
-    state = np.asarray(old, dtype=float)[:, :2].copy()
-    target = np.asarray(new, dtype=float)[:, :2]
-    for rotation, position, fingers in groups:
-        if not grasp_holds(setup, rotation, position, state, stability):
-            return False
-        for f in fingers:
-            holding = [g - 1 for g in range(1, nf + 1) if g != f]
-            if not grasp_holds(setup, rotation, position, state[holding], stability):
-                return False
-            state[f - 1] = target[f - 1]
-    return True
-
-
-def stable_relocation_order(
-    setup: ManipulationSetup,
-    rotation: Any,
-    position: Any,
-    old: Any,
-    new: Any,
-    subsegment: int,
-    stability: StabilitySpec | None = None,
-    orders: Sequence[Sequence[int]] | None = None,
-) -> tuple[int, ...]:
-    """The first order (1-based fingers) in which relocating one finger at a time keeps a stable grasp.
-
-    While finger ``k`` moves, the fingers before it in the order hold at their ``new``
-    contacts and the ones after it at their ``old`` contacts; those three must hold the
-    object's weight (:func:`relocations_hold`). ``orders`` are tried in turn (default:
-    1, 2, 3, 4 first, then every other permutation).
-
-    Raises:
-        GraspUnreachableError: no order keeps every three-finger grasp stable.
-    """
-    nf = setup.hand.num_fingers
-    candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(range(1, nf + 1)))
-    for order in candidates:
-        if relocations_hold(setup, [(rotation, position, order)], old, new, stability):
-            return tuple(int(f) for f in order)
-    raise GraspUnreachableError(
-        0, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"
-    )

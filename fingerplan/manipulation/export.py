@@ -15,17 +15,16 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from fingerplan._io import atomic_write
 from fingerplan.errors import InvalidInputError
-from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory, Phase
-
-if TYPE_CHECKING:  # pragma: no cover
-    from fingerplan.manipulation.planners import ManipulationPlan
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
+from fingerplan.manipulation.transform import JointTrajectory
 
 __all__ = ["LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
 
@@ -108,12 +107,12 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     return {
         "planner": plan.planner,
         "task": plan.task.to_dict(),
-        "settings": dataclasses.asdict(plan.settings),
+        "settings": plan.settings.to_dict(),
         "subsegments": plan.subsegments,
         "phases": [p.describe() for p in plan.phases],
         "report": rep,
         "extra": json.loads(json.dumps(plan.extra, default=lambda o: list(o))),
-        "joint_names": [name for f in plan.setup_joint_names for name in f],
+        "joint_names": [name for f in plan.joint_names for name in f],
         "samples": {
             "t": traj.t.tolist(),
             "q": plan.joints.q.tolist(),
@@ -150,7 +149,7 @@ def _write_npz(plan: ManipulationPlan, tmp: str) -> None:
 def _write_csv(plan: ManipulationPlan, tmp: str) -> None:
     traj = plan.trajectory
     quats = _quaternions(traj.rotation)
-    names = [name for f in plan.setup_joint_names for name in f]
+    names = [name for f in plan.joint_names for name in f]
     with open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["t", "stratum", "phase", "subsegment", "px", "py", "pz", "qx", "qy", "qz", "qw", *names])

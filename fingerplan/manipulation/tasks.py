@@ -18,26 +18,18 @@ planner (Algorithm 9) follows the prescribed path itself.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive_int, as_vector
+from fingerplan._validation import Curve, FloatArray, as_finite, as_positive_int, as_rotation, as_vector
 from fingerplan.errors import DomainError
 
 __all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_task"]
 
-Path = Callable[[float], Any]
 
-
-def _check_rotation(name: str, r: Any) -> FloatArray:
-    m = as_matrix(name, r, (3, 3))
-    if not np.allclose(m @ m.T, np.eye(3), atol=1e-9) or np.linalg.det(m) < 0:
-        raise DomainError(f"{name} must be a rotation matrix, got {m.tolist()}", r)
-    return m
 
 
 def _check_contacts(contacts: Any | None) -> FloatArray | None:
@@ -73,8 +65,8 @@ class ObjectTask:
         description: A readable summary.
     """
 
-    rotation_path: Path
-    position_path: Path
+    rotation_path: Curve
+    position_path: Curve
     rotation_length: float
     translation_length: float
     final_contacts: FloatArray | None = None
@@ -154,7 +146,7 @@ def rotation_task(
     th = as_finite("angle", angle)
     if th == 0.0:
         raise DomainError("the rotation angle must be nonzero", angle)
-    r0 = np.eye(3) if rotation0 is None else _check_rotation("rotation0", rotation0)
+    r0 = np.eye(3) if rotation0 is None else as_rotation("rotation0", rotation0)
     p = np.zeros(3) if position is None else as_vector("position", position, 3)
     unit = a / norm
     return ObjectTask(
@@ -181,9 +173,9 @@ def pose_task(
     Raises:
         DomainError: a matrix that is no rotation, contacts off the surface.
     """
-    r1 = _check_rotation("goal_rotation", goal_rotation)
+    r1 = as_rotation("goal_rotation", goal_rotation)
     p1 = as_vector("goal_position", goal_position, 3)
-    r0 = np.eye(3) if rotation0 is None else _check_rotation("rotation0", rotation0)
+    r0 = np.eye(3) if rotation0 is None else as_rotation("rotation0", rotation0)
     p0 = np.zeros(3) if position0 is None else as_vector("position0", position0, 3)
     rel = np.asarray(pin.log3(r1 @ r0.T), dtype=float)
     return ObjectTask(
@@ -197,8 +189,8 @@ def pose_task(
 
 
 def path_task(
-    rotation_path: Path,
-    position_path: Path,
+    rotation_path: Curve,
+    position_path: Curve,
     final_contacts: Any | None = None,
     samples: int = 400,
     max_jump: float = 0.05,
@@ -214,7 +206,7 @@ def path_task(
     rs, ps = [], []
     for j in range(n + 1):
         s = j / n
-        rs.append(_check_rotation(f"rotation_path({s:.4g})", rotation_path(s)))
+        rs.append(as_rotation(f"rotation_path({s:.4g})", rotation_path(s)))
         ps.append(as_vector(f"position_path({s:.4g})", position_path(s), 3))
     steps_r = [float(np.linalg.norm(pin.log3(rs[j + 1] @ rs[j].T))) for j in range(n)]
     steps_p = [float(np.linalg.norm(ps[j + 1] - ps[j])) for j in range(n)]
@@ -245,6 +237,6 @@ def regrasp_task(final_contacts: Any, rotation: Any | None = None, position: Any
     contacts = _check_contacts(final_contacts)
     if contacts is None:
         raise DomainError("a regrasp needs final contacts", final_contacts)
-    r = np.eye(3) if rotation is None else _check_rotation("rotation", rotation)
+    r = np.eye(3) if rotation is None else as_rotation("rotation", rotation)
     p = np.zeros(3) if position is None else as_vector("position", position, 3)
     return ObjectTask(lambda s: r.copy(), lambda s: p.copy(), 0.0, 0.0, contacts, description="regrasp")

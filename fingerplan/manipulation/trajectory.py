@@ -1,49 +1,73 @@
-r"""Phases, sampled object-and-fingertip trajectories and the fitted-to-joint transform.
+r"""Phases and the sampled object-and-fingertip trajectory of a plan.
 
 Every planner describes its plan as a list of :class:`Phase` objects of two kinds:
 
-* an object phase: the object moves (rotation ``R(s)``, position ``p(s)``,
-  ``s`` in [0, 1]) and every finger is glued, :math:`p_i = p_o + R_o c_i`;
-* a finger phase: the object holds still and one free fingertip follows a path in the
-  object frame (lift along the normal, move at constant height, land; or a free-space
-  relocation).
+* an object phase (:attr:`PhaseKind.OBJECT`): the object moves (rotation ``R(s)``,
+  position ``p(s)``, ``s`` in [0, 1]) and every finger is glued, :math:`p_i = p_o + R_o c_i`;
+* a finger phase (lift, move, land, relocate): the object holds still and one free
+  fingertip follows a path in the object frame.
 
-:func:`sample_phases` samples them at a chosen time step into a
-:class:`FittedTrajectory`; :func:`joint_trajectory` turns that into joint angles, the
-position-level form of (4.21), (4.23): at every sample each fingertip's palm target is
-solved by Newton on Pinocchio's forward kinematics, warm-started from the previous
-sample, so the joints never drift. The rate formula :math:`\dot q_i = J_i^{-1} \dot p_i`
-is evaluated beside it as a check (:attr:`JointTrajectory.rate_error`). Singular
-Jacobians, joint limits and jumps between IK branches stop the transform with a named
-error instead of producing a trajectory.
+:func:`sample_phases` samples them at a chosen time step into a :class:`FittedTrajectory`,
+the input of the fitted-to-joint transform (:mod:`fingerplan.manipulation.transform`).
+The path primitives (:func:`constant`, :func:`segment`, :func:`fitted_segment`,
+:func:`about_axis`, :func:`along`) are the curves the planners build phases from.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_positive
-from fingerplan.errors import (
-    InvalidInputError,
-    JointLimitError,
-    SingularConfigurationError,
-    TransformError,
-    UnreachableError,
-)
-from fingerplan.model.hand import Hand
+from fingerplan._validation import Curve, FloatArray, as_positive
+from fingerplan.errors import InvalidInputError
+from fingerplan.model.surfaces import Surface
 
 __all__ = [
     "FittedTrajectory",
-    "JointTrajectory",
     "Phase",
-    "joint_trajectory",
+    "PhaseKind",
+    "about_axis",
+    "along",
+    "axis_rotation",
+    "constant",
+    "fitted_segment",
     "sample_phases",
+    "segment",
 ]
+
+
+class PhaseKind(str, Enum):
+    """What moves in a phase: the object, or one free fingertip (lift, move, land, relocate)."""
+
+    OBJECT = "object"
+    LIFT = "lift"
+    MOVE = "move"
+    LAND = "land"
+    RELOCATE = "relocate"
+
+    def __str__(self) -> str:
+        return self.value
+
+    __format__ = str.__format__
+
+    @classmethod
+    def of(cls, value: Any) -> PhaseKind:
+        """The kind named ``value`` (a kind or its name).
+
+        Raises:
+            InvalidInputError: an unknown name (the valid ones are listed).
+        """
+        try:
+            return cls(value)
+        except ValueError as exc:
+            raise InvalidInputError(
+                f"unknown phase kind {value!r}; choose from {[k.value for k in cls]}", value
+            ) from exc
 
 
 @dataclass(frozen=True)
@@ -51,41 +75,77 @@ class Phase:
     """One phase of a manipulation plan.
 
     Attributes:
-        kind: ``"object"``, ``"lift"``, ``"move"``, ``"land"`` or ``"relocate"``.
-        stratum: The stratum it runs in (``S1234`` for object phases).
+        kind: What moves (:class:`PhaseKind`; a name is converted).
+        stratum: The stratum it runs in (the bottom stratum, e.g. ``S1234``, for object phases).
         duration: Its duration [s].
         inputs: The fictitious inputs active in it (e.g. ``("wx",)``, ``("du1",)``).
         subsegment: 1-based subsegment number.
         finger: The free finger of a finger phase, else None.
         rotation: ``s -> R`` (object phases).
-        position: ``s -> p`` (object phases).
-        path: ``s -> point`` of the free fingertip in the object frame (finger phases).
+        position: ``s -> p`` [m] (object phases).
+        path: ``s -> point`` [m] of the free fingertip in the object frame (finger phases).
         touching_start: The free fingertip is on the surface at ``s = 0``.
         touching_end: The free fingertip is on the surface at ``s = 1``.
     """
 
-    kind: str
+    kind: PhaseKind
     stratum: str
     duration: float
     inputs: tuple[str, ...]
     subsegment: int
     finger: int | None = None
-    rotation: Callable[[float], FloatArray] | None = None
-    position: Callable[[float], FloatArray] | None = None
-    path: Callable[[float], FloatArray] | None = None
+    rotation: Curve | None = None
+    position: Curve | None = None
+    path: Curve | None = None
     touching_start: bool = False
     touching_end: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", PhaseKind.of(self.kind))
 
     def describe(self) -> dict[str, Any]:
         """The phase's data without its functions (for reports and exports)."""
         return {
-            "kind": self.kind,
+            "kind": self.kind.value,
             "stratum": self.stratum,
             "duration": self.duration,
             "inputs": list(self.inputs),
             "subsegment": self.subsegment,
             "finger": self.finger,
         }
+
+
+# -- path primitives ------------------------------------------------------------------------
+def constant(value: FloatArray) -> Curve:
+    """The curve that stays at ``value``."""
+    return lambda s: value.copy()
+
+
+def segment(a: FloatArray, b: FloatArray) -> Curve:
+    """The straight line from ``a`` to ``b``."""
+    return lambda s: a + s * (b - a)
+
+
+def fitted_segment(surface: Surface, a: FloatArray, b: FloatArray) -> Curve:
+    """The point whose fitted coordinates move linearly from ``a`` to ``b`` (object frame)."""
+    return lambda s: surface.fitted_to_point(a + s * (b - a))
+
+
+def axis_rotation(k: int, angle: float) -> FloatArray:
+    """The rotation by ``angle`` [rad] about palm axis ``k`` (0, 1, 2 for x, y, z)."""
+    e = np.zeros(3)
+    e[k] = angle
+    return np.asarray(pin.exp3(e), dtype=float)
+
+
+def about_axis(k: int, angle: float, r0: FloatArray) -> Curve:
+    """A flow of omega_k: rotation about palm axis ``k`` by ``s * angle``, applied to ``r0``."""
+    return lambda s: axis_rotation(k, s * angle) @ r0
+
+
+def along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Curve:
+    """The piece of ``path`` between its parameters ``f0`` and ``f1``."""
+    return lambda s: path(f0 + s * (f1 - f0))
 
 
 @dataclass(frozen=True)
@@ -120,9 +180,21 @@ class FittedTrajectory:
         """Fingertip targets in the palm frame, ``(N, F, 3)``."""
         return np.einsum("nij,nfj->nfi", self.rotation, self.tips) + self.position[:, None, :]
 
+    def subsegment_at(self, n: int) -> int:
+        """The subsegment of sample ``n`` (0 without phases)."""
+        return self.phases[self.phase[n]].subsegment if self.phases else 0
+
+    def where(self, n: int) -> str:
+        """Where sample ``n`` is, for messages: time, subsegment, phase kind and free finger."""
+        if not self.phases:
+            return f"at t = {self.t[n]:.4f} s"
+        ph = self.phases[self.phase[n]]
+        who = f" of finger {ph.finger}" if ph.finger else ""
+        return f"at t = {self.t[n]:.4f} s (subsegment {ph.subsegment}, {ph.kind} phase{who}, stratum {ph.stratum})"
+
 
 def sample_phases(
-    phases: list[Phase], rotation0: Any, position0: Any, tips0: Any, bottom: str, dt: float = 0.02
+    phases: Sequence[Phase], rotation0: Any, position0: Any, tips0: Any, bottom: str, dt: float = 0.02
 ) -> FittedTrajectory:
     """Sample phases at (at most) ``dt`` apart, phase boundaries included once.
 
@@ -144,11 +216,11 @@ def sample_phases(
         if ph.duration <= 0.0:
             continue
         n = max(1, int(np.ceil(ph.duration / dt - 1e-9)))
-        if ph.kind != "object" and ph.touching_start:
+        if ph.kind is not PhaseKind.OBJECT and ph.touching_start:
             labels[-1] = bottom
         for j in range(1, n + 1):
             s = j / n
-            if ph.kind == "object":
+            if ph.kind is PhaseKind.OBJECT:
                 if ph.rotation is None or ph.position is None:
                     raise InvalidInputError(f"object phase {k} needs a rotation and a position path", ph)
                 r, p = ph.rotation(s), ph.position(s)
@@ -169,176 +241,3 @@ def sample_phases(
     return FittedTrajectory(
         np.array(ts), np.array(rs), np.array(ps), np.array(tp), tuple(labels), np.array(idx), tuple(phases), bottom
     )
-
-
-@dataclass(frozen=True)
-class JointTrajectory:
-    r"""Joint angles along a :class:`FittedTrajectory`.
-
-    Attributes:
-        t: Times [s].
-        q: Configurations [rad], ``(N, nq)``.
-        residual: Largest IK residual [m] over all samples and fingers.
-        rate_error: Largest difference [rad/s] between the finite-difference joint
-            rates and :math:`J^{-1} \dot p` (central differences inside phases).
-        sigma_min: Smallest singular value of a finger Jacobian along the trajectory.
-    """
-
-    t: FloatArray
-    q: FloatArray
-    residual: float
-    rate_error: float
-    sigma_min: float
-
-
-def joint_trajectory(
-    hand: Hand,
-    traj: FittedTrajectory,
-    q0: Any,
-    singular_threshold: float = 1e-3,
-    max_joint_step: float = 0.35,
-) -> JointTrajectory:
-    """Solve the joints of every sample (position-level fitted-to-joint transform).
-
-    Args:
-        hand: The hand.
-        traj: The sampled trajectory.
-        q0: Configuration at the first sample (it must reach the first targets).
-        singular_threshold: Smallest admissible singular value of a finger Jacobian.
-        max_joint_step: Largest admissible joint change [rad] between samples (a bigger
-            one means the IK jumped to another branch).
-
-    Raises:
-        TransformError: at the first sample where a target is out of reach, a finger
-            passes near a singularity, a joint leaves its limits or jumps by more than
-            ``max_joint_step``; it names the finger, the subsegment and the time.
-    """
-    targets = traj.tips_palm()
-    q_start = hand.check_q(q0).copy()
-    n_samples = len(traj)
-    out = np.repeat(q_start[None, :], n_samples, axis=0)
-    # Fast path: the closed form of the thesis finger for all samples at once, checked
-    # below with Pinocchio's forward kinematics at every sample.
-    fast = True
-    for f in hand.fingers:
-        path = hand.analytic_ik_path(f.index, targets[:, f.index - 1], q_start[list(f.q_indices)])
-        if path is None:
-            fast = False
-            break
-        out[:, list(f.q_indices)] = path
-    if fast:
-        tips, jac = _tips_and_jacobians(hand, out)
-        residual = np.linalg.norm(tips - targets, axis=2)
-        fast = bool(np.max(residual) <= 1e-11)
-    if not fast:
-        out = _newton_path(hand, traj, targets, q_start, max_joint_step)
-        tips, jac = _tips_and_jacobians(hand, out)
-        residual = np.linalg.norm(tips - targets, axis=2)
-    sigma = np.linalg.svd(jac, compute_uv=False)[..., -1]  # (N, F)
-    # Find the first sample that breaks a rule (vectorised); _check_sample names it.
-    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
-    bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
-    bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
-    for n in np.flatnonzero(bad)[:1]:
-        _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
-    rate = _rate_error(traj, out, targets, jac, hand)
-    return JointTrajectory(traj.t.copy(), out, float(np.max(residual)), rate, float(np.min(sigma)))
-
-
-def _tips_and_jacobians(hand: Hand, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Fingertips ``(N, F, 3)`` and 3x3 fingertip Jacobians ``(N, F, 3, 3)`` at every configuration."""
-    model, data = hand.model, hand.data
-    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
-    cols = [
-        slice(f.q_indices[0], f.q_indices[0] + 3)
-        if list(f.q_indices) == list(range(f.q_indices[0], f.q_indices[0] + 3))
-        else list(f.q_indices)
-        for f in hand.fingers
-    ]
-    tips = np.empty((q.shape[0], len(fids), 3))
-    jac = np.empty((q.shape[0], len(fids), 3, 3))
-    frame = pin.LOCAL_WORLD_ALIGNED
-    for n, qn in enumerate(q):
-        pin.computeJointJacobians(model, data, qn)
-        pin.updateFramePlacements(model, data)
-        for k, fid in enumerate(fids):
-            tips[n, k] = data.oMf[fid].translation
-            jac[n, k] = pin.getFrameJacobian(model, data, fid, frame)[:3, cols[k]]
-    return tips, jac
-
-
-def _where(traj: FittedTrajectory, n: int) -> tuple[int, float]:
-    return (traj.phases[traj.phase[n]].subsegment if traj.phases else 0), float(traj.t[n])
-
-
-def _during(traj: FittedTrajectory, n: int) -> str:
-    """Which phase sample ``n`` is in, for error messages."""
-    if not traj.phases:
-        return ""
-    ph = traj.phases[traj.phase[n]]
-    who = f" of finger {ph.finger}" if ph.finger else ""
-    return f"in a {ph.kind} phase{who} (stratum {ph.stratum}): "
-
-
-def _check_sample(
-    hand: Hand,
-    traj: FittedTrajectory,
-    q: FloatArray,
-    n: int,
-    sigma: FloatArray,
-    singular_threshold: float,
-    max_joint_step: float,
-) -> None:
-    sub, t = _where(traj, n)
-    for k, f in enumerate(hand.fingers):
-        idx = list(f.q_indices)
-        if sigma[k] < singular_threshold:
-            exc = SingularConfigurationError(f.index, q[n, idx].tolist(), float(sigma[k]), singular_threshold)
-            raise TransformError(f.index, sub, t, _during(traj, n) + str(exc))
-        try:
-            hand.check_limits(q[n], f.index)
-        except JointLimitError as exc:
-            raise TransformError(f.index, sub, t, _during(traj, n) + str(exc)) from exc
-        if n > 0:
-            jump = float(np.max(np.abs(q[n, idx] - q[n - 1, idx])))
-            if jump > max_joint_step:
-                reason = f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch"
-                raise TransformError(f.index, sub, t, _during(traj, n) + reason)
-
-
-def _newton_path(
-    hand: Hand, traj: FittedTrajectory, targets: FloatArray, q_start: FloatArray, max_joint_step: float
-) -> FloatArray:
-    """Newton on Pinocchio FK at every sample, warm-started from the previous one (any hand)."""
-    q = q_start.copy()
-    out = np.empty((len(traj), hand.nq))
-    for n in range(len(traj)):
-        for f in hand.fingers:
-            idx = list(f.q_indices)
-            try:
-                ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=q[idx], check_limits=False)
-            except (UnreachableError, SingularConfigurationError) as exc:
-                sub, t = _where(traj, n)
-                raise TransformError(f.index, sub, t, _during(traj, n) + str(exc)) from exc
-            q[idx] = ik.q
-        out[n] = q
-    return out
-
-
-def _rate_error(traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: FloatArray, hand: Hand) -> float:
-    """Largest gap between central-difference joint rates and J^-1 p_dot, inside phases."""
-    n = len(traj)
-    if n < 3:
-        return 0.0
-    inner = np.flatnonzero((traj.phase[:-2] == traj.phase[1:-1]) & (traj.phase[2:] == traj.phase[1:-1])) + 1
-    if inner.size == 0:
-        return 0.0
-    h = (traj.t[inner + 1] - traj.t[inner - 1])[:, None, None]
-    p_dot = (targets[inner + 1] - targets[inner - 1]) / h  # (M, F, 3)
-    worst = 0.0
-    for k, f in enumerate(hand.fingers):
-        idx = list(f.q_indices)
-        q_dot = (q[inner + 1][:, idx] - q[inner - 1][:, idx]) / h[:, :, 0]
-        formula = np.linalg.solve(jac[inner, k], p_dot[:, k, :, None])[..., 0]
-        worst = max(worst, float(np.max(np.abs(q_dot - formula))))
-    return worst

@@ -23,18 +23,20 @@ link) and from the exact surface projection (fingertips). Checks, at every sampl
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive, as_positive_int
-from fingerplan.errors import VerificationError
-from fingerplan.manipulation.trajectory import FittedTrajectory, JointTrajectory
-from fingerplan.model.contacts import ContactModel, stratum_name
+from fingerplan.errors import InvalidInputError, VerificationError
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.trajectory import FittedTrajectory
+from fingerplan.manipulation.transform import JointTrajectory
+from fingerplan.model.contacts import ContactModel, stratum_fingers, stratum_name
 from fingerplan.model.stability import StabilitySpec, force_closure_margin, shared_qp
 
-__all__ = ["PhaseStability", "VerificationReport", "verify_plan"]
+__all__ = ["PhaseStability", "VerifiablePlan", "VerificationReport", "verify", "verify_plan"]
 
 
 @dataclass(frozen=True)
@@ -197,12 +199,7 @@ def verify_plan(
     def fail(key: str, message: str) -> None:
         first_fail.setdefault(key, message)
 
-    def where(n: int) -> str:
-        if not traj.phases:
-            return f"at t = {traj.t[n]:.4f} s"
-        ph = traj.phases[traj.phase[n]]
-        who = f" of finger {ph.finger}" if ph.finger else ""
-        return f"at t = {traj.t[n]:.4f} s (subsegment {ph.subsegment}, {ph.kind} phase{who})"
+    where = traj.where
 
     seeds: list[tuple[float, float] | None] = [None] * nf
     tip_series = np.empty((len(traj), nf))
@@ -219,6 +216,7 @@ def verify_plan(
         measured = stratum_name([i + 1 for i in range(nf) if abs(dist[i]) <= tol])
         strata[measured] = strata.get(measured, 0) + 1
         label = traj.label[n]
+        glued_fingers = set(stratum_fingers(label))
         if measured != label:
             mismatches += 1
             fail("stratum", f"measured stratum {measured} but the plan says {label} {where(n)}")
@@ -226,7 +224,7 @@ def verify_plan(
         tip_series[n] = dist
         for i in range(nf):
             finger = i + 1
-            glued = str(finger) in label[1:]
+            glued = finger in glued_fingers
             if glued:
                 gap = max(gap, abs(float(dist[i])))
                 local = pose.actInv(tips[i])
@@ -310,7 +308,6 @@ def _phase_stability(
 ) -> list[PhaseStability]:
     """Least-effort forces and force-closure margin at the first, middle and last sample of each phase."""
     hand, obj = model.hand, model.obj
-    surf = obj.surface
     out = []
     for k in sorted(set(int(p) for p in traj.phase)):
         idx = np.flatnonzero(traj.phase == k)
@@ -318,16 +315,13 @@ def _phase_stability(
         fingers: tuple[int, ...] = ()
         for n in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
             pose = pin.SE3(traj.rotation[n], traj.position[n])
-            fingers = tuple(int(c) for c in traj.label[n][1:])
+            fingers = stratum_fingers(traj.label[n])
             if len(fingers) < 3:
                 holds, margin = False, min(margin, -1.0)
                 continue
             tips = hand.fingertip_positions(q[n])[[f - 1 for f in fingers]]
-            normals, tangents = [], []
-            for p in tips:
-                u, v, _ = obj.point_to_fitted(p, pose)
-                normals.append(-(pose.rotation @ surf.normal(u, v)))
-                tangents.append(pose.rotation @ surf.derivatives(u, v)[0])
+            uv = np.array([obj.point_to_fitted(p, pose)[:2] for p in tips])
+            _, normals, tangents = obj.contact_frames(uv, pose)
             qp = shared_qp(len(fingers), spec.mu, spec.facets)
             sol = qp.solve(tips, normals, spec.weight(), center=traj.position[n], tangents=tangents)
             holds = holds and sol.feasible
@@ -335,5 +329,45 @@ def _phase_stability(
                 force = max(force, float(np.max(np.linalg.norm(sol.forces, axis=1))))
             margin = min(margin, force_closure_margin(tips, normals, spec.mu, spec.facets, traj.position[n], tangents))
         ph = traj.phases[k] if traj.phases else None
-        out.append(PhaseStability(k, ph.kind if ph else "", fingers, holds, float(margin), force))
+        out.append(PhaseStability(k, ph.kind.value if ph else "", fingers, holds, float(margin), force))
     return out
+
+
+class VerifiablePlan(Protocol):
+    """Anything :func:`verify` can check: a plan just made, or one read back from a file."""
+
+    @property
+    def trajectory(self) -> FittedTrajectory:
+        """Object poses and stratum labels."""
+        ...
+
+    @property
+    def joints(self) -> JointTrajectory:
+        """The joint trajectory."""
+        ...
+
+    @property
+    def goal_rotation(self) -> FloatArray:
+        """The goal orientation."""
+        ...
+
+    @property
+    def goal_position(self) -> FloatArray:
+        """The goal position [m]."""
+        ...
+
+
+def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **options: Any) -> VerificationReport:
+    """Check a plan again (a :class:`~fingerplan.manipulation.plan.ManipulationPlan` or a loaded one).
+
+    ``setup`` is the hand and object it was made for (default: the thesis hand and egg);
+    ``options`` go to :func:`verify_plan` (tolerances, stability).
+
+    Raises:
+        InvalidInputError: the plan's joints do not fit the set-up's hand.
+    """
+    setup = setup or ManipulationSetup()
+    nq = plan.joints.q.shape[1] if plan.joints.q.ndim == 2 else -1
+    if nq != setup.hand.nq:
+        raise InvalidInputError(f"the plan has {nq} joints, the hand {setup.hand.nq}", nq)
+    return verify_plan(setup.model, plan.trajectory, plan.joints, plan.goal_rotation, plan.goal_position, **options)

@@ -22,31 +22,51 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_matrix, as_positive, as_vector
+from fingerplan._validation import FloatArray, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
-from fingerplan.model.surfaces import ParametricSurface
+from fingerplan.model.surfaces import Surface
 
-__all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_name"]
+__all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_fingers", "stratum_name"]
 
 
 def pose_from(rotation: Any = None, translation: Any = None) -> pin.SE3:
     """An SE(3) pose from a rotation matrix and a translation (defaults: identity, 0).
 
     Raises:
-        InvalidInputError: the rotation is not orthonormal with determinant +1.
+        DomainError: the rotation is not orthonormal with determinant +1.
     """
-    rot = np.eye(3) if rotation is None else as_matrix("rotation", rotation, (3, 3))
-    if np.linalg.norm(rot.T @ rot - np.eye(3)) > 1e-9 or np.linalg.det(rot) < 0:
-        raise InvalidInputError(f"rotation must be a rotation matrix, got {rot.tolist()}", rotation)
+    rot = np.eye(3) if rotation is None else as_rotation("rotation", rotation)
     trans = np.zeros(3) if translation is None else as_vector("translation", translation, 3)
     return pin.SE3(rot, trans)
 
 
 def stratum_name(touching: Any) -> str:
-    """Name of the stratum where exactly the fingers ``touching`` are in contact (``S1234``)."""
+    """Name of the stratum where exactly the fingers ``touching`` are in contact.
+
+    ``S1234`` for fingers 1-4, ``S234`` with finger 1 lifted, ``S0`` with none; with a
+    finger numbered 10 or more the numbers are separated by commas (``S1,2,10``) so that
+    :func:`stratum_fingers` reads every name back.
+    """
     fingers = sorted(int(i) for i in touching)
-    return "S" + "".join(str(i) for i in fingers) if fingers else "S0"
+    if not fingers:
+        return "S0"
+    sep = "," if fingers[-1] >= 10 else ""
+    return "S" + sep.join(str(i) for i in fingers)
+
+
+def stratum_fingers(name: str) -> tuple[int, ...]:
+    """The fingers in contact in the stratum ``name`` (the inverse of :func:`stratum_name`).
+
+    Raises:
+        InvalidInputError: not a stratum name.
+    """
+    body = str(name)[1:]
+    if not str(name).startswith("S") or not body.replace(",", "").isdigit():
+        raise InvalidInputError(f"{name!r} is not a stratum name like 'S1234'", name)
+    if body == "0":
+        return ()
+    return tuple(int(c) for c in (body.split(",") if "," in body else body))
 
 
 class GraspedObject:
@@ -58,7 +78,7 @@ class GraspedObject:
         n_v: Longitude sectors of the tessellation.
     """
 
-    def __init__(self, surface: ParametricSurface, n_u: int = 48, n_v: int = 96) -> None:
+    def __init__(self, surface: Surface, n_u: int = 48, n_v: int = 96) -> None:
         self.surface = surface
         self.tessellation = surface.tessellate(n_u, n_v)
         verts = coal.StdVec_Vec3s()
@@ -113,6 +133,20 @@ class GraspedObject:
     def fitted_to_point(self, uvz: Any, pose: pin.SE3) -> FloatArray:
         """The palm-frame point of fitted coordinates ``(u, v, z)``."""
         return pose.act(self.surface.fitted_to_point(uvz))
+
+    def contact_frames(self, uv: Any, pose: pin.SE3) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Palm-frame contact points, inward unit normals and ``c_u`` tangents at fitted ``(u, v)``.
+
+        ``uv`` is ``(k, 2)`` (or ``(k, 3)``, the third column ignored); each output is
+        ``(k, 3)``: what the friction-cone force model
+        (:class:`~fingerplan.model.stability.ContactForceQP`) takes.
+        """
+        c = np.atleast_2d(np.asarray(uv, dtype=float))[:, :2]
+        surf, rot = self.surface, pose.rotation
+        points = np.array([pose.act(surf.point(u, v)) for u, v in c]).reshape(-1, 3)
+        normals = np.array([-(rot @ surf.normal(u, v)) for u, v in c]).reshape(-1, 3)
+        tangents = np.array([rot @ surf.derivatives(u, v)[0] for u, v in c]).reshape(-1, 3)
+        return points, normals, tangents
 
 
 @dataclass(frozen=True)
@@ -184,12 +218,22 @@ class ContactModel:
         for req in self.geom_data.distanceRequests:
             req.epa_max_iterations = 1000
 
-    def _finger_of_geom(self, k: int) -> int:
+    def _finger_of_geom(self, k: int) -> int | None:
         jid = self.geom_model.geometryObjects[k].parentJoint
         for f in self.hand.fingers:
             if self.hand.model.names[jid] in f.joint_names:
                 return f.index
-        return 0
+        return None
+
+    def finger_of_geometry(self, name: str) -> int | None:
+        """The finger that carries the collision geometry ``name`` (None: the palm or the object).
+
+        Raises:
+            InvalidInputError: no geometry has that name.
+        """
+        if not self.geom_model.existGeometryName(name):
+            raise InvalidInputError(f"no collision geometry named {name!r}", name)
+        return self._finger_of.get(self.geom_model.getGeometryId(name))
 
     def link_radius(self, finger: int) -> float:
         """The largest radius of finger ``finger``'s collision shapes that have one (capsules) [m], else 0."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import sympy as sp
@@ -25,7 +25,7 @@ import sympy as sp
 from fingerplan._validation import FloatArray, as_finite, as_positive, as_positive_int, as_vector
 from fingerplan.errors import ConvergenceError, DomainError
 
-__all__ = ["ParametricSurface", "Tessellation", "egg", "ellipsoid", "sphere"]
+__all__ = ["ParametricSurface", "Surface", "Tessellation", "egg", "ellipsoid", "sphere"]
 
 HALF_PI = 0.5 * np.pi
 
@@ -45,6 +45,50 @@ class Tessellation:
     vertices: FloatArray
     triangles: np.ndarray
     inset: float
+
+
+@runtime_checkable
+class Surface(Protocol):
+    r"""What the planners, contact selection and the verifier need of an object's surface.
+
+    A chart :math:`c(u, v)` in the object frame with its outward unit normal and the fitted
+    coordinates :math:`(u, v, z)`: the point :math:`c(u, v) + z\, n(u, v)`.
+    :class:`ParametricSurface` is the implementation shipped here.
+    """
+
+    name: str
+
+    def check_uv(self, u: float, v: float) -> tuple[float, float]:
+        """Validate ``(u, v)`` and return it with ``v`` wrapped (raises DomainError off the chart)."""
+        ...
+
+    def point(self, u: float, v: float) -> FloatArray:
+        """:math:`c(u, v)` [m]."""
+        ...
+
+    def derivatives(self, u: float, v: float) -> tuple[FloatArray, FloatArray]:
+        """:math:`(c_u, c_v)`."""
+        ...
+
+    def normal(self, u: float, v: float) -> FloatArray:
+        """The outward unit normal."""
+        ...
+
+    def fitted_to_point(self, uvz: Any) -> FloatArray:
+        """The point of fitted coordinates ``(u, v, z)`` [m]."""
+        ...
+
+    def point_to_fitted(self, point: Any, seed: tuple[float, float] | None = None) -> FloatArray:
+        """Fitted coordinates ``(u, v, z)`` of a point (projection along the normal)."""
+        ...
+
+    def seed(self, point: Any) -> tuple[float, float]:
+        """A rough ``(u, v)`` for a point near the surface."""
+        ...
+
+    def tessellate(self, n_u: int = 64, n_v: int = 128) -> Tessellation:
+        """A closed triangle mesh of the surface."""
+        ...
 
 
 class ParametricSurface:

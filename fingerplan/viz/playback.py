@@ -24,7 +24,8 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from fingerplan._io import atomic_write
 from fingerplan._validation import as_positive
-from fingerplan.manipulation.planners import ManipulationPlan, ManipulationSetup
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.setup import ManipulationSetup
 
 __all__ = ["PlaybackScene", "frame_indices", "save_html"]
 

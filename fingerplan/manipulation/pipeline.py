@@ -1,0 +1,187 @@
+"""What the three planners share: subsegments, contact targets, and the finishing pipeline.
+
+Every planner cuts its task into subsegments (:func:`subsegment_ends`), asks the contact
+rule for the contacts at each subsegment end (:func:`contact_targets`, or the task's own
+final contacts at the last one) and turns its phases into a verified plan with one
+pipeline (:func:`finish`): sample the phases, transform them to joints
+(:func:`~fingerplan.manipulation.transform.joint_trajectory`), verify
+(:func:`~fingerplan.manipulation.verify.verify_plan`). A plan that fails verification is
+never returned.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray
+from fingerplan.errors import (
+    DomainError,
+    GraspUnreachableError,
+    JointLimitError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+from fingerplan.manipulation.contact_rules import GraspRequest
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.relocation import FingerPath, free_clearance
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import ObjectTask
+from fingerplan.manipulation.trajectory import Phase, sample_phases
+from fingerplan.manipulation.transform import joint_trajectory
+from fingerplan.manipulation.verify import verify_plan
+
+__all__ = ["contact_targets", "finish", "initial_grasp", "lookahead", "subsegment_ends"]
+
+Pose = tuple[FloatArray, FloatArray]
+
+
+def subsegment_ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
+    """Path parameters of the subsegment ends: equal steps within ``max_step`` and ``max_translation``."""
+    return task.fractions(settings.max_step, settings.max_translation)
+
+
+def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float) -> list[Pose]:
+    """The next subsegment's middle and end poses (where contacts chosen now must still hold)."""
+    fr = subsegment_ends(task, settings)
+    step = fr[1] if len(fr) > 1 else 1.0
+    out = []
+    for f in (frac + 0.5 * step, frac + step):
+        if f <= 1.0 + 1e-12:
+            f = min(f, 1.0)
+            out.append((task.rotation_at(f), task.position_at(f)))
+    return out
+
+
+def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int) -> FloatArray:
+    """The task's final contacts as fitted ``(u, v, 0)``, checked on the chart and for reach."""
+    fc = task.final_contacts
+    if fc is None:  # pragma: no cover - callers check
+        raise DomainError("the task has no final contacts", fc)
+    nf = setup.hand.num_fingers
+    if fc.shape[0] != nf:
+        raise DomainError(f"{fc.shape[0]} final contacts given for {nf} fingers", fc)
+    out = np.zeros((nf, 3))
+    pose = pin.SE3(task.rotation_at(frac), task.position_at(frac))
+    for f in setup.hand.fingers:
+        u, v = fc[f.index - 1]
+        try:
+            uu, vv = setup.surface.check_uv(u, v)
+        except DomainError as exc:
+            raise DomainError(f"final contact of finger {f.index}: {exc}", fc) from exc
+        out[f.index - 1] = (uu, vv, 0.0)
+        point = pose.act(setup.surface.fitted_to_point(out[f.index - 1]))
+        if f.quadrant is not None and setup.hand.quadrant_of(point) != f.index:
+            raise DomainError(
+                f"final contact of finger {f.index} at {np.round(point, 4).tolist()} (palm frame) is outside its "
+                f"quadrant (signs {f.quadrant})",
+                fc,
+            )
+        try:
+            setup.hand.inverse_kinematics(f.index, point, branch="down")
+        except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
+            raise GraspUnreachableError(f.index, sub, str(exc)) from exc
+    return out
+
+
+def contact_targets(
+    setup: ManipulationSetup,
+    task: ObjectTask,
+    settings: PlannerSettings,
+    frac: float,
+    sub: int,
+    relocation: FingerPath,
+    current: FloatArray | None = None,
+    orders: Sequence[Sequence[int]] | None = None,
+    relocation_poses: Sequence[Pose] = (),
+) -> FloatArray:
+    """Fitted contacts ``(F, 3)`` at the end of subsegment ``sub`` (path parameter ``frac``).
+
+    The task's final contacts at the end of the task, else the contact rule's, asked with
+    the relocation path the planner will run and the lift height of ``settings``.
+    """
+    if frac >= 1.0 - 1e-12 and task.final_contacts is not None:
+        return _final_contacts(setup, task, frac, sub)
+    request = GraspRequest(
+        task.rotation_at(frac),
+        task.position_at(frac),
+        sub,
+        lookahead(task, settings, frac),
+        current,
+        orders,
+        relocation_poses,
+        relocation,
+        settings.path_params,
+    )
+    return settings.contact_rule.grasp(setup, request).fitted
+
+
+def initial_grasp(
+    setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings, relocation: FingerPath
+) -> tuple[FloatArray, FloatArray]:
+    """The fitted contacts and the joints at the start, after refusing tasks that reach a finger's base."""
+    setup.check_bases_clear(task, subsegment_ends(task, settings))
+    request = GraspRequest(
+        task.rotation0,
+        task.position0,
+        0,
+        lookahead(task, settings, 0.0),
+        relocation=relocation,
+        params=settings.path_params,
+    )
+    grasp = settings.contact_rule.grasp(setup, request)
+    return grasp.fitted, grasp.q
+
+
+def finish(
+    planner: str,
+    setup: ManipulationSetup,
+    task: ObjectTask,
+    settings: PlannerSettings,
+    phases: list[Phase],
+    uvz0: FloatArray,
+    q0: FloatArray,
+    subsegments: int,
+    extra: dict[str, Any] | None = None,
+) -> ManipulationPlan:
+    """Sample the phases, transform them to joints and verify: the verified plan.
+
+    Raises:
+        TransformError: the joints cannot follow (reach, singularity, limits, a branch jump).
+        VerificationError: the replay fails a check.
+    """
+    surf = setup.surface
+    tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    t0 = time.perf_counter()
+    traj = sample_phases(phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt)
+    t1 = time.perf_counter()
+    joints = joint_trajectory(setup.hand, traj, q0)
+    t2 = time.perf_counter()
+    report = verify_plan(
+        setup.model,
+        traj,
+        joints,
+        task.goal_rotation,
+        task.goal_position,
+        min_free_clearance=free_clearance(settings.path_params),
+    )
+    t3 = time.perf_counter()
+    report.raise_if_failed()
+    return ManipulationPlan(
+        planner,
+        task,
+        settings,
+        traj,
+        joints,
+        report,
+        subsegments,
+        surf,
+        tuple(f.joint_names for f in setup.hand.fingers),
+        dict(extra or {}),
+        {"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2},
+    )

@@ -1,0 +1,170 @@
+"""Planner settings: the knobs the three fitted planners share, and the typed choices among them.
+
+:class:`PlannerSettings` holds numbers (steps, timing, heights) and three choices, each an
+object with one job: the contact rule (:mod:`fingerplan.manipulation.contact_rules`), the
+relocation path (:mod:`fingerplan.manipulation.relocation`) and the order in which fingers
+relocate (:class:`RelocationOrder`). The command line's names (``"thesis"``, ``"selected"``,
+``"constant"``, ``"straight"``, ``"stable"``) are accepted and turned into those objects.
+:class:`CostWeights` makes explicit how Algorithm 9's strata-order cost weighs metres,
+radians and chart parameters against each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, cast
+
+import numpy as np
+
+from fingerplan._validation import FloatArray, as_nonnegative, as_positive
+from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.contact_rules import ContactRule, contact_rule
+from fingerplan.manipulation.relocation import FingerPath, PathParams, relocation_strategy
+
+__all__ = ["CostWeights", "PlannerSettings", "RelocationOrder"]
+
+_PATH = PathParams()
+
+
+class RelocationOrder(str, Enum):
+    """In which order the fingers relocate within a subsegment.
+
+    ``STABLE``: the first order (1, 2, ..., n first) whose grasps all hold the weight
+    (:func:`~fingerplan.manipulation.holding.stable_relocation_order`); in Algorithm 9,
+    the cheapest strata order whose grasps hold. ``THESIS``: 1, 2, ..., n (Algorithm 9:
+    the cheapest strata order), the check left to the verifier.
+    """
+
+    STABLE = "stable"
+    THESIS = "thesis"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    r"""How Algorithm 9's cost (eq. 4.30) weighs the parts of the fitted state.
+
+    The distance of a basis point :math:`b` to the desired trajectory point :math:`x_d` is
+    :math:`\|W (b - x_d)\|` with :math:`W` diagonal: ``position`` [1/m] on the object
+    position and the fingertip heights :math:`z_i`, ``angle`` [1/rad] on the object's
+    rotation coordinates (the fixed-axis flow angles), ``chart`` on the fingertips' chart
+    parameters :math:`(u_i, v_i)` [rad of latitude and longitude]. The defaults (all 1)
+    weigh one metre, one radian and one chart radian alike, as the thesis' state-space
+    distance does; on the unit egg a chart radian is about a metre of surface.
+    """
+
+    position: float = 1.0
+    angle: float = 1.0
+    chart: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("position", "angle", "chart"):
+            as_nonnegative(f"cost_weights.{name}", getattr(self, name))
+
+    def diagonal(self, num_fingers: int) -> FloatArray:
+        """The weights of the fitted state ``(p, angles, u1, v1, z1, ...)``, ``(6 + 3F,)``."""
+        finger = [self.chart, self.chart, self.position]
+        return np.array([self.position] * 3 + [self.angle] * 3 + finger * num_fingers)
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Knobs shared by the planners.
+
+    Attributes:
+        max_step: Largest rotation of one subsegment [rad] (Algorithms 7 and 9). With
+            the thesis hand's 0.02 m link capsules, steps much above 2 degrees about
+            (1, 1, 1) make finger 3's last link cut into the egg while the contacts are held.
+        max_translation: Largest translation of one subsegment [m].
+        dt: Sample spacing of the trajectories [s].
+        lift_height: Height of a lifted fingertip above the surface [m].
+        lift_time: Duration of a lift or a landing (moving-off flow) [s].
+        finger_speed: Speed of a free fingertip across the surface [m/s].
+        relocation: The relocation path of Algorithms 8 and 9 (a
+            :data:`~fingerplan.manipulation.relocation.FingerPath`, or ``"constant"`` /
+            ``"straight"``).
+        snapshot_margin: Algorithm 8 snapshots before a fingertip comes this close [m]
+            to its quadrant's border.
+        snapshot_max_step: Algorithm 8's largest rotation between snapshots [rad]: the
+            object turns with the contacts held until a fingertip nears its quadrant's
+            border, a finger can no longer hold its contact (reach, joint limits, links
+            clear of the object), or this step is reached.
+        contacts: The contacts at the subsegment ends: a
+            :class:`~fingerplan.manipulation.contact_rules.ContactRule`, or ``"thesis"``
+            (x = +-y, z = 0) / ``"selected"`` (contact selection).
+        relocation_order: :class:`RelocationOrder` (or its name). In Algorithm 7 the
+            order is that of the finger fields in the fitted system's BSS
+            (:meth:`~fingerplan.manipulation.setup.ManipulationSetup.fitted_for`).
+        cost_weights: How Algorithm 9's strata-order cost weighs metres, radians and
+            chart parameters (:class:`CostWeights`).
+    """
+
+    max_step: float = math.radians(2.0)
+    max_translation: float = 0.02
+    dt: float = 0.02
+    lift_height: float = _PATH.lift_height
+    lift_time: float = _PATH.lift_time
+    finger_speed: float = _PATH.finger_speed
+    relocation: FingerPath | str = "constant"
+    snapshot_margin: float = 0.05
+    snapshot_max_step: float = math.radians(30.0)
+    contacts: ContactRule | str = "thesis"
+    relocation_order: RelocationOrder | str = RelocationOrder.STABLE
+    cost_weights: CostWeights = field(default_factory=CostWeights)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "max_step",
+            "max_translation",
+            "dt",
+            "lift_height",
+            "lift_time",
+            "finger_speed",
+            "snapshot_margin",
+            "snapshot_max_step",
+        ):
+            object.__setattr__(self, name, as_positive(name, getattr(self, name)))
+        object.__setattr__(self, "relocation", relocation_strategy(self.relocation))
+        object.__setattr__(self, "contacts", contact_rule(self.contacts))
+        try:
+            object.__setattr__(self, "relocation_order", RelocationOrder(self.relocation_order))
+        except ValueError as exc:
+            raise InvalidInputError(
+                f"relocation_order must be one of {[o.value for o in RelocationOrder]}, got {self.relocation_order!r}",
+                self.relocation_order,
+            ) from exc
+        if not isinstance(self.cost_weights, CostWeights):
+            raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
+
+    @property
+    def path_params(self) -> PathParams:
+        """Lift height, lift time, finger speed and sample spacing for relocation paths."""
+        return PathParams(self.lift_height, self.lift_time, self.finger_speed, self.dt)
+
+    @property
+    def contact_rule(self) -> ContactRule:
+        """The contact rule (``contacts`` as an object)."""
+        return cast(ContactRule, self.contacts)  # converted in __post_init__
+
+    @property
+    def relocation_path(self) -> FingerPath:
+        """The relocation path (``relocation`` as a callable)."""
+        return cast(FingerPath, self.relocation)  # converted in __post_init__
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for exports: numbers as they are, choices by name."""
+        out: dict[str, Any] = {}
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if isinstance(value, CostWeights):
+                value = {"position": value.position, "angle": value.angle, "chart": value.chart}
+            elif isinstance(value, Enum):
+                value = value.value
+            elif not isinstance(value, (int, float)):
+                value = getattr(value, "name", type(value).__name__)
+            out[name] = value
+        return out

@@ -1,0 +1,105 @@
+"""The manipulation set-up: a hand, an object and their contact model, built once and shared by plans.
+
+:class:`ManipulationSetup` also owns the fitted stratified systems of its hand (one per
+relocation order of the fingers, built on first use) and the checks that depend on the
+set-up alone: whether the object comes too near a finger's base along a task
+(:meth:`ManipulationSetup.check_bases_clear`) and whether a finger's links clear the
+object at a configuration (:meth:`ManipulationSetup.link_clearance`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray
+from fingerplan.core.strata import StratifiedSystem
+from fingerplan.errors import GraspUnreachableError
+from fingerplan.manipulation.fitted import fitted_system
+from fingerplan.manipulation.tasks import ObjectTask
+from fingerplan.model.contacts import ContactModel, GraspedObject
+from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.surfaces import Surface, egg
+
+__all__ = ["ManipulationSetup"]
+
+
+class ManipulationSetup:
+    """The hand, the object and their contact model (built once, shared by plans).
+
+    Args:
+        hand: The hand (default: the thesis hand).
+        obj: The object (default: the egg of eq. 4.1).
+        contact_tolerance: A fingertip within this distance [m] touches.
+    """
+
+    def __init__(self, hand: Hand | None = None, obj: GraspedObject | None = None, contact_tolerance: float = 1e-6):
+        self.hand = hand if hand is not None else load_thesis_hand()
+        self.obj = obj if obj is not None else GraspedObject(egg())
+        self.model = ContactModel(self.hand, self.obj, contact_tolerance)
+        self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
+
+    @property
+    def finger_indices(self) -> tuple[int, ...]:
+        """The fingers' numbers, 1, 2, ..., n."""
+        return tuple(f.index for f in self.hand.fingers)
+
+    @property
+    def fitted(self) -> StratifiedSystem:
+        """The fitted stratified system of this hand, fingers relocated 1, 2, ..., n (built on first use)."""
+        return self.fitted_for(self.finger_indices)
+
+    def fitted_for(self, finger_order: Sequence[int]) -> StratifiedSystem:
+        """The fitted system whose BSS relocates the fingers in ``finger_order`` (cached)."""
+        key = tuple(int(i) for i in finger_order)
+        if key not in self._fitted:
+            self._fitted[key] = fitted_system(self.hand.num_fingers, key)
+        return self._fitted[key]
+
+    @property
+    def surface(self) -> Surface:
+        """The object's surface."""
+        return self.obj.surface
+
+    @property
+    def bottom(self) -> str:
+        """Name of the bottom stratum (every finger in contact)."""
+        return self.fitted.bottom.name
+
+    def link_clearance(self, q: FloatArray, pose: pin.SE3, finger: int | None = None) -> tuple[str, float]:
+        """The link nearest the object at ``(q, pose)`` and its signed distance [m] (coal).
+
+        With ``finger``, only that finger's links count.
+        """
+        links = self.model.link_distances(q, pose)[0]
+        own = {name: d for name, d in links.items() if finger is None or self.model.finger_of_geometry(name) == finger}
+        name = min(own, key=own.__getitem__)
+        return name, own[name]
+
+    def check_bases_clear(self, task: ObjectTask, ends: Sequence[float]) -> None:
+        """Refuse a task whose object comes nearer a finger's base than the finger's link radius.
+
+        Checked at the subsegment ends ``ends`` (path parameters) and their midpoints.
+
+        A base inside (or against) the object leaves no joint angles with the links clear,
+        whatever the contacts: e.g. a half turn about (1, 1, 1) with the egg centred at the
+        palm origin puts finger 1's base 0.15 m inside it.
+
+        Raises:
+            GraspUnreachableError: names the finger, the path parameter and the distance.
+        """
+        samples = [(0, ends[0])] + [(k, s) for k in range(1, len(ends)) for s in ((ends[k - 1] + ends[k]) / 2, ends[k])]
+        for f in self.hand.fingers:
+            radius = self.model.link_radius(f.index)
+            base = f.base.translation
+            for k, s in samples:
+                pose = pin.SE3(task.rotation_at(s), task.position_at(s))
+                d, _ = self.obj.coal_distance(base, pose)
+                if d < radius:
+                    raise GraspUnreachableError(
+                        f.index,
+                        k,
+                        f"at s = {s:.4g} of the task the object is {d:.3f} m from the finger's base (its links are "
+                        f"{radius} m thick): no grasp exists there; move the object away from the base (e.g. raise it)",
+                    )
