@@ -354,9 +354,12 @@ def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
     # capsule) meets the egg at the diagonal contact from about 42 degrees on: the
     # planners stop there, naming finger and subsegment, instead of returning a plan.
-    with pytest.raises(GraspUnreachableError, match="finger 3 at the end of subsegment 21") as info:
+    # Algorithm 8 holds its contacts through larger steps, so its subsegments are numbered
+    # differently; it too stops at finger 3's last link.
+    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 21"
+    with pytest.raises(GraspUnreachableError, match=f"finger 3 at the end of {where}") as info:
         fn(rotation_task([1, 1, 1], np.radians(60.0)), setup)
-    assert "link f3_link2_0" in info.value.reason
+    assert info.value.finger == 3 and "link f3_link2_0" in info.value.reason
 
 
 # -- the task API ----------------------------------------------------------------------------

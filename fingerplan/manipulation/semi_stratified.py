@@ -19,11 +19,11 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
-from fingerplan.errors import JointLimitError, PlanningError, SingularConfigurationError, UnreachableError
+from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
 from fingerplan.manipulation.holding import stable_relocation_order
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp
+from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
-from fingerplan.manipulation.relocation import finger_phases
+from fingerplan.manipulation.relocation import FingerPath, finger_phases
 from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.stratified_planner import stratified_phases
@@ -41,23 +41,31 @@ _CHECK_ANGLE, _CHECK_SHIFT = math.radians(1.0), 0.005
 
 def _contacts_holdable(
     setup: ManipulationSetup, pose: pin.SE3, local: FloatArray, q: FloatArray, settings: PlannerSettings
-) -> FloatArray | None:
-    """The joints that hold the object-frame contacts ``local`` at ``pose`` (warm-started at ``q``), or None."""
+) -> tuple[FloatArray | None, int | None, str]:
+    """The joints that hold the object-frame contacts ``local`` at ``pose`` (warm-started at ``q``).
+
+    Returns:
+        The joints (None if the contacts cannot be held), the finger to blame and why.
+    """
     hand = setup.hand
     q = q.copy()
     for f, c in zip(hand.fingers, local):
         tip = pose.act(c)
         qx, qy = f.quadrant or (0, 0)
         if f.quadrant is not None and min(tip[0] * qx, tip[1] * qy) < settings.snapshot_margin:
-            return None
+            return (
+                None,
+                f"finger {f.index}'s contact comes within {settings.snapshot_margin} m of its quadrant's border",
+            )
         idx = list(f.q_indices)
         try:
             q[idx] = hand.inverse_kinematics(f.index, tip, q_init=q[idx], check_limits=True).q
-        except (UnreachableError, SingularConfigurationError, JointLimitError):
-            return None
-    if setup.link_clearance(q, pose)[1] < SNAPSHOT_LINK_CLEARANCE:
-        return None
-    return q
+        except (UnreachableError, SingularConfigurationError, JointLimitError) as exc:
+            return None, f.index, str(exc)
+    link, d = setup.link_clearance(q, pose)
+    if d < SNAPSHOT_LINK_CLEARANCE:
+        return None, setup.model.finger_of_geometry(link), f"link {link} comes within {d:.4f} m of the object"
+    return q, None, ""
 
 
 def snapshot_fraction(
@@ -70,13 +78,17 @@ def snapshot_fraction(
     q0: FloatArray,
     settings: PlannerSettings,
     sub: int,
-) -> float:
+) -> tuple[float, int | None, str]:
     """Algorithm 8's snapshot: the furthest path parameter the object flows reach with the contacts held.
 
     Candidates are taken every degree (and 5 mm) of the task from ``start`` up to
     ``snapshot_max_step``; for each, the object flows from ``(r0, p0)`` to the candidate's
     pose are checked every degree (and 5 mm) with :func:`_contacts_holdable`. The first
     candidate whose flows fail ends the search.
+
+    Returns:
+        The snapshot's path parameter (``start`` if not even the first candidate can be
+        reached), the finger that stopped the search there and why (None and "" if nothing did).
     """
     step = min(
         settings.snapshot_max_step / task.rotation_length if task.rotation_length > 0 else 1.0,
@@ -98,12 +110,46 @@ def snapshot_fraction(
             shift = float(np.linalg.norm(ph.position(1.0) - ph.position(0.0)))
             n = max(1, math.ceil(max(turn / _CHECK_ANGLE, shift / _CHECK_SHIFT)))
             for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-                held = _contacts_holdable(setup, pin.SE3(ph.rotation(s), ph.position(s)), local, q, settings)
+                held, finger, why = _contacts_holdable(
+                    setup, pin.SE3(ph.rotation(s), ph.position(s)), local, q, settings
+                )
                 if held is None:
-                    return best
+                    return best, finger, why
                 q = held
         best = float(frac)
-    return best
+    return best, None, ""
+
+
+def _snapshot_contacts(
+    setup: ManipulationSetup,
+    task: ObjectTask,
+    settings: PlannerSettings,
+    start: float,
+    snapshot: float,
+    sub: int,
+    held: FloatArray,
+    path: FingerPath,
+    orders: list[tuple[int, ...]] | None,
+) -> tuple[float, FloatArray]:
+    """The snapshot's path parameter and the contact rule's contacts there, backing off toward ``start``.
+
+    Held to the last degree, a finger may be unable to lift off (a joint at its limit): the
+    snapshot is then moved back by halves, down to one ``max_step`` of rotation from
+    ``start``, and the rule asked again.
+
+    Raises:
+        GraspUnreachableError: the rule has no contacts even there (the last refusal).
+    """
+    smallest = start + min(snapshot - start, subsegment_ends(task, settings)[1])
+    frac = 1.0 if snapshot > 1.0 - 1e-12 else snapshot
+    while True:
+        try:
+            target = contact_targets(setup, task, settings, frac, sub, path, held, orders)
+            return frac, target
+        except GraspUnreachableError:
+            if frac <= smallest + 1e-12:
+                raise
+            frac = max(smallest, start + 0.5 * (frac - start))
 
 
 def plan_semi_stratified(
@@ -112,11 +158,12 @@ def plan_semi_stratified(
     """Algorithm 8 (see the module documentation).
 
     Raises:
-        GraspUnreachableError, DomainError, TransformError, VerificationError: as for
+        GraspUnreachableError: no grasp under the contact rule at a snapshot (even backed
+            off to ``max_step``), or a snapshot cannot advance (a finger cannot hold its
+            contact even one degree further; the finger is named where one is to blame).
+        DomainError, TransformError, VerificationError: as for
             :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
         PathError: a relocation path cannot clear the object.
-        PlanningError: a snapshot cannot advance (a finger cannot hold its contact even
-            one degree further).
     """
     setup = setup or ManipulationSetup()
     settings = settings or PlannerSettings()
@@ -129,19 +176,18 @@ def plan_semi_stratified(
     frac, sub = 0.0, 0
     while frac < 1.0 - 1e-12:
         sub += 1
-        nxt = snapshot_fraction(setup, task, frac, r, p, uvz, q, settings, sub)
+        nxt, finger, why = snapshot_fraction(setup, task, frac, r, p, uvz, q, settings, sub)
         if nxt <= frac:
-            raise PlanningError(
-                f"subsegment {sub}: the contacts cannot be held one degree further (a fingertip at its quadrant "
-                "border, a joint at its limit or a link against the object); no snapshot can advance"
+            raise GraspUnreachableError(
+                finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
             )
-        if nxt > 1.0 - 1e-12:
-            nxt = 1.0
+        nxt, target = _snapshot_contacts(
+            setup, task, settings, frac, nxt, sub, uvz, path, None if stable else [fingers]
+        )
         r1, p1 = task.rotation_at(nxt), task.position_at(nxt)
         ph, r, uvz = stratified_phases(setup, r, p, uvz, r1, p1, uvz, settings, sub)
         p = p1
         phases.extend(ph)
-        target = contact_targets(setup, task, settings, nxt, sub, path, uvz, None if stable else [fingers])
         order = stable_relocation_order(setup, r1, p1, uvz, target, sub) if stable else fingers
         for i in order:
             others = stratum_name(f for f in fingers if f != i)

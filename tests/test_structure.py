@@ -1,0 +1,164 @@
+"""The package's shape: no import cycle, one-way layers, files of one concept, the public API in sync."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import fingerplan
+
+PACKAGE = pathlib.Path(fingerplan.__file__).resolve().parent
+
+
+def _module_name(path: pathlib.Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports() -> dict[str, set[str]]:
+    """Every fingerplan module and the fingerplan modules it imports anywhere (function bodies included)."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = _module_name(path)
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("fingerplan"):
+                deps.add(node.module)
+                for alias in node.names:  # "from fingerplan.core import stratified" names a module
+                    if _is_module(f"{node.module}.{alias.name}"):
+                        deps.add(f"{node.module}.{alias.name}")
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names if a.name.startswith("fingerplan"))
+        graph[name] = {d for d in deps if d != name}
+    return graph
+
+
+def _is_module(module: str) -> bool:
+    path = PACKAGE.parent / pathlib.Path(*module.split("."))
+    return path.is_dir() or path.with_suffix(".py").is_file()
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle (as a path of module names), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        stack.append(m)
+        for d in sorted(graph.get(m, ())):
+            if d not in graph:
+                continue
+            if state.get(d) == 1:
+                return [*stack[stack.index(d) :], d]
+            if d not in state:
+                found = visit(d)
+                if found:
+                    return found
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state:
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+def test_the_import_walker_finds_a_cycle_when_there_is_one():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_no_import_cycle():
+    graph = _imports()
+    assert len(graph) >= 40
+    # The package's __init__ re-exports the API; the cycle test is about the modules.
+    graph.pop("fingerplan")
+    assert _cycle(graph) is None, _cycle(graph)
+
+
+def test_layers_import_one_way():
+    graph = _imports()
+    for module, deps in graph.items():
+        if module.startswith("fingerplan.core"):
+            bad = {d for d in deps if d.startswith(("fingerplan.model", "fingerplan.manipulation", "fingerplan.viz"))}
+            assert not bad, f"{module} (core) imports {bad}"
+        if module.startswith("fingerplan.model"):
+            bad = {d for d in deps if d.startswith(("fingerplan.manipulation", "fingerplan.viz"))}
+            assert not bad, f"{module} (model) imports {bad}"
+        if module.startswith("fingerplan.manipulation"):
+            bad = {d for d in deps if d.startswith(("fingerplan.viz", "fingerplan.cli", "fingerplan.demo"))}
+            assert not bad, f"{module} (manipulation) imports {bad}"
+
+
+def test_no_type_checking_imports():
+    # A TYPE_CHECKING block is how an import cycle hides; there is none to hide.
+    for path in PACKAGE.rglob("*.py"):
+        assert "TYPE_CHECKING" not in path.read_text(encoding="utf-8"), path
+
+
+def test_manipulation_files_hold_one_concept():
+    for path in (PACKAGE / "manipulation").glob("*.py"):
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        assert lines <= 500, f"{path.name} has {lines} lines"
+    for path in (PACKAGE / "core").glob("*.py"):
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        assert lines <= 500, f"{path.name} has {lines} lines"
+
+
+def test_every_module_opens_with_its_job():
+    for path in PACKAGE.rglob("*.py"):
+        doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8")))
+        assert doc and len(doc.splitlines()[0]) > 10, path
+
+
+def test_top_level_all_lists_exactly_the_public_names():
+    public = {n for n in vars(fingerplan) if not n.startswith("_") or n == "__version__"}
+    modules = {n for n in public if type(getattr(fingerplan, n)).__name__ == "module"}
+    assert set(fingerplan.__all__) == public - modules
+    assert list(fingerplan.__all__) == sorted(fingerplan.__all__, key=lambda n: (not n.isupper(), n[0].islower(), n))
+    for name in fingerplan.__all__:
+        assert getattr(fingerplan, name) is not None
+
+
+def test_the_public_api_plans_verifies_and_reloads(tmp_path):
+    import numpy as np
+
+    fp = fingerplan
+    setup = fp.ManipulationSetup()
+    task = fp.rotation_task([0, 0, 1], np.radians(2.0))
+    plan = fp.plan(task, setup, planner="stratified", settings=fp.PlannerSettings(dt=0.05))
+    assert plan.report.ok
+    path = fp.export_plan(plan, tmp_path / "plan.json")
+    report = fp.verify(fp.load_plan(path), setup)
+    assert report.ok and report.samples == len(plan.trajectory)
+    try:
+        fp.plan(task, setup, planner="bogus")
+    except fp.InvalidInputError as exc:
+        assert "bogus" in str(exc) and "decomposed" in str(exc)
+    else:  # pragma: no cover
+        raise AssertionError("an unknown planner must be refused")
+
+
+def test_every_public_module_has_an_api_page():
+    docs = PACKAGE.parent / "docs" / "api"
+    listed = {
+        line.split(":::", 1)[1].strip()
+        for page in docs.glob("*.md")
+        for line in page.read_text(encoding="utf-8").splitlines()
+        if line.startswith(":::")
+    }
+    modules = {
+        _module_name(p)
+        for p in PACKAGE.rglob("*.py")
+        if not p.name.startswith("_") and "robots" not in p.parts and p.parent != PACKAGE.parent
+    }
+    modules.discard("fingerplan")
+    assert modules - listed == set(), f"modules missing from docs/api: {sorted(modules - listed)}"
+    assert listed - modules - {"fingerplan.errors"} == set()
