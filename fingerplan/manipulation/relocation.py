@@ -21,6 +21,7 @@ The durations of the pieces follow :class:`PathParams`: lifts and landings take
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -99,6 +100,19 @@ def _fitted_length(surface: Surface, a: FloatArray, b: FloatArray, pieces: int =
     return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 
+def _lifted(surface: Surface, waypoints: Sequence[FloatArray], params: PathParams) -> list[PathPiece]:
+    """Lift along the normal, move through fitted ``waypoints`` (at lift height), land: linear in ``(u, v, z)``."""
+    first, last = waypoints[0] * [1, 1, 0], waypoints[-1] * [1, 1, 0]
+    out = [PathPiece(PhaseKind.LIFT, params.lift_time, fitted_segment(surface, first, waypoints[0]))]
+    for p0, p1 in itertools.pairwise(waypoints):
+        length = _fitted_length(surface, p0, p1)
+        if length > 0.0 or len(waypoints) == 2:
+            move = max(length / params.finger_speed, params.dt)
+            out.append(PathPiece(PhaseKind.MOVE, move, fitted_segment(surface, p0, p1)))
+    out.append(PathPiece(PhaseKind.LAND, params.lift_time, fitted_segment(surface, waypoints[-1], last)))
+    return out
+
+
 @dataclass(frozen=True)
 class ConstantDistance:
     """Up the normal, then ``(u, v)`` linearly at constant height, then down (object frame)."""
@@ -109,12 +123,7 @@ class ConstantDistance:
         """The three pieces (see the class documentation)."""
         a, b = _ends(a_uv, b_uv)
         up = np.array([0.0, 0.0, params.lift_height])
-        move = max(_fitted_length(surface, a + up, b + up) / params.finger_speed, params.dt)
-        return [
-            PathPiece(PhaseKind.LIFT, params.lift_time, fitted_segment(surface, a, a + up)),
-            PathPiece(PhaseKind.MOVE, move, fitted_segment(surface, a + up, b + up)),
-            PathPiece(PhaseKind.LAND, params.lift_time, fitted_segment(surface, b + up, b)),
-        ]
+        return _lifted(surface, [a + up, b + up], params)
 
 
 @dataclass(frozen=True)
@@ -124,21 +133,10 @@ class AxisAligned:
     name: str = "axis-aligned"
 
     def __call__(self, surface: Surface, a_uv: Any, b_uv: Any, params: PathParams) -> list[PathPiece]:
-        """The four pieces (see the class documentation)."""
+        """The pieces (see the class documentation); a move of zero length is left out."""
         a, b = _ends(a_uv, b_uv)
         up = np.array([0.0, 0.0, params.lift_height])
-        corner = np.array([b[0], a[1], params.lift_height])
-        out = [PathPiece(PhaseKind.LIFT, params.lift_time, fitted_segment(surface, a, a + up))]
-        for p0, p1 in ((a + up, corner), (corner, b + up)):
-            length = _fitted_length(surface, p0, p1)
-            if length > 0.0:
-                out.append(
-                    PathPiece(
-                        PhaseKind.MOVE, max(length / params.finger_speed, params.dt), fitted_segment(surface, p0, p1)
-                    )
-                )
-        out.append(PathPiece(PhaseKind.LAND, params.lift_time, fitted_segment(surface, b + up, b)))
-        return out
+        return _lifted(surface, [a + up, np.array([b[0], a[1], params.lift_height]), b + up], params)
 
 
 @dataclass(frozen=True)
