@@ -5,7 +5,9 @@ sequence (amplitude 1.2485, times 0.1602 / 0.3398), the state it reaches, the ba
 b0..b3 of eq. (6.20) after regrouping the flows by stratum, and highly oscillatory inputs
 that follow the straight line b0 -> b1 with the paddling fields and their bracket only.
 Writes Figures 6.1 (states along the flows), 6.2 (the path in the plane, flows against
-HOS) and 6.3 (the inputs over a short interval).
+HOS) and 6.3 (the inputs over a short interval). Then Algorithm 13 end to end: the same HOS
+between b0 and b1, moving-off flows at the basis points (step 9), replayed on the full
+state and on the hexapod's own hybrid model (eq. 2.37 with its switches).
 
 Run: python examples/hexapod_decomposed_hos.py [--out out/hexapod]
 """
@@ -18,10 +20,11 @@ import numpy as np
 from fingerplan.core.decomposed import best_strata_order, decompose
 from fingerplan.core.flows import Flow, FlowSequence
 from fingerplan.core.involutive import dlarc
+from fingerplan.core.nonholonomic import plan_decomposed_hos
 from fingerplan.core.oscillatory import track_line_with_hos
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.plots import new_figure, plot_series, save_figure
-from fingerplan.systems.hexapod import hexapod
+from fingerplan.systems.hexapod import hexapod, replay_on_hexapod
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("out/hexapod"))
@@ -84,3 +87,14 @@ ax.set_xlabel("t [s]")
 ax.legend(fontsize=8)
 ax.set_title("Figure 6.3: the oscillatory inputs (j = 500), first 0.1 s")
 print(f"wrote {save_figure(fig, args.out / 'figure_6_3.png')}")
+
+# Algorithm 13 end to end: HOS on S12 from b0 to b1, the S1 and S2 groups as flows, moving-off
+# flows at the basis points (step 9), replayed on the full state and on eq. (2.37) itself.
+full = plan_decomposed_hos(hexapod(bss_order=None), np.zeros(7), [0.4, 0.4, 0, 0, 0, 0, 0], 2.0, j=500, t_f=0.1)
+_, x_robot = replay_on_hexapod(np.zeros(7), full.steps)
+groups = " -> ".join(full.groups)
+print(f"\nAlgorithm 13 (j = 500, t_f = 0.1 s): groups {groups}, {full.num_moving_off} moving-off flows")
+for k, e in enumerate(full.basis_errors):
+    print(f"  replay at b{k}: distance {e:.4f}")
+print(f"  end state {np.round(x_robot[-1], 4).tolist()} (hybrid model of eq. 2.37; leg heights back at 0)")
+print(f"  hybrid model against the full-field replay: {np.abs(x_robot - full.states).max():.1e}")

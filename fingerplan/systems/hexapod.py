@@ -45,7 +45,8 @@ from scipy.integrate import solve_ivp
 
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.core.fields import VectorField
-from fingerplan.core.flows import FlowSequence
+from fingerplan.core.flows import Flow, FlowSequence
+from fingerplan.core.nonholonomic import HosSegment
 from fingerplan.core.strata import StratifiedSystem, Stratum
 from fingerplan.errors import InvalidInputError, PlanningError
 
@@ -57,6 +58,7 @@ __all__ = [
     "hexapod_inputs",
     "hexapod_velocity",
     "modified_hexapod",
+    "replay_on_hexapod",
     "simulate_hexapod",
     "slice_coordinates_5_47",
 ]
@@ -199,10 +201,8 @@ def hexapod_inputs(flows: FlowSequence) -> list[tuple[float, FloatArray]]:
     """
     out = []
     for f in flows:
-        if f.field.name not in THESIS_NAMES:
-            raise InvalidInputError(f"{f.field.name!r} is not a hexapod field ({sorted(THESIS_NAMES)})", f)
         u = np.zeros(4)
-        u[THESIS_NAMES[f.field.name][1]] = f.amplitude
+        u[_input_index(f.field.name)] = f.amplitude
         out.append((f.time, u))
     return out
 
@@ -235,4 +235,54 @@ def simulate_hexapod(
         t += duration
         ts.append(t)
         xs.append(x)
+    return np.array(ts), np.array(xs)
+
+
+def _input_index(name: str) -> int:
+    if name not in THESIS_NAMES:
+        raise InvalidInputError(f"{name!r} is not a hexapod field ({sorted(THESIS_NAMES)})", name)
+    return THESIS_NAMES[name][1]
+
+
+def replay_on_hexapod(x0: Any, steps: Sequence[Flow | HosSegment]) -> tuple[FloatArray, FloatArray]:
+    """Drive eq. (2.37), with its switches, by the inputs of a plan's steps; states at every step's end.
+
+    A flow is a constant input on its field's input (:func:`hexapod_inputs`); a
+    :class:`~fingerplan.core.nonholonomic.HosSegment` applies its oscillatory inputs to the
+    inputs of its two fields, integrated finely enough for the oscillation (16 steps a period).
+
+    Returns:
+        ``(t, x)``: times and states, start included.
+    """
+    x = as_vector("x0", x0, 7)
+    t = 0.0
+    ts, xs = [t], [x]
+    for step in steps:
+        if isinstance(step, HosSegment):
+            idx = [_input_index(f.name) for f in step.fields]
+
+            def rhs(tau: float, y: FloatArray, seg: HosSegment = step, idx: list[int] = idx) -> FloatArray:
+                u = np.zeros(4)
+                u[idx] = seg.tracking.input_at(tau)
+                return hexapod_velocity(y, u)
+
+            sol = solve_ivp(
+                rhs,
+                (0.0, step.time),
+                x,
+                method="DOP853",
+                rtol=1e-9,
+                atol=1e-11,
+                max_step=2 * np.pi / step.tracking.j / 16,
+            )
+            if not sol.success:
+                raise PlanningError(f"integration of the hexapod failed: {sol.message}")
+            x, t = np.asarray(sol.y[:, -1], dtype=float), t + step.time
+            ts.append(t)
+            xs.append(x)
+        else:
+            tt, xx = simulate_hexapod(x, hexapod_inputs(FlowSequence((step,))))
+            x, t = xx[-1], t + float(tt[-1])
+            ts.append(t)
+            xs.append(x)
     return np.array(ts), np.array(xs)
