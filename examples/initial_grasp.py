@@ -18,7 +18,7 @@ hand = load_thesis_hand()
 obj = GraspedObject(egg())
 contacts = ContactModel(hand, obj)
 pose = pose_from()
-grasp = thesis_grasp(hand, obj, pose, branch="down")
+grasp = thesis_grasp(hand, obj, pose)
 print(f"egg mesh: {len(obj.tessellation.vertices)} vertices, lies inside the surface by <= {obj.mesh_inset:.2e} m")
 for f in hand.fingers:
     q = hand.finger_q(grasp.q, f.index)

@@ -21,6 +21,7 @@ failure (no verified plan exists for the request). Errors print one line, no tra
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -176,8 +177,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    import dataclasses
-
 
     rep = verify(load_plan(args.plan), ManipulationSetup())
     if args.json:

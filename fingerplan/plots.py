@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pinocchio as pin
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -92,8 +93,6 @@ def object_angles(rotations: Any) -> np.ndarray:
     The thesis' object "angles" (Figures 4.10, 4.18): their derivatives are the palm-frame
     angular velocity. Between samples the rotation is taken along the geodesic.
     """
-    import pinocchio as pin
-
     rs = np.asarray(rotations, dtype=float)
     steps = [np.zeros(3)] + [pin.log3(rs[n + 1] @ rs[n].T) for n in range(len(rs) - 1)]
     return np.cumsum(np.array(steps), axis=0)

@@ -12,6 +12,7 @@ from fingerplan.errors import (
     UnreachableError,
 )
 from fingerplan.model.hand import Hand, load_thesis_hand, thesis_hand_urdf
+from fingerplan.model.thesis_finger import thesis_finger_ik, thesis_finger_tip
 
 
 @pytest.fixture(scope="module")
@@ -88,11 +89,45 @@ def test_ik_round_trips(hand):
 
 def test_ik_warm_start_and_branches(hand):
     target = np.array([0.6, 0.75, 0.1])
-    down = hand.inverse_kinematics(1, target, branch="down")
-    up = hand.inverse_kinematics(1, target, branch="up", check_limits=False)
-    assert down.q[2] > 0 > up.q[2]
+    f = hand.finger(1)
+    down = hand.inverse_kinematics(1, target)
+    # The closed form (an independent oracle): the hand's limits keep the elbow-down branch.
+    closed_down = thesis_finger_ik(f.base, target, f.lower, f.upper, "down")
+    closed_up = thesis_finger_ik(f.base, target, f.lower - 10, f.upper + 10, "up")
+    np.testing.assert_allclose(down.q, closed_down, atol=1e-10)
+    assert down.q[2] > 0 > closed_up[2]
+    np.testing.assert_allclose(f.base.act(thesis_finger_tip(closed_up)), target, atol=1e-12)
     warm = hand.inverse_kinematics(1, target + np.array([0.01, 0.0, 0.0]), q_init=down.q)
     assert warm.residual < 1e-12 and warm.iterations <= 6
+
+
+def test_ik_without_the_closed_form_seed(hand):
+    # The same hand without its closed-form seed: the generic solver (damped Newton within
+    # the limits from the middle of the limits and a grid) finds the same answers.
+    plain = Hand(thesis_hand_urdf(), hand.tip_frames)
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        q = random_q(hand, rng)
+        for f in hand.fingers:
+            target = hand.fingertip_position(q, f.index)
+            ik = plain.inverse_kinematics(f.index, target)
+            np.testing.assert_allclose(
+                plain.fingertip_position(plain.set_finger_q(q, f.index, ik.q), f.index), target, atol=1e-12
+            )
+            assert np.all(ik.q >= f.lower - 1e-12) and np.all(ik.q <= f.upper + 1e-12)
+    with pytest.raises(UnreachableError):
+        plain.inverse_kinematics(1, [5.0, 5.0, 0.0])
+
+
+def test_hand_from_a_urdf_path(tmp_path, hand):
+    path = tmp_path / "hand.urdf"
+    path.write_text(thesis_hand_urdf())
+    loaded = Hand(path, hand.tip_frames)
+    assert loaded.urdf_path == path and loaded.nq == hand.nq
+    q = hand.neutral()
+    np.testing.assert_allclose(loaded.fingertip_positions(q), hand.fingertip_positions(q), atol=1e-15)
+    with pytest.raises(ModelError, match="neither"):
+        Hand(tmp_path / "missing.urdf", hand.tip_frames)
 
 
 def test_initial_grasp_joint_values_are_equal(hand):
@@ -114,8 +149,14 @@ def test_errors(hand):
     # Fully stretched: reach exactly 2, the Jacobian is singular there.
     f = hand.finger(2)
     stretched = f.base.act(np.array([np.sqrt(2.0), np.sqrt(2.0), 0.0]) / np.sqrt(2.0) * 2.0 / np.sqrt(2.0))
-    with pytest.raises(SingularConfigurationError) as serr:
+    # Within the limits (q3 >= 0.01) that reach is out of it; from the stretched joints
+    # themselves the answer is the singular configuration, and says so.
+    with pytest.raises(UnreachableError):
         hand.inverse_kinematics(2, stretched)
+    q_stretched = thesis_finger_ik(f.base, stretched, f.lower - 1, f.upper + 1, "down")
+    assert abs(q_stretched[2]) < 1e-6
+    with pytest.raises(SingularConfigurationError) as serr:
+        hand.inverse_kinematics(2, stretched, q_init=q_stretched, check_limits=False)
     assert serr.value.sigma_min < 1e-6
     with pytest.raises(NonFiniteError):
         hand.fingertip_positions(np.full(12, np.nan))
@@ -128,7 +169,7 @@ def test_bad_urdfs():
     urdf = thesis_hand_urdf()
     with pytest.raises(ModelError, match="no fingertip frame 'f9_tip'"):
         Hand(urdf, ["f1_tip", "f9_tip"])
-    with pytest.raises(ModelError, match="has 2 joints"):
+    with pytest.raises(ModelError, match="has 2 joints, at least 3"):
         Hand(urdf, ["f1_link1"])
     with pytest.raises(ModelError):
         Hand("<robot name='x'><link name='a'><joint></robot>", ["a"])

@@ -27,7 +27,7 @@ from fingerplan.errors import (
 from fingerplan.manipulation.contact_rules import thesis_contacts
 from fingerplan.manipulation.decomposed_planner import plan_decomposed
 from fingerplan.manipulation.export import export_plan
-from fingerplan.manipulation.fitted import direct_system, fitted_state, rotation_angles, rotation_of_angles
+from fingerplan.manipulation.fitted import direct_system, rotation_angles, rotation_of_angles
 from fingerplan.manipulation.semi_stratified import plan_semi_stratified
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -337,7 +337,6 @@ def test_bad_tasks_are_refused(setup):
         plan_decomposed(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
     with pytest.raises(InvalidInputError):
         PlannerSettings(relocation="teleport")  # type: ignore[arg-type]
-    assert fitted_state(np.zeros(3), np.zeros(3), np.zeros((4, 3))).shape == (18,)
 
 
 @pytest.mark.slow
@@ -581,3 +580,21 @@ def test_stable_relocation_order(setup):
     assert not grasp_holds(setup, np.eye(3), np.zeros(3), c[:3], spec)
     with pytest.raises(GraspUnreachableError, match="no order of relocating"):
         stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1, stability=spec)
+
+
+# -- the Jacobian transform against the thesis finger's closed form ---------------------------
+def test_jacobian_transform_agrees_with_the_closed_form(setup, small_plans):
+    from fingerplan.model.thesis_finger import thesis_finger_ik_path
+
+    hand = setup.hand
+    for name, plan in small_plans.items():
+        targets = plan.trajectory.tips_palm()
+        q = plan.joints.q
+        for f in hand.fingers:
+            cols = list(f.q_indices)
+            closed = thesis_finger_ik_path(f.base, targets[:, f.index - 1], q[0, cols])
+            assert np.max(np.abs(q[:, cols] - closed)) < 1e-10, name
+        # The joints reach their targets to round-off at every sample: no drift.
+        tips = np.array([hand.fingertip_positions(qn) for qn in q])
+        assert np.max(np.linalg.norm(tips - targets, axis=2)) <= 1e-12
+        assert plan.joints.residual <= 1e-12 and plan.report.max_contact_drift <= 1e-12

@@ -20,7 +20,7 @@ from scipy.sparse.csgraph import dijkstra
 from fingerplan._validation import FloatArray, as_matrix, as_positive, as_positive_int, as_vector
 from fingerplan.core.fields import VectorField
 from fingerplan.core.flows import flow_map
-from fingerplan.errors import DomainError, PathError, PlanningError
+from fingerplan.errors import ConvergenceError, DomainError, PathError, PlanningError, RankDeficientError
 
 __all__ = [
     "SliceChart",
@@ -89,8 +89,6 @@ class SliceChart:
         allf = self.fields + self.extension
         rank = int(np.linalg.matrix_rank(np.column_stack([f(self.x0) for f in allf]), tol=1e-9))
         if len(allf) != self.x0.shape[0] or rank < self.x0.shape[0]:
-            from fingerplan.errors import RankDeficientError
-
             raise RankDeficientError(
                 "the slice's fields and the extension do not span", rank, self.x0.shape[0], self.x0
             )
@@ -127,8 +125,6 @@ class SliceChart:
                 [(self.to_point(z + h * e) - self.to_point(z - h * e)) / (2 * h) for e in np.eye(len(z))]
             )
             z = z - np.linalg.solve(jac, r)
-        from fingerplan.errors import ConvergenceError
-
         raise ConvergenceError("the slice chart's inverse", err, tol, 50)
 
     def line(self, x_start: Any, x_goal: Any, samples: int = 50, tol: float = 1e-7) -> tuple[FloatArray, FloatArray]:

@@ -105,7 +105,7 @@ def thesis_contacts(setup: ManipulationSetup, rotation: Any, position: Any, subs
     """
     pose = pin.SE3(rotation, position)
     try:
-        grasp = thesis_grasp(setup.hand, setup.obj, pose, "down")
+        grasp = thesis_grasp(setup.hand, setup.obj, pose)
     except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
         raise GraspUnreachableError(exc.finger, subsegment, str(exc)) from exc
     except (PlanningError, DomainError) as exc:

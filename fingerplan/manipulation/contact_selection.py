@@ -214,11 +214,8 @@ def select_contacts(
                 return
             if any(np.linalg.norm(pts[k] - c) < spread for c in taken):
                 continue
-            seed = hand.analytic_seed(f.index, pts[k], "down")
-            if seed is None:
-                continue
             try:
-                ik = hand.inverse_kinematics(f.index, pts[k], q_init=seed, check_limits=False)
+                ik = hand.inverse_kinematics(f.index, pts[k], check_limits=False)
             except (UnreachableError, SingularConfigurationError):
                 continue
             if np.any(ik.q < f.lower + joint_margin) or np.any(ik.q > f.upper - joint_margin):

@@ -83,7 +83,7 @@ def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub
                 fc,
             )
         try:
-            setup.hand.inverse_kinematics(f.index, point, branch="down")
+            setup.hand.inverse_kinematics(f.index, point)
         except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:
             raise GraspUnreachableError(f.index, sub, str(exc)) from exc
     return out

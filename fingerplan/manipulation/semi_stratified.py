@@ -201,6 +201,6 @@ def plan_semi_stratified(
         q = q.copy()
         for f in setup.hand.fingers:
             point = pose.act(setup.surface.fitted_to_point(uvz[f.index - 1]))
-            q[list(f.q_indices)] = setup.hand.inverse_kinematics(f.index, point, branch="down").q
+            q[list(f.q_indices)] = setup.hand.inverse_kinematics(f.index, point).q
         frac = nxt
     return finish("fitted semi-stratified (Algorithm 8)", setup, task, settings, phases, uvz0, q0, sub)

@@ -1,12 +1,26 @@
 r"""The fitted-to-joint transform (thesis eq. 4.21, 4.23): joint angles along a fitted trajectory.
 
 :func:`joint_trajectory` turns a :class:`~fingerplan.manipulation.trajectory.FittedTrajectory`
-into joint angles, the position-level form of (4.21), (4.23): at every sample each
-fingertip's palm target is solved by Newton on Pinocchio's forward kinematics,
-warm-started from the previous sample, so the joints never drift. The rate formula
-:math:`\dot q_i = J_i^{-1} \dot p_i` is evaluated beside it as a check
-(:attr:`JointTrajectory.rate_error`). Singular Jacobians, joint limits and jumps between
-IK branches stop the transform with a named error instead of producing a trajectory.
+into joint angles through the fingers' Pinocchio Jacobians, for any hand. At every sample
+each finger starts from its joints at the previous sample and takes Newton steps on
+Pinocchio's forward kinematics toward its fingertip target:
+
+* the first step is (4.21)'s rate formula, :math:`\Delta q_i = J_i^{-1} \Delta p_i`, with
+  the previous sample's position error added (closed-loop correction), so that the joints
+  never drift;
+* for a finger with more than three joints the step is the small QP (osqp)
+  :math:`\min \tfrac12 \|q + \Delta q - \bar q\|^2_W + \tfrac{\epsilon}2 \|\Delta q\|^2`
+  subject to :math:`J \Delta q = r`, the joint limits as bounds and
+  :math:`|\Delta q| \le` ``max_joint_step``: the spare motion keeps the joints near the
+  middle of their limits :math:`\bar q` (joint centring) instead of walking into a limit;
+* near a singularity (smallest singular value below ``singular_threshold``) the step is
+  damped least squares;
+* further steps refine the position until the fingertip is within ``tol`` of its target.
+
+A target that cannot be reached, a singular finger, a joint beyond its limits or a jump of
+more than ``max_joint_step`` between samples stops the transform with a named error
+(finger, subsegment, time, phase) instead of producing a trajectory. The rate formula is
+evaluated beside it as a check (:attr:`JointTrajectory.rate_error`).
 """
 
 from __future__ import annotations
@@ -15,31 +29,29 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import osqp
 import pinocchio as pin
+import scipy.sparse as sparse
 
-from fingerplan._validation import FloatArray
-from fingerplan.errors import (
-    JointLimitError,
-    SingularConfigurationError,
-    TransformError,
-    UnreachableError,
-)
+from fingerplan._validation import FloatArray, as_positive
+from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError
 from fingerplan.manipulation.trajectory import FittedTrajectory
-from fingerplan.model.hand import Hand
+from fingerplan.model.hand import Finger, Hand
 
 __all__ = ["JointTrajectory", "joint_trajectory"]
 
 
 @dataclass(frozen=True)
 class JointTrajectory:
-    r"""Joint angles along a :class:`FittedTrajectory`.
+    r"""Joint angles along a :class:`~fingerplan.manipulation.trajectory.FittedTrajectory`.
 
     Attributes:
         t: Times [s].
         q: Configurations [rad], ``(N, nq)``.
-        residual: Largest IK residual [m] over all samples and fingers.
-        rate_error: Largest difference [rad/s] between the finite-difference joint
-            rates and :math:`J^{-1} \dot p` (central differences inside phases).
+        residual: Largest fingertip position error [m] over all samples and fingers.
+        rate_error: Largest gap [m/s] between the fingertip velocity that the joints'
+            central-difference rates produce, :math:`J \dot q`, and the planned one
+            :math:`\dot p` (inside phases): the rate formula (4.21) as a check.
         sigma_min: Smallest singular value of a finger Jacobian along the trajectory.
     """
 
@@ -50,79 +62,157 @@ class JointTrajectory:
     sigma_min: float
 
 
+class _RedundantStep:
+    """The joint-centring QP of one finger with more than three joints (set up once, updated per step)."""
+
+    def __init__(self, f: Finger, weight: float = 1e-3, regularisation: float = 1e-9) -> None:
+        n = f.num_joints
+        self.n = n
+        self.mid = 0.5 * (f.lower + f.upper)
+        self.lower, self.upper = f.lower, f.upper
+        span = np.maximum(f.upper - f.lower, 1e-6)
+        self.w = weight / span**2
+        P = sparse.diags(self.w + regularisation, format="csc")
+        A = sparse.csc_matrix(np.vstack([np.ones((3, n)), np.eye(n)]))
+        self.prob = osqp.OSQP()
+        self.prob.setup(
+            P,
+            np.zeros(n),
+            A,
+            -np.ones(3 + n),
+            np.ones(3 + n),
+            verbose=False,
+            eps_abs=1e-12,
+            eps_rel=1e-12,
+            polishing=True,
+            max_iter=20000,
+        )
+
+    def __call__(self, q: FloatArray, jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray | None:
+        """The step, or None if no step within the limits reaches the target."""
+        values = np.column_stack([jac.T, np.ones(self.n)]).ravel()  # per column: J's 3 rows, then the bound's 1
+        lo = np.concatenate([r, np.maximum(self.lower - q, -max_step)])
+        hi = np.concatenate([r, np.minimum(self.upper - q, max_step)])
+        if np.any(lo[3:] > hi[3:]):
+            return None
+        self.prob.update(q=self.w * (q - self.mid), l=lo, u=hi, Ax=values)
+        res = self.prob.solve(raise_error=False)
+        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+            return None
+        return np.asarray(res.x, dtype=float)
+
+
 def joint_trajectory(
     hand: Hand,
     traj: FittedTrajectory,
     q0: Any,
     singular_threshold: float = 1e-3,
     max_joint_step: float = 0.35,
+    tol: float = 1e-13,
+    max_iter: int = 12,
 ) -> JointTrajectory:
-    """Solve the joints of every sample (position-level fitted-to-joint transform).
+    """Solve the joints of every sample through the finger Jacobians (see the module documentation).
 
     Args:
         hand: The hand.
         traj: The sampled trajectory.
         q0: Configuration at the first sample (it must reach the first targets).
         singular_threshold: Smallest admissible singular value of a finger Jacobian.
-        max_joint_step: Largest admissible joint change [rad] between samples (a bigger
-            one means the IK jumped to another branch).
+        max_joint_step: Largest admissible joint change [rad] between samples.
+        tol: Fingertip position tolerance [m] of the Newton refinement.
+        max_iter: Newton steps per sample at most.
 
     Raises:
         TransformError: at the first sample where a target is out of reach, a finger
             passes near a singularity, a joint leaves its limits or jumps by more than
-            ``max_joint_step``; it names the finger, the subsegment and the time.
+            ``max_joint_step``; it names the finger, the subsegment, the time and the phase.
     """
+    max_joint_step = as_positive("max_joint_step", max_joint_step)
     targets = traj.tips_palm()
-    q_start = hand.check_q(q0).copy()
-    n_samples = len(traj)
-    out = np.repeat(q_start[None, :], n_samples, axis=0)
-    # Fast path: the closed form of the thesis finger for all samples at once, checked
-    # below with Pinocchio's forward kinematics at every sample.
-    fast = True
-    for f in hand.fingers:
-        path = hand.analytic_ik_path(f.index, targets[:, f.index - 1], q_start[list(f.q_indices)])
-        if path is None:
-            fast = False
-            break
-        out[:, list(f.q_indices)] = path
-    if fast:
-        tips, jac = _tips_and_jacobians(hand, out)
-        residual = np.linalg.norm(tips - targets, axis=2)
-        fast = bool(np.max(residual) <= 1e-11)
-    if not fast:
-        out = _newton_path(hand, traj, targets, q_start, max_joint_step)
-        tips, jac = _tips_and_jacobians(hand, out)
-        residual = np.linalg.norm(tips - targets, axis=2)
-    sigma = np.linalg.svd(jac, compute_uv=False)[..., -1]  # (N, F)
-    # Find the first sample that breaks a rule (vectorised); _check_sample names it.
+    q = hand.check_q(q0).copy()
+    out = np.empty((len(traj), hand.nq))
+    steps = {f.index: _RedundantStep(f) for f in hand.fingers if f.num_joints > 3}
+    model, data = hand.model, hand.data
+    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
+    for n in range(len(traj)):
+        for it in range(max_iter + 1):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            worst = 0.0
+            for f, fid in zip(hand.fingers, fids):
+                r = targets[n, f.index - 1] - data.oMf[fid].translation
+                err = float(np.linalg.norm(r))
+                worst = max(worst, err)
+                if err <= tol or it == max_iter:
+                    continue
+                cols = list(f.q_indices)
+                jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
+                step = _step(f, jac, r, q[cols], steps.get(f.index), singular_threshold, max_joint_step)
+                if step is None:
+                    reason = "no joint step within the limits reaches the fingertip target"
+                    raise TransformError(f.index, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
+                q[cols] += step
+            if worst <= tol:
+                break
+        else:
+            finger = _worst_finger(hand, q, targets[n])
+            reason = f"the fingertip target is out of reach (off by {worst:.2e} m after {max_iter} Newton steps)"
+            raise TransformError(finger, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
+        out[n] = q
+    tips, jac_all = _tips_and_jacobians(hand, out)
+    residual = np.linalg.norm(tips - targets, axis=2)
+    sigma = np.array([[np.linalg.svd(j, compute_uv=False)[-1] for j in row] for row in jac_all])  # (N, F)
     lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
     bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
     bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
     for n in np.flatnonzero(bad)[:1]:
         _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
-    rate = _rate_error(traj, out, targets, jac, hand)
+    rate = _rate_error(traj, out, targets, jac_all, hand)
     return JointTrajectory(traj.t.copy(), out, float(np.max(residual)), rate, float(np.min(sigma)))
 
 
-def _tips_and_jacobians(hand: Hand, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Fingertips ``(N, F, 3)`` and 3x3 fingertip Jacobians ``(N, F, 3, 3)`` at every configuration."""
+def _step(
+    f: Finger,
+    jac: FloatArray,
+    r: FloatArray,
+    q: FloatArray,
+    redundant: _RedundantStep | None,
+    singular_threshold: float,
+    max_step: float,
+) -> FloatArray | None:
+    """One Newton step of finger ``f`` toward its target (``r`` the position error)."""
+    if redundant is not None and float(np.linalg.norm(r)) > 1e-9:
+        return redundant(q, jac, r, max_step)
+    sigma = np.linalg.svd(jac, compute_uv=False)[-1]
+    if f.num_joints == 3 and sigma >= singular_threshold:
+        return np.linalg.solve(jac, r)
+    # Damped least squares near a singularity (and the minimum-norm refinement of a
+    # redundant finger's last, tiny steps).
+    lam2 = max(0.0, singular_threshold**2 - sigma**2)
+    return jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(3), r)
+
+
+def _worst_finger(hand: Hand, q: FloatArray, targets: FloatArray) -> int:
+    errors = np.linalg.norm(hand.fingertip_positions(q) - targets, axis=1)
+    return int(np.argmax(errors)) + 1
+
+
+def _tips_and_jacobians(hand: Hand, q: FloatArray) -> tuple[FloatArray, list[list[FloatArray]]]:
+    """Fingertips ``(N, F, 3)`` and each finger's 3 x n Jacobian at every configuration."""
     model, data = hand.model, hand.data
     fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
-    cols = [
-        slice(f.q_indices[0], f.q_indices[0] + 3)
-        if list(f.q_indices) == list(range(f.q_indices[0], f.q_indices[0] + 3))
-        else list(f.q_indices)
-        for f in hand.fingers
-    ]
+    cols = [list(f.q_indices) for f in hand.fingers]
     tips = np.empty((q.shape[0], len(fids), 3))
-    jac = np.empty((q.shape[0], len(fids), 3, 3))
+    jac: list[list[FloatArray]] = []
     frame = pin.LOCAL_WORLD_ALIGNED
     for n, qn in enumerate(q):
         pin.computeJointJacobians(model, data, qn)
         pin.updateFramePlacements(model, data)
+        row = []
         for k, fid in enumerate(fids):
             tips[n, k] = data.oMf[fid].translation
-            jac[n, k] = pin.getFrameJacobian(model, data, fid, frame)[:3, cols[k]]
+            row.append(pin.getFrameJacobian(model, data, fid, frame)[:3, cols[k]].copy())
+        jac.append(row)
     return tips, jac
 
 
@@ -140,51 +230,34 @@ def _check_sample(
         idx = list(f.q_indices)
         if sigma[k] < singular_threshold:
             exc = SingularConfigurationError(f.index, q[n, idx].tolist(), float(sigma[k]), singular_threshold)
-            raise TransformError(f.index, sub, t, f"{traj.where(n)}: " + str(exc))
+            raise TransformError(f.index, sub, t, f"{traj.where(n)}: {exc}")
         try:
             hand.check_limits(q[n], f.index)
         except JointLimitError as exc:
-            raise TransformError(f.index, sub, t, f"{traj.where(n)}: " + str(exc)) from exc
+            raise TransformError(f.index, sub, t, f"{traj.where(n)}: {exc}") from exc
         if n > 0:
             jump = float(np.max(np.abs(q[n, idx] - q[n - 1, idx])))
             if jump > max_joint_step:
-                reason = f"joints jump by {jump:.3f} rad: the inverse kinematics changed branch"
-                raise TransformError(f.index, sub, t, f"{traj.where(n)}: " + reason)
+                reason = f"joints jump by {jump:.3f} rad between samples (at most {max_joint_step} allowed)"
+                raise TransformError(f.index, sub, t, f"{traj.where(n)}: {reason}")
 
 
-def _newton_path(
-    hand: Hand, traj: FittedTrajectory, targets: FloatArray, q_start: FloatArray, max_joint_step: float
-) -> FloatArray:
-    """Newton on Pinocchio FK at every sample, warm-started from the previous one (any hand)."""
-    q = q_start.copy()
-    out = np.empty((len(traj), hand.nq))
-    for n in range(len(traj)):
-        for f in hand.fingers:
-            idx = list(f.q_indices)
-            try:
-                ik = hand.inverse_kinematics(f.index, targets[n, f.index - 1], q_init=q[idx], check_limits=False)
-            except (UnreachableError, SingularConfigurationError) as exc:
-                sub, t = traj.subsegment_at(n), float(traj.t[n])
-                raise TransformError(f.index, sub, t, f"{traj.where(n)}: " + str(exc)) from exc
-            q[idx] = ik.q
-        out[n] = q
-    return out
-
-
-def _rate_error(traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: FloatArray, hand: Hand) -> float:
-    """Largest gap between central-difference joint rates and J^-1 p_dot, inside phases."""
+def _rate_error(
+    traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: list[list[FloatArray]], hand: Hand
+) -> float:
+    """Largest gap [m/s] between J q_dot (central differences) and p_dot, inside phases."""
     n = len(traj)
     if n < 3:
         return 0.0
     inner = np.flatnonzero((traj.phase[:-2] == traj.phase[1:-1]) & (traj.phase[2:] == traj.phase[1:-1])) + 1
     if inner.size == 0:
         return 0.0
-    h = (traj.t[inner + 1] - traj.t[inner - 1])[:, None, None]
-    p_dot = (targets[inner + 1] - targets[inner - 1]) / h  # (M, F, 3)
+    h = traj.t[inner + 1] - traj.t[inner - 1]
     worst = 0.0
     for k, f in enumerate(hand.fingers):
         idx = list(f.q_indices)
-        q_dot = (q[inner + 1][:, idx] - q[inner - 1][:, idx]) / h[:, :, 0]
-        formula = np.linalg.solve(jac[inner, k], p_dot[:, k, :, None])[..., 0]
-        worst = max(worst, float(np.max(np.abs(q_dot - formula))))
+        q_dot = (q[inner + 1][:, idx] - q[inner - 1][:, idx]) / h[:, None]
+        p_dot = (targets[inner + 1, k] - targets[inner - 1, k]) / h[:, None]
+        produced = np.array([jac[m][k] @ qd for m, qd in zip(inner, q_dot)])
+        worst = max(worst, float(np.max(np.linalg.norm(produced - p_dot, axis=1))))
     return worst

@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 from fingerplan._validation import FloatArray
 from fingerplan.errors import PlanningError
 from fingerplan.model.contacts import GraspedObject
-from fingerplan.model.hand import Branch, Hand
+from fingerplan.model.hand import Hand
 
 __all__ = ["Grasp", "diagonal_contact", "thesis_grasp"]
 
@@ -58,8 +58,8 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
     return s * d
 
 
-def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3, branch: Branch = "down") -> Grasp:
-    r"""Contacts on the lines :math:`x = \pm y`, :math:`z = 0`, and the joints that reach them."""
+def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3) -> Grasp:
+    r"""Contacts on the lines :math:`x = \pm y`, :math:`z = 0`, and the joints that reach them (within the limits)."""
     points, fitted = [], []
     q = hand.neutral()
     for f in hand.fingers:
@@ -71,6 +71,6 @@ def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3, branch: Branch =
         exact = obj.fitted_to_point(uvz, pose)
         points.append(exact)
         fitted.append(uvz)
-        ik = hand.inverse_kinematics(f.index, exact, branch=branch)
+        ik = hand.inverse_kinematics(f.index, exact)
         q = hand.set_finger_q(q, f.index, ik.q)
     return Grasp(np.array(points), np.array(fitted), q)

@@ -1,21 +1,25 @@
 r"""The multi-fingered hand on Pinocchio: fingertip kinematics, Jacobians and IK.
 
-:class:`Hand` loads a URDF whose fingers are serial chains of three revolute joints ending
-in a named fingertip frame (``f1_tip`` .. ``f4_tip`` for the thesis hand, which
+:class:`Hand` loads a URDF (its text, or a path with the package directories its meshes
+live in) whose fingers are serial chains of three or more revolute joints ending in a
+named fingertip frame (``f1_tip`` .. ``f4_tip`` for the thesis hand, which
 :func:`load_thesis_hand` loads from the package data). It gives, for every finger, the
-fingertip position in the palm frame, the 3x3 linear Jacobian
+fingertip position in the palm frame, the 3 x n linear Jacobian
 :math:`\partial p_i / \partial q_i` (Pinocchio's ``LOCAL_WORLD_ALIGNED`` rows), inverse
-kinematics by Newton's method (warm start, explicit elbow branch, reachability), and
-joint-limit and singularity measures.
+kinematics (damped Newton within the joint limits, warm-started or from several seeds;
+for a finger with more than three joints the spare motion keeps the joints near the
+middle of their limits), and joint-limit and singularity measures.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
+import itertools
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import Any, Literal
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -28,10 +32,13 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from fingerplan.model.thesis_finger import thesis_finger_ik
 
-__all__ = ["Branch", "Finger", "Hand", "IKResult", "load_thesis_hand", "thesis_hand_urdf"]
+__all__ = ["Finger", "Hand", "IKResult", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
 
-Branch = Literal["down", "up"]
+#: A hand-specific first guess for the inverse kinematics: ``(finger, target) -> q_finger``, or None
+#: when the hand knows the target is out of the finger's reach.
+IKSeed = Callable[["Finger", FloatArray], "FloatArray | None"]
 
 THESIS_TIP_FRAMES = ("f1_tip", "f2_tip", "f3_tip", "f4_tip")
 # Quadrant signs (sign x, sign y) owned by fingers 1..4 of the thesis hand.
@@ -50,7 +57,7 @@ class Finger:
     Attributes:
         index: 1-based finger number.
         tip_frame: Name of the fingertip frame.
-        joint_names: The three joint names, base to tip.
+        joint_names: The joint names, base to tip (three or more).
         q_indices: Positions of these joints in the hand's configuration vector.
         lower: Lower joint limits [rad].
         upper: Upper joint limits [rad].
@@ -60,12 +67,17 @@ class Finger:
 
     index: int
     tip_frame: str
-    joint_names: tuple[str, str, str]
-    q_indices: tuple[int, int, int]
+    joint_names: tuple[str, ...]
+    q_indices: tuple[int, ...]
     lower: FloatArray
     upper: FloatArray
     base: pin.SE3
     quadrant: tuple[int, int] | None
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints of the finger."""
+        return len(self.q_indices)
 
 
 @dataclass(frozen=True)
@@ -86,41 +98,54 @@ class IKResult:
 
 
 class Hand:
-    """A hand of three-joint fingers on a fixed palm, modelled by Pinocchio.
+    """A hand of serial fingers (three or more revolute joints each) on a fixed palm, modelled by Pinocchio.
 
     Args:
-        urdf: The URDF text (not a path).
+        urdf: The URDF: its text, or the path of a ``.urdf`` file.
         tip_frames: Names of the fingertip frames, one per finger, in finger order.
-        quadrants: Optional palm quadrant signs per finger.
+        quadrants: Optional palm quadrant signs per finger (the thesis hand's rule).
         singular_threshold: Smallest singular value below which a Jacobian counts as
             singular.
+        package_dirs: Folders that ``package://`` mesh paths are resolved in (default:
+            the URDF file's folder and its parents).
+        ik_seed: A hand-specific first guess for the inverse kinematics (e.g. a closed
+            form); the numerical solver refines it and falls back to its own seeds.
 
     Raises:
-        ModelError: the URDF cannot be parsed, lacks a fingertip frame, or a finger is
-            not a chain of exactly three revolute joints of its own.
+        ModelError: the URDF cannot be read or parsed, lacks a fingertip frame, or a
+            finger is not a chain of three or more revolute joints of its own.
     """
 
     def __init__(
         self,
-        urdf: str,
+        urdf: str | os.PathLike[str],
         tip_frames: Sequence[str],
         quadrants: Sequence[tuple[int, int]] | None = None,
         singular_threshold: float = 1e-6,
+        package_dirs: Sequence[str | os.PathLike[str]] | None = None,
+        ik_seed: IKSeed | None = None,
     ) -> None:
-        if not isinstance(urdf, str) or "<robot" not in urdf:
-            raise ModelError("urdf must be the text of a URDF file with a <robot> element")
+        text, path = _urdf_text(urdf)
+        dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
+        if path is not None and package_dirs is None:
+            dirs = [str(parent) for parent in path.resolve().parents]
         try:
-            self.model = pin.buildModelFromXML(urdf)
+            self.model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"Pinocchio could not parse the URDF: {exc}") from exc
         try:
-            self.collision_model = pin.buildGeomFromUrdfString(self.model, urdf, pin.GeometryType.COLLISION)
-            self.visual_model = pin.buildGeomFromUrdfString(self.model, urdf, pin.GeometryType.VISUAL)
+            self.collision_model = pin.buildGeomFromUrdfString(self.model, text, pin.GeometryType.COLLISION, None, dirs)
+            self.visual_model = pin.buildGeomFromUrdfString(self.model, text, pin.GeometryType.VISUAL, None, dirs)
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}") from exc
-        self.urdf = urdf
+        self.urdf = text
+        self.urdf_path = path
+        self.package_dirs = tuple(dirs)
+        self.tip_frames = tuple(str(t) for t in tip_frames)
+        self.quadrants = None if quadrants is None else tuple(tuple(int(c) for c in qd) for qd in quadrants)
         self.data = self.model.createData()
         self.singular_threshold = singular_threshold
+        self._ik_seed = ik_seed
         if quadrants is not None and len(quadrants) != len(tip_frames):
             raise ModelError(f"{len(quadrants)} quadrants given for {len(tip_frames)} fingers")
         frames = [f.name for f in self.model.frames]
@@ -136,8 +161,8 @@ class Hand:
                 chain.append(jid)
                 jid = self.model.parents[jid]
             chain.reverse()
-            if len(chain) != 3:
-                raise ModelError(f"finger {k + 1} ({name!r}) has {len(chain)} joints, expected 3")
+            if len(chain) < 3:
+                raise ModelError(f"finger {k + 1} ({name!r}) has {len(chain)} joints, at least 3 needed")
             if used & set(chain):
                 raise ModelError(f"finger {k + 1} ({name!r}) shares joints with another finger")
             used |= set(chain)
@@ -160,6 +185,22 @@ class Hand:
             )
         self.fingers: tuple[Finger, ...] = tuple(fingers)
         self._tip_ids = [self.model.getFrameId(n) for n in tip_frames]
+        self._reach = [self._chain_length(f) for f in self.fingers]
+
+    @classmethod
+    def from_robot_wrapper(cls, robot: Any, tip_frames: Sequence[str], **options: Any) -> Hand:
+        """A hand from a ``pinocchio.RobotWrapper`` built from a URDF file (its path is reused)."""
+        path = getattr(robot, "urdf", None) or getattr(getattr(robot, "model", None), "urdf", None)
+        if not path:
+            raise ModelError("the RobotWrapper does not say which URDF file it was built from; pass the path")
+        return cls(path, tip_frames, **options)
+
+    def _chain_length(self, f: Finger) -> float:
+        """An upper bound [m] of finger ``f``'s reach from its first joint: the sum of its link lengths."""
+        ids = [self.model.getJointId(n) for n in f.joint_names]
+        tip = self.model.frames[self._tip_ids[f.index - 1]]
+        lengths = [float(np.linalg.norm(self.model.jointPlacements[j].translation)) for j in ids[1:]]
+        return float(sum(lengths) + np.linalg.norm(tip.placement.translation))
 
     def _placement_in_palm(self, joint_id: int) -> pin.SE3:
         """Placement of a joint frame in the palm frame at q = 0 (fixed joints included)."""
@@ -192,13 +233,14 @@ class Hand:
         return as_vector("q", q, self.nq)
 
     def finger_q(self, q: FloatArray, i: int) -> FloatArray:
-        """The three joint angles of finger ``i`` inside ``q``."""
+        """The joint angles of finger ``i`` inside ``q``."""
         return np.asarray(q)[list(self.finger(i).q_indices)].copy()
 
     def set_finger_q(self, q: FloatArray, i: int, qi: Any) -> FloatArray:
         """A copy of ``q`` with finger ``i``'s joints set to ``qi``."""
         out = self.check_q(q).copy()
-        out[list(self.finger(i).q_indices)] = as_vector("qi", qi, 3)
+        f = self.finger(i)
+        out[list(f.q_indices)] = as_vector("qi", qi, f.num_joints)
         return out
 
     def neutral(self) -> FloatArray:
@@ -224,7 +266,7 @@ class Hand:
         return self._tip_and_jacobian(self.check_q(q), i)[0]
 
     def fingertip_jacobian(self, q: Any, i: int) -> FloatArray:
-        """The 3x3 linear Jacobian of fingertip ``i`` w.r.t. its own joints (palm axes)."""
+        """The 3 x n linear Jacobian of fingertip ``i`` w.r.t. its own joints (palm axes)."""
         self.finger(i)
         return self._tip_and_jacobian(self.check_q(q), i)[1]
 
@@ -256,126 +298,70 @@ class Hand:
         return None
 
     # -- inverse kinematics ------------------------------------------------------------
-    def analytic_seed(self, i: int, target: Any, branch: Branch = "down") -> FloatArray | None:
-        r"""Closed-form IK of the thesis finger (None if the target is out of its reach).
+    def _seeds(self, f: Finger, target: FloatArray) -> list[FloatArray]:
+        """Starting points of the IK: the hand's own seed, the middle of the limits, then a 3^n grid.
 
-        In the finger's base frame the tip is :math:`(\rho \cos q_1, \rho \sin q_1, h)`
-        with :math:`\rho = \sin q_2 + \sin(q_2 - q_3)`, :math:`h = \cos q_2 + \cos(q_2 -
-        q_3)`: :math:`\cos q_3 = (\rho^2 + h^2 - 2)/2`, :math:`q_2 = \mathrm{atan2}(\rho,
-        h) + q_3/2`. ``branch="down"`` takes :math:`q_3 > 0` (middle joint below the line
-        from base to tip), ``"up"`` takes :math:`q_3 < 0`.
+        Empty when the target is beyond the finger's reach (the sum of its link lengths) or
+        the hand's own seed says it is out of reach.
         """
-        f = self.finger(i)
-        p = f.base.actInv(as_vector("target", target, 3))
-        rho, h = math.hypot(p[0], p[1]), p[2]
-        c3 = (rho * rho + h * h - 2.0) / 2.0
-        if not -1.0 <= c3 <= 1.0:
-            return None
-        q3 = math.acos(c3) * (1.0 if branch == "down" else -1.0)
-        # Two yaw representations, (q1, rho) and (q1 + pi, -rho), each angle up to 2 pi:
-        # take one within the limits.
-        two_pi = 2.0 * math.pi
-        candidates = [
-            np.array(
-                [math.atan2(s * p[1], s * p[0]) + two_pi * k1, math.atan2(s * rho, h) + q3 / 2.0 + two_pi * k2, q3]
-            )
-            for s in (1.0, -1.0)
-            for k1 in (0, -1, 1)
-            for k2 in (0, -1, 1)
-        ]
-        for cand in candidates:
-            if np.all(cand >= f.lower - 1e-12) and np.all(cand <= f.upper + 1e-12):
-                return cand
-        return candidates[0]
-
-    def analytic_ik_path(self, i: int, targets: Any, q_start: Any, branch: Branch = "down") -> FloatArray | None:
-        """Closed-form IK of the thesis finger along a sequence of targets, continuous from ``q_start``.
-
-        The formula of :meth:`analytic_seed`, vectorised over the targets; of the two yaw
-        representations the one nearest ``q_start`` is kept, and the angles are unwrapped
-        along the sequence. Returns None if a target is out of reach. The caller must
-        check the answer with the forward kinematics (the formula assumes the thesis
-        finger's geometry).
-        """
-        f = self.finger(i)
-        pts = np.asarray(targets, dtype=float)
-        rot, trans = f.base.rotation, f.base.translation
-        local = (pts - trans) @ rot  # base frame
-        rho = np.hypot(local[:, 0], local[:, 1])
-        h = local[:, 2]
-        c3 = (rho * rho + h * h - 2.0) / 2.0
-        if np.any(np.abs(c3) > 1.0):
-            return None
-        q3 = np.arccos(c3) * (1.0 if branch == "down" else -1.0)
-        ref = as_vector("q_start", q_start, 3)
-        best: tuple[float, FloatArray] = (np.inf, np.empty((0, 3)))
-        for s in (1.0, -1.0):
-            q = np.column_stack([np.arctan2(s * local[:, 1], s * local[:, 0]), np.arctan2(s * rho, h) + q3 / 2.0, q3])
-            for k in (0, 1):
-                shift = ref[k] - q[0, k]
-                q[:, k] += 2.0 * np.pi * np.round(shift / (2.0 * np.pi))
-                q[:, k] = np.unwrap(q[:, k])
-            gap = float(np.max(np.abs(q[0] - ref)))
-            if gap < best[0]:
-                best = (gap, q)
-        return best[1]
+        if float(np.linalg.norm(target - f.base.translation)) > self._reach[f.index - 1] + 1e-9:
+            return []
+        out = []
+        if self._ik_seed is not None:
+            seed = self._ik_seed(f, target)
+            if seed is None:
+                return []
+            out.append(np.asarray(seed, dtype=float))
+        lo, hi = f.lower, f.upper
+        mid = 0.5 * (lo + hi)
+        out.append(mid)
+        for signs in itertools.product((-1, 0, 1), repeat=f.num_joints):
+            if any(signs):
+                out.append(mid + 0.3 * np.array(signs) * (hi - lo))
+        return out
 
     def inverse_kinematics(
         self,
         i: int,
         target: Any,
         q_init: Any | None = None,
-        branch: Branch | None = "down",
         tol: float = 1e-13,
-        max_iter: int = 50,
+        max_iter: int = 60,
         check_limits: bool = True,
     ) -> IKResult:
-        """Joint angles that put fingertip ``i`` at ``target`` (palm frame).
+        r"""Joint angles that put fingertip ``i`` at ``target`` (palm frame).
 
-        Newton's method on Pinocchio's forward kinematics with the 3x3 Jacobian, started
-        from ``q_init`` (a warm start, three angles) or, without one, from the closed-form
-        solution of the thesis finger in the given ``branch`` (or the middle of the joint
-        limits when that does not apply).
+        Damped Newton on Pinocchio's forward kinematics, each iterate kept within the
+        joint limits: :math:`\Delta q = J^T (J J^T + \lambda^2 I)^{-1} r` (:math:`\lambda`
+        grows near singularities), plus, for a finger with more than three joints, a step
+        toward the middle of the limits in the Jacobian's null space. Started from
+        ``q_init`` (a warm start) or, without one, from the hand's own seed (the thesis
+        hand: its closed form), the middle of the limits and a grid around it, until one
+        converges.
 
         Raises:
-            UnreachableError: Newton does not reach the target (out of reach).
+            UnreachableError: no start converges (out of reach).
             SingularConfigurationError: the answer is at a singular configuration.
-            JointLimitError: with ``check_limits``, the answer is outside the limits.
+            JointLimitError: with ``check_limits``, the answer is outside the limits
+                (only possible from a ``q_init`` outside them).
         """
         f = self.finger(i)
         p_target = as_vector("target", target, 3)
-        if branch not in ("down", "up", None):
-            raise InvalidInputError(f"branch must be 'down', 'up' or None, got {branch!r}", branch)
-        if q_init is not None:
-            qi = as_vector("q_init", q_init, 3)
-        else:
-            seed = self.analytic_seed(i, p_target, branch or "down")
-            if seed is None:
-                reach = float(np.linalg.norm(f.base.actInv(p_target)))
-                raise UnreachableError(
-                    f"target at {reach:.4f} m from the base, beyond reach", i, p_target.tolist(), reach
-                )
-            qi = seed
-        q = self.neutral()
-        q[list(f.q_indices)] = qi
-        err = np.inf
-        it = 0
-        for it in range(max_iter + 1):
-            p, jac = self._tip_and_jacobian(q, i)
-            r = p_target - p
-            err = float(np.linalg.norm(r))
-            if err <= tol:
+        starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else self._seeds(f, p_target)
+        best: tuple[float, FloatArray, int] = (np.inf, 0.5 * (f.lower + f.upper), 0)
+        for start in starts:
+            qf, err, it = self._newton(f, p_target, start, tol, max_iter, clip=q_init is None)
+            if err < best[0]:
+                best = (err, qf, it)
+            if err <= max(tol, 1e-10):
                 break
-            if it == max_iter:
-                break
-            dq, *_ = np.linalg.lstsq(jac, r, rcond=None)
-            step = float(np.linalg.norm(dq))
-            if step > 0.5:
-                dq *= 0.5 / step
-            q[list(f.q_indices)] += dq
+        err, qf, it = best
         if err > max(tol, 1e-10):
-            raise UnreachableError("inverse kinematics did not converge", i, p_target.tolist(), err)
-        qf = q[list(f.q_indices)].copy()
+            reach = float(np.linalg.norm(f.base.actInv(p_target)))
+            raise UnreachableError(
+                f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, p_target.tolist(), err
+            )
+        q = self.set_finger_q(self.neutral(), i, qf)
         smin = float(np.linalg.svd(self._tip_and_jacobian(q, i)[1], compute_uv=False)[-1])
         if smin < self.singular_threshold:
             raise SingularConfigurationError(i, qf.tolist(), smin, self.singular_threshold)
@@ -383,7 +369,65 @@ class Hand:
             self.check_limits(q, i)
         return IKResult(qf, err, it, smin)
 
+    def _newton(
+        self, f: Finger, target: FloatArray, start: FloatArray, tol: float, max_iter: int, clip: bool
+    ) -> tuple[FloatArray, float, int]:
+        """Damped Newton from ``start``; returns the finger's joints, the residual and the iterations."""
+        q = self.neutral()
+        cols = list(f.q_indices)
+        q[cols] = np.clip(start, f.lower, f.upper) if clip else start
+        mid = 0.5 * (f.lower + f.upper)
+        err, it = np.inf, 0
+        for it in range(max_iter + 1):
+            p, jac = self._tip_and_jacobian(q, f.index)
+            r = target - p
+            err = float(np.linalg.norm(r))
+            if err <= tol or it == max_iter:
+                break
+            sigma = np.linalg.svd(jac, compute_uv=False)
+            lam2 = max(0.0, (1e-3) ** 2 - sigma[-1] ** 2)
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(3), r)
+            if f.num_joints > 3:
+                pinv = np.linalg.pinv(jac)
+                dq += (np.eye(f.num_joints) - pinv @ jac) @ (0.5 * (mid - q[cols]))
+            step = float(np.linalg.norm(dq))
+            if step > 0.5:
+                dq *= 0.5 / step
+            q[cols] += dq
+            if clip:
+                q[cols] = np.clip(q[cols], f.lower, f.upper)
+        return q[cols].copy(), err, it
+
+
+def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
+    """The URDF's text and, if it was given as a path, the path."""
+    if isinstance(urdf, str) and "<robot" in urdf:
+        return urdf, None
+    if not isinstance(urdf, (str, os.PathLike)):
+        raise ModelError(f"urdf must be the text of a URDF file or its path, got {type(urdf).__name__}")
+    path = Path(urdf)
+    if not path.is_file():
+        raise ModelError(
+            f"urdf must be the text of a URDF file (with a <robot> element) or its path; {str(urdf)[:80]!r} is neither"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"cannot read the URDF file {str(path)!r}: {exc}") from exc
+    if "<robot" not in text:
+        raise ModelError(f"{str(path)!r} is not a URDF file (no <robot> element)")
+    return text, path
+
+
+def _thesis_seed(f: Finger, target: FloatArray) -> FloatArray | None:
+    """The thesis finger's closed form (elbow down) as the IK's first guess."""
+    return thesis_finger_ik(f.base, target, f.lower, f.upper, "down")
+
 
 def load_thesis_hand(singular_threshold: float = 1e-6) -> Hand:
-    """The thesis' four-finger hand from the shipped URDF (elbow-down joint limits)."""
-    return Hand(thesis_hand_urdf(), THESIS_TIP_FRAMES, THESIS_QUADRANTS, singular_threshold)
+    """The thesis' four-finger hand from the shipped URDF (elbow-down joint limits).
+
+    Its inverse kinematics starts from the thesis finger's closed form
+    (:mod:`fingerplan.model.thesis_finger`).
+    """
+    return Hand(thesis_hand_urdf(), THESIS_TIP_FRAMES, THESIS_QUADRANTS, singular_threshold, ik_seed=_thesis_seed)
