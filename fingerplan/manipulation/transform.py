@@ -8,14 +8,14 @@ Pinocchio's forward kinematics toward its fingertip target:
 * the first step is (4.21)'s rate formula, :math:`\Delta q_i = J_i^{-1} \Delta p_i`, with
   the previous sample's position error added (closed-loop correction), so that the joints
   never drift;
-* for a finger with more than three joints the step is the small QP (osqp)
-  :math:`\min \tfrac12 \|q + \Delta q - \bar q\|^2_W + \tfrac{\epsilon}2 \|\Delta q\|^2`
-  subject to :math:`J \Delta q = r`, the joint limits as bounds and
-  :math:`|\Delta q| \le` ``max_joint_step``: the spare motion keeps the joints near the
-  middle of their limits :math:`\bar q` (joint centring) instead of walking into a limit;
+* for a finger with more than three joints the step is a small QP (osqp): the least joint
+  motion with a gentle pull toward the middle of the limits (joint centring), subject to
+  :math:`J \Delta q = r`, the joint limits as bounds and at most ``max_joint_step`` from
+  the previous sample: the spare motion is spent away from the limits, not walking into one;
 * near a singularity (smallest singular value below ``singular_threshold``) the step is
   damped least squares;
-* further steps refine the position until the fingertip is within ``tol`` of its target.
+* further steps (minimum-norm Newton, tiny) refine the position until the fingertip is
+  within ``tol`` of its target.
 
 A target that cannot be reached, a singular finger, a joint beyond its limits or a jump of
 more than ``max_joint_step`` between samples stops the transform with a named error
@@ -63,16 +63,22 @@ class JointTrajectory:
 
 
 class _RedundantStep:
-    """The joint-centring QP of one finger with more than three joints (set up once, updated per step)."""
+    r"""The step QP of one finger with more than three joints (set up once, updated per step).
 
-    def __init__(self, f: Finger, weight: float = 1e-3, regularisation: float = 1e-9) -> None:
+    :math:`\min \tfrac12 \Delta q^T (W_c + I) \Delta q + (W_c (q - \bar q))^T \Delta q`
+    subject to :math:`J \Delta q = r` and the bounds: the least joint motion, with a gentle
+    pull toward the middle of the limits :math:`\bar q` (:math:`W_c` = ``weight`` over each
+    joint's range squared).
+    """
+
+    def __init__(self, f: Finger, weight: float = 1e-2) -> None:
         n = f.num_joints
         self.n = n
         self.mid = 0.5 * (f.lower + f.upper)
         self.lower, self.upper = f.lower, f.upper
         span = np.maximum(f.upper - f.lower, 1e-6)
         self.w = weight / span**2
-        P = sparse.diags(self.w + regularisation, format="csc")
+        P = sparse.diags(self.w + 1.0, format="csc")
         A = sparse.csc_matrix(np.vstack([np.ones((3, n)), np.eye(n)]))
         self.prob = osqp.OSQP()
         self.prob.setup(
@@ -88,11 +94,13 @@ class _RedundantStep:
             max_iter=20000,
         )
 
-    def __call__(self, q: FloatArray, jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray | None:
-        """The step, or None if no step within the limits reaches the target."""
+    def __call__(
+        self, q: FloatArray, jac: FloatArray, r: FloatArray, lower: FloatArray, upper: FloatArray
+    ) -> FloatArray | None:
+        """The step that reaches ``q + dq`` within ``[lower, upper]``, or None if none exists."""
         values = np.column_stack([jac.T, np.ones(self.n)]).ravel()  # per column: J's 3 rows, then the bound's 1
-        lo = np.concatenate([r, np.maximum(self.lower - q, -max_step)])
-        hi = np.concatenate([r, np.minimum(self.upper - q, max_step)])
+        lo = np.concatenate([r, lower - q])
+        hi = np.concatenate([r, upper - q])
         if np.any(lo[3:] > hi[3:]):
             return None
         self.prob.update(q=self.w * (q - self.mid), l=lo, u=hi, Ax=values)
@@ -135,6 +143,9 @@ def joint_trajectory(
     model, data = hand.model, hand.data
     fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
     for n in range(len(traj)):
+        # Every joint stays within max_joint_step of its previous sample (and within its limits).
+        lower = np.maximum(hand.model.lowerPositionLimit, q - max_joint_step)
+        upper = np.minimum(hand.model.upperPositionLimit, q + max_joint_step)
         for it in range(max_iter + 1):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
@@ -147,7 +158,8 @@ def joint_trajectory(
                     continue
                 cols = list(f.q_indices)
                 jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
-                step = _step(f, jac, r, q[cols], steps.get(f.index), singular_threshold, max_joint_step)
+                qp = steps.get(f.index) if it == 0 else None  # the QP plans the step, Newton refines it
+                step = _step(f, jac, r, q[cols], qp, singular_threshold, lower[cols], upper[cols])
                 if step is None:
                     reason = "no joint step within the limits reaches the fingertip target"
                     raise TransformError(f.index, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
@@ -178,11 +190,12 @@ def _step(
     q: FloatArray,
     redundant: _RedundantStep | None,
     singular_threshold: float,
-    max_step: float,
+    lower: FloatArray,
+    upper: FloatArray,
 ) -> FloatArray | None:
     """One Newton step of finger ``f`` toward its target (``r`` the position error)."""
-    if redundant is not None and float(np.linalg.norm(r)) > 1e-9:
-        return redundant(q, jac, r, max_step)
+    if redundant is not None:
+        return redundant(q, jac, r, lower, upper)
     sigma = np.linalg.svd(jac, compute_uv=False)[-1]
     if f.num_joints == 3 and sigma >= singular_threshold:
         return np.linalg.solve(jac, r)

@@ -326,7 +326,7 @@ class Hand:
         target: Any,
         q_init: Any | None = None,
         tol: float = 1e-13,
-        max_iter: int = 60,
+        max_iter: int = 200,
         check_limits: bool = True,
     ) -> IKResult:
         r"""Joint angles that put fingertip ``i`` at ``target`` (palm frame).
@@ -372,30 +372,61 @@ class Hand:
     def _newton(
         self, f: Finger, target: FloatArray, start: FloatArray, tol: float, max_iter: int, clip: bool
     ) -> tuple[FloatArray, float, int]:
-        """Damped Newton from ``start``; returns the finger's joints, the residual and the iterations."""
+        """Damped Newton from ``start``; returns the finger's joints, the residual and the iterations.
+
+        With ``clip`` (a cold start) each step is a bounded least-squares step: a joint that
+        the step would take past a limit is held there and the others move instead (an
+        active set); a finger with spare joints also moves, in the Jacobian's null space,
+        toward the middle of its limits (each joint weighed by its range) until that motion
+        settles. A warm start (``clip`` False) takes plain damped Newton steps.
+        """
         q = self.neutral()
         cols = list(f.q_indices)
         q[cols] = np.clip(start, f.lower, f.upper) if clip else start
         mid = 0.5 * (f.lower + f.upper)
+        span2 = np.maximum(f.upper - f.lower, 1e-6) ** 2
+        centring = float(np.mean(span2)) / span2
+        centre = clip and f.num_joints > 3
+        settled = not centre
         err, it = np.inf, 0
+        reached: tuple[FloatArray, float, int] | None = None  # the last iterate on the target
         for it in range(max_iter + 1):
             p, jac = self._tip_and_jacobian(q, f.index)
             r = target - p
             err = float(np.linalg.norm(r))
-            if err <= tol or it == max_iter:
+            if err <= tol:
+                reached = (q[cols].copy(), err, it)
+            if (err <= tol and settled) or it == max_iter:
                 break
-            sigma = np.linalg.svd(jac, compute_uv=False)
-            lam2 = max(0.0, (1e-3) ** 2 - sigma[-1] ** 2)
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(3), r)
-            if f.num_joints > 3:
-                pinv = np.linalg.pinv(jac)
-                dq += (np.eye(f.num_joints) - pinv @ jac) @ (0.5 * (mid - q[cols]))
+            qf = q[cols]
+            free = np.ones(f.num_joints, dtype=bool)
+            for _ in range(f.num_joints):
+                jf = jac[:, free]
+                sigma = np.linalg.svd(jf, compute_uv=False)
+                lam2 = max(0.0, (1e-3) ** 2 - sigma[-1] ** 2) if sigma.size == 3 else (1e-3) ** 2
+                dq = np.zeros(f.num_joints)
+                dq[free] = jf.T @ np.linalg.solve(jf @ jf.T + lam2 * np.eye(3), r)
+                if centre and free.sum() > 3 and err <= 1e-8:
+                    # Converged: a small step toward the middle of the limits in the null
+                    # space (at most 0.05 rad); the next steps correct its second-order error.
+                    spare = (np.eye(int(free.sum())) - np.linalg.pinv(jf) @ jf) @ (0.5 * (centring * (mid - qf))[free])
+                    size = float(np.linalg.norm(spare))
+                    if size > 0.05:
+                        spare *= 0.05 / size
+                    dq[free] += spare
+                    settled = size < 1e-10
+                if not clip:
+                    break
+                out = free & ((qf + dq < f.lower - 1e-12) | (qf + dq > f.upper + 1e-12))
+                if not out.any() or free.sum() - out.sum() < 3:
+                    break
+                free &= ~out
             step = float(np.linalg.norm(dq))
             if step > 0.5:
                 dq *= 0.5 / step
-            q[cols] += dq
-            if clip:
-                q[cols] = np.clip(q[cols], f.lower, f.upper)
+            q[cols] = np.clip(qf + dq, f.lower, f.upper) if clip else qf + dq
+        if err > tol and reached is not None:
+            return reached
         return q[cols].copy(), err, it
 
 
