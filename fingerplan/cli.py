@@ -33,7 +33,7 @@ from typing import Any
 from tqdm import tqdm
 
 from fingerplan.demo import plan_summary, run_demo
-from fingerplan.errors import FingerplanError, InvalidInputError, PlanningError
+from fingerplan.errors import FingerplanError, InvalidInputError, PlanFileError, PlanningError
 from fingerplan.manipulation.export import export_plan, load_plan
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
@@ -178,7 +178,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def _cmd_verify(args: argparse.Namespace) -> int:
 
-    rep = verify(load_plan(args.plan), ManipulationSetup())
+    loaded = load_plan(args.plan)
+    try:
+        setup = loaded.setup()
+    except PlanFileError as exc:
+        print(f"verdict                  FAIL: {exc}")
+        return EXIT_FAILED
+    rep = verify(loaded, setup)
     if args.json:
         d = dataclasses.asdict(rep)
         d.pop("series", None)

@@ -23,6 +23,7 @@ __all__ = [
     "NonFiniteError",
     "NotControllableError",
     "PathError",
+    "PlanFileError",
     "PlanningError",
     "RankDeficientError",
     "ShapeError",
@@ -287,4 +288,21 @@ class PathError(InvalidInputError):
         super().__init__(f"finger {finger}'s path in subsegment {subsegment}: {reason}", reason)
         self.finger = finger
         self.subsegment = subsegment
+        self.reason = reason
+
+
+class PlanFileError(InvalidInputError):
+    """A plan file that fingerplan cannot trust.
+
+    An unknown format or version, or a stored hand whose URDF does not match its hash (the
+    file was changed after export).
+
+    Attributes:
+        path: The file.
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        super().__init__(f"{path!r}: {reason}", path)
+        self.path = path
         self.reason = reason

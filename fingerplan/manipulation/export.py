@@ -1,8 +1,13 @@
 """Export a manipulation plan to JSON, NPZ or CSV (atomically: all or nothing).
 
-* JSON: the task, settings, phases, verifier report and every sample (times, joint
-  angles, object pose, fingertips in the palm frame, stratum labels).
-* NPZ: the same samples as arrays (for numpy users).
+* JSON: the format and its version, the set-up the plan was made for (the hand's URDF
+  text with its SHA-256, tip frames and quadrants; the object's kind and parameters; the
+  contact tolerance), the task, settings, phases, verifier report and every sample
+  (times, joint angles, object pose, fingertips in the palm frame, stratum labels).
+  :func:`load_plan` refuses another format or version and rebuilds the set-up from the
+  file (:meth:`LoadedPlan.setup`), checking the URDF against its hash.
+* NPZ: the same samples as arrays (for numpy users), with the format, version and set-up
+  as a JSON string in ``meta``.
 * CSV: one row per sample: time, stratum, phase, subsegment, object position and
   quaternion ``(x, y, z, w)``, the joint angles in the hand's order.
 """
@@ -21,12 +26,16 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._io import atomic_write
-from fingerplan.errors import InvalidInputError
+from fingerplan.errors import InvalidInputError, ModelError, PlanFileError
 from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
 from fingerplan.manipulation.transform import JointTrajectory
 
-__all__ = ["LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
+
+#: What a plan file says it is, and the version of its layout.
+FORMAT, FORMAT_VERSION = "fingerplan-plan", 1
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,7 @@ class LoadedPlan:
         joints: The joint trajectory.
         goal_rotation: The task's goal orientation.
         goal_position: The task's goal position [m].
+        path: The file it was read from.
     """
 
     data: dict[str, Any]
@@ -46,6 +56,19 @@ class LoadedPlan:
     joints: JointTrajectory
     goal_rotation: np.ndarray
     goal_position: np.ndarray
+    path: str = ""
+
+    def setup(self) -> ManipulationSetup:
+        """The hand and object the plan was made for, rebuilt from the file.
+
+        Raises:
+            PlanFileError: the stored hand's URDF does not match its hash, or the set-up
+                cannot be rebuilt from the file (an object made by code alone).
+        """
+        try:
+            return ManipulationSetup.from_spec(self.data.get("setup"))
+        except (ModelError, InvalidInputError) as exc:
+            raise PlanFileError(self.path, str(exc)) from exc
 
 
 def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
@@ -59,6 +82,13 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InvalidInputError(f"cannot read a plan from {str(path)!r}: {exc}", str(path)) from exc
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        got = data.get("format") if isinstance(data, dict) else type(data).__name__
+        raise PlanFileError(str(path), f"not a fingerplan plan file (format {got!r}, expected {FORMAT!r})")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise PlanFileError(
+            str(path), f"format version {data.get('format_version')!r}; this fingerplan reads version {FORMAT_VERSION}"
+        )
     try:
         smp = data["samples"]
         t = np.asarray(smp["t"], dtype=float)
@@ -91,7 +121,7 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
     rot = np.array([pin.Quaternion(np.asarray(c)).normalized().matrix() for c in quat])
     bottom = max(labels, key=len) if labels else ""
     traj = FittedTrajectory(t, rot, pos, np.zeros((n, 0, 3)), labels, phase, phases, bottom)
-    return LoadedPlan(data, traj, JointTrajectory(t, q, 0.0, 0.0, 0.0), goal_r, goal_p)
+    return LoadedPlan(data, traj, JointTrajectory(t, q, 0.0, 0.0, 0.0), goal_r, goal_p, str(path))
 
 
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
@@ -105,6 +135,9 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     rep.pop("series", None)  # per-sample measurements: 'fingerplan verify' recomputes them
     rep["failures"] = list(rep["failures"])
     return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "setup": plan.setup_spec,
         "planner": plan.planner,
         "task": plan.task.to_dict(),
         "settings": plan.settings.to_dict(),
@@ -143,6 +176,7 @@ def _write_npz(plan: ManipulationPlan, tmp: str) -> None:
             fingertips_palm=traj.tips_palm(),
             stratum=np.array(traj.label),
             phase=traj.phase,
+            meta=np.array(json.dumps({"format": FORMAT, "format_version": FORMAT_VERSION, "setup": plan.setup_spec})),
         )
 
 

@@ -182,6 +182,7 @@ def finish(
         subsegments,
         surf,
         tuple(f.joint_names for f in setup.hand.fingers),
+        setup.spec(),
         dict(extra or {}),
         {"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2},
     )

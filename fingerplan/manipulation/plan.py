@@ -32,6 +32,9 @@ class ManipulationPlan:
         subsegments: Number of subsegments.
         surface: The object's surface (for fitted coordinates of the samples).
         joint_names: Joint names per finger, in the order of the configuration vector.
+        setup_spec: The hand and object the plan was made for, as plain data
+            (:meth:`~fingerplan.manipulation.setup.ManipulationSetup.spec`): exports carry
+            it, so that a plan file is verified against its own hand and object.
         extra: Planner-specific facts (e.g. the chosen strata orders and their costs).
         timing: Seconds spent sampling, transforming and verifying (not exported: a plan
             file depends on its input alone).
@@ -46,6 +49,7 @@ class ManipulationPlan:
     subsegments: int
     surface: Surface
     joint_names: tuple[tuple[str, ...], ...] = ()
+    setup_spec: dict[str, Any] = field(default_factory=dict, repr=False)
     extra: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict, compare=False)
 

@@ -10,12 +10,13 @@ object at a configuration (:meth:`ManipulationSetup.link_clearance`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
 from fingerplan.core.strata import StratifiedSystem
-from fingerplan.errors import GraspUnreachableError
+from fingerplan.errors import GraspUnreachableError, InvalidInputError
 from fingerplan.manipulation.fitted import fitted_system
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.model.contacts import ContactModel, GraspedObject
@@ -39,6 +40,27 @@ class ManipulationSetup:
         self.obj = obj if obj is not None else GraspedObject(egg())
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
+
+    def spec(self) -> dict[str, Any]:
+        """Plain data that rebuilds this set-up (:meth:`from_spec`): hand, object, contact tolerance."""
+        return {"hand": self.hand.spec(), "object": self.obj.spec(), "contact_tolerance": self.model.contact_tolerance}
+
+    @classmethod
+    def from_spec(cls, spec: Any) -> ManipulationSetup:
+        """The set-up that :meth:`spec` described.
+
+        Raises:
+            ModelError: the hand's URDF does not match its hash, or the spec is not a hand's.
+            InvalidInputError: the spec is malformed, or its object cannot be rebuilt (an
+                object made by code alone: pass the set-up yourself).
+        """
+        if not isinstance(spec, dict) or "hand" not in spec:
+            raise InvalidInputError(f"not a set-up spec: {str(spec)[:200]!r}", spec)
+        if spec.get("object") is None:
+            raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
+        return cls(
+            Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"]), float(spec["contact_tolerance"])
+        )
 
     @property
     def finger_indices(self) -> tuple[int, ...]:

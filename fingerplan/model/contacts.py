@@ -25,7 +25,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
-from fingerplan.model.surfaces import Surface
+from fingerplan.model.surfaces import Surface, surface_from_spec
 
 __all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_fingers", "stratum_name"]
 
@@ -80,6 +80,7 @@ class GraspedObject:
 
     def __init__(self, surface: Surface, n_u: int = 48, n_v: int = 96) -> None:
         self.surface = surface
+        self.resolution = (int(n_u), int(n_v))
         self.tessellation = surface.tessellate(n_u, n_v)
         verts = coal.StdVec_Vec3s()
         verts.extend([np.asarray(v, dtype=float) for v in self.tessellation.vertices])
@@ -90,6 +91,25 @@ class GraspedObject:
         self._request = coal.DistanceRequest()
         self._request.epa_max_iterations = 1000
         self._result = coal.DistanceResult()
+
+    def spec(self) -> dict[str, Any] | None:
+        """Plain data that rebuilds this object (:meth:`from_spec`), or None if its surface has none."""
+        surface = getattr(self.surface, "spec", None)
+        if surface is None:
+            return None
+        return {"surface": surface, "tessellation": list(self.resolution)}
+
+    @classmethod
+    def from_spec(cls, spec: Any) -> GraspedObject:
+        """The object that :meth:`spec` described.
+
+        Raises:
+            InvalidInputError: the spec is not an object's.
+        """
+        if not isinstance(spec, dict) or "surface" not in spec:
+            raise InvalidInputError(f"not an object spec: {spec!r}", spec)
+        n_u, n_v = spec.get("tessellation", (48, 96))
+        return cls(surface_from_spec(spec["surface"]), int(n_u), int(n_v))
 
     @property
     def mesh_inset(self) -> float:

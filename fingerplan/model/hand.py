@@ -13,6 +13,7 @@ middle of their limits), and joint-limit and singularity measures.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 from collections.abc import Callable, Sequence
@@ -186,6 +187,44 @@ class Hand:
         self.fingers: tuple[Finger, ...] = tuple(fingers)
         self._tip_ids = [self.model.getFrameId(n) for n in tip_frames]
         self._reach = [self._chain_length(f) for f in self.fingers]
+
+    @property
+    def urdf_sha256(self) -> str:
+        """SHA-256 of the URDF text (what a plan file checks its stored hand against)."""
+        return hashlib.sha256(self.urdf.encode("utf-8")).hexdigest()
+
+    def spec(self) -> dict[str, Any]:
+        """Plain data that rebuilds this hand (:meth:`from_spec`): the URDF text and its hash, tips, quadrants."""
+        return {
+            "urdf": self.urdf,
+            "urdf_sha256": self.urdf_sha256,
+            "urdf_path": None if self.urdf_path is None else str(self.urdf_path),
+            "package_dirs": list(self.package_dirs),
+            "tip_frames": list(self.tip_frames),
+            "quadrants": None if self.quadrants is None else [list(q) for q in self.quadrants],
+            "singular_threshold": self.singular_threshold,
+        }
+
+    @classmethod
+    def from_spec(cls, spec: Any) -> Hand:
+        """The hand that :meth:`spec` described (the thesis hand gets its closed-form IK seed back).
+
+        Raises:
+            ModelError: the spec is not a hand's, or the URDF text does not match its hash.
+        """
+        try:
+            text, digest, tips = spec["urdf"], spec["urdf_sha256"], spec["tip_frames"]
+        except (KeyError, TypeError) as exc:
+            raise ModelError(f"not a hand spec (needs urdf, urdf_sha256, tip_frames): {exc!r}") from exc
+        if not isinstance(text, str) or hashlib.sha256(text.encode("utf-8")).hexdigest() != digest:
+            raise ModelError("the stored hand's URDF does not match its SHA-256: the hand was changed after export")
+        quadrants = spec.get("quadrants")
+        options: dict[str, Any] = {"singular_threshold": float(spec.get("singular_threshold", 1e-6))}
+        if spec.get("package_dirs"):
+            options["package_dirs"] = list(spec["package_dirs"])
+        if text == thesis_hand_urdf() and list(tips) == list(THESIS_TIP_FRAMES):
+            options["ik_seed"] = _thesis_seed
+        return cls(text, list(tips), None if quadrants is None else [tuple(q) for q in quadrants], **options)
 
     @classmethod
     def from_robot_wrapper(cls, robot: Any, tip_frames: Sequence[str], **options: Any) -> Hand:

@@ -23,9 +23,9 @@ import numpy as np
 import sympy as sp
 
 from fingerplan._validation import FloatArray, as_finite, as_positive, as_positive_int, as_vector
-from fingerplan.errors import ConvergenceError, DomainError
+from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError
 
-__all__ = ["ParametricSurface", "Surface", "Tessellation", "egg", "ellipsoid", "sphere"]
+__all__ = ["ParametricSurface", "Surface", "Tessellation", "egg", "ellipsoid", "sphere", "surface_from_spec"]
 
 HALF_PI = 0.5 * np.pi
 
@@ -103,6 +103,8 @@ class ParametricSurface:
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
         pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
             are refused: the chart degenerates at the poles.
+        spec: Plain data that rebuilds the surface (:func:`surface_from_spec`), e.g.
+            ``{"kind": "sphere", "radius": 0.5}``; None for a surface only code can make.
     """
 
     def __init__(
@@ -113,12 +115,14 @@ class ParametricSurface:
         v: sp.Symbol,
         seed: Callable[[FloatArray], tuple[float, float]],
         pole_margin: float = 1e-3,
+        spec: dict[str, Any] | None = None,
     ) -> None:
         self.name = name
         self._c = sp.Matrix(components)
         self._u, self._v = u, v
         self._seed = seed
         self.pole_margin = as_positive("pole_margin", pole_margin)
+        self.spec = dict(spec) if spec is not None else None
 
     @cached_property
     def _funcs(self) -> Callable[[float, float], Any]:
@@ -298,6 +302,7 @@ def egg() -> ParametricSurface:
         u,
         v,
         _latlong_seed(1.0, 1.0, 1.5),
+        spec={"kind": "egg"},
     )
 
 
@@ -311,6 +316,7 @@ def sphere(radius: float = 1.0) -> ParametricSurface:
         u,
         v,
         _latlong_seed(r, r, r),
+        spec={"kind": "sphere", "radius": r},
     )
 
 
@@ -324,4 +330,21 @@ def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3) -> ParametricSurfa
         u,
         v,
         _latlong_seed(aa, bb, cc),
+        spec={"kind": "ellipsoid", "a": aa, "b": bb, "c": cc},
     )
+
+
+def surface_from_spec(spec: Any) -> ParametricSurface:
+    """The surface that ``spec`` (a surface's :attr:`ParametricSurface.spec`) describes.
+
+    Raises:
+        InvalidInputError: not a known kind, or its parameters are wrong (the kinds are listed).
+    """
+    kinds = {"egg": egg, "sphere": sphere, "ellipsoid": ellipsoid}
+    if not isinstance(spec, dict) or spec.get("kind") not in kinds:
+        raise InvalidInputError(f"unknown object surface {spec!r}; kinds are {sorted(kinds)}", spec)
+    params = {k: v for k, v in spec.items() if k != "kind"}
+    try:
+        return kinds[spec["kind"]](**params)
+    except TypeError as exc:
+        raise InvalidInputError(f"bad parameters for a {spec['kind']} surface: {params!r} ({exc})", spec) from exc
