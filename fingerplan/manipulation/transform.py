@@ -138,95 +138,104 @@ def joint_trajectory(
     max_joint_step = as_positive("max_joint_step", max_joint_step)
     targets = traj.tips_palm()
     q = hand.check_q(q0).copy()
-    out = np.empty((len(traj), hand.nq))
-    steps = {f.index: _RedundantStep(f) for f in hand.fingers if f.num_joints > 3}
-    model, data = hand.model, hand.data
-    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
-    for n in range(len(traj)):
+    fingers = hand.fingers
+    cols = [list(f.q_indices) for f in fingers]
+    square = [k for k, f in enumerate(fingers) if f.num_joints == 3]
+    square_cols = [c for k in square for c in cols[k]]
+    qps = {k: _RedundantStep(f) for k, f in enumerate(fingers) if f.num_joints > 3}
+    kinematics = _Kinematics(hand)
+    n_samples = len(traj)
+    out = np.empty((n_samples, hand.nq))
+    jac_out = [np.empty((n_samples, 3, f.num_joints)) for f in fingers]
+    tips, jacs = kinematics(q)
+    for n in range(n_samples):
         # Every joint stays within max_joint_step of its previous sample (and within its limits).
         lower = np.maximum(hand.model.lowerPositionLimit, q - max_joint_step)
         upper = np.minimum(hand.model.upperPositionLimit, q + max_joint_step)
         for it in range(max_iter + 1):
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            worst = 0.0
-            for f, fid in zip(hand.fingers, fids):
-                r = targets[n, f.index - 1] - data.oMf[fid].translation
-                err = float(np.linalg.norm(r))
-                worst = max(worst, err)
-                if err <= tol or it == max_iter:
-                    continue
-                cols = list(f.q_indices)
-                jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
-                qp = steps.get(f.index) if it == 0 else None  # the QP plans the step, Newton refines it
-                step = _step(f, jac, r, q[cols], qp, singular_threshold, lower[cols], upper[cols])
+            # The first step uses the previous sample's FK and Jacobians: (4.21) with the
+            # position error fed back; the next ones are Newton's refinement.
+            r = targets[n] - tips
+            err = np.linalg.norm(r, axis=1)
+            if float(err.max()) <= tol:
+                break
+            if it == max_iter:
+                k = int(np.argmax(err))
+                reason = f"the fingertip target is out of reach (off by {err[k]:.2e} m after {max_iter} Newton steps)"
+                raise TransformError(k + 1, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
+            if square:
+                q[square_cols] += _square_steps(np.array([jacs[k] for k in square]), r[square], max_joint_step)
+            for k, qp in qps.items():
+                step = _step(jacs[k], r[k], q[cols[k]], qp if it == 0 else None, lower[cols[k]], upper[cols[k]])
                 if step is None:
                     reason = "no joint step within the limits reaches the fingertip target"
-                    raise TransformError(f.index, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
-                q[cols] += step
-            if worst <= tol:
-                break
-        else:
-            finger = _worst_finger(hand, q, targets[n])
-            reason = f"the fingertip target is out of reach (off by {worst:.2e} m after {max_iter} Newton steps)"
-            raise TransformError(finger, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
+                    raise TransformError(k + 1, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
+                q[cols[k]] += step
+            tips, jacs = kinematics(q)
         out[n] = q
-    tips, jac_all = _tips_and_jacobians(hand, out)
-    residual = np.linalg.norm(tips - targets, axis=2)
-    sigma = np.array([[np.linalg.svd(j, compute_uv=False)[-1] for j in row] for row in jac_all])  # (N, F)
+        for k in range(len(fingers)):
+            jac_out[k][n] = jacs[k]
+    residual = float(np.max(np.linalg.norm(kinematics.all_tips(out) - targets, axis=2)))
+    sigma = np.column_stack([np.linalg.svd(j, compute_uv=False)[:, -1] for j in jac_out])  # (N, F)
     lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
     bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
     bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
     for n in np.flatnonzero(bad)[:1]:
         _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
-    rate = _rate_error(traj, out, targets, jac_all, hand)
-    return JointTrajectory(traj.t.copy(), out, float(np.max(residual)), rate, float(np.min(sigma)))
+    rate = _rate_error(traj, out, targets, jac_out, hand)
+    return JointTrajectory(traj.t.copy(), out, residual, rate, float(np.min(sigma)))
+
+
+class _Kinematics:
+    """Pinocchio FK with every fingertip and its 3 x n Jacobian, in one pass."""
+
+    def __init__(self, hand: Hand) -> None:
+        self.model, self.data = hand.model, hand.model.createData()
+        self.fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
+        self.cols = [list(f.q_indices) for f in hand.fingers]
+
+    def __call__(self, q: FloatArray) -> tuple[FloatArray, list[FloatArray]]:
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        tips = np.array([data.oMf[fid].translation for fid in self.fids])
+        frame = pin.LOCAL_WORLD_ALIGNED
+        jacs = [pin.getFrameJacobian(model, data, fid, frame)[:3, c] for fid, c in zip(self.fids, self.cols)]
+        return tips, jacs
+
+    def all_tips(self, q: FloatArray) -> FloatArray:
+        """Fingertips ``(N, F, 3)`` at every configuration (forward kinematics alone)."""
+        out = np.empty((q.shape[0], len(self.fids), 3))
+        for n, qn in enumerate(q):
+            pin.framesForwardKinematics(self.model, self.data, qn)
+            out[n] = [self.data.oMf[fid].translation for fid in self.fids]
+        return out
+
+
+def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray:
+    """Newton steps of every three-joint finger at once, ``(F, 3, 3)`` Jacobians; damped where near singular."""
+    try:
+        steps = np.linalg.solve(jac, r[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        steps = np.full(r.shape, np.inf)
+    for k in np.flatnonzero(~np.all(np.abs(steps) <= max_step, axis=1)):
+        # Near a singularity the exact step explodes: damped least squares instead.
+        steps[k] = jac[k].T @ np.linalg.solve(jac[k] @ jac[k].T + 1e-6 * np.eye(3), r[k])
+    return steps.ravel()
 
 
 def _step(
-    f: Finger,
     jac: FloatArray,
     r: FloatArray,
     q: FloatArray,
     redundant: _RedundantStep | None,
-    singular_threshold: float,
     lower: FloatArray,
     upper: FloatArray,
 ) -> FloatArray | None:
-    """One Newton step of finger ``f`` toward its target (``r`` the position error)."""
+    """One step of a finger with spare joints: the QP's (first step of a sample) or minimum-norm Newton."""
     if redundant is not None:
         return redundant(q, jac, r, lower, upper)
-    sigma = np.linalg.svd(jac, compute_uv=False)[-1]
-    if f.num_joints == 3 and sigma >= singular_threshold:
-        return np.linalg.solve(jac, r)
-    # Damped least squares near a singularity (and the minimum-norm refinement of a
-    # redundant finger's last, tiny steps).
-    lam2 = max(0.0, singular_threshold**2 - sigma**2)
-    return jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(3), r)
-
-
-def _worst_finger(hand: Hand, q: FloatArray, targets: FloatArray) -> int:
-    errors = np.linalg.norm(hand.fingertip_positions(q) - targets, axis=1)
-    return int(np.argmax(errors)) + 1
-
-
-def _tips_and_jacobians(hand: Hand, q: FloatArray) -> tuple[FloatArray, list[list[FloatArray]]]:
-    """Fingertips ``(N, F, 3)`` and each finger's 3 x n Jacobian at every configuration."""
-    model, data = hand.model, hand.data
-    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
-    cols = [list(f.q_indices) for f in hand.fingers]
-    tips = np.empty((q.shape[0], len(fids), 3))
-    jac: list[list[FloatArray]] = []
-    frame = pin.LOCAL_WORLD_ALIGNED
-    for n, qn in enumerate(q):
-        pin.computeJointJacobians(model, data, qn)
-        pin.updateFramePlacements(model, data)
-        row = []
-        for k, fid in enumerate(fids):
-            tips[n, k] = data.oMf[fid].translation
-            row.append(pin.getFrameJacobian(model, data, fid, frame)[:3, cols[k]].copy())
-        jac.append(row)
-    return tips, jac
+    return jac.T @ np.linalg.solve(jac @ jac.T + 1e-18 * np.eye(3), r)
 
 
 def _check_sample(
@@ -255,9 +264,7 @@ def _check_sample(
                 raise TransformError(f.index, sub, t, f"{traj.where(n)}: {reason}")
 
 
-def _rate_error(
-    traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: list[list[FloatArray]], hand: Hand
-) -> float:
+def _rate_error(traj: FittedTrajectory, q: FloatArray, targets: FloatArray, jac: list[FloatArray], hand: Hand) -> float:
     """Largest gap [m/s] between J q_dot (central differences) and p_dot, inside phases."""
     n = len(traj)
     if n < 3:
@@ -271,6 +278,6 @@ def _rate_error(
         idx = list(f.q_indices)
         q_dot = (q[inner + 1][:, idx] - q[inner - 1][:, idx]) / h[:, None]
         p_dot = (targets[inner + 1, k] - targets[inner - 1, k]) / h[:, None]
-        produced = np.array([jac[m][k] @ qd for m, qd in zip(inner, q_dot)])
+        produced = np.einsum("nij,nj->ni", jac[k][inner], q_dot)
         worst = max(worst, float(np.max(np.linalg.norm(produced - p_dot, axis=1))))
     return worst

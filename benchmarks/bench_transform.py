@@ -1,0 +1,199 @@
+"""The fitted-to-joint transform against its floor and against pink, side by side in one process.
+
+Cases, on the same fingertip targets (the decomposed plan of a turn about z, sampled at
+100 Hz, so every joint moves), for the thesis hand and for a hand with four joints a finger:
+
+* ``fingerplan``: :func:`fingerplan.manipulation.transform.joint_trajectory`, the Jacobian
+  transform (Newton per sample on Pinocchio FK; the joint-centring QP for four joints);
+* ``floor``: what any transform must do at least, Pinocchio FK plus every fingertip
+  Jacobian once per sample;
+* ``pink``: differential IK with pink, tuned fairly: the daqp solver through qpsolvers
+  (quadprog if daqp is missing), and per sample as many IK iterations as it takes to
+  reach fingerplan's drift (at most 20), so the two are compared at equal accuracy;
+* ``open_loop``: (4.21) integrated open loop as the thesis does (thesis hand only).
+
+BLAS threads are pinned to one before numpy loads. Medians and the 10th/90th percentiles
+of wall time over repeated runs after a warm-up; the ratios and the drift of each method
+go into the JSON.
+
+Run: python benchmarks/bench_transform.py [--quick] [--out benchmarks/transform.json]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import fingerplan as fp  # noqa: E402
+from fingerplan.manipulation.transform import joint_trajectory  # noqa: E402
+from fingerplan.model.hand import THESIS_QUADRANTS  # noqa: E402
+
+
+def measure(fn, repeats: int, warmup: int = 1) -> dict[str, float]:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    q = np.percentile(times, [10, 50, 90])
+    return {"median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "repeats": repeats}
+
+
+def drift(hand: fp.Hand, q: np.ndarray, targets: np.ndarray) -> float:
+    return float(max(np.max(np.linalg.norm(hand.fingertip_positions(qn) - tn, axis=1)) for qn, tn in zip(q, targets)))
+
+
+def floor(hand: fp.Hand, q: np.ndarray) -> None:
+    model = hand.model
+    data = model.createData()
+    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
+    for qn in q:
+        pin.computeJointJacobians(model, data, qn)
+        pin.updateFramePlacements(model, data)
+        for fid in fids:
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+
+def pink_transform(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):
+    """pink's differential IK, iterated per sample until every fingertip is within ``tolerance``."""
+    from pink import Configuration, solve_ik
+    from pink.tasks import FrameTask
+
+    data = hand.model.createData()
+    conf = Configuration(hand.model, data, q0.copy())
+    tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0, gain=1.0) for f in hand.fingers]
+    fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
+    out, iterations = [q0.copy()], 0
+    for n in range(1, len(targets)):
+        for task, tgt in zip(tasks, targets[n]):
+            task.set_target(pin.SE3(np.eye(3), tgt))
+        for _ in range(20):
+            v = solve_ik(conf, tasks, 1.0, solver=solver, damping=1e-12)
+            conf.integrate_inplace(v, 1.0)
+            iterations += 1
+            err = max(float(np.linalg.norm(data.oMf[fid].translation - tgt)) for fid, tgt in zip(fids, targets[n]))
+            if err <= tolerance:
+                break
+        out.append(conf.q.copy())
+    return np.array(out), iterations
+
+
+def open_loop(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    q = q0.copy()
+    out = [q.copy()]
+    for n in range(1, len(targets)):
+        for f in hand.fingers:
+            idx = list(f.q_indices)
+            q[idx] += np.linalg.solve(
+                hand.fingertip_jacobian(q, f.index), targets[n, f.index - 1] - targets[n - 1, f.index - 1]
+            )
+        out.append(q.copy())
+    return np.array(out)
+
+
+def run(quick: bool) -> dict[str, object]:
+    warnings.simplefilter("ignore")
+    import qpsolvers
+    from hands import hand_urdf
+
+    solver = "daqp" if "daqp" in qpsolvers.available_solvers else "quadprog"
+    rep = 3 if quick else 10
+    angle = 30 if quick else 90
+    hands = {
+        "thesis": fp.load_thesis_hand(),
+        "four_joints": fp.Hand(hand_urdf(four_joints=True), ["f1_tip", "f2_tip", "f3_tip", "f4_tip"], THESIS_QUADRANTS),
+    }
+    results: dict[str, object] = {
+        "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "pinocchio": pin.__version__},
+        "blas_threads": 1,
+        "pink_solver": solver,
+        "quick": quick,
+        "cases": {},
+    }
+    cases: dict[str, dict[str, object]] = results["cases"]  # type: ignore[assignment]
+    for name, hand in hands.items():
+        setup = fp.ManipulationSetup(hand)
+        plan = fp.plan(
+            fp.rotation_task((0, 0, 1), math.radians(angle)),
+            setup,
+            "decomposed",
+            fp.PlannerSettings(dt=0.01, max_step=math.radians(10.0)),
+        )
+        traj, q0 = plan.trajectory, plan.joints.q[0]
+        targets = traj.tips_palm()
+        out: dict[str, np.ndarray] = {}
+
+        def ours(hand=hand, traj=traj, q0=q0, out=out) -> None:
+            out["fingerplan"] = joint_trajectory(hand, traj, q0).q
+
+        ours_stat = measure(ours, rep)
+        ours_drift = drift(hand, out["fingerplan"], targets)
+        cases[f"{name}/fingerplan"] = ours_stat | {"max_drift_m": ours_drift, "samples": len(traj)}
+        floor_stat = measure(lambda hand=hand, out=out: floor(hand, out["fingerplan"]), rep)
+        cases[f"{name}/floor"] = floor_stat | {"samples": len(traj)}
+        tolerance = max(ours_drift, 1e-15)
+        info: dict[str, int] = {}
+
+        def pink_(hand=hand, q0=q0, targets=targets, out=out, info=info, tolerance=tolerance) -> None:
+            out["pink"], info["iterations"] = pink_transform(hand, q0, targets, tolerance, solver)
+
+        pink_stat = measure(pink_, max(1, rep // 3))
+        cases[f"{name}/pink"] = pink_stat | {
+            "max_drift_m": drift(hand, out["pink"], targets),
+            "iterations": info["iterations"],
+            "samples": len(traj),
+        }
+        if all(f.num_joints == 3 for f in hand.fingers):
+            ol = measure(
+                lambda hand=hand, q0=q0, targets=targets, out=out: out.__setitem__(
+                    "open_loop", open_loop(hand, q0, targets)
+                ),
+                rep,
+            )
+            cases[f"{name}/open_loop"] = ol | {"max_drift_m": drift(hand, out["open_loop"], targets)}
+        ratios = {
+            "fingerplan_over_floor": ours_stat["median_s"] / floor_stat["median_s"],
+            "pink_over_fingerplan": pink_stat["median_s"] / ours_stat["median_s"],
+        }
+        cases[f"{name}/ratios"] = ratios
+        for key in [k for k in cases if k.startswith(name + "/") and not k.endswith("ratios")]:
+            c = cases[key]
+            extra = f", drift {c['max_drift_m']:.1e} m" if "max_drift_m" in c else ""
+            ms = {k: c[k] * 1e3 for k in ("median_s", "p10_s", "p90_s")}
+            print(f"{key:24s} {ms['median_s']:9.2f} ms (p10 {ms['p10_s']:.2f}, p90 {ms['p90_s']:.2f}){extra}")
+        over_floor, over_pink = ratios["fingerplan_over_floor"], ratios["pink_over_fingerplan"]
+        print(f"{name}: fingerplan / floor {over_floor:.2f}x, pink / fingerplan {over_pink:.1f}x")
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/transform.json"))
+    args = parser.parse_args()
+    results = run(args.quick)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
