@@ -78,6 +78,10 @@ class GraspRequest:
     params: PathParams = field(default_factory=PathParams)
 
 
+#: SelectedContacts' knobs whose defaults scale with the hand: the thesis hand's values [m].
+_SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.02, "sigma_min": 0.1, "spread": 0.1}
+
+
 @runtime_checkable
 class ContactRule(Protocol):
     """Where the fingers take hold at a subsegment end (see the module documentation)."""
@@ -134,28 +138,34 @@ class ThesisContacts:
 class SelectedContacts:
     """Contact selection (:func:`~fingerplan.manipulation.contact_selection.select_contacts`).
 
+    The knobs left at None are lengths whose defaults scale with the hand (the thesis
+    hand's value times the set-up's length scale): ``quadrant_margin`` 0.15 m,
+    ``clearance`` 0.02 m, ``sigma_min`` 0.1 m, ``spread`` 0.1 m.
+
     Attributes:
         quadrant_margin: Contacts lie at least this far [m] inside the finger's quadrant.
         clearance: Smallest link-object distance [m] at the contact.
         joint_margin: Joints at least this far [rad] inside their limits.
-        sigma_min: Smallest singular value of the finger Jacobian at the contact.
+        sigma_min: Smallest singular value [m] of the finger Jacobian at the contact.
         pole_margin: Contacts at least this far [rad] from the chart's poles in ``u``.
         candidates: Candidates per finger tried first (then twice and four times as many).
         spread: Smallest distance [m] between two candidates of one finger.
     """
 
     name: str = "selected"
-    quadrant_margin: float = 0.15
-    clearance: float = 0.02
+    quadrant_margin: float | None = None
+    clearance: float | None = None
     joint_margin: float = 0.15
-    sigma_min: float = 0.1
+    sigma_min: float | None = None
     pole_margin: float = 0.35
     candidates: int = 5
-    spread: float = 0.1
+    spread: float | None = None
 
     def __post_init__(self) -> None:
         for knob in ("quadrant_margin", "clearance", "joint_margin", "sigma_min", "pole_margin", "spread"):
             value = getattr(self, knob)
+            if value is None and knob in _SCALED_KNOBS:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"SelectedContacts.{knob} must be a finite number >= 0, got {value!r}", value)
         if not isinstance(self.candidates, int) or self.candidates < 1:
@@ -163,21 +173,23 @@ class SelectedContacts:
 
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
         """:func:`~fingerplan.manipulation.contact_selection.select_contacts` for the request."""
+        scale = setup.length_scale
+        knob = {k: v * scale if getattr(self, k) is None else getattr(self, k) for k, v in _SCALED_KNOBS.items()}
         return select_contacts(
             setup,
             request.rotation,
             request.position,
             request.subsegment,
-            quadrant_margin=self.quadrant_margin,
-            clearance=self.clearance,
+            quadrant_margin=knob["quadrant_margin"],
+            clearance=knob["clearance"],
             joint_margin=self.joint_margin,
-            sigma_min=self.sigma_min,
+            sigma_min=knob["sigma_min"],
             pole_margin=self.pole_margin,
             candidates=self.candidates,
             lookahead=request.lookahead,
             previous=request.previous,
             orders=request.orders,
-            spread=self.spread,
+            spread=knob["spread"],
             relocation_poses=request.relocation_poses,
             relocation=request.relocation,
             params=request.params,

@@ -7,7 +7,9 @@ searches a grid of surface points instead and takes, for each finger, the one ne
 its preferred point (the thesis contact's direction at radius 1, level with the object's
 centre) that
 
-* lies in the finger's quadrant, at least ``quadrant_margin`` from its borders;
+* lies in the finger's quadrant, at least ``quadrant_margin`` from its borders (a hand
+  whose fingers own no quadrants prefers the point nearest each fingertip with the joints
+  in the middle of their limits instead);
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
@@ -201,12 +203,17 @@ def select_contacts(
     later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
     moving = [pose] + [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in relocation_poses]
     pts = pts_obj @ pose.rotation.T + pose.translation
+    neutral_tips = hand.fingertip_positions(hand.neutral())
 
     def admissible(f: Any) -> Iterator[tuple[int, FloatArray]]:
         """The finger's admissible contacts, nearest to its preferred point first."""
-        qx, qy = f.quadrant or (1, 1)
-        inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
-        preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
+        if f.quadrant is not None:  # the thesis hand: its quadrant, the diagonal direction preferred
+            qx, qy = f.quadrant
+            inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
+            preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
+        else:  # any hand: nearest the fingertip with its joints in the middle of their limits
+            inside = np.ones(len(pts), dtype=bool)
+            preferred = neutral_tips[f.index - 1]
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
         taken: list[FloatArray] = []
         for k in np.argsort(dist)[:max_tries]:

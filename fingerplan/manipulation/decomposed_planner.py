@@ -74,7 +74,7 @@ def plan_decomposed(
             :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
     """
     setup = setup or ManipulationSetup()
-    settings = settings or PlannerSettings()
+    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
     path = finger_path if finger_path is not None else settings.relocation_path
     uvz0, q0 = initial_grasp(setup, task, settings, path)
     fr = subsegment_ends(task, settings)

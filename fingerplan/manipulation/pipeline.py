@@ -36,9 +36,12 @@ from fingerplan.manipulation.trajectory import Phase, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
-__all__ = ["contact_targets", "finish", "initial_grasp", "lookahead", "subsegment_ends"]
+__all__ = ["SINGULAR_THRESHOLD", "contact_targets", "finish", "initial_grasp", "lookahead", "subsegment_ends"]
 
 Pose = tuple[FloatArray, FloatArray]
+
+#: Smallest admissible singular value [m] of a finger Jacobian for the thesis hand (times the length scale).
+SINGULAR_THRESHOLD = 1e-3
 
 
 def subsegment_ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
@@ -160,7 +163,8 @@ def finish(
     t0 = time.perf_counter()
     traj = sample_phases(phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt)
     t1 = time.perf_counter()
-    joints = joint_trajectory(setup.hand, traj, q0)
+    threshold = SINGULAR_THRESHOLD * setup.length_scale
+    joints = joint_trajectory(setup.hand, traj, q0, singular_threshold=threshold)
     t2 = time.perf_counter()
     report = verify_plan(
         setup.model,
@@ -169,6 +173,7 @@ def finish(
         task.goal_rotation,
         task.goal_position,
         min_free_clearance=free_clearance(settings.path_params),
+        singular_threshold=threshold,
     )
     t3 = time.perf_counter()
     report.raise_if_failed()

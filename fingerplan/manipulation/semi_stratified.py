@@ -33,7 +33,7 @@ from fingerplan.model.contacts import stratum_name
 
 __all__ = ["SNAPSHOT_LINK_CLEARANCE", "plan_semi_stratified", "snapshot_fraction"]
 
-#: Smallest link-object distance [m] at which a held contact still counts as holdable.
+#: Smallest link-object distance [m] at which a held contact still counts as holdable (times the length scale).
 SNAPSHOT_LINK_CLEARANCE = 2e-3
 #: Largest rotation [rad] / translation [m] between two poses checked along an object step.
 _CHECK_ANGLE, _CHECK_SHIFT = math.radians(1.0), 0.005
@@ -63,7 +63,7 @@ def _contacts_holdable(
         except (UnreachableError, SingularConfigurationError, JointLimitError) as exc:
             return None, f.index, str(exc)
     link, d = setup.link_clearance(q, pose)
-    if d < SNAPSHOT_LINK_CLEARANCE:
+    if d < SNAPSHOT_LINK_CLEARANCE * setup.length_scale:
         return None, setup.model.finger_of_geometry(link), f"link {link} comes within {d:.4f} m of the object"
     return q, None, ""
 
@@ -166,7 +166,7 @@ def plan_semi_stratified(
         PathError: a relocation path cannot clear the object.
     """
     setup = setup or ManipulationSetup()
-    settings = settings or PlannerSettings()
+    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
     path = settings.relocation_path
     uvz0, q0 = initial_grasp(setup, task, settings, path)
     phases: list[Phase] = []

@@ -12,7 +12,7 @@ radians and chart parameters against each other.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any, cast
 
@@ -26,6 +26,13 @@ from fingerplan.manipulation.relocation import FingerPath, PathParams, relocatio
 __all__ = ["CostWeights", "PlannerSettings", "RelocationOrder"]
 
 _PATH = PathParams()
+#: The lengths whose defaults scale with the hand: the thesis hand's values [m, m/s].
+_SCALED = {
+    "max_translation": 0.02,
+    "lift_height": _PATH.lift_height,
+    "finger_speed": _PATH.finger_speed,
+    "snapshot_margin": 0.05,
+}
 
 
 class RelocationOrder(str, Enum):
@@ -79,16 +86,19 @@ class PlannerSettings:
         max_step: Largest rotation of one subsegment [rad] (Algorithms 7 and 9). With
             the thesis hand's 0.02 m link capsules, steps much above 2 degrees about
             (1, 1, 1) make finger 3's last link cut into the egg while the contacts are held.
-        max_translation: Largest translation of one subsegment [m].
+        max_translation: Largest translation of one subsegment [m] (default: 0.02 m times
+            the hand's length scale, see :meth:`resolved`).
         dt: Sample spacing of the trajectories [s].
-        lift_height: Height of a lifted fingertip above the surface [m].
+        lift_height: Height of a lifted fingertip above the surface [m] (default 0.05 m
+            times the hand's length scale).
         lift_time: Duration of a lift or a landing (moving-off flow) [s].
-        finger_speed: Speed of a free fingertip across the surface [m/s].
+        finger_speed: Speed of a free fingertip across the surface [m/s] (default 0.5
+            m/s times the hand's length scale).
         relocation: The relocation path of Algorithms 8 and 9 (a
             :data:`~fingerplan.manipulation.relocation.FingerPath`, or ``"constant"`` /
             ``"straight"``).
         snapshot_margin: Algorithm 8 snapshots before a fingertip comes this close [m]
-            to its quadrant's border.
+            to its quadrant's border (default 0.05 m times the hand's length scale).
         snapshot_max_step: Algorithm 8's largest rotation between snapshots [rad]: the
             object turns with the contacts held until a fingertip nears its quadrant's
             border, a finger can no longer hold its contact (reach, joint limits, links
@@ -104,13 +114,13 @@ class PlannerSettings:
     """
 
     max_step: float = math.radians(2.0)
-    max_translation: float = 0.02
+    max_translation: float | None = None
     dt: float = 0.02
-    lift_height: float = _PATH.lift_height
+    lift_height: float | None = None
     lift_time: float = _PATH.lift_time
-    finger_speed: float = _PATH.finger_speed
+    finger_speed: float | None = None
     relocation: FingerPath | str = "constant"
-    snapshot_margin: float = 0.05
+    snapshot_margin: float | None = None
     snapshot_max_step: float = math.radians(30.0)
     contacts: ContactRule | str = "thesis"
     relocation_order: RelocationOrder | str = RelocationOrder.STABLE
@@ -127,7 +137,8 @@ class PlannerSettings:
             "snapshot_margin",
             "snapshot_max_step",
         ):
-            object.__setattr__(self, name, as_positive(name, getattr(self, name)))
+            if getattr(self, name) is not None or name not in _SCALED:
+                object.__setattr__(self, name, as_positive(name, getattr(self, name)))
         object.__setattr__(self, "relocation", relocation_strategy(self.relocation))
         object.__setattr__(self, "contacts", contact_rule(self.contacts))
         try:
@@ -140,9 +151,22 @@ class PlannerSettings:
         if not isinstance(self.cost_weights, CostWeights):
             raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
 
+    def resolved(self, length_scale: float) -> PlannerSettings:
+        """These settings with every length left to its default set to the thesis hand's times ``length_scale``.
+
+        The thesis hand's defaults: ``max_translation`` 0.02 m, ``lift_height`` 0.05 m,
+        ``finger_speed`` 0.5 m/s, ``snapshot_margin`` 0.05 m. The planners call this with
+        their set-up's :attr:`~fingerplan.manipulation.setup.ManipulationSetup.length_scale`.
+        """
+        scale = as_positive("length_scale", length_scale)
+        fill = {k: v * scale for k, v in _SCALED.items() if getattr(self, k) is None}
+        return replace(self, **fill) if fill else self
+
     @property
     def path_params(self) -> PathParams:
-        """Lift height, lift time, finger speed and sample spacing for relocation paths."""
+        """Lift height, lift time, finger speed and sample spacing for relocation paths (resolved settings)."""
+        if self.lift_height is None or self.finger_speed is None:
+            raise InvalidInputError("settings with default lengths must be resolved for a hand first (resolved())")
         return PathParams(self.lift_height, self.lift_time, self.finger_speed, self.dt)
 
     @property

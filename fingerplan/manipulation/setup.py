@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
@@ -37,7 +38,14 @@ class ManipulationSetup:
 
     def __init__(self, hand: Hand | None = None, obj: GraspedObject | None = None, contact_tolerance: float = 1e-6):
         self.hand = hand if hand is not None else load_thesis_hand()
-        self.obj = obj if obj is not None else GraspedObject(egg())
+        radii = {self.hand.tip_radius(f.index) for f in self.hand.fingers}
+        if len(radii) != 1:
+            raise InvalidInputError(
+                f"the fingertips have different radii {sorted(radii)}: one radius is supported", radii
+            )
+        obj = obj if obj is not None else GraspedObject(egg())
+        # The fingertip centres ride the object's surface offset by the tips' radius.
+        self.obj = obj.with_tip_radius(radii.pop())
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
 
@@ -61,6 +69,16 @@ class ManipulationSetup:
         return cls(
             Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"]), float(spec["contact_tolerance"])
         )
+
+    @property
+    def length_scale(self) -> float:
+        """The hand's size against the thesis hand's: mean finger reach (sum of link lengths) / 2 m.
+
+        Lengths that the settings leave to their defaults (lift height, step, clearances,
+        contact spacing) and the singularity thresholds are that many times the thesis
+        hand's, so a hand with 5 cm links works without retuning.
+        """
+        return float(np.mean([self.hand.reach(f.index) for f in self.hand.fingers])) / 2.0
 
     @property
     def finger_indices(self) -> tuple[int, ...]:

@@ -192,7 +192,7 @@ def plan_fitted_stratified(
         VerificationError: the replay fails a check.
     """
     setup = setup or ManipulationSetup()
-    settings = settings or PlannerSettings()
+    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
     uvz0, q0 = initial_grasp(setup, task, settings, ALGORITHM7_PATH)
     fr = subsegment_ends(task, settings)
     phases: list[Phase] = []

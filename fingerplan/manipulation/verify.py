@@ -237,7 +237,7 @@ def verify_plan(
             else:
                 anchor[i] = None
                 min_free = min(min_free, float(dist[i]))
-            if hand.quadrant_of(tips[i]) != finger:
+            if hand.fingers[i].quadrant is not None and hand.quadrant_of(tips[i]) != finger:
                 quad_bad += 1
                 fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant {where(n)}")
             min_sigma = min(min_sigma, hand.sigma_min(q[n], finger))
@@ -367,6 +367,7 @@ def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **optio
         InvalidInputError: the plan's joints do not fit the set-up's hand.
     """
     setup = setup or ManipulationSetup()
+    options.setdefault("singular_threshold", 1e-3 * setup.length_scale)  # as the planners use
     nq = plan.joints.q.shape[1] if plan.joints.q.ndim == 2 else -1
     if nq != setup.hand.nq:
         raise InvalidInputError(f"the plan has {nq} joints, the hand {setup.hand.nq}", nq)

@@ -25,7 +25,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
-from fingerplan.model.surfaces import Surface, surface_from_spec
+from fingerplan.model.surfaces import Surface, offset_surface, surface_from_spec
 
 __all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_fingers", "stratum_name"]
 
@@ -70,16 +70,28 @@ def stratum_fingers(name: str) -> tuple[int, ...]:
 
 
 class GraspedObject:
-    """A convex parametric surface at a pose, with its coal collision geometry.
+    r"""A convex parametric surface at a pose, with its coal collision geometry.
+
+    With a ``tip_radius`` (fingertips that are spheres of that radius), the surface the
+    planners and the verifier put the fingertip *centres* on is the object's surface
+    offset outward by the radius, :math:`c(u, v) + r\, n(u, v)` (same normals; for a
+    sphere, a sphere of radius :math:`R + r`): a fingertip touches when its centre is on
+    it. The contact points (:meth:`contact_frames`) and the collision mesh stay on the true
+    object.
 
     Args:
         surface: The object's surface (object frame).
         n_u: Latitude bands of the tessellation.
         n_v: Longitude sectors of the tessellation.
+        tip_radius: Radius [m] of the fingertip spheres (0: point fingertips).
     """
 
-    def __init__(self, surface: Surface, n_u: int = 48, n_v: int = 96) -> None:
-        self.surface = surface
+    def __init__(self, surface: Surface, n_u: int = 48, n_v: int = 96, tip_radius: float = 0.0) -> None:
+        self.object_surface = surface
+        self.tip_radius = float(tip_radius)
+        if not self.tip_radius >= 0.0:
+            raise InvalidInputError(f"tip_radius must be >= 0, got {tip_radius!r}", tip_radius)
+        self.surface = offset_surface(surface, self.tip_radius) if self.tip_radius > 0 else surface
         self.resolution = (int(n_u), int(n_v))
         self.tessellation = surface.tessellate(n_u, n_v)
         verts = coal.StdVec_Vec3s()
@@ -94,10 +106,10 @@ class GraspedObject:
 
     def spec(self) -> dict[str, Any] | None:
         """Plain data that rebuilds this object (:meth:`from_spec`), or None if its surface has none."""
-        surface = getattr(self.surface, "spec", None)
+        surface = getattr(self.object_surface, "spec", None)
         if surface is None:
             return None
-        return {"surface": surface, "tessellation": list(self.resolution)}
+        return {"surface": surface, "tessellation": list(self.resolution), "tip_radius": self.tip_radius}
 
     @classmethod
     def from_spec(cls, spec: Any) -> GraspedObject:
@@ -109,7 +121,13 @@ class GraspedObject:
         if not isinstance(spec, dict) or "surface" not in spec:
             raise InvalidInputError(f"not an object spec: {spec!r}", spec)
         n_u, n_v = spec.get("tessellation", (48, 96))
-        return cls(surface_from_spec(spec["surface"]), int(n_u), int(n_v))
+        return cls(surface_from_spec(spec["surface"]), int(n_u), int(n_v), float(spec.get("tip_radius", 0.0)))
+
+    def with_tip_radius(self, tip_radius: float) -> GraspedObject:
+        """The same object for fingertips of another radius [m]."""
+        if tip_radius == self.tip_radius:
+            return self
+        return GraspedObject(self.object_surface, *self.resolution, tip_radius=tip_radius)
 
     @property
     def mesh_inset(self) -> float:
@@ -158,13 +176,15 @@ class GraspedObject:
         """Palm-frame contact points, inward unit normals and ``c_u`` tangents at fitted ``(u, v)``.
 
         ``uv`` is ``(k, 2)`` (or ``(k, 3)``, the third column ignored); each output is
-        ``(k, 3)``: what the friction-cone force model
+        ``(k, 3)``, the points on the object itself (with a tip radius, a radius inside the
+        fingertip centres): what the friction-cone force model
         (:class:`~fingerplan.model.stability.ContactForceQP`) takes.
         """
         c = np.atleast_2d(np.asarray(uv, dtype=float))[:, :2]
-        surf, rot = self.surface, pose.rotation
-        points = np.array([pose.act(surf.point(u, v)) for u, v in c]).reshape(-1, 3)
+        surf, rot, r = self.surface, pose.rotation, self.tip_radius
         normals = np.array([-(rot @ surf.normal(u, v)) for u, v in c]).reshape(-1, 3)
+        # On the true surface: the fingertip centre less its radius along the outward normal.
+        points = np.array([pose.act(surf.point(u, v)) for u, v in c]).reshape(-1, 3) + r * normals
         tangents = np.array([rot @ surf.derivatives(u, v)[0] for u, v in c]).reshape(-1, 3)
         return points, normals, tangents
 
@@ -226,11 +246,18 @@ class ContactModel:
         self._obj_id = self.geom_model.addGeometryObject(obj_geom)
         self._finger_of = {k: self._finger_of_geom(k) for k in self._link_ids}
         self._pairs: list[tuple[str, int, int]] = []
+        # A fingertip's own shape is checked exactly (its fitted distance), not against the mesh.
+        tips = {k for f in hand.fingers for k in hand.tip_geometry_ids(f.index)}
         for k in self._link_ids:
-            self._pairs.append(("object", k, self._obj_id))
+            if k not in tips:
+                self._pairs.append(("object", k, self._obj_id))
+        geoms = self.geom_model.geometryObjects
+        parents = hand.model.parents
         for a in self._link_ids:
             for b in self._link_ids:
-                if a < b and self._finger_of[a] != self._finger_of[b]:
+                ja, jb = geoms[a].parentJoint, geoms[b].parentJoint
+                adjacent = ja == jb or parents[ja] == jb or parents[jb] == ja  # e.g. the palm and a finger's base link
+                if a < b and self._finger_of[a] != self._finger_of[b] and not adjacent:
                     self._pairs.append(("link", a, b))
         for _, a, b in self._pairs:
             self.geom_model.addCollisionPair(pin.CollisionPair(a, b))

@@ -188,6 +188,32 @@ class Hand:
         self._tip_ids = [self.model.getFrameId(n) for n in tip_frames]
         self._reach = [self._chain_length(f) for f in self.fingers]
 
+    def reach(self, i: int) -> float:
+        """Finger ``i``'s reach [m] from its first joint at most: the sum of its link lengths."""
+        return self._reach[self.finger(i).index - 1]
+
+    def tip_geometry_ids(self, i: int) -> list[int]:
+        """Collision geometries of finger ``i``'s fingertip: those attached to its tip frame."""
+        fid = self._tip_ids[self.finger(i).index - 1]
+        return [k for k, g in enumerate(self.collision_model.geometryObjects) if g.parentFrame == fid]
+
+    def tip_radius(self, i: int) -> float:
+        """Radius [m] of finger ``i``'s fingertip sphere (a sphere centred on its tip frame), 0 for a point.
+
+        Raises:
+            ModelError: the tip frame carries a collision shape that is not a sphere centred on it.
+        """
+        fid = self._tip_ids[self.finger(i).index - 1]
+        frame = self.model.frames[fid]
+        radii = []
+        for k in self.tip_geometry_ids(i):
+            g = self.collision_model.geometryObjects[k]
+            centred = np.allclose(g.placement.translation, frame.placement.translation, atol=1e-9)
+            if type(g.geometry).__name__ != "Sphere" or not centred:
+                raise ModelError(f"finger {i}'s tip {frame.name!r} carries {g.name!r}, not a sphere centred on it")
+            radii.append(float(g.geometry.radius))
+        return max(radii, default=0.0)
+
     @property
     def urdf_sha256(self) -> str:
         """SHA-256 of the URDF text (what a plan file checks its stored hand against)."""
@@ -338,7 +364,7 @@ class Hand:
 
     # -- inverse kinematics ------------------------------------------------------------
     def _seeds(self, f: Finger, target: FloatArray) -> list[FloatArray]:
-        """Starting points of the IK: the hand's own seed, the middle of the limits, then a 3^n grid.
+        """Starting points of the IK: the hand's own seed, the middle of the limits, the corners of a box about it.
 
         Empty when the target is beyond the finger's reach (the sum of its link lengths) or
         the hand's own seed says it is out of reach.
@@ -354,9 +380,8 @@ class Hand:
         lo, hi = f.lower, f.upper
         mid = 0.5 * (lo + hi)
         out.append(mid)
-        for signs in itertools.product((-1, 0, 1), repeat=f.num_joints):
-            if any(signs):
-                out.append(mid + 0.3 * np.array(signs) * (hi - lo))
+        for signs in itertools.product((-1, 1), repeat=f.num_joints):
+            out.append(mid + 0.3 * np.array(signs) * (hi - lo))
         return out
 
     def inverse_kinematics(

@@ -25,7 +25,16 @@ import sympy as sp
 from fingerplan._validation import FloatArray, as_finite, as_positive, as_positive_int, as_vector
 from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError
 
-__all__ = ["ParametricSurface", "Surface", "Tessellation", "egg", "ellipsoid", "sphere", "surface_from_spec"]
+__all__ = [
+    "ParametricSurface",
+    "Surface",
+    "Tessellation",
+    "egg",
+    "ellipsoid",
+    "offset_surface",
+    "sphere",
+    "surface_from_spec",
+]
 
 HALF_PI = 0.5 * np.pi
 
@@ -332,6 +341,29 @@ def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3) -> ParametricSurfa
         _latlong_seed(aa, bb, cc),
         spec={"kind": "ellipsoid", "a": aa, "b": bb, "c": cc},
     )
+
+
+def offset_surface(surface: Surface, distance: float) -> Surface:
+    r"""The surface moved ``distance`` [m] outward along its normals, :math:`c + d\, n` (same chart, same normals).
+
+    A sphere's offset is the sphere of radius :math:`R + d`; other parametric surfaces get
+    the offset chart symbolically.
+
+    Raises:
+        InvalidInputError: a surface that is not a :class:`ParametricSurface` (nothing to offset).
+    """
+    d = as_positive("distance", distance)
+    spec = getattr(surface, "spec", None)
+    if spec is not None and spec.get("kind") == "sphere":
+        return sphere(float(spec["radius"]) + d)
+    if not isinstance(surface, ParametricSurface):
+        raise InvalidInputError(f"cannot offset {surface!r}: not a ParametricSurface", surface)
+    c, u, v = surface._c, surface._u, surface._v
+    m = c.diff(v).cross(c.diff(u))
+    n = m / sp.sqrt(m.dot(m))
+    comps = tuple(c[k] + d * n[k] for k in range(3))
+    seed = surface._seed
+    return ParametricSurface(f"{surface.name} offset {d:g}", comps, u, v, seed, surface.pole_margin)
 
 
 def surface_from_spec(spec: Any) -> ParametricSurface:
