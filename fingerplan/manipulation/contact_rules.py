@@ -33,7 +33,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.contact_selection import select_contacts
+from fingerplan.manipulation.contact_selection import SCALED_KNOBS, select_contacts
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.grasp import Grasp, thesis_grasp
@@ -76,10 +76,6 @@ class GraspRequest:
     relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = ()
     relocation: FingerPath = field(default_factory=ConstantDistance)
     params: PathParams = field(default_factory=PathParams)
-
-
-#: SelectedContacts' knobs whose defaults scale with the hand: the thesis hand's values [m].
-_SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.02, "sigma_min": 0.1, "spread": 0.1}
 
 
 @runtime_checkable
@@ -164,7 +160,7 @@ class SelectedContacts:
     def __post_init__(self) -> None:
         for knob in ("quadrant_margin", "clearance", "joint_margin", "sigma_min", "pole_margin", "spread"):
             value = getattr(self, knob)
-            if value is None and knob in _SCALED_KNOBS:
+            if value is None and knob in SCALED_KNOBS:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"SelectedContacts.{knob} must be a finite number >= 0, got {value!r}", value)
@@ -173,23 +169,21 @@ class SelectedContacts:
 
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
         """:func:`~fingerplan.manipulation.contact_selection.select_contacts` for the request."""
-        scale = setup.length_scale
-        knob = {k: v * scale if getattr(self, k) is None else getattr(self, k) for k, v in _SCALED_KNOBS.items()}
         return select_contacts(
             setup,
             request.rotation,
             request.position,
             request.subsegment,
-            quadrant_margin=knob["quadrant_margin"],
-            clearance=knob["clearance"],
+            quadrant_margin=self.quadrant_margin,
+            clearance=self.clearance,
             joint_margin=self.joint_margin,
-            sigma_min=knob["sigma_min"],
+            sigma_min=self.sigma_min,
             pole_margin=self.pole_margin,
             candidates=self.candidates,
             lookahead=request.lookahead,
             previous=request.previous,
             orders=request.orders,
-            spread=knob["spread"],
+            spread=self.spread,
             relocation_poses=request.relocation_poses,
             relocation=request.relocation,
             params=request.params,

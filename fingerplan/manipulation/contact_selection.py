@@ -56,7 +56,11 @@ from fingerplan.model.grasp import Grasp
 from fingerplan.model.stability import StabilitySpec, shared_qp
 from fingerplan.model.surfaces import Surface
 
-__all__ = ["select_contacts"]
+__all__ = ["SCALED_KNOBS", "select_contacts"]
+
+#: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
+#: these times the set-up's length scale.
+SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.02, "sigma_min": 0.1, "spread": 0.1}
 
 
 @lru_cache(maxsize=8)
@@ -160,10 +164,10 @@ def select_contacts(
     rotation: Any,
     position: Any,
     subsegment: int = 0,
-    quadrant_margin: float = 0.15,
-    clearance: float = 0.02,
+    quadrant_margin: float | None = None,
+    clearance: float | None = None,
     joint_margin: float = 0.15,
-    sigma_min: float = 0.1,
+    sigma_min: float | None = None,
     pole_margin: float = 0.35,
     stability: StabilitySpec | None = None,
     grid: tuple[int, int] = (25, 72),
@@ -172,12 +176,15 @@ def select_contacts(
     lookahead: Sequence[tuple[Any, Any]] = (),
     previous: Any | None = None,
     orders: Sequence[Sequence[int]] | None = None,
-    spread: float = 0.1,
+    spread: float | None = None,
     relocation_poses: Sequence[tuple[Any, Any]] = (),
     relocation: FingerPath | None = None,
     params: PathParams | None = None,
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
+
+    The knobs that are lengths (``quadrant_margin``, ``clearance``, ``sigma_min``,
+    ``spread``) left at None are :data:`SCALED_KNOBS` times the set-up's length scale.
 
     ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
     contact must still be held, with the fingertip lifted ``params.lift_height`` off it at
@@ -185,7 +192,8 @@ def select_contacts(
     finger reaches all of these within its joint limits with its links clear. With
     ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
     if some order of relocating the fingers to it (of ``orders``, default any) keeps every
-    grasp stable, and each finger's ``relocation`` path (default
+    grasp stable, and each finger's ``relocation`` path (default ``params``: the thesis
+    hand's scaled to this hand, :meth:`~fingerplan.manipulation.relocation.PathParams.scaled`; default
     :class:`~fingerplan.manipulation.relocation.ConstantDistance`) from its previous
     contact is checked at this pose and at ``relocation_poses`` (e.g. the subsegment's
     start, where Algorithm 9 may relocate).
@@ -196,8 +204,13 @@ def select_contacts(
     """
     hand, obj = setup.hand, setup.obj
     surf = obj.surface
+    scale = setup.length_scale
+    quadrant_margin = SCALED_KNOBS["quadrant_margin"] * scale if quadrant_margin is None else quadrant_margin
+    clearance = SCALED_KNOBS["clearance"] * scale if clearance is None else clearance
+    sigma_min = SCALED_KNOBS["sigma_min"] * scale if sigma_min is None else sigma_min
+    spread = SCALED_KNOBS["spread"] * scale if spread is None else spread
     path = relocation if relocation is not None else ConstantDistance()
-    params = params if params is not None else PathParams()
+    params = params if params is not None else PathParams().scaled(setup.length_scale)
     pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
     uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
     later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
@@ -292,7 +305,7 @@ def _best_combination(
     ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
     """
     hand, model = setup.hand, setup.model
-    spec = stability or StabilitySpec()
+    spec = stability or setup.stability
     qp = shared_qp(hand.num_fingers - 1, spec.mu, spec.facets)
     ids = sorted({k for opts in options for k, _ in opts})
     frame = dict(zip(ids, zip(*setup.obj.contact_frames(uv[ids], pose))))

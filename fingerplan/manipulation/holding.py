@@ -34,8 +34,11 @@ def grasp_holds(
     fitted: Any,
     stability: StabilitySpec | None = None,
 ) -> bool:
-    """Do these fitted contacts ``(k, 2 or 3)`` hold the object's weight at the pose (friction cones)?"""
-    spec = stability or StabilitySpec()
+    """Do these fitted contacts ``(k, 2 or 3)`` hold the object's weight at the pose (friction cones)?
+
+    ``stability`` (default: the set-up's) gives the mass, friction and gravity.
+    """
+    spec = stability or setup.stability
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))
     points, normals, tangents = setup.obj.contact_frames(fitted, pose)
     qp = shared_qp(len(points), spec.mu, spec.facets)

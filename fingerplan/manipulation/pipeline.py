@@ -174,6 +174,7 @@ def finish(
         task.goal_position,
         min_free_clearance=free_clearance(settings.path_params),
         singular_threshold=threshold,
+        stability=setup.stability,
     )
     t3 = time.perf_counter()
     report.raise_if_failed()

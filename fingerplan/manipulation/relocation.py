@@ -68,6 +68,11 @@ class PathParams:
         for name in ("lift_height", "lift_time", "finger_speed", "dt"):
             as_positive(name, getattr(self, name))
 
+    def scaled(self, length_scale: float) -> PathParams:
+        """The same path for a hand ``length_scale`` times the thesis hand's size (height and speed scaled)."""
+        s = as_positive("length_scale", length_scale)
+        return PathParams(self.lift_height * s, self.lift_time, self.finger_speed * s, self.dt)
+
 
 class PathPiece(NamedTuple):
     """One piece of a free fingertip's path.

@@ -22,6 +22,7 @@ from fingerplan.manipulation.fitted import fitted_system
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.model.contacts import ContactModel, GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.stability import StabilitySpec
 from fingerplan.model.surfaces import Surface, egg
 
 __all__ = ["ManipulationSetup"]
@@ -34,9 +35,19 @@ class ManipulationSetup:
         hand: The hand (default: the thesis hand).
         obj: The object (default: the egg of eq. 4.1).
         contact_tolerance: A fingertip within this distance [m] touches.
+        stability: The object's mass, the friction coefficient and gravity in the palm
+            frame (default :class:`~fingerplan.model.stability.StabilitySpec`: 1 kg, mu
+            0.5, gravity along -z): what every grasp must hold, in the planners and the
+            verifier alike.
     """
 
-    def __init__(self, hand: Hand | None = None, obj: GraspedObject | None = None, contact_tolerance: float = 1e-6):
+    def __init__(
+        self,
+        hand: Hand | None = None,
+        obj: GraspedObject | None = None,
+        contact_tolerance: float = 1e-6,
+        stability: StabilitySpec | None = None,
+    ):
         self.hand = hand if hand is not None else load_thesis_hand()
         radii = {self.hand.tip_radius(f.index) for f in self.hand.fingers}
         if len(radii) != 1:
@@ -47,11 +58,20 @@ class ManipulationSetup:
         # The fingertip centres ride the object's surface offset by the tips' radius.
         self.obj = obj.with_tip_radius(radii.pop())
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
+        self.stability = stability if stability is not None else StabilitySpec()
+        if not isinstance(self.stability, StabilitySpec):
+            raise InvalidInputError(f"stability must be a StabilitySpec, got {stability!r}", stability)
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
 
     def spec(self) -> dict[str, Any]:
         """Plain data that rebuilds this set-up (:meth:`from_spec`): hand, object, contact tolerance."""
-        return {"hand": self.hand.spec(), "object": self.obj.spec(), "contact_tolerance": self.model.contact_tolerance}
+        st = self.stability
+        return {
+            "hand": self.hand.spec(),
+            "object": self.obj.spec(),
+            "contact_tolerance": self.model.contact_tolerance,
+            "stability": {"mu": st.mu, "facets": st.facets, "mass": st.mass, "gravity": list(st.gravity)},
+        }
 
     @classmethod
     def from_spec(cls, spec: Any) -> ManipulationSetup:
@@ -110,10 +130,19 @@ class ManipulationSetup:
     def link_clearance(self, q: FloatArray, pose: pin.SE3, finger: int | None = None) -> tuple[str, float]:
         """The link nearest the object at ``(q, pose)`` and its signed distance [m] (coal).
 
-        With ``finger``, only that finger's links count.
+        With ``finger``, only that finger's links count, against the object and against
+        the palm (the bodies that belong to no finger), whose distance is then reported if
+        it is the smaller.
         """
-        links = self.model.link_distances(q, pose)[0]
-        own = {name: d for name, d in links.items() if finger is None or self.model.finger_of_geometry(name) == finger}
+        links, pairs = self.model.link_distances(q, pose)
+        finger_of = self.model.finger_of_geometry
+        own = {name: d for name, d in links.items() if finger is None or finger_of(name) == finger}
+        if finger is not None:
+            for (a, b), d in pairs.items():
+                fa, fb = finger_of(a), finger_of(b)
+                if (fa == finger and fb is None) or (fb == finger and fa is None):
+                    key = a if fa == finger else b
+                    own[f"{key} (against the palm)"] = min(d, own.get(f"{key} (against the palm)", np.inf))
         name = min(own, key=own.__getitem__)
         return name, own[name]
 

@@ -368,6 +368,7 @@ def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **optio
     """
     setup = setup or ManipulationSetup()
     options.setdefault("singular_threshold", 1e-3 * setup.length_scale)  # as the planners use
+    options.setdefault("stability", setup.stability)
     nq = plan.joints.q.shape[1] if plan.joints.q.ndim == 2 else -1
     if nq != setup.hand.nq:
         raise InvalidInputError(f"the plan has {nq} joints, the hand {setup.hand.nq}", nq)

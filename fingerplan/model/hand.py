@@ -364,7 +364,7 @@ class Hand:
 
     # -- inverse kinematics ------------------------------------------------------------
     def _seeds(self, f: Finger, target: FloatArray) -> list[FloatArray]:
-        """Starting points of the IK: the hand's own seed, the middle of the limits, the corners of a box about it.
+        """Starting points of the IK: the hand's own seed, the middle of the limits, then a 3^n grid about it.
 
         Empty when the target is beyond the finger's reach (the sum of its link lengths) or
         the hand's own seed says it is out of reach.
@@ -380,8 +380,9 @@ class Hand:
         lo, hi = f.lower, f.upper
         mid = 0.5 * (lo + hi)
         out.append(mid)
-        for signs in itertools.product((-1, 1), repeat=f.num_joints):
-            out.append(mid + 0.3 * np.array(signs) * (hi - lo))
+        for signs in itertools.product((-1, 0, 1), repeat=f.num_joints):
+            if any(signs):
+                out.append(mid + 0.3 * np.array(signs) * (hi - lo))
         return out
 
     def inverse_kinematics(
@@ -454,6 +455,7 @@ class Hand:
         settled = not centre
         err, it = np.inf, 0
         reached: tuple[FloatArray, float, int] | None = None  # the last iterate on the target
+        history: list[float] = []
         for it in range(max_iter + 1):
             p, jac = self._tip_and_jacobian(q, f.index)
             r = target - p
@@ -462,12 +464,16 @@ class Hand:
                 reached = (q[cols].copy(), err, it)
             if (err <= tol and settled) or it == max_iter:
                 break
+            history.append(err)
+            if reached is None and len(history) > 12 and err > 0.9 * history[-12] and err > 1e-6:
+                break  # stalled far from the target (a limit, or out of reach): give this start up
             qf = q[cols]
             free = np.ones(f.num_joints, dtype=bool)
+            # Damping on the scale of the finger's reach: it keeps steps near a singularity
+            # bounded and costs a factor (lambda / sigma)^2 ~ 1e-5 of convergence elsewhere.
+            lam2 = (5e-4 * self._reach[f.index - 1]) ** 2
             for _ in range(f.num_joints):
                 jf = jac[:, free]
-                sigma = np.linalg.svd(jf, compute_uv=False)
-                lam2 = max(0.0, (1e-3) ** 2 - sigma[-1] ** 2) if sigma.size == 3 else (1e-3) ** 2
                 dq = np.zeros(f.num_joints)
                 dq[free] = jf.T @ np.linalg.solve(jf @ jf.T + lam2 * np.eye(3), r)
                 if centre and free.sum() > 3 and err <= 1e-8:

@@ -1,0 +1,105 @@
+"""The Allegro hand (right, 16 joints, from example-robot-data): a regrasp and two rotations of a ball.
+
+The hand is loaded from the URDF and STL meshes that the ``example-robot-data`` wheel
+ships (offline); its fingers are named by their tip frames, its fingertips are the URDF's
+12 mm spheres. A ball of radius 35 mm is held in front of the palm, at (0.10, 0, 0.03) m
+in the palm frame, with the hand turned so that gravity (0.05 kg ball) presses the ball
+onto the fingertips: in the palm frame it points along (-0.49, 0, 0.87). The Allegro has
+no thesis contact rule: contact selection chooses every grasp (reach, link clearance,
+joint margins, every three-finger grasp holding the weight), with the lengths of its
+defaults scaled to the hand.
+
+Tasks, each planned and verified (the verifier's figures are printed):
+
+* a regrasp: the ball held still, every finger moved to a new contact;
+* a rotation of 15 degrees about the palm's z axis, and one of 15 degrees about x.
+
+Writes the plans (JSON) and, with ``--html``, a meshcat playback with the Allegro's meshes.
+A task that is geometrically impossible ends with the planner's named error (finger, why).
+
+Run: python examples/allegro_regrasp.py [--out out/allegro] [--html] [--planner semi]
+"""
+
+import argparse
+import importlib.metadata
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import fingerplan as fp
+from fingerplan.model.stability import StabilitySpec
+from fingerplan.viz.playback import save_html
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--out", type=Path, default=Path("out/allegro"))
+parser.add_argument("--html", action="store_true", help="also write playback pages")
+parser.add_argument("--planner", choices=sorted(fp.PLANNERS), default="decomposed")
+args = parser.parse_args()
+
+share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+urdf = Path(share) / "example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
+hand = fp.Hand(urdf, ["link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"], package_dirs=[str(share)])
+gravity = 9.81 * np.array([-0.49, 0.0, 0.87]) / np.linalg.norm([-0.49, 0.0, 0.87])
+setup = fp.ManipulationSetup(
+    hand, fp.GraspedObject(fp.sphere(0.035)), stability=StabilitySpec(mu=0.8, mass=0.05, gravity=tuple(gravity))
+)
+centre = np.array([0.10, 0.0, 0.03])
+settings = fp.PlannerSettings(contacts="selected", dt=0.02, max_step=math.radians(3.0))
+print(
+    f"Allegro: {hand.nq} joints, {hand.num_fingers} fingers, tip radius {hand.tip_radius(1)} m, "
+    f"length scale {setup.length_scale:.3f} of the thesis hand"
+)
+
+start = fp.select_contacts(setup, np.eye(3), centre)
+print("initial contacts (palm frame):", np.round(start.points, 4).tolist())
+
+
+def new_contact(finger: int, fitted: np.ndarray) -> np.ndarray:
+    """A contact some 0.3 rad of latitude and longitude away that the finger reaches with its links clear."""
+    pose = pin.SE3(np.eye(3), centre)
+    for du, dv in (
+        (0.25, 0.2),
+        (0.25, -0.2),
+        (-0.25, 0.2),
+        (-0.25, -0.2),
+        (0.3, 0.0),
+        (-0.3, 0.0),
+        (0.0, 0.3),
+        (0.0, -0.3),
+    ):
+        uv = fitted + np.array([du, dv])
+        point = setup.obj.fitted_to_point([uv[0], uv[1], 0.0], pose)
+        try:
+            ik = hand.inverse_kinematics(finger, point)
+        except fp.PlanningError:
+            continue
+        q = hand.set_finger_q(start.q, finger, ik.q)
+        if setup.link_clearance(q, pose, finger)[1] > 0.003:
+            return uv
+    raise SystemExit(f"finger {finger}: no new contact within reach")
+
+
+new = np.array([new_contact(f.index, start.fitted[f.index - 1, :2]) for f in hand.fingers])
+tasks = {
+    "regrasp": fp.regrasp_task(new, position=centre),
+    "rotate_z_15": fp.rotation_task([0, 0, 1], math.radians(15.0), position=centre),
+    "rotate_x_15": fp.rotation_task([1, 0, 0], math.radians(15.0), position=centre),
+}
+args.out.mkdir(parents=True, exist_ok=True)
+for name, task in tasks.items():
+    t0 = time.perf_counter()
+    try:
+        plan = fp.plan(task, setup, args.planner, settings)
+    except fp.PlanningError as exc:
+        print(f"\n{name}: no verified plan: {exc}")
+        continue
+    seconds = time.perf_counter() - t0
+    print(f"\n{name} ({task.description}) with {plan.planner}: {plan.subsegments} subsegments, {seconds:.1f} s")
+    print(plan.report.summary())
+    path = fp.export_plan(plan, args.out / f"plan_{name}.json")
+    print(f"wrote {path}")
+    if args.html:
+        print(f"wrote {save_html(plan, setup, args.out / f'playback_{name}.html')}")
