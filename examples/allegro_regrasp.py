@@ -100,6 +100,8 @@ for name, task in tasks.items():
     print(f"\n{name} ({task.description}) with {plan.planner}: {plan.subsegments} subsegments, {seconds:.1f} s")
     print(plan.report.summary())
     path = fp.export_plan(plan, args.out / f"plan_{name}.json")
-    print(f"wrote {path}")
+    loaded = fp.load_plan(path)
+    again = fp.verify(loaded, loaded.setup())  # the hand, ball and gravity rebuilt from the file alone
+    print(f"wrote {path}; verified again from the file: {'PASS' if again.ok else 'FAIL'}")
     if args.html:
         print(f"wrote {save_html(plan, setup, args.out / f'playback_{name}.html')}")

@@ -10,6 +10,7 @@ from hands import hand_urdf
 import fingerplan as fp
 from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
 from fingerplan.model.hand import THESIS_QUADRANTS
+from fingerplan.model.stability import StabilitySpec
 
 TIPS = ["f1_tip", "f2_tip", "f3_tip", "f4_tip"]
 MOVED = ((1.1, 0.9, math.pi), (0.95, -1.05, math.pi / 2), (-1.0, 1.1, -math.pi / 2), (-1.05, -0.95, 0.0))
@@ -25,7 +26,9 @@ def plans():
     out = {}
     task = fp.rotation_task([1, 1, 1], math.radians(20.0))
     for name, (kw, planner) in HANDS.items():
-        setup = fp.ManipulationSetup(fp.Hand(hand_urdf(**kw), TIPS, THESIS_QUADRANTS))
+        # One of them with its own mass, friction and gravity, which the plan file must keep.
+        stability = StabilitySpec(mu=0.6, mass=0.4, gravity=(0.0, 0.0, -9.8)) if planner == "semi" else None
+        setup = fp.ManipulationSetup(fp.Hand(hand_urdf(**kw), TIPS, THESIS_QUADRANTS), stability=stability)
         out[name] = (setup, fp.plan(task, setup, planner, fp.PlannerSettings(dt=0.05)))
     return out
 
@@ -59,6 +62,7 @@ def test_exported_plans_carry_their_hand_and_verify_from_the_file_alone(plans, n
     loaded = fp.load_plan(path)
     rebuilt = loaded.setup()
     assert rebuilt.hand.urdf == setup.hand.urdf and rebuilt.hand.nq == setup.hand.nq
+    assert rebuilt.stability == setup.stability and rebuilt.obj.tip_radius == setup.obj.tip_radius
     assert fp.verify(loaded, rebuilt).ok
     assert main(["verify", str(path)]) == EXIT_OK
     assert "PASS" in capsys.readouterr().out

@@ -86,9 +86,18 @@ class ManipulationSetup:
             raise InvalidInputError(f"not a set-up spec: {str(spec)[:200]!r}", spec)
         if spec.get("object") is None:
             raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
-        return cls(
-            Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"]), float(spec["contact_tolerance"])
-        )
+        st = spec.get("stability") or {}
+        try:
+            stability = StabilitySpec(
+                float(st.get("mu", 0.5)),
+                int(st.get("facets", 8)),
+                float(st.get("mass", 1.0)),
+                tuple(float(g) for g in st.get("gravity", (0.0, 0.0, -9.81))),
+            )
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"bad stability spec {st!r}: {exc}", st) from exc
+        hand, obj = Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
+        return cls(hand, obj, float(spec["contact_tolerance"]), stability)
 
     @property
     def length_scale(self) -> float:
