@@ -17,6 +17,7 @@ Tasks, each planned and verified (the verifier's figures are printed):
 Writes the plans (JSON) and, with ``--html``, a meshcat playback with the Allegro's meshes.
 A task that is geometrically impossible ends with the planner's named error (finger, why).
 
+Needs the ``hands`` extra: ``pip install "fingerplan[hands]"``.
 Run: python examples/allegro_regrasp.py [--out out/allegro] [--html] [--planner semi]
 """
 
@@ -39,7 +40,10 @@ parser.add_argument("--html", action="store_true", help="also write playback pag
 parser.add_argument("--planner", choices=sorted(fp.PLANNERS), default="decomposed")
 args = parser.parse_args()
 
-share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+try:
+    share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+except importlib.metadata.PackageNotFoundError:
+    raise SystemExit('the Allegro hand comes from example-robot-data: pip install "fingerplan[hands]"') from None
 urdf = Path(share) / "example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
 hand = fp.Hand(urdf, ["link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"], package_dirs=[str(share)])
 gravity = 9.81 * np.array([-0.49, 0.0, 0.87]) / np.linalg.norm([-0.49, 0.0, 0.87])
