@@ -31,7 +31,6 @@ import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -40,36 +39,11 @@ import pinocchio as pin  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from bench import drift, floor, measure, transform_open_loop  # noqa: E402  (benchmarks/bench.py: one measuring code for all)
+
 import fingerplan as fp  # noqa: E402
 from fingerplan.manipulation.transform import joint_trajectory  # noqa: E402
 from fingerplan.model.hand import THESIS_QUADRANTS  # noqa: E402
-
-
-def measure(fn, repeats: int, warmup: int = 1) -> dict[str, float]:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    q = np.percentile(times, [10, 50, 90])
-    return {"median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "repeats": repeats}
-
-
-def drift(hand: fp.Hand, q: np.ndarray, targets: np.ndarray) -> float:
-    return float(max(np.max(np.linalg.norm(hand.fingertip_positions(qn) - tn, axis=1)) for qn, tn in zip(q, targets)))
-
-
-def floor(hand: fp.Hand, q: np.ndarray) -> None:
-    model = hand.model
-    data = model.createData()
-    fids = [model.getFrameId(f.tip_frame) for f in hand.fingers]
-    for qn in q:
-        pin.computeJointJacobians(model, data, qn)
-        pin.updateFramePlacements(model, data)
-        for fid in fids:
-            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
 
 
 def pink_transform(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):
@@ -94,19 +68,6 @@ def pink_transform(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray, tolerance
                 break
         out.append(conf.q.copy())
     return np.array(out), iterations
-
-
-def open_loop(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    q = q0.copy()
-    out = [q.copy()]
-    for n in range(1, len(targets)):
-        for f in hand.fingers:
-            idx = list(f.q_indices)
-            q[idx] += np.linalg.solve(
-                hand.fingertip_jacobian(q, f.index), targets[n, f.index - 1] - targets[n - 1, f.index - 1]
-            )
-        out.append(q.copy())
-    return np.array(out)
 
 
 def run(quick: bool) -> dict[str, object]:
@@ -145,9 +106,9 @@ def run(quick: bool) -> dict[str, object]:
             out["fingerplan"] = joint_trajectory(hand, traj, q0).q
 
         ours_stat = measure(ours, rep)
-        ours_drift = drift(hand, out["fingerplan"], targets)
+        ours_drift = drift(setup, out["fingerplan"], targets)
         cases[f"{name}/fingerplan"] = ours_stat | {"max_drift_m": ours_drift, "samples": len(traj)}
-        floor_stat = measure(lambda hand=hand, out=out: floor(hand, out["fingerplan"]), rep)
+        floor_stat = measure(lambda setup=setup, out=out: floor(setup, out["fingerplan"]), rep)
         cases[f"{name}/floor"] = floor_stat | {"samples": len(traj)}
         tolerance = max(ours_drift, 1e-15)
         info: dict[str, int] = {}
@@ -157,18 +118,18 @@ def run(quick: bool) -> dict[str, object]:
 
         pink_stat = measure(pink_, max(1, rep // 3))
         cases[f"{name}/pink"] = pink_stat | {
-            "max_drift_m": drift(hand, out["pink"], targets),
+            "max_drift_m": drift(setup, out["pink"], targets),
             "iterations": info["iterations"],
             "samples": len(traj),
         }
         if all(f.num_joints == 3 for f in hand.fingers):
             ol = measure(
-                lambda hand=hand, q0=q0, targets=targets, out=out: out.__setitem__(
-                    "open_loop", open_loop(hand, q0, targets)
+                lambda setup=setup, q0=q0, targets=targets, out=out: out.__setitem__(
+                    "open_loop", transform_open_loop(setup, q0, targets)
                 ),
                 rep,
             )
-            cases[f"{name}/open_loop"] = ol | {"max_drift_m": drift(hand, out["open_loop"], targets)}
+            cases[f"{name}/open_loop"] = ol | {"max_drift_m": drift(setup, out["open_loop"], targets)}
         ratios = {
             "fingerplan_over_floor": ours_stat["median_s"] / floor_stat["median_s"],
             "pink_over_fingerplan": pink_stat["median_s"] / ours_stat["median_s"],

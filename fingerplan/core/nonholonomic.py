@@ -24,6 +24,7 @@ are checked; :attr:`DecomposedHosPlan.steps` are inputs a robot model can replay
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,33 @@ class HosSegment:
         """Its duration [s]."""
         return float(self.tracking.t[-1] - self.tracking.t[0])
 
+    def integrate(
+        self, x: FloatArray, velocity: Callable[[FloatArray, FloatArray], FloatArray] | None = None
+    ) -> FloatArray:
+        """The state after the segment's oscillatory inputs from ``x``, 16 integration steps a period.
+
+        ``velocity(x, u)`` is the model driven by the two inputs ``u``; default
+        :math:`u_1 f_1(x) + u_2 f_2(x)` with the segment's own fields (a robot model, e.g.
+        the hexapod's eq. 2.37 with its switches, can stand in for it).
+
+        Raises:
+            PlanningError: the integration fails.
+        """
+        f1, f2 = self.fields
+        rhs = velocity or (lambda y, u: u[0] * f1.evaluate_unchecked(y) + u[1] * f2.evaluate_unchecked(y))
+        sol = solve_ivp(
+            lambda t, y: rhs(y, self.tracking.input_at(t)),
+            (0.0, self.time),
+            x,
+            method="DOP853",
+            rtol=1e-9,
+            atol=1e-11,
+            max_step=2.0 * np.pi / self.tracking.j / 16.0,
+        )
+        if not sol.success:
+            raise PlanningError(f"the replay of the oscillatory inputs in {self.stratum} failed: {sol.message}")
+        return np.asarray(sol.y[:, -1], dtype=float)
+
 
 @dataclass(frozen=True)
 class DecomposedHosPlan:
@@ -96,16 +124,6 @@ class DecomposedHosPlan:
     def num_moving_off(self) -> int:
         """Number of moving-off flows inserted (step 9)."""
         return sum(1 for s in self.steps if isinstance(s, Flow) and s.moving_off)
-
-
-def _hos_rhs(seg: HosSegment):
-    f1, f2 = seg.fields
-
-    def rhs(t: float, y: FloatArray) -> FloatArray:
-        u1, u2 = seg.tracking.input_at(t)
-        return u1 * f1.evaluate_unchecked(y) + u2 * f2.evaluate_unchecked(y)
-
-    return rhs
 
 
 def plan_decomposed_hos(
@@ -190,18 +208,7 @@ def _replay(
     for k, s in enumerate(steps):
         if isinstance(s, HosSegment):
             _check_stratum(system, x, s.stratum)
-            sol = solve_ivp(
-                _hos_rhs(s),
-                (0.0, s.time),
-                x,
-                method="DOP853",
-                rtol=1e-9,
-                atol=1e-11,
-                max_step=2.0 * np.pi / s.tracking.j / 16.0,
-            )
-            if not sol.success:
-                raise PlanningError(f"the replay of the oscillatory inputs in {s.stratum} failed: {sol.message}")
-            x = np.asarray(sol.y[:, -1], dtype=float)
+            x = s.integrate(x)
             t += s.time
         else:
             if not s.moving_off and s.stratum != current:

@@ -261,23 +261,13 @@ def replay_on_hexapod(x0: Any, steps: Sequence[Flow | HosSegment]) -> tuple[Floa
         if isinstance(step, HosSegment):
             idx = [_input_index(f.name) for f in step.fields]
 
-            def rhs(tau: float, y: FloatArray, seg: HosSegment = step, idx: list[int] = idx) -> FloatArray:
+            def velocity(y: FloatArray, u2: FloatArray, idx: list[int] = idx) -> FloatArray:
                 u = np.zeros(4)
-                u[idx] = seg.tracking.input_at(tau)
+                u[idx] = u2
                 return hexapod_velocity(y, u)
 
-            sol = solve_ivp(
-                rhs,
-                (0.0, step.time),
-                x,
-                method="DOP853",
-                rtol=1e-9,
-                atol=1e-11,
-                max_step=2 * np.pi / step.tracking.j / 16,
-            )
-            if not sol.success:
-                raise PlanningError(f"integration of the hexapod failed: {sol.message}")
-            x, t = np.asarray(sol.y[:, -1], dtype=float), t + step.time
+            x = step.integrate(x, velocity)
+            t += step.time
             ts.append(t)
             xs.append(x)
         else:
