@@ -26,6 +26,7 @@ from fingerplan._io import atomic_write
 from fingerplan._validation import as_positive
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.model.contacts import stratum_fingers
 
 __all__ = ["PlaybackScene", "frame_indices", "save_html"]
 
@@ -71,16 +72,18 @@ class PlaybackScene:
             mg.MeshLambertMaterial(color=EGG, opacity=0.85, transparent=True),
         )
         tips = plan.trajectory.tips_palm()
+        scale = setup.length_scale  # markers and camera distance follow the hand's size
         for f in hand.fingers:
             i = f.index
-            self.vis[f"markers/touch{i}"].set_object(mg.Sphere(0.035), mg.MeshLambertMaterial(color=TOUCH))
-            self.vis[f"markers/free{i}"].set_object(mg.Sphere(0.035), mg.MeshLambertMaterial(color=FREE))
+            marker = mg.Sphere(max(0.035 * scale, 1.2 * hand.tip_radius(i)))
+            self.vis[f"markers/touch{i}"].set_object(marker, mg.MeshLambertMaterial(color=TOUCH))
+            self.vis[f"markers/free{i}"].set_object(marker, mg.MeshLambertMaterial(color=FREE))
             path = tips[:, i - 1, :].T.astype(np.float32)
             self.vis[f"trails/f{i}"].set_object(mg.Line(mg.PointsGeometry(path), mg.LineBasicMaterial(color=TRAIL)))
         # Aim the camera at the object's mean position (the palm origin in the thesis task).
         centre = np.mean(plan.trajectory.position, axis=0)
         self.vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), centre).homogeneous)
-        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [4.5, 2.0, 1.5])
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [4.5 * scale, 2.0 * scale, 1.5 * scale])
         self.frames = frame_indices(plan.trajectory.t, fps, speed)
         self._show(0, self.vis)
 
@@ -96,12 +99,12 @@ class PlaybackScene:
             self.viz.viewer = self.vis
         target["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
         tips = self.setup.hand.fingertip_positions(q)
-        touching = traj.label[n][1:]
+        touching = stratum_fingers(traj.label[n])
         for f in self.setup.hand.fingers:
             i = f.index
             at = np.eye(4)
             at[:3, 3] = tips[i - 1]
-            on, off = (at, at @ HIDDEN) if str(i) in touching else (at @ HIDDEN, at)
+            on, off = (at, at @ HIDDEN) if i in touching else (at @ HIDDEN, at)
             target[f"markers/touch{i}"].set_transform(on)
             target[f"markers/free{i}"].set_transform(off)
 
