@@ -147,6 +147,7 @@ def joint_trajectory(
     n_samples = len(traj)
     out = np.empty((n_samples, hand.nq))
     jac_out = [np.empty((n_samples, 3, f.num_joints)) for f in fingers]
+    tips_out = np.empty((n_samples, len(fingers), 3))
     tips, jacs = kinematics(q)
     for n in range(n_samples):
         # Every joint stays within max_joint_step of its previous sample (and within its limits).
@@ -172,10 +173,11 @@ def joint_trajectory(
                     raise TransformError(k + 1, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")
                 q[cols[k]] += step
             tips, jacs = kinematics(q)
-        out[n] = q
+        # The loop ends with FK at the sample's final joints: keep it for the checks.
+        out[n], tips_out[n] = q, tips
         for k in range(len(fingers)):
             jac_out[k][n] = jacs[k]
-    residual = float(np.max(np.linalg.norm(kinematics.all_tips(out) - targets, axis=2)))
+    residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
     sigma = np.column_stack([np.linalg.svd(j, compute_uv=False)[:, -1] for j in jac_out])  # (N, F)
     lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
     bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
@@ -202,14 +204,6 @@ class _Kinematics:
         frame = pin.LOCAL_WORLD_ALIGNED
         jacs = [pin.getFrameJacobian(model, data, fid, frame)[:3, c] for fid, c in zip(self.fids, self.cols)]
         return tips, jacs
-
-    def all_tips(self, q: FloatArray) -> FloatArray:
-        """Fingertips ``(N, F, 3)`` at every configuration (forward kinematics alone)."""
-        out = np.empty((q.shape[0], len(self.fids), 3))
-        for n, qn in enumerate(q):
-            pin.framesForwardKinematics(self.model, self.data, qn)
-            out[n] = [self.data.oMf[fid].translation for fid in self.fids]
-        return out
 
 
 def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray:
