@@ -166,7 +166,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     summary = plan_summary(plan, time.perf_counter() - t0)
     export_plan(plan, args.out)
     if args.html is not None:
-
         save_html(plan, setup, args.html)
     if args.json:
         print(json.dumps(summary, indent=2))

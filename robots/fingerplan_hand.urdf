@@ -9,10 +9,12 @@
      gives no limits; joint 2 may swing its link past straight down (up to 3.9 rad) so that
      a finger reaches contacts near its own base (needed past about 50 degrees of
      rotation about (1, 1, 1)); collisions are checked by coal, not by the limits.
-     Link collision shapes: capsules of radius 0.02 [m] (the cylinders named *_capsule
-     are turned into coal capsules by the collision_checking tags). The collision capsule of
-     link 2 stops 0.2 short of the fingertip: the last part of the finger is the fingertip,
-     whose contact is checked as a point. -->
+     Collision shapes cover the whole finger: capsules of radius 0.02 [m] (the cylinders
+     named *_capsule are turned into coal capsules by the collision_checking tags), link 2's
+     up to 5 mm before the fingertip frame, and a fingertip sphere of radius 0.03 centred on
+     the tip frame that encloses the capsule's end (contacts are those of a 3 cm sphere).
+     Limits for a hand of this size (1 m links, a 1 kg object): 150 N m per joint, 2 rad/s;
+     no inertias (the links' own weight is not modelled). -->
 <robot name="fingerplan_hand">
   <link name="palm"/>
   <joint name="f1_base_fixed" type="fixed">
@@ -25,13 +27,13 @@
   <joint name="f1_j1" type="revolute">
     <parent link="f1_base"/><child link="f1_yaw"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-0.7853981634" upper="2.3561944902" effort="10" velocity="10"/>
+    <limit lower="-0.7853981634" upper="2.3561944902" effort="150" velocity="2"/>
   </joint>
   <link name="f1_yaw"/>
   <joint name="f1_j2" type="revolute">
     <parent link="f1_yaw"/><child link="f1_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="150" velocity="2"/>
   </joint>
   <link name="f1_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -41,11 +43,11 @@
   <joint name="f1_j3" type="revolute">
     <parent link="f1_link1"/><child link="f1_link2"/>
     <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="0.01" upper="3.1315926536" effort="10" velocity="10"/>
+    <limit lower="0.01" upper="3.1315926536" effort="150" velocity="2"/>
   </joint>
   <link name="f1_link2">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
-    <collision name="f1_link2_capsule"><origin xyz="0 0 0.4"/><geometry><cylinder radius="0.02" length="0.8"/></geometry></collision>
+    <collision name="f1_link2_capsule"><origin xyz="0 0 0.4975"/><geometry><cylinder radius="0.02" length="0.995"/></geometry></collision>
     <collision_checking><capsule name="f1_link2_capsule"/></collision_checking>
   </link>
   <joint name="f1_tip_fixed" type="fixed">
@@ -54,6 +56,7 @@
   </joint>
   <link name="f1_tip">
     <visual><geometry><sphere radius="0.03"/></geometry></visual>
+    <collision name="f1_tip_sphere"><geometry><sphere radius="0.03"/></geometry></collision>
   </link>
   <joint name="f2_base_fixed" type="fixed">
     <parent link="palm"/><child link="f2_base"/>
@@ -65,13 +68,13 @@
   <joint name="f2_j1" type="revolute">
     <parent link="f2_base"/><child link="f2_yaw"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-0.7853981634" upper="2.3561944902" effort="10" velocity="10"/>
+    <limit lower="-0.7853981634" upper="2.3561944902" effort="150" velocity="2"/>
   </joint>
   <link name="f2_yaw"/>
   <joint name="f2_j2" type="revolute">
     <parent link="f2_yaw"/><child link="f2_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="150" velocity="2"/>
   </joint>
   <link name="f2_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -81,11 +84,11 @@
   <joint name="f2_j3" type="revolute">
     <parent link="f2_link1"/><child link="f2_link2"/>
     <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="0.01" upper="3.1315926536" effort="10" velocity="10"/>
+    <limit lower="0.01" upper="3.1315926536" effort="150" velocity="2"/>
   </joint>
   <link name="f2_link2">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
-    <collision name="f2_link2_capsule"><origin xyz="0 0 0.4"/><geometry><cylinder radius="0.02" length="0.8"/></geometry></collision>
+    <collision name="f2_link2_capsule"><origin xyz="0 0 0.4975"/><geometry><cylinder radius="0.02" length="0.995"/></geometry></collision>
     <collision_checking><capsule name="f2_link2_capsule"/></collision_checking>
   </link>
   <joint name="f2_tip_fixed" type="fixed">
@@ -94,6 +97,7 @@
   </joint>
   <link name="f2_tip">
     <visual><geometry><sphere radius="0.03"/></geometry></visual>
+    <collision name="f2_tip_sphere"><geometry><sphere radius="0.03"/></geometry></collision>
   </link>
   <joint name="f3_base_fixed" type="fixed">
     <parent link="palm"/><child link="f3_base"/>
@@ -105,13 +109,13 @@
   <joint name="f3_j1" type="revolute">
     <parent link="f3_base"/><child link="f3_yaw"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-0.7853981634" upper="2.3561944902" effort="10" velocity="10"/>
+    <limit lower="-0.7853981634" upper="2.3561944902" effort="150" velocity="2"/>
   </joint>
   <link name="f3_yaw"/>
   <joint name="f3_j2" type="revolute">
     <parent link="f3_yaw"/><child link="f3_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="150" velocity="2"/>
   </joint>
   <link name="f3_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -121,11 +125,11 @@
   <joint name="f3_j3" type="revolute">
     <parent link="f3_link1"/><child link="f3_link2"/>
     <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="0.01" upper="3.1315926536" effort="10" velocity="10"/>
+    <limit lower="0.01" upper="3.1315926536" effort="150" velocity="2"/>
   </joint>
   <link name="f3_link2">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
-    <collision name="f3_link2_capsule"><origin xyz="0 0 0.4"/><geometry><cylinder radius="0.02" length="0.8"/></geometry></collision>
+    <collision name="f3_link2_capsule"><origin xyz="0 0 0.4975"/><geometry><cylinder radius="0.02" length="0.995"/></geometry></collision>
     <collision_checking><capsule name="f3_link2_capsule"/></collision_checking>
   </link>
   <joint name="f3_tip_fixed" type="fixed">
@@ -134,6 +138,7 @@
   </joint>
   <link name="f3_tip">
     <visual><geometry><sphere radius="0.03"/></geometry></visual>
+    <collision name="f3_tip_sphere"><geometry><sphere radius="0.03"/></geometry></collision>
   </link>
   <joint name="f4_base_fixed" type="fixed">
     <parent link="palm"/><child link="f4_base"/>
@@ -145,13 +150,13 @@
   <joint name="f4_j1" type="revolute">
     <parent link="f4_base"/><child link="f4_yaw"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-0.7853981634" upper="2.3561944902" effort="10" velocity="10"/>
+    <limit lower="-0.7853981634" upper="2.3561944902" effort="150" velocity="2"/>
   </joint>
   <link name="f4_yaw"/>
   <joint name="f4_j2" type="revolute">
     <parent link="f4_yaw"/><child link="f4_link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-0.3" upper="3.9" effort="10" velocity="10"/>
+    <limit lower="-0.3" upper="3.9" effort="150" velocity="2"/>
   </joint>
   <link name="f4_link1">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
@@ -161,11 +166,11 @@
   <joint name="f4_j3" type="revolute">
     <parent link="f4_link1"/><child link="f4_link2"/>
     <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 -1 0"/>
-    <limit lower="0.01" upper="3.1315926536" effort="10" velocity="10"/>
+    <limit lower="0.01" upper="3.1315926536" effort="150" velocity="2"/>
   </joint>
   <link name="f4_link2">
     <visual><origin xyz="0 0 0.5"/><geometry><cylinder radius="0.02" length="1.0"/></geometry></visual>
-    <collision name="f4_link2_capsule"><origin xyz="0 0 0.4"/><geometry><cylinder radius="0.02" length="0.8"/></geometry></collision>
+    <collision name="f4_link2_capsule"><origin xyz="0 0 0.4975"/><geometry><cylinder radius="0.02" length="0.995"/></geometry></collision>
     <collision_checking><capsule name="f4_link2_capsule"/></collision_checking>
   </link>
   <joint name="f4_tip_fixed" type="fixed">
@@ -174,5 +179,6 @@
   </joint>
   <link name="f4_tip">
     <visual><geometry><sphere radius="0.03"/></geometry></visual>
+    <collision name="f4_tip_sphere"><geometry><sphere radius="0.03"/></geometry></collision>
   </link>
 </robot>

@@ -180,6 +180,15 @@ def test_bad_urdfs():
 def test_link_capsules_loaded(hand):
     import coal
 
-    geoms = hand.collision_model.geometryObjects
-    assert len(geoms) == 8
-    assert all(isinstance(g.geometry, coal.Capsule) and g.geometry.radius == pytest.approx(0.02) for g in geoms)
+    geoms = list(hand.collision_model.geometryObjects)
+    capsules = [g for g in geoms if isinstance(g.geometry, coal.Capsule)]
+    spheres = [g for g in geoms if isinstance(g.geometry, coal.Sphere)]
+    assert len(capsules) == 8 and len(spheres) == 4 and len(geoms) == 12
+    assert all(g.geometry.radius == pytest.approx(0.02) for g in capsules)
+    # The whole finger is covered: link 2's capsule reaches 5 mm short of the tip frame,
+    # inside the fingertip sphere (radius 0.03) centred there.
+    for i in range(1, 5):
+        assert hand.tip_radius(i) == pytest.approx(0.03)
+        link2 = next(g for g in capsules if g.name.startswith(f"f{i}_link2"))
+        assert link2.geometry.halfLength * 2 == pytest.approx(0.995)
+        assert link2.placement.translation[2] + link2.geometry.halfLength == pytest.approx(0.995)

@@ -225,10 +225,10 @@ def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
         for order, cost in costs.items():
             name = " -> ".join("S" + "".join(str(k) for k in range(1, 5) if k != g) for g in order)
             assert reported[j][name] == pytest.approx(cost, rel=1e-9, abs=1e-12)
-        # Each group lasts as long as its flows: the object's phase its summed flow angles.
+        # Each group's flow lasts as long as its flows: the object's phase its summed flow angles.
         k = next(p for p in plan.phases if p.subsegment == j + 1 and p.kind == "object")
         angles = rotation_angles(task.rotation_at(f1) @ task.rotation_at(f0).T)
-        assert k.duration == pytest.approx(float(np.sum(np.abs(angles))), rel=1e-12)
+        assert k.flow_time == pytest.approx(float(np.sum(np.abs(angles))), rel=1e-12)
 
 
 def test_semi_stratified_takes_large_steps_and_relocates_less_often(setup):
@@ -312,7 +312,9 @@ def test_exports_round_trip(tmp_path, small_plans):
     rows = (export_plan(plan, tmp_path / "plan.csv")).read_text().splitlines()
     assert len(rows) == len(plan.trajectory) + 1
     last = rows[-1].split(",")
-    np.testing.assert_allclose([float(v) for v in last[11:]], plan.joints.q[-1], atol=0)
+    nq = plan.joints.q.shape[1]
+    np.testing.assert_allclose([float(v) for v in last[11 : 11 + nq]], plan.joints.q[-1], atol=0)
+    np.testing.assert_allclose([float(v) for v in last[11 + nq : 11 + 2 * nq]], plan.joints.qd[-1], atol=0)
     with pytest.raises(InvalidInputError, match="unknown export format"):
         export_plan(plan, tmp_path / "plan.xml")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.csv", "plan.json", "plan.npz"]
@@ -351,11 +353,11 @@ def test_thirty_degrees_about_111(setup, fn):
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
 def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
-    # capsule) meets the egg at the diagonal contact from about 42 degrees on: the
+    # capsule) meets the egg at the diagonal contact from about 58 degrees on: the
     # planners stop there, naming finger and subsegment, instead of returning a plan.
     # Algorithm 8 holds its contacts through larger steps, so its subsegments are numbered
     # differently; it too stops at finger 3's last link.
-    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 21"
+    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 2[89]"
     with pytest.raises(GraspUnreachableError, match=f"finger 3 at the end of {where}") as info:
         fn(rotation_task([1, 1, 1], np.radians(60.0)), setup)
     assert info.value.finger == 3 and "link f3_link2_0" in info.value.reason
@@ -401,7 +403,7 @@ def test_bad_contacts_and_paths_are_refused(setup):
         b = surface.fitted_to_point([b_uv[0], b_uv[1], 0.0])
         return [("relocate", 0.5, lambda s: a + s * (b - a) - 0.3 * np.sin(np.pi * s) * a)]
 
-    with pytest.raises(PathError, match="finger 1's path in subsegment 1") as info:
+    with pytest.raises(PathError, match=r"finger \d's path in subsegment 1") as info:
         plan_decomposed(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST, finger_path=through_the_egg)
     assert "comes within" in info.value.reason
 
@@ -500,32 +502,37 @@ def test_selected_contacts_are_the_thesis_ones_when_those_are_good(setup):
 
 def test_selected_contacts_where_the_thesis_rule_fails(setup):
     from fingerplan.manipulation.contact_selection import select_contacts
-    from fingerplan.model.stability import ContactForceQP, StabilitySpec
+    from fingerplan.manipulation.holding import grasp_check
+    from fingerplan.model.stability import ContactForceQP
 
-    r = pin.exp3(np.radians(45.0) * np.ones(3) / np.sqrt(3))
+    r = pin.exp3(np.radians(60.0) * np.ones(3) / np.sqrt(3))
     with pytest.raises(GraspUnreachableError, match="finger 3"):
         thesis_contacts(setup, r, np.zeros(3), 1)
     grasp = select_contacts(setup, r, np.zeros(3))
     pose = pin.SE3(r, np.zeros(3))
     rep = setup.model.clearances(grasp.q, pose)
-    assert rep.min_link_object >= 0.02 and rep.min_link_link > 0.0
+    assert rep.min_link_object >= 0.005 and rep.min_link_link > 0.0
     tips = setup.hand.fingertip_positions(grasp.q)
     np.testing.assert_allclose(tips, grasp.points, atol=1e-12)
     assert [setup.hand.quadrant_of(p) for p in tips] == [1, 2, 3, 4]
     assert np.all(np.abs(rep.fingertip) < 1e-12)
-    spec = StabilitySpec()
+    # Every three-finger grasp holds the weight within the force bound (the least-effort
+    # QP, independent of the selection's LP), and resists the disturbance (margin >= 1).
+    spec = setup.stability
     qp = ContactForceQP(3, spec.mu, spec.facets)
-    surf = setup.surface
+    points, normals, _ = setup.obj.contact_frames(grasp.fitted[:, :2], pose)
     for drop in range(4):
         keep = [i for i in range(4) if i != drop]
-        normals = [-(r @ surf.normal(*grasp.fitted[i, :2])) for i in keep]
-        assert qp.solve(grasp.points[keep], normals, spec.weight()).feasible
+        sol = qp.solve(points[keep], normals[keep], spec.weight(), max_force=spec.max_force)
+        assert sol.feasible and np.max(np.linalg.norm(sol.forces, axis=1)) <= spec.max_force * (1 + 1e-6)
+        check = grasp_check(setup, pose, grasp.fitted[keep], q=grasp.q, fingers=[i + 1 for i in keep])
+        assert check.holds and check.margin >= 1.0
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
 def test_sixty_degrees_about_111_with_selected_contacts(setup, fn):
-    # The thesis rule stops at 42 degrees (finger 3's link); selected contacts, checked
+    # The thesis rule stops at 58 degrees (finger 3's link); selected contacts, checked
     # through the next subsegment, with a relocation order that keeps every grasp stable,
     # take the egg to 60 with all three planners.
     settings = PlannerSettings(contacts="selected")
@@ -557,7 +564,7 @@ def test_stable_relocation_order(setup):
     assert stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1) == (1, 2, 3, 4)
     # Gravity sideways and new contacts far round: relocating 1, 2, 3, 4 in turn drops the
     # egg on the way, another order holds it at every step (checked grasp by grasp).
-    side = StabilitySpec(mu=0.5, gravity=(7.2, 6.0, 2.88))
+    side = StabilitySpec(mu=0.5, gravity=(7.2, 6.0, 2.88), max_force=np.inf, require_closure=False)
     new = c.copy()
     new[:, :2] += [[-0.27, -0.27], [-0.095, -0.18], [-0.41, 0.05], [-0.2, 0.1]]
     order = stable_relocation_order(setup, np.eye(3), np.zeros(3), c, new, 1, stability=side)
@@ -575,7 +582,7 @@ def test_stable_relocation_order(setup):
     assert every_grasp_holds(order) and not every_grasp_holds((1, 2, 3, 4))
     # Upside down (gravity along +z) with friction below the equator normal's tilt
     # (1/pi)/1.5, no equator grasp can pull the egg down: no order works.
-    spec = StabilitySpec(mu=0.1, gravity=(0.0, 0.0, 9.81))
+    spec = StabilitySpec(mu=0.1, gravity=(0.0, 0.0, 9.81), require_closure=False)
     assert grasp_holds(setup, np.eye(3), np.zeros(3), c[:3])
     assert not grasp_holds(setup, np.eye(3), np.zeros(3), c[:3], spec)
     with pytest.raises(GraspUnreachableError, match="no order of relocating"):

@@ -7,10 +7,13 @@ import pytest
 
 from fingerplan.errors import DomainError, InvalidInputError, NonFiniteError, ShapeError
 from fingerplan.model.stability import (
+    MARGIN_CAP,
     ContactForceQP,
     StabilitySpec,
+    TorqueBounds,
+    check_grasp,
     cone_generators,
-    force_closure_margin,
+    disturbance_wrenches,
     grasp_matrix,
 )
 from fingerplan.model.surfaces import egg
@@ -58,7 +61,7 @@ def test_four_equator_contacts_hold_against_gravity_in_any_direction():
         fn = np.einsum("ki,ki->k", sol.forces, n)
         ft = np.linalg.norm(sol.forces - fn[:, None] * n, axis=1)
         assert np.all(fn >= -1e-12) and np.all(ft <= 0.5 * fn + 1e-9)
-    assert force_closure_margin(pts, n, 0.5, tangents=t) > 0.3
+    assert check_grasp(pts, n, StabilitySpec(mu=0.5).resolved(1.5), tangents=t).margin > 1.0
 
 
 def test_three_equator_contacts_need_friction_above_the_normal_tilt():
@@ -68,11 +71,14 @@ def test_three_equator_contacts_need_friction_above_the_normal_tilt():
     low = ContactForceQP(3, mu=0.999 * MU_CRITICAL)
     assert not low.solve(pts, n, pull_up, tangents=t).feasible
     assert low.solve(pts, n, weight_down, tangents=t).feasible  # the normals themselves push up
-    assert force_closure_margin(pts, n, 0.999 * MU_CRITICAL, tangents=t) == -1.0
+    # They support the weight and resist small pushes on top of it, but not a pull
+    # upward on their own: no force closure, margin 0.
+    low_check = check_grasp(pts, n, StabilitySpec(mu=0.999 * MU_CRITICAL).resolved(1.5), tangents=t)
+    assert low_check.margin == pytest.approx(0.0, abs=1e-9) and not low_check.holds
     high = ContactForceQP(3, mu=1.1 * MU_CRITICAL)
     sol = high.solve(pts, n, pull_up, tangents=t)
     assert sol.feasible and sol.residual <= 1e-9
-    assert force_closure_margin(pts, n, 1.1 * MU_CRITICAL, tangents=t) > 0.0
+    assert check_grasp(pts, n, StabilitySpec(mu=1.1 * MU_CRITICAL).resolved(1.5), tangents=t).margin > 0.0
 
 
 def test_the_qp_is_set_up_once_and_updated():
@@ -96,8 +102,86 @@ def test_bad_input_is_refused():
     with pytest.raises(ShapeError):
         qp.solve(pts, n, [0, 0, -9.81])
     with pytest.raises(InvalidInputError, match="at least three contacts"):
-        force_closure_margin(pts[:2], n[:2], 0.5)
+        check_grasp(pts[:2], n[:2], StabilitySpec().resolved(1.0))
+    with pytest.raises(InvalidInputError, match="resolved"):
+        check_grasp(pts, n, StabilitySpec())
+    with pytest.raises(DomainError, match="disturbance"):
+        StabilitySpec(mass=0.0).resolved(1.0)
+    with pytest.raises(DomainError, match="max_force"):
+        StabilitySpec(max_force=-1.0)
     with pytest.raises(InvalidInputError, match="set up for 4 contacts"):
         qp.solve(pts[:3], n[:3], np.zeros(6))
     with pytest.raises(DomainError):
         StabilitySpec(mass=-1.0)
+
+
+def sphere_equator(mu):
+    """Four contacts on the equator of a unit sphere, inward normals, tangents along the meridian (up)."""
+    pts = np.array([[np.cos(v), np.sin(v), 0.0] for v in V4])
+    return pts, -pts, np.tile([0.0, 0.0, 1.0], (4, 1))
+
+
+def test_the_force_bound_has_its_closed_form_threshold():
+    # Weight W straight down, four contacts on a sphere's equator: each carries W / 4 by
+    # friction, so its force is at least W sqrt(1 + mu^2) / (4 mu) (the pyramid has a
+    # generator straight up the meridian, so it reaches the true cone there).
+    mu, weight = 0.5, 9.81
+    pts, n, t = sphere_equator(mu)
+    need = weight * np.sqrt(1 + mu**2) / (4 * mu)
+    loose = StabilitySpec(mu=mu, max_force=1.001 * need, require_closure=False).resolved(1.0)
+    tight = StabilitySpec(mu=mu, max_force=0.999 * need, require_closure=False).resolved(1.0)
+    ok = check_grasp(pts, n, loose, tangents=t)
+    assert ok.holds and ok.max_force <= 1.001 * need + 1e-9
+    assert ok.max_force == pytest.approx(need, rel=2e-3)
+    bad = check_grasp(pts, n, tight, tangents=t)
+    assert not bad.holds and bad.margin == -1.0
+
+
+def test_the_margin_is_the_largest_disturbance_multiple_the_qp_can_balance():
+    # Independent of the LP: at s = margin every wrench (weight + s d_k, and s d_k alone)
+    # is balanced by the least-effort QP within the force bound; at 1.02 s one is not.
+    pts, n, t = equator(V4)
+    spec = StabilitySpec(mu=0.5, max_force=20.0, disturbance_force=3.0, disturbance_torque=2.0).resolved(1.5)
+    check = check_grasp(pts, n, spec, tangents=t)
+    s = check.margin
+    assert 0.0 < s < MARGIN_CAP
+    qp = ContactForceQP(4, mu=0.5)
+    d = disturbance_wrenches(spec)
+    w = spec.weight()
+
+    def feasible(scale):
+        wrenches = [w + scale * dk for dk in d] + [scale * dk for dk in d]
+        return all(qp.solve(pts, n, wr, tangents=t, max_force=20.0).feasible for wr in wrenches)
+
+    assert feasible(0.999 * s)
+    assert not feasible(1.02 * s)
+    # Doubling the disturbance halves the margin (the definition scales exactly).
+    double = StabilitySpec(mu=0.5, max_force=20.0, disturbance_force=6.0, disturbance_torque=4.0).resolved(1.5)
+    assert check_grasp(pts, n, double, tangents=t).margin == pytest.approx(s / 2, rel=1e-6)
+
+
+def test_joint_torques_are_bounded_and_reported():
+    # A made-up torque map tau_i = L f_i (three joints per contact): the vertical components
+    # sum to the weight, so some joint needs at least L W / 4.
+    mu, weight, lever = 0.8, 9.81, 0.3
+    pts, n, t = sphere_equator(mu)
+    spec = StabilitySpec(mu=mu, require_closure=False).resolved(1.0)
+
+    def bounds(effort):
+        maps = tuple(lever * np.eye(3) for _ in range(4))
+        return TorqueBounds(maps, tuple(np.zeros(3) for _ in range(4)), tuple(np.full(3, effort) for _ in range(4)))
+
+    assert not check_grasp(pts, n, spec, tangents=t, torques=bounds(0.99 * lever * weight / 4)).holds
+    free = check_grasp(pts, n, spec, tangents=t, torques=bounds(100.0))
+    assert free.holds
+    assert free.torque_ratio == pytest.approx(np.max(np.abs(lever * free.forces)) / 100.0, rel=1e-12)
+
+
+def test_spec_round_trip_and_defaults():
+    spec = StabilitySpec(mu=0.7, mass=0.2).resolved(0.05)
+    assert spec.max_force == pytest.approx(5 * 0.2 * 9.81)
+    assert spec.disturbance_force == pytest.approx(0.1 * 0.2 * 9.81)
+    assert spec.disturbance_torque == pytest.approx(0.1 * 0.2 * 9.81 * 0.05)
+    assert StabilitySpec.from_dict(spec.to_dict()) == spec
+    with pytest.raises(InvalidInputError):
+        StabilitySpec.from_dict({"mu": 0.5, "bogus": 1})

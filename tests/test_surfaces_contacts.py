@@ -17,8 +17,19 @@ def egg_object():
 
 
 @pytest.fixture(scope="module")
-def contact_model(egg_object):
-    return ContactModel(load_thesis_hand(), egg_object)
+def tip_object():
+    """The egg for the thesis hand's fingertips, spheres of radius 0.03 m."""
+    return GraspedObject(egg(), tip_radius=0.03)
+
+
+@pytest.fixture(scope="module")
+def contact_model(tip_object):
+    return ContactModel(load_thesis_hand(), tip_object)
+
+
+def test_the_contact_model_refuses_an_object_set_up_for_other_fingertips(egg_object):
+    with pytest.raises(InvalidInputError, match=r"radius 0\.03 m, the object is set up for 0 m"):
+        ContactModel(load_thesis_hand(), egg_object)
 
 
 def test_egg_eq_4_1_and_normal():
@@ -71,27 +82,35 @@ def test_coal_distance_within_tessellation_error(egg_object):
         assert abs(d_coal - uvz[2]) <= 1.5 * inset
 
 
-def test_initial_grasp(contact_model, egg_object):
+def test_initial_grasp(contact_model, tip_object):
     hand = contact_model.hand
-    grasp = thesis_grasp(hand, egg_object, pose_from())
+    grasp = thesis_grasp(hand, tip_object, pose_from())
+    # The contacts where x = +-y, z = 0 meet the true egg (radius 1 there), the fingertip
+    # centres 0.03 m out along the normals.
     expect = np.array([[1, 1, 0], [1, -1, 0], [-1, 1, 0], [-1, -1, 0]]) / np.sqrt(2)
-    np.testing.assert_allclose(grasp.points, expect, atol=1e-12)
-    np.testing.assert_allclose(hand.fingertip_positions(grasp.q), expect, atol=1e-12)
+    true_egg = egg()
+    contacts = np.array([true_egg.fitted_to_point(c) for c in grasp.fitted])
+    np.testing.assert_allclose(contacts, expect, atol=1e-12)
+    normals = np.array([true_egg.normal(*c[:2]) for c in grasp.fitted])
+    np.testing.assert_allclose(grasp.points, expect + 0.03 * normals, atol=1e-12)
+    np.testing.assert_allclose(hand.fingertip_positions(grasp.q), grasp.points, atol=1e-12)
     report = contact_model.clearances(grasp.q, pose_from())
     assert report.stratum == "S1234"
     assert not report.penetrating
     assert np.max(np.abs(report.fingertip)) < 1e-12
-    # Elbow down: the links keep a few centimetres from the egg (capsule radius 0.02).
-    assert 0.03 < report.min_link_object < 0.1
+    # Elbow down: the capsules stay clear of the egg; their ends sit inside the fingertip
+    # spheres, so near the contact they keep (0.03 - 0.005 - 0.02) m at least.
+    assert 0.004 < report.min_link_object < 0.1
     assert report.min_link_link > 1.0
 
 
-def test_initial_grasp_rotated_pose(contact_model, egg_object):
+def test_initial_grasp_rotated_pose(contact_model, tip_object):
     pose = pose_from(Rotation.from_rotvec(np.array([1, 1, 1]) / np.sqrt(3) * 0.4).as_matrix())
-    grasp = thesis_grasp(contact_model.hand, egg_object, pose)
-    for p, uvz in zip(grasp.points, grasp.fitted):
+    grasp = thesis_grasp(contact_model.hand, tip_object, pose)
+    points, _, _ = tip_object.contact_frames(grasp.fitted[:, :2], pose)
+    for p, c, uvz in zip(points, grasp.points, grasp.fitted):
         assert abs(p[0]) == pytest.approx(abs(p[1]), abs=1e-12) and abs(p[2]) < 1e-12
-        np.testing.assert_allclose(egg_object.fitted_to_point(uvz, pose), p, atol=1e-12)
+        np.testing.assert_allclose(tip_object.fitted_to_point(uvz, pose), c, atol=1e-12)
     assert contact_model.stratum(grasp.q, pose) == "S1234"
 
 
@@ -104,9 +123,9 @@ def _lift(contact_model, q, pose, fingers, height=0.05):
     return q
 
 
-def test_stratum_identification(contact_model, egg_object):
+def test_stratum_identification(contact_model, tip_object):
     pose = pose_from()
-    q0 = thesis_grasp(contact_model.hand, egg_object, pose).q
+    q0 = thesis_grasp(contact_model.hand, tip_object, pose).q
     for k in range(1, 5):
         q = _lift(contact_model, q0, pose, [k])
         others = "".join(str(i) for i in range(1, 5) if i != k)

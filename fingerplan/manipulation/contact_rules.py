@@ -136,7 +136,7 @@ class SelectedContacts:
 
     The knobs left at None are lengths whose defaults scale with the hand (the thesis
     hand's value times the set-up's length scale): ``quadrant_margin`` 0.15 m,
-    ``clearance`` 0.02 m, ``sigma_min`` 0.1 m, ``spread`` 0.1 m.
+    ``clearance`` 0.005 m, ``sigma_min`` 0.1 m, ``spread`` 0.1 m.
 
     Attributes:
         quadrant_margin: Contacts lie at least this far [m] inside the finger's quadrant.

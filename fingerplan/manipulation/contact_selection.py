@@ -1,7 +1,7 @@
 r"""Contact selection: one contact per finger that the hand can hold the object with.
 
 The thesis takes the contacts where the lines :math:`x = \pm y` of the palm plane meet
-the object. That rule fails once the object has turned far (about 42 degrees about
+the object. That rule fails once the object has turned far (about 58 degrees about
 (1, 1, 1) for the shipped hand: finger 3's last link meets the egg). :func:`select_contacts`
 searches a grid of surface points instead and takes, for each finger, the one nearest to
 its preferred point (the thesis contact's direction at radius 1, level with the object's
@@ -13,7 +13,9 @@ centre) that
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
-* leaves the finger's links at least ``clearance`` from the object (coal);
+* leaves the finger's links at least ``clearance`` from the object (coal; the distal
+  link's capsule ends inside the fingertip sphere, so near a contact it keeps about the
+  sphere's radius less the capsule's);
 * can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
   the margin inside their limits, and lifted off at the last;
 * is reached from the finger's ``previous`` contact with the joints inside their limits
@@ -26,9 +28,10 @@ many only if no combination of those holds.
 
 It keeps the ``candidates`` best contacts of each finger and takes the combination of
 smallest summed rank in which every three-finger subset (the grasps during relocations)
-holds the object's weight with friction (:class:`~fingerplan.model.stability.ContactForceQP`)
-and no two fingers collide. Contact rules (:mod:`fingerplan.manipulation.contact_rules`)
-call it with the planner's own lift height and relocation path.
+holds the object as the set-up's stability spec asks (weight, disturbance, force and joint
+torque bounds: :func:`~fingerplan.manipulation.holding.grasp_check`) and no two fingers
+collide. Contact rules (:mod:`fingerplan.manipulation.contact_rules`) call it with the
+planner's own lift height and relocation path.
 """
 
 from __future__ import annotations
@@ -49,18 +52,18 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.holding import stable_relocation_order
+from fingerplan.manipulation.holding import grasp_check, stable_relocation_order
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.grasp import Grasp
-from fingerplan.model.stability import StabilitySpec, shared_qp
+from fingerplan.model.stability import StabilitySpec
 from fingerplan.model.surfaces import Surface
 
 __all__ = ["SCALED_KNOBS", "select_contacts"]
 
 #: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
 #: these times the set-up's length scale.
-SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.02, "sigma_min": 0.1, "spread": 0.1}
+SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.005, "sigma_min": 0.1, "spread": 0.1}
 
 
 @lru_cache(maxsize=8)
@@ -305,10 +308,9 @@ def _best_combination(
     ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
     """
     hand, model = setup.hand, setup.model
-    spec = stability or setup.stability
-    qp = shared_qp(hand.num_fingers - 1, spec.mu, spec.facets)
+    spec = setup.stability if stability is None else setup.resolve_stability(stability)
     ids = sorted({k for opts in options for k, _ in opts})
-    frame = dict(zip(ids, zip(*setup.obj.contact_frames(uv[ids], pose))))
+    fitted_of = {k: np.array([*uv[k], 0.0]) for k in ids}
     # Combinations in order of their summed preference rank: the first that holds wins.
     combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
     reason = "no candidates"
@@ -316,26 +318,23 @@ def _best_combination(
         if max(ranks) < tried:
             continue
         ks = [options[i][r][0] for i, r in enumerate(ranks)]
-        points = np.array([frame[k][0] for k in ks])
-        normals = np.array([frame[k][1] for k in ks])
-        tangents = np.array([frame[k][2] for k in ks])
+        q = hand.neutral()
+        for f, r in zip(hand.fingers, ranks):
+            q = hand.set_finger_q(q, f.index, options[f.index - 1][r][1])
         weak = None
         for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
             idx = list(subset)
             key = tuple(ks[i] for i in idx)
             if key not in holds:
-                holds[key] = qp.solve(
-                    points[idx], normals[idx], spec.weight(), center=pose.translation, tangents=tangents[idx]
-                ).feasible
+                # A candidate's joints are its own IK solution, so the key fixes the torques too.
+                check = grasp_check(setup, pose, np.array([fitted_of[k] for k in key]), spec, q, [i + 1 for i in idx])
+                holds[key] = check.holds
             if not holds[key]:
                 weak = tuple(i + 1 for i in idx)
                 break
         if weak is not None:
-            reason = f"fingers {weak} cannot hold the object"
+            reason = f"fingers {weak} cannot hold the object with the stated force bound and disturbance"
             continue
-        q = hand.neutral()
-        for f, r in zip(hand.fingers, ranks):
-            q = hand.set_finger_q(q, f.index, options[f.index - 1][r][1])
         if model.clearances(q, pose).min_link_link <= 0.0:
             reason = "the fingers collide"
             continue
@@ -348,5 +347,5 @@ def _best_combination(
                 reason = "no relocation order from the current contacts keeps a stable grasp"
                 continue
         fitted = np.column_stack([uv[ks], np.zeros(hand.num_fingers)])
-        return points, fitted, q
+        return np.array([setup.obj.fitted_to_point(c, pose) for c in fitted]), fitted, q
     return reason

@@ -2,14 +2,16 @@
 
 * JSON: the format and its version, the set-up the plan was made for (the hand's URDF
   text with its SHA-256, tip frames and quadrants; the object's kind and parameters; the
-  contact tolerance), the task, settings, phases, verifier report and every sample
-  (times, joint angles, object pose, fingertips in the palm frame, stratum labels).
+  contact tolerance, the stability spec), the task, settings (the time law among them),
+  phases, verifier report and every sample (times, joint angles, velocities and
+  accelerations, object pose, fingertips in the palm frame, stratum labels).
   :func:`load_plan` refuses another format or version and rebuilds the set-up from the
   file (:meth:`LoadedPlan.setup`), checking the URDF against its hash.
 * NPZ: the same samples as arrays (for numpy users), with the format, version and set-up
   as a JSON string in ``meta``.
 * CSV: one row per sample: time, stratum, phase, subsegment, object position and
-  quaternion ``(x, y, z, w)``, the joint angles in the hand's order.
+  quaternion ``(x, y, z, w)``, the joint angles, then their velocities (``qd_<joint>``)
+  and accelerations (``qdd_<joint>``), in the hand's order.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from fingerplan.manipulation.transform import JointTrajectory
 __all__ = ["FORMAT", "FORMAT_VERSION", "LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
 
 #: What a plan file says it is, and the version of its layout.
-FORMAT, FORMAT_VERSION = "fingerplan-plan", 1
+FORMAT, FORMAT_VERSION = "fingerplan-plan", 2
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,14 @@ class LoadedPlan:
     goal_rotation: np.ndarray
     goal_position: np.ndarray
     path: str = ""
+
+    @property
+    def max_acceleration(self) -> float:
+        """The joint acceleration limit [rad/s^2] of the plan's time law (from its settings)."""
+        try:
+            return float(self.data["settings"]["time_law"]["max_acceleration"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PlanFileError(self.path, f"its settings state no time law: {exc!r}") from exc
 
     def setup(self) -> ManipulationSetup:
         """The hand and object the plan was made for, rebuilt from the file.
@@ -93,12 +103,22 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
         smp = data["samples"]
         t = np.asarray(smp["t"], dtype=float)
         q = np.asarray(smp["q"], dtype=float)
+        qd = np.asarray(smp["qd"], dtype=float)
+        qdd = np.asarray(smp["qdd"], dtype=float)
         pos = np.asarray(smp["object_position"], dtype=float)
         quat = np.asarray(smp["object_quaternion_xyzw"], dtype=float)
         labels = tuple(str(s) for s in smp["stratum"])
         phase = np.asarray(smp["phase"], dtype=int)
         phases = tuple(
-            Phase(p["kind"], p["stratum"], float(p["duration"]), tuple(p["inputs"]), int(p["subsegment"]), p["finger"])
+            Phase(
+                p["kind"],
+                p["stratum"],
+                float(p["duration"]),
+                tuple(p["inputs"]),
+                int(p["subsegment"]),
+                p["finger"],
+                flow_time=float(p["flow_time"]),
+            )
             for p in data["phases"]
         )
         goal_r = np.asarray(data["task"]["goal_rotation"], dtype=float)
@@ -106,26 +126,34 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidInputError(f"{str(path)!r} is not a fingerplan plan: {exc!r}", str(path)) from exc
     n = t.shape[0]
-    shapes = {"q": q.shape[:1], "object_position": pos.shape, "object_quaternion_xyzw": quat.shape}
+    shapes = {"q": q.shape, "qd": qd.shape, "qdd": qdd.shape, "position": pos.shape, "quaternion": quat.shape}
     if (
         q.ndim != 2
+        or q.shape[0] != n
+        or qd.shape != q.shape
+        or qdd.shape != q.shape
         or pos.shape != (n, 3)
         or quat.shape != (n, 4)
         or len(labels) != n
         or phase.shape != (n,)
         or goal_r.shape != (3, 3)
         or goal_p.shape != (3,)
-        or (n and phase.max() >= len(phases))
     ):
         raise InvalidInputError(f"{str(path)!r} is not a fingerplan plan: inconsistent sample arrays {shapes}", shapes)
     rot = np.array([pin.Quaternion(np.asarray(c)).normalized().matrix() for c in quat])
     bottom = max(labels, key=len) if labels else ""
     traj = FittedTrajectory(t, rot, pos, np.zeros((n, 0, 3)), labels, phase, phases, bottom)
-    return LoadedPlan(data, traj, JointTrajectory(t, q, 0.0, 0.0, 0.0), goal_r, goal_p, str(path))
+    joints = JointTrajectory(t, q, 0.0, 0.0, 0.0, qd, qdd)
+    return LoadedPlan(data, traj, joints, goal_r, goal_p, str(path))
 
 
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
     return np.array([pin.Quaternion(r).coeffs() for r in rotations])
+
+
+def _timed(values: np.ndarray | None, q: np.ndarray) -> np.ndarray:
+    """Velocities or accelerations of a plan with a time law (zeros, which fail the verifier, without)."""
+    return np.zeros_like(q) if values is None else values
 
 
 def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
@@ -133,6 +161,7 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     traj = plan.trajectory
     rep = dataclasses.asdict(plan.report)
     rep.pop("series", None)  # per-sample measurements: 'fingerplan verify' recomputes them
+    rep["motion"].pop("speed_ratio", None)
     rep["failures"] = list(rep["failures"])
     return {
         "format": FORMAT,
@@ -149,6 +178,8 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
         "samples": {
             "t": traj.t.tolist(),
             "q": plan.joints.q.tolist(),
+            "qd": _timed(plan.joints.qd, plan.joints.q).tolist(),
+            "qdd": _timed(plan.joints.qdd, plan.joints.q).tolist(),
             "object_position": traj.position.tolist(),
             "object_quaternion_xyzw": _quaternions(traj.rotation).tolist(),
             "fingertips_palm": traj.tips_palm().tolist(),
@@ -170,6 +201,8 @@ def _write_npz(plan: ManipulationPlan, tmp: str) -> None:
             fh,
             t=traj.t,
             q=plan.joints.q,
+            qd=_timed(plan.joints.qd, plan.joints.q),
+            qdd=_timed(plan.joints.qdd, plan.joints.q),
             object_rotation=traj.rotation,
             object_position=traj.position,
             fingertips_object=traj.tips,
@@ -184,16 +217,20 @@ def _write_csv(plan: ManipulationPlan, tmp: str) -> None:
     traj = plan.trajectory
     quats = _quaternions(traj.rotation)
     names = [name for f in plan.joint_names for name in f]
+    qd, qdd = _timed(plan.joints.qd, plan.joints.q), _timed(plan.joints.qdd, plan.joints.q)
     with open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["t", "stratum", "phase", "subsegment", "px", "py", "pz", "qx", "qy", "qz", "qw", *names])
+        rates = [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names]
+        w.writerow(["t", "stratum", "phase", "subsegment", "px", "py", "pz", "qx", "qy", "qz", "qw", *names, *rates])
         for n in range(len(traj)):
-            sub = traj.phases[traj.phase[n]].subsegment if traj.phases else 0
+            sub = traj.subsegment_at(n)
             w.writerow(
                 [f"{traj.t[n]:.9g}", traj.label[n], int(traj.phase[n]), sub]
                 + [f"{v:.17g}" for v in traj.position[n]]
                 + [f"{v:.17g}" for v in quats[n]]
                 + [f"{v:.17g}" for v in plan.joints.q[n]]
+                + [f"{v:.17g}" for v in qd[n]]
+                + [f"{v:.17g}" for v in qdd[n]]
             )
 
 

@@ -1,10 +1,12 @@
 """Do the contacts hold the object while fingers relocate one at a time?
 
 A relocation leaves three (of four) fingers holding the object; these checks ask the
-friction-cone force model (:class:`~fingerplan.model.stability.ContactForceQP`) whether
-those contacts balance the object's weight:
+friction-cone force model (:func:`~fingerplan.model.stability.check_grasp`) whether those
+contacts do what the set-up's :class:`~fingerplan.model.stability.StabilitySpec` asks:
+hold the weight and resist the stated disturbance, every contact force within its bound
+and, where the fingers' joints are known, every joint torque within its effort limit:
 
-* :func:`grasp_holds`: one grasp at one pose;
+* :func:`grasp_check` and :func:`grasp_holds`: one grasp at one pose;
 * :func:`relocations_hold`: every grasp while fingers move from old to new contacts in a
   given order, at given poses;
 * :func:`stable_relocation_order`: the first order of the fingers for which they all hold.
@@ -22,9 +24,36 @@ import pinocchio as pin
 from fingerplan._validation import as_rotation, as_vector
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.model.stability import StabilitySpec, shared_qp
+from fingerplan.model.stability import GraspCheck, StabilitySpec, check_grasp
 
-__all__ = ["grasp_holds", "relocations_hold", "stable_relocation_order"]
+__all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order"]
+
+
+def grasp_check(
+    setup: ManipulationSetup,
+    pose: pin.SE3,
+    fitted: Any,
+    stability: StabilitySpec | None = None,
+    q: Any | None = None,
+    fingers: Sequence[int] | None = None,
+) -> GraspCheck:
+    """How the fitted contacts ``(k, 2 or 3)`` hold the object at ``pose``.
+
+    Args:
+        setup: The hand and object.
+        pose: The object pose.
+        fitted: The contacts' fitted coordinates.
+        stability: What the grasp must do (default: the set-up's; its defaults are filled in).
+        q: The hand's joints: with them the joint torques are bounded too.
+        fingers: The fingers of the contacts (default 1, 2, ..., k).
+    """
+    spec = setup.stability if stability is None else setup.resolve_stability(stability)
+    points, normals, tangents = setup.obj.contact_frames(fitted, pose)
+    torques = None
+    if q is not None:
+        who = list(fingers) if fingers is not None else list(range(1, len(points) + 1))
+        torques = setup.torque_bounds(q, who, points)
+    return check_grasp(points, normals, spec, pose.translation, tangents, torques)
 
 
 def grasp_holds(
@@ -34,15 +63,9 @@ def grasp_holds(
     fitted: Any,
     stability: StabilitySpec | None = None,
 ) -> bool:
-    """Do these fitted contacts ``(k, 2 or 3)`` hold the object's weight at the pose (friction cones)?
-
-    ``stability`` (default: the set-up's) gives the mass, friction and gravity.
-    """
-    spec = stability or setup.stability
+    """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (:func:`grasp_check`)?"""
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))
-    points, normals, tangents = setup.obj.contact_frames(fitted, pose)
-    qp = shared_qp(len(points), spec.mu, spec.facets)
-    return qp.solve(points, normals, spec.weight(), center=pose.translation, tangents=tangents).feasible
+    return grasp_check(setup, pose, fitted, stability).holds
 
 
 def relocations_hold(

@@ -32,6 +32,7 @@ from fingerplan.manipulation.relocation import FingerPath, free_clearance
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask
+from fingerplan.manipulation.timing import time_parametrise
 from fingerplan.manipulation.trajectory import Phase, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
@@ -165,6 +166,7 @@ def finish(
     t1 = time.perf_counter()
     threshold = SINGULAR_THRESHOLD * setup.length_scale
     joints = joint_trajectory(setup.hand, traj, q0, singular_threshold=threshold)
+    traj, joints = time_parametrise(setup.hand, traj, joints, settings.time_law)
     t2 = time.perf_counter()
     report = verify_plan(
         setup.model,
@@ -175,6 +177,7 @@ def finish(
         min_free_clearance=free_clearance(settings.path_params),
         singular_threshold=threshold,
         stability=setup.stability,
+        motion=setup.motion_limits(settings.time_law.max_acceleration),
     )
     t3 = time.perf_counter()
     report.raise_if_failed()

@@ -10,6 +10,7 @@ import numpy as np
 from fingerplan._validation import FloatArray
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.tasks import ObjectTask
+from fingerplan.manipulation.timing import JointSamples, resample
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
 from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.manipulation.verify import VerificationReport
@@ -67,6 +68,18 @@ class ManipulationPlan:
     def goal_position(self) -> FloatArray:
         """The task's goal position [m]."""
         return self.task.goal_position
+
+    @property
+    def max_acceleration(self) -> float:
+        """The joint acceleration limit [rad/s^2] of its time law."""
+        return self.settings.time_law.max_acceleration
+
+    def resample(self, rate_hz: float) -> JointSamples:
+        """Uniform joint samples (angles, velocities, accelerations) at ``rate_hz`` for a controller.
+
+        See :func:`~fingerplan.manipulation.timing.resample`.
+        """
+        return resample(self.joints, rate_hz)
 
     def phase_counts(self) -> dict[str, int]:
         """Number of phases of each kind (by the kind's name)."""

@@ -22,6 +22,7 @@ from fingerplan._validation import FloatArray, as_nonnegative, as_positive
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.contact_rules import ContactRule, contact_rule
 from fingerplan.manipulation.relocation import FingerPath, PathParams, relocation_strategy
+from fingerplan.manipulation.timing import TimeLaw
 
 __all__ = ["CostWeights", "PlannerSettings", "RelocationOrder"]
 
@@ -111,6 +112,8 @@ class PlannerSettings:
             (:meth:`~fingerplan.manipulation.setup.ManipulationSetup.fitted_for`).
         cost_weights: How Algorithm 9's strata-order cost weighs metres, radians and
             chart parameters (:class:`CostWeights`).
+        time_law: The joint acceleration limit and the share of the limits the time law
+            may use (:class:`~fingerplan.manipulation.timing.TimeLaw`).
     """
 
     max_step: float = math.radians(2.0)
@@ -125,6 +128,7 @@ class PlannerSettings:
     contacts: ContactRule | str = "thesis"
     relocation_order: RelocationOrder | str = RelocationOrder.STABLE
     cost_weights: CostWeights = field(default_factory=CostWeights)
+    time_law: TimeLaw = field(default_factory=TimeLaw)
 
     def __post_init__(self) -> None:
         for name in (
@@ -150,6 +154,8 @@ class PlannerSettings:
             ) from exc
         if not isinstance(self.cost_weights, CostWeights):
             raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
+        if not isinstance(self.time_law, TimeLaw):
+            raise InvalidInputError(f"time_law must be a TimeLaw, got {self.time_law!r}", self.time_law)
 
     def resolved(self, length_scale: float) -> PlannerSettings:
         """These settings with every length left to its default set to the thesis hand's times ``length_scale``.
@@ -186,6 +192,8 @@ class PlannerSettings:
             value = getattr(self, name)
             if isinstance(value, CostWeights):
                 value = {"position": value.position, "angle": value.angle, "chart": value.chart}
+            elif isinstance(value, TimeLaw):
+                value = value.to_dict()
             elif isinstance(value, Enum):
                 value = value.value
             elif not isinstance(value, (int, float)):

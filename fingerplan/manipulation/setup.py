@@ -19,10 +19,11 @@ from fingerplan._validation import FloatArray
 from fingerplan.core.strata import StratifiedSystem
 from fingerplan.errors import GraspUnreachableError, InvalidInputError
 from fingerplan.manipulation.fitted import fitted_system
+from fingerplan.manipulation.integrity import MotionLimits
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.model.contacts import ContactModel, GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
-from fingerplan.model.stability import StabilitySpec
+from fingerplan.model.stability import StabilitySpec, TorqueBounds
 from fingerplan.model.surfaces import Surface, egg
 
 __all__ = ["ManipulationSetup"]
@@ -35,10 +36,13 @@ class ManipulationSetup:
         hand: The hand (default: the thesis hand).
         obj: The object (default: the egg of eq. 4.1).
         contact_tolerance: A fingertip within this distance [m] touches.
-        stability: The object's mass, the friction coefficient and gravity in the palm
-            frame (default :class:`~fingerplan.model.stability.StabilitySpec`: 1 kg, mu
-            0.5, gravity along -z): what every grasp must hold, in the planners and the
-            verifier alike.
+        stability: The object's mass, the friction coefficient, gravity in the palm frame,
+            the contact force bound and the disturbance every grasp must resist (default
+            :class:`~fingerplan.model.stability.StabilitySpec`: 1 kg, mu 0.5, gravity
+            along -z, forces up to 5 x the weight, force closure against 0.1 x the weight
+            and that force times the object's bounding radius): what every grasp must do,
+            in the planners and the verifier alike. Its defaults are filled in
+            (:meth:`~fingerplan.model.stability.StabilitySpec.resolved`) for this object.
     """
 
     def __init__(
@@ -58,9 +62,7 @@ class ManipulationSetup:
         # The fingertip centres ride the object's surface offset by the tips' radius.
         self.obj = obj.with_tip_radius(radii.pop())
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
-        self.stability = stability if stability is not None else StabilitySpec()
-        if not isinstance(self.stability, StabilitySpec):
-            raise InvalidInputError(f"stability must be a StabilitySpec, got {stability!r}", stability)
+        self.stability = self.resolve_stability(stability if stability is not None else StabilitySpec())
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
 
     def spec(self) -> dict[str, Any]:
@@ -70,7 +72,7 @@ class ManipulationSetup:
             "hand": self.hand.spec(),
             "object": self.obj.spec(),
             "contact_tolerance": self.model.contact_tolerance,
-            "stability": {"mu": st.mu, "facets": st.facets, "mass": st.mass, "gravity": list(st.gravity)},
+            "stability": st.to_dict(),
         }
 
     @classmethod
@@ -86,18 +88,39 @@ class ManipulationSetup:
             raise InvalidInputError(f"not a set-up spec: {str(spec)[:200]!r}", spec)
         if spec.get("object") is None:
             raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
-        st = spec.get("stability") or {}
-        try:
-            stability = StabilitySpec(
-                float(st.get("mu", 0.5)),
-                int(st.get("facets", 8)),
-                float(st.get("mass", 1.0)),
-                tuple(float(g) for g in st.get("gravity", (0.0, 0.0, -9.81))),
-            )
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"bad stability spec {st!r}: {exc}", st) from exc
+        stability = StabilitySpec.from_dict(spec.get("stability") or {})
         hand, obj = Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
         return cls(hand, obj, float(spec["contact_tolerance"]), stability)
+
+    @property
+    def object_radius(self) -> float:
+        """The object's bounding radius [m] about its origin (the default disturbance torque's lever)."""
+        return float(np.max(np.linalg.norm(self.obj.tessellation.vertices, axis=1)))
+
+    def resolve_stability(self, stability: StabilitySpec) -> StabilitySpec:
+        """``stability`` with its defaults filled in for this object.
+
+        Raises:
+            InvalidInputError: not a StabilitySpec.
+        """
+        if not isinstance(stability, StabilitySpec):
+            raise InvalidInputError(f"stability must be a StabilitySpec, got {stability!r}", stability)
+        return stability.resolved(self.object_radius)
+
+    def torque_bounds(self, q: Any, fingers: Sequence[int], points: Any) -> TorqueBounds:
+        """The joint torques of ``fingers`` as maps of their contact forces at ``points`` (palm frame).
+
+        Joints whose URDF effort limit is 0 (unspecified) are not bounded.
+        """
+        return TorqueBounds.of_hand(self.hand, q, fingers, points, self.stability.gravity)
+
+    def motion_limits(self, max_acceleration: float) -> MotionLimits:
+        """The verifier's joint step, fingertip step and acceleration limits for this hand.
+
+        Consecutive samples may differ by 0.2 rad per joint and 0.1 m x the length scale
+        per fingertip (the resolution at which the verifier sees the path).
+        """
+        return MotionLimits(float(max_acceleration), 0.2, 0.1 * self.length_scale)
 
     @property
     def length_scale(self) -> float:

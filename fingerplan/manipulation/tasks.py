@@ -30,8 +30,6 @@ from fingerplan.errors import DomainError
 __all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_task"]
 
 
-
-
 def _check_contacts(contacts: Any | None) -> FloatArray | None:
     if contacts is None:
         return None

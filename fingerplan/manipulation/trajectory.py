@@ -7,8 +7,11 @@ Every planner describes its plan as a list of :class:`Phase` objects of two kind
 * a finger phase (lift, move, land, relocate): the object holds still and one free
   fingertip follows a path in the object frame.
 
-:func:`sample_phases` samples them at a chosen time step into a :class:`FittedTrajectory`,
-the input of the fitted-to-joint transform (:mod:`fingerplan.manipulation.transform`).
+:func:`sample_phases` samples them at a chosen step of their (unit-input) flow time into
+a :class:`FittedTrajectory`, the input of the fitted-to-joint transform
+(:mod:`fingerplan.manipulation.transform`); the time law
+(:mod:`fingerplan.manipulation.timing`) then follows each phase with the rest-to-rest
+profile :func:`rest_to_rest`.
 The path primitives (:func:`constant`, :func:`segment`, :func:`fitted_segment`,
 :func:`about_axis`, :func:`along`) are the curves the planners build phases from.
 """
@@ -36,6 +39,7 @@ __all__ = [
     "axis_rotation",
     "constant",
     "fitted_segment",
+    "rest_to_rest",
     "sample_phases",
     "segment",
 ]
@@ -77,7 +81,9 @@ class Phase:
     Attributes:
         kind: What moves (:class:`PhaseKind`; a name is converted).
         stratum: The stratum it runs in (the bottom stratum, e.g. ``S1234``, for object phases).
-        duration: Its duration [s].
+        duration: Its duration [s]: its flow time (at unit input) until the time law
+            (:func:`~fingerplan.manipulation.timing.time_parametrise`) sets the time it
+            takes within the joint limits.
         inputs: The fictitious inputs active in it (e.g. ``("wx",)``, ``("du1",)``).
         subsegment: 1-based subsegment number.
         finger: The free finger of a finger phase, else None.
@@ -86,6 +92,8 @@ class Phase:
         path: ``s -> point`` [m] of the free fingertip in the object frame (finger phases).
         touching_start: The free fingertip is on the surface at ``s = 0``.
         touching_end: The free fingertip is on the surface at ``s = 1``.
+        flow_time: Its flow time at unit input (the thesis' Hall coordinates and path
+            lengths), which the sampling follows; the duration until timed (default).
     """
 
     kind: PhaseKind
@@ -99,9 +107,12 @@ class Phase:
     path: Curve | None = None
     touching_start: bool = False
     touching_end: bool = False
+    flow_time: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kind", PhaseKind.of(self.kind))
+        if self.flow_time is None:
+            object.__setattr__(self, "flow_time", self.duration)
 
     def describe(self) -> dict[str, Any]:
         """The phase's data without its functions (for reports and exports)."""
@@ -109,6 +120,7 @@ class Phase:
             "kind": self.kind.value,
             "stratum": self.stratum,
             "duration": self.duration,
+            "flow_time": self.flow_time,
             "inputs": list(self.inputs),
             "subsegment": self.subsegment,
             "finger": self.finger,
@@ -146,6 +158,19 @@ def about_axis(k: int, angle: float, r0: FloatArray) -> Curve:
 def along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Curve:
     """The piece of ``path`` between its parameters ``f0`` and ``f1``."""
     return lambda s: path(f0 + s * (f1 - f0))
+
+
+def rest_to_rest(tau: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""The profile :math:`\sigma(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5` and its first two derivatives.
+
+    It goes from 0 to 1 on :math:`[0, 1]` with zero first and second derivatives at both ends.
+    """
+    t = np.asarray(tau, dtype=float)
+    return (
+        t**3 * (10.0 - 15.0 * t + 6.0 * t**2),
+        30.0 * t**2 * (1.0 - t) ** 2,
+        60.0 * t * (1.0 - t) * (1.0 - 2.0 * t),
+    )
 
 
 @dataclass(frozen=True)
@@ -196,7 +221,7 @@ class FittedTrajectory:
 def sample_phases(
     phases: Sequence[Phase], rotation0: Any, position0: Any, tips0: Any, bottom: str, dt: float = 0.02
 ) -> FittedTrajectory:
-    """Sample phases at (at most) ``dt`` apart, phase boundaries included once.
+    """Sample phases at (at most) ``dt`` apart in flow time, phase boundaries included once.
 
     Args:
         phases: The phases, in order.
@@ -213,9 +238,10 @@ def sample_phases(
     ts, rs, ps, tp, labels, idx = [0.0], [r], [p], [tips.copy()], [bottom], [0]
     t = 0.0
     for k, ph in enumerate(phases):
-        if ph.duration <= 0.0:
+        flow = float(ph.flow_time if ph.flow_time is not None else ph.duration)
+        if flow <= 0.0:
             continue
-        n = max(1, int(np.ceil(ph.duration / dt - 1e-9)))
+        n = max(1, int(np.ceil(flow / dt - 1e-9)))
         if ph.kind is not PhaseKind.OBJECT and ph.touching_start:
             labels[-1] = bottom
         for j in range(1, n + 1):
@@ -231,13 +257,13 @@ def sample_phases(
                 tips = tips.copy()
                 tips[ph.finger - 1] = ph.path(s)
                 label = bottom if (j == n and ph.touching_end) else ph.stratum
-            ts.append(t + s * ph.duration)
+            ts.append(t + s * flow)
             rs.append(np.asarray(r, dtype=float))
             ps.append(np.asarray(p, dtype=float))
             tp.append(tips.copy())
             labels.append(label)
             idx.append(k)
-        t += ph.duration
+        t += flow
     return FittedTrajectory(
         np.array(ts), np.array(rs), np.array(ps), np.array(tp), tuple(labels), np.array(idx), tuple(phases), bottom
     )

@@ -53,6 +53,9 @@ class JointTrajectory:
             central-difference rates produce, :math:`J \dot q`, and the planned one
             :math:`\dot p` (inside phases): the rate formula (4.21) as a check.
         sigma_min: Smallest singular value of a finger Jacobian along the trajectory.
+        qd: Joint velocities [rad/s] of the time law
+            (:func:`~fingerplan.manipulation.timing.time_parametrise`), None before it.
+        qdd: Joint accelerations [rad/s^2] of the time law, None before it.
     """
 
     t: FloatArray
@@ -60,6 +63,8 @@ class JointTrajectory:
     residual: float
     rate_error: float
     sigma_min: float
+    qd: FloatArray | None = None
+    qdd: FloatArray | None = None
 
 
 class _RedundantStep:

@@ -1,23 +1,31 @@
 """The independent verifier: replay a joint trajectory through Pinocchio and coal.
 
-It uses only the joint angles, the object pose at every sample and the planned stratum
-labels, never the planner's fitted coordinates: fingertips come from Pinocchio's forward
-kinematics, distances from coal (link capsules against the object mesh, link against
-link) and from the exact surface projection (fingertips). Checks, at every sample:
+It uses only the joint angles (with their velocities and accelerations when the plan has
+a time law), the times, the object pose at every sample and the planned stratum labels,
+never the planner's fitted coordinates: fingertips come from Pinocchio's forward
+kinematics, distances from coal (link capsules, fingertip spheres and the palm against the
+object mesh and each other) and from the exact surface projection (fingertips). First the
+samples as data (:mod:`fingerplan.manipulation.integrity`: times, phase indices and
+labels, joint continuity, speed and acceleration limits, rest at phase boundaries); then,
+at every sample:
 
 * glued fingertips stay on their object points: a finger that touches over a run of
   samples keeps the object-frame point it had at the run's first sample (drift);
 * no penetration: no fingertip below the surface by more than the contact tolerance,
-  no link capsule inside the object;
+  no link shape inside the object: coal's distance to the object's tessellation, which
+  lies up to its measured inset inside the true surface, must exceed 1.5 x that inset
+  (the bound the tests check), so the check is conservative;
 * the free fingertip is clear of the surface between its lift-off and landing;
 * no link-link collision between different fingers;
 * joint limits and Jacobian conditioning;
 * every fingertip in its own quadrant of the palm;
 * the stratum that the distances give equals the plan's label;
 * the final object pose equals the goal;
-* every phase's contacts hold the object's weight with friction (the least-effort forces
-  of :class:`~fingerplan.model.stability.ContactForceQP`, at the first, middle and last
-  sample of each phase), with the force-closure margin reported per phase.
+* the touching fingers' grasp does what the stability spec asks
+  (:func:`~fingerplan.model.stability.check_grasp`: the weight and the stated disturbance
+  held with every contact force and joint torque within its bound, force closure with a
+  margin of at least 1), at every sample (samples with the same grasp once), with the
+  margin, the largest force, torque and joint speed reported per phase.
 """
 
 from __future__ import annotations
@@ -30,11 +38,12 @@ import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive, as_positive_int
 from fingerplan.errors import InvalidInputError, VerificationError
+from fingerplan.manipulation.integrity import MotionFigures, MotionLimits, check_motion, check_structure
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.model.contacts import ContactModel, stratum_fingers, stratum_name
-from fingerplan.model.stability import StabilitySpec, force_closure_margin, shared_qp
+from fingerplan.model.stability import GraspCheck, StabilitySpec, TorqueBounds, check_grasp
 
 __all__ = ["PhaseStability", "VerifiablePlan", "VerificationReport", "verify", "verify_plan"]
 
@@ -47,9 +56,14 @@ class PhaseStability:
         phase: Phase index.
         kind: Phase kind.
         fingers: The fingers in contact.
-        holds: True when the contacts balance the weight at every checked sample.
-        margin: Smallest force-closure margin over the checked samples (<= 0: none).
+        holds: True when the grasp does what the stability spec asks at every sample.
+        margin: Smallest force-closure margin over its samples: the multiple of the stated
+            disturbance the grasp resists within the bounds (> 0: force closure; -1: the
+            weight cannot be held).
         max_force: Largest least-effort contact force norm [N].
+        max_torque_ratio: Largest joint torque of those forces over its effort limit.
+        first_failure: The first sample where the grasp does not hold (-1: none).
+        max_speed_ratio: Largest joint speed in the phase over its velocity limit.
     """
 
     phase: int
@@ -58,6 +72,9 @@ class PhaseStability:
     holds: bool
     margin: float
     max_force: float
+    max_torque_ratio: float = 0.0
+    first_failure: int = -1
+    max_speed_ratio: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -81,6 +98,7 @@ class VerificationReport:
         final_position_error: Distance of the final object position from the goal.
         strata: Count of samples per measured stratum.
         stability: Per phase, how the contacts hold the object (empty if not checked).
+        motion: Joint steps, speeds and accelerations against their limits.
         failures: One message per failed check (empty: the plan passes).
         series: Per-sample measurements for plots: ``t``, ``fingertip_distance``
             ``(N, F)``, ``min_link_object`` and ``min_link_link`` (NaN where not checked).
@@ -101,6 +119,7 @@ class VerificationReport:
     final_position_error: float
     strata: dict[str, int] = field(default_factory=dict)
     stability: tuple[PhaseStability, ...] = ()
+    motion: MotionFigures = field(default_factory=MotionFigures)
     failures: tuple[str, ...] = ()
     series: dict[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
@@ -113,6 +132,11 @@ class VerificationReport:
     def max_contact_force(self) -> float:
         """Largest least-effort contact force norm over the phases [N]."""
         return max((s.max_force for s in self.stability), default=0.0)
+
+    @property
+    def max_torque_ratio(self) -> float:
+        """Largest joint torque over its effort limit over the phases."""
+        return max((s.max_torque_ratio for s in self.stability), default=0.0)
 
     @property
     def ok(self) -> bool:
@@ -139,6 +163,12 @@ class VerificationReport:
             f"grasps that hold         {sum(s.holds for s in self.stability)} of {len(self.stability)} phases",
             f"min force-closure margin {self.min_stability_margin:.4f}",
             f"max contact force        {self.max_contact_force:.3f} N",
+            f"max torque / effort      {self.max_torque_ratio:.3f}",
+            f"max speed / limit        {self.motion.max_speed_ratio:.3f}",
+            f"max accel. / limit       {self.motion.max_acceleration_ratio:.3f}",
+            f"max joint step           {self.motion.max_joint_step:.4f} rad",
+            f"max fingertip step       {self.motion.max_tip_step:.4f} m",
+            f"max speed at boundaries  {self.motion.max_boundary_speed:.2e} rad/s",
             "verdict                  " + ("PASS" if self.ok else "FAIL: " + "; ".join(self.failures)),
         ]
         return "\n".join(lines)
@@ -162,6 +192,7 @@ def verify_plan(
     singular_threshold: float = 1e-3,
     collision_stride: int = 1,
     stability: StabilitySpec | None = None,
+    motion: MotionLimits | None = None,
 ) -> VerificationReport:
     """Check a joint trajectory against the object motion (see the module documentation).
 
@@ -177,8 +208,10 @@ def verify_plan(
         link_margin: Smallest admissible link-object and link-link distance [m].
         singular_threshold: Smallest admissible Jacobian singular value.
         collision_stride: Check link collisions every this many samples (1: all).
-        stability: Friction and weight for the grasp check (default
-            :class:`~fingerplan.model.stability.StabilitySpec`: mu 0.5, 1 kg, gravity -z).
+        stability: What every grasp must do (default
+            :class:`~fingerplan.model.stability.StabilitySpec`, resolved for the object).
+        motion: Joint step, speed and acceleration limits (default
+            :class:`~fingerplan.manipulation.integrity.MotionLimits`).
     """
     hand, obj = model.hand, model.obj
     drift_tolerance = as_positive("drift_tolerance", drift_tolerance)
@@ -186,6 +219,11 @@ def verify_plan(
     q = joints.q
     if q.shape[0] != len(traj):
         raise VerificationError([f"{q.shape[0]} joint samples for {len(traj)} trajectory samples"], None)
+    broken = check_structure(traj, q)
+    if broken:
+        nan = float("nan")
+        return VerificationReport(len(traj), *([nan] * 9), 0, 0, nan, nan, failures=tuple(broken))
+    inset = 1.5 * obj.mesh_inset
     nf = hand.num_fingers
     tol = model.contact_tolerance
     failures: list[str] = []
@@ -203,11 +241,13 @@ def verify_plan(
 
     seeds: list[tuple[float, float] | None] = [None] * nf
     tip_series = np.empty((len(traj), nf))
+    tip_points = np.empty((len(traj), nf, 3))
     lo_series = np.full(len(traj), np.nan)
     ll_series = np.full(len(traj), np.nan)
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
         tips = hand.fingertip_positions(q[n])
+        tip_points[n] = tips
         # Each fingertip's projection starts from its previous sample's (u, v) (coal's
         # nearest point seeds the first one and any that fails).
         fitted = [obj.point_to_fitted(p, pose, seeds[i]) for i, p in enumerate(tips)]
@@ -244,6 +284,7 @@ def verify_plan(
         min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
             link_obj, link_link = model.link_distances(q[n], pose)
+            link_obj = {name: d - inset for name, d in link_obj.items()}  # conservative: the mesh lies inside
             link = min(link_obj, key=link_obj.__getitem__)
             pair = min(link_link, key=link_link.__getitem__)
             lo_series[n], ll_series[n] = link_obj[link], link_link[pair]
@@ -267,14 +308,17 @@ def verify_plan(
     p_err = float(np.linalg.norm(traj.position[-1] - np.asarray(goal_position, dtype=float)))
     if r_err > pose_tolerance or p_err > pose_tolerance:
         fail("goal", f"final pose off the goal by {r_err:.2e} rad, {p_err:.2e} m")
-    spec = stability or StabilitySpec()
-    phases = _phase_stability(model, traj, q, spec)
+    spec = stability or StabilitySpec().resolved(float(np.max(np.linalg.norm(obj.tessellation.vertices, axis=1))))
+    figures, motion_failures = check_motion(hand, traj, q, joints.qd, joints.qdd, motion or MotionLimits(), tip_points)
+    for k, message in enumerate(motion_failures):
+        fail(f"motion{k}", message)
+    phases = _phase_stability(model, traj, q, spec, figures.speed_ratio)
     for ps in phases:
         if not ps.holds:
-            sub = traj.phases[ps.phase].subsegment if traj.phases else 0
             fail(
                 f"hold{ps.phase}",
-                f"fingers {ps.fingers} cannot hold the object in phase {ps.phase} ({ps.kind}, subsegment {sub})",
+                f"fingers {ps.fingers} do not hold the object as required (margin {ps.margin:.3f} < 1: "
+                f"weight, disturbance, force bound {spec.max_force:.3g} N, joint efforts) {where(ps.first_failure)}",
             )
     failures.extend(first_fail.values())
     return VerificationReport(
@@ -293,6 +337,7 @@ def verify_plan(
         p_err,
         strata,
         tuple(phases),
+        figures,
         tuple(failures),
         {
             "t": traj.t.copy(),
@@ -304,32 +349,51 @@ def verify_plan(
 
 
 def _phase_stability(
-    model: ContactModel, traj: FittedTrajectory, q: FloatArray, spec: StabilitySpec
+    model: ContactModel,
+    traj: FittedTrajectory,
+    q: FloatArray,
+    spec: StabilitySpec,
+    speed_ratio: FloatArray,
 ) -> list[PhaseStability]:
-    """Least-effort forces and force-closure margin at the first, middle and last sample of each phase."""
+    """The grasp check (forces, torques, force closure) at every sample, gathered per phase.
+
+    Samples with the same pose, the same touching fingers and the same fingertips (the
+    holding fingers of a lift, move or land) are checked once.
+    """
     hand, obj = model.hand, model.obj
+    cache: dict[bytes, GraspCheck] = {}
     out = []
     for k in sorted(set(int(p) for p in traj.phase)):
         idx = np.flatnonzero(traj.phase == k)
-        holds, margin, force = True, np.inf, 0.0
+        holds, margin, force, ratio = True, np.inf, 0.0, 0.0
         fingers: tuple[int, ...] = ()
-        for n in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
+        first_bad = -1
+        for n in idx:
             pose = pin.SE3(traj.rotation[n], traj.position[n])
             fingers = stratum_fingers(traj.label[n])
             if len(fingers) < 3:
-                holds, margin = False, min(margin, -1.0)
+                holds, margin, first_bad = False, -1.0, first_bad if first_bad >= 0 else int(n)
                 continue
             tips = hand.fingertip_positions(q[n])[[f - 1 for f in fingers]]
-            uv = np.array([obj.point_to_fitted(p, pose)[:2] for p in tips])
-            _, normals, tangents = obj.contact_frames(uv, pose)
-            qp = shared_qp(len(fingers), spec.mu, spec.facets)
-            sol = qp.solve(tips, normals, spec.weight(), center=traj.position[n], tangents=tangents)
-            holds = holds and sol.feasible
-            if sol.feasible:
-                force = max(force, float(np.max(np.linalg.norm(sol.forces, axis=1))))
-            margin = min(margin, force_closure_margin(tips, normals, spec.mu, spec.facets, traj.position[n], tangents))
+            key = np.concatenate([traj.rotation[n].ravel(), traj.position[n], tips.ravel()]).round(12).tobytes()
+            key += bytes(fingers)
+            check = cache.get(key)
+            if check is None:
+                uv = np.array([obj.point_to_fitted(p, pose)[:2] for p in tips])
+                points, normals, tangents = obj.contact_frames(uv, pose)
+                torques = TorqueBounds.of_hand(hand, q[n], fingers, points, spec.gravity)
+                check = check_grasp(points, normals, spec, pose.translation, tangents, torques)
+                cache[key] = check
+            if not check.holds and first_bad < 0:
+                first_bad = int(n)
+            holds = holds and check.holds
+            margin = min(margin, check.margin)
+            if check.margin >= 0:
+                force, ratio = max(force, check.max_force), max(ratio, check.torque_ratio)
         ph = traj.phases[k] if traj.phases else None
-        out.append(PhaseStability(k, ph.kind.value if ph else "", fingers, holds, float(margin), force))
+        out.append(
+            PhaseStability(k, ph.kind.value if ph else "", fingers, holds, float(margin), force, ratio, first_bad)
+        )
     return out
 
 
@@ -356,6 +420,11 @@ class VerifiablePlan(Protocol):
         """The goal position [m]."""
         ...
 
+    @property
+    def max_acceleration(self) -> float:
+        """The joint acceleration limit [rad/s^2] of its time law."""
+        ...
+
 
 def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **options: Any) -> VerificationReport:
     """Check a plan again (a :class:`~fingerplan.manipulation.plan.ManipulationPlan` or a loaded one).
@@ -369,6 +438,7 @@ def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **optio
     setup = setup or ManipulationSetup()
     options.setdefault("singular_threshold", 1e-3 * setup.length_scale)  # as the planners use
     options.setdefault("stability", setup.stability)
+    options.setdefault("motion", setup.motion_limits(plan.max_acceleration))
     nq = plan.joints.q.shape[1] if plan.joints.q.ndim == 2 else -1
     if nq != setup.hand.nq:
         raise InvalidInputError(f"the plan has {nq} joints, the hand {setup.hand.nq}", nq)

@@ -238,6 +238,13 @@ class ContactModel:
         self.hand = hand
         self.obj = obj
         self.contact_tolerance = as_positive("contact_tolerance", contact_tolerance)
+        for f in hand.fingers:
+            if abs(hand.tip_radius(f.index) - obj.tip_radius) > 1e-12:
+                raise InvalidInputError(
+                    f"finger {f.index}'s fingertip has radius {hand.tip_radius(f.index):g} m, the object is "
+                    f"set up for {obj.tip_radius:g} m (GraspedObject.with_tip_radius)",
+                    obj.tip_radius,
+                )
         self.geom_model = pin.GeometryModel()
         for g in hand.collision_model.geometryObjects:
             self.geom_model.addGeometryObject(g.copy())

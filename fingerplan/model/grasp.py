@@ -1,7 +1,9 @@
 r"""The thesis' initial grasp (Section 4.1).
 
 The contacts are where the lines :math:`x = \pm y` of the palm plane :math:`z = 0` meet
-the object, one in each finger's quadrant.
+the object, one in each finger's quadrant. With sphere fingertips the contact points are
+there, on the true surface, and the fingertip centres on the offset surface at the same
+fitted coordinates (along the normal).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ class Grasp:
     """One contact per finger.
 
     Attributes:
-        points: Contact points [m] in the palm frame, ``(F, 3)``.
+        points: Fingertip centres [m] in the palm frame, ``(F, 3)`` (the contact points for
+            point fingertips; with spheres, the contact points offset along the normal).
         fitted: Fitted coordinates ``(u, v, 0)`` of the contacts, ``(F, 3)``.
         q: The hand configuration that reaches them [rad].
     """
@@ -38,8 +41,8 @@ class Grasp:
 def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s_max: float = 10.0) -> FloatArray:
     """The point where the ray ``s * direction`` (``s > 0``, from the palm origin) leaves the object.
 
-    A root of the exact signed distance along the ray (Brent's method). The palm origin
-    must lie inside the object.
+    A root of the exact signed distance to the object's true surface along the ray (Brent's
+    method). The palm origin must lie inside the object.
 
     Raises:
         PlanningError: the palm origin is outside the object, or the ray never leaves it
@@ -48,7 +51,8 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
     d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
 
     def signed(s: float) -> float:
-        return float(obj.point_to_fitted(s * d, pose)[2])
+        # The offset surface's signed distance plus the radius: the true surface's (convex).
+        return float(obj.point_to_fitted(s * d, pose)[2]) + obj.tip_radius
 
     if signed(1e-9) >= 0.0:
         raise PlanningError("the palm origin is not inside the object: no diagonal contact")
@@ -66,7 +70,7 @@ def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3) -> Grasp:
         if f.quadrant is None:
             raise PlanningError(f"finger {f.index} owns no quadrant: the thesis grasp needs one")
         p = diagonal_contact(obj, pose, np.array([f.quadrant[0], f.quadrant[1], 0.0]))
-        uvz = obj.point_to_fitted(p, pose)
+        uvz = obj.object_surface.point_to_fitted(pose.actInv(p))
         uvz[2] = 0.0
         exact = obj.fitted_to_point(uvz, pose)
         points.append(exact)

@@ -64,6 +64,8 @@ class Finger:
         upper: Upper joint limits [rad].
         base: Placement of the first joint in the palm frame.
         quadrant: Signs (x, y) of the palm quadrant the finger owns, or None.
+        effort: Joint torque limits [N m] (the URDF's ``effort``).
+        velocity: Joint speed limits [rad/s] (the URDF's ``velocity``).
     """
 
     index: int
@@ -74,6 +76,8 @@ class Finger:
     upper: FloatArray
     base: pin.SE3
     quadrant: tuple[int, int] | None
+    effort: FloatArray
+    velocity: FloatArray
 
     @property
     def num_joints(self) -> int:
@@ -182,6 +186,8 @@ class Hand:
                     self.model.upperPositionLimit[list(idx)].copy(),
                     pin.SE3(base),
                     tuple(quadrants[k]) if quadrants is not None else None,  # type: ignore[arg-type]
+                    self.model.effortLimit[list(idx)].copy(),
+                    self.model.velocityLimit[list(idx)].copy(),
                 )
             )
         self.fingers: tuple[Finger, ...] = tuple(fingers)
@@ -334,6 +340,28 @@ class Hand:
         """The 3 x n linear Jacobian of fingertip ``i`` w.r.t. its own joints (palm axes)."""
         self.finger(i)
         return self._tip_and_jacobian(self.check_q(q), i)[1]
+
+    def contact_jacobian(self, q: Any, i: int, point: Any) -> FloatArray:
+        """The 3 x n Jacobian of the point of finger ``i``'s distal link at ``point`` [m] (palm frame).
+
+        A contact force ``f`` there needs the joint torques ``J^T f`` (plus
+        :meth:`gravity_torques`); at the fingertip frame's origin it is
+        :meth:`fingertip_jacobian`.
+        """
+        f = self.finger(i)
+        qv = self.check_q(q)
+        fid = self._tip_ids[f.index - 1]
+        jac = pin.computeFrameJacobian(self.model, self.data, qv, fid, pin.LOCAL_WORLD_ALIGNED)[:, list(f.q_indices)]
+        arm = as_vector("point", point, 3) - self.data.oMf[fid].translation
+        return jac[:3] - pin.skew(arm) @ jac[3:]
+
+    def gravity_torques(self, q: Any, gravity: Any = (0.0, 0.0, -9.81)) -> FloatArray:
+        """The joint torques [N m] that hold the hand's own links still under ``gravity`` (palm frame).
+
+        Zero for a URDF without inertias (the thesis hand).
+        """
+        self.model.gravity.linear = as_vector("gravity", gravity, 3)
+        return np.asarray(pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q)), dtype=float).copy()
 
     def sigma_min(self, q: Any, i: int) -> float:
         """Smallest singular value of finger ``i``'s Jacobian (0 at a singularity)."""

@@ -12,20 +12,22 @@ surface tangent along ``u`` when it is given. A force is :math:`f_i = \sum_j \la
 d_{ij}`, :math:`\lambda \ge 0`, and the grasp matrix ``G`` maps :math:`\lambda` to the
 wrench :math:`\sum_i (f_i, (p_i - c) \times f_i)` about the reference point ``c``.
 
-* :class:`ContactForceQP` finds the least-effort forces that balance an external wrench
-  :math:`w` (the object's weight, say), :math:`\min \|\lambda\|^2` s.t.
-  :math:`G\lambda = -w`, :math:`\lambda \ge 0`, with osqp. The problem is set up once
-  per number of contacts and only its data are updated along a plan.
-* :func:`force_closure_margin` is the largest :math:`\varepsilon` with
-  :math:`G\lambda = 0`, :math:`\sum \lambda = 1`, :math:`\lambda \ge \varepsilon`: an
-  internal force that stays that far inside every cone (a linear program, solved with
-  scipy's HiGHS). The grasp is in force closure when the margin is positive and ``G``
-  has rank 6. Normalised by the number of generators, 1 is the best possible.
+* :func:`check_grasp` asks whether a grasp does what a :class:`StabilitySpec` asks: hold
+  the object's weight and resist a stated disturbance on top of it (12 axis wrenches:
+  +-force along each palm axis, +-torque about each; and the same disturbance without the
+  weight), with every contact force at most ``max_force`` and, given the fingers'
+  Jacobians (:class:`TorqueBounds`), every joint torque within its URDF effort limit. Its
+  margin is the largest multiple of that disturbance the grasp resists (one linear
+  program, HiGHS): above 0 the grasp is in force closure, at least 1 it holds what the
+  spec asks.
+* :class:`ContactForceQP` finds the least-effort forces that balance a wrench within the
+  same bounds, :math:`\min \|\lambda\|^2` s.t. :math:`G\lambda = -w`, :math:`\lambda \ge 0`,
+  with osqp. The problem is set up once per shape and only its data are updated.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from functools import lru_cache
 from typing import Any
 
@@ -38,11 +40,15 @@ from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive
 from fingerplan.errors import DomainError, InvalidInputError
 
 __all__ = [
+    "MARGIN_CAP",
     "ContactForceQP",
     "ContactForces",
+    "GraspCheck",
     "StabilitySpec",
+    "TorqueBounds",
+    "check_grasp",
     "cone_generators",
-    "force_closure_margin",
+    "disturbance_wrenches",
     "grasp_matrix",
     "shared_qp",
 ]
@@ -50,19 +56,31 @@ __all__ = [
 
 @dataclass(frozen=True)
 class StabilitySpec:
-    """What a grasp must hold: friction, cone facets and the object's weight.
+    """What every grasp must do: hold the object's weight and resist a stated disturbance within bounds.
 
     Attributes:
         mu: Friction coefficient.
         facets: Generators per linearised cone.
         mass: Object mass [kg].
         gravity: Gravity vector in the palm frame [m/s^2].
+        max_force: Largest force [N] a contact may transmit (default: 5 x the weight).
+        disturbance_force: The disturbance force [N] the grasp must resist along every
+            palm axis, on top of the weight (default: 0.1 x the weight).
+        disturbance_torque: The disturbance torque [N m] it must resist about every palm
+            axis (default: the disturbance force x the object's bounding radius, which
+            :meth:`resolved` fills in).
+        require_closure: Require force closure (margin >= 1, see :func:`check_grasp`);
+            False asks only that the weight be held.
     """
 
     mu: float = 0.5
     facets: int = 8
     mass: float = 1.0
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    max_force: float | None = None
+    disturbance_force: float | None = None
+    disturbance_torque: float | None = None
+    require_closure: bool = True
 
     def __post_init__(self) -> None:
         _check_mu(self.mu)
@@ -70,10 +88,68 @@ class StabilitySpec:
         if not np.isfinite(self.mass) or self.mass < 0:
             raise DomainError(f"mass must be finite and >= 0, got {self.mass!r}", self.mass)
         as_vector("gravity", self.gravity, 3)
+        if self.max_force is not None and not (self.max_force > 0):
+            raise DomainError(f"max_force must be > 0 [N], got {self.max_force!r}", self.max_force)
+        for name in ("disturbance_force", "disturbance_torque"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value >= 0):
+                raise DomainError(f"{name} must be finite and >= 0, got {value!r}", value)
+
+    @property
+    def weight_norm(self) -> float:
+        """The object's weight [N]."""
+        return float(self.mass * np.linalg.norm(self.gravity))
 
     def weight(self) -> FloatArray:
         """The external wrench of the weight about the object's origin (its centre of mass)."""
         return np.concatenate([self.mass * np.asarray(self.gravity, dtype=float), np.zeros(3)])
+
+    def resolved(self, radius: float) -> StabilitySpec:
+        """This spec with its defaults filled in for an object of bounding ``radius`` [m].
+
+        Raises:
+            DomainError: force closure is required but the disturbance is zero (a
+                weightless object with default disturbances): state one.
+        """
+        w = self.weight_norm
+        force = self.disturbance_force if self.disturbance_force is not None else 0.1 * w
+        torque = self.disturbance_torque if self.disturbance_torque is not None else force * float(radius)
+        spec = replace(
+            self,
+            max_force=self.max_force if self.max_force is not None else (5.0 * w if w > 0 else np.inf),
+            disturbance_force=float(force),
+            disturbance_torque=float(torque),
+        )
+        if spec.require_closure and (force <= 0.0 or torque <= 0.0):
+            raise DomainError(
+                f"force closure needs a disturbance to resist, got {force!r} N and {torque!r} N m "
+                "(state disturbance_force and disturbance_torque, or require_closure=False)",
+                (force, torque),
+            )
+        return spec
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (:meth:`from_dict` reads it back)."""
+        out = asdict(self)
+        out["gravity"] = list(self.gravity)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Any) -> StabilitySpec:
+        """The spec that :meth:`to_dict` wrote.
+
+        Raises:
+            InvalidInputError: not such a dict, or a value of the wrong type.
+        """
+        if not isinstance(data, dict) or set(data) - {f.name for f in fields(cls)}:
+            raise InvalidInputError(f"not a stability spec: {str(data)[:200]!r}", data)
+        try:
+            kw = dict(data)
+            if "gravity" in kw:
+                kw["gravity"] = tuple(float(g) for g in kw["gravity"])
+            return cls(**kw)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"bad stability spec {data!r}: {exc}", data) from exc
 
 
 def _check_mu(mu: Any) -> float:
@@ -114,11 +190,9 @@ def grasp_matrix(points: Any, generators: Any, center: Any | None = None) -> Flo
     if d.ndim != 3 or d.shape[0] != p.shape[0] or d.shape[2] != 3:
         raise InvalidInputError(f"generators must be (k, m, 3) for {p.shape[0]} contacts, got {d.shape}", d)
     c = np.zeros(3) if center is None else as_vector("center", center, 3)
-    cols = []
-    for i in range(p.shape[0]):
-        for j in range(d.shape[1]):
-            cols.append(np.concatenate([d[i, j], np.cross(p[i] - c, d[i, j])]))
-    return np.array(cols).T
+    flat = d.reshape(-1, 3)
+    arms = np.repeat(p - c, d.shape[1], axis=0)
+    return np.vstack([flat.T, np.cross(arms, flat).T])
 
 
 def _check_contacts(points: Any, normals: Any) -> tuple[FloatArray, FloatArray]:
@@ -158,32 +232,39 @@ class ContactForces:
 class ContactForceQP:
     r"""Least-effort contact forces that balance a wrench, with osqp (set up once, updated per call).
 
+    :math:`\min \|\lambda\|^2` subject to :math:`G\lambda = -w`, :math:`\lambda \ge 0`, every
+    contact's force at most ``max_force`` (:math:`\sum_j \lambda_{ij} \le f_{max}`, which
+    bounds :math:`\|f_i\|` since the generators are unit vectors) and, when torque maps are
+    given, every joint torque :math:`\tau = M_i f_i + b` within its bounds.
+
     Args:
         num_contacts: Number of contacts ``k`` (>= 3).
         mu: Friction coefficient (>= 0).
         facets: Generators per cone ``m`` (>= 3).
+        joints: Joints per contact for torque rows (empty: no torque bounds).
         tolerance: osqp's absolute and relative tolerance.
     """
 
-    def __init__(self, num_contacts: int, mu: float, facets: int = 8, tolerance: float = 1e-10) -> None:
+    def __init__(
+        self, num_contacts: int, mu: float, facets: int = 8, joints: tuple[int, ...] = (), tolerance: float = 1e-10
+    ) -> None:
         self.num_contacts = as_positive_int("num_contacts", num_contacts, 3)
         self.mu = _check_mu(mu)
         self.facets = as_positive_int("facets", facets, 3)
+        self.joints = tuple(int(j) for j in joints)
+        if self.joints and len(self.joints) != self.num_contacts:
+            raise InvalidInputError(f"{len(self.joints)} joint counts for {self.num_contacts} contacts", joints)
         nv = self.num_contacts * self.facets
         self._nv = nv
-        P = sp.identity(nv, format="csc")
-        # A = [G (dense pattern); I]: the pattern never changes, only the values of G.
-        pattern = sp.vstack([sp.csc_matrix(np.ones((6, nv))), sp.identity(nv)], format="csc")
-        self._A = pattern
-        lo = np.concatenate([np.zeros(6), np.zeros(nv)])
-        hi = np.concatenate([np.zeros(6), np.full(nv, np.inf)])
+        self._rows = 6 + nv + self.num_contacts + sum(self.joints)
+        # A dense pattern: only the values change from call to call.
         self._solver = osqp.OSQP()
         self._solver.setup(
-            P,
+            sp.identity(nv, format="csc"),
             np.zeros(nv),
-            pattern,
-            lo,
-            hi,
+            sp.csc_matrix(np.ones((self._rows, nv))),
+            np.zeros(self._rows),
+            np.ones(self._rows),
             verbose=False,
             eps_abs=tolerance,
             eps_rel=tolerance,
@@ -200,6 +281,8 @@ class ContactForceQP:
         wrench: Any,
         center: Any | None = None,
         tangents: Any | None = None,
+        max_force: float = np.inf,
+        torques: TorqueBounds | None = None,
     ) -> ContactForces:
         """Balance the external ``wrench`` (force, torque about ``center``) with the contacts.
 
@@ -209,9 +292,12 @@ class ContactForceQP:
             wrench: The external wrench on the object, shape ``(6,)``.
             center: Reference point of the torques [m] (default the origin).
             tangents: Optional first tangent of each cone (e.g. the surface's ``c_u``).
+            max_force: Largest force per contact [N].
+            torques: Joint torque maps and bounds (the QP must be set up with ``joints``).
 
         Raises:
-            InvalidInputError: fewer than three contacts, or not ``num_contacts``.
+            InvalidInputError: fewer than three contacts, or not ``num_contacts``; torque
+                maps that do not match the set-up.
             ShapeError: a wrench that is not a 6-vector.
         """
         p, n = _check_contacts(points, normals)
@@ -220,23 +306,21 @@ class ContactForceQP:
         w = as_vector("wrench", wrench, 6)
         d = cone_generators(n, self.mu, self.facets, tangents)
         g = grasp_matrix(p, d, center)
-        # Column-major values of the dense block followed by the identity's ones.
-        values = np.concatenate([np.concatenate([g[:, k], [1.0]]) for k in range(self._nv)])
-        self._solver.update(
-            Ax=values, l=np.concatenate([-w, np.zeros(self._nv)]), u=np.concatenate([-w, np.full(self._nv, np.inf)])
-        )
+        a, lo, hi = _bound_rows(d, max_force, torques, self.joints)
+        full = np.vstack([g, a])
+        self._solver.update(Ax=full.ravel(order="F"), l=np.concatenate([-w, lo]), u=np.concatenate([-w, hi]))
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         lam = np.maximum(np.asarray(res.x, dtype=float), 0.0) if solved and res.x is not None else None
-        if (
-            lam is None
-            or not np.all(np.isfinite(lam))
-            or float(np.linalg.norm(g @ lam + w)) > 1e-6 * max(1.0, float(np.linalg.norm(w)))
-        ):
+        scale = max(1.0, float(np.linalg.norm(w)))
+        if lam is None or not np.all(np.isfinite(lam)) or not _within(full, lam, w, lo, hi, scale):
             # osqp stopped short (ill-conditioned grasps near the friction limit): decide
             # feasibility exactly with a linear program instead (HiGHS, min sum of weights).
-            lp = linprog(np.ones(self._nv), A_eq=g, b_eq=-w, bounds=[(0, None)] * self._nv, method="highs")
+            a_ub, b_ub = _inequalities(a, lo, hi, self._nv)
+            lp = linprog(
+                np.ones(self._nv), A_ub=a_ub, b_ub=b_ub, A_eq=g, b_eq=-w, bounds=[(0, None)] * self._nv, method="highs"
+            )
             if lp.status != 0:
                 nan = np.full((self.num_contacts, 3), np.nan)
                 return ContactForces(False, nan, np.full((self.num_contacts, self.facets), np.nan), np.inf, status)
@@ -245,52 +329,216 @@ class ContactForceQP:
         residual = float(np.linalg.norm(g @ lam + w))
         weights = lam.reshape(self.num_contacts, self.facets)
         forces = np.einsum("km,kmi->ki", weights, d)
-        return ContactForces(residual <= 1e-6 * max(1.0, float(np.linalg.norm(w))), forces, weights, residual, status)
+        return ContactForces(residual <= 1e-6 * scale, forces, weights, residual, status)
 
 
-@lru_cache(maxsize=32)
-def shared_qp(num_contacts: int, mu: float, facets: int = 8) -> ContactForceQP:
-    """One :class:`ContactForceQP` per ``(num_contacts, mu, facets)``, set up once and reused.
+def _within(a: FloatArray, lam: FloatArray, w: FloatArray, lo: FloatArray, hi: FloatArray, scale: float) -> bool:
+    """Does ``lam`` balance ``w`` and keep the bound rows (to osqp's accuracy)?"""
+    if float(np.linalg.norm(a[:6] @ lam + w)) > 1e-6 * scale:
+        return False
+    rows = a[6:] @ lam
+    slack = 1e-6 * (1.0 + np.abs(hi[np.isfinite(hi)]).max(initial=0.0))
+    return bool(np.all(rows >= lo - slack) and np.all(rows <= hi + slack))
+
+
+def _inequalities(a: FloatArray, lo: FloatArray, hi: FloatArray, nv: int) -> tuple[FloatArray, FloatArray]:
+    """The bound rows after ``lambda >= 0`` as ``A x <= b`` for an LP (infinite bounds dropped)."""
+    rows = np.vstack([a[nv:], -a[nv:]])
+    rhs = np.concatenate([hi[nv:], -lo[nv:]])
+    keep = np.isfinite(rhs)
+    return rows[keep], rhs[keep]
+
+
+@dataclass(frozen=True)
+class TorqueBounds:
+    r"""Joint torques of the contacts' fingers as affine maps of the contact forces.
+
+    Finger ``i``'s joints carry :math:`\tau_i = M_i f_i + b_i`: :math:`M_i = J_{c,i}^T`
+    (the transposed Jacobian of its contact point, ``(n_i, 3)``) and :math:`b_i` the
+    torque that holds the finger's own weight; each must stay within ``+-effort_i``.
+
+    Attributes:
+        maps: ``M_i`` per contact.
+        bias: ``b_i`` per contact [N m].
+        effort: The joints' effort limits per contact [N m].
+    """
+
+    maps: tuple[FloatArray, ...]
+    bias: tuple[FloatArray, ...]
+    effort: tuple[FloatArray, ...]
+
+    @classmethod
+    def of_hand(cls, hand: Any, q: Any, fingers: Any, points: Any, gravity: Any = (0.0, 0.0, -9.81)) -> TorqueBounds:
+        """The torque maps of a :class:`~fingerplan.model.hand.Hand`'s ``fingers`` touching at ``points``.
+
+        Joints whose URDF effort limit is 0 (unspecified) are not bounded.
+        """
+        bias = hand.gravity_torques(q, gravity)
+        maps, biases, efforts = [], [], []
+        for f, point in zip(fingers, np.asarray(points, dtype=float)):
+            finger = hand.finger(f)
+            maps.append(hand.contact_jacobian(q, f, point).T)
+            biases.append(bias[list(finger.q_indices)])
+            efforts.append(np.where(finger.effort > 0, finger.effort, np.inf))
+        return cls(tuple(maps), tuple(biases), tuple(efforts))
+
+    @property
+    def joints(self) -> tuple[int, ...]:
+        """Joints per contact."""
+        return tuple(m.shape[0] for m in self.maps)
+
+    def torques(self, forces: FloatArray) -> tuple[FloatArray, ...]:
+        """The joint torques [N m] that transmit ``forces`` ``(k, 3)``."""
+        return tuple(m @ f + b for m, f, b in zip(self.maps, forces, self.bias))
+
+    def ratio(self, forces: FloatArray) -> float:
+        """The largest ``|tau| / effort`` over all joints."""
+        return max(float(np.max(np.abs(t) / e)) for t, e in zip(self.torques(forces), self.effort))
+
+
+def _bound_rows(
+    d: FloatArray, max_force: float, torques: TorqueBounds | None, joints: tuple[int, ...]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows (after ``G``) of the bounds on one wrench's weights: ``lambda >= 0``, forces, torques."""
+    k, m, _ = d.shape
+    nv = k * m
+    given = torques.joints if torques is not None else ()
+    if given != joints:
+        raise InvalidInputError(f"torque maps for joints {given}, the problem was set up for {joints}", given)
+    blocks = [np.eye(nv), np.kron(np.eye(k), np.ones((1, m)))]
+    lo = [np.zeros(nv), np.zeros(k)]
+    hi = [np.full(nv, np.inf), np.full(k, float(max_force))]
+    if torques is not None:
+        rows = np.zeros((sum(joints), nv))
+        r = 0
+        for i, mi in enumerate(torques.maps):
+            rows[r : r + mi.shape[0], i * m : (i + 1) * m] = mi @ d[i].T
+            r += mi.shape[0]
+        blocks.append(rows)
+        lo.append(-np.concatenate(torques.effort) - np.concatenate(torques.bias))
+        hi.append(np.concatenate(torques.effort) - np.concatenate(torques.bias))
+    return np.vstack(blocks), np.concatenate(lo), np.concatenate(hi)
+
+
+@lru_cache(maxsize=64)
+def shared_qp(num_contacts: int, mu: float, facets: int = 8, joints: tuple[int, ...] = ()) -> ContactForceQP:
+    """One :class:`ContactForceQP` per ``(num_contacts, mu, facets, joints)``, set up once and reused.
 
     Every :meth:`ContactForceQP.solve` replaces all of the problem's data, so callers can
     share an instance (not across threads).
     """
-    return ContactForceQP(num_contacts, mu, facets)
+    return ContactForceQP(num_contacts, mu, facets, joints)
 
 
-def force_closure_margin(
+#: The largest disturbance multiple :func:`check_grasp` reports (the margin is capped there).
+MARGIN_CAP = 100.0
+
+
+@dataclass(frozen=True)
+class GraspCheck:
+    r"""What :func:`check_grasp` found for one grasp.
+
+    Attributes:
+        holds: The grasp does what the spec asks: it balances the weight within the
+            force and torque bounds and, when force closure is required, its margin is >= 1.
+        margin: The largest multiple ``s`` of the stated disturbance the grasp resists,
+            on top of the weight and on its own, every force and torque within its bound
+            (capped at :data:`MARGIN_CAP`); ``s > 0`` is force closure; -1 when even the
+            weight cannot be held.
+        forces: The least-effort forces [N] that hold the weight, ``(k, 3)`` (NaN if none).
+        max_force: The largest of their norms [N].
+        torque_ratio: The largest ``|tau| / effort`` of those forces (0 without torque maps).
+        reason: Why it does not hold (empty when it does).
+    """
+
+    holds: bool
+    margin: float
+    forces: FloatArray
+    max_force: float
+    torque_ratio: float
+    reason: str
+
+
+def disturbance_wrenches(spec: StabilitySpec) -> FloatArray:
+    """The 12 disturbances the grasp must resist: +-force along each palm axis, +-torque about each, ``(12, 6)``."""
+    f = float(spec.disturbance_force or 0.0)
+    t = float(spec.disturbance_torque or 0.0)
+    scale = np.array([f, f, f, t, t, t])
+    return np.vstack([np.diag(scale), -np.diag(scale)])
+
+
+def check_grasp(
     points: Any,
     normals: Any,
-    mu: float,
-    facets: int = 8,
+    spec: StabilitySpec,
     center: Any | None = None,
     tangents: Any | None = None,
-) -> float:
-    r"""The force-closure margin (see the module documentation); <= 0 when not in force closure.
+    torques: TorqueBounds | None = None,
+) -> GraspCheck:
+    r"""Does this grasp hold the weight and resist the disturbance, within the bounds?
 
-    Returns :math:`k m\, \varepsilon^*`: 1 for the most balanced internal force, 0 on the
-    boundary, and -1 when no internal force lies in the cones or ``G`` does not have rank
-    6 (the contacts cannot resist every wrench whatever the forces).
+    One linear program (HiGHS) gives the margin: the largest :math:`s \in [0, s_{cap}]`
+    such that, for each of the 12 axis disturbances :math:`d_k`
+    (:func:`disturbance_wrenches`; by convexity, every wrench in their convex hull), both
+    :math:`w + s\,d_k` (on top of the weight :math:`w`) and :math:`s\,d_k` alone are
+    balanced by forces in the cones, each at most ``max_force``, with every joint torque
+    within its effort limit. The second makes :math:`s > 0` force closure (every small
+    wrench resisted, weight or none): fingers that merely support the object from below
+    resist small disturbances on top of its weight but not a pull upward. The least-effort forces for the
+    weight alone then come from osqp (:class:`ContactForceQP`). ``spec`` must be
+    :meth:`StabilitySpec.resolved`.
     """
     p, n = _check_contacts(points, normals)
-    mu = _check_mu(mu)
-    d = cone_generators(n, mu, facets, tangents)
+    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
+        raise InvalidInputError("check_grasp needs a resolved StabilitySpec (StabilitySpec.resolved)", spec)
+    k = p.shape[0]
+    d = cone_generators(n, spec.mu, spec.facets, tangents)
     g = grasp_matrix(p, d, center)
-    if np.linalg.matrix_rank(g, tol=1e-9) < 6:
-        return -1.0
-    nv = g.shape[1]
-    # Variables (lambda, eps): maximise eps, G lambda = 0, sum lambda = 1, lambda_j - eps >= 0.
-    c = np.zeros(nv + 1)
+    joints = torques.joints if torques is not None else ()
+    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
+    nv = k * spec.facets
+    a_ub1, b_ub1 = _inequalities(a, lo, hi, nv)
+    w = spec.weight()
+    dist = disturbance_wrenches(spec) if spec.require_closure else np.zeros((0, 6))
+    # One vector of generator weights per wrench, then s: the weight alone, the weight plus
+    # s d_k, and s d_k alone (the last make s > 0 force closure, not mere support).
+    loads = np.vstack([w, np.tile(w, (len(dist), 1)), np.zeros_like(dist)])
+    scaled = np.vstack([np.zeros(6), dist, dist])
+    blocks = loads.shape[0]
+    eye = sp.identity(blocks, format="csr")
+    a_eq = sp.hstack([sp.kron(eye, sp.csr_matrix(g)), sp.csr_matrix(scaled.reshape(-1, 1))])
+    b_eq = -loads.ravel()
+    a_ub = sp.hstack([sp.kron(eye, sp.csr_matrix(a_ub1)), sp.csr_matrix((blocks * a_ub1.shape[0], 1))])
+    b_ub = np.tile(b_ub1, blocks)
+    c = np.zeros(blocks * nv + 1)
     c[-1] = -1.0
-    a_eq = np.zeros((7, nv + 1))
-    a_eq[:6, :nv] = g
-    a_eq[6, :nv] = 1.0
-    b_eq = np.zeros(7)
-    b_eq[6] = 1.0
-    a_ub = np.hstack([-np.eye(nv), np.ones((nv, 1))])
-    res = linprog(
-        c, A_ub=a_ub, b_ub=np.zeros(nv), A_eq=a_eq, b_eq=b_eq, bounds=[(0, None)] * nv + [(None, None)], method="highs"
+    lp = linprog(
+        c,
+        A_ub=a_ub,
+        b_ub=b_ub,
+        A_eq=a_eq,
+        b_eq=b_eq,
+        bounds=[(0, None)] * (blocks * nv) + [(0.0, MARGIN_CAP)],
+        method="highs",
     )
-    if res.status != 0:
-        return -1.0
-    return float(res.x[-1] * nv)
+    nan = np.full((k, 3), np.nan)
+    if lp.status != 0:
+        return GraspCheck(
+            False, -1.0, nan, np.inf, np.inf, "it cannot hold the weight within the force and torque bounds"
+        )
+    margin = float(lp.x[-1]) if spec.require_closure else MARGIN_CAP
+    qp = shared_qp(k, spec.mu, spec.facets, joints)
+    sol = qp.solve(p, n, w, center, tangents, float(spec.max_force), torques)
+    forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", np.asarray(lp.x[:nv]).reshape(k, -1), d)
+    max_force = float(np.max(np.linalg.norm(forces, axis=1)))
+    ratio = torques.ratio(forces) if torques is not None else 0.0
+    holds = margin >= 1.0 - 1e-9
+    reason = (
+        ""
+        if holds
+        else (
+            f"it resists only {margin:.2f} x the stated disturbance ({spec.disturbance_force:.3g} N, "
+            f"{spec.disturbance_torque:.3g} N m) within the bounds"
+        )
+    )
+    return GraspCheck(holds, margin, forces, max_force, ratio, reason)
