@@ -187,6 +187,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         d = dataclasses.asdict(rep)
         d.pop("series", None)
+        d["motion"].pop("speed_ratio", None)
         d["ok"] = rep.ok
         print(json.dumps(d, default=str, indent=2))
     else:

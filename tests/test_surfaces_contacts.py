@@ -147,3 +147,20 @@ def test_bad_surface_input():
         pose_from(np.diag([1.0, 1.0, -1.0]))
     with pytest.raises(DomainError):
         sphere(-1.0)
+
+
+def test_offset_chart_derivatives_agree_with_the_symbolic_offset():
+    import sympy as sp
+
+    from fingerplan.model.surfaces import ParametricSurface, offset_surface
+
+    base = egg()
+    fast = offset_surface(base, 0.03)
+    c, u, v = base._c, base._u, base._v
+    m = c.diff(v).cross(c.diff(u))
+    n = m / sp.sqrt(m.dot(m))
+    exact = ParametricSurface("symbolic", tuple(c[k] + 0.03 * n[k] for k in range(3)), u, v, base._seed)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        uv = (rng.uniform(-1.3, 1.3), rng.uniform(-np.pi, np.pi))
+        np.testing.assert_allclose(np.array(fast._funcs(*uv)), np.array(exact._funcs(*uv), dtype=float), atol=1e-13)

@@ -48,7 +48,7 @@ class MotionLimits:
 
     max_acceleration: float = 5.0
     max_joint_step: float = 0.2
-    max_tip_step: float = 0.1
+    max_tip_step: float = 0.03
     slack: float = 1e-6
 
 
@@ -82,12 +82,14 @@ def check_structure(traj: FittedTrajectory, q: FloatArray) -> list[str]:
     t, phase = traj.t, np.asarray(traj.phase)
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        out.append(f"time stamp of sample {bad[0]} is {t[bad[0]]!r} (not finite)")
+        out.append(f"time stamp of sample {bad[0]} is {float(t[bad[0]])!r} (not finite)")
     else:
         back = np.flatnonzero(np.diff(t) <= 0.0)
         if back.size:
             n = int(back[0])
-            out.append(f"time stamps not strictly increasing: sample {n + 1} at {t[n + 1]!r} s after {t[n]!r} s")
+            out.append(
+                f"time stamps not strictly increasing: sample {n + 1} at {float(t[n + 1])!r} s after {float(t[n])!r} s"
+            )
     bad_q = np.argwhere(~np.isfinite(q))
     if bad_q.size:
         out.append(f"joint {bad_q[0][1]} of sample {bad_q[0][0]} is not finite")

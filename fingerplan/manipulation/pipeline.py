@@ -162,7 +162,9 @@ def finish(
     surf = setup.surface
     tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
     t0 = time.perf_counter()
-    traj = sample_phases(phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt)
+    traj = sample_phases(
+        phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt, setup.sample_resolution
+    )
     t1 = time.perf_counter()
     threshold = SINGULAR_THRESHOLD * setup.length_scale
     joints = joint_trajectory(setup.hand, traj, q0, singular_threshold=threshold)

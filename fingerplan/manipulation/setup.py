@@ -117,10 +117,16 @@ class ManipulationSetup:
     def motion_limits(self, max_acceleration: float) -> MotionLimits:
         """The verifier's joint step, fingertip step and acceleration limits for this hand.
 
-        Consecutive samples may differ by 0.2 rad per joint and 0.1 m x the length scale
-        per fingertip (the resolution at which the verifier sees the path).
+        Consecutive samples may differ by 0.2 rad per joint and 1.5 x
+        :attr:`sample_resolution` per fingertip: the resolution at which the verifier sees
+        the path (a plan whose samples were thinned out fails).
         """
-        return MotionLimits(float(max_acceleration), 0.2, 0.1 * self.length_scale)
+        return MotionLimits(float(max_acceleration), 0.2, 1.5 * self.sample_resolution)
+
+    @property
+    def sample_resolution(self) -> float:
+        """How far [m] a fingertip moves between samples at most (about): 0.02 m x the length scale."""
+        return 0.02 * self.length_scale
 
     @property
     def length_scale(self) -> float:

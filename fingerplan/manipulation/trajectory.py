@@ -218,8 +218,24 @@ class FittedTrajectory:
         return f"at t = {self.t[n]:.4f} s (subsegment {ph.subsegment}, {ph.kind} phase{who}, stratum {ph.stratum})"
 
 
+def _path_length(ph: Phase, tips: FloatArray) -> float:
+    """The longest fingertip path [m] of a phase, measured at 17 points (palm-frame lengths)."""
+    grid = np.linspace(0.0, 1.0, 17)
+    if ph.kind is PhaseKind.OBJECT:
+        points = np.array([ph.rotation(s) @ tips.T + ph.position(s)[:, None] for s in grid])  # type: ignore[misc]
+        return float(np.max(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1), axis=0)))
+    points = np.array([ph.path(s) for s in grid])  # type: ignore[misc]
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+
 def sample_phases(
-    phases: Sequence[Phase], rotation0: Any, position0: Any, tips0: Any, bottom: str, dt: float = 0.02
+    phases: Sequence[Phase],
+    rotation0: Any,
+    position0: Any,
+    tips0: Any,
+    bottom: str,
+    dt: float = 0.02,
+    resolution: float | None = None,
 ) -> FittedTrajectory:
     """Sample phases at (at most) ``dt`` apart in flow time, phase boundaries included once.
 
@@ -230,8 +246,11 @@ def sample_phases(
         tips0: Fingertips in the object frame at the start, ``(F, 3)``.
         bottom: Name of the bottom stratum (label where every fingertip touches).
         dt: Largest time step [s].
+        resolution: With it, each phase gets enough samples that no fingertip moves much
+            more than this [m] between two (its path is measured at 17 points).
     """
     dt = as_positive("dt", dt)
+    res = None if resolution is None else as_positive("resolution", resolution)
     r = np.array(rotation0, dtype=float)
     p = np.array(position0, dtype=float)
     tips = np.array(tips0, dtype=float)
@@ -242,20 +261,22 @@ def sample_phases(
         if flow <= 0.0:
             continue
         n = max(1, int(np.ceil(flow / dt - 1e-9)))
+        if ph.kind is PhaseKind.OBJECT and (ph.rotation is None or ph.position is None):
+            raise InvalidInputError(f"object phase {k} needs a rotation and a position path", ph)
+        if ph.kind is not PhaseKind.OBJECT and (ph.path is None or ph.finger is None):
+            raise InvalidInputError(f"finger phase {k} ({ph.kind}) needs a finger and a path", ph)
+        if res is not None:
+            n = max(n, int(np.ceil(_path_length(ph, tips) / res - 1e-9)))
         if ph.kind is not PhaseKind.OBJECT and ph.touching_start:
             labels[-1] = bottom
         for j in range(1, n + 1):
             s = j / n
             if ph.kind is PhaseKind.OBJECT:
-                if ph.rotation is None or ph.position is None:
-                    raise InvalidInputError(f"object phase {k} needs a rotation and a position path", ph)
-                r, p = ph.rotation(s), ph.position(s)
+                r, p = ph.rotation(s), ph.position(s)  # type: ignore[misc]
                 label = ph.stratum
             else:
-                if ph.path is None or ph.finger is None:
-                    raise InvalidInputError(f"finger phase {k} ({ph.kind}) needs a finger and a path", ph)
                 tips = tips.copy()
-                tips[ph.finger - 1] = ph.path(s)
+                tips[ph.finger - 1] = ph.path(s)  # type: ignore[index, misc]
                 label = bottom if (j == n and ph.touching_end) else ph.stratum
             ts.append(t + s * flow)
             rs.append(np.asarray(r, dtype=float))

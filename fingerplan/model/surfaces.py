@@ -362,8 +362,62 @@ def offset_surface(surface: Surface, distance: float) -> Surface:
     m = c.diff(v).cross(c.diff(u))
     n = m / sp.sqrt(m.dot(m))
     comps = tuple(c[k] + d * n[k] for k in range(3))
-    seed = surface._seed
-    return ParametricSurface(f"{surface.name} offset {d:g}", comps, u, v, seed, surface.pole_margin)
+    out = ParametricSurface(f"{surface.name} offset {d:g}", comps, u, v, surface._seed, surface.pole_margin)
+    # The offset chart's derivatives, numerically from the base chart's first three
+    # (the symbolic ones of c + d n are huge: a millisecond a call).
+    out.__dict__["_funcs"] = _offset_funcs(surface, d)
+    return out
+
+
+def _offset_funcs(surface: ParametricSurface, d: float) -> Callable[[float, float], Any]:
+    r"""``(u, v) ->`` the point and first and second derivatives of :math:`c + d\, n`.
+
+    With :math:`m = c_v \times c_u` and :math:`n = m / |m|`:
+    :math:`n_a = (m_a - n (n \cdot m_a)) / |m|` and
+    :math:`n_{ab} = (m_{ab} - n_b (n \cdot m_a) - n_a (n \cdot m_b) - n (n_b \cdot m_a + n \cdot m_{ab})) / |m|`.
+    """
+    c, u, v = surface._c, surface._u, surface._v
+    cu, cv = c.diff(u), c.diff(v)
+    derivs = [c, cu, cv, cu.diff(u), cu.diff(v), cv.diff(v), cu.diff(u, u), cu.diff(u, v), cu.diff(v, v), cv.diff(v, v)]
+    base = sp.lambdify((u, v), [list(e) for e in derivs], modules="math", cse=True)
+
+    def funcs(uu: float, vv: float) -> list[FloatArray]:
+        p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = np.array(base(uu, vv), dtype=float)
+        second = {("u", "u"): puu, ("u", "v"): puv, ("v", "v"): pvv}
+        third = {("u", "u", "u"): puuu, ("u", "u", "v"): puuv, ("u", "v", "v"): puvv, ("v", "v", "v"): pvvv}
+        first = {"u": pu, "v": pv}
+
+        def c2(*ab: str) -> FloatArray:
+            return second[tuple(sorted(ab))]  # type: ignore[index]
+
+        def c3(*abc: str) -> FloatArray:
+            return third[tuple(sorted(abc))]  # type: ignore[index]
+
+        m = _cross(pv, pu)
+        norm = float(np.sqrt(m @ m))
+        n = m / norm
+        ma = {a: _cross(c2("v", a), pu) + _cross(pv, c2("u", a)) for a in "uv"}
+        na = {a: (ma[a] - n * (n @ ma[a])) / norm for a in "uv"}
+
+        def nab(a: str, b: str) -> FloatArray:
+            mab = (
+                _cross(c3("v", a, b), pu)
+                + _cross(c2("v", a), c2("u", b))
+                + _cross(c2("v", b), c2("u", a))
+                + _cross(pv, c3("u", a, b))
+            )
+            return (mab - na[b] * (n @ ma[a]) - na[a] * (n @ ma[b]) - n * (na[b] @ ma[a] + n @ mab)) / norm
+
+        return [
+            p + d * n,
+            first["u"] + d * na["u"],
+            first["v"] + d * na["v"],
+            puu + d * nab("u", "u"),
+            puv + d * nab("u", "v"),
+            pvv + d * nab("v", "v"),
+        ]
+
+    return funcs
 
 
 def surface_from_spec(spec: Any) -> ParametricSurface:

@@ -1,0 +1,144 @@
+"""Exported plans edited by hand: every kind of tampering fails ``fingerplan verify`` (exit 1), naming where."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fingerplan.cli import EXIT_FAILED, EXIT_OK, main
+
+# Arrays of the samples that deleting a sample must cut together.
+SAMPLE_KEYS = (
+    "t",
+    "q",
+    "qd",
+    "qdd",
+    "object_position",
+    "object_quaternion_xyzw",
+    "fingertips_palm",
+    "stratum",
+    "phase",
+)
+
+
+@pytest.fixture(scope="module")
+def plan_data(tmp_path_factory):
+    """A 2 degree decomposed plan (it relocates every finger) as the JSON document."""
+    path = tmp_path_factory.mktemp("tamper") / "plan.json"
+    assert main(["plan", "--planner", "decomposed", "--angle", "2", "--rate", "20", "--out", str(path)]) == EXIT_OK
+    return json.loads(path.read_text())
+
+
+def _verify(data, tmp_path, capsys):
+    path = tmp_path / "tampered.json"
+    path.write_text(json.dumps(data))
+    code = main(["verify", str(path)])
+    return code, capsys.readouterr().out
+
+
+def _move(data):
+    """The samples of the second move phase, its finger, and that finger's joint columns."""
+    phases = data["phases"]
+    k = [i for i, p in enumerate(phases) if p["kind"] == "move"][1]
+    idx = [n for n, p in enumerate(data["samples"]["phase"]) if p == k]
+    finger = phases[k]["finger"]
+    names = data["joint_names"]
+    cols = [j for j, name in enumerate(names) if name.startswith(f"f{finger}_")]
+    return idx, finger, cols
+
+
+def test_the_untouched_plan_passes(plan_data, tmp_path, capsys):
+    code, out = _verify(plan_data, tmp_path, capsys)
+    assert code == EXIT_OK, out
+
+
+def test_a_free_fingers_joint_moved_on_one_sample(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    idx, finger, cols = _move(data)
+    n = idx[len(idx) // 2]
+    data["samples"]["q"][n][cols[1]] += 0.2
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED
+    assert f"of finger {finger}" in out and (f"sample {n}" in out or f"sample {n + 1}" in out)
+    assert "acceleration" in out or "disagree" in out
+
+
+def test_time_stamps_scaled_down(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    data["samples"]["t"] = [1e-3 * t for t in data["samples"]["t"]]
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "joint speed" in out and "> limit 2 rad/s at sample" in out
+
+
+def test_time_stamps_reversed(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    data["samples"]["t"] = data["samples"]["t"][::-1]
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "not strictly increasing: sample 1" in out
+
+
+def test_a_time_stamp_that_is_not_a_number(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    data["samples"]["t"][7] = float("nan")
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "time stamp of sample 7 is nan" in out
+
+
+def test_the_interior_samples_of_a_free_move_deleted(plan_data, tmp_path, capsys):
+    # The samples of the lift and the move go: the fingertip jumps from its contact to the
+    # end of the move, a lift height away, and nothing between was checked.
+    data = json.loads(json.dumps(plan_data))
+    idx, finger, _ = _move(data)
+    lift = [n for n, p in enumerate(data["samples"]["phase"]) if p == data["samples"]["phase"][idx[0]] - 1]
+    assert data["phases"][data["samples"]["phase"][lift[0]]]["kind"] == "lift"
+    drop = set(lift) | set(idx[:-1])
+    for key in SAMPLE_KEYS:
+        data["samples"][key] = [v for n, v in enumerate(data["samples"][key]) if n not in drop]
+    code, out = _verify(data, tmp_path, capsys)
+    first = min(drop)
+    assert code == EXIT_FAILED and f"finger {finger}'s tip jumps" in out and f"at sample {first}" in out
+
+
+def test_a_negative_phase_index(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    data["samples"]["phase"][5] = -1
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "sample 5 has phase index -1" in out
+
+
+def test_stored_velocities_edited(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    idx, finger, cols = _move(data)
+    n = idx[len(idx) // 2]
+    data["samples"]["qd"][n][cols[0]] += 0.5
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "disagree" in out and f"of finger {finger}" in out
+
+
+def test_a_phase_boundary_not_at_rest(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    idx, _, cols = _move(data)
+    boundary = idx[-1]
+    data["samples"]["qd"][boundary][cols[0]] = 1e-3
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and "not at rest at a phase boundary" in out and f"sample {boundary}" in out
+
+
+def test_a_label_that_is_not_its_phases(plan_data, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_data))
+    idx, _, _ = _move(data)
+    data["samples"]["stratum"][idx[1]] = "S12"
+    code, out = _verify(data, tmp_path, capsys)
+    assert code == EXIT_FAILED and f"sample {idx[1]} is labelled S12" in out
+
+
+def test_the_plan_records_its_time_law(plan_data):
+    t = np.array(plan_data["samples"]["t"])
+    qd = np.array(plan_data["samples"]["qd"])
+    phase = np.array(plan_data["samples"]["phase"])
+    assert np.all(np.diff(t) > 0)
+    ends = np.flatnonzero(np.diff(phase) != 0)
+    assert np.all(qd[ends] == 0.0) and np.all(qd[0] == 0.0) and np.all(qd[-1] == 0.0)
+    assert np.abs(qd).max() > 0.0
