@@ -62,28 +62,25 @@ print("initial contacts (palm frame):", np.round(start.points, 4).tolist())
 
 
 def new_contact(finger: int, fitted: np.ndarray) -> np.ndarray:
-    """A contact some 0.3 rad of latitude and longitude away that the finger reaches with its links clear."""
+    """The contact 0.25-0.4 rad of latitude and longitude away that leaves the finger's links the most room."""
     pose = pin.SE3(np.eye(3), centre)
-    for du, dv in (
-        (0.25, 0.2),
-        (0.25, -0.2),
-        (-0.25, 0.2),
-        (-0.25, -0.2),
-        (0.3, 0.0),
-        (-0.3, 0.0),
-        (0.0, 0.3),
-        (0.0, -0.3),
-    ):
-        uv = fitted + np.array([du, dv])
-        point = setup.obj.fitted_to_point([uv[0], uv[1], 0.0], pose)
-        try:
-            ik = hand.inverse_kinematics(finger, point)
-        except fp.PlanningError:
-            continue
-        q = hand.set_finger_q(start.q, finger, ik.q)
-        if setup.link_clearance(q, pose, finger)[1] > 0.003:
-            return uv
-    raise SystemExit(f"finger {finger}: no new contact within reach")
+    best, room = None, 0.002  # at least 2 mm from the ball and the palm
+    for du in np.linspace(-0.4, 0.4, 9):
+        for dv in np.linspace(-0.4, 0.4, 9):
+            if math.hypot(du, dv) < 0.25:
+                continue
+            uv = fitted + np.array([du, dv])
+            try:
+                point = setup.obj.fitted_to_point([uv[0], uv[1], 0.0], pose)
+                ik = hand.inverse_kinematics(finger, point)
+            except fp.FingerplanError:
+                continue
+            clearance = setup.link_clearance(hand.set_finger_q(start.q, finger, ik.q), pose, finger)[1]
+            if clearance > room:
+                best, room = uv, clearance
+    if best is None:
+        raise SystemExit(f"finger {finger}: no new contact within reach")
+    return best
 
 
 new = np.array([new_contact(f.index, start.fitted[f.index - 1, :2]) for f in hand.fingers])

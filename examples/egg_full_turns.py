@@ -27,6 +27,7 @@ from fingerplan.manipulation.planners import PLANNERS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.model.stability import StabilitySpec
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--turns", type=int, nargs="+", default=[1, 2], help="full turns to plan (default 1 2)")
@@ -34,10 +35,14 @@ parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
 parser.add_argument("--height", type=float, default=0.7, help="height of the egg's centre above the palm [m]")
 parser.add_argument("--out", type=Path, default=Path("out/full_turns"))
 parser.add_argument("--html", action="store_true", help="also write a playback page (at most 60 s long)")
+parser.add_argument("--mu", type=float, default=0.8, help="friction coefficient of the fingertips on the egg")
 args = parser.parse_args()
 
 axis = np.ones(3) / np.sqrt(3.0)
-setup = ManipulationSetup()
+# A 1 kg egg, rubber fingertips (mu 0.8): every grasp must resist 0.1 x its weight (and
+# that force x the egg's radius as a torque) along every axis with at most 5 x its weight
+# at a contact and the joints within their 150 N m.
+setup = ManipulationSetup(stability=StabilitySpec(mu=args.mu, mass=1.0))
 settings = PlannerSettings(contacts="selected", dt=0.05)
 try:
     PLANNERS[args.planner](rotation_task(axis, 2 * math.pi), setup, settings)

@@ -34,7 +34,7 @@ from fingerplan.manipulation.contact_rules import (
 from fingerplan.manipulation.contact_selection import select_contacts
 from fingerplan.manipulation.decomposed_planner import plan_decomposed
 from fingerplan.manipulation.export import LoadedPlan, export_plan, load_plan
-from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
+from fingerplan.manipulation.holding import grasp_check, grasp_holds, stable_relocation_order
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.planners import PLANNERS, get_planner, plan
 from fingerplan.manipulation.relocation import (
@@ -50,10 +50,12 @@ from fingerplan.manipulation.settings import CostWeights, PlannerSettings, Reloc
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.stratified_planner import plan_fitted_stratified
 from fingerplan.manipulation.tasks import ObjectTask, path_task, pose_task, regrasp_task, rotation_task
+from fingerplan.manipulation.timing import JointSamples, TimeLaw
 from fingerplan.manipulation.trajectory import Phase, PhaseKind
 from fingerplan.manipulation.verify import VerificationReport, verify, verify_plan
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.stability import GraspCheck, StabilitySpec
 from fingerplan.model.surfaces import ParametricSurface, Surface, egg, ellipsoid, sphere
 
 __version__ = "0.1.0"
@@ -66,11 +68,13 @@ __all__ = [
     "CostWeights",
     "FingerPath",
     "FingerplanError",
+    "GraspCheck",
     "GraspRequest",
     "GraspUnreachableError",
     "GraspedObject",
     "Hand",
     "InvalidInputError",
+    "JointSamples",
     "LoadedPlan",
     "ManipulationPlan",
     "ManipulationSetup",
@@ -86,9 +90,11 @@ __all__ = [
     "PlanningError",
     "RelocationOrder",
     "SelectedContacts",
+    "StabilitySpec",
     "Straight",
     "Surface",
     "ThesisContacts",
+    "TimeLaw",
     "TransformError",
     "VerificationError",
     "VerificationReport",
@@ -97,6 +103,7 @@ __all__ = [
     "ellipsoid",
     "export_plan",
     "get_planner",
+    "grasp_check",
     "grasp_holds",
     "load_plan",
     "load_thesis_hand",

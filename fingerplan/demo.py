@@ -33,6 +33,7 @@ from fingerplan.plots import (
     plot_clearances_and_stability,
     plot_contact_evolution,
     plot_joints,
+    plot_phase_physics,
     save_figure,
     shade_phases,
 )
@@ -66,6 +67,10 @@ def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[s
         "final_position_error_m": rep.final_position_error,
         "min_force_closure_margin": rep.min_stability_margin,
         "max_contact_force_N": rep.max_contact_force,
+        "max_torque_over_effort": rep.max_torque_ratio,
+        "max_speed_over_limit": rep.motion.max_speed_ratio,
+        "max_acceleration_over_limit": rep.motion.max_acceleration_ratio,
+        "max_speed_at_phase_boundaries_rad_s": rep.motion.max_boundary_speed,
         "stability": [
             {
                 "phase": st.phase,
@@ -75,6 +80,8 @@ def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[s
                 "holds": st.holds,
                 "margin": st.margin,
                 "max_force_N": st.max_force,
+                "max_torque_over_effort": st.max_torque_ratio,
+                "max_speed_over_limit": st.max_speed_ratio,
             }
             for st in rep.stability
         ],
@@ -113,6 +120,10 @@ def write_plan_outputs(
     shade_phases(ax, traj.t, traj.phase, kinds)
     plot_clearances_and_stability(ax, rep.series, rep.stability, mids, f"clearances and stability ({name})")
     written.append(save_figure(fig, folder / f"clearances_{name}.png"))
+    fig = new_figure(8, 7)[0]
+    fig.clf()
+    plot_phase_physics(fig, rep.stability, float(setup.stability.max_force or np.inf), f"per phase ({name})")
+    written.append(save_figure(fig, folder / f"physics_{name}.png"))
     written.append(export_plan(plan, folder / f"plan_{name}.json"))
     if html:
         # Long plans play faster: at most MAX_FRAMES frames at 30 per second.

@@ -30,6 +30,7 @@ __all__ = [
     "plot_clearances_and_stability",
     "plot_contact_evolution",
     "plot_joints",
+    "plot_phase_physics",
     "plot_planar_run",
     "plot_series",
     "save_figure",
@@ -138,6 +139,38 @@ def plot_clearances_and_stability(ax: Axes, series: Any, stability: Any, t_phase
     ax.plot(t[ok], np.asarray(series["min_link_object"])[ok], label="min link-object distance [m]")
     ax.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=3, label="force-closure margin (per phase)")
     _time_axes(ax, title)
+
+
+def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = "") -> list[Axes]:
+    """Per phase, on four stacked panels: margin, largest force, torque and speed against their limits.
+
+    The force-closure margin (the multiple of the stated disturbance resisted), the largest
+    contact force against its bound, the largest joint torque over its effort limit and
+    the largest joint speed over its velocity limit; a dashed line marks each limit.
+
+    Args:
+        fig: The figure (four axes are added, sharing the phase axis).
+        phases: The verifier's :class:`~fingerplan.manipulation.verify.PhaseStability` list.
+        max_force: The contact force bound [N].
+        title: Title of the top panel.
+    """
+    k = np.array([s.phase for s in phases])
+    rows = [
+        ([s.margin for s in phases], "margin [x disturbance]", 1.0),
+        ([s.max_force for s in phases], "max contact force [N]", max_force),
+        ([s.max_torque_ratio for s in phases], "max torque / effort", 1.0),
+        ([s.max_speed_ratio for s in phases], "max joint speed / limit", 1.0),
+    ]
+    axes = fig.subplots(len(rows), 1, sharex=True)
+    for ax, (values, label, limit) in zip(axes, rows):
+        ax.plot(k, values, "o", ms=3)
+        ax.axhline(limit, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("phase")
+    if title:
+        axes[0].set_title(title)
+    return list(axes)
 
 
 def plot_series(ax: Axes, t: Any, values: Any, labels: Any, title: str = "") -> None:

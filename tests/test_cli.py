@@ -64,12 +64,19 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--planner", "semi", "--no-html", *FAST]) == EXIT_OK
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["plans"]["semi"]["verified"] is True
+    semi = summary["plans"]["semi"]
+    assert semi["verified"] is True
+    # The physical figures, each within its limit (the margin at least 1 x the disturbance).
+    assert semi["min_force_closure_margin"] >= 1.0 and semi["max_torque_over_effort"] <= 1.0
+    assert semi["max_speed_over_limit"] <= 1.0 and semi["max_acceleration_over_limit"] <= 1.0
+    assert semi["max_speed_at_phase_boundaries_rad_s"] == 0.0
+    assert all(st["max_speed_over_limit"] <= 1.0 for st in semi["stability"])
     assert sorted(p.name for p in out.iterdir()) == [
         "clearances_semi.png",
         "figure_4_10_semi.png",
         "figure_4_11_semi.png",
         "figure_4_7_semi.png",
+        "physics_semi.png",
         "plan_semi.json",
         "summary.json",
     ]

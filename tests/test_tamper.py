@@ -54,11 +54,17 @@ def test_the_untouched_plan_passes(plan_data, tmp_path, capsys):
     assert code == EXIT_OK, out
 
 
-def test_a_free_fingers_joint_moved_on_one_sample(plan_data, tmp_path, capsys):
+def _edit_mid_move(plan_data, key, column, delta):
+    """A copy of the plan with ``key`` (q or qd) of one joint changed in the middle of a free move."""
     data = json.loads(json.dumps(plan_data))
     idx, finger, cols = _move(data)
     n = idx[len(idx) // 2]
-    data["samples"]["q"][n][cols[1]] += 0.2
+    data["samples"][key][n][cols[column]] += delta
+    return data, n, finger
+
+
+def test_a_free_fingers_joint_moved_on_one_sample(plan_data, tmp_path, capsys):
+    data, n, finger = _edit_mid_move(plan_data, "q", 1, 0.2)
     code, out = _verify(data, tmp_path, capsys)
     assert code == EXIT_FAILED
     assert f"of finger {finger}" in out and (f"sample {n}" in out or f"sample {n + 1}" in out)
@@ -109,10 +115,7 @@ def test_a_negative_phase_index(plan_data, tmp_path, capsys):
 
 
 def test_stored_velocities_edited(plan_data, tmp_path, capsys):
-    data = json.loads(json.dumps(plan_data))
-    idx, finger, cols = _move(data)
-    n = idx[len(idx) // 2]
-    data["samples"]["qd"][n][cols[0]] += 0.5
+    data, _, finger = _edit_mid_move(plan_data, "qd", 0, 0.5)
     code, out = _verify(data, tmp_path, capsys)
     assert code == EXIT_FAILED and "disagree" in out and f"of finger {finger}" in out
 

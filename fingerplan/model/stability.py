@@ -87,7 +87,7 @@ class StabilitySpec:
         as_positive_int("facets", self.facets, 3)
         if not np.isfinite(self.mass) or self.mass < 0:
             raise DomainError(f"mass must be finite and >= 0, got {self.mass!r}", self.mass)
-        as_vector("gravity", self.gravity, 3)
+        object.__setattr__(self, "gravity", tuple(float(g) for g in as_vector("gravity", self.gravity, 3)))
         if self.max_force is not None and not (self.max_force > 0):
             raise DomainError(f"max_force must be > 0 [N], got {self.max_force!r}", self.max_force)
         for name in ("disturbance_force", "disturbance_torque"):
