@@ -70,7 +70,8 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     assert semi["min_force_closure_margin"] >= 1.0 and semi["max_torque_over_effort"] <= 1.0
     assert semi["max_speed_over_limit"] <= 1.0 and semi["max_acceleration_over_limit"] <= 1.0
     assert semi["max_speed_at_phase_boundaries_rad_s"] == 0.0
-    assert all(st["max_speed_over_limit"] <= 1.0 for st in semi["stability"])
+    per_phase = [st["max_speed_over_limit"] for st in semi["stability"]]
+    assert max(per_phase) == pytest.approx(semi["max_speed_over_limit"], rel=1e-12)
     assert sorted(p.name for p in out.iterdir()) == [
         "clearances_semi.png",
         "figure_4_10_semi.png",

@@ -391,9 +391,10 @@ def _phase_stability(
             if check.margin >= 0:
                 force, ratio = max(force, check.max_force), max(ratio, check.torque_ratio)
         ph = traj.phases[k] if traj.phases else None
-        out.append(
-            PhaseStability(k, ph.kind.value if ph else "", fingers, holds, float(margin), force, ratio, first_bad)
-        )
+        fingers = stratum_fingers(ph.stratum) if ph is not None else fingers
+        speed = float(speed_ratio[idx].max()) if speed_ratio.size else 0.0
+        kind = ph.kind.value if ph else ""
+        out.append(PhaseStability(k, kind, fingers, holds, float(margin), force, ratio, first_bad, speed))
     return out
 
 
