@@ -11,6 +11,7 @@ and the links stay clear. Prints the verifier's figures and the per-phase stabil
 writes the figures, the plan (JSON) and, with ``--html``, a playback page.
 
 Run: python examples/egg_full_turns.py [--turns 1 2] [--planner decomposed] [--out out/full_turns] [--html]
+(CI runs the short mode, a quarter turn: --turns 0.25.)
 """
 
 import argparse
@@ -30,7 +31,9 @@ from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.model.stability import StabilitySpec
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--turns", type=int, nargs="+", default=[1, 2], help="full turns to plan (default 1 2)")
+parser.add_argument(
+    "--turns", type=float, nargs="+", default=[1, 2], help="turns to plan (default 1 2; CI's short mode: 0.25)"
+)
 parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
 parser.add_argument("--height", type=float, default=0.7, help="height of the egg's centre above the palm [m]")
 parser.add_argument("--out", type=Path, default=Path("out/full_turns"))
@@ -65,7 +68,7 @@ for turns in args.turns:
         f"three-finger phases: {len(holding)}, all hold the weight: {all(s.holds for s in holding)}; force-closure "
         f"margin min {margins.min():.3f}, median {np.median(margins):.3f}; planning {seconds:.0f} s"
     )
-    name = f"{args.planner}_{360 * turns}"
+    name = f"{args.planner}_{round(360 * turns)}"
     files = write_plan_outputs(plan, setup, name, args.out, html=args.html)
     summary[name] = plan_summary(plan, seconds) | {"files": [f.name for f in files]}
     print("wrote " + ", ".join(str(f) for f in files))
