@@ -333,7 +333,10 @@ def _best_combination(
                 weak = tuple(i + 1 for i in idx)
                 break
         if weak is not None:
-            reason = f"fingers {weak} cannot hold the object with the stated force bound and disturbance"
+            reason = (
+                f"fingers {weak} cannot hold the object with the stated force bound and disturbance "
+                "(StabilitySpec: mu, max_force, disturbance_force, disturbance_torque)"
+            )
             continue
         if model.clearances(q, pose).min_link_link <= 0.0:
             reason = "the fingers collide"

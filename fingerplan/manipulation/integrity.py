@@ -47,7 +47,7 @@ class MotionLimits:
     """
 
     max_acceleration: float = 5.0
-    max_joint_step: float = 0.2
+    max_joint_step: float = 0.35
     max_tip_step: float = 0.03
     slack: float = 1e-6
 

@@ -117,11 +117,12 @@ class ManipulationSetup:
     def motion_limits(self, max_acceleration: float) -> MotionLimits:
         """The verifier's joint step, fingertip step and acceleration limits for this hand.
 
-        Consecutive samples may differ by 0.2 rad per joint and 1.5 x
+        Consecutive samples may differ by 0.35 rad per joint (the transform's own bound on
+        a branch jump) and 1.5 x
         :attr:`sample_resolution` per fingertip: the resolution at which the verifier sees
         the path (a plan whose samples were thinned out fails).
         """
-        return MotionLimits(float(max_acceleration), 0.2, 1.5 * self.sample_resolution)
+        return MotionLimits(float(max_acceleration), 0.35, 1.5 * self.sample_resolution)
 
     @property
     def sample_resolution(self) -> float:
