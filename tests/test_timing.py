@@ -65,7 +65,7 @@ def test_a_straight_joint_move_takes_its_closed_form_time(length):
 
 def test_every_phase_starts_and_ends_at_rest():
     traj, joints = straight(0.3, phases=3)
-    timed, out = time_parametrise(HAND, traj, joints)
+    _, out = time_parametrise(HAND, traj, joints)
     assert phase_runs(traj.phase) == [(0, 40), (40, 80), (80, 120)]
     for a, b in phase_runs(traj.phase):
         assert np.all(out.qd[[a, b]] == 0.0) and np.all(out.qdd[[a, b]] == 0.0)
