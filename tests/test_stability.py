@@ -185,3 +185,26 @@ def test_spec_round_trip_and_defaults():
     assert StabilitySpec.from_dict(spec.to_dict()) == spec
     with pytest.raises(InvalidInputError):
         StabilitySpec.from_dict({"mu": 0.5, "bogus": 1})
+
+
+def test_the_fast_decision_agrees_with_the_margin():
+    # grasp_resists splits the margin's LP by wrench: on random grasps (near the threshold
+    # too) it must say "holds" exactly when check_grasp's margin is at least 1.
+    from fingerplan.model.stability import grasp_resists
+
+    rng = np.random.default_rng(7)
+    agree = {True: 0, False: 0}
+    for _ in range(60):
+        k = int(rng.integers(3, 5))
+        vs = rng.uniform(-np.pi, np.pi, k)
+        us = rng.uniform(-0.6, 0.6, k)
+        pts = np.array([EGG.point(u, v) for u, v in zip(us, vs)])
+        n = -np.array([EGG.normal(u, v) for u, v in zip(us, vs)])
+        spec = StabilitySpec(mu=rng.uniform(0.3, 1.0), max_force=rng.uniform(5.0, 60.0)).resolved(1.5)
+        check = check_grasp(pts, n, spec)
+        if abs(check.margin - 1.0) < 1e-6:
+            continue
+        fast = grasp_resists(pts, n, spec)
+        assert fast == check.holds, (check.margin, spec)
+        agree[fast] += 1
+    assert agree[True] >= 5 and agree[False] >= 5

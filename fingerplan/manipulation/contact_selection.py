@@ -52,7 +52,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.holding import grasp_check, stable_relocation_order
+from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.grasp import Grasp
@@ -327,8 +327,8 @@ def _best_combination(
             key = tuple(ks[i] for i in idx)
             if key not in holds:
                 # A candidate's joints are its own IK solution, so the key fixes the torques too.
-                check = grasp_check(setup, pose, np.array([fitted_of[k] for k in key]), spec, q, [i + 1 for i in idx])
-                holds[key] = check.holds
+                fitted = np.array([fitted_of[k] for k in key])
+                holds[key] = grasp_holds(setup, pose.rotation, pose.translation, fitted, spec, q, [i + 1 for i in idx])
             if not holds[key]:
                 weak = tuple(i + 1 for i in idx)
                 break

@@ -24,7 +24,7 @@ import pinocchio as pin
 from fingerplan._validation import as_rotation, as_vector
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.model.stability import GraspCheck, StabilitySpec, check_grasp
+from fingerplan.model.stability import GraspCheck, StabilitySpec, check_grasp, grasp_resists
 
 __all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order"]
 
@@ -62,10 +62,22 @@ def grasp_holds(
     position: Any,
     fitted: Any,
     stability: StabilitySpec | None = None,
+    q: Any | None = None,
+    fingers: Sequence[int] | None = None,
 ) -> bool:
-    """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (:func:`grasp_check`)?"""
+    """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (:func:`grasp_check`'s ``holds``)?
+
+    Decided by :func:`~fingerplan.model.stability.grasp_resists` (the same definition,
+    faster); ``q`` and ``fingers`` as for :func:`grasp_check`.
+    """
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))
-    return grasp_check(setup, pose, fitted, stability).holds
+    spec = setup.stability if stability is None else setup.resolve_stability(stability)
+    points, normals, tangents = setup.obj.contact_frames(fitted, pose)
+    torques = None
+    if q is not None:
+        who = list(fingers) if fingers is not None else list(range(1, len(points) + 1))
+        torques = setup.torque_bounds(q, who, points)
+    return grasp_resists(points, normals, spec, pose.translation, tangents, torques)
 
 
 def relocations_hold(

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from functools import lru_cache
 from typing import Any
 
+import highspy
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -50,6 +51,7 @@ __all__ = [
     "cone_generators",
     "disturbance_wrenches",
     "grasp_matrix",
+    "grasp_resists",
     "shared_qp",
 ]
 
@@ -542,3 +544,64 @@ def check_grasp(
         )
     )
     return GraspCheck(holds, margin, forces, max_force, ratio, reason)
+
+
+def grasp_resists(
+    points: Any,
+    normals: Any,
+    spec: StabilitySpec,
+    center: Any | None = None,
+    tangents: Any | None = None,
+    torques: TorqueBounds | None = None,
+) -> bool:
+    """Does the grasp do what ``spec`` asks, i.e. is :func:`check_grasp`'s margin at least 1?
+
+    The same definition, decided faster: the margin's linear program shares only ``s``
+    between its wrenches, so the margin is at least 1 exactly when every wrench (the
+    weight; with force closure required, each ``d_k`` alone and the weight plus each
+    ``d_k``) can be balanced within the bounds on its own. Those are feasibility problems
+    of one grasp that differ only in their right-hand side: one HiGHS model, warm started
+    from wrench to wrench, and the first that fails ends it.
+    """
+    p, n = _check_contacts(points, normals)
+    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
+        raise InvalidInputError("grasp_resists needs a resolved StabilitySpec (StabilitySpec.resolved)", spec)
+    d = cone_generators(n, spec.mu, spec.facets, tangents)
+    g = grasp_matrix(p, d, center)
+    joints = torques.joints if torques is not None else ()
+    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
+    a_ub, b_ub = _inequalities(a, lo, hi, g.shape[1])
+    w = spec.weight()
+    wrenches = [w]
+    if spec.require_closure:
+        dist = disturbance_wrenches(spec)
+        wrenches += list(dist) + [w + dk for dk in dist]
+    model = _feasibility_model(g, a_ub, b_ub)
+    rows = np.arange(6, dtype=np.int32)
+    for wrench in wrenches:
+        model.changeRowsBounds(6, rows, -wrench, -wrench)
+        model.run()
+        if model.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return False
+    return True
+
+
+def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> highspy.Highs:
+    """A HiGHS model of ``g x = (set later)``, ``a_ub x <= b_ub``, ``x >= 0``, no objective."""
+    nv = g.shape[1]
+    matrix = sp.csc_matrix(np.vstack([g, a_ub]))
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = nv, matrix.shape[0]
+    lp.col_cost_ = np.zeros(nv)
+    lp.col_lower_ = np.zeros(nv)
+    lp.col_upper_ = np.full(nv, highspy.kHighsInf)
+    lp.row_lower_ = np.concatenate([np.zeros(6), np.full(len(b_ub), -highspy.kHighsInf)])
+    lp.row_upper_ = np.concatenate([np.zeros(6), b_ub])
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = matrix.indptr
+    lp.a_matrix_.index_ = matrix.indices
+    lp.a_matrix_.value_ = matrix.data
+    model = highspy.Highs()
+    model.setOptionValue("output_flag", False)
+    model.passModel(lp)
+    return model
