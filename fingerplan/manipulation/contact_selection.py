@@ -63,6 +63,9 @@ __all__ = ["SCALED_KNOBS", "select_contacts"]
 
 #: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
 #: these times the set-up's length scale.
+#: The largest joint change [rad] between neighbouring checked points of a relocation path.
+MAX_BRANCH_STEP = 0.5
+
 SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.005, "sigma_min": 0.1, "spread": 0.1}
 
 
@@ -138,13 +141,14 @@ def _relocation_reachable(
     params: PathParams,
     joint_margin: float,
     clearance: float,
-    samples: int = 6,
+    samples: int = 12,
 ) -> bool:
     """Can the fingertip relocate from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
 
     Checked at ``samples`` points of every piece of the ``relocation`` path (the one the
-    planner will run), with the joints ``joint_margin`` inside their limits and the
-    finger's links ``clearance`` away from the object.
+    planner will run), with the joints ``joint_margin`` inside their limits, the finger's
+    links ``clearance`` away from the object and no joint changing by more than
+    :data:`MAX_BRANCH_STEP` between neighbouring points (a jump to another IK branch).
     """
     try:
         pieces = relocation(
@@ -156,8 +160,13 @@ def _relocation_reachable(
     for pose in poses:
         qi = None
         for point in points @ pose.rotation.T + pose.translation:
+            previous = qi
             qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
             if qi is None:
+                return False
+            # The joints must follow the path continuously: a jump between neighbouring
+            # points is another IK branch, which the transform would refuse.
+            if previous is not None and np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
                 return False
     return True
 

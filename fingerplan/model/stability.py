@@ -586,7 +586,7 @@ def grasp_resists(
     return True
 
 
-def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> highspy.Highs:
+def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> Any:
     """A HiGHS model of ``g x = (set later)``, ``a_ub x <= b_ub``, ``x >= 0``, no objective."""
     nv = g.shape[1]
     matrix = sp.csc_matrix(np.vstack([g, a_ub]))
@@ -601,7 +601,9 @@ def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> hig
     lp.a_matrix_.start_ = matrix.indptr
     lp.a_matrix_.index_ = matrix.indices
     lp.a_matrix_.value_ = matrix.data
-    model = highspy.Highs()
+    # The bare solver class: highspy.Highs prints a banner on stdout when first made (and
+    # sets up Python callbacks this does not need).
+    model = highspy._Highs()
     model.setOptionValue("output_flag", False)
     model.passModel(lp)
     return model
