@@ -6,9 +6,12 @@ degrees the base is 0.15 m inside it), and the planners refuse such a task up fr
 the finger, the path parameter and the distance. With the centre raised 0.7 above the palm
 every base stays clear; contact selection (``PlannerSettings(contacts="selected")``)
 re-chooses the contacts at every 2-degree subsegment end, so that each three-finger grasp
-holds the egg's weight, every finger can reach its next contact within its joint limits,
-and the links stay clear. Prints the verifier's figures and the per-phase stability, and
-writes the figures, the plan (JSON) and, with ``--html``, a playback page.
+is in force closure against the stated disturbance with its forces within 5 x the weight
+(rubber fingertips, mu 0.8: with 0.5 the reachable contacts on the tilted egg lie below
+its centre, where a grasp only supports it), every finger can reach its next contact
+within its joint limits, and the links stay clear. Prints the verifier's figures and the
+per-phase stability, and writes the figures, the plan (JSON) and, with ``--html``, a
+playback page.
 
 Run: python examples/egg_full_turns.py [--turns 1 2] [--planner decomposed] [--out out/full_turns] [--html]
 (CI runs the short mode, a quarter turn: --turns 0.25.)
@@ -65,7 +68,7 @@ for turns in args.turns:
     print(f"\n{task.description} with {plan.planner}, centre {args.height} m above the palm: verified")
     print(rep.summary())
     print(
-        f"three-finger phases: {len(holding)}, all hold the weight: {all(s.holds for s in holding)}; force-closure "
+        f"three-finger phases: {len(holding)}, all hold as required: {all(s.holds for s in holding)}; force-closure "
         f"margin min {margins.min():.3f}, median {np.median(margins):.3f}; planning {seconds:.0f} s"
     )
     name = f"{args.planner}_{round(360 * turns)}"

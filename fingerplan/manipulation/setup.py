@@ -95,7 +95,7 @@ class ManipulationSetup:
     @property
     def object_radius(self) -> float:
         """The object's bounding radius [m] about its origin (the default disturbance torque's lever)."""
-        return float(np.max(np.linalg.norm(self.obj.tessellation.vertices, axis=1)))
+        return self.obj.bounding_radius
 
     def resolve_stability(self, stability: StabilitySpec) -> StabilitySpec:
         """``stability`` with its defaults filled in for this object.

@@ -308,7 +308,7 @@ def verify_plan(
     p_err = float(np.linalg.norm(traj.position[-1] - np.asarray(goal_position, dtype=float)))
     if r_err > pose_tolerance or p_err > pose_tolerance:
         fail("goal", f"final pose off the goal by {r_err:.2e} rad, {p_err:.2e} m")
-    spec = stability or StabilitySpec().resolved(float(np.max(np.linalg.norm(obj.tessellation.vertices, axis=1))))
+    spec = (stability or StabilitySpec()).resolved(obj.bounding_radius)
     figures, motion_failures = check_motion(hand, traj, q, joints.qd, joints.qdd, motion or MotionLimits(), tip_points)
     for k, message in enumerate(motion_failures):
         fail(f"motion{k}", message)

@@ -130,6 +130,11 @@ class GraspedObject:
         return GraspedObject(self.object_surface, *self.resolution, tip_radius=tip_radius)
 
     @property
+    def bounding_radius(self) -> float:
+        """The object's bounding radius [m] about its origin (its tessellation's farthest vertex)."""
+        return float(np.max(np.linalg.norm(self.tessellation.vertices, axis=1)))
+
+    @property
     def mesh_inset(self) -> float:
         """How far the mesh lies inside the true surface [m], measured on samples.
 
