@@ -15,7 +15,9 @@ Subcommands:
 
 Exit codes: 0 success (a plan that passes), 1 a plan that fails verification, 2 bad
 input (unknown names, malformed numbers, unreadable or unwritable files), 3 a planning
-failure (no verified plan exists for the request). Errors print one line, no traceback.
+failure (no verified plan exists for the request), 4 an unexpected error (a bug: one line,
+the traceback with ``--debug``), 130 interrupted (Ctrl-C). Errors print one line, no
+traceback.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from fingerplan.viz.playback import PlaybackScene, save_html
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING = 0, 1, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 
 
 def _axis(text: str) -> list[float]:
@@ -80,13 +82,20 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
     )
+    p.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
     sub = p.add_subparsers(dest="command", required=True)
 
     def task_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--angle", type=_finite, default=30.0, help="rotation angle [deg] (default 30)")
         sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1")
         sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg]")
-        sp.add_argument("--rate", type=_positive, default=50.0, help="samples per second of the trajectory")
+        sp.add_argument(
+            "--rate",
+            type=_positive,
+            default=50.0,
+            help="samples per second of unit-input flow time (the sampling density; the time law then sets "
+            "the times within the joint limits) (default 50)",
+        )
         sp.add_argument("--relocation", choices=["constant", "straight"], default="constant")
         sp.add_argument(
             "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
@@ -224,6 +233,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FingerplanError, OSError) as exc:  # bad input (InvalidInputError) and unusable files
         print(f"fingerplan: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("fingerplan: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug: one line, the traceback only when asked for
+        if args.debug:
+            raise
+        print(f"fingerplan: internal error ({type(exc).__name__}: {exc}); rerun with --debug", file=sys.stderr)
+        return EXIT_BUG
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -88,3 +88,34 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     assert "finger 3" in capsys.readouterr().err
     assert not failed.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_hostile_plan_files_and_unexpected_errors_give_one_line(tmp_path, capsys, monkeypatch):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    huge = tmp_path / "huge.json"
+    huge.write_text("1" * 1_000_000)
+    for path in (deep, huge):
+        assert main(["verify", str(path)]) == EXIT_INPUT
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "cannot read a plan" in err
+    # A bug (here: a planner that raises a plain Python error) is one line and exit 4 ...
+    import fingerplan.cli as cli
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(cli, "run_demo", broken)
+    assert main(["demo", "--out", str(tmp_path / "d"), *FAST]) == cli.EXIT_BUG
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ZeroDivisionError: boom" in err and "--debug" in err
+    # ... with its traceback under --debug; Ctrl-C is exit 130 and one line.
+    with pytest.raises(ZeroDivisionError):
+        main(["--debug", "demo", "--out", str(tmp_path / "d"), *FAST])
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "run_demo", interrupted)
+    assert main(["demo", "--out", str(tmp_path / "d"), *FAST]) == cli.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "fingerplan: interrupted\n"

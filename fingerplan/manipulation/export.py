@@ -34,10 +34,12 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
 from fingerplan.manipulation.transform import JointTrajectory
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "MAX_PLAN_BYTES", "LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
 
 #: What a plan file says it is, and the version of its layout.
 FORMAT, FORMAT_VERSION = "fingerplan-plan", 2
+#: The largest plan file :func:`load_plan` reads (2 GB).
+MAX_PLAN_BYTES = 2_000_000_000
 
 
 @dataclass(frozen=True)
@@ -89,8 +91,13 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
             missing or an array has the wrong shape).
     """
     try:
+        size = Path(path).stat().st_size
+        if size > MAX_PLAN_BYTES:
+            raise InvalidInputError(
+                f"{str(path)!r} is {size:,} bytes; a plan file may have at most {MAX_PLAN_BYTES:,}", str(path)
+            )
         data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
         raise InvalidInputError(f"cannot read a plan from {str(path)!r}: {exc}", str(path)) from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
