@@ -615,3 +615,18 @@ def test_jacobian_transform_agrees_with_the_closed_form(setup, small_plans):
         tips = np.array([hand.fingertip_positions(qn) for qn in q])
         assert np.max(np.linalg.norm(tips - targets, axis=2)) <= 1e-12
         assert plan.joints.residual <= 1e-12 and plan.report.max_contact_drift <= 1e-12
+
+
+def test_plain_python_errors_of_bad_input_are_named_errors():
+    from fingerplan.errors import FingerplanError
+    from fingerplan.manipulation.planners import PLANNERS
+
+    with pytest.raises(InvalidInputError, match="unknown planner 'bogus'"):
+        PLANNERS["bogus"]
+    assert "bogus" not in PLANNERS and PLANNERS.get("bogus") is None
+    with pytest.raises(InvalidInputError, match="task must be an ObjectTask"):
+        plan_decomposed(None, ManipulationSetup())
+    with pytest.raises(InvalidInputError, match="settings must be PlannerSettings"):
+        plan_semi_stratified(rotation_task([0, 0, 1], 0.1), None, {"dt": 0.1})
+    with pytest.raises(FingerplanError, match="final contacts must be numbers"):
+        regrasp_task([["a", "b"]] * 4)

@@ -29,7 +29,7 @@ from fingerplan.core.decomposed import best_strata_order
 from fingerplan.core.flows import FlowSequence
 from fingerplan.errors import GraspUnreachableError, PlanningError
 from fingerplan.manipulation.holding import relocations_hold
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, subsegment_ends
+from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import FingerPath, finger_phases
 from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
@@ -73,8 +73,7 @@ def plan_decomposed(
         DomainError, TransformError, VerificationError: as for
             :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
     """
-    setup = setup or ManipulationSetup()
-    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
+    setup, settings = prepare(task, setup, settings)
     path = finger_path if finger_path is not None else settings.relocation_path
     uvz0, q0 = initial_grasp(setup, task, settings, path)
     fr = subsegment_ends(task, settings)

@@ -22,6 +22,7 @@ from fingerplan._validation import FloatArray
 from fingerplan.errors import (
     DomainError,
     GraspUnreachableError,
+    InvalidInputError,
     JointLimitError,
     SingularConfigurationError,
     UnreachableError,
@@ -140,6 +141,22 @@ def initial_grasp(
     )
     grasp = settings.contact_rule.grasp(setup, request)
     return grasp.fitted, grasp.q
+
+
+def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[ManipulationSetup, PlannerSettings]:
+    """Check a planner's arguments and fill in their defaults: the set-up and the resolved settings.
+
+    Raises:
+        InvalidInputError: a task, set-up or settings of the wrong type.
+    """
+    if not isinstance(task, ObjectTask):
+        raise InvalidInputError(f"task must be an ObjectTask (e.g. from rotation_task), got {task!r}", task)
+    if setup is not None and not isinstance(setup, ManipulationSetup):
+        raise InvalidInputError(f"setup must be a ManipulationSetup, got {setup!r}", setup)
+    if settings is not None and not isinstance(settings, PlannerSettings):
+        raise InvalidInputError(f"settings must be PlannerSettings, got {settings!r}", settings)
+    setup = setup or ManipulationSetup()
+    return setup, (settings or PlannerSettings()).resolved(setup.length_scale)
 
 
 def finish(

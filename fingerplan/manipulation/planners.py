@@ -21,12 +21,18 @@ from fingerplan.manipulation.tasks import ObjectTask
 
 __all__ = ["PLANNERS", "get_planner", "plan"]
 
+
 #: The planners by their command-line names.
-PLANNERS: dict[str, Callable[..., ManipulationPlan]] = {
-    "decomposed": plan_decomposed,
-    "semi": plan_semi_stratified,
-    "stratified": plan_fitted_stratified,
-}
+class _Planners(dict[str, Callable[..., ManipulationPlan]]):
+    """The planners by name; an unknown name is an :class:`InvalidInputError` listing the known ones."""
+
+    def __missing__(self, name: Any) -> Callable[..., ManipulationPlan]:
+        raise InvalidInputError(f"unknown planner {name!r}; choose from {sorted(self)}", name)
+
+
+PLANNERS: dict[str, Callable[..., ManipulationPlan]] = _Planners(
+    decomposed=plan_decomposed, semi=plan_semi_stratified, stratified=plan_fitted_stratified
+)
 
 
 def get_planner(name: str) -> Callable[..., ManipulationPlan]:
@@ -55,11 +61,4 @@ def plan(
         InvalidInputError: an unknown planner, or a task or set-up of the wrong type.
         PlanningError: the planner's named errors (which finger, subsegment or check).
     """
-    fn = get_planner(planner)
-    if not isinstance(task, ObjectTask):
-        raise InvalidInputError(f"task must be an ObjectTask (e.g. from rotation_task), got {task!r}", task)
-    if setup is not None and not isinstance(setup, ManipulationSetup):
-        raise InvalidInputError(f"setup must be a ManipulationSetup, got {setup!r}", setup)
-    if settings is not None and not isinstance(settings, PlannerSettings):
-        raise InvalidInputError(f"settings must be PlannerSettings, got {settings!r}", settings)
-    return fn(task, setup, settings, **options)
+    return get_planner(planner)(task, setup, settings, **options)

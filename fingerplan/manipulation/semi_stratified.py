@@ -21,7 +21,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray
 from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
 from fingerplan.manipulation.holding import stable_relocation_order
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, subsegment_ends
+from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import FingerPath, finger_phases
 from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
@@ -165,8 +165,7 @@ def plan_semi_stratified(
             :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
         PathError: a relocation path cannot clear the object.
     """
-    setup = setup or ManipulationSetup()
-    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
+    setup, settings = prepare(task, setup, settings)
     path = settings.relocation_path
     uvz0, q0 = initial_grasp(setup, task, settings, path)
     phases: list[Phase] = []

@@ -22,7 +22,7 @@ from fingerplan.core.stratified import StratifiedPlan, plan_stratified
 from fingerplan.errors import PlanningError
 from fingerplan.manipulation.fitted import fitted_state, rotation_angles
 from fingerplan.manipulation.holding import stable_relocation_order
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, subsegment_ends
+from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import AxisAligned
 from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
@@ -191,8 +191,7 @@ def plan_fitted_stratified(
         TransformError: the joints cannot follow (reach, singularity, limits).
         VerificationError: the replay fails a check.
     """
-    setup = setup or ManipulationSetup()
-    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
+    setup, settings = prepare(task, setup, settings)
     uvz0, q0 = initial_grasp(setup, task, settings, ALGORITHM7_PATH)
     fr = subsegment_ends(task, settings)
     phases: list[Phase] = []

@@ -33,7 +33,12 @@ __all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_tas
 def _check_contacts(contacts: Any | None) -> FloatArray | None:
     if contacts is None:
         return None
-    c = np.array(contacts, dtype=float)
+    try:
+        c = np.array(contacts, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DomainError(
+            f"final contacts must be numbers (fitted u, v per finger), got {contacts!r}", contacts
+        ) from exc
     if c.ndim != 2 or c.shape[1] not in (2, 3):
         raise DomainError(f"final contacts must be (F, 2) fitted (u, v) or (F, 3) (u, v, 0), got shape {c.shape}", c)
     if not np.all(np.isfinite(c)):
