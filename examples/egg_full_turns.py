@@ -7,8 +7,9 @@ the finger, the path parameter and the distance. With the centre raised 0.7 abov
 every base stays clear; contact selection (``PlannerSettings(contacts="selected")``)
 re-chooses the contacts at every 2-degree subsegment end, so that each three-finger grasp
 is in force closure against the stated disturbance with its forces within 5 x the weight
-(rubber fingertips, mu 0.8: with 0.5 the reachable contacts on the tilted egg lie below
-its centre, where a grasp only supports it), every finger can reach its next contact
+(rubber fingertips, mu 1.0: with 0.5 the reachable contacts on the tilted egg lie below
+its centre past about 40 degrees, where a grasp only supports it; with 0.8 the selection
+finds no grasp at 214 degrees), every finger can reach its next contact
 within its joint limits, and the links stay clear. Prints the verifier's figures and the
 per-phase stability, and writes the figures, the plan (JSON) and, with ``--html``, a
 playback page.
@@ -41,11 +42,11 @@ parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
 parser.add_argument("--height", type=float, default=0.7, help="height of the egg's centre above the palm [m]")
 parser.add_argument("--out", type=Path, default=Path("out/full_turns"))
 parser.add_argument("--html", action="store_true", help="also write a playback page (at most 60 s long)")
-parser.add_argument("--mu", type=float, default=0.8, help="friction coefficient of the fingertips on the egg")
+parser.add_argument("--mu", type=float, default=1.0, help="friction coefficient of the fingertips on the egg")
 args = parser.parse_args()
 
 axis = np.ones(3) / np.sqrt(3.0)
-# A 1 kg egg, rubber fingertips (mu 0.8): every grasp must resist 0.1 x its weight (and
+# A 1 kg egg, rubber fingertips (mu 1.0): every grasp must resist 0.1 x its weight (and
 # that force x the egg's radius as a torque) along every axis with at most 5 x its weight
 # at a contact and the joints within their 150 N m.
 setup = ManipulationSetup(stability=StabilitySpec(mu=args.mu, mass=1.0))

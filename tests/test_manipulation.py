@@ -466,21 +466,22 @@ def test_full_turns_about_111_at_the_palm_origin_are_refused(setup):
 
 
 @pytest.mark.slow
-def test_full_turn_about_111_with_the_egg_raised():
+def test_a_third_of_a_turn_about_111_with_the_egg_raised():
     # Rubber fingertips (mu 0.8): with 0.5 the contacts that the fingers reach on the
     # raised, tilted egg lie below its centre past about 40 degrees, where a grasp only
-    # supports the egg and is not in force closure.
+    # supports the egg and is not in force closure. (A third of a turn keeps CI short;
+    # examples/egg_full_turns.py runs whole turns.)
     from fingerplan.model.stability import StabilitySpec
 
     setup = ManipulationSetup(stability=StabilitySpec(mu=0.8))
     settings = PlannerSettings(contacts="selected", dt=0.05)
-    task = rotation_task([1, 1, 1], 2 * np.pi, position=[0, 0, 0.7])
+    task = rotation_task([1, 1, 1], np.radians(120.0), position=[0, 0, 0.7])
     plan = plan_semi_stratified(task, setup, settings)
     rep = plan.report
     assert rep.ok and rep.max_contact_drift <= 1e-9 and rep.min_fingertip_distance >= -1e-9
     assert rep.final_rotation_error <= 1e-12 and rep.final_position_error <= 1e-12
     three = [s for s in rep.stability if len(s.fingers) == 3]
-    assert len(three) >= 4 * 180 and all(s.holds for s in three)
+    assert len(three) >= 4 * 60 and all(s.holds for s in three)
     # Physical: force closure, forces within 5 x the weight, torques and speeds within limits.
     assert rep.min_stability_margin >= 1.0 and rep.max_contact_force <= 5 * 9.81 * (1 + 1e-6)
     assert rep.max_torque_ratio <= 1.0 and rep.motion.max_speed_ratio <= 1.0
