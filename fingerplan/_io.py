@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "check_writable"]
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> Path:
@@ -32,4 +32,26 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> P
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    return target
+
+
+def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
+    """Refuse, before any work, an output path that :func:`atomic_write` could not write.
+
+    The target must not be a folder, the nearest existing folder above it must be a
+    folder (not a file) that this process may write in. Nothing is created.
+
+    Raises:
+        OSError: the path is unusable (the message says why).
+    """
+    target = Path(path)
+    if target.is_dir():
+        raise IsADirectoryError(f"the {what} {str(target)!r} is a folder")
+    parent = target.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise NotADirectoryError(f"the {what} {str(target)!r} lies under {str(parent)!r}, which is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"the {what} {str(target)!r} cannot be written: {str(parent)!r} is not writable")
     return target

@@ -34,6 +34,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from fingerplan._io import check_writable
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, PlanFileError, PlanningError
 from fingerplan.manipulation.export import export_plan, load_plan
@@ -169,6 +170,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     if args.out.suffix.lower() not in (".json", ".npz", ".csv"):
         raise InvalidInputError(f"--out must end in .json, .npz or .csv, got {str(args.out)!r}", str(args.out))
+    # Both outputs are checked before the planning starts: a bad path costs nothing.
+    check_writable(args.out, "plan file (--out)")
+    if args.html is not None:
+        check_writable(args.html, "playback page (--html)")
     setup = ManipulationSetup()
     t0 = time.perf_counter()
     plan = get_planner(args.planner)(_task(args), setup, _settings(args))

@@ -119,3 +119,27 @@ def test_hostile_plan_files_and_unexpected_errors_give_one_line(tmp_path, capsys
     monkeypatch.setattr(cli, "run_demo", interrupted)
     assert main(["demo", "--out", str(tmp_path / "d"), *FAST]) == cli.EXIT_INTERRUPTED
     assert capsys.readouterr().err == "fingerplan: interrupted\n"
+
+
+def test_unusable_output_paths_are_refused_before_planning(tmp_path, capsys, monkeypatch):
+    import fingerplan.cli as cli
+
+    def no_planning(name):
+        raise AssertionError("planning started")
+
+    monkeypatch.setattr(cli, "get_planner", no_planning)
+    blocked = tmp_path / "file"
+    blocked.write_text("keep")
+    good = tmp_path / "plan.json"
+    folder = tmp_path / "d.json"
+    folder.mkdir()
+    for args in (
+        ["--out", str(good), "--html", str(blocked / "p.html")],  # the page under a file
+        ["--out", str(blocked / "sub" / "p.json")],
+        ["--out", str(folder), "--html", str(tmp_path / "p.html")],
+    ):
+        code = main(["plan", *args, *FAST])
+        assert code == EXIT_INPUT
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ("which is a file" in err or "is a folder" in err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "file"] and blocked.read_text() == "keep"

@@ -631,3 +631,27 @@ def test_plain_python_errors_of_bad_input_are_named_errors():
         plan_semi_stratified(rotation_task([0, 0, 1], 0.1), None, {"dt": 0.1})
     with pytest.raises(FingerplanError, match="final contacts must be numbers"):
         regrasp_task([["a", "b"]] * 4)
+
+
+def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
+    # Before any work: the contact rule (the first thing a planner runs) is never reached.
+    import fingerplan.manipulation.decomposed_planner as alg9
+    import fingerplan.manipulation.stratified_planner as alg7
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("planning started")
+
+    monkeypatch.setattr(alg9, "initial_grasp", no_work)
+    monkeypatch.setattr(alg7, "initial_grasp", no_work)
+    cases = [
+        (rotation_task([1, 1, 1], 1e9), None, "subsegments of at most 2 deg; the limit is 100,000"),
+        (rotation_task([1, 1, 1], 1e308), None, "about inf subsegments"),
+        (rotation_task([1, 1, 1], 0.5), PlannerSettings(dt=1e-6), "at least 30,000,000 samples"),
+        (rotation_task([1, 1, 1], 0.5), PlannerSettings(max_step=1e-9), "PlannerSettings.max_subsegments"),
+    ]
+    for task, settings, message in cases:
+        with pytest.raises(DomainError, match=message):
+            plan_decomposed(task, None, settings)
+    # The limit is a setting: lowered, a small task is refused too.
+    with pytest.raises(DomainError, match="max_samples"):
+        plan_fitted_stratified(rotation_task([0, 0, 1], 0.02), None, PlannerSettings(dt=1e-4, max_samples=100))

@@ -11,6 +11,7 @@ never returned.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -156,7 +157,41 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
     if settings is not None and not isinstance(settings, PlannerSettings):
         raise InvalidInputError(f"settings must be PlannerSettings, got {settings!r}", settings)
     setup = setup or ManipulationSetup()
-    return setup, (settings or PlannerSettings()).resolved(setup.length_scale)
+    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
+    check_size(task, settings, setup.hand.num_fingers)
+    return setup, settings
+
+
+def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> None:
+    """Refuse a task that would need more subsegments or samples than the settings allow, before any work.
+
+    The samples are estimated from below: every subsegment relocates each finger once,
+    with a lift and a landing of ``lift_time`` each, sampled ``dt`` apart.
+
+    Raises:
+        DomainError: over ``settings.max_subsegments`` or ``settings.max_samples`` (the
+            message says which and how to raise it).
+    """
+    steps = max(
+        task.rotation_length / settings.max_step,
+        task.translation_length / float(settings.max_translation or np.inf),
+        1.0,
+    )
+    if not np.isfinite(steps) or steps > settings.max_subsegments:
+        raise DomainError(
+            f"the task needs about {steps:.3g} subsegments of at most {math.degrees(settings.max_step):g} deg; "
+            f"the limit is {settings.max_subsegments:,} (PlannerSettings.max_subsegments)",
+            steps,
+        )
+    per_relocation = 2 * math.ceil(settings.lift_time / settings.dt)
+    samples = math.ceil(steps) * fingers * per_relocation
+    if samples > settings.max_samples:
+        raise DomainError(
+            f"the plan would need at least {samples:,} samples ({math.ceil(steps)} subsegments at dt = "
+            f"{settings.dt:g} s); the limit is {settings.max_samples:,} (raise PlannerSettings.max_samples, "
+            "or the sample spacing dt)",
+            samples,
+        )
 
 
 def finish(

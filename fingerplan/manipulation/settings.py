@@ -18,7 +18,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from fingerplan._validation import FloatArray, as_nonnegative, as_positive
+from fingerplan._validation import FloatArray, as_nonnegative, as_positive, as_positive_int
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.contact_rules import ContactRule, contact_rule
 from fingerplan.manipulation.relocation import FingerPath, PathParams, relocation_strategy
@@ -114,6 +114,10 @@ class PlannerSettings:
             chart parameters (:class:`CostWeights`).
         time_law: The joint acceleration limit and the share of the limits the time law
             may use (:class:`~fingerplan.manipulation.timing.TimeLaw`).
+        max_subsegments: The most subsegments a task may need (a bound on the work,
+            checked before planning).
+        max_samples: The most samples a plan may need, estimated before planning from
+            the subsegments, the relocations and ``dt`` (a bound on time and memory).
     """
 
     max_step: float = math.radians(2.0)
@@ -129,6 +133,8 @@ class PlannerSettings:
     relocation_order: RelocationOrder | str = RelocationOrder.STABLE
     cost_weights: CostWeights = field(default_factory=CostWeights)
     time_law: TimeLaw = field(default_factory=TimeLaw)
+    max_subsegments: int = 100_000
+    max_samples: int = 5_000_000
 
     def __post_init__(self) -> None:
         for name in (
@@ -154,6 +160,8 @@ class PlannerSettings:
             ) from exc
         if not isinstance(self.cost_weights, CostWeights):
             raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
+        for name in ("max_subsegments", "max_samples"):
+            object.__setattr__(self, name, as_positive_int(name, getattr(self, name)))
         if not isinstance(self.time_law, TimeLaw):
             raise InvalidInputError(f"time_law must be a TimeLaw, got {self.time_law!r}", self.time_law)
 

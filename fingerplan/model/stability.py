@@ -486,9 +486,10 @@ def check_grasp(
     balanced by forces in the cones, each at most ``max_force``, with every joint torque
     within its effort limit. The second makes :math:`s > 0` force closure (every small
     wrench resisted, weight or none): fingers that merely support the object from below
-    resist small disturbances on top of its weight but not a pull upward. The least-effort forces for the
-    weight alone then come from osqp (:class:`ContactForceQP`). ``spec`` must be
-    :meth:`StabilitySpec.resolved`.
+    resist small disturbances on top of its weight but not a pull upward. The least-effort
+    forces for the weight alone then come from osqp (:class:`ContactForceQP`). ``spec``
+    must be :meth:`StabilitySpec.resolved`; without ``require_closure`` only the weight is
+    asked for and a grasp that holds it reports :data:`MARGIN_CAP`.
     """
     p, n = _check_contacts(points, normals)
     if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
