@@ -26,6 +26,7 @@ import argparse
 import dataclasses
 import json
 import math
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -212,17 +213,28 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     setup = ManipulationSetup()
     plan = get_planner(args.planner)(_task(args), setup, _settings(args))
-    with PlaybackScene(plan, setup) as scene:
-        print(f"open {scene.play()} (the plan passed verification); Ctrl-C to stop")
-        try:
-            if args.seconds is None:
-                while True:
-                    time.sleep(1.0)
-            else:
-                time.sleep(args.seconds)
-        except KeyboardInterrupt:
-            pass
+    # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        with PlaybackScene(plan, setup) as scene:
+            until = "Ctrl-C to stop" if args.seconds is None else f"for {args.seconds:g} s"
+            print(f"open {scene.play()} (the plan passed verification); serving {until}")
+            try:
+                if args.seconds is None:
+                    while True:
+                        time.sleep(1.0)
+                else:
+                    time.sleep(args.seconds)
+            except KeyboardInterrupt:
+                pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return EXIT_OK
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -143,3 +143,39 @@ def test_unusable_output_paths_are_refused_before_planning(tmp_path, capsys, mon
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and ("which is a file" in err or "is a folder" in err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "file"] and blocked.read_text() == "keep"
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/proc/self/task"), reason="reads child processes from /proc")
+def test_view_closes_its_server_on_sigterm(tmp_path):
+    # The live playback starts a meshcat server process; SIGTERM must end both, as Ctrl-C does.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "fingerplan.cli", "view", "--planner", "semi", "--angle", "2", "--rate", "20"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("open ") and "Ctrl-C to stop" in line
+        children_file = f"/proc/{proc.pid}/task/{proc.pid}/children"
+        children = [int(c) for c in open(children_file).read().split()]
+        assert children, "the meshcat server runs as a child process"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 0
+        deadline = time.time() + 10
+        alive = children
+        while alive and time.time() < deadline:
+            alive = []
+            for pid in children:
+                try:
+                    os.kill(pid, 0)
+                    alive.append(pid)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.2)
+        assert not alive, f"server processes {alive} outlived the command"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
