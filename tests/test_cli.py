@@ -179,3 +179,9 @@ def test_view_closes_its_server_on_sigterm(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_identical_runs_write_identical_plan_files(plan_file, tmp_path):
+    again = tmp_path / "again.json"
+    assert main(["plan", "--planner", "decomposed", "--out", str(again), *FAST]) == EXIT_OK
+    assert again.read_bytes() == plan_file.read_bytes()

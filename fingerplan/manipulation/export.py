@@ -163,12 +163,28 @@ def _timed(values: np.ndarray | None, q: np.ndarray) -> np.ndarray:
     return np.zeros_like(q) if values is None else values
 
 
+def _rounded(value: Any) -> Any:
+    """The report's figures to 12 significant digits (a plan file is the same bytes for the same input).
+
+    Least-squares forces and projections agree between runs only to round-off;
+    ``fingerplan verify`` recomputes every figure anyway.
+    """
+    if isinstance(value, float):
+        return float(f"{value:.12g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_rounded(v) for v in value]
+    return value
+
+
 def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     """Everything in a plan as plain JSON-ready data."""
     traj = plan.trajectory
     rep = dataclasses.asdict(plan.report)
     rep.pop("series", None)  # per-sample measurements: 'fingerplan verify' recomputes them
     rep["motion"].pop("speed_ratio", None)
+    rep = _rounded(rep)
     rep["failures"] = list(rep["failures"])
     return {
         "format": FORMAT,

@@ -231,6 +231,10 @@ class ContactForces:
         return float(np.linalg.norm(self.forces))
 
 
+#: osqp's initial step size, restored before every solve (osqp adapts it as it goes).
+_RHO = 0.1
+
+
 class ContactForceQP:
     r"""Least-effort contact forces that balance a wrench, with osqp (set up once, updated per call).
 
@@ -274,6 +278,12 @@ class ContactForceQP:
             eps_dual_inf=1e-9,
             polishing=True,
             max_iter=20000,
+            rho=_RHO,
+            # Cold starts and rho adapted every 25 iterations (osqp's default adapts on a
+            # timer): the forces depend on the grasp alone, not on the previous call or the
+            # machine's speed (a plan file is the same bytes for the same input).
+            warm_starting=False,
+            adaptive_rho_interval=25,
         )
 
     def solve(
@@ -311,6 +321,7 @@ class ContactForceQP:
         a, lo, hi = _bound_rows(d, max_force, torques, self.joints)
         full = np.vstack([g, a])
         self._solver.update(Ax=full.ravel(order="F"), l=np.concatenate([-w, lo]), u=np.concatenate([-w, hi]))
+        self._solver.update_settings(rho=_RHO)  # osqp adapts rho: start every solve from the same one
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
