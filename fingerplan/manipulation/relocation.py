@@ -192,7 +192,7 @@ def relocation_strategy(value: str | FingerPath) -> FingerPath:
     """
     if callable(value):
         return value
-    if value in RELOCATIONS:
+    if isinstance(value, str) and value in RELOCATIONS:
         return RELOCATIONS[value]
     raise InvalidInputError(
         f"unknown relocation {value!r}; choose from {sorted(RELOCATIONS)} or pass a FingerPath", value

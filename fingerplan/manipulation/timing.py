@@ -61,7 +61,8 @@ class TimeLaw:
     limit_fraction: float = 0.9
 
     def __post_init__(self) -> None:
-        as_positive("max_acceleration", self.max_acceleration)
+        object.__setattr__(self, "max_acceleration", as_positive("max_acceleration", self.max_acceleration))
+        object.__setattr__(self, "limit_fraction", as_positive("limit_fraction", self.limit_fraction))
         if not 0.0 < self.limit_fraction <= 1.0:
             raise DomainError(f"limit_fraction must be in (0, 1], got {self.limit_fraction!r}", self.limit_fraction)
 

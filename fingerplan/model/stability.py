@@ -87,15 +87,28 @@ class StabilitySpec:
     def __post_init__(self) -> None:
         _check_mu(self.mu)
         as_positive_int("facets", self.facets, 3)
-        if not np.isfinite(self.mass) or self.mass < 0:
+        if as_finite("mass", self.mass) < 0:
             raise DomainError(f"mass must be finite and >= 0, got {self.mass!r}", self.mass)
+        object.__setattr__(self, "mass", float(self.mass))
         object.__setattr__(self, "gravity", tuple(float(g) for g in as_vector("gravity", self.gravity, 3)))
-        if self.max_force is not None and not (self.max_force > 0):
-            raise DomainError(f"max_force must be > 0 [N], got {self.max_force!r}", self.max_force)
+        if self.max_force is not None:
+            try:
+                bound = float(self.max_force)  # inf: no bound
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(
+                    f"max_force must be a number [N], got {self.max_force!r}", self.max_force
+                ) from exc
+            if not bound > 0:
+                raise DomainError(f"max_force must be > 0 [N], got {self.max_force!r}", self.max_force)
+            object.__setattr__(self, "max_force", bound)
         for name in ("disturbance_force", "disturbance_torque"):
             value = getattr(self, name)
-            if value is not None and not (np.isfinite(value) and value >= 0):
-                raise DomainError(f"{name} must be finite and >= 0, got {value!r}", value)
+            if value is not None:
+                if as_finite(name, value) < 0:
+                    raise DomainError(f"{name} must be finite and >= 0, got {value!r}", value)
+                object.__setattr__(self, name, float(value))
+        if not isinstance(self.require_closure, bool):
+            raise InvalidInputError(f"require_closure must be True or False, got {self.require_closure!r}", None)
 
     @property
     def weight_norm(self) -> float:
