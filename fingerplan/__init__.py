@@ -21,6 +21,7 @@ from fingerplan.errors import (
     PathError,
     PlanFileError,
     PlanningError,
+    PlanningTimeoutError,
     TransformError,
     VerificationError,
 )
@@ -88,6 +89,7 @@ __all__ = [
     "PlanFileError",
     "PlannerSettings",
     "PlanningError",
+    "PlanningTimeoutError",
     "RelocationOrder",
     "SelectedContacts",
     "StabilitySpec",

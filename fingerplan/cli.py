@@ -103,6 +103,12 @@ def _parser() -> argparse.ArgumentParser:
             "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
         )
         sp.add_argument(
+            "--time-budget",
+            type=_positive,
+            default=None,
+            help="seconds a planner may spend before it stops with a named error (default: no limit)",
+        )
+        sp.add_argument(
             "--contacts",
             choices=["thesis", "selected"],
             default="thesis",
@@ -135,7 +141,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def _settings(args: argparse.Namespace) -> Any:
     return PlannerSettings(
-        max_step=math.radians(args.step), dt=1.0 / args.rate, relocation=args.relocation, contacts=args.contacts
+        max_step=math.radians(args.step),
+        dt=1.0 / args.rate,
+        relocation=args.relocation,
+        contacts=args.contacts,
+        time_budget=args.time_budget,
     )
 
 

@@ -25,6 +25,7 @@ __all__ = [
     "PathError",
     "PlanFileError",
     "PlanningError",
+    "PlanningTimeoutError",
     "RankDeficientError",
     "ShapeError",
     "SingularConfigurationError",
@@ -168,6 +169,23 @@ class TimeBudgetError(PlanningError):
         self.segment = segment
         self.available = available
         self.required = required
+
+
+class PlanningTimeoutError(PlanningError):
+    """A planner spent its time budget (``PlannerSettings.time_budget``) before the task was done.
+
+    Attributes:
+        budget: The budget [s].
+        subsegment: The subsegment it had reached.
+    """
+
+    def __init__(self, budget: float, subsegment: int) -> None:
+        super().__init__(
+            f"the time budget of {budget:g} s is spent at subsegment {subsegment} "
+            "(raise PlannerSettings.time_budget, or take a smaller task)"
+        )
+        self.budget = budget
+        self.subsegment = subsegment
 
 
 class UnreachableError(PlanningError):

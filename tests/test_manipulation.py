@@ -655,3 +655,11 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
     # The limit is a setting: lowered, a small task is refused too.
     with pytest.raises(DomainError, match="max_samples"):
         plan_fitted_stratified(rotation_task([0, 0, 1], 0.02), None, PlannerSettings(dt=1e-4, max_samples=100))
+
+
+def test_a_time_budget_ends_the_search_with_a_named_error():
+    from fingerplan.errors import PlanningTimeoutError
+
+    with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent at subsegment \d+") as info:
+        plan_decomposed(rotation_task([1, 1, 1], np.radians(30.0)), None, PlannerSettings(time_budget=0.5))
+    assert info.value.budget == 0.5 and info.value.subsegment >= 1

@@ -11,6 +11,7 @@ never returned.
 
 from __future__ import annotations
 
+import contextvars
 import math
 import time
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ from fingerplan.errors import (
     GraspUnreachableError,
     InvalidInputError,
     JointLimitError,
+    PlanningTimeoutError,
     SingularConfigurationError,
     UnreachableError,
 )
@@ -111,6 +113,7 @@ def contact_targets(
     The task's final contacts at the end of the task, else the contact rule's, asked with
     the relocation path the planner will run and the lift height of ``settings``.
     """
+    check_time(sub)
     if frac >= 1.0 - 1e-12 and task.final_contacts is not None:
         return _final_contacts(setup, task, frac, sub)
     request = GraspRequest(
@@ -159,7 +162,24 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
     setup = setup or ManipulationSetup()
     settings = (settings or PlannerSettings()).resolved(setup.length_scale)
     check_size(task, settings, setup.hand.num_fingers)
+    budget = settings.time_budget
+    _DEADLINE.set(None if budget is None else (time.monotonic() + budget, budget))
     return setup, settings
+
+
+#: The running plan's deadline and budget (set by :func:`prepare`, read at every subsegment end).
+_DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar("deadline", default=None)
+
+
+def check_time(subsegment: int) -> None:
+    """Stop the running plan if its time budget is spent.
+
+    Raises:
+        PlanningTimeoutError: past the deadline that :func:`prepare` set.
+    """
+    deadline = _DEADLINE.get()
+    if deadline is not None and time.monotonic() > deadline[0]:
+        raise PlanningTimeoutError(deadline[1], subsegment)
 
 
 def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> None:

@@ -118,6 +118,9 @@ class PlannerSettings:
             checked before planning).
         max_samples: The most samples a plan may need, estimated before planning from
             the subsegments, the relocations and ``dt`` (a bound on time and memory).
+        time_budget: Seconds a planner may spend before it stops with a
+            :class:`~fingerplan.errors.PlanningTimeoutError` (checked at every subsegment
+            end; None: no limit).
     """
 
     max_step: float = math.radians(2.0)
@@ -135,6 +138,7 @@ class PlannerSettings:
     time_law: TimeLaw = field(default_factory=TimeLaw)
     max_subsegments: int = 100_000
     max_samples: int = 5_000_000
+    time_budget: float | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -160,6 +164,8 @@ class PlannerSettings:
             ) from exc
         if not isinstance(self.cost_weights, CostWeights):
             raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
+        if self.time_budget is not None:
+            object.__setattr__(self, "time_budget", as_positive("time_budget", self.time_budget))
         for name in ("max_subsegments", "max_samples"):
             object.__setattr__(self, name, as_positive_int(name, getattr(self, name)))
         if not isinstance(self.time_law, TimeLaw):
