@@ -228,15 +228,14 @@ def _cmd_view(args: argparse.Namespace) -> int:
     try:
         with PlaybackScene(plan, setup) as scene:
             until = "Ctrl-C to stop" if args.seconds is None else f"for {args.seconds:g} s"
-            print(f"open {scene.play()} (the plan passed verification); serving {until}")
-            try:
-                if args.seconds is None:
-                    while True:
-                        time.sleep(1.0)
-                else:
-                    time.sleep(args.seconds)
-            except KeyboardInterrupt:
-                pass
+            print(f"open {scene.play()} (the plan passed verification); serving {until}", flush=True)
+            if args.seconds is None:
+                while True:
+                    time.sleep(1.0)
+            else:
+                time.sleep(args.seconds)
+    except KeyboardInterrupt:
+        pass  # the scene has closed its server on the way out
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
