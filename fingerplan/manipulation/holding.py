@@ -47,13 +47,7 @@ def grasp_check(
         q: The hand's joints: with them the joint torques are bounded too.
         fingers: The fingers of the contacts (default 1, 2, ..., k).
     """
-    spec = setup.stability if stability is None else setup.resolve_stability(stability)
-    points, normals, tangents = setup.obj.contact_frames(fitted, pose)
-    torques = None
-    if q is not None:
-        who = list(fingers) if fingers is not None else list(range(1, len(points) + 1))
-        torques = setup.torque_bounds(q, who, points)
-    return check_grasp(points, normals, spec, pose.translation, tangents, torques)
+    return check_grasp(*_grasp_problem(setup, pose, fitted, stability, q, fingers))
 
 
 def grasp_holds(
@@ -71,13 +65,25 @@ def grasp_holds(
     faster); ``q`` and ``fingers`` as for :func:`grasp_check`.
     """
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))
+    return grasp_resists(*_grasp_problem(setup, pose, fitted, stability, q, fingers))
+
+
+def _grasp_problem(
+    setup: ManipulationSetup,
+    pose: pin.SE3,
+    fitted: Any,
+    stability: StabilitySpec | None,
+    q: Any | None,
+    fingers: Sequence[int] | None,
+) -> tuple[Any, ...]:
+    """The arguments of the stability checks: points, normals, resolved spec, centre, tangents, torques."""
     spec = setup.stability if stability is None else setup.resolve_stability(stability)
     points, normals, tangents = setup.obj.contact_frames(fitted, pose)
     torques = None
     if q is not None:
         who = list(fingers) if fingers is not None else list(range(1, len(points) + 1))
         torques = setup.torque_bounds(q, who, points)
-    return grasp_resists(points, normals, spec, pose.translation, tangents, torques)
+    return points, normals, spec, pose.translation, tangents, torques
 
 
 def relocations_hold(

@@ -493,6 +493,21 @@ def disturbance_wrenches(spec: StabilitySpec) -> FloatArray:
     return np.vstack([np.diag(scale), -np.diag(scale)])
 
 
+def _grasp_rows(
+    points: Any, normals: Any, spec: StabilitySpec, center: Any, tangents: Any, torques: TorqueBounds | None
+) -> tuple[FloatArray, ...]:
+    """Checked contacts, generators, grasp matrix and the bound rows as ``A x <= b`` of a grasp."""
+    p, n = _check_contacts(points, normals)
+    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
+        raise InvalidInputError("the grasp checks need a resolved StabilitySpec (StabilitySpec.resolved)", spec)
+    d = cone_generators(n, spec.mu, spec.facets, tangents)
+    g = grasp_matrix(p, d, center)
+    joints = torques.joints if torques is not None else ()
+    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
+    a_ub, b_ub = _inequalities(a, lo, hi, g.shape[1])
+    return p, n, d, g, a_ub, b_ub
+
+
 def check_grasp(
     points: Any,
     normals: Any,
@@ -515,16 +530,9 @@ def check_grasp(
     must be :meth:`StabilitySpec.resolved`; without ``require_closure`` only the weight is
     asked for and a grasp that holds it reports :data:`MARGIN_CAP`.
     """
-    p, n = _check_contacts(points, normals)
-    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
-        raise InvalidInputError("check_grasp needs a resolved StabilitySpec (StabilitySpec.resolved)", spec)
-    k = p.shape[0]
-    d = cone_generators(n, spec.mu, spec.facets, tangents)
-    g = grasp_matrix(p, d, center)
+    p, n, d, g, a_ub1, b_ub1 = _grasp_rows(points, normals, spec, center, tangents, torques)
+    k, nv = p.shape[0], g.shape[1]
     joints = torques.joints if torques is not None else ()
-    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
-    nv = k * spec.facets
-    a_ub1, b_ub1 = _inequalities(a, lo, hi, nv)
     w = spec.weight()
     dist = disturbance_wrenches(spec) if spec.require_closure else np.zeros((0, 6))
     # One vector of generator weights per wrench, then s: the weight alone, the weight plus
@@ -588,14 +596,7 @@ def grasp_resists(
     of one grasp that differ only in their right-hand side: one HiGHS model, warm started
     from wrench to wrench, and the first that fails ends it.
     """
-    p, n = _check_contacts(points, normals)
-    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
-        raise InvalidInputError("grasp_resists needs a resolved StabilitySpec (StabilitySpec.resolved)", spec)
-    d = cone_generators(n, spec.mu, spec.facets, tangents)
-    g = grasp_matrix(p, d, center)
-    joints = torques.joints if torques is not None else ()
-    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
-    a_ub, b_ub = _inequalities(a, lo, hi, g.shape[1])
+    _, _, _, g, a_ub, b_ub = _grasp_rows(points, normals, spec, center, tangents, torques)
     w = spec.weight()
     wrenches = [w]
     if spec.require_closure:
