@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from fingerplan._validation import FloatArray
+from fingerplan.manipulation.timing import phase_runs
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.model.hand import Hand
 
@@ -106,12 +107,6 @@ def check_structure(traj: FittedTrajectory, q: FloatArray) -> list[str]:
                 out.append(f"sample {n} is labelled {label} in phase {k} of stratum {traj.phases[k].stratum}")
                 break
     return out
-
-
-def _boundaries(phase: np.ndarray) -> np.ndarray:
-    """Samples where one phase ends and the next begins, and the two ends."""
-    inner = np.flatnonzero(np.diff(phase) != 0)
-    return np.unique(np.concatenate([[0], inner, [len(phase) - 1]]))
 
 
 def check_motion(
@@ -194,7 +189,7 @@ def check_motion(
         if np.any(np.abs(qdd) > amax * grow):
             n, j = first(np.abs(qdd) > amax * grow)
             out.append(f"stored joint acceleration {abs(qdd[n, j]):.3g} rad/s^2 > limit {amax:g} {where(n, j)}")
-        ends = _boundaries(np.asarray(traj.phase))
+        ends = np.unique([n for run in phase_runs(np.asarray(traj.phase)) for n in run])
         moving = np.abs(qd[ends]) > 1e-12
         if np.any(moving):
             k, j = first(moving)

@@ -125,22 +125,14 @@ def time_parametrise(
         s = (flow - flow[0]) / (flow[-1] - flow[0])
         path = CubicSpline(s, q[a : b + 1], axis=0) if b - a >= 2 else None
         fine = np.linspace(0.0, 1.0, _GRID * (b - a) + 1)
-        if path is None:  # one interval: the straight joint path
-            d1 = np.broadcast_to(q[b] - q[a], (fine.size, q.shape[1]))
-            d2 = np.zeros_like(d1)
-        else:
-            d1, d2 = path(fine, 1), path(fine, 2)
+        d1, d2 = _derivatives(path, q[b] - q[a], fine)
         _, s1, s2 = rest_to_rest(_tau_of(fine))
         speed = np.max(np.abs(d1) * s1[:, None] / vmax)
         accel = np.max((np.abs(d2) * s1[:, None] ** 2 + np.abs(d1) * np.abs(s2)[:, None]) / amax)
         T = max(float(speed), float(np.sqrt(accel)), _MIN_DURATION)
         tau = _tau_of(s)
         _, s1, s2 = rest_to_rest(tau)
-        if path is None:
-            d1 = np.broadcast_to(q[b] - q[a], (s.size, q.shape[1]))
-            d2 = np.zeros_like(d1)
-        else:
-            d1, d2 = path(s, 1), path(s, 2)
+        d1, d2 = _derivatives(path, q[b] - q[a], s)
         t[a : b + 1] = t[a] + T * tau
         qd[a : b + 1] = d1 * (s1 / T)[:, None]
         qdd[a : b + 1] = d2 * (s1**2 / T**2)[:, None] + d1 * (s2 / T**2)[:, None]
@@ -150,6 +142,14 @@ def time_parametrise(
     phases = tuple(replace(ph, duration=durations.get(k, 0.0)) for k, ph in enumerate(traj.phases))
     timed = replace(traj, t=t, phases=phases)
     return timed, replace(joints, t=t, qd=qd, qdd=qdd)
+
+
+def _derivatives(path: CubicSpline | None, change: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``q'(s)`` and ``q''(s)`` of a phase's joint path (None: one interval, the straight ``change``)."""
+    if path is None:
+        d1 = np.broadcast_to(change, (s.size, change.size))
+        return d1, np.zeros_like(d1)
+    return path(s, 1), path(s, 2)
 
 
 @dataclass(frozen=True)

@@ -312,7 +312,7 @@ def verify_plan(
     figures, motion_failures = check_motion(hand, traj, q, joints.qd, joints.qdd, motion or MotionLimits(), tip_points)
     for k, message in enumerate(motion_failures):
         fail(f"motion{k}", message)
-    phases = _phase_stability(model, traj, q, spec, figures.speed_ratio)
+    phases = _phase_stability(model, traj, q, tip_points, spec, figures.speed_ratio)
     for ps in phases:
         if not ps.holds:
             fail(
@@ -352,6 +352,7 @@ def _phase_stability(
     model: ContactModel,
     traj: FittedTrajectory,
     q: FloatArray,
+    tip_points: FloatArray,
     spec: StabilitySpec,
     speed_ratio: FloatArray,
 ) -> list[PhaseStability]:
@@ -374,7 +375,7 @@ def _phase_stability(
             if len(fingers) < 3:
                 holds, margin, first_bad = False, -1.0, first_bad if first_bad >= 0 else int(n)
                 continue
-            tips = hand.fingertip_positions(q[n])[[f - 1 for f in fingers]]
+            tips = tip_points[n][[f - 1 for f in fingers]]  # the replay's forward kinematics
             key = np.concatenate([traj.rotation[n].ravel(), traj.position[n], tips.ravel()]).round(12).tobytes()
             key += bytes(fingers)
             check = cache.get(key)
