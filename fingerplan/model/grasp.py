@@ -50,15 +50,29 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
     """
     d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
 
+    def coal_signed(s: float) -> float:
+        # coal's distance to the object's mesh, signed (the mesh is convex): reliable far
+        # from the surface, where an exact projection may be undefined (a sphere's centre).
+        return obj.coal_distance(s * d, pose)[0]
+
     def signed(s: float) -> float:
         # The offset surface's signed distance plus the radius: the true surface's (convex).
         return float(obj.point_to_fitted(s * d, pose)[2]) + obj.tip_radius
 
-    if signed(1e-9) >= 0.0:
+    if coal_signed(0.0) >= 0.0:
         raise PlanningError("the palm origin is not inside the object: no diagonal contact")
-    if signed(s_max) <= 0.0:
+    if coal_signed(s_max) <= 0.0:
         raise PlanningError(f"the ray along {d.tolist()} does not leave the object within {s_max} m")
-    s = brentq(signed, 1e-9, s_max, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    # Where the ray leaves the mesh (bisection on coal's distance), then the exact root in a
+    # bracket a few mesh insets wide about it, where every point projects onto the surface.
+    s_mesh = brentq(coal_signed, 0.0, s_max, xtol=1e-9)
+    width = 4.0 * obj.mesh_inset + 1e-6 * max(1.0, s_mesh)
+    lo, hi = max(0.5 * s_mesh, s_mesh - width), s_mesh + width
+    while signed(lo) >= 0.0 and lo > 0.5 * s_mesh:
+        lo = max(0.5 * s_mesh, s_mesh - 4.0 * (s_mesh - lo))
+    while signed(hi) <= 0.0 and hi < s_max:
+        hi = min(s_max, s_mesh + 4.0 * (hi - s_mesh))
+    s = brentq(signed, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     return s * d
 
 
