@@ -32,6 +32,7 @@ __all__ = [
     "TimeBudgetError",
     "TransformError",
     "UnreachableError",
+    "UnsupportedShapeError",
     "VerificationError",
 ]
 
@@ -307,6 +308,23 @@ class PathError(InvalidInputError):
         self.finger = finger
         self.subsegment = subsegment
         self.reason = reason
+
+
+class UnsupportedShapeError(InvalidInputError):
+    """An object the planners cannot model.
+
+    A mesh that is not closed or not convex, or one that no smooth chart fits within the
+    stated error.
+
+    Attributes:
+        measured: The offending figure (relative volume deficit, fit error [m]).
+        limit: The limit it exceeds.
+    """
+
+    def __init__(self, message: str, measured: float, limit: float) -> None:
+        super().__init__(message, measured)
+        self.measured = measured
+        self.limit = limit
 
 
 class PlanFileError(InvalidInputError):

@@ -223,7 +223,6 @@ def verify_plan(
     if broken:
         nan = float("nan")
         return VerificationReport(len(traj), *([nan] * 9), 0, 0, nan, nan, failures=tuple(broken))
-    inset = 1.5 * obj.mesh_inset
     nf = hand.num_fingers
     tol = model.contact_tolerance
     failures: list[str] = []
@@ -284,7 +283,6 @@ def verify_plan(
         min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
             link_obj, link_link = model.link_distances(q[n], pose)
-            link_obj = {name: d - inset for name, d in link_obj.items()}  # conservative: the mesh lies inside
             link = min(link_obj, key=link_obj.__getitem__)
             pair = min(link_link, key=link_link.__getitem__)
             lo_series[n], ll_series[n] = link_obj[link], link_link[pair]

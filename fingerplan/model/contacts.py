@@ -318,7 +318,14 @@ class ContactModel:
         return stratum_name(self.touching(q, pose))
 
     def link_distances(self, q: Any, pose: pin.SE3) -> tuple[dict[str, float], dict[tuple[str, str], float]]:
-        """Signed link-object and link-link distances [m] from coal at ``(q, pose)``, by geometry name."""
+        """Signed link-object and link-link distances [m] from coal at ``(q, pose)``, by geometry name.
+
+        The link-object distances are to the object's mesh less 1.5 x its
+        :attr:`GraspedObject.mesh_inset` (the mesh lies up to that much inside the exact
+        surface, or off a mesh object's chart): never more than the true distance, in
+        the planners and the verifier alike.
+        """
+        inset = 1.5 * self.obj.mesh_inset
         qv = self.hand.check_q(q)
         self.geom_model.geometryObjects[self._obj_id].placement = pose
         pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
@@ -328,7 +335,7 @@ class ContactModel:
         for k, (kind, a, b) in enumerate(self._pairs):
             d = float(self.geom_data.distanceResults[k].min_distance)
             if kind == "object":
-                link_obj[names[a]] = d
+                link_obj[names[a]] = d - inset
             else:
                 link_link[(names[a], names[b])] = d
         return link_obj, link_link

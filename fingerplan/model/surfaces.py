@@ -100,15 +100,15 @@ class Surface(Protocol):
         ...
 
 
-class ParametricSurface:
-    r"""A closed convex surface given by a latitude-longitude chart.
+class ChartSurface:
+    r"""A closed convex surface given by a latitude-longitude chart, evaluated numerically.
+
+    Subclasses provide :meth:`_funcs` (the point and its first and second derivatives at
+    ``(u, v)``) and, for offsets, :meth:`_jets` (up to the third derivatives); the Newton
+    projection, the normals, the fitted Jacobian and the tessellation are shared.
 
     Args:
         name: A label.
-        components: The three components of :math:`c(u, v)` as sympy expressions in the
-            symbols ``u`` and ``v``.
-        u: The latitude symbol.
-        v: The longitude symbol.
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
         pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
             are refused: the chart degenerates at the poles.
@@ -119,26 +119,22 @@ class ParametricSurface:
     def __init__(
         self,
         name: str,
-        components: tuple[sp.Expr, sp.Expr, sp.Expr],
-        u: sp.Symbol,
-        v: sp.Symbol,
         seed: Callable[[FloatArray], tuple[float, float]],
         pole_margin: float = 1e-3,
         spec: dict[str, Any] | None = None,
     ) -> None:
         self.name = name
-        self._c = sp.Matrix(components)
-        self._u, self._v = u, v
         self._seed = seed
         self.pole_margin = as_positive("pole_margin", pole_margin)
         self.spec = dict(spec) if spec is not None else None
 
-    @cached_property
-    def _funcs(self) -> Callable[[float, float], Any]:
-        c = self._c
-        cu, cv = c.diff(self._u), c.diff(self._v)
-        exprs = [c, cu, cv, cu.diff(self._u), cu.diff(self._v), cv.diff(self._v)]
-        return sp.lambdify((self._u, self._v), [list(e) for e in exprs], modules="math", cse=True)
+    def _funcs(self, u: float, v: float) -> Any:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at ``(u, v)``."""
+        return self._jets(u, v)[:6]
+
+    def _jets(self, u: float, v: float) -> Any:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv, c_uuu, c_uuv, c_uvv, c_vvv]`` at ``(u, v)``."""
+        raise InvalidInputError(f"{self.name!r} has no third derivatives (an offset of an offset)", self.name)
 
     # -- domain ----------------------------------------------------------------------
     def check_uv(self, u: float, v: float) -> tuple[float, float]:
@@ -281,6 +277,76 @@ class ParametricSurface:
         return max(0.0, max(-float(self.point_to_fitted(p)[2]) for p in probes))
 
 
+class ParametricSurface(ChartSurface):
+    r"""A closed convex surface given symbolically by a latitude-longitude chart.
+
+    The chart is a sympy expression, so its derivatives are exact.
+
+    Args:
+        name: A label.
+        components: The three components of :math:`c(u, v)` as sympy expressions in the
+            symbols ``u`` and ``v``.
+        u: The latitude symbol.
+        v: The longitude symbol.
+        seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
+        pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
+            are refused: the chart degenerates at the poles.
+        spec: Plain data that rebuilds the surface (:func:`surface_from_spec`).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        components: tuple[sp.Expr, sp.Expr, sp.Expr],
+        u: sp.Symbol,
+        v: sp.Symbol,
+        seed: Callable[[FloatArray], tuple[float, float]],
+        pole_margin: float = 1e-3,
+        spec: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(name, seed, pole_margin, spec)
+        self._c = sp.Matrix(components)
+        self._u, self._v = u, v
+
+    @cached_property
+    def _lambdified(self) -> Callable[[float, float], Any]:
+        c = self._c
+        cu, cv = c.diff(self._u), c.diff(self._v)
+        exprs = [c, cu, cv, cu.diff(self._u), cu.diff(self._v), cv.diff(self._v)]
+        return sp.lambdify((self._u, self._v), [list(e) for e in exprs], modules="math", cse=True)
+
+    @cached_property
+    def _lambdified_jets(self) -> Callable[[float, float], Any]:
+        c, u, v = self._c, self._u, self._v
+        cu, cv = c.diff(u), c.diff(v)
+        derivs = [c, cu, cv, cu.diff(u), cu.diff(v), cv.diff(v)]
+        derivs += [cu.diff(u, u), cu.diff(u, v), cu.diff(v, v), cv.diff(v, v)]
+        return sp.lambdify((u, v), [list(e) for e in derivs], modules="math", cse=True)
+
+    def _funcs(self, u: float, v: float) -> Any:
+        return self._lambdified(u, v)
+
+    def _jets(self, u: float, v: float) -> Any:
+        return self._lambdified_jets(u, v)
+
+    def scaled(self, scale: float) -> ParametricSurface:
+        """The surface scaled by ``scale`` about the object origin."""
+        k = as_positive("scale", scale)
+        spec = None if self.spec is None else {**self.spec, "scale": k * float(self.spec.get("scale", 1.0))}
+        if spec is not None and spec["scale"] == 1.0:
+            del spec["scale"]
+        seed = self._seed
+        return ParametricSurface(
+            f"{self.name} x{k:g}",
+            tuple(k * e for e in self._c),
+            self._u,
+            self._v,
+            lambda p: seed(np.asarray(p) / k),
+            self.pole_margin,
+            spec,
+        )
+
+
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
     """Cross product of two 3-vectors (numpy's is slow for single vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -296,8 +362,8 @@ def _latlong_seed(sx: float, sy: float, sz: float, z_offset: Callable[[float], f
     return seed
 
 
-def egg() -> ParametricSurface:
-    r"""The egg of eq. (4.1): blunt end up, radius 1 at the equator, height 3.
+def egg(scale: float = 1.0) -> ParametricSurface:
+    r"""The egg of eq. (4.1): blunt end up, radius 1 at the equator, height 3 (times ``scale``).
 
     .. math::
 
@@ -305,7 +371,7 @@ def egg() -> ParametricSurface:
     """
     u, v = sp.symbols("u v", real=True)
     a = 1 + u / sp.pi
-    return ParametricSurface(
+    base = ParametricSurface(
         "egg",
         (a * sp.cos(u) * sp.cos(v), a * sp.cos(u) * sp.sin(v), sp.Rational(3, 2) * sp.sin(u)),
         u,
@@ -313,11 +379,12 @@ def egg() -> ParametricSurface:
         _latlong_seed(1.0, 1.0, 1.5),
         spec={"kind": "egg"},
     )
+    return base if scale == 1.0 else base.scaled(scale)
 
 
-def sphere(radius: float = 1.0) -> ParametricSurface:
-    """A sphere of the given radius [m] about the object origin."""
-    r = as_positive("radius", radius)
+def sphere(radius: float = 1.0, scale: float = 1.0) -> ParametricSurface:
+    """A sphere of the given radius [m] (times ``scale``) about the object origin."""
+    r = as_positive("radius", radius) * as_positive("scale", scale)
     u, v = sp.symbols("u v", real=True)
     return ParametricSurface(
         f"sphere({r:g})",
@@ -329,9 +396,10 @@ def sphere(radius: float = 1.0) -> ParametricSurface:
     )
 
 
-def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3) -> ParametricSurface:
-    """An ellipsoid with semi-axes ``a, b, c`` [m] along the object axes."""
-    aa, bb, cc = as_positive("a", a), as_positive("b", b), as_positive("c", c)
+def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3, scale: float = 1.0) -> ParametricSurface:
+    """An ellipsoid with semi-axes ``a, b, c`` [m] (times ``scale``) along the object axes."""
+    k = as_positive("scale", scale)
+    aa, bb, cc = k * as_positive("a", a), k * as_positive("b", b), k * as_positive("c", c)
     u, v = sp.symbols("u v", real=True)
     return ParametricSurface(
         f"ellipsoid({aa:g},{bb:g},{cc:g})",
@@ -346,46 +414,40 @@ def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3) -> ParametricSurfa
 def offset_surface(surface: Surface, distance: float) -> Surface:
     r"""The surface moved ``distance`` [m] outward along its normals, :math:`c + d\, n` (same chart, same normals).
 
-    A sphere's offset is the sphere of radius :math:`R + d`; other parametric surfaces get
-    the offset chart symbolically.
+    A sphere's offset is the sphere of radius :math:`R + d`; other charts get
+    :class:`OffsetSurface`.
 
     Raises:
-        InvalidInputError: a surface that is not a :class:`ParametricSurface` (nothing to offset).
+        InvalidInputError: a surface that is not a :class:`ChartSurface` (nothing to offset).
     """
     d = as_positive("distance", distance)
     spec = getattr(surface, "spec", None)
     if spec is not None and spec.get("kind") == "sphere":
         return sphere(float(spec["radius"]) + d)
-    if not isinstance(surface, ParametricSurface):
-        raise InvalidInputError(f"cannot offset {surface!r}: not a ParametricSurface", surface)
-    c, u, v = surface._c, surface._u, surface._v
-    m = c.diff(v).cross(c.diff(u))
-    n = m / sp.sqrt(m.dot(m))
-    comps = tuple(c[k] + d * n[k] for k in range(3))
-    out = ParametricSurface(f"{surface.name} offset {d:g}", comps, u, v, surface._seed, surface.pole_margin)
-    # The offset chart's derivatives, numerically from the base chart's first three
-    # (the symbolic ones of c + d n are huge: a millisecond a call).
-    out.__dict__["_funcs"] = _offset_funcs(surface, d)
-    return out
+    if not isinstance(surface, ChartSurface):
+        raise InvalidInputError(f"cannot offset {surface!r}: not a ChartSurface", surface)
+    return OffsetSurface(surface, d)
 
 
-def _offset_funcs(surface: ParametricSurface, d: float) -> Callable[[float, float], Any]:
-    r"""``(u, v) ->`` the point and first and second derivatives of :math:`c + d\, n`.
+class OffsetSurface(ChartSurface):
+    r"""A chart moved ``distance`` outward along its normals: :math:`c + d\, n`, same normals.
 
-    With :math:`m = c_v \times c_u` and :math:`n = m / |m|`:
+    Its point and derivatives come from the base chart's first three derivatives: with
+    :math:`m = c_v \times c_u` and :math:`n = m / |m|`,
     :math:`n_a = (m_a - n (n \cdot m_a)) / |m|` and
     :math:`n_{ab} = (m_{ab} - n_b (n \cdot m_a) - n_a (n \cdot m_b) - n (n_b \cdot m_a + n \cdot m_{ab})) / |m|`.
     """
-    c, u, v = surface._c, surface._u, surface._v
-    cu, cv = c.diff(u), c.diff(v)
-    derivs = [c, cu, cv, cu.diff(u), cu.diff(v), cv.diff(v), cu.diff(u, u), cu.diff(u, v), cu.diff(v, v), cv.diff(v, v)]
-    base = sp.lambdify((u, v), [list(e) for e in derivs], modules="math", cse=True)
 
-    def funcs(uu: float, vv: float) -> list[FloatArray]:
-        p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = np.array(base(uu, vv), dtype=float)
+    def __init__(self, base: ChartSurface, distance: float) -> None:
+        super().__init__(f"{base.name} offset {distance:g}", base._seed, base.pole_margin)
+        self.base = base
+        self.distance = float(distance)
+
+    def _funcs(self, uu: float, vv: float) -> list[FloatArray]:
+        d = self.distance
+        p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = np.array(self.base._jets(uu, vv), dtype=float)
         second = {("u", "u"): puu, ("u", "v"): puv, ("v", "v"): pvv}
         third = {("u", "u", "u"): puuu, ("u", "u", "v"): puuv, ("u", "v", "v"): puvv, ("v", "v", "v"): pvvv}
-        first = {"u": pu, "v": pv}
 
         def c2(*ab: str) -> FloatArray:
             return second[tuple(sorted(ab))]  # type: ignore[index]
@@ -410,25 +472,36 @@ def _offset_funcs(surface: ParametricSurface, d: float) -> Callable[[float, floa
 
         return [
             p + d * n,
-            first["u"] + d * na["u"],
-            first["v"] + d * na["v"],
+            pu + d * na["u"],
+            pv + d * na["v"],
             puu + d * nab("u", "u"),
             puv + d * nab("u", "v"),
             pvv + d * nab("v", "v"),
         ]
 
-    return funcs
 
+def surface_from_spec(spec: Any) -> ChartSurface:
+    """The surface that ``spec`` (a surface's :attr:`ChartSurface.spec`) describes.
 
-def surface_from_spec(spec: Any) -> ParametricSurface:
-    """The surface that ``spec`` (a surface's :attr:`ParametricSurface.spec`) describes.
+    Kinds: ``egg``, ``sphere``, ``ellipsoid``, ``superquadric`` (their parameters, and
+    ``scale``), ``mesh`` (its vertices and faces, the fit's degree and power).
 
     Raises:
         InvalidInputError: not a known kind, or its parameters are wrong (the kinds are listed).
     """
-    kinds = {"egg": egg, "sphere": sphere, "ellipsoid": ellipsoid}
+    from fingerplan.model.meshes import mesh_from_spec
+    from fingerplan.model.radial import superquadric
+
+    kinds: dict[str, Callable[..., ChartSurface]] = {
+        "egg": egg,
+        "sphere": sphere,
+        "ellipsoid": ellipsoid,
+        "superquadric": superquadric,
+    }
+    if isinstance(spec, dict) and spec.get("kind") == "mesh":
+        return mesh_from_spec(spec)
     if not isinstance(spec, dict) or spec.get("kind") not in kinds:
-        raise InvalidInputError(f"unknown object surface {spec!r}; kinds are {sorted(kinds)}", spec)
+        raise InvalidInputError(f"unknown object surface {spec!r}; kinds are {[*sorted(kinds), 'mesh']}", spec)
     params = {k: v for k, v in spec.items() if k != "kind"}
     try:
         return kinds[spec["kind"]](**params)
