@@ -44,6 +44,7 @@ from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.manipulation.verify import verify
+from fingerplan.model.objects import make_object
 from fingerplan.viz.playback import PlaybackScene, save_html
 
 __all__ = ["main"]
@@ -99,8 +100,17 @@ def _parser() -> argparse.ArgumentParser:
             "the times within the joint limits) (default 50)",
         )
         sp.add_argument("--relocation", choices=["constant", "straight"], default="constant")
-        sp.add_argument(
+        where = sp.add_mutually_exclusive_group()
+        where.add_argument(
             "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
+        )
+        where.add_argument(
+            "--position",
+            type=_finite,
+            nargs=3,
+            metavar=("X", "Y", "Z"),
+            default=None,
+            help="the object's initial position in the palm frame [m] (default 0 0 HEIGHT)",
         )
         sp.add_argument(
             "--time-budget",
@@ -121,12 +131,25 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
     task_args(d)
 
+    def object_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--object",
+            default="egg",
+            help="egg, sphere, ellipsoid, superquadric (parameters after ':', e.g. ellipsoid:1.2,0.9,0.8) "
+            "or a closed convex mesh file (.stl, .obj, .ply) (default egg)",
+        )
+        sp.add_argument("--scale", type=_positive, default=1.0, help="scale of the object (default 1)")
+        sp.add_argument(
+            "--convex-hull", action="store_true", help="plan on a non-convex mesh's convex hull instead of refusing it"
+        )
+
     pl = sub.add_parser("plan", help="plan one rotation and write the plan")
     pl.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
     pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
     pl.add_argument("--json", action="store_true", help="print the summary as JSON")
     task_args(pl)
+    object_args(pl)
 
     v = sub.add_parser("verify", help="re-verify an exported JSON plan")
     v.add_argument("plan", type=Path)
@@ -136,6 +159,7 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
     w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
     task_args(w)
+    object_args(w)
     return p
 
 
@@ -149,8 +173,17 @@ def _settings(args: argparse.Namespace) -> Any:
     )
 
 
+def _position(args: argparse.Namespace) -> list[float]:
+    return list(args.position) if args.position is not None else [0.0, 0.0, args.height]
+
+
 def _task(args: argparse.Namespace) -> Any:
-    return rotation_task(args.axis, math.radians(args.angle), position=[0.0, 0.0, args.height])
+    return rotation_task(args.axis, math.radians(args.angle), position=_position(args))
+
+
+def _setup(args: argparse.Namespace) -> ManipulationSetup:
+    """The thesis hand and the object of ``--object``, ``--scale``, ``--convex-hull``."""
+    return ManipulationSetup(obj=make_object(args.object, args.scale, args.convex_hull))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -163,7 +196,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     try:
         summary = run_demo(
-            args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress, [0, 0, args.height]
+            args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress, _position(args)
         )
     finally:
         bar.close()
@@ -185,7 +218,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     check_writable(args.out, "plan file (--out)")
     if args.html is not None:
         check_writable(args.html, "playback page (--html)")
-    setup = ManipulationSetup()
+    setup = _setup(args)
     t0 = time.perf_counter()
     plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
@@ -221,7 +254,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    setup = ManipulationSetup()
+    setup = _setup(args)
     plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}

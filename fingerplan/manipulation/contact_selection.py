@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray
+from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import (
     GraspUnreachableError,
     JointLimitError,
@@ -59,7 +59,11 @@ from fingerplan.model.grasp import Grasp
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.model.surfaces import Surface
 
-__all__ = ["SCALED_KNOBS", "select_contacts"]
+__all__ = [
+    "SCALED_KNOBS",
+    "regrasp_contacts",
+    "select_contacts",
+]
 
 #: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
 #: these times the set-up's length scale.
@@ -192,6 +196,7 @@ def select_contacts(
     relocation_poses: Sequence[tuple[Any, Any]] = (),
     relocation: FingerPath | None = None,
     params: PathParams | None = None,
+    min_shift: float = 0.0,
 ) -> Grasp:
     """Choose a contact per finger at the object pose (see the module documentation).
 
@@ -208,7 +213,9 @@ def select_contacts(
     hand's scaled to this hand, :meth:`~fingerplan.manipulation.relocation.PathParams.scaled`; default
     :class:`~fingerplan.manipulation.relocation.ConstantDistance`) from its previous
     contact is checked at this pose and at ``relocation_poses`` (e.g. the subsegment's
-    start, where Algorithm 9 may relocate).
+    start, where Algorithm 9 may relocate). With ``min_shift`` [m] (and ``previous``), each
+    finger's new contact is at least that far from its previous one: regrasp targets
+    (:func:`regrasp_contacts`).
 
     Raises:
         GraspUnreachableError: a finger has no admissible contact (it is named), or no
@@ -239,6 +246,9 @@ def select_contacts(
         else:  # any hand: nearest the fingertip with its joints in the middle of their limits
             inside = np.ones(len(pts), dtype=bool)
             preferred = neutral_tips[f.index - 1]
+        if min_shift > 0.0 and previous is not None:
+            old = pose.act(surf.point(*np.asarray(previous, dtype=float)[f.index - 1, :2]))
+            inside &= np.linalg.norm(pts - old, axis=1) >= min_shift
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
         taken: list[FloatArray] = []
         for k in np.argsort(dist)[:max_tries]:
@@ -361,3 +371,25 @@ def _best_combination(
         fitted = np.column_stack([uv[ks], np.zeros(hand.num_fingers)])
         return np.array([setup.obj.fitted_to_point(c, pose) for c in fitted]), fitted, q
     return reason
+
+
+def regrasp_contacts(
+    setup: ManipulationSetup, rotation: Any, position: Any, current: Any, shift: float | None = None, **options: Any
+) -> Grasp:
+    """New contacts for a regrasp of the object held at a pose: each finger ``shift`` [m] or more from its current one.
+
+    ``current`` is the fitted ``(u, v)`` (or ``(u, v, z)``) the fingers hold, ``(F, 2)``;
+    ``shift`` defaults to 0.15 m times the set-up's length scale. The contacts are chosen as
+    :func:`select_contacts` chooses them, with every finger's relocation path from its
+    current contact checked and an order of relocating them that keeps every grasp
+    stable; pass the result's ``fitted[:, :2]`` to
+    :func:`~fingerplan.manipulation.tasks.regrasp_task`. ``options`` go to
+    :func:`select_contacts`.
+
+    Raises:
+        GraspUnreachableError: no such contacts (the finger is named).
+    """
+    shift = 0.15 * setup.length_scale if shift is None else as_positive("shift", shift)
+    current = np.asarray(current, dtype=float)
+    previous = np.column_stack([current[:, :2], np.zeros(len(current))])
+    return select_contacts(setup, rotation, position, previous=previous, min_shift=shift, **options)

@@ -19,7 +19,12 @@ at every sample:
 * no link-link collision between different fingers;
 * joint limits and Jacobian conditioning;
 * every fingertip in its own quadrant of the palm;
-* the stratum that the distances give equals the plan's label;
+* the stratum that the exact distances give equals the plan's label;
+* the stratum that coal identifies equals the plan's label: every finger the plan has
+  touching is within :attr:`~fingerplan.model.contacts.ContactModel.identification_band`
+  of the object's collision mesh (for a mesh object, the mesh itself), every lifted one
+  farther, except lifted fingers whose exact height is within twice the band (the start
+  of a lift, the end of a landing: closer than the mesh can tell; counted as unresolved);
 * the final object pose equals the goal;
 * the touching fingers' grasp does what the stability spec asks
   (:func:`~fingerplan.model.stability.check_grasp`: the weight and the stated disturbance
@@ -94,6 +99,10 @@ class VerificationReport:
         min_sigma: Smallest singular value of a finger Jacobian.
         quadrant_violations: Samples with a fingertip outside its quadrant.
         stratum_mismatches: Samples whose measured stratum differs from the label.
+        coal_stratum_mismatches: Samples whose coal-identified stratum differs from the label.
+        coal_unresolved: Finger-samples too near the surface for coal to tell (lift-off
+            and touch-down).
+        identification_band: The band [m] within which coal calls a fingertip touching.
         final_rotation_error: Angle of :math:`R_{final} R_{goal}^T`.
         final_position_error: Distance of the final object position from the goal.
         strata: Count of samples per measured stratum.
@@ -118,6 +127,9 @@ class VerificationReport:
     final_rotation_error: float
     final_position_error: float
     strata: dict[str, int] = field(default_factory=dict)
+    coal_stratum_mismatches: int = 0
+    coal_unresolved: int = 0
+    identification_band: float = 0.0
     stability: tuple[PhaseStability, ...] = ()
     motion: MotionFigures = field(default_factory=MotionFigures)
     failures: tuple[str, ...] = ()
@@ -157,6 +169,8 @@ class VerificationReport:
             f"min Jacobian sigma       {self.min_sigma:.4f}",
             f"quadrant violations      {self.quadrant_violations}",
             f"stratum mismatches       {self.stratum_mismatches}",
+            f"coal stratum mismatches  {self.coal_stratum_mismatches} (band {self.identification_band:.2e} m, "
+            f"{self.coal_unresolved} unresolved)",
             f"final orientation error  {self.final_rotation_error:.3e} rad",
             f"final position error     {self.final_position_error:.3e} m",
             f"samples per stratum      {self.strata}",
@@ -229,7 +243,8 @@ def verify_plan(
     anchor: list[FloatArray | None] = [None] * nf
     drift = gap = 0.0
     min_tip = min_free = min_lo = min_ll = min_margin = min_sigma = np.inf
-    quad_bad = mismatches = 0
+    quad_bad = mismatches = coal_mismatches = unresolved = 0
+    band = model.identification_band
     strata: dict[str, int] = {}
     first_fail: dict[str, str] = {}
 
@@ -259,6 +274,24 @@ def verify_plan(
         if measured != label:
             mismatches += 1
             fail("stratum", f"measured stratum {measured} but the plan says {label} {where(n)}")
+        coal_d = model.coal_fingertip_distances(tips, pose)
+        coal_bad = []
+        for i in range(nf):
+            planned, found = (i + 1) in glued_fingers, bool(coal_d[i] <= band)
+            if planned != found:
+                if not planned and dist[i] <= 2 * band:
+                    unresolved += 1
+                else:
+                    coal_bad.append(i + 1)
+        if coal_bad:
+            coal_mismatches += 1
+            f = coal_bad[0]
+            state = "touching" if f in glued_fingers else "lifted"
+            fail(
+                "coal",
+                f"coal finds finger {f} {coal_d[f - 1]:.2e} m from the object's mesh (band {band:.2e} m) "
+                f"but the plan has it {state} {where(n)}",
+            )
         min_tip = min(min_tip, float(dist.min()))
         tip_series[n] = dist
         for i in range(nf):
@@ -334,6 +367,9 @@ def verify_plan(
         r_err,
         p_err,
         strata,
+        coal_mismatches,
+        unresolved,
+        band,
         tuple(phases),
         figures,
         tuple(failures),

@@ -134,6 +134,19 @@ class GraspedObject:
         """The object's bounding radius [m] about its origin (its tessellation's farthest vertex)."""
         return float(np.max(np.linalg.norm(self.tessellation.vertices, axis=1)))
 
+    def mass_properties(self, density: float) -> tuple[float, FloatArray, FloatArray]:
+        """Mass [kg], centre of mass [m] and inertia about it [kg m^2] (object frame) of a uniform solid.
+
+        From the tessellation (the mesh, for a mesh object) by trimesh's exact polyhedral
+        integrals, with ``density`` [kg/m^3].
+        """
+        import trimesh
+
+        rho = as_positive("density", density)
+        mesh = trimesh.Trimesh(self.tessellation.vertices, self.tessellation.triangles, process=False)
+        mesh.density = rho
+        return float(mesh.mass), np.asarray(mesh.center_mass, dtype=float), np.asarray(mesh.moment_inertia, dtype=float)
+
     @property
     def mesh_inset(self) -> float:
         """How far the mesh lies inside the true surface [m], measured on samples.
@@ -307,6 +320,29 @@ class ContactModel:
         """Exact signed distance [m] of every fingertip to the object surface."""
         tips = self.hand.fingertip_positions(q)
         return np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
+
+    @property
+    def identification_band(self) -> float:
+        """How near [m] coal must find a fingertip to the object's mesh to call it touching.
+
+        The contact tolerance plus 1.5 x the mesh's inset (how far the mesh may lie from
+        the exact surface, the chart of a mesh object): coal's distance to the mesh is
+        within that of the exact distance (checked in the tests).
+        """
+        return self.contact_tolerance + 1.5 * self.obj.mesh_inset
+
+    def coal_fingertip_distances(self, tips: Any, pose: pin.SE3) -> FloatArray:
+        """Coal's signed distance [m] from each fingertip (centre less its radius) to the object's mesh.
+
+        ``tips`` are the fingertip centres in the palm frame, ``(F, 3)``.
+        """
+        r = self.obj.tip_radius
+        return np.array([self.obj.coal_distance(p, pose)[0] - r for p in np.asarray(tips, dtype=float)])
+
+    def identify_stratum(self, tips: Any, pose: pin.SE3) -> tuple[int, ...]:
+        """The fingers coal finds within :attr:`identification_band` of the object's mesh."""
+        d = self.coal_fingertip_distances(tips, pose)
+        return tuple(int(i + 1) for i in np.flatnonzero(d <= self.identification_band))
 
     def touching(self, q: Any, pose: pin.SE3) -> tuple[int, ...]:
         """The fingers whose tips are within the contact tolerance of the surface."""

@@ -1,0 +1,68 @@
+"""Objects by name, as the CLI and a user's script give them: an analytic kind or a mesh file.
+
+``"egg"``, ``"sphere"``, ``"ellipsoid"``, ``"superquadric"`` (their default sizes), the same
+with parameters after a colon (``"sphere:0.8"``, ``"ellipsoid:1.2,0.9,0.8"``,
+``"superquadric:0.9,0.8,1.0,4"``), or the path of an STL, OBJ or PLY file
+(:func:`~fingerplan.model.meshes.mesh_surface`); every one times ``scale``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from fingerplan._validation import as_positive
+from fingerplan.errors import InvalidInputError
+from fingerplan.model.contacts import GraspedObject
+from fingerplan.model.meshes import mesh_surface
+from fingerplan.model.radial import superquadric
+from fingerplan.model.surfaces import ChartSurface, egg, ellipsoid, sphere
+
+__all__ = ["ANALYTIC_KINDS", "make_object", "named_surface"]
+
+#: The analytic objects by name, with their parameters in order.
+ANALYTIC_KINDS: dict[str, tuple[Callable[..., ChartSurface], tuple[str, ...]]] = {
+    "egg": (egg, ()),
+    "sphere": (sphere, ("radius",)),
+    "ellipsoid": (ellipsoid, ("a", "b", "c")),
+    "superquadric": (superquadric, ("a", "b", "c", "exponent")),
+}
+
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb")
+
+
+def named_surface(name: str, scale: float = 1.0, convex_hull: bool = False) -> ChartSurface:
+    """The surface ``name`` describes (see the module documentation), times ``scale``.
+
+    Raises:
+        InvalidInputError: an unknown kind, wrong parameters, or a mesh file that cannot
+            be read; :class:`~fingerplan.errors.UnsupportedShapeError` for a mesh that
+            is not closed and convex.
+    """
+    k = as_positive("scale", scale)
+    text = str(name).strip()
+    if Path(text).suffix.lower() in MESH_SUFFIXES:
+        return mesh_surface(text, scale=k, convex_hull=convex_hull)
+    kind, _, params = text.partition(":")
+    if kind not in ANALYTIC_KINDS:
+        raise InvalidInputError(
+            f"unknown object {text!r}: one of {sorted(ANALYTIC_KINDS)} (with parameters after ':'), "
+            f"or a mesh file ending in {', '.join(MESH_SUFFIXES)}",
+            text,
+        )
+    make, names = ANALYTIC_KINDS[kind]
+    try:
+        values = [float(x) for x in params.split(",")] if params else []
+    except ValueError as exc:
+        raise InvalidInputError(f"object parameters must be numbers, got {params!r}", params) from exc
+    if len(values) > len(names):
+        raise InvalidInputError(
+            f"{kind} takes at most {len(names)} parameters ({', '.join(names) or 'none'}), got {len(values)}", params
+        )
+    return make(*values, scale=k)
+
+
+def make_object(name: str, scale: float = 1.0, convex_hull: bool = False, **options: Any) -> GraspedObject:
+    """The :class:`~fingerplan.model.contacts.GraspedObject` of :func:`named_surface`; ``options`` go to it."""
+    return GraspedObject(named_surface(name, scale, convex_hull), **options)
