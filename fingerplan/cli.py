@@ -44,7 +44,8 @@ from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.manipulation.verify import verify
-from fingerplan.model.objects import make_object
+from fingerplan.model.contacts import GraspedObject
+from fingerplan.model.objects import named_surface
 from fingerplan.viz.playback import PlaybackScene, save_html
 
 __all__ = ["main"]
@@ -183,7 +184,7 @@ def _task(args: argparse.Namespace) -> Any:
 
 def _setup(args: argparse.Namespace) -> ManipulationSetup:
     """The thesis hand and the object of ``--object``, ``--scale``, ``--convex-hull``."""
-    return ManipulationSetup(obj=make_object(args.object, args.scale, args.convex_hull))
+    return ManipulationSetup(obj=GraspedObject(named_surface(args.object, args.scale, args.convex_hull)))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:

@@ -25,7 +25,8 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
-from fingerplan.model.surfaces import Surface, offset_surface, surface_from_spec
+from fingerplan.model.objects import surface_from_spec
+from fingerplan.model.surfaces import Surface, offset_surface
 
 __all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_fingers", "stratum_name"]
 

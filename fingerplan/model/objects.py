@@ -1,9 +1,11 @@
-"""Objects by name, as the CLI and a user's script give them: an analytic kind or a mesh file.
+"""Object surfaces by name or by spec: an analytic kind or a mesh.
 
+By name, as the CLI and a user's script give them:
 ``"egg"``, ``"sphere"``, ``"ellipsoid"``, ``"superquadric"`` (their default sizes), the same
 with parameters after a colon (``"sphere:0.8"``, ``"ellipsoid:1.2,0.9,0.8"``,
 ``"superquadric:0.9,0.8,1.0,4"``), or the path of an STL, OBJ or PLY file
-(:func:`~fingerplan.model.meshes.mesh_surface`); every one times ``scale``.
+(:func:`~fingerplan.model.meshes.mesh_surface`); every one times ``scale``. By spec
+(:func:`surface_from_spec`), as plan files store them.
 """
 
 from __future__ import annotations
@@ -14,12 +16,11 @@ from typing import Any
 
 from fingerplan._validation import as_positive
 from fingerplan.errors import InvalidInputError
-from fingerplan.model.contacts import GraspedObject
-from fingerplan.model.meshes import mesh_surface
+from fingerplan.model.meshes import mesh_from_spec, mesh_surface
 from fingerplan.model.radial import superquadric
 from fingerplan.model.surfaces import ChartSurface, egg, ellipsoid, sphere
 
-__all__ = ["ANALYTIC_KINDS", "make_object", "named_surface"]
+__all__ = ["ANALYTIC_KINDS", "named_surface", "surface_from_spec"]
 
 #: The analytic objects by name, with their parameters in order.
 ANALYTIC_KINDS: dict[str, tuple[Callable[..., ChartSurface], tuple[str, ...]]] = {
@@ -63,6 +64,22 @@ def named_surface(name: str, scale: float = 1.0, convex_hull: bool = False) -> C
     return make(*values, scale=k)
 
 
-def make_object(name: str, scale: float = 1.0, convex_hull: bool = False, **options: Any) -> GraspedObject:
-    """The :class:`~fingerplan.model.contacts.GraspedObject` of :func:`named_surface`; ``options`` go to it."""
-    return GraspedObject(named_surface(name, scale, convex_hull), **options)
+def surface_from_spec(spec: Any) -> ChartSurface:
+    """The surface that ``spec`` (a surface's :attr:`ChartSurface.spec`) describes.
+
+    Kinds: ``egg``, ``sphere``, ``ellipsoid``, ``superquadric`` (their parameters, and
+    ``scale``), ``mesh`` (its vertices and faces, the fit's degree and power).
+
+    Raises:
+        InvalidInputError: not a known kind, or its parameters are wrong (the kinds are listed).
+    """
+    kinds = {kind: make for kind, (make, _) in ANALYTIC_KINDS.items()}
+    if isinstance(spec, dict) and spec.get("kind") == "mesh":
+        return mesh_from_spec(spec)
+    if not isinstance(spec, dict) or spec.get("kind") not in kinds:
+        raise InvalidInputError(f"unknown object surface {spec!r}; kinds are {[*sorted(kinds), 'mesh']}", spec)
+    params = {k: v for k, v in spec.items() if k != "kind"}
+    try:
+        return kinds[spec["kind"]](**params)
+    except TypeError as exc:
+        raise InvalidInputError(f"bad parameters for a {spec['kind']} surface: {params!r} ({exc})", spec) from exc

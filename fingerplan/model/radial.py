@@ -92,7 +92,7 @@ class RadialSurface(ChartSurface):
         radius: The radius function (:class:`PolynomialRadius`, :class:`SuperquadricRadius`).
         centre: The centre :math:`o` [m] in the object frame (inside the object).
         pole_axis: The chart's pole direction in the object frame (default ``z``).
-        spec: Plain data that rebuilds it (:func:`~fingerplan.model.surfaces.surface_from_spec`).
+        spec: Plain data that rebuilds it (:func:`~fingerplan.model.objects.surface_from_spec`).
         pole_margin: As :class:`~fingerplan.model.surfaces.ChartSurface`.
     """
 

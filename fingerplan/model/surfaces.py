@@ -33,7 +33,6 @@ __all__ = [
     "ellipsoid",
     "offset_surface",
     "sphere",
-    "surface_from_spec",
 ]
 
 HALF_PI = 0.5 * np.pi
@@ -112,7 +111,7 @@ class ChartSurface:
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
         pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
             are refused: the chart degenerates at the poles.
-        spec: Plain data that rebuilds the surface (:func:`surface_from_spec`), e.g.
+        spec: Plain data that rebuilds the surface (:func:`~fingerplan.model.objects.surface_from_spec`), e.g.
             ``{"kind": "sphere", "radius": 0.5}``; None for a surface only code can make.
     """
 
@@ -291,7 +290,7 @@ class ParametricSurface(ChartSurface):
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
         pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
             are refused: the chart degenerates at the poles.
-        spec: Plain data that rebuilds the surface (:func:`surface_from_spec`).
+        spec: Plain data that rebuilds the surface (:func:`~fingerplan.model.objects.surface_from_spec`).
     """
 
     def __init__(
@@ -478,32 +477,3 @@ class OffsetSurface(ChartSurface):
             puv + d * nab("u", "v"),
             pvv + d * nab("v", "v"),
         ]
-
-
-def surface_from_spec(spec: Any) -> ChartSurface:
-    """The surface that ``spec`` (a surface's :attr:`ChartSurface.spec`) describes.
-
-    Kinds: ``egg``, ``sphere``, ``ellipsoid``, ``superquadric`` (their parameters, and
-    ``scale``), ``mesh`` (its vertices and faces, the fit's degree and power).
-
-    Raises:
-        InvalidInputError: not a known kind, or its parameters are wrong (the kinds are listed).
-    """
-    from fingerplan.model.meshes import mesh_from_spec
-    from fingerplan.model.radial import superquadric
-
-    kinds: dict[str, Callable[..., ChartSurface]] = {
-        "egg": egg,
-        "sphere": sphere,
-        "ellipsoid": ellipsoid,
-        "superquadric": superquadric,
-    }
-    if isinstance(spec, dict) and spec.get("kind") == "mesh":
-        return mesh_from_spec(spec)
-    if not isinstance(spec, dict) or spec.get("kind") not in kinds:
-        raise InvalidInputError(f"unknown object surface {spec!r}; kinds are {[*sorted(kinds), 'mesh']}", spec)
-    params = {k: v for k, v in spec.items() if k != "kind"}
-    try:
-        return kinds[spec["kind"]](**params)
-    except TypeError as exc:
-        raise InvalidInputError(f"bad parameters for a {spec['kind']} surface: {params!r} ({exc})", spec) from exc
