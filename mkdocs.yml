@@ -10,6 +10,7 @@ nav:
   - Tutorial (the egg rotation): tutorial.md
   - Concepts: concepts.md
   - The physical model: physical_model.md
+  - Objects and meshes: objects.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md
       - Example 4 (oscillatory inputs): examples/example4.md

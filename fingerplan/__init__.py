@@ -23,6 +23,7 @@ from fingerplan.errors import (
     PlanningError,
     PlanningTimeoutError,
     TransformError,
+    UnsupportedShapeError,
     VerificationError,
 )
 from fingerplan.manipulation.contact_rules import (
@@ -32,7 +33,7 @@ from fingerplan.manipulation.contact_rules import (
     ThesisContacts,
     thesis_contacts,
 )
-from fingerplan.manipulation.contact_selection import select_contacts
+from fingerplan.manipulation.contact_selection import regrasp_contacts, select_contacts
 from fingerplan.manipulation.decomposed_planner import plan_decomposed
 from fingerplan.manipulation.export import LoadedPlan, export_plan, load_plan
 from fingerplan.manipulation.holding import grasp_check, grasp_holds, stable_relocation_order
@@ -56,14 +57,18 @@ from fingerplan.manipulation.trajectory import Phase, PhaseKind
 from fingerplan.manipulation.verify import VerificationReport, verify, verify_plan
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.meshes import MeshSurface, mesh_surface
+from fingerplan.model.objects import named_surface
+from fingerplan.model.radial import RadialSurface, superquadric
 from fingerplan.model.stability import GraspCheck, StabilitySpec
-from fingerplan.model.surfaces import ParametricSurface, Surface, egg, ellipsoid, sphere
+from fingerplan.model.surfaces import ChartSurface, ParametricSurface, Surface, egg, ellipsoid, sphere
 
 __version__ = "0.1.0"
 
 __all__ = [
     "PLANNERS",
     "AxisAligned",
+    "ChartSurface",
     "ConstantDistance",
     "ContactRule",
     "CostWeights",
@@ -79,6 +84,7 @@ __all__ = [
     "LoadedPlan",
     "ManipulationPlan",
     "ManipulationSetup",
+    "MeshSurface",
     "ObjectTask",
     "ParametricSurface",
     "PathError",
@@ -90,6 +96,7 @@ __all__ = [
     "PlannerSettings",
     "PlanningError",
     "PlanningTimeoutError",
+    "RadialSurface",
     "RelocationOrder",
     "SelectedContacts",
     "StabilitySpec",
@@ -98,6 +105,7 @@ __all__ = [
     "ThesisContacts",
     "TimeLaw",
     "TransformError",
+    "UnsupportedShapeError",
     "VerificationError",
     "VerificationReport",
     "__version__",
@@ -109,17 +117,21 @@ __all__ = [
     "grasp_holds",
     "load_plan",
     "load_thesis_hand",
+    "mesh_surface",
+    "named_surface",
     "path_task",
     "plan",
     "plan_decomposed",
     "plan_fitted_stratified",
     "plan_semi_stratified",
     "pose_task",
+    "regrasp_contacts",
     "regrasp_task",
     "rotation_task",
     "select_contacts",
     "sphere",
     "stable_relocation_order",
+    "superquadric",
     "thesis_contacts",
     "verify",
     "verify_plan",

@@ -23,7 +23,7 @@ from fingerplan.manipulation.contact_selection import regrasp_contacts
 from fingerplan.model.contacts import GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
-from fingerplan.model.meshes import MeshSurface, fibonacci_directions, mesh_surface
+from fingerplan.model.meshes import MeshSurface, example_meshes, mesh_surface
 from fingerplan.model.objects import named_surface, surface_from_spec
 from fingerplan.model.radial import PolynomialRadius, RadialSurface, superquadric
 from fingerplan.model.surfaces import egg, ellipsoid, sphere
@@ -121,29 +121,10 @@ def test_scale_scales_every_analytic_surface():
 # -- meshes ------------------------------------------------------------------------------
 
 
-def rounded_box_mesh() -> trimesh.Trimesh:
-    """A rounded box: the |x/a|^4 + |y/b|^4 + |z/c|^4 = 1 superellipsoid, tessellated."""
-    t = superquadric(0.7, 0.6, 0.5, 4).tessellate(40, 80)
-    return trimesh.Trimesh(t.vertices, t.triangles)
-
-
-def pebble_mesh(seed: int = 3) -> trimesh.Trimesh:
-    """A scanned-looking convex pebble: an ellipsoid with low bumps and 0.1% noise, its hull."""
-    rng = np.random.default_rng(seed)
-    d = fibonacci_directions(800)
-    r = 1.0 / np.sqrt(d[:, 0] ** 2 + (d[:, 1] / 0.85) ** 2 + (d[:, 2] / 0.75) ** 2)
-    r *= 1 + 0.04 * np.sin(2 * d[:, 0] + 1) * np.cos(3 * d[:, 1]) + 0.001 * rng.standard_normal(len(d))
-    return trimesh.convex.convex_hull(d * r[:, None])
-
-
 @pytest.fixture(scope="module")
 def stl_files(tmp_path_factory):
     root = tmp_path_factory.mktemp("meshes")
-    files = {
-        "icosphere": trimesh.creation.icosphere(3, 1.0),
-        "rounded_box": rounded_box_mesh(),
-        "pebble": pebble_mesh(),
-    }
+    files = example_meshes()
     for name, mesh in files.items():
         mesh.export(root / f"{name}.stl")
     return {name: root / f"{name}.stl" for name in files}

@@ -1,8 +1,8 @@
 r"""Contact geometry with coal: fingertip distances, strata, link collisions.
 
-:class:`GraspedObject` puts a :class:`~fingerplan.model.surfaces.ParametricSurface` at a
-pose in the palm frame, with a coal ``Convex`` of its tessellation (the surfaces are
-convex). coal answers the broad questions (distance of a fingertip or a link capsule to
+:class:`GraspedObject` puts a surface (:class:`~fingerplan.model.surfaces.ChartSurface`)
+at a pose in the palm frame, with a coal ``Convex`` of its tessellation (the surfaces are
+convex; for a mesh object, the mesh itself). coal answers the broad questions (distance of a fingertip or a link capsule to
 the mesh); the exact fitted coordinates :math:`(u, v, z)` of a point come from the
 surface's Newton projection seeded by coal's nearest point, and :math:`z` is the exact
 signed distance.
@@ -71,7 +71,7 @@ def stratum_fingers(name: str) -> tuple[int, ...]:
 
 
 class GraspedObject:
-    r"""A convex parametric surface at a pose, with its coal collision geometry.
+    r"""A convex surface at a pose, with its coal collision geometry.
 
     With a ``tip_radius`` (fingertips that are spheres of that radius), the surface the
     planners and the verifier put the fingertip *centres* on is the object's surface

@@ -29,7 +29,7 @@ from fingerplan.errors import InvalidInputError, UnsupportedShapeError
 from fingerplan.model.radial import PolynomialRadius, RadialSurface
 from fingerplan.model.surfaces import Tessellation
 
-__all__ = ["MeshSurface", "fibonacci_directions", "mesh_surface", "min_curvature"]
+__all__ = ["MeshSurface", "example_meshes", "fibonacci_directions", "mesh_surface", "min_curvature"]
 
 DEGREES = (4, 6, 8, 10, 12)
 POWERS = (0.0, 2.0, 4.0)
@@ -270,3 +270,30 @@ def mesh_from_spec(spec: dict[str, Any]) -> MeshSurface:
         max_error=float(spec.get("max_error", 0.01)),
         name=str(spec.get("name", "mesh")),
     )
+
+
+def example_meshes(size: float = 1.0) -> dict[str, Any]:
+    """Three closed convex meshes to try the planners on (``trimesh.Trimesh``, about ``size`` [m] across the waist).
+
+    ``icosphere``: a unit sphere subdivided three times (642 vertices); ``rounded_box``: the
+    superellipsoid :math:`|x/0.7|^4 + |y/0.6|^4 + |z/0.5|^4 = 1`, tessellated;
+    ``pebble``: a scanned-looking convex pebble, an ellipsoid (1, 0.85, 0.75) with low
+    bumps of 4% and 0.1% noise on 800 points, their convex hull.
+    """
+    from fingerplan.model.radial import superquadric
+
+    trimesh = _trimesh()
+    k = as_positive("size", size)
+    box = superquadric(0.7, 0.6, 0.5, 4).tessellate(40, 80)
+    rng = np.random.default_rng(3)
+    d = fibonacci_directions(800)
+    r = 1.0 / np.sqrt(d[:, 0] ** 2 + (d[:, 1] / 0.85) ** 2 + (d[:, 2] / 0.75) ** 2)
+    r *= 1 + 0.04 * np.sin(2 * d[:, 0] + 1) * np.cos(3 * d[:, 1]) + 0.001 * rng.standard_normal(len(d))
+    meshes = {
+        "icosphere": trimesh.creation.icosphere(3, 1.0),
+        "rounded_box": trimesh.Trimesh(box.vertices, box.triangles),
+        "pebble": trimesh.convex.convex_hull(d * r[:, None]),
+    }
+    for mesh in meshes.values():
+        mesh.apply_scale(k)
+    return meshes

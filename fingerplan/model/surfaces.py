@@ -7,9 +7,12 @@ upper pole), :math:`v \in (-\pi, \pi]`. The outward unit normal is
 :math:`(u, v, z)` is :math:`c(u, v) + z\, n(u, v)` (thesis Section 4.1; BRIEF section 2):
 :math:`z = 0` on the surface, :math:`z > 0` outside.
 
-The chart is given symbolically (sympy), so the first and second derivatives used by the
-projection's Newton step are exact. :func:`egg` is eq. (4.1), with a sphere and an
-ellipsoid beside it.
+:class:`ChartSurface` holds what every chart shares (the Newton projection, normals, the
+fitted Jacobian, the tessellation) on its derivatives; :class:`ParametricSurface` gives
+them symbolically (sympy), so they are exact; :class:`OffsetSurface` is a chart moved
+along its normals (the fingertip centres' surface). :func:`egg` is eq. (4.1), with a
+sphere and an ellipsoid beside it; superquadrics and meshes are radial charts
+(:mod:`fingerplan.model.radial`, :mod:`fingerplan.model.meshes`).
 """
 
 from __future__ import annotations
@@ -61,7 +64,9 @@ class Surface(Protocol):
 
     A chart :math:`c(u, v)` in the object frame with its outward unit normal and the fitted
     coordinates :math:`(u, v, z)`: the point :math:`c(u, v) + z\, n(u, v)`.
-    :class:`ParametricSurface` is the implementation shipped here.
+    :class:`ChartSurface` is the implementation shipped here: symbolic
+    (:class:`ParametricSurface`), radial (:class:`~fingerplan.model.radial.RadialSurface`,
+    meshes) and offset (:class:`OffsetSurface`) charts.
     """
 
     name: str
