@@ -3,9 +3,9 @@ r"""Contact geometry with coal: fingertip distances, strata, link collisions.
 :class:`GraspedObject` puts a surface (:class:`~fingerplan.model.surfaces.ChartSurface`)
 at a pose in the palm frame, with a coal ``Convex`` of its tessellation (the surfaces are
 convex; for a mesh object, the mesh itself). coal answers the broad questions (distance
-of a fingertip or a link capsule to the mesh, which fingers touch); the exact fitted coordinates :math:`(u, v, z)` of a point come from the
-surface's Newton projection seeded by coal's nearest point, and :math:`z` is the exact
-signed distance.
+of a fingertip or a link capsule to the mesh, which fingers touch); the exact fitted
+coordinates :math:`(u, v, z)` of a point come from the surface's Newton projection seeded
+by coal's nearest point, and :math:`z` is the exact signed distance.
 
 :class:`ContactModel` joins a :class:`~fingerplan.model.hand.Hand` and an object: signed
 fingertip distances, the stratum (which fingers touch, e.g. ``S1234`` or ``S234``),
