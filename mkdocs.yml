@@ -11,6 +11,7 @@ nav:
   - Concepts: concepts.md
   - The physical model: physical_model.md
   - Objects and meshes: objects.md
+  - Sweeps on a cluster: sweeps.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md
       - Example 4 (oscillatory inputs): examples/example4.md
@@ -23,7 +24,7 @@ nav:
       - Systems: api/systems.md
       - Model: api/model.md
       - Manipulation: api/manipulation.md
-      - Visualisation and command line: api/viz.md
+      - Visualisation, command line and sweeps: api/viz.md
       - Errors: api/errors.md
 plugins:
   - search

@@ -2,59 +2,54 @@
 
 For each trial (seeded) a random axis and an angle drawn from ``--angles``, planned with
 the chosen planner under each contact rule of ``--rules`` (the thesis rule and contact
-selection), the egg's centre ``--height`` above the palm. Prints each outcome and the
+selection), the egg's centre ``--height`` above the palm, all through
+:func:`fingerplan.batch.plan_many` on a local Dask cluster (``--workers``, default the
+cores; ``--scheduler tcp://host:8786`` for a running one). Prints each outcome and the
 success rate per rule; failures are the planners' named errors (which finger, which
-subsegment, what went wrong), tallied by kind and finger.
+subsegment, what went wrong), tallied by kind. The plans, the results and a summary are
+in ``--out``; running it again resumes (finished tasks are skipped).
 
 Run: python examples/sweep_random_axes.py [--trials 6] [--seed 1] [--angles 15 30 45] [--height 0]
-     [--rules thesis selected] [--planner decomposed]
+     [--rules thesis selected] [--planner decomposed] [--workers 2] [--out out/sweep]
 """
 
 import argparse
-import math
-import time
 from collections import Counter
+from pathlib import Path
 
-import numpy as np
-
-from fingerplan.errors import PlanningError
+from fingerplan.batch import plan_many, random_tasks
 from fingerplan.manipulation.planners import PLANNERS
-from fingerplan.manipulation.settings import PlannerSettings
-from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import rotation_task
 
-parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--trials", type=int, default=6)
-parser.add_argument("--seed", type=int, default=1)
-parser.add_argument("--angles", type=float, nargs="+", default=[15.0, 30.0, 45.0], help="angles to draw from [deg]")
-parser.add_argument("--height", type=float, default=0.0, help="height of the egg's centre above the palm [m]")
-parser.add_argument("--rules", nargs="+", choices=["thesis", "selected"], default=["thesis", "selected"])
-parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
-args = parser.parse_args()
+if __name__ == "__main__":  # the local cluster's workers import this file again
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=6)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--angles", type=float, nargs="+", default=[15.0, 30.0, 45.0], help="angles to draw [deg]")
+    parser.add_argument("--height", type=float, default=0.0, help="height of the egg's centre above the palm [m]")
+    parser.add_argument("--rules", nargs="+", choices=["thesis", "selected"], default=["thesis", "selected"])
+    parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
+    parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
+    parser.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
+    parser.add_argument("--out", type=Path, default=Path("out/sweep"))
+    args = parser.parse_args()
 
-rng = np.random.default_rng(args.seed)
-setup = ManipulationSetup()
-wins: Counter[str] = Counter()
-reasons: dict[str, Counter[str]] = {rule: Counter() for rule in args.rules}
-for trial in range(args.trials):
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    angle = float(rng.choice(args.angles))
-    task = rotation_task(axis, math.radians(angle), position=[0.0, 0.0, args.height])
-    for rule in args.rules:
-        settings = PlannerSettings(dt=0.05, contacts=rule)
-        t0 = time.perf_counter()
-        try:
-            plan = PLANNERS[args.planner](task, setup, settings)
+    specs = random_tasks(
+        args.trials, args.seed, args.angles, [args.planner], args.rules, (0.0, 0.0, args.height), rate_hz=20.0
+    )
+    results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=False)
+    wins: Counter[str] = Counter()
+    reasons: dict[str, Counter[str]] = {rule: Counter() for rule in args.rules}
+    for r in results:
+        t = r.task
+        rule = t["contacts"]
+        about = [round(a, 3) for a in t["axis"]]
+        if r.verified:
             wins[rule] += 1
-            outcome = f"verified, drift {plan.report.max_contact_drift:.1e} m"
-        except PlanningError as exc:
-            finger = getattr(exc, "finger", None)
-            kind = type(exc).__name__ + (f" (finger {finger})" if finger else "")
-            reasons[rule][kind] += 1
-            outcome = f"{kind}: {str(exc)[:150]}"
-        seconds = time.perf_counter() - t0
-        about = np.round(axis, 3).tolist()
-        print(f"trial {trial}: {angle:4.0f} deg about {about}, {rule:8s} -> {outcome} ({seconds:.0f} s)", flush=True)
-for rule in args.rules:
-    print(f"{rule:8s} contacts: {wins[rule]}/{args.trials} verified; failures {dict(reasons[rule])}")
+            outcome = f"verified, drift {r.figures['max_contact_drift_m']:.1e} m"
+        else:
+            reasons[rule][r.status] += 1
+            outcome = f"{r.status}: {r.message[:150]}"
+        print(f"{r.name}: {t['angle_deg']:4.0f} deg about {about}, {rule:8s} -> {outcome} ({r.seconds:.0f} s)")
+    for rule in args.rules:
+        print(f"{rule:8s} contacts: {wins[rule]}/{args.trials} verified; failures {dict(reasons[rule])}")
+    print(f"wrote {args.out}/ (results/, plans/, summary.csv, summary.png)")

@@ -6,8 +6,14 @@ Subcommands:
     The egg rotation with the planners, writing figures, HTML playback, plans and a
     summary into an output folder (the README's main job).
 ``plan``
-    One planner on one rotation; writes the plan (``.json``, ``.npz`` or ``.csv``) and
+    One planner on one rotation of an object (``--object``: the egg, another analytic
+    surface or a mesh file); writes the plan (``.json``, ``.npz`` or ``.csv``) and
     optionally the HTML playback; ``--json`` prints the summary as JSON.
+``sweep``
+    Many tasks (``--tasks FILE.jsonl`` or ``--random N``) on a Dask cluster: a local one
+    by default, ``--scheduler tcp://host:8786`` for a running one; each task's plan and
+    result written as it finishes, a summary at the end, resumed when run again
+    (:mod:`fingerplan.batch`). Exits 0 when every task has a result, verified or not.
 ``verify``
     Re-verify an exported JSON plan from its joint angles and object poses.
 ``view``
@@ -156,6 +162,20 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("plan", type=Path)
     v.add_argument("--json", action="store_true", help="print the report as JSON")
 
+    sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
+    source = sw.add_mutually_exclusive_group(required=True)
+    source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")
+    source.add_argument("--random", type=int, metavar="N", help="N random rotation axes (each planner and rule)")
+    sw.add_argument("--out", type=Path, required=True, help="sweep folder: results/, plans/, summary.csv/.png")
+    sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
+    sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
+    sw.add_argument("--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw")
+    sw.add_argument("--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"])
+    sw.add_argument("--rules", nargs="+", choices=["thesis", "selected"], default=["thesis"], help="contact rules")
+    sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
+    sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
+
     w = sub.add_parser("view", help="plan and play back live in meshcat")
     w.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
     w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
@@ -276,6 +296,29 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from fingerplan.batch import load_tasks, plan_many, random_tasks
+
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInputError(f"--workers must be >= 1, got {args.workers}", args.workers)
+    if args.random is not None and args.random < 1:
+        raise InvalidInputError(f"--random must be >= 1, got {args.random}", args.random)
+    if args.tasks is not None:
+        specs = load_tasks(args.tasks)
+    else:
+        position = (0.0, 0.0, args.height)
+        specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, position, args.rate)
+    results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=sys.stderr.isatty())
+    verified = sum(r.verified for r in results)
+    kinds: dict[str, int] = {}
+    for r in results:
+        if not r.verified:
+            kinds[r.status] = kinds.get(r.status, 0) + 1
+    print(f"{verified} of {len(results)} tasks verified; not verified: {kinds or 'none'}")
+    print(f"wrote {args.out}/ (results/, plans/, summary.csv, summary.png)")
+    return EXIT_OK
+
+
 def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
@@ -284,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit code (see the module documentation)."""
     parser = _parser()
     args = parser.parse_args(argv)
-    commands = {"demo": _cmd_demo, "plan": _cmd_plan, "verify": _cmd_verify, "view": _cmd_view}
+    commands = {"demo": _cmd_demo, "plan": _cmd_plan, "sweep": _cmd_sweep, "verify": _cmd_verify, "view": _cmd_view}
     try:
         return commands[args.command](args)
     except PlanningError as exc:

@@ -185,3 +185,29 @@ def test_identical_runs_write_identical_plan_files(plan_file, tmp_path):
     again = tmp_path / "again.json"
     assert main(["plan", "--planner", "decomposed", "--out", str(again), *FAST]) == EXIT_OK
     assert again.read_bytes() == plan_file.read_bytes()
+
+
+def test_objects_from_the_command_line(tmp_path, capsys):
+    # A mesh file the test writes, planned and verified again from the plan file alone.
+    import trimesh
+
+    stl = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(3, 1.0).export(stl)
+    out = tmp_path / "ball.json"
+    args = ["plan", "--object", str(stl), "--position", "0", "0", "0.1", "--out", str(out), *FAST]
+    assert main(args) == EXIT_OK
+    assert json.loads(out.read_text())["setup"]["object"]["surface"]["kind"] == "mesh"
+    assert main(["verify", str(out)]) == EXIT_OK
+    assert "coal stratum mismatches  0" in capsys.readouterr().out
+    # Bad objects: one line, exit 2, nothing written.
+    for bad in (["--object", "blob"], ["--object", str(tmp_path / "none.stl")], ["--object", "sphere:1,2"]):
+        assert main(["plan", *bad, "--out", str(tmp_path / "bad.json"), *FAST]) == EXIT_INPUT
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("fingerplan: error:")
+    torus = tmp_path / "torus.stl"
+    trimesh.creation.torus(1.0, 0.3).export(torus)
+    assert main(["plan", "--object", str(torus), "--out", str(tmp_path / "bad.json"), *FAST]) == EXIT_INPUT
+    assert "not convex" in capsys.readouterr().err
+    assert not (tmp_path / "bad.json").exists()
+    with pytest.raises(SystemExit):  # one place or the other
+        main(["plan", "--height", "0.1", "--position", "0", "0", "0", "--out", "p.json"])

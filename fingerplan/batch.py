@@ -1,0 +1,431 @@
+"""Many tasks at once: sweeps on a Dask cluster, embedded by default, results never lost.
+
+A :class:`TaskSpec` is plain data (picklable, one JSON line): the rotation, the planner and
+its settings, and the set-up as its spec (:meth:`ManipulationSetup.spec`; None for the
+thesis hand and the egg). :func:`plan_many` runs a list of them and writes, as each task
+finishes, its verified plan (``plans/NAME.json``) and its result (``results/NAME.json``:
+the outcome or the named error, the times, the verification figures), both atomically;
+at the end a summary table (``summary.csv``) and figures (``summary.png``). A task whose
+result file exists is skipped: running the same sweep again resumes it.
+
+The engine is Dask distributed: by default a ``LocalCluster`` with a worker process per
+core (one thread each) that closes at the end, in-process with ``workers=1``, or a running
+cluster given by its scheduler's address (``tcp://host:8786``; dask-jobqueue or Kubernetes
+deployments work unchanged) or by a ``Client``. Each worker builds a set-up once per spec
+(cached). A worker that dies mid-task (killed, out of memory) has its task run again on
+another; an unexpected exception is retried twice and then recorded as ``error``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fingerplan._io import atomic_write, check_writable
+from fingerplan.errors import FingerplanError, InvalidInputError
+from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.planners import PLANNERS, get_planner
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import rotation_task
+
+__all__ = ["TaskResult", "TaskSpec", "load_tasks", "plan_many", "random_tasks", "run_task", "write_tasks"]
+
+_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task of a sweep, as plain data.
+
+    Attributes:
+        name: Unique within the sweep; names its files (letters, digits, ``_-.``).
+        axis: Rotation axis (palm frame).
+        angle_deg: Rotation angle [deg].
+        position: The object's position [m] (palm frame).
+        planner: ``stratified``, ``semi`` or ``decomposed``.
+        contacts: ``thesis`` or ``selected``.
+        rate_hz: Samples per second of unit-input flow time.
+        step_deg: Largest rotation per subsegment [deg].
+        setup: JSON text of a set-up's spec (:meth:`ManipulationSetup.spec`); None: the
+            thesis hand and the egg.
+    """
+
+    name: str
+    axis: tuple[float, float, float]
+    angle_deg: float
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    planner: str = "decomposed"
+    contacts: str = "thesis"
+    rate_hz: float = 20.0
+    step_deg: float = 2.0
+    setup: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.name or not set(self.name) <= _NAME_CHARS or self.name.startswith("."):
+            raise InvalidInputError(f"task name {self.name!r}: use letters, digits and _-. only", self.name)
+        if self.planner not in PLANNERS:
+            raise InvalidInputError(f"task {self.name}: unknown planner {self.planner!r}; {sorted(PLANNERS)}", self)
+        if self.contacts not in ("thesis", "selected"):
+            raise InvalidInputError(
+                f"task {self.name}: contacts must be thesis or selected, got {self.contacts!r}", self
+            )
+        values = [*self.axis, self.angle_deg, *self.position, self.rate_hz, self.step_deg]
+        if len(self.axis) != 3 or len(self.position) != 3 or not all(math.isfinite(float(v)) for v in values):
+            raise InvalidInputError(f"task {self.name}: axis and position need 3 finite numbers each", self)
+        if self.rate_hz <= 0 or self.step_deg <= 0:
+            raise InvalidInputError(f"task {self.name}: rate_hz and step_deg must be > 0", self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Any) -> TaskSpec:
+        """The spec a :meth:`to_dict` dict describes.
+
+        Raises:
+            InvalidInputError: not a task spec (the fields are named).
+        """
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"a task is a JSON object, got {str(data)[:100]!r}", data)
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - fields
+        if unknown or "name" not in data or "axis" not in data or "angle_deg" not in data:
+            raise InvalidInputError(
+                f"task {data.get('name')!r}: fields are {sorted(fields)} (name, axis, angle_deg required); "
+                f"unknown {sorted(unknown)}",
+                data,
+            )
+        try:
+            d = dict(data)
+            d["axis"] = tuple(float(x) for x in d["axis"])
+            d["position"] = tuple(float(x) for x in d.get("position", (0.0, 0.0, 0.0)))
+            for key in ("angle_deg", "rate_hz", "step_deg"):
+                if key in d:
+                    d[key] = float(d[key])
+            return cls(**d)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, InvalidInputError):
+                raise
+            raise InvalidInputError(f"task {data.get('name')!r}: {exc}", data) from exc
+
+    def settings(self) -> PlannerSettings:
+        """The planner settings of the task."""
+        return PlannerSettings(dt=1.0 / self.rate_hz, max_step=math.radians(self.step_deg), contacts=self.contacts)
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """What became of one task.
+
+    Attributes:
+        name: The task's name.
+        status: ``verified``, the named error's class (``GraspUnreachableError``, ...)
+            or ``error`` (an unexpected exception, after the retries).
+        message: The error's message (empty when verified).
+        seconds: Wall time of the planning and verification [s].
+        figures: The verification figures of a verified plan (samples, margins, forces,
+            speeds), empty otherwise.
+        plan_file: The plan file, relative to the sweep's folder (empty when not verified).
+        task: The task spec as a dict.
+    """
+
+    name: str
+    status: str
+    message: str
+    seconds: float
+    figures: dict[str, float]
+    plan_file: str
+    task: dict[str, Any]
+
+    @property
+    def verified(self) -> bool:
+        """True when the task gave a verified plan."""
+        return self.status == "verified"
+
+
+@lru_cache(maxsize=8)
+def _setup(spec_json: str | None) -> ManipulationSetup:
+    """The set-up of a spec, built once per worker process."""
+    return ManipulationSetup() if spec_json is None else ManipulationSetup.from_spec(json.loads(spec_json))
+
+
+def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
+    """Plan one task and store its plan and result in ``out_dir`` (atomically); a named error is a result too."""
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    plan_file, figures, status, message = "", {}, "verified", ""
+    try:
+        setup = _setup(spec.setup)
+        task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=spec.position)
+        plan = get_planner(spec.planner)(task, setup, spec.settings())
+        plan_file = f"plans/{spec.name}.json"
+        export_plan(plan, out / plan_file)
+        rep = plan.report
+        figures = {
+            "samples": rep.samples,
+            "duration_s": float(plan.joints.t[-1]) if len(plan.joints.t) else 0.0,
+            "min_force_closure_margin": rep.min_stability_margin,
+            "max_contact_force_n": rep.max_contact_force,
+            "max_torque_over_effort": rep.max_torque_ratio,
+            "max_speed_over_limit": rep.motion.max_speed_ratio,
+            "max_contact_drift_m": rep.max_contact_drift,
+        }
+    except FingerplanError as exc:
+        status, message = type(exc).__name__, str(exc)
+    return _store(
+        TaskResult(spec.name, status, message, time.perf_counter() - t0, figures, plan_file, spec.to_dict()), out
+    )
+
+
+def _write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def _store(result: TaskResult, out: Path) -> TaskResult:
+    _write_text(out / "results" / f"{result.name}.json", json.dumps(dataclasses.asdict(result), indent=1) + "\n")
+    return result
+
+
+def _load_result(path: Path) -> TaskResult | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return TaskResult(**data)
+    except (OSError, ValueError, TypeError):
+        return None  # unreadable: the task runs again
+
+
+def plan_many(
+    specs: Sequence[TaskSpec],
+    out_dir: str | os.PathLike[str],
+    client: Any = None,
+    workers: int | None = None,
+    progress: bool | Callable[[TaskResult], None] = True,
+) -> list[TaskResult]:
+    """Run the tasks, in parallel, storing each result as it finishes (see the module documentation).
+
+    Args:
+        specs: The tasks (unique names).
+        out_dir: The sweep's folder; tasks whose result is there already are skipped.
+        client: A ``dask.distributed.Client``, or a scheduler address (``tcp://host:8786``);
+            None: a ``LocalCluster`` on this machine (closed at the end).
+        workers: Worker processes of the local cluster (default: the cores); 1 runs the
+            tasks in this process, without Dask.
+        progress: A progress bar on stderr (True), none (False), or a function called with
+            each result.
+
+    Returns:
+        The results of every task, in the order of ``specs`` (those of skipped tasks read
+        back from their files).
+
+    Raises:
+        InvalidInputError: duplicate names, an unwritable folder, or ``workers < 1``.
+    """
+    out = Path(out_dir)
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise InvalidInputError(f"task names must be unique; repeated: {dup[:5]}", dup)
+    if workers is not None and int(workers) < 1:
+        raise InvalidInputError(f"workers must be >= 1, got {workers}", workers)
+    check_writable(out / "summary.csv", "sweep folder")
+    (out / "results").mkdir(parents=True, exist_ok=True)
+    done: dict[str, TaskResult] = {}
+    for s in specs:
+        r = _load_result(out / "results" / f"{s.name}.json")
+        if r is not None and r.task == json.loads(json.dumps(s.to_dict())):  # the same task, as stored
+            done[s.name] = r
+    todo = [s for s in specs if s.name not in done]
+    report = _reporter(progress, len(specs), len(done))
+    try:
+        if todo and client is None and workers == 1:
+            for s in todo:
+                done[s.name] = run_task(s, out)
+                report(done[s.name])
+        elif todo:
+            for r in _run_on_dask(todo, out, client, workers):
+                done[r.name] = r
+                report(r)
+    finally:
+        report(None)
+    results = [done[s.name] for s in specs]
+    write_summary(results, out)
+    return results
+
+
+def _run_on_dask(todo: list[TaskSpec], out: Path, client: Any, workers: int | None) -> Iterable[TaskResult]:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        raise InvalidInputError('sweeps on Dask need the batch extra: pip install "fingerplan[batch]"', None) from exc
+    own = None
+    if client is None:
+        n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
+        own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+        client = Client(own)
+    elif isinstance(client, str):
+        client = Client(client)
+        own = client
+    try:
+        futures = client.map(
+            run_task, todo, out_dir=str(out.resolve()), key=[f"task-{s.name}" for s in todo], retries=2
+        )
+        by_key = {f.key: s for f, s in zip(futures, todo)}
+        for future in as_completed(futures):
+            spec = by_key[future.key]
+            try:
+                yield future.result()
+            except Exception as exc:  # an unexpected error, after the retries
+                yield _store(
+                    TaskResult(spec.name, "error", f"{type(exc).__name__}: {exc}", 0.0, {}, "", spec.to_dict()), out
+                )
+    finally:
+        if own is not None:
+            client.close()
+            if own is not client:
+                own.close()
+
+
+def _reporter(progress: bool | Callable[[TaskResult], None], total: int, skipped: int) -> Callable[[Any], None]:
+    if callable(progress):
+        return lambda r: None if r is None else progress(r)
+    if not progress:
+        return lambda r: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=skipped, desc="sweep", unit="task")
+    counts = {"verified": 0, "refused": 0}
+
+    def report(r: TaskResult | None) -> None:
+        if r is None:
+            bar.close()
+            return
+        counts["verified" if r.verified else "refused"] += 1
+        bar.set_postfix(counts, refresh=False)
+        bar.update(1)
+
+    return report
+
+
+def write_summary(results: Sequence[TaskResult], out_dir: str | os.PathLike[str]) -> None:
+    """The summary table (``summary.csv``) and figures (``summary.png``) of a sweep's results."""
+    out = Path(out_dir)
+    keys = sorted({k for r in results for k in r.figures})
+    rows = [
+        [r.name, r.status, r.task["planner"], r.task["contacts"], r.task["angle_deg"], f"{r.seconds:.3f}"]
+        + [r.figures.get(k, "") for k in keys]
+        + [r.message[:300]]
+        for r in results
+    ]
+    lines = [",".join(["name", "status", "planner", "contacts", "angle_deg", "seconds", *keys, "message"])]
+    for row in rows:
+        lines.append(",".join(_csv_cell(c) for c in row))
+    _write_text(out / "summary.csv", "\n".join(lines) + "\n")
+    if results:
+        _plot_summary(results, out / "summary.png")
+
+
+def _csv_cell(value: Any) -> str:
+    text = str(value)
+    if any(c in text for c in ',"\n'):
+        return '"' + text.replace('"', '""').replace("\n", " ") + '"'
+    return text
+
+
+def _plot_summary(results: Sequence[TaskResult], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from fingerplan.plots import save_figure
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    angles = sorted({r.task["angle_deg"] for r in results})
+    rate = [np.mean([r.verified for r in results if r.task["angle_deg"] == a]) for a in angles]
+    axes[0].bar([f"{a:g}" for a in angles], rate, color="tab:blue")
+    axes[0].set(xlabel="angle [deg]", ylabel="verified fraction", ylim=(0, 1), title="Success by angle")
+    planners = sorted({r.task["planner"] for r in results})
+    rate = [np.mean([r.verified for r in results if r.task["planner"] == p]) for p in planners]
+    axes[1].bar(planners, rate, color="tab:green")
+    axes[1].set(xlabel="planner", ylabel="verified fraction", ylim=(0, 1), title="Success by planner")
+    seconds = [r.seconds for r in results if r.seconds > 0]
+    axes[2].hist(seconds, bins=min(20, max(1, len(seconds))), color="tab:gray")
+    axes[2].set(xlabel="time per task [s]", ylabel="tasks", title="Time per task")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def random_tasks(
+    count: int,
+    seed: int = 0,
+    angles: Sequence[float] = (15.0, 30.0, 45.0),
+    planners: Sequence[str] = ("decomposed",),
+    contacts: Sequence[str] = ("thesis",),
+    position: Sequence[float] = (0.0, 0.0, 0.0),
+    rate_hz: float = 20.0,
+    setup: str | None = None,
+) -> list[TaskSpec]:
+    """``count`` random axes (seeded), each with an angle drawn from ``angles``, for every planner and contact rule."""
+    rng = np.random.default_rng(int(seed))
+    specs = []
+    for k in range(int(count)):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = float(rng.choice(np.asarray(angles, dtype=float)))
+        for planner in planners:
+            for rule in contacts:
+                specs.append(
+                    TaskSpec(
+                        f"t{k:04d}-{planner}-{rule}",
+                        tuple(float(a) for a in axis),  # type: ignore[arg-type]
+                        angle,
+                        tuple(float(p) for p in position),  # type: ignore[arg-type]
+                        planner,
+                        rule,
+                        rate_hz,
+                        setup=setup,
+                    )
+                )
+    return specs
+
+
+def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
+    """The tasks of a JSON-lines file (one :meth:`TaskSpec.to_dict` object a line).
+
+    Raises:
+        InvalidInputError: no such file, or a line that is not a task (its number is given).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read the tasks file {str(p)!r}: {exc.strerror}", str(p)) from exc
+    specs = []
+    for k, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            data = json.loads(line)
+        except (ValueError, RecursionError) as exc:
+            raise InvalidInputError(f"{p.name} line {k}: not JSON ({exc})", k) from exc
+        try:
+            specs.append(TaskSpec.from_dict(data))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{p.name} line {k}: {exc}", k) from exc
+    if not specs:
+        raise InvalidInputError(f"{p.name} holds no tasks", str(p))
+    return specs
+
+
+def write_tasks(specs: Iterable[TaskSpec], path: str | os.PathLike[str]) -> None:
+    """Write tasks as JSON lines (atomically): the file :func:`load_tasks` reads."""
+    _write_text(Path(path), "".join(json.dumps(s.to_dict()) + "\n" for s in specs))
