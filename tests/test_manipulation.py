@@ -353,11 +353,13 @@ def test_thirty_degrees_about_111(setup, fn):
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
 def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
-    # capsule) meets the egg at the diagonal contact from about 58 degrees on: the
-    # planners stop there, naming finger and subsegment, instead of returning a plan.
+    # capsule) meets the egg at the diagonal contact from about 56 degrees on (its coal
+    # distance less the tessellation's 1.5 x 0.3 mm inset, as every link check reads
+    # it): the planners stop there, naming finger and subsegment, instead of returning a
+    # plan.
     # Algorithm 8 holds its contacts through larger steps, so its subsegments are numbered
     # differently; it too stops at finger 3's last link.
-    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 2[89]"
+    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 2[7-9]"
     with pytest.raises(GraspUnreachableError, match=f"finger 3 at the end of {where}") as info:
         fn(rotation_task([1, 1, 1], np.radians(60.0)), setup)
     assert info.value.finger == 3 and "link f3_link2_0" in info.value.reason

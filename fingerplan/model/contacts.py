@@ -87,7 +87,7 @@ class GraspedObject:
         tip_radius: Radius [m] of the fingertip spheres (0: point fingertips).
     """
 
-    def __init__(self, surface: Surface, n_u: int = 48, n_v: int = 96, tip_radius: float = 0.0) -> None:
+    def __init__(self, surface: Surface, n_u: int = 96, n_v: int = 192, tip_radius: float = 0.0) -> None:
         self.object_surface = surface
         self.tip_radius = float(tip_radius)
         if not self.tip_radius >= 0.0:
@@ -121,7 +121,7 @@ class GraspedObject:
         """
         if not isinstance(spec, dict) or "surface" not in spec:
             raise InvalidInputError(f"not an object spec: {spec!r}", spec)
-        n_u, n_v = spec.get("tessellation", (48, 96))
+        n_u, n_v = spec.get("tessellation", (96, 192))
         return cls(surface_from_spec(spec["surface"]), int(n_u), int(n_v), float(spec.get("tip_radius", 0.0)))
 
     def with_tip_radius(self, tip_radius: float) -> GraspedObject:
