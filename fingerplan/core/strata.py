@@ -290,9 +290,17 @@ class StratifiedSystem:
                         out.append((st.name, g.name, off.name, str([sp.simplify(c) for c in comps])))
         return out
 
+    @cached_property
+    def _commutation_verdict(self) -> list[tuple[str, str, str, str]]:
+        return self.commutation_failures()
+
     def check_commutation(self) -> None:
-        """Raise :class:`NonCommutingError`, naming the pairs, if Corollary 1 fails."""
-        bad = self.commutation_failures()
+        """Raise :class:`NonCommutingError`, naming the pairs, if Corollary 1 fails.
+
+        The symbolic check depends on the system alone: it runs once, and later calls
+        repeat its verdict.
+        """
+        bad = self._commutation_verdict
         if bad:
             raise NonCommutingError(f"{self.name!r}: moving-off fields do not commute with moving-on fields", bad)
 
