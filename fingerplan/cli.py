@@ -29,13 +29,14 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,7 @@ from fingerplan._io import check_writable
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, PlanFileError, PlanningError
 from fingerplan.manipulation.export import export_plan, load_plan
+from fingerplan.manipulation.pipeline import reporting_progress
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -207,20 +209,39 @@ def _setup(args: argparse.Namespace) -> ManipulationSetup:
     return ManipulationSetup(obj=GraspedObject(named_surface(args.object, args.scale, args.convex_hull)))
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
-    bar = tqdm(total=len(names), desc="planning", unit="planner", file=sys.stderr, disable=not sys.stderr.isatty())
+@contextlib.contextmanager
+def _progress_bar(label: str) -> Iterator[Callable[[str], None]]:
+    """A bar on stderr (when it is a terminal) over a plan's subsegments, then its verification.
 
-    def progress(name: str) -> None:
-        bar.set_postfix_str(name)
-        bar.update(0)
+    Yields a function that names what is being planned (a planner, for the demo).
+    """
+    bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=not sys.stderr.isatty())
+
+    def update(stage: str, done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_description(f"{label}: {stage}" if stage == "verifying" else label, refresh=False)
+        bar.refresh()
+
+    def name(text: str) -> None:
+        nonlocal label
+        label = text
+        bar.reset(total=0)
+        bar.set_description(label)
 
     try:
+        with reporting_progress(update):
+            yield name
+    finally:
+        bar.close()
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
+    with _progress_bar("planning") as progress:
         summary = run_demo(
             args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress, _position(args)
         )
-    finally:
-        bar.close()
     for name, s in summary["plans"].items():
         print(
             f"{name:10s} {s['planner']}: {s['subsegments']} subsegments, {s['samples']} samples, "
@@ -241,7 +262,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         check_writable(args.html, "playback page (--html)")
     setup = _setup(args)
     t0 = time.perf_counter()
-    plan = get_planner(args.planner)(_task(args), setup, _settings(args))
+    with _progress_bar(args.planner):
+        plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
     export_plan(plan, args.out)
     if args.html is not None:
@@ -276,7 +298,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     setup = _setup(args)
-    plan = get_planner(args.planner)(_task(args), setup, _settings(args))
+    with _progress_bar(args.planner):
+        plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:

@@ -665,3 +665,22 @@ def test_a_time_budget_ends_the_search_with_a_named_error():
     with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent at subsegment \d+") as info:
         plan_decomposed(rotation_task([1, 1, 1], np.radians(30.0)), None, PlannerSettings(time_budget=0.5))
     assert info.value.budget == 0.5 and info.value.subsegment >= 1
+
+
+def test_plans_report_their_progress(setup):
+    from fingerplan.manipulation.pipeline import reporting_progress
+
+    seen = []
+    with reporting_progress(lambda *a: seen.append(a)):
+        plan_decomposed(rotation_task([1, 1, 1], np.radians(6.0)), setup)
+    # 6 degrees in steps of at most 2: three subsegment ends, then the verification.
+    assert seen == [
+        ("subsegments", 1, 3),
+        ("subsegments", 2, 3),
+        ("subsegments", 3, 3),
+        ("verifying", 0, 1),
+        ("verifying", 1, 1),
+    ]
+    seen.clear()
+    plan_decomposed(rotation_task([1, 1, 1], np.radians(2.0)), setup)
+    assert seen == []  # outside the block, nobody is told

@@ -11,10 +11,11 @@ never returned.
 
 from __future__ import annotations
 
+import contextlib
 import contextvars
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -41,7 +42,15 @@ from fingerplan.manipulation.trajectory import Phase, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
-__all__ = ["SINGULAR_THRESHOLD", "contact_targets", "finish", "initial_grasp", "lookahead", "subsegment_ends"]
+__all__ = [
+    "SINGULAR_THRESHOLD",
+    "contact_targets",
+    "finish",
+    "initial_grasp",
+    "lookahead",
+    "reporting_progress",
+    "subsegment_ends",
+]
 
 Pose = tuple[FloatArray, FloatArray]
 
@@ -161,7 +170,7 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
         raise InvalidInputError(f"settings must be PlannerSettings, got {settings!r}", settings)
     setup = setup or ManipulationSetup()
     settings = (settings or PlannerSettings()).resolved(setup.length_scale)
-    check_size(task, settings, setup.hand.num_fingers)
+    _TOTAL.set(check_size(task, settings, setup.hand.num_fingers))
     budget = settings.time_budget
     _DEADLINE.set(None if budget is None else (time.monotonic() + budget, budget))
     return setup, settings
@@ -171,19 +180,51 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
 _DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar("deadline", default=None)
 
 
+#: Who is told how the running plan proceeds (:func:`reporting_progress`), and its subsegments.
+_PROGRESS: contextvars.ContextVar[Callable[[str, int, int], None] | None] = contextvars.ContextVar(
+    "progress", default=None
+)
+_TOTAL: contextvars.ContextVar[int] = contextvars.ContextVar("subsegments", default=0)
+
+
+@contextlib.contextmanager
+def reporting_progress(callback: Callable[[str, int, int], None]) -> Iterator[None]:
+    """Within the block, plans call ``callback(stage, done, total)`` as they proceed.
+
+    ``stage`` is ``"subsegments"`` (``done`` of about ``total`` subsegment ends have their
+    contacts; the total is estimated from the task's length and ``max_step``, and
+    Algorithm 8 takes fewer, longer ones) or ``"verifying"`` (the phases are sampled,
+    transformed to joints and replayed; ``done`` is 0, then 1 when the plan is verified).
+    """
+    token = _PROGRESS.set(callback)
+    try:
+        yield
+    finally:
+        _PROGRESS.reset(token)
+
+
+def _report(stage: str, done: int, total: int) -> None:
+    callback = _PROGRESS.get()
+    if callback is not None:
+        callback(stage, done, total)
+
+
 def check_time(subsegment: int) -> None:
-    """Stop the running plan if its time budget is spent.
+    """Stop the running plan if its time budget is spent (and report the subsegment done).
 
     Raises:
         PlanningTimeoutError: past the deadline that :func:`prepare` set.
     """
+    _report("subsegments", subsegment, max(_TOTAL.get(), subsegment))
     deadline = _DEADLINE.get()
     if deadline is not None and time.monotonic() > deadline[0]:
         raise PlanningTimeoutError(deadline[1], subsegment)
 
 
-def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> None:
+def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> int:
     """Refuse a task that would need more subsegments or samples than the settings allow, before any work.
+
+    Returns the number of subsegments it needs (about).
 
     The samples are estimated from below: every subsegment relocates each finger once,
     with a lift and a landing of ``lift_time`` each, sampled ``dt`` apart.
@@ -212,6 +253,7 @@ def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> Non
             "or the sample spacing dt)",
             samples,
         )
+    return math.ceil(steps)
 
 
 def finish(
@@ -233,6 +275,7 @@ def finish(
     """
     surf = setup.surface
     tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    _report("verifying", 0, 1)
     t0 = time.perf_counter()
     traj = sample_phases(
         phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt, setup.sample_resolution
@@ -255,6 +298,7 @@ def finish(
     )
     t3 = time.perf_counter()
     report.raise_if_failed()
+    _report("verifying", 1, 1)
     return ManipulationPlan(
         planner,
         task,
