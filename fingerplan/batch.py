@@ -230,7 +230,8 @@ def plan_many(
         back from their files).
 
     Raises:
-        InvalidInputError: duplicate names, an unwritable folder, or ``workers < 1``.
+        InvalidInputError: duplicate names, or ``workers < 1``.
+        OSError: the folder cannot be written (before any task runs).
     """
     out = Path(out_dir)
     names = [s.name for s in specs]
