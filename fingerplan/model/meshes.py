@@ -7,9 +7,11 @@ by least squares. The result is a :class:`MeshSurface`: the smooth chart
 :math:`(u, v, z)` the planners and the exact contact checks use, and the mesh itself as
 the object's collision geometry (coal's distances, the stratum identification, the
 link-object checks). How far the two are apart is measured, not assumed: the largest
-radial gap between the chart and the mesh over directions through every mesh vertex and a
-dense spiral of others (:attr:`MeshSurface.fit_error`), and the fit must be convex at
-every probed point.
+radial gap between the chart and the mesh over directions through every mesh vertex (up
+to 5000 of them, evenly spread, on finer meshes) and a dense spiral of others
+(:attr:`MeshSurface.fit_error`), and the fit must be convex at every probed point. The
+radius, or its inverse square or fourth power (flat-sided shapes fit better so), is the
+polynomial fitted.
 
 Supported: closed (watertight) convex meshes, or any closed mesh with
 ``convex_hull=True`` (the planners then grasp its convex hull). Others are refused with
@@ -205,6 +207,7 @@ def mesh_surface(
     # where the mesh's radius has its kinks.
     fit_dirs = fibonacci_directions(6000)
     spokes = (vertices - centre) / np.linalg.norm(vertices - centre, axis=1, keepdims=True)
+    spokes = spokes[:: max(1, len(spokes) // 5000)]  # at most about 5000 of them (a fine scan's hull)
     probe_dirs = np.vstack([fibonacci_directions(9001, 0.25), spokes])
     fit_r, probe_r = _radii(normals, offsets, fit_dirs), _radii(normals, offsets, probe_dirs)
     check_dirs = fibonacci_directions(2000, 0.75)
