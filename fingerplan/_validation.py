@@ -81,10 +81,35 @@ def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
 def as_rotation(name: str, value: Any, tol: float = 1e-9) -> FloatArray:
     """Return ``value`` as a 3x3 rotation matrix (orthonormal, determinant +1).
 
+    Accepted: a 3x3 matrix, a unit quaternion as four numbers ``(x, y, z, w)`` (scalar
+    last, as scipy and ``pin.Quaternion.coeffs()`` give it), a ``pin.Quaternion``, a
+    ``pin.SE3`` (its rotation) or a ``scipy.spatial.transform.Rotation``.
+
     Raises:
-        ShapeError, NonFiniteError: not a finite 3x3 matrix.
-        DomainError: not a rotation (the offending matrix is in the message).
+        ShapeError, NonFiniteError: not a finite 3x3 matrix or four numbers.
+        DomainError: not a rotation, or a quaternion that is not of unit length (the
+            offending value is in the message).
     """
+    if hasattr(value, "as_matrix") and callable(value.as_matrix):  # scipy Rotation
+        value = value.as_matrix()
+    elif hasattr(value, "rotation") and hasattr(value, "translation"):  # pin.SE3
+        value = value.rotation
+    elif hasattr(value, "toRotationMatrix"):  # pin.Quaternion
+        value = value.toRotationMatrix()
+    flat = np.asarray(value, dtype=float) if not isinstance(value, str) else value
+    if isinstance(flat, np.ndarray) and flat.shape == (4,):
+        q = as_vector(name, flat, 4)
+        norm = float(np.linalg.norm(q))
+        if abs(norm - 1.0) > 1e-6:
+            raise DomainError(f"{name} as a quaternion (x, y, z, w) must have unit length, got |q| = {norm:.6g}", value)
+        x, y, z, w = q / norm
+        value = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
     m = as_matrix(name, value, (3, 3))
     if np.linalg.norm(m @ m.T - np.eye(3)) > tol or np.linalg.det(m) < 0:
         raise DomainError(f"{name} must be a rotation matrix, got {m.tolist()}", value)

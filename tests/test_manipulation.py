@@ -684,3 +684,20 @@ def test_plans_report_their_progress(setup):
     seen.clear()
     plan_decomposed(rotation_task([1, 1, 1], np.radians(2.0)), setup)
     assert seen == []  # outside the block, nobody is told
+
+
+def test_pose_goals_in_every_rotation_form():
+    from scipy.spatial.transform import Rotation
+
+    r = Rotation.from_rotvec([0.1, -0.2, 0.25])
+    m = r.as_matrix()
+    forms = [m, r, r.as_quat(), pin.Quaternion(m), pin.SE3(m, np.array([0.0, 0.0, 0.1]))]
+    for goal in forms:
+        task = pose_task(goal, [0.0, 0.0, 0.1])
+        np.testing.assert_allclose(task.goal_rotation, m, atol=1e-12)
+    # an SE3 goal carries its position
+    np.testing.assert_allclose(pose_task(forms[-1]).goal_position, [0.0, 0.0, 0.1])
+    with pytest.raises(DomainError, match="unit length"):
+        pose_task([0.0, 0.0, 0.0, 2.0], [0.0, 0.0, 0.0])
+    with pytest.raises(InvalidInputError, match="goal_position"):
+        pose_task(m)

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import Curve, FloatArray, as_finite, as_positive_int, as_rotation, as_vector
-from fingerplan.errors import DomainError
+from fingerplan.errors import DomainError, InvalidInputError
 
 __all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_task"]
 
@@ -166,17 +166,26 @@ def rotation_task(
 
 def pose_task(
     goal_rotation: Any,
-    goal_position: Any,
+    goal_position: Any | None = None,
     rotation0: Any | None = None,
     position0: Any | None = None,
     final_contacts: Any | None = None,
 ) -> ObjectTask:
     """Reach a target pose: the rotation along the geodesic, the position along the line.
 
+    The rotations may be 3x3 matrices, quaternions ``(x, y, z, w)``, ``pin.Quaternion``,
+    ``pin.SE3`` or scipy ``Rotation`` objects. With a ``pin.SE3`` goal and no
+    ``goal_position``, its translation is the goal position.
+
     Raises:
-        DomainError: a matrix that is no rotation, contacts off the surface.
+        DomainError: a value that is no rotation, contacts off the surface.
+        InvalidInputError: no goal position.
     """
     r1 = as_rotation("goal_rotation", goal_rotation)
+    if goal_position is None:
+        if not hasattr(goal_rotation, "translation"):
+            raise InvalidInputError("pose_task needs a goal_position (or a pin.SE3 goal that carries one)", None)
+        goal_position = goal_rotation.translation
     p1 = as_vector("goal_position", goal_position, 3)
     r0 = np.eye(3) if rotation0 is None else as_rotation("rotation0", rotation0)
     p0 = np.zeros(3) if position0 is None else as_vector("position0", position0, 3)
