@@ -99,8 +99,8 @@ def _parser() -> argparse.ArgumentParser:
 
     def task_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--angle", type=_finite, default=30.0, help="rotation angle [deg] (default 30)")
-        sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1")
-        sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg]")
+        sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1 (default 1,1,1)")
+        sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg] (default 2)")
         sp.add_argument(
             "--rate",
             type=_positive,
@@ -108,7 +108,13 @@ def _parser() -> argparse.ArgumentParser:
             help="samples per second of unit-input flow time (the sampling density; the time law then sets "
             "the times within the joint limits) (default 50)",
         )
-        sp.add_argument("--relocation", choices=["constant", "straight"], default="constant")
+        sp.add_argument(
+            "--relocation",
+            choices=["constant", "straight"],
+            default="constant",
+            help="a relocating fingertip's path: up the normal, across at constant height over the surface, "
+            "down (constant), or up, a straight segment across, down (straight) (default constant)",
+        )
         where = sp.add_mutually_exclusive_group()
         where.add_argument(
             "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
@@ -131,12 +137,15 @@ def _parser() -> argparse.ArgumentParser:
             "--contacts",
             choices=["thesis", "selected"],
             default="thesis",
-            help="contacts at the subsegment ends: the thesis rule or contact selection",
+            help="contacts at the subsegment ends: the thesis rule (x = +-y in the palm plane) or contact selection "
+            "(reach, clearance and a stable grasp along the path; try it when the thesis rule fails) (default thesis)",
         )
 
     d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    d.add_argument("--planner", choices=[*sorted(PLANNERS), "all"], default="all")
+    d.add_argument(
+        "--planner", choices=[*sorted(PLANNERS), "all"], default="all", help="one planner, or all three (default all)"
+    )
     d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
     task_args(d)
 
@@ -153,7 +162,13 @@ def _parser() -> argparse.ArgumentParser:
         )
 
     pl = sub.add_parser("plan", help="plan one rotation and write the plan")
-    pl.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
+    pl.add_argument(
+        "--planner",
+        choices=sorted(PLANNERS),
+        default="decomposed",
+        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
+        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
+    )
     pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
     pl.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -179,7 +194,13 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
 
     w = sub.add_parser("view", help="plan and play back live in meshcat")
-    w.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
+    w.add_argument(
+        "--planner",
+        choices=sorted(PLANNERS),
+        default="decomposed",
+        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
+        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
+    )
     w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
     task_args(w)
     object_args(w)

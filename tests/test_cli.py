@@ -40,6 +40,8 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a fingerplan plan" in err
     assert main(["verify", str(tmp_path / "missing.json")]) == EXIT_INPUT
+    assert main(["verify", str(tmp_path / "plan.csv")]) == EXIT_INPUT  # an export for controllers
+    assert "verify the plan's JSON export" in capsys.readouterr().err
     with pytest.raises(SystemExit) as info:
         main(["plan", "--planner", "teleport", "--out", "p.json"])
     assert info.value.code == 2

@@ -88,8 +88,16 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
 
     Raises:
         InvalidInputError: the file is not JSON or not a fingerplan plan (a key is
-            missing or an array has the wrong shape).
+            missing or an array has the wrong shape), or an NPZ or CSV export (they
+            carry the samples only).
     """
+    suffix = Path(path).suffix.lower()
+    if suffix in (".npz", ".csv"):
+        raise InvalidInputError(
+            f"{str(path)!r} is a {suffix[1:].upper()} export, for controllers and analysis: it holds the samples, "
+            "not the goal and phases a re-verification needs; verify the plan's JSON export (--out plan.json)",
+            str(path),
+        )
     try:
         size = Path(path).stat().st_size
         if size > MAX_PLAN_BYTES:
