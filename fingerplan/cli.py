@@ -375,7 +375,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return commands[args.command](args)
     except PlanningError as exc:
-        print(f"fingerplan: no verified plan: {exc}", file=sys.stderr)
+        thesis = getattr(args, "contacts", None) == "thesis" and "selected" not in str(exc)
+        hint = "; try --contacts selected" if thesis else ""
+        print(f"fingerplan: no verified plan: {exc}{hint}", file=sys.stderr)
         return EXIT_PLANNING
     except (FingerplanError, OSError) as exc:  # bad input (InvalidInputError) and unusable files
         print(f"fingerplan: error: {exc}", file=sys.stderr)

@@ -87,7 +87,8 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     assert (
         main(["demo", "--out", str(failed), "--planner", "stratified", "--angle", "60", "--no-html"]) == EXIT_PLANNING
     )
-    assert "finger 3" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "finger 3" in err and err.rstrip().endswith("try --contacts selected")  # the thesis rule failed
     assert not failed.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 

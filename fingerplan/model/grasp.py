@@ -60,7 +60,10 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
         return float(obj.point_to_fitted(s * d, pose)[2]) + obj.tip_radius
 
     if coal_signed(0.0) >= 0.0:
-        raise PlanningError("the palm origin is not inside the object: no diagonal contact")
+        raise PlanningError(
+            "the palm origin is not inside the object: the thesis rule's contacts lie on rays from it "
+            "(contact selection, PlannerSettings(contacts='selected'), has no such need)"
+        )
     if coal_signed(s_max) <= 0.0:
         raise PlanningError(f"the ray along {d.tolist()} does not leave the object within {s_max} m")
     # Where the ray leaves the mesh (bisection on coal's distance), then the exact root in a
