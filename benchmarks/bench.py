@@ -32,6 +32,7 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
 import numpy as np
 import pinocchio as pin
 

@@ -11,22 +11,19 @@ Run: python benchmarks/bench_sweep.py [--tasks 8] [--angles 5 10] [--repeats 3] 
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import statistics  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from fingerplan.batch import plan_many, random_tasks  # noqa: E402
+from fingerplan.batch import plan_many, random_tasks
 
 
 def main() -> None:

@@ -21,29 +21,25 @@ Run: python benchmarks/bench_transform.py [--quick] [--out benchmarks/transform.
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import math
+import platform
+import sys
+import warnings
+from pathlib import Path
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import platform  # noqa: E402
-import sys  # noqa: E402
-import warnings  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
+import numpy as np
+import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from bench import drift, floor, measure, transform_open_loop  # noqa: E402  (benchmarks/bench.py: one measuring code for all)
+from bench import drift, floor, measure, transform_open_loop
 
-import fingerplan as fp  # noqa: E402
-from fingerplan.manipulation.transform import joint_trajectory  # noqa: E402
-from fingerplan.model.hand import THESIS_QUADRANTS  # noqa: E402
+import fingerplan as fp
+from fingerplan.manipulation.transform import joint_trajectory
+from fingerplan.model.hand import THESIS_QUADRANTS
 
 
 def pink_transform(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):

@@ -12,23 +12,19 @@ Run: python benchmarks/fuzz_tasks.py [--tasks 40] [--seed 1] [--angles 10 120] [
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import math
+import statistics
+import time
+import traceback
+from collections import Counter
+from pathlib import Path
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # one BLAS thread, as the benches
-    os.environ.setdefault(_var, "1")
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
-import traceback  # noqa: E402
-from collections import Counter  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-import fingerplan as fp  # noqa: E402
+import fingerplan as fp
 
 
 def main() -> None:
