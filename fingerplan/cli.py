@@ -42,7 +42,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from fingerplan._io import check_writable
+from fingerplan._io import atomic_write, check_writable
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, PlanFileError, PlanningError
 from fingerplan.manipulation.export import export_plan, load_plan
@@ -54,7 +54,7 @@ from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.manipulation.verify import verify
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.objects import named_surface
-from fingerplan.viz.playback import PlaybackScene, save_html
+from fingerplan.viz.playback import PlaybackScene, playback_html
 
 __all__ = ["main"]
 
@@ -286,9 +286,19 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     with _progress_bar(args.planner):
         plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
+    # Every output is made first, then written together: a failure leaves none of them new.
+    html = playback_html(plan, setup) if args.html is not None else None
+    before = args.out.read_bytes() if html is not None and args.out.is_file() else None
     export_plan(plan, args.out)
-    if args.html is not None:
-        save_html(plan, setup, args.html)
+    if html is not None:
+        try:
+            atomic_write(args.html, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
+        except BaseException:  # the plan file goes back to what it was
+            if before is None:
+                args.out.unlink(missing_ok=True)
+            else:
+                atomic_write(args.out, lambda tmp: Path(tmp).write_bytes(before))
+            raise
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

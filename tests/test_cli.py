@@ -214,3 +214,27 @@ def test_objects_from_the_command_line(tmp_path, capsys):
     assert not (tmp_path / "bad.json").exists()
     with pytest.raises(SystemExit):  # one place or the other
         main(["plan", "--height", "0.1", "--position", "0", "0", "0", "--out", "p.json"])
+
+
+def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatch, capsys):
+    # Both outputs are written together: if the page cannot be written after the plan,
+    # the plan file is what it was before the run.
+    import fingerplan.cli as cli
+
+    out = tmp_path / "plan.json"
+    out.write_text("the previous plan")
+    real = cli.atomic_write
+
+    def page_fails(path, write):
+        if str(path).endswith(".html"):
+            raise OSError("disk full")
+        return real(path, write)
+
+    monkeypatch.setattr(cli, "atomic_write", page_fails)
+    monkeypatch.setattr(cli, "playback_html", lambda plan, setup: "<html></html>")
+    assert main(["plan", "--out", str(out), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
+    assert "disk full" in capsys.readouterr().err
+    assert out.read_text() == "the previous plan" and not (tmp_path / "p.html").exists()
+    fresh = tmp_path / "fresh.json"
+    assert main(["plan", "--out", str(fresh), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
+    assert not fresh.exists()

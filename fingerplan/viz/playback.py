@@ -28,7 +28,7 @@ from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
 
-__all__ = ["PlaybackScene", "frame_indices", "save_html"]
+__all__ = ["PlaybackScene", "frame_indices", "playback_html", "save_html"]
 
 TOUCH = 0x2CA02C
 FREE = 0xFF7F0E
@@ -152,6 +152,14 @@ class PlaybackScene:
         self.close()
 
 
+def playback_html(
+    plan: ManipulationPlan, setup: ManipulationSetup, fps: float = 30.0, speed: float = 2.0, play: bool = False
+) -> str:
+    """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it)."""
+    with PlaybackScene(plan, setup, fps, speed) as scene:
+        return scene.static_html(play)
+
+
 def save_html(
     plan: ManipulationPlan,
     setup: ManipulationSetup,
@@ -161,8 +169,7 @@ def save_html(
     play: bool = False,
 ) -> Path:
     """Write the plan's playback as one self-contained HTML file (atomically)."""
-    with PlaybackScene(plan, setup, fps, speed) as scene:
-        html = scene.static_html(play)
+    html = playback_html(plan, setup, fps, speed, play)
 
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8") as fh:
