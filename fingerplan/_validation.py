@@ -96,9 +96,12 @@ def as_rotation(name: str, value: Any, tol: float = 1e-9) -> FloatArray:
         value = value.rotation
     elif hasattr(value, "toRotationMatrix"):  # pin.Quaternion
         value = value.toRotationMatrix()
-    flat = np.asarray(value, dtype=float) if not isinstance(value, str) else value
-    if isinstance(flat, np.ndarray) and flat.shape == (4,):
-        q = as_vector(name, flat, 4)
+    try:
+        quaternion = np.shape(value) == (4,)
+    except (TypeError, ValueError):  # ragged or odd input: as_matrix names what is wrong
+        quaternion = False
+    if quaternion:
+        q = as_vector(name, value, 4)
         norm = float(np.linalg.norm(q))
         if abs(norm - 1.0) > 1e-6:
             raise DomainError(f"{name} as a quaternion (x, y, z, w) must have unit length, got |q| = {norm:.6g}", value)

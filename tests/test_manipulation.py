@@ -701,3 +701,6 @@ def test_pose_goals_in_every_rotation_form():
         pose_task([0.0, 0.0, 0.0, 2.0], [0.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError, match="goal_position"):
         pose_task(m)
+    for junk in ({}, [[1.0, 0.0], [0.0]], "x", [1.0, 2.0, 3.0, float("nan")]):  # what the fuzz test found
+        with pytest.raises(InvalidInputError):
+            pose_task(junk, [0.0, 0.0, 0.0])
