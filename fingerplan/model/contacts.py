@@ -340,11 +340,6 @@ class ContactModel:
         r = self.obj.tip_radius
         return np.array([self.obj.coal_distance(p, pose)[0] - r for p in np.asarray(tips, dtype=float)])
 
-    def identify_stratum(self, tips: Any, pose: pin.SE3) -> tuple[int, ...]:
-        """The fingers coal finds within :attr:`identification_band` of the object's mesh."""
-        d = self.coal_fingertip_distances(tips, pose)
-        return tuple(int(i + 1) for i in np.flatnonzero(d <= self.identification_band))
-
     def touching(self, q: Any, pose: pin.SE3) -> tuple[int, ...]:
         """The fingers whose tips are within the contact tolerance of the surface."""
         d = self.fingertip_distances(q, pose)
