@@ -308,6 +308,7 @@ class ContactForceQP:
         tangents: Any | None = None,
         max_force: float = np.inf,
         torques: TorqueBounds | None = None,
+        min_force: float = 0.0,
     ) -> ContactForces:
         """Balance the external ``wrench`` (force, torque about ``center``) with the contacts.
 
@@ -319,6 +320,8 @@ class ContactForceQP:
             tangents: Optional first tangent of each cone (e.g. the surface's ``c_u``).
             max_force: Largest force per contact [N].
             torques: Joint torque maps and bounds (the QP must be set up with ``joints``).
+            min_force: Smallest normal force [N] of every contact (a squeeze: every finger
+                presses, not only those the least-effort balance needs).
 
         Raises:
             InvalidInputError: fewer than three contacts, or not ``num_contacts``; torque
@@ -331,7 +334,7 @@ class ContactForceQP:
         w = as_vector("wrench", wrench, 6)
         d = cone_generators(n, self.mu, self.facets, tangents)
         g = grasp_matrix(p, d, center)
-        a, lo, hi = _bound_rows(d, max_force, torques, self.joints)
+        a, lo, hi = _bound_rows(d, max_force, torques, self.joints, min_force)
         full = np.vstack([g, a])
         self._solver.update(Ax=full.ravel(order="F"), l=np.concatenate([-w, lo]), u=np.concatenate([-w, hi]))
         self._solver.update_settings(rho=_RHO)  # osqp adapts rho: start every solve from the same one
@@ -423,16 +426,23 @@ class TorqueBounds:
 
 
 def _bound_rows(
-    d: FloatArray, max_force: float, torques: TorqueBounds | None, joints: tuple[int, ...]
+    d: FloatArray, max_force: float, torques: TorqueBounds | None, joints: tuple[int, ...], min_force: float = 0.0
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rows (after ``G``) of the bounds on one wrench's weights: ``lambda >= 0``, forces, torques."""
+    r"""Rows (after ``G``) of the bounds on one wrench's weights: ``lambda >= 0``, forces, torques.
+
+    A contact's row :math:`\sum_j \lambda_{ij}` is at most ``max_force`` and at least
+    ``min_force`` times :math:`\sqrt{1 + \mu^2}` (its normal force is that sum over
+    :math:`\sqrt{1 + \mu^2}`: a floor of ``min_force`` on the normal force).
+    """
     k, m, _ = d.shape
     nv = k * m
     given = torques.joints if torques is not None else ()
     if given != joints:
         raise InvalidInputError(f"torque maps for joints {given}, the problem was set up for {joints}", given)
     blocks = [np.eye(nv), np.kron(np.eye(k), np.ones((1, m)))]
-    lo = [np.zeros(nv), np.zeros(k)]
+    # The generators' mean is n / sqrt(1 + mu^2): its norm is each generator's normal share.
+    normal_share = np.linalg.norm(d.mean(axis=1), axis=1)
+    lo = [np.zeros(nv), float(min_force) / normal_share]
     hi = [np.full(nv, np.inf), np.full(k, float(max_force))]
     if torques is not None:
         rows = np.zeros((sum(joints), nv))
