@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "check_writable"]
+__all__ = ["atomic_write", "atomic_write_all", "check_writable"]
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> Path:
@@ -33,6 +33,28 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> P
             os.unlink(tmp)
         raise
     return target
+
+
+def atomic_write_all(files: dict[Path, bytes]) -> list[Path]:
+    """Write several files, each atomically; if one fails, the ones already written go back to what they were.
+
+    Raises:
+        OSError: a file could not be written (none of them is then new).
+    """
+    done: list[tuple[Path, bytes | None]] = []
+    try:
+        for path, content in files.items():
+            before = path.read_bytes() if path.is_file() else None
+            atomic_write(path, lambda tmp, c=content: Path(tmp).write_bytes(c))
+            done.append((path, before))
+    except BaseException:
+        for path, before in reversed(done):
+            if before is None:
+                path.unlink(missing_ok=True)
+            else:
+                atomic_write(path, lambda tmp, b=before: Path(tmp).write_bytes(b))
+        raise
+    return [path for path, _ in done]
 
 
 def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
