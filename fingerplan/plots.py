@@ -33,6 +33,7 @@ __all__ = [
     "plot_phase_physics",
     "plot_planar_run",
     "plot_series",
+    "plot_simulation",
     "save_figure",
     "shade_phases",
 ]
@@ -211,3 +212,33 @@ def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: An
     if title:
         ax.set_title(title)
     return ax
+
+
+def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
+    """A MuJoCo replay against its plan (:class:`~fingerplan.sim.replay.SimulationReport`), four stacked panels.
+
+    Orientation error [deg] with the tolerance, position error [mm], each touching
+    fingertip's slip [mm], and each fingertip's simulated normal force beside the
+    feed-forward force asked of it [N], over time since the release.
+    """
+    axes = fig.subplots(4, 1, sharex=True)
+    t = np.asarray(report.t)
+    axes[0].plot(t, np.degrees(report.orientation_error), color="C0")
+    axes[0].axhline(report.tolerance_deg, color="0.5", lw=0.8, ls="--", label=f"tolerance {report.tolerance_deg:g} deg")
+    axes[0].set_ylabel("orientation\nerror [deg]")
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[1].plot(t, 1e3 * np.asarray(report.position_error), color="C1")
+    axes[1].set_ylabel("position\nerror [mm]")
+    for i in range(report.slip.shape[1]):
+        axes[2].plot(t, 1e3 * report.slip[:, i], lw=0.8, label=f"finger {i + 1}")
+        axes[3].plot(t, report.normal_force[:, i], lw=0.8, color=f"C{i}", label=f"finger {i + 1}")
+        axes[3].plot(t, report.planned_force[:, i], lw=0.6, ls=":", color=f"C{i}")
+    axes[2].set_ylabel("slip [mm]")
+    axes[2].legend(loc="upper left", fontsize=8, ncol=report.slip.shape[1])
+    axes[3].set_ylabel("normal force [N]\n(dotted: asked)")
+    axes[3].set_xlabel("time since release [s]")
+    if title:
+        axes[0].set_title(title)
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    return list(axes)

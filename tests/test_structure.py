@@ -90,10 +90,14 @@ def test_layers_import_one_way():
             bad = {d for d in deps if d.startswith(("fingerplan.model", "fingerplan.manipulation", "fingerplan.viz"))}
             assert not bad, f"{module} (core) imports {bad}"
         if module.startswith("fingerplan.model"):
-            bad = {d for d in deps if d.startswith(("fingerplan.manipulation", "fingerplan.viz"))}
+            bad = {d for d in deps if d.startswith(("fingerplan.manipulation", "fingerplan.viz", "fingerplan.sim"))}
             assert not bad, f"{module} (model) imports {bad}"
         if module.startswith("fingerplan.manipulation"):
-            bad = {d for d in deps if d.startswith(("fingerplan.viz", "fingerplan.cli", "fingerplan.demo"))}
+            bad = {
+                d
+                for d in deps
+                if d.startswith(("fingerplan.viz", "fingerplan.cli", "fingerplan.demo", "fingerplan.sim"))
+            }
             assert not bad, f"{module} (manipulation) imports {bad}"
 
 

@@ -1,0 +1,669 @@
+r"""Replay a plan in MuJoCo: does a hand that follows the joints really turn the object?
+
+The plan's joint trajectory (its time law, resampled at :attr:`SimSettings.control_rate`)
+drives joint servos, :math:`\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q) + \tau_{ff}`,
+clamped at the URDF's effort limits. The planned contact forces are realised by the
+feed-forward torques :math:`\tau_{ff} = \sum_i J_{c,i}^T f_i`: at every sample the
+fingers the plan has touching press with the least-effort forces that hold the object's
+weight (the planner's force QP, :class:`~fingerplan.model.stability.ContactForceQP`, with
+the contact force and joint torque bounds) inside a friction cone narrowed to
+:attr:`SimSettings.cone_fraction` of the plan's (a margin against slip; the full cone if
+the narrow one has no solution). A servo alone would not squeeze: the fingertips are
+planned *on* the surface, so a position target presses only as deep as it is missed.
+Feed-forward torques are sound where the servo tracks well (the fingertips stay where
+planned, so the Jacobians are right); they are interpolated linearly between samples, so
+that a finger's force goes to zero over one sample interval before it lifts.
+
+The object starts at its planned pose, held there for :attr:`SimSettings.settle` seconds
+while the fingers press, then released under gravity. The hand's own weight is
+compensated (see :mod:`fingerplan.sim.model`). What is measured, against the plan:
+
+* the object's orientation and position error over time;
+* slip: how far each touching fingertip has moved over the object, tangentially, from
+  where the plan holds it (in the object's frame);
+* contact events: a finger that lost a contact the plan keeps, or gained one the plan does
+  not have (its planned fingertip more than :attr:`SimSettings.event_gap` away), per phase;
+* a link (not a fingertip) touching the object; actuator saturation;
+* a drop: the object farther than :attr:`SimSettings.drop_distance` from its planned position.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation, Slerp
+
+from fingerplan._validation import FloatArray, as_positive
+from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.timing import resample
+from fingerplan.manipulation.transform import JointTrajectory
+from fingerplan.model.contacts import stratum_fingers, stratum_name
+from fingerplan.model.stability import shared_qp
+from fingerplan.sim.model import SimModel, SimOptions, _mujoco, build_model
+
+__all__ = [
+    "PlannedForces",
+    "SimSettings",
+    "SimulationReport",
+    "phase_names",
+    "planned_forces",
+    "simulate",
+    "simulate_hold",
+    "simulate_plan",
+]
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    r"""How a plan is replayed.
+
+    Attributes:
+        control_rate: Servo update rate [Hz] (the plan is resampled at it).
+        stiffness: Servo gain :math:`k_p` [N m/rad]: a number for every joint, or None for
+            each joint's effort limit over ``tracking_error`` (full effort at that error),
+            capped where the servo's natural frequency :math:`\sqrt{k_p / M_{jj}}` would
+            exceed 0.5 / timestep (the integrator would not resolve it).
+        tracking_error: The joint error [rad] at which the default servo gain reaches the
+            effort limit.
+        damping_ratio: Servo damping :math:`k_v = 2\zeta\sqrt{k_p M_{jj}}` (``M_jj`` the
+            joint's inertia at the start).
+        cone_fraction: Share of the friction coefficient the feed-forward forces may use.
+        squeeze: Smallest normal force of every touching finger, as a share of the
+            object's weight (so that no finger the plan has touching is left unloaded).
+        settle: Seconds the object is held at its start pose while the fingers press.
+        tolerance_deg: Final orientation error [deg] a replay may have (the report's verdict).
+        drop_distance: Position error [m] that counts as a drop (default: half the object's
+            bounding radius).
+        event_gap: A finger that touches in simulation while its planned fingertip is
+            farther than this [m] from the object gained a contact (default: 1 mm at the
+            thesis hand's size, scaled to the hand).
+        grace: Seconds after a phase starts in which contact events are not counted.
+        model: How the MuJoCo model is made.
+    """
+
+    control_rate: float = 500.0
+    stiffness: float | None = None
+    tracking_error: float = 0.1
+    damping_ratio: float = 1.0
+    cone_fraction: float = 0.5
+    squeeze: float = 0.25
+    settle: float = 0.3
+    tolerance_deg: float = 3.0
+    drop_distance: float | None = None
+    event_gap: float | None = None
+    grace: float = 0.05
+    model: SimOptions = field(default_factory=SimOptions)
+
+    def __post_init__(self) -> None:
+        for name in ("control_rate", "tracking_error", "damping_ratio", "tolerance_deg"):
+            as_positive(name, getattr(self, name))
+        if self.stiffness is not None:
+            as_positive("stiffness", self.stiffness)
+        for name in ("drop_distance", "event_gap"):
+            if getattr(self, name) is not None:
+                as_positive(name, getattr(self, name))
+        if not 0.0 < self.cone_fraction <= 1.0:
+            raise InvalidInputError(f"cone_fraction must be in (0, 1], got {self.cone_fraction!r}", self.cone_fraction)
+        for name in ("settle", "grace", "squeeze"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}", value)
+        if self.control_rate * self.model.timestep > 1.0 + 1e-9:
+            raise InvalidInputError(
+                f"control_rate {self.control_rate!r} Hz is faster than the simulation's timestep "
+                f"{self.model.timestep!r} s allows (at most {1.0 / self.model.timestep:g} Hz)",
+                self.control_rate,
+            )
+
+
+@dataclass(frozen=True)
+class PlannedForces:
+    """The contact forces the replay asks of the fingers, at the plan's samples.
+
+    Attributes:
+        forces: Force [N] each finger applies to the object (palm frame), ``(N, F, 3)``; zero when lifted.
+        normals: Inward unit contact normals in the object's frame, ``(N, F, 3)``; NaN when lifted.
+        torques: Feed-forward joint torques [N m], ``(N, nv)``.
+        squeezed: Samples where no forces in the friction cone hold the weight within the
+            bounds: there every touching finger presses along its normal at the force bound.
+    """
+
+    forces: FloatArray
+    normals: FloatArray
+    torques: FloatArray
+    squeezed: tuple[int, ...]
+
+
+def planned_forces(
+    setup: ManipulationSetup,
+    q: FloatArray,
+    rotation: FloatArray,
+    position: FloatArray,
+    labels: Any,
+    cone_fraction: float = 0.5,
+    squeeze: float = 0.25,
+) -> PlannedForces:
+    """The feed-forward contact forces of every sample (module documentation).
+
+    Every touching finger presses with at least ``squeeze`` times the weight along its
+    normal. Samples with the same touching fingers, contacts and pose (a relocation's lift,
+    move and land) share one force QP; a fingertip that keeps its place on the object
+    keeps its fitted coordinates (one projection).
+    """
+    hand, obj, spec = setup.hand, setup.obj, setup.stability
+    n, nf = len(q), hand.num_fingers
+    forces = np.zeros((n, nf, 3))
+    normals = np.full((n, nf, 3), np.nan)
+    torques = np.zeros((n, hand.model.nv))
+    squeezed = []
+    seeds: dict[int, tuple[float, float]] = {}
+    fitted_of: dict[tuple[Any, ...], FloatArray] = {}
+    cache: dict[tuple[Any, ...], tuple[FloatArray, bool]] = {}
+    weight = spec.weight()
+    max_force = float(spec.max_force if spec.max_force is not None else np.inf)
+    min_force = squeeze * float(np.linalg.norm(weight[:3]))
+    for k in range(n):
+        fingers = stratum_fingers(labels[k])
+        if not fingers:
+            continue
+        pose = pin.SE3(rotation[k], position[k])
+        tips = hand.fingertip_positions(q[k])
+        uv = []
+        for i in fingers:
+            local = (i, *np.round(pose.actInv(tips[i - 1]), 9))
+            if local not in fitted_of:
+                fitted_of[local] = obj.point_to_fitted(tips[i - 1], pose, seeds.get(i))
+            fitted = fitted_of[local]
+            seeds[i] = (float(fitted[0]), float(fitted[1]))
+            uv.append(fitted[:2])
+        points, inward, tangents = obj.contact_frames(np.array(uv), pose)
+        key = (labels[k], *np.round(points, 9).ravel(), *np.round(position[k], 9), *np.round(rotation[k], 9).ravel())
+        bounds = setup.torque_bounds(q[k], fingers, points)
+        if key not in cache:
+            cache[key] = _forces(
+                points, inward, tangents, pose, weight, spec, cone_fraction, (min_force, max_force), bounds
+            )
+        f, squeeze = cache[key]
+        if squeeze:
+            squeezed.append(k)
+        for c, i in enumerate(fingers):
+            forces[k, i - 1] = f[c]
+            normals[k, i - 1] = rotation[k].T @ inward[c]
+            tau = bounds.maps[c] @ f[c]
+            torques[k, list(hand.finger(i).q_indices)] += tau
+    return PlannedForces(forces, normals, torques, tuple(squeezed))
+
+
+def _forces(
+    points: FloatArray,
+    inward: FloatArray,
+    tangents: FloatArray,
+    pose: pin.SE3,
+    weight: FloatArray,
+    spec: Any,
+    cone_fraction: float,
+    force_range: tuple[float, float],
+    bounds: Any,
+) -> tuple[FloatArray, bool]:
+    """Least-effort forces in the narrowed cone with the squeeze, else without, else the full cone, else the bound."""
+    min_force, max_force = force_range
+    if len(points) >= 3:
+        for mu, floor in ((cone_fraction * spec.mu, min_force), (cone_fraction * spec.mu, 0.0), (spec.mu, 0.0)):
+            qp = shared_qp(len(points), mu, spec.facets, bounds.joints)
+            sol = qp.solve(points, inward, weight, pose.translation, tangents, max_force, bounds, min_force=floor)
+            if sol.feasible:
+                return sol.forces, False
+    bound = max_force if np.isfinite(max_force) else float(np.linalg.norm(weight))
+    return bound * inward, True
+
+
+@dataclass(frozen=True)
+class SimulationReport:
+    """What a replay found (module documentation). Arrays are per control tick.
+
+    Attributes:
+        t: Times [s] (0 when the object is released).
+        orientation_error: Angle [rad] between the simulated and the planned orientation.
+        position_error: Distance [m] between the simulated and the planned position.
+        slip: Tangential slip [m] of each fingertip the plan has touching, ``(T, F)`` (NaN otherwise).
+        touching: Fingers touching in simulation, ``(T, F)``.
+        planned_touching: Fingers touching in the plan, ``(T, F)``.
+        normal_force: Simulated normal force [N] of each fingertip, ``(T, F)``.
+        planned_force: Norm of the feed-forward force [N] asked of each finger, ``(T, F)``.
+        link_contacts: Number of links (not fingertips) touching the object, ``(T,)``.
+        saturation: Largest ``|actuator torque| / effort`` at each tick, ``(T,)``.
+        rotation: Simulated orientations, ``(T, 3, 3)``.
+        position: Simulated positions [m], ``(T, 3)``.
+        phase: Plan phase of each tick, ``(T,)``.
+        events: Contact events: ``{"phase", "kind", "finger", "event", "t"}`` per phase, finger and event.
+        dropped: The object was dropped (the replay stopped there).
+        departure: The first tick whose orientation error exceeds the tolerance (None if none).
+        squeezed: Samples of the plan where the force QP found no holding forces.
+        tolerance_deg: The verdict's orientation tolerance [deg].
+        phase_names: Each phase's description (kind, finger, subsegment).
+        settings: The settings of the replay (plain data).
+    """
+
+    t: FloatArray
+    orientation_error: FloatArray
+    position_error: FloatArray
+    slip: FloatArray
+    touching: np.ndarray
+    planned_touching: np.ndarray
+    normal_force: FloatArray
+    planned_force: FloatArray
+    link_contacts: np.ndarray
+    saturation: FloatArray
+    rotation: FloatArray
+    position: FloatArray
+    phase: np.ndarray
+    events: tuple[dict[str, Any], ...]
+    dropped: bool
+    departure: int | None
+    squeezed: tuple[int, ...]
+    tolerance_deg: float
+    phase_names: tuple[str, ...]
+    settings: dict[str, Any]
+
+    @property
+    def final_orientation_error_deg(self) -> float:
+        """Orientation error [deg] at the end."""
+        return math.degrees(float(self.orientation_error[-1]))
+
+    @property
+    def max_orientation_error_deg(self) -> float:
+        """Largest orientation error [deg]."""
+        return math.degrees(float(np.max(self.orientation_error)))
+
+    @property
+    def max_slip(self) -> FloatArray:
+        """Largest slip [m] of each finger (0 for a finger that never touches)."""
+        return np.nan_to_num(np.nanmax(np.where(np.isnan(self.slip), -np.inf, self.slip), axis=0), neginf=0.0)
+
+    @property
+    def ok(self) -> bool:
+        """Not dropped, and within the tolerance of the planned final orientation."""
+        return (not self.dropped) and self.final_orientation_error_deg <= self.tolerance_deg
+
+    def departure_text(self) -> str:
+        """Where the object first departs from the plan by more than the tolerance."""
+        if self.departure is None:
+            return f"never (orientation within {self.tolerance_deg:g} deg throughout)"
+        k = self.departure
+        return f"t = {self.t[k]:.3f} s, phase {int(self.phase[k])} ({self.phase_names[int(self.phase[k])]})"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as plain data (JSON)."""
+        return {
+            "ok": self.ok,
+            "dropped": self.dropped,
+            "final_orientation_error_deg": self.final_orientation_error_deg,
+            "max_orientation_error_deg": self.max_orientation_error_deg,
+            "final_position_error_m": float(self.position_error[-1]),
+            "max_position_error_m": float(np.max(self.position_error)),
+            "max_slip_m": [float(s) for s in self.max_slip],
+            "max_normal_force_n": [float(f) for f in np.max(self.normal_force, axis=0)],
+            "max_link_contacts": int(np.max(self.link_contacts)),
+            "max_saturation": float(np.max(self.saturation)),
+            "departure": self.departure_text(),
+            "events": list(self.events),
+            "squeezed_samples": len(self.squeezed),
+            "duration_s": float(self.t[-1]),
+            "tolerance_deg": self.tolerance_deg,
+            "settings": self.settings,
+        }
+
+    def summary(self) -> str:
+        """A short table for people."""
+        lost = sum(1 for e in self.events if e["event"] == "lost")
+        gained = len(self.events) - lost
+        rows = [
+            ("verdict", "HOLDS" if self.ok else ("DROPPED" if self.dropped else "DEPARTS")),
+            ("final orientation error", f"{self.final_orientation_error_deg:.3f} deg"),
+            ("max orientation error", f"{self.max_orientation_error_deg:.3f} deg"),
+            ("max position error", f"{float(np.max(self.position_error)):.2e} m"),
+            ("max slip per finger", " ".join(f"{s:.2e}" for s in self.max_slip) + " m"),
+            ("contact events", f"{lost} lost, {gained} gained"),
+            ("max actuator saturation", f"{float(np.max(self.saturation)):.2f}"),
+            ("departs from the plan", self.departure_text()),
+        ]
+        width = max(len(r[0]) for r in rows)
+        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def _planned_poses(t: FloatArray, rotation: FloatArray, position: FloatArray, ticks: FloatArray) -> tuple[Any, Any]:
+    """The planned orientation (slerp) and position (linear) at ``ticks``."""
+    times = np.asarray(t, dtype=float)
+    keep = np.concatenate([[True], np.diff(times) > 0])  # slerp needs increasing times
+    slerp = Slerp(times[keep], Rotation.from_matrix(rotation[keep]))
+    clipped = np.clip(ticks, times[0], times[-1])
+    pos = np.column_stack([np.interp(clipped, times[keep], position[keep, c]) for c in range(3)])
+    return slerp(clipped).as_matrix(), pos
+
+
+def simulate(
+    setup: ManipulationSetup,
+    joints: JointTrajectory,
+    rotation: FloatArray,
+    position: FloatArray,
+    labels: Any,
+    phase: Any | None = None,
+    phase_names: Any = (),
+    settings: SimSettings | None = None,
+    model: SimModel | None = None,
+) -> SimulationReport:
+    """Replay a timed joint trajectory in MuJoCo against its planned object poses and strata.
+
+    Args:
+        setup: The hand and object.
+        joints: The joint trajectory with its time law (``qd``, ``qdd``).
+        rotation: Planned object orientations at the samples, ``(N, 3, 3)``.
+        position: Planned object positions [m], ``(N, 3)``.
+        labels: Planned stratum of each sample (``"S1234"``).
+        phase: Phase index of each sample (default all 0).
+        phase_names: A description of each phase, for the report.
+        settings: Replay settings.
+        model: A model already built for ``setup`` (default: built here).
+
+    Raises:
+        InvalidInputError: the arrays do not match or the trajectory has no time law.
+        ModelError: MuJoCo is missing or refuses the model.
+    """
+    mujoco = _mujoco()
+    st = settings or SimSettings()
+    n = len(joints.t)
+    rotation, position = np.asarray(rotation, dtype=float), np.asarray(position, dtype=float)
+    if joints.qd is None or joints.qdd is None:
+        raise InvalidInputError("the joint trajectory has no time law (qd, qdd): time-parametrise it first", None)
+    if rotation.shape != (n, 3, 3) or position.shape != (n, 3) or len(labels) != n:
+        raise InvalidInputError(
+            f"{n} samples but rotations {rotation.shape}, positions {position.shape}, {len(labels)} labels", n
+        )
+    phase = np.zeros(n, dtype=int) if phase is None else np.asarray(phase, dtype=int)
+    names = tuple(phase_names) or tuple(f"phase {k}" for k in range(int(phase.max()) + 1))
+    hand = setup.hand
+    sm = model or build_model(setup, st.model)
+    m = sm.model
+    data = mujoco.MjData(m)
+    nf = hand.num_fingers
+    planned = planned_forces(setup, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
+    # Control ticks: the plan resampled at the control rate.
+    samples = resample(joints, st.control_rate)
+    ticks = samples.t
+    nt = len(ticks)
+    ff = np.column_stack([np.interp(ticks, joints.t, planned.torques[:, c]) for c in range(hand.model.nv)])
+    plan_rot, plan_pos = _planned_poses(joints.t, rotation, position, ticks)
+    sample_of = np.clip(np.searchsorted(joints.t, ticks, side="left"), 0, n - 1)
+    plan_touch = np.zeros((n, nf), dtype=bool)
+    for k, lab in enumerate(labels):
+        for i in stratum_fingers(lab):
+            plan_touch[k, i - 1] = True
+    length = setup.length_scale
+    gap = st.event_gap if st.event_gap is not None else 1e-3 * length
+    drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
+    # Gains.
+    effort = np.where(hand.model.effortLimit > 0, hand.model.effortLimit, np.inf)
+    kp = np.full(hand.model.nv, st.stiffness) if st.stiffness is not None else effort / st.tracking_error
+    if not np.all(np.isfinite(kp)):
+        raise InvalidInputError("a joint has no effort limit: give SimSettings.stiffness", hand.model.effortLimit)
+    _set_state(data, sm, joints.q[0], rotation[0], position[0])
+    mujoco.mj_forward(m, data)
+    inertia = np.diag(_mass_matrix(mujoco, m, data))[sm.dof_of]
+    if st.stiffness is None:
+        # A servo faster than the integrator resolves is unstable: its natural frequency
+        # sqrt(kp / M_jj) is kept at most 0.5 / timestep (light links, e.g. the Allegro's).
+        kp = np.minimum(kp, inertia * (0.5 / m.opt.timestep) ** 2)
+    kv = 2.0 * st.damping_ratio * np.sqrt(kp * inertia)
+    for c in range(hand.model.nv):
+        a = sm.servo[c]
+        m.actuator_gainprm[a, 0] = kp[c]
+        m.actuator_biasprm[a, :3] = (0.0, -kp[c], -kv[c])
+    limit = effort
+    substeps = max(1, round(1.0 / (st.control_rate * m.opt.timestep)))
+
+    def command(k: int) -> None:
+        data.ctrl[sm.servo] = samples.q[k] + kv / kp * samples.qd[k]
+        data.ctrl[sm.motor] = ff[k]
+
+    # Settle: the object held at its start pose while the fingers press.
+    command(0)
+    for _ in range(round(st.settle / m.opt.timestep)):
+        mujoco.mj_step(m, data)
+        _set_object(data, sm, rotation[0], position[0])
+    out_rot = np.zeros((nt, 3, 3))
+    out_pos = np.zeros((nt, 3))
+    slip = np.full((nt, nf), np.nan)
+    separation = np.full((nt, nf), np.nan)
+    touching = np.zeros((nt, nf), dtype=bool)
+    normal = np.zeros((nt, nf))
+    links = np.zeros(nt, dtype=int)
+    saturation = np.zeros(nt)
+    tip_finger = {g: f for f, gs in sm.tip_geoms.items() for g in gs}
+    force6 = np.zeros(6)
+    last = nt
+    dropped = False
+    for k in range(nt):
+        command(k)
+        for _ in range(substeps):
+            mujoco.mj_step(m, data)
+        adr = sm.object_qpos
+        w, x, y, z = data.qpos[adr + 3 : adr + 7]
+        out_rot[k] = pin.Quaternion(w, x, y, z).normalized().matrix()
+        out_pos[k] = data.qpos[adr : adr + 3]
+        touched_links = set()
+        for c in range(data.ncon):
+            con = data.contact[c]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            other = g2 if g1 == sm.object_geom else (g1 if g2 == sm.object_geom else None)
+            if other is None:
+                continue
+            finger = tip_finger.get(other)
+            if finger is None:
+                touched_links.add(other)
+                continue
+            mujoco.mj_contactForce(m, data, c, force6)
+            touching[k, finger - 1] = True
+            normal[k, finger - 1] += abs(force6[0])
+        links[k] = len(touched_links)
+        saturation[k] = float(np.max(np.abs(data.actuator_force[sm.servo] + data.actuator_force[sm.motor]) / limit))
+        # Slip of the fingertips the plan has touching, in the object frames.
+        s = sample_of[k]
+        tips_sim = np.array([data.geom_xpos[sm.tip_geoms[f.index][0]] for f in hand.fingers])
+        tips_plan = hand.fingertip_positions(samples.q[k])
+        for i in range(nf):
+            if not plan_touch[s, i]:
+                continue
+            separation[k, i] = (
+                0.0
+                if touching[k, i]
+                else mujoco.mj_geomDistance(m, data, sm.tip_geoms[i + 1][0], sm.object_geom, 2 * gap, None)
+            )
+            d_obj = out_rot[k].T @ (tips_sim[i] - out_pos[k]) - plan_rot[k].T @ (tips_plan[i] - plan_pos[k])
+            nrm = planned.normals[s, i]
+            slip[k, i] = float(np.linalg.norm(d_obj - np.dot(d_obj, nrm) * nrm)) if np.all(np.isfinite(nrm)) else np.nan
+        if np.linalg.norm(out_pos[k] - plan_pos[k]) > drop:
+            dropped, last = True, k + 1
+            break
+    sl = slice(0, last)
+    rot_err = np.array([np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(plan_rot[sl], out_rot[sl])])
+    pos_err = np.linalg.norm(out_pos[sl] - plan_pos[sl], axis=1)
+    tick_phase = phase[sample_of[sl]]
+    planned_touching = plan_touch[sample_of[sl]]
+    planned_force = np.linalg.norm(planned.forces[sample_of[sl]], axis=2)
+    clearance: dict[int, FloatArray] = {}
+
+    def planned_clearance(k: int) -> FloatArray:
+        """The plan's exact fingertip distances at the sample of tick ``k`` (computed when asked)."""
+        n = int(sample_of[k])
+        if n not in clearance:
+            clearance[n] = setup.model.fingertip_distances(joints.q[n], pin.SE3(rotation[n], position[n]))
+        return clearance[n]
+
+    events = _events(ticks[sl], tick_phase, names, touching[sl], separation[sl], planned_clearance, gap, st.grace)
+    over = np.nonzero(rot_err > math.radians(st.tolerance_deg))[0]
+    return SimulationReport(
+        t=ticks[sl] - ticks[0],
+        orientation_error=rot_err,
+        position_error=pos_err,
+        slip=slip[sl],
+        touching=touching[sl],
+        planned_touching=planned_touching,
+        normal_force=normal[sl],
+        planned_force=planned_force,
+        link_contacts=links[sl],
+        saturation=saturation[sl],
+        rotation=out_rot[sl],
+        position=out_pos[sl],
+        phase=tick_phase,
+        events=events,
+        dropped=dropped,
+        departure=int(over[0]) if len(over) else None,
+        squeezed=planned.squeezed,
+        tolerance_deg=st.tolerance_deg,
+        phase_names=names,
+        settings=_settings_dict(st, kp, kv, sm),
+    )
+
+
+def _events(
+    t: FloatArray,
+    phase: np.ndarray,
+    names: tuple[str, ...],
+    touching: np.ndarray,
+    separation: FloatArray,
+    planned_clearance: Any,
+    gap: float,
+    grace: float,
+) -> tuple[dict[str, Any], ...]:
+    """The first contact lost and gained per phase and finger (the module documentation says which count).
+
+    Lost: the plan has the finger touching and the simulated fingertip is more than
+    ``gap`` from the object. Gained: it touches in simulation while the planned fingertip
+    is more than ``gap`` away. Ticks within ``grace`` of a phase's start are not counted.
+    """
+    out: list[dict[str, Any]] = []
+    seen: set[tuple[int, int, str]] = set()
+    starts: dict[int, float] = {}
+    for k, p in enumerate(phase):
+        starts.setdefault(int(p), float(t[k]))
+    for k in range(len(t)):
+        p = int(phase[k])
+        if t[k] - starts[p] < grace:
+            continue
+        for i in range(touching.shape[1]):
+            if separation[k, i] > gap:
+                kind = "lost"
+            elif touching[k, i] and np.isnan(separation[k, i]) and planned_clearance(k)[i] > gap:
+                kind = "gained"
+            else:
+                continue
+            if (p, i + 1, kind) in seen:
+                continue
+            seen.add((p, i + 1, kind))
+            out.append({"phase": p, "kind": names[p], "finger": i + 1, "event": kind, "t": float(t[k] - t[0])})
+    return tuple(out)
+
+
+def _settings_dict(st: SimSettings, kp: FloatArray, kv: FloatArray, sm: SimModel) -> dict[str, Any]:
+    return {
+        "control_rate_hz": st.control_rate,
+        "timestep_s": float(sm.model.opt.timestep),
+        "stiffness": [float(x) for x in kp],
+        "damping": [float(x) for x in kv],
+        "cone_fraction": st.cone_fraction,
+        "settle_s": st.settle,
+        "friction": sm.friction,
+        "mass_kg": sm.mass,
+        "impratio": st.model.impratio,
+        "solref": list(st.model.solref),
+    }
+
+
+def _mass_matrix(mujoco: Any, m: Any, data: Any) -> FloatArray:
+    """The dense joint-space inertia matrix (MuJoCo 4 takes the data, MuJoCo 3 its sparse ``qM``)."""
+    out = np.zeros((m.nv, m.nv))
+    try:
+        mujoco.mj_fullM(m, data, out)
+    except TypeError:
+        mujoco.mj_fullM(m, out, data.qM)
+    return out
+
+
+def _set_object(data: Any, sm: SimModel, rotation: FloatArray, position: FloatArray) -> None:
+    adr, dof = sm.object_qpos, sm.object_dof
+    quat = pin.Quaternion(np.asarray(rotation, dtype=float))
+    data.qpos[adr : adr + 3] = position
+    data.qpos[adr + 3 : adr + 7] = (quat.w, quat.x, quat.y, quat.z)
+    data.qvel[dof : dof + 6] = 0.0
+
+
+def _set_state(data: Any, sm: SimModel, q: FloatArray, rotation: FloatArray, position: FloatArray) -> None:
+    data.qpos[sm.qpos_of] = q
+    data.qvel[:] = 0.0
+    _set_object(data, sm, rotation, position)
+
+
+def simulate_hold(
+    setup: ManipulationSetup,
+    q: Any,
+    rotation: Any,
+    position: Any,
+    fingers: Any,
+    duration: float = 1.0,
+    settings: SimSettings | None = None,
+) -> SimulationReport:
+    """Hold the object still with ``fingers`` at configuration ``q`` for ``duration`` seconds.
+
+    The same replay as :func:`simulate`, of a plan that does not move: does this grasp hold
+    under physics?
+    """
+    duration = as_positive("duration", duration)
+    qv = setup.hand.check_q(q)
+    rot = np.asarray(rotation, dtype=float)
+    pos = np.asarray(position, dtype=float)
+    t = np.array([0.0, duration])
+    zeros = np.zeros((2, len(qv)))
+    joints = JointTrajectory(t, np.array([qv, qv]), 0.0, 0.0, 0.0, zeros, zeros)
+    label = stratum_name(fingers)
+    return simulate(setup, joints, np.array([rot, rot]), np.array([pos, pos]), [label, label], settings=settings)
+
+
+def phase_names(phases: Any) -> tuple[str, ...]:
+    """Each phase described for the report: ``"move of finger 2, subsegment 5"``."""
+    out = []
+    for ph in phases:
+        kind = getattr(ph.kind, "value", ph.kind)
+        who = f" of finger {ph.finger}" if ph.finger else ""
+        out.append(f"{kind}{who}, subsegment {ph.subsegment}")
+    return tuple(out)
+
+
+def simulate_plan(
+    plan: Any,
+    setup: ManipulationSetup | None = None,
+    settings: SimSettings | None = None,
+    model: SimModel | None = None,
+) -> SimulationReport:
+    """Replay a plan (a :class:`~fingerplan.manipulation.plan.ManipulationPlan` or a loaded plan file) in MuJoCo.
+
+    Args:
+        plan: The plan, or a :class:`~fingerplan.manipulation.export.LoadedPlan`.
+        setup: Its hand and object (default: rebuilt from the plan's own set-up spec).
+        settings: Replay settings.
+        model: A model already built for the set-up.
+
+    Raises:
+        PlanFileError: the plan's set-up cannot be rebuilt (pass ``setup``).
+        ModelError: MuJoCo is missing or refuses the model.
+    """
+    if setup is None:
+        setup = plan.setup() if callable(getattr(plan, "setup", None)) else ManipulationSetup.from_spec(plan.setup_spec)
+    tr = plan.trajectory
+    return simulate(
+        setup, plan.joints, tr.rotation, tr.position, tr.label, tr.phase, phase_names(tr.phases), settings, model
+    )

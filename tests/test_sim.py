@@ -1,0 +1,144 @@
+"""MuJoCo replay: the model is the planned hand, a grasp the force QP rejects drops, one it accepts holds."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import fingerplan as fp
+from fingerplan.cli import main
+from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.model.stability import StabilitySpec
+from fingerplan.sim import SimOptions, SimSettings, build_model, planned_forces, simulate_hold, simulate_plan
+from fingerplan.sim.outputs import write_simulation
+
+HOLDERS = [2, 3, 4]  # finger 1 lifted: fingers 2 and 3 antipodal, 4 beside
+
+
+def _setup(mu: float) -> fp.ManipulationSetup:
+    return fp.ManipulationSetup(stability=StabilitySpec(mu=mu))
+
+
+def _grasp(setup: fp.ManipulationSetup):
+    grasp = thesis_contacts(setup, np.eye(3), np.zeros(3))
+    return grasp.q, grasp.fitted
+
+
+def test_the_mujoco_hand_is_the_pinocchio_hand():
+    setup = _setup(0.5)
+    sm = build_model(setup)
+    data = mujoco.MjData(sm.model)
+    hand = setup.hand
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = rng.uniform(hand.model.lowerPositionLimit, hand.model.upperPositionLimit)
+        data.qpos[sm.qpos_of] = q
+        mujoco.mj_forward(sm.model, data)
+        tips = np.array([data.geom_xpos[sm.tip_geoms[f.index][0]] for f in hand.fingers])
+        assert np.allclose(tips, hand.fingertip_positions(q), atol=1e-9)
+    # The object: the plan's mass, a uniform solid's inertia of its shape, the plan's friction.
+    body = mujoco.mj_name2id(sm.model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    assert sm.model.body_mass[body] == pytest.approx(setup.stability.mass)
+    mass, _, inertia = setup.obj.mass_properties(1.0)
+    assert np.allclose(np.sort(sm.model.body_inertia[body]), np.sort(np.linalg.eigvalsh(inertia / mass)), rtol=1e-6)
+    assert sm.model.geom_friction[sm.object_geom][0] == pytest.approx(0.5)
+    assert np.allclose(sm.model.opt.gravity, setup.stability.gravity)
+
+
+def _lifted(setup: fp.ManipulationSetup, q: np.ndarray) -> np.ndarray:
+    """``q`` with finger 1 turned away from the object (its second joint by 0.3 rad, the side that clears)."""
+    idx = setup.hand.finger(1).q_indices[1]
+    options = []
+    for step in (-0.3, 0.3):
+        moved = q.copy()
+        moved[idx] += step
+        options.append((setup.model.fingertip_distances(moved, pin.SE3.Identity())[0], step, moved))
+    clearance, _, moved = max(options, key=lambda o: o[0])
+    assert clearance > 0.03
+    return moved
+
+
+def test_a_grasp_the_force_qp_rejects_drops_and_one_it_accepts_holds():
+    # Forces of at most 10 N: with mu 0.05 three fingers at the egg's equator cannot carry
+    # its 9.81 N weight; with mu 0.8 they can.
+    low = fp.ManipulationSetup(stability=StabilitySpec(mu=0.05, max_force=10.0))
+    high = fp.ManipulationSetup(stability=StabilitySpec(mu=0.8, max_force=10.0))
+    q, fitted = _grasp(low)
+    q = _lifted(low, q)
+    pose = pin.SE3.Identity()
+    rows = [f - 1 for f in HOLDERS]
+    # The planner's own verdicts: with mu 0.05 no forces in the cones hold the weight.
+    check = fp.grasp_check(low, pose, fitted[rows], q=q, fingers=HOLDERS)
+    assert not check.holds and check.margin == -1.0
+    assert fp.grasp_check(high, pose, fitted[rows], q=q, fingers=HOLDERS).holds
+    label = fp.model.contacts.stratum_name(HOLDERS)
+    assert planned_forces(low, q[None], np.eye(3)[None], np.zeros((1, 3)), [label]).squeezed == (0,)
+    assert planned_forces(high, q[None], np.eye(3)[None], np.zeros((1, 3)), [label]).squeezed == ()
+    # In MuJoCo: out of the grasp by 2 cm is a drop.
+    settings = SimSettings(drop_distance=0.02)
+    dropped = simulate_hold(low, q, np.eye(3), np.zeros(3), HOLDERS, duration=1.5, settings=settings)
+    held = simulate_hold(high, q, np.eye(3), np.zeros(3), HOLDERS, duration=1.5, settings=settings)
+    assert dropped.dropped and not dropped.ok
+    assert dropped.position[-1][2] < -0.01  # it slid down between the fingers
+    assert not held.dropped and held.ok
+    assert held.max_orientation_error_deg < 0.01
+    assert float(np.max(held.position_error)) < 1e-4
+    assert np.all(held.touching[-1, rows]) and not held.touching[-1, 0]
+
+
+def test_reports_and_files_are_written_together(tmp_path):
+    setup = _setup(0.8)
+    q, _ = _grasp(setup)
+    settings = SimSettings(settle=0.1)
+    sm = build_model(setup, settings.model)
+    rep = simulate_hold(setup, q, np.eye(3), np.zeros(3), [1, 2, 3, 4], duration=0.3, settings=settings)
+    written = write_simulation(tmp_path / "out", rep, sm)
+    assert sorted(p.name for p in written) == ["model.xml", "simulation.json", "simulation.png"]
+    data = json.loads((tmp_path / "out" / "simulation.json").read_text())
+    assert data["ok"] is True and data["dropped"] is False
+    assert data["final_orientation_error_deg"] == pytest.approx(rep.final_orientation_error_deg)
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "out" / "model.xml")).nbody == sm.model.nbody
+    # A folder that cannot be made: nothing is written.
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OSError):
+        write_simulation(blocker / "out", rep, sm)
+    assert blocker.read_text() == "x"
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: SimSettings(cone_fraction=0.0),
+        lambda: SimSettings(control_rate=5000.0),
+        lambda: SimSettings(settle=-1.0),
+        lambda: SimOptions(solref=(0.001, 1.0)),
+        lambda: SimOptions(friction=float("nan")),
+    ],
+)
+def test_bad_settings_are_refused(make):
+    with pytest.raises(InvalidInputError):
+        make()
+
+
+@pytest.mark.slow
+def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
+    setup = fp.ManipulationSetup()
+    task = fp.rotation_task(math.radians(10.0), axis=(1, 1, 1))
+    plan = fp.plan_decomposed(task, setup, fp.PlannerSettings(dt=0.05))
+    rep = simulate_plan(plan, setup)
+    assert not rep.dropped
+    assert rep.final_orientation_error_deg < 3.0, rep.summary()
+    assert rep.departure is None or rep.phase_names[int(rep.phase[rep.departure])]
+    path = tmp_path / "plan.json"
+    fp.export_plan(plan, path)
+    code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json"])
+    assert code == 0
+    data = json.loads((tmp_path / "sim" / "simulation.json").read_text())
+    assert data["final_orientation_error_deg"] == pytest.approx(rep.final_orientation_error_deg, abs=1e-9)
