@@ -24,6 +24,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from fingerplan._io import atomic_write
 from fingerplan._validation import as_positive
+from fingerplan.manipulation.export import LoadedPlan
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
@@ -34,6 +35,7 @@ TOUCH = 0x2CA02C
 FREE = 0xFF7F0E
 TRAIL = 0x1F77B4
 EGG = 0xE8D9B0
+SIMULATED = 0xD62728
 HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
 
 
@@ -48,17 +50,27 @@ def frame_indices(t: Any, fps: float, speed: float) -> np.ndarray:
 
 
 class PlaybackScene:
-    """A meshcat scene for one plan (it starts a local meshcat server; call :meth:`close`).
+    """A meshcat scene for one plan or plan file (it starts a local meshcat server; call :meth:`close`).
 
     Args:
         plan: The plan to show.
         setup: The hand and object it was planned with.
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
+        simulated: A :class:`~fingerplan.sim.replay.SimulationReport`: its object is shown
+            beside the planned one (translucent red), at the same time since the release.
     """
 
-    def __init__(self, plan: ManipulationPlan, setup: ManipulationSetup, fps: float = 30.0, speed: float = 2.0):
+    def __init__(
+        self,
+        plan: ManipulationPlan | LoadedPlan,
+        setup: ManipulationSetup,
+        fps: float = 30.0,
+        speed: float = 2.0,
+        simulated: Any | None = None,
+    ):
         self.plan, self.setup = plan, setup
+        self.simulated = simulated
         self.fps, self.speed = fps, speed
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
             self.vis = meshcat.Visualizer()
@@ -71,7 +83,12 @@ class PlaybackScene:
             mg.TriangularMeshGeometry(tess.vertices, tess.triangles),
             mg.MeshLambertMaterial(color=EGG, opacity=0.85, transparent=True),
         )
-        tips = plan.trajectory.tips_palm()
+        tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
+        if simulated is not None:
+            self.vis["simulated"].set_object(
+                mg.TriangularMeshGeometry(tess.vertices, tess.triangles),
+                mg.MeshLambertMaterial(color=SIMULATED, opacity=0.45, transparent=True),
+            )
         scale = setup.length_scale  # markers and camera distance follow the hand's size
         for f in hand.fingers:
             i = f.index
@@ -98,6 +115,10 @@ class PlaybackScene:
         finally:
             self.viz.viewer = self.vis
         target["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
+        sim = self.simulated
+        if sim is not None:  # the MuJoCo object at the same time since its release
+            k = min(int(np.searchsorted(sim.t, traj.t[n] - traj.t[0])), len(sim.t) - 1)
+            target["simulated"].set_transform(pin.SE3(sim.rotation[k], sim.position[k]).homogeneous)
         tips = self.setup.hand.fingertip_positions(q)
         touching = stratum_fingers(traj.label[n])
         for f in self.setup.hand.fingers:
@@ -125,13 +146,21 @@ class PlaybackScene:
         """A self-contained HTML page with the animation and a caption."""
         self.vis.set_animation(self.animation(), play=play, repetitions=1)
         html = self.vis.static_html()
-        rep = self.plan.report
+        planner, description, subsegments, ok, drift, final = _caption_facts(self.plan)
+        sim = self.simulated
+        sim_line = (
+            ""
+            if sim is None
+            else f'<span style="color:#{SIMULATED:06x}">&#9632;</span> the object in MuJoCo: '
+            f"final orientation error {sim.final_orientation_error_deg:.2f} deg"
+            f"{', dropped' if sim.dropped else ''}<br>"
+        )
         caption = (
             '<div id="fingerplan-caption" style="position:absolute;top:8px;left:8px;z-index:10;'
             'font:13px sans-serif;background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px">'
-            f"<b>{self.plan.planner}</b><br>{self.plan.task.description}; {self.plan.subsegments} subsegments<br>"
-            f"verifier: {'PASS' if rep.ok else 'FAIL'}, contact drift {rep.max_contact_drift:.1e} m, "
-            f"final orientation error {rep.final_rotation_error:.1e} rad<br>"
+            f"<b>{planner}</b><br>{description}; {subsegments} subsegments<br>"
+            f"verifier: {'PASS' if ok else 'FAIL'}, contact drift {drift:.1e} m, "
+            f"final orientation error {final:.1e} rad<br>{sim_line}"
             f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
             f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
             "open the Animations menu to play</div>"
@@ -152,11 +181,43 @@ class PlaybackScene:
         self.close()
 
 
+def _caption_facts(plan: Any) -> tuple[str, str, int, bool, float, float]:
+    """Planner, task, subsegments, verdict, contact drift and final error of a plan or a loaded plan file."""
+    if isinstance(plan, LoadedPlan):
+        d, rep = plan.data, plan.data.get("report", {})
+        return (
+            str(d.get("planner", "")),
+            str(d.get("task", {}).get("description", "")),
+            int(d.get("subsegments", 0)),
+            not rep.get("failures"),
+            float(rep.get("max_contact_drift", np.nan)),
+            float(rep.get("final_rotation_error", np.nan)),
+        )
+    rep = plan.report
+    return (
+        plan.planner,
+        plan.task.description,
+        plan.subsegments,
+        rep.ok,
+        rep.max_contact_drift,
+        rep.final_rotation_error,
+    )
+
+
 def playback_html(
-    plan: ManipulationPlan, setup: ManipulationSetup, fps: float = 30.0, speed: float = 2.0, play: bool = False
+    plan: ManipulationPlan | LoadedPlan,
+    setup: ManipulationSetup,
+    fps: float = 30.0,
+    speed: float = 2.0,
+    play: bool = False,
+    simulated: Any | None = None,
 ) -> str:
-    """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it)."""
-    with PlaybackScene(plan, setup, fps, speed) as scene:
+    """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it).
+
+    With ``simulated`` (a :class:`~fingerplan.sim.replay.SimulationReport`), the object as
+    MuJoCo moved it is shown beside the planned one, translucent red.
+    """
+    with PlaybackScene(plan, setup, fps, speed, simulated) as scene:
         return scene.static_html(play)
 
 
