@@ -12,6 +12,7 @@ nav:
   - The physical model: physical_model.md
   - Objects and meshes: objects.md
   - Sweeps on a cluster: sweeps.md
+  - Physics replay in MuJoCo: simulation.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md
       - Example 4 (oscillatory inputs): examples/example4.md
@@ -25,6 +26,7 @@ nav:
       - Model: api/model.md
       - Manipulation: api/manipulation.md
       - Visualisation, command line and sweeps: api/viz.md
+      - Physics replay: api/sim.md
       - Errors: api/errors.md
 plugins:
   - search

@@ -18,6 +18,12 @@ Subcommands:
     Re-verify an exported JSON plan from its joint angles and object poses.
 ``view``
     Plan and play back live in a local meshcat server (opens in a browser).
+``simulate``
+    Replay an exported JSON plan in MuJoCo (the ``[sim]`` extra) and report what the
+    object did: orientation and position error, slip, contact events, a drop
+    (:mod:`fingerplan.sim`); writes the report, its figure, the MJCF model and, with
+    ``--html``, the playback with the simulated object. Exits 1 when the object is
+    dropped or ends farther than ``--tolerance`` from the planned orientation.
 
 Exit codes: 0 success (a plan that passes), 1 a plan that fails verification, 2 bad
 input (unknown names, malformed numbers, unreadable or unwritable files), 3 a planning
@@ -179,6 +185,25 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("plan", type=Path)
     v.add_argument("--json", action="store_true", help="print the report as JSON")
 
+    si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
+    si.add_argument("plan", type=Path)
+    si.add_argument("--out", type=Path, required=True, help="folder: simulation.json, simulation.png, model.xml (MJCF)")
+    si.add_argument(
+        "--html", action="store_true", help="also write playback.html: the simulated object beside the plan"
+    )
+    si.add_argument("--rate", type=_positive, default=500.0, help="servo update rate [Hz] (default 500)")
+    si.add_argument(
+        "--tracking-error",
+        type=_positive,
+        default=0.1,
+        help="joint error [rad] at which a servo reaches its effort limit: its stiffness (default 0.1)",
+    )
+    si.add_argument("--friction", type=_positive, default=None, help="friction coefficient (default: the plan's)")
+    si.add_argument(
+        "--tolerance", type=_positive, default=3.0, help="final orientation error [deg] that passes (default 3)"
+    )
+    si.add_argument("--json", action="store_true", help="print the report as JSON")
+
     sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
     source = sw.add_mutually_exclusive_group(required=True)
     source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")
@@ -327,6 +352,31 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return EXIT_OK if rep.ok else EXIT_FAILED
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from fingerplan.sim import SimOptions, SimSettings, build_model, simulate_plan
+    from fingerplan.sim.outputs import write_simulation
+
+    for name in ("simulation.json", "simulation.png", "model.xml") + (("playback.html",) if args.html else ()):
+        check_writable(args.out / name, "simulation output (--out)")
+    loaded = load_plan(args.plan)
+    setup = loaded.setup()
+    settings = SimSettings(
+        control_rate=args.rate,
+        tracking_error=args.tracking_error,
+        tolerance_deg=args.tolerance,
+        model=SimOptions(friction=args.friction),
+    )
+    model = build_model(setup, settings.model)
+    report = simulate_plan(loaded, setup, settings, model)
+    written = write_simulation(args.out, report, model, loaded if args.html else None, setup)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(report.summary())
+        print("wrote " + ", ".join(str(p) for p in written))
+    return EXIT_OK if report.ok else EXIT_FAILED
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     setup = _setup(args)
     with _progress_bar(args.planner):
@@ -381,7 +431,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit code (see the module documentation)."""
     parser = _parser()
     args = parser.parse_args(argv)
-    commands = {"demo": _cmd_demo, "plan": _cmd_plan, "sweep": _cmd_sweep, "verify": _cmd_verify, "view": _cmd_view}
+    commands = {
+        "demo": _cmd_demo,
+        "plan": _cmd_plan,
+        "simulate": _cmd_simulate,
+        "sweep": _cmd_sweep,
+        "verify": _cmd_verify,
+        "view": _cmd_view,
+    }
     try:
         return commands[args.command](args)
     except PlanningError as exc:
