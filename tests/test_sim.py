@@ -130,7 +130,7 @@ def test_bad_settings_are_refused(make):
 @pytest.mark.slow
 def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     setup = fp.ManipulationSetup()
-    task = fp.rotation_task(math.radians(10.0), axis=(1, 1, 1))
+    task = fp.rotation_task((1, 1, 1), math.radians(10.0))
     plan = fp.plan_decomposed(task, setup, fp.PlannerSettings(dt=0.05))
     rep = simulate_plan(plan, setup)
     assert not rep.dropped
@@ -138,7 +138,12 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     assert rep.departure is None or rep.phase_names[int(rep.phase[rep.departure])]
     path = tmp_path / "plan.json"
     fp.export_plan(plan, path)
-    code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json"])
+    code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json", "--html"])
     assert code == 0
     data = json.loads((tmp_path / "sim" / "simulation.json").read_text())
     assert data["final_orientation_error_deg"] == pytest.approx(rep.final_orientation_error_deg, abs=1e-9)
+    page = (tmp_path / "sim" / "playback.html").read_text()
+    assert "the object in MuJoCo: final orientation error" in page
+    # A tolerance the replay does not meet: exit code 1, the report still written.
+    assert main(["simulate", str(path), "--out", str(tmp_path / "strict"), "--tolerance", "1e-6"]) == 1
+    assert not json.loads((tmp_path / "strict" / "simulation.json").read_text())["ok"]

@@ -19,8 +19,9 @@ while the fingers press, then released under gravity. The hand's own weight is
 compensated (see :mod:`fingerplan.sim.model`). What is measured, against the plan:
 
 * the object's orientation and position error over time;
-* slip: how far each touching fingertip has moved over the object, tangentially, from
-  where the plan holds it (in the object's frame);
+* slip: how far each touching fingertip has moved over the object (in the simulated
+  object's frame, tangentially) since the plan put it down: the plan's contacts do not
+  slide, so any motion is slip;
 * contact events: a finger that lost a contact the plan keeps, or gained one the plan does
   not have (its planned fingertip more than :attr:`SimSettings.event_gap` away), per phase;
 * a link (not a fingertip) touching the object; actuator saturation;
@@ -83,6 +84,12 @@ class SimSettings:
             farther than this [m] from the object gained a contact (default: 1 mm at the
             thesis hand's size, scaled to the hand).
         grace: Seconds after a phase starts in which contact events are not counted.
+        guard_speed: Guarded touch-down: a finger the plan has touching that does not
+            touch in simulation moves on along the contact normal at this speed [m/s]
+            (default: 10 cm/s at the thesis hand's size, scaled to the hand) until it
+            touches, and keeps that offset until the plan lifts it.
+        guard_depth: The farthest [m] a guarded touch-down goes past the planned contact
+            (default 5 mm at the thesis hand's size, scaled).
         model: How the MuJoCo model is made.
     """
 
@@ -97,6 +104,8 @@ class SimSettings:
     drop_distance: float | None = None
     event_gap: float | None = None
     grace: float = 0.05
+    guard_speed: float | None = None
+    guard_depth: float | None = None
     model: SimOptions = field(default_factory=SimOptions)
 
     def __post_init__(self) -> None:
@@ -104,7 +113,7 @@ class SimSettings:
             as_positive(name, getattr(self, name))
         if self.stiffness is not None:
             as_positive("stiffness", self.stiffness)
-        for name in ("drop_distance", "event_gap"):
+        for name in ("drop_distance", "event_gap", "guard_speed", "guard_depth"):
             if getattr(self, name) is not None:
                 as_positive(name, getattr(self, name))
         if not 0.0 < self.cone_fraction <= 1.0:
@@ -230,7 +239,8 @@ class SimulationReport:
         t: Times [s] (0 when the object is released).
         orientation_error: Angle [rad] between the simulated and the planned orientation.
         position_error: Distance [m] between the simulated and the planned position.
-        slip: Tangential slip [m] of each fingertip the plan has touching, ``(T, F)`` (NaN otherwise).
+        slip: Tangential slip [m] of each fingertip the plan has touching since it was put
+            down, ``(T, F)`` (NaN while the plan has it lifted).
         touching: Fingers touching in simulation, ``(T, F)``.
         planned_touching: Fingers touching in the plan, ``(T, F)``.
         normal_force: Simulated normal force [N] of each fingertip, ``(T, F)``.
@@ -426,9 +436,30 @@ def simulate(
     limit = effort
     substeps = max(1, round(1.0 / (st.control_rate * m.opt.timestep)))
 
+    guard_step = (st.guard_speed if st.guard_speed is not None else 0.1 * length) / st.control_rate
+    guard_max = st.guard_depth if st.guard_depth is not None else 5e-3 * length
+    depth = np.zeros(nf)
+    offset = np.zeros(hand.model.nq)
+
     def command(k: int) -> None:
-        data.ctrl[sm.servo] = samples.q[k] + kv / kp * samples.qd[k]
+        data.ctrl[sm.servo] = samples.q[k] + offset + kv / kp * samples.qd[k]
         data.ctrl[sm.motor] = ff[k]
+
+    def guard(k: int, touching_now: np.ndarray) -> None:
+        """Guarded touch-down: a finger the plan has touching that does not touch presses on along its normal."""
+        s = sample_of[k]
+        for i in range(nf):
+            idx = list(hand.finger(i + 1).q_indices)
+            if not plan_touch[s, i]:
+                depth[i] = 0.0
+                offset[idx] = 0.0
+                continue
+            if not touching_now[i] and depth[i] < guard_max:
+                depth[i] = min(depth[i] + guard_step, guard_max)
+            if depth[i] > 0.0:
+                inward = plan_rot[k] @ planned.normals[s, i]
+                jac = hand.fingertip_jacobian(samples.q[k], i + 1)
+                offset[idx] = np.linalg.lstsq(jac, depth[i] * inward, rcond=None)[0]
 
     # Settle: the object held at its start pose while the fingers press.
     command(0)
@@ -444,10 +475,12 @@ def simulate(
     links = np.zeros(nt, dtype=int)
     saturation = np.zeros(nt)
     tip_finger = {g: f for f, gs in sm.tip_geoms.items() for g in gs}
+    anchor: dict[int, FloatArray] = {}
     force6 = np.zeros(6)
     last = nt
     dropped = False
     for k in range(nt):
+        guard(k, touching[k - 1] if k > 0 else np.ones(nf, dtype=bool))
         command(k)
         for _ in range(substeps):
             mujoco.mj_step(m, data)
@@ -471,21 +504,22 @@ def simulate(
             normal[k, finger - 1] += abs(force6[0])
         links[k] = len(touched_links)
         saturation[k] = float(np.max(np.abs(data.actuator_force[sm.servo] + data.actuator_force[sm.motor]) / limit))
-        # Slip of the fingertips the plan has touching, in the object frames.
+        # Slip: how far each fingertip the plan has touching has moved over the simulated
+        # object (its frame, tangentially) since the plan put it down.
         s = sample_of[k]
-        tips_sim = np.array([data.geom_xpos[sm.tip_geoms[f.index][0]] for f in hand.fingers])
-        tips_plan = hand.fingertip_positions(samples.q[k])
         for i in range(nf):
             if not plan_touch[s, i]:
+                anchor.pop(i, None)
                 continue
             separation[k, i] = (
                 0.0
                 if touching[k, i]
                 else mujoco.mj_geomDistance(m, data, sm.tip_geoms[i + 1][0], sm.object_geom, 2 * gap, None)
             )
-            d_obj = out_rot[k].T @ (tips_sim[i] - out_pos[k]) - plan_rot[k].T @ (tips_plan[i] - plan_pos[k])
+            local = out_rot[k].T @ (data.geom_xpos[sm.tip_geoms[i + 1][0]] - out_pos[k])
+            moved = local - anchor.setdefault(i, local)
             nrm = planned.normals[s, i]
-            slip[k, i] = float(np.linalg.norm(d_obj - np.dot(d_obj, nrm) * nrm)) if np.all(np.isfinite(nrm)) else np.nan
+            slip[k, i] = float(np.linalg.norm(moved - np.dot(moved, nrm) * nrm))
         if np.linalg.norm(out_pos[k] - plan_pos[k]) > drop:
             dropped, last = True, k + 1
             break
