@@ -11,8 +11,12 @@ the contact force and joint torque bounds) inside a friction cone narrowed to
 the narrow one has no solution). A servo alone would not squeeze: the fingertips are
 planned *on* the surface, so a position target presses only as deep as it is missed.
 Feed-forward torques are sound where the servo tracks well (the fingertips stay where
-planned, so the Jacobians are right); they are interpolated linearly between samples, so
-that a finger's force goes to zero over one sample interval before it lifts.
+planned, so the Jacobians are right); they are interpolated linearly between samples.
+Two controller habits make them stick: each finger the plan has touching regulates its
+normal force to the asked one by moving its servo target along the contact normal (an
+integral loop; a finger that landed short presses on until it touches), and the replay
+pauses :attr:`SimSettings.dwell` seconds at every stratum switch, after a touch-down and
+before a lift-off, so that the load moves between fingers while the plan is at rest.
 
 The object starts at its planned pose, held there for :attr:`SimSettings.settle` seconds
 while the fingers press, then released under gravity. The hand's own weight is
@@ -84,12 +88,16 @@ class SimSettings:
             farther than this [m] from the object gained a contact (default: 1 mm at the
             thesis hand's size, scaled to the hand).
         grace: Seconds after a phase starts in which contact events are not counted.
-        guard_speed: Guarded touch-down: a finger the plan has touching that does not
-            touch in simulation moves on along the contact normal at this speed [m/s]
-            (default: 10 cm/s at the thesis hand's size, scaled to the hand) until it
-            touches, and keeps that offset until the plan lifts it.
-        guard_depth: The farthest [m] a guarded touch-down goes past the planned contact
-            (default 5 mm at the thesis hand's size, scaled).
+        regulation_speed: Force regulation: a finger the plan has touching moves its servo target
+            along the contact normal at up to this speed [m/s] (default: 10 cm/s at the
+            thesis hand's size, scaled to the hand), inward while its simulated normal force
+            is below the asked one, outward while above; a finger that does not touch
+            presses on until it does (a guarded touch-down).
+        regulation_depth: The farthest [m] the regulation moves a target from the planned
+            contact, either way (default 5 mm at the thesis hand's size, scaled).
+        dwell: Seconds the replay pauses at every stratum switch (the plan is at rest
+            there): after a touch-down, so that the landed finger takes up its load, and
+            before a lift-off, so that the fingers that stay take over the lifting one's.
         model: How the MuJoCo model is made.
     """
 
@@ -104,8 +112,9 @@ class SimSettings:
     drop_distance: float | None = None
     event_gap: float | None = None
     grace: float = 0.05
-    guard_speed: float | None = None
-    guard_depth: float | None = None
+    regulation_speed: float | None = None
+    regulation_depth: float | None = None
+    dwell: float = 0.2
     model: SimOptions = field(default_factory=SimOptions)
 
     def __post_init__(self) -> None:
@@ -113,12 +122,12 @@ class SimSettings:
             as_positive(name, getattr(self, name))
         if self.stiffness is not None:
             as_positive("stiffness", self.stiffness)
-        for name in ("drop_distance", "event_gap", "guard_speed", "guard_depth"):
+        for name in ("drop_distance", "event_gap", "regulation_speed", "regulation_depth"):
             if getattr(self, name) is not None:
                 as_positive(name, getattr(self, name))
         if not 0.0 < self.cone_fraction <= 1.0:
             raise InvalidInputError(f"cone_fraction must be in (0, 1], got {self.cone_fraction!r}", self.cone_fraction)
-        for name in ("settle", "grace", "squeeze"):
+        for name in ("settle", "grace", "squeeze", "dwell"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}", value)
@@ -219,10 +228,11 @@ def _forces(
     force_range: tuple[float, float],
     bounds: Any,
 ) -> tuple[FloatArray, bool]:
-    """Least-effort forces in the narrowed cone with the squeeze, else without, else the full cone, else the bound."""
+    """Least-effort forces: narrowed cone and squeeze, full cone and squeeze, narrowed, full; else the bound."""
     min_force, max_force = force_range
     if len(points) >= 3:
-        for mu, floor in ((cone_fraction * spec.mu, min_force), (cone_fraction * spec.mu, 0.0), (spec.mu, 0.0)):
+        narrow = cone_fraction * spec.mu
+        for mu, floor in ((narrow, min_force), (spec.mu, min_force), (narrow, 0.0), (spec.mu, 0.0)):
             qp = shared_qp(len(points), mu, spec.facets, bounds.joints)
             sol = qp.solve(points, inward, weight, pose.translation, tangents, max_force, bounds, min_force=floor)
             if sol.feasible:
@@ -237,6 +247,7 @@ class SimulationReport:
 
     Attributes:
         t: Times [s] (0 when the object is released).
+        plan_t: The plan's own time [s] at each tick (it stands still while the replay dwells).
         orientation_error: Angle [rad] between the simulated and the planned orientation.
         position_error: Distance [m] between the simulated and the planned position.
         slip: Tangential slip [m] of each fingertip the plan has touching since it was put
@@ -260,6 +271,7 @@ class SimulationReport:
     """
 
     t: FloatArray
+    plan_t: FloatArray
     orientation_error: FloatArray
     position_error: FloatArray
     slip: FloatArray
@@ -396,6 +408,10 @@ def simulate(
         )
     phase = np.zeros(n, dtype=int) if phase is None else np.asarray(phase, dtype=int)
     names = tuple(phase_names) or tuple(f"phase {k}" for k in range(int(phase.max()) + 1))
+    joints, rotation, position, labels, phase, plan_time = _with_dwell(
+        joints, rotation, position, list(labels), phase, st.dwell
+    )
+    n = len(joints.t)
     hand = setup.hand
     sm = model or build_model(setup, st.model)
     m = sm.model
@@ -409,10 +425,14 @@ def simulate(
     ff = np.column_stack([np.interp(ticks, joints.t, planned.torques[:, c]) for c in range(hand.model.nv)])
     plan_rot, plan_pos = _planned_poses(joints.t, rotation, position, ticks)
     sample_of = np.clip(np.searchsorted(joints.t, ticks, side="left"), 0, n - 1)
+    before = np.clip(np.searchsorted(joints.t, ticks, side="right") - 1, 0, n - 1)
     plan_touch = np.zeros((n, nf), dtype=bool)
     for k, lab in enumerate(labels):
         for i in stratum_fingers(lab):
             plan_touch[k, i - 1] = True
+    # A finger touches in the plan between two samples where it touches at both (not while
+    # it comes down to its touch-down sample or leaves its lift-off sample).
+    touch_tick = plan_touch[before] & plan_touch[sample_of]
     length = setup.length_scale
     gap = st.event_gap if st.event_gap is not None else 1e-3 * length
     drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
@@ -436,8 +456,8 @@ def simulate(
     limit = effort
     substeps = max(1, round(1.0 / (st.control_rate * m.opt.timestep)))
 
-    guard_step = (st.guard_speed if st.guard_speed is not None else 0.1 * length) / st.control_rate
-    guard_max = st.guard_depth if st.guard_depth is not None else 5e-3 * length
+    regulation_step = (st.regulation_speed if st.regulation_speed is not None else 0.1 * length) / st.control_rate
+    regulation_max = st.regulation_depth if st.regulation_depth is not None else 5e-3 * length
     depth = np.zeros(nf)
     offset = np.zeros(hand.model.nq)
 
@@ -445,50 +465,14 @@ def simulate(
         data.ctrl[sm.servo] = samples.q[k] + offset + kv / kp * samples.qd[k]
         data.ctrl[sm.motor] = ff[k]
 
-    def guard(k: int, touching_now: np.ndarray) -> None:
-        """Guarded touch-down: a finger the plan has touching that does not touch presses on along its normal."""
-        s = sample_of[k]
-        for i in range(nf):
-            idx = list(hand.finger(i + 1).q_indices)
-            if not plan_touch[s, i]:
-                depth[i] = 0.0
-                offset[idx] = 0.0
-                continue
-            if not touching_now[i] and depth[i] < guard_max:
-                depth[i] = min(depth[i] + guard_step, guard_max)
-            if depth[i] > 0.0:
-                inward = plan_rot[k] @ planned.normals[s, i]
-                jac = hand.fingertip_jacobian(samples.q[k], i + 1)
-                offset[idx] = np.linalg.lstsq(jac, depth[i] * inward, rcond=None)[0]
-
-    # Settle: the object held at its start pose while the fingers press.
-    command(0)
-    for _ in range(round(st.settle / m.opt.timestep)):
-        mujoco.mj_step(m, data)
-        _set_object(data, sm, rotation[0], position[0])
-    out_rot = np.zeros((nt, 3, 3))
-    out_pos = np.zeros((nt, 3))
-    slip = np.full((nt, nf), np.nan)
-    separation = np.full((nt, nf), np.nan)
-    touching = np.zeros((nt, nf), dtype=bool)
-    normal = np.zeros((nt, nf))
-    links = np.zeros(nt, dtype=int)
-    saturation = np.zeros(nt)
+    # The normal force asked of each finger at the samples.
+    asked = np.einsum("nfi,nij,nfj->nf", planned.forces, rotation, np.nan_to_num(planned.normals))
     tip_finger = {g: f for f, gs in sm.tip_geoms.items() for g in gs}
-    anchor: dict[int, FloatArray] = {}
     force6 = np.zeros(6)
-    last = nt
-    dropped = False
-    for k in range(nt):
-        guard(k, touching[k - 1] if k > 0 else np.ones(nf, dtype=bool))
-        command(k)
-        for _ in range(substeps):
-            mujoco.mj_step(m, data)
-        adr = sm.object_qpos
-        w, x, y, z = data.qpos[adr + 3 : adr + 7]
-        out_rot[k] = pin.Quaternion(w, x, y, z).normalized().matrix()
-        out_pos[k] = data.qpos[adr : adr + 3]
-        touched_links = set()
+
+    def measure() -> tuple[np.ndarray, FloatArray, int]:
+        """Which fingertips touch the object, their normal forces [N], and how many links touch it."""
+        touch, force, links_now = np.zeros(nf, dtype=bool), np.zeros(nf), set()
         for c in range(data.ncon):
             con = data.contact[c]
             g1, g2 = int(con.geom1), int(con.geom2)
@@ -497,18 +481,63 @@ def simulate(
                 continue
             finger = tip_finger.get(other)
             if finger is None:
-                touched_links.add(other)
+                links_now.add(other)
                 continue
             mujoco.mj_contactForce(m, data, c, force6)
-            touching[k, finger - 1] = True
-            normal[k, finger - 1] += abs(force6[0])
-        links[k] = len(touched_links)
+            touch[finger - 1] = True
+            force[finger - 1] += abs(force6[0])
+        return touch, force, len(links_now)
+
+    def regulate(k: int, force_now: FloatArray) -> None:
+        """Press each finger the plan has touching along its normal until its force is the asked one."""
+        s = sample_of[k]
+        for i in range(nf):
+            idx = list(hand.finger(i + 1).q_indices)
+            if not touch_tick[k, i]:
+                depth[i] = 0.0
+                offset[idx] = 0.0
+                continue
+            want = max(float(asked[s, i]), 1e-9)
+            step = regulation_step * np.clip((want - force_now[i]) / want, -1.0, 1.0)
+            depth[i] = float(np.clip(depth[i] + step, -regulation_max, regulation_max))
+            inward = plan_rot[k] @ planned.normals[s, i]
+            jac = hand.fingertip_jacobian(samples.q[k], i + 1)
+            offset[idx] = np.linalg.lstsq(jac, depth[i] * inward, rcond=None)[0]
+
+    # Settle: the object held at its start pose while the fingers press.
+    for _ in range(round(st.settle * st.control_rate)):
+        regulate(0, measure()[1])
+        command(0)
+        for _ in range(substeps):
+            mujoco.mj_step(m, data)
+            _set_object(data, sm, rotation[0], position[0])
+    out_rot = np.zeros((nt, 3, 3))
+    out_pos = np.zeros((nt, 3))
+    slip = np.full((nt, nf), np.nan)
+    separation = np.full((nt, nf), np.nan)
+    touching = np.zeros((nt, nf), dtype=bool)
+    normal = np.zeros((nt, nf))
+    links = np.zeros(nt, dtype=int)
+    saturation = np.zeros(nt)
+    anchor: dict[int, FloatArray] = {}
+    last = nt
+    dropped = False
+    for k in range(nt):
+        regulate(k, normal[k - 1] if k > 0 else measure()[1])
+        command(k)
+        for _ in range(substeps):
+            mujoco.mj_step(m, data)
+        adr = sm.object_qpos
+        w, x, y, z = data.qpos[adr + 3 : adr + 7]
+        out_rot[k] = pin.Quaternion(w, x, y, z).normalized().matrix()
+        out_pos[k] = data.qpos[adr : adr + 3]
+        touching[k], normal[k], links[k] = measure()
         saturation[k] = float(np.max(np.abs(data.actuator_force[sm.servo] + data.actuator_force[sm.motor]) / limit))
         # Slip: how far each fingertip the plan has touching has moved over the simulated
         # object (its frame, tangentially) since the plan put it down.
         s = sample_of[k]
         for i in range(nf):
-            if not plan_touch[s, i]:
+            if not touch_tick[k, i]:
                 anchor.pop(i, None)
                 continue
             separation[k, i] = (
@@ -527,7 +556,7 @@ def simulate(
     rot_err = np.array([np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(plan_rot[sl], out_rot[sl])])
     pos_err = np.linalg.norm(out_pos[sl] - plan_pos[sl], axis=1)
     tick_phase = phase[sample_of[sl]]
-    planned_touching = plan_touch[sample_of[sl]]
+    planned_touching = touch_tick[sl]
     planned_force = np.linalg.norm(planned.forces[sample_of[sl]], axis=2)
     clearance: dict[int, FloatArray] = {}
 
@@ -542,6 +571,7 @@ def simulate(
     over = np.nonzero(rot_err > math.radians(st.tolerance_deg))[0]
     return SimulationReport(
         t=ticks[sl] - ticks[0],
+        plan_t=np.interp(ticks[sl], joints.t, plan_time) - plan_time[0],
         orientation_error=rot_err,
         position_error=pos_err,
         slip=slip[sl],
@@ -562,6 +592,44 @@ def simulate(
         phase_names=names,
         settings=_settings_dict(st, kp, kv, sm),
     )
+
+
+def _with_dwell(
+    joints: JointTrajectory,
+    rotation: FloatArray,
+    position: FloatArray,
+    labels: list[str],
+    phase: np.ndarray,
+    dwell: float,
+) -> tuple[JointTrajectory, FloatArray, FloatArray, list[str], np.ndarray, FloatArray]:
+    """The plan with a pause of ``dwell`` seconds at every stratum switch, and each sample's time in the plan.
+
+    At a touch-down the landing sample is held (the landed finger takes up its load); at a
+    lift-off the last sample before it is held with the next stratum (the load moves to
+    the fingers that stay, the lifting one still on the surface, asked for no force). The
+    plan is at rest at every switch (each phase ends at rest), so a pause changes no path.
+    """
+    t = np.asarray(joints.t, dtype=float)
+    if dwell <= 0:
+        return joints, rotation, position, labels, phase, t
+    touched = [set(stratum_fingers(lab)) for lab in labels]
+    # (sample whose pose is taken, sample whose stratum and phase are taken, pause before it)
+    rows: list[tuple[int, int, bool]] = []
+    for k in range(len(t)):
+        if k > 0 and touched[k - 1] - touched[k]:  # a lift-off: hold the pose before it with the new stratum
+            rows.append((k - 1, k, True))
+        rows.append((k, k, False))
+        if k > 0 and touched[k] - touched[k - 1]:  # a touch-down: hold it
+            rows.append((k, k, True))
+    pose = np.array([r[0] for r in rows])
+    tag = np.array([r[1] for r in rows])
+    paused = np.array([r[2] for r in rows])
+    new_t = t[pose] + np.cumsum(paused) * dwell
+    qd, qdd = joints.qd[pose].copy(), joints.qdd[pose].copy()
+    qd[paused] = 0.0
+    qdd[paused] = 0.0
+    timed = JointTrajectory(new_t, joints.q[pose], joints.residual, joints.rate_error, joints.sigma_min, qd, qdd)
+    return timed, rotation[pose], position[pose], [labels[k] for k in tag], phase[tag], t[pose]
 
 
 def _events(
@@ -611,6 +679,7 @@ def _settings_dict(st: SimSettings, kp: FloatArray, kv: FloatArray, sm: SimModel
         "damping": [float(x) for x in kv],
         "cone_fraction": st.cone_fraction,
         "settle_s": st.settle,
+        "dwell_s": st.dwell,
         "friction": sm.friction,
         "mass_kg": sm.mass,
         "impratio": st.model.impratio,

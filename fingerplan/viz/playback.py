@@ -58,7 +58,7 @@ class PlaybackScene:
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
         simulated: A :class:`~fingerplan.sim.replay.SimulationReport`: its object is shown
-            beside the planned one (translucent red), at the same time since the release.
+            beside the planned one (translucent red), at the same plan time since the release.
     """
 
     def __init__(
@@ -116,8 +116,8 @@ class PlaybackScene:
             self.viz.viewer = self.vis
         target["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
         sim = self.simulated
-        if sim is not None:  # the MuJoCo object at the same time since its release
-            k = min(int(np.searchsorted(sim.t, traj.t[n] - traj.t[0])), len(sim.t) - 1)
+        if sim is not None:  # the MuJoCo object at the same plan time since its release
+            k = min(int(np.searchsorted(sim.plan_t, traj.t[n] - traj.t[0])), len(sim.t) - 1)
             target["simulated"].set_transform(pin.SE3(sim.rotation[k], sim.position[k]).homogeneous)
         tips = self.setup.hand.fingertip_positions(q)
         touching = stratum_fingers(traj.label[n])
