@@ -7,32 +7,52 @@ largest orientation error, position error, slip, contact events, and where it de
 from the plan. Writes each report, figure, MJCF model and the playback with the simulated
 object into ``--out``.
 
+``--tip-radius R`` plans and replays with the thesis hand's fingertip spheres of radius R
+(and link capsules two thirds of it) instead of 30 mm and 20 mm: the fingertips' rolling,
+which the plan's point-contact model does not have, shrinks with R (docs/simulation.md).
+
 Needs the ``sim`` extra: ``pip install "fingerplan[sim]"``.
-Run: python examples/simulate_egg.py [--out out/sim] [--quick]   (--quick: 10 degrees, one planner)
+Run: python examples/simulate_egg.py [--out out/sim] [--quick] [--tip-radius 0.005]
+(--quick: 10 degrees, one planner)
 """
 
 import argparse
 import math
+import re
 import time
 from pathlib import Path
 
 import fingerplan as fp
+from fingerplan.model.hand import load_thesis_hand, thesis_hand_urdf
 from fingerplan.sim import build_model, simulate_plan
 from fingerplan.sim.outputs import write_simulation
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("out/sim"))
 parser.add_argument("--quick", action="store_true", help="10 degrees with the decomposed planner only (CI)")
+parser.add_argument("--tip-radius", type=float, default=None, help="fingertip sphere radius [m] (default 0.03)")
 args = parser.parse_args()
+
+
+def thesis_hand_with_tips(radius: float) -> fp.Hand:
+    """The thesis hand with fingertip spheres of ``radius`` and link capsules of two thirds of it."""
+    urdf = re.sub(r'<sphere radius="[0-9.]+"/>', f'<sphere radius="{radius}"/>', thesis_hand_urdf())
+    urdf = re.sub(r'cylinder radius="[0-9.]+"', f'cylinder radius="{2 * radius / 3}"', urdf)
+    return load_thesis_hand(urdf=urdf)
+
 
 angle = 10.0 if args.quick else 30.0
 planners = ["decomposed"] if args.quick else ["stratified", "semi", "decomposed"]
-setup = fp.ManipulationSetup()
+setup = fp.ManipulationSetup(None if args.tip_radius is None else thesis_hand_with_tips(args.tip_radius))
 task = fp.rotation_task((1, 1, 1), math.radians(angle))
 model = build_model(setup)
 rows = []
 for name in planners:
-    plan = fp.plan(task, setup, planner=name)
+    try:
+        plan = fp.plan(task, setup, planner=name)
+    except fp.PlanningError as exc:  # e.g. thinner links: a planner may find no verified plan
+        print(f"== {name}: no verified plan ({exc})")
+        continue
     t0 = time.perf_counter()
     report = simulate_plan(plan, setup, model=model)
     seconds = time.perf_counter() - t0

@@ -553,10 +553,13 @@ def _thesis_seed(f: Finger, target: FloatArray) -> FloatArray | None:
     return thesis_finger_ik(f.base, target, f.lower, f.upper, "down")
 
 
-def load_thesis_hand(singular_threshold: float = 1e-6) -> Hand:
+def load_thesis_hand(singular_threshold: float = 1e-6, urdf: str | None = None) -> Hand:
     """The thesis' four-finger hand from the shipped URDF (elbow-down joint limits).
 
     Its inverse kinematics starts from the thesis finger's closed form
-    (:mod:`fingerplan.model.thesis_finger`).
+    (:mod:`fingerplan.model.thesis_finger`). ``urdf`` is a variant of the shipped text
+    (:func:`thesis_hand_urdf`) with the same joints and frames, e.g. other collision
+    shapes; the closed form assumes the thesis' kinematics.
     """
-    return Hand(thesis_hand_urdf(), THESIS_TIP_FRAMES, THESIS_QUADRANTS, singular_threshold, ik_seed=_thesis_seed)
+    text = thesis_hand_urdf() if urdf is None else urdf
+    return Hand(text, THESIS_TIP_FRAMES, THESIS_QUADRANTS, singular_threshold, ik_seed=_thesis_seed)
