@@ -8,7 +8,7 @@ from the plan. Writes each report, figure, MJCF model and the playback with the 
 object into ``--out``.
 
 ``--tip-radius R`` plans and replays with the thesis hand's fingertip spheres of radius R
-(and link capsules two thirds of it) instead of 30 mm and 20 mm: the fingertips' rolling,
+(and link capsules of 0.8 R) instead of 30 mm and 20 mm: the fingertips' rolling,
 which the plan's point-contact model does not have, shrinks with R (docs/simulation.md).
 
 Needs the ``sim`` extra: ``pip install "fingerplan[sim]"``.
@@ -35,9 +35,9 @@ args = parser.parse_args()
 
 
 def thesis_hand_with_tips(radius: float) -> fp.Hand:
-    """The thesis hand with fingertip spheres of ``radius`` and link capsules of two thirds of it."""
+    """The thesis hand with fingertip spheres of ``radius`` and link capsules of 0.8 times it."""
     urdf = re.sub(r'<sphere radius="[0-9.]+"/>', f'<sphere radius="{radius}"/>', thesis_hand_urdf())
-    urdf = re.sub(r'cylinder radius="[0-9.]+"', f'cylinder radius="{2 * radius / 3}"', urdf)
+    urdf = re.sub(r'cylinder radius="[0-9.]+"', f'cylinder radius="{0.8 * radius}"', urdf)
     return load_thesis_hand(urdf=urdf)
 
 

@@ -15,7 +15,7 @@ from fingerplan.manipulation.decomposed_planner import plan_decomposed
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
-from fingerplan.viz.playback import frame_indices, save_html
+from fingerplan.viz.playback import frame_indices, playback_html, save_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -29,23 +29,20 @@ def test_frame_indices_follow_time():
 
 
 @pytest.fixture(scope="module")
-def html(tmp_path_factory):
+def planned():
     setup = ManipulationSetup()
     plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(2.0)), setup, PlannerSettings(dt=0.05))
-    path = save_html(plan, setup, tmp_path_factory.mktemp("html") / "plan.html")
-    return path
+    return plan, setup
 
 
-def test_static_html_is_self_contained(html):
-    text = html.read_text()
-    assert text.startswith("<!DOCTYPE html>")
-    assert "fingerplan-caption" in text and "verifier: PASS" in text
-    assert "http://" not in text.split("fingerplan-caption")[1][:2000]  # no remote resources in the caption
-    assert len(text) > 100_000  # the meshcat viewer and the scene are inlined
+@pytest.fixture(scope="module")
+def html(planned, tmp_path_factory):
+    plan, setup = planned
+    return save_html(plan, setup, tmp_path_factory.mktemp("html") / "plan.html")
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
-def test_headless_browser_renders_the_scene(html, tmp_path):
+def _screenshot(page, tmp_path):
+    """The page rendered by headless Chromium (RGB in [0, 1])."""
     assert CHROMIUM is not None, "CI must install chromium (see .ci/run)"
     shot = tmp_path / "shot.png"
     cmd = [
@@ -62,10 +59,28 @@ def test_headless_browser_renders_the_scene(html, tmp_path):
         "--window-size=800,600",
         "--virtual-time-budget=5000",
         f"--screenshot={shot}",
-        html.as_uri(),
+        page.as_uri(),
     ]
     subprocess.run(cmd, check=True, capture_output=True, timeout=180)
-    img = imread(shot)[..., :3]
+    return imread(shot)[..., :3]
+
+
+def _reddish(img):
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > 0.5) & (r - g > 0.25) & (r - b > 0.25)
+
+
+def test_static_html_is_self_contained(html):
+    text = html.read_text()
+    assert text.startswith("<!DOCTYPE html>")
+    assert "fingerplan-caption" in text and "verifier: PASS" in text
+    assert "http://" not in text.split("fingerplan-caption")[1][:2000]  # no remote resources in the caption
+    assert len(text) > 100_000  # the meshcat viewer and the scene are inlined
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
+def test_headless_browser_renders_the_scene(html, tmp_path):
+    img = _screenshot(html, tmp_path)
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     # The egg: warm beige (red > green > blue), in the middle of the picture.
     egg = (r > 0.45) & (r - b > 0.12) & (r >= g) & (g > b)
@@ -74,3 +89,23 @@ def test_headless_browser_renders_the_scene(html, tmp_path):
     assert egg.mean() > 0.05, egg.mean()
     assert links.mean() > 0.002, links.mean()
     assert egg[200:400, 300:500].mean() > 0.5
+
+
+def test_the_simulated_object_is_in_the_page(planned, tmp_path):
+    from fingerplan.sim import simulate_plan
+
+    plan, setup = planned
+    report = simulate_plan(plan, setup)
+    page = tmp_path / "sim.html"
+    page.write_text(playback_html(plan, setup, simulated=report), encoding="utf-8")
+    text = page.read_text()
+    assert "the object in MuJoCo (red wireframe): final orientation error" in text
+    assert f"{report.final_orientation_error_deg:.2f} deg" in text
+    if CHROMIUM is None and not os.environ.get("CI"):
+        return
+    # In the browser: the red wireframe over the egg (none on the plain page).
+    with_sim = _reddish(_screenshot(page, tmp_path))
+    plain = tmp_path / "plain.html"
+    plain.write_text(playback_html(plan, setup), encoding="utf-8")
+    without = _reddish(_screenshot(plain, tmp_path))
+    assert with_sim[150:450, 250:550].mean() > 0.01 > without[150:450, 250:550].mean()

@@ -143,7 +143,7 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     data = json.loads((tmp_path / "sim" / "simulation.json").read_text())
     assert data["final_orientation_error_deg"] == pytest.approx(rep.final_orientation_error_deg, abs=1e-9)
     page = (tmp_path / "sim" / "playback.html").read_text()
-    assert "the object in MuJoCo: final orientation error" in page
+    assert "the object in MuJoCo (red wireframe): final orientation error" in page
     # A tolerance the replay does not meet: exit code 1, the report still written.
     assert main(["simulate", str(path), "--out", str(tmp_path / "strict"), "--tolerance", "1e-6"]) == 1
     assert not json.loads((tmp_path / "strict" / "simulation.json").read_text())["ok"]
@@ -159,11 +159,12 @@ def test_the_replay_pauses_at_every_stratum_switch():
     joints = JointTrajectory(t, q, 0.0, 0.0, 0.0, qd, qd)
     labels = ["S1234", "S1234", "S234", "S234", "S1234"]
     rot, pos = np.tile(np.eye(3), (5, 1, 1)), np.arange(15.0).reshape(5, 3)
-    timed, r, p, lab, ph, plan_t = _with_dwell(joints, rot, pos, labels, np.arange(5), 0.5)
+    timed, rots, p, lab, ph, plan_t = _with_dwell(joints, rot, pos, labels, np.arange(5), 0.5)
     # A lift-off before sample 2 (finger 1 leaves) and a touch-down at sample 4 (it lands).
     assert list(plan_t) == [0.0, 1.0, 1.0, 2.0, 3.0, 4.0, 4.0]
     assert np.all(np.diff(timed.t) > 0) and timed.t[-1] == pytest.approx(4.0 + 2 * 0.5)
     # The lift-off pause: the pose before the lift, the stratum after it, at rest.
+    assert rots.shape == (7, 3, 3)
     assert lab[2] == "S234" and np.array_equal(timed.q[2], q[1]) and np.array_equal(p[2], pos[1])
     assert np.all(timed.qd[2] == 0.0) and np.all(timed.qd[6] == 0.0) and lab[6] == "S1234"
     assert list(ph) == [0, 1, 2, 2, 3, 4, 4]

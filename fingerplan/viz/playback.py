@@ -58,7 +58,7 @@ class PlaybackScene:
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
         simulated: A :class:`~fingerplan.sim.replay.SimulationReport`: its object is shown
-            beside the planned one (translucent red), at the same plan time since the release.
+            beside the planned one (a red wireframe), at the same plan time since the release.
     """
 
     def __init__(
@@ -84,10 +84,11 @@ class PlaybackScene:
             mg.MeshLambertMaterial(color=EGG, opacity=0.85, transparent=True),
         )
         tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
-        if simulated is not None:
+        if simulated is not None:  # a coarse red wireframe: visible where it coincides with the planned object
+            coarse = setup.obj.object_surface.tessellate(16, 32)
             self.vis["simulated"].set_object(
-                mg.TriangularMeshGeometry(tess.vertices, tess.triangles),
-                mg.MeshLambertMaterial(color=SIMULATED, opacity=0.45, transparent=True),
+                mg.TriangularMeshGeometry(coarse.vertices, coarse.triangles),
+                mg.MeshBasicMaterial(color=SIMULATED, wireframe=True),
             )
         scale = setup.length_scale  # markers and camera distance follow the hand's size
         for f in hand.fingers:
@@ -151,7 +152,7 @@ class PlaybackScene:
         sim_line = (
             ""
             if sim is None
-            else f'<span style="color:#{SIMULATED:06x}">&#9632;</span> the object in MuJoCo: '
+            else f'<span style="color:#{SIMULATED:06x}">&#9633;</span> the object in MuJoCo (red wireframe): '
             f"final orientation error {sim.final_orientation_error_deg:.2f} deg"
             f"{', dropped' if sim.dropped else ''}<br>"
         )
@@ -215,7 +216,7 @@ def playback_html(
     """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it).
 
     With ``simulated`` (a :class:`~fingerplan.sim.replay.SimulationReport`), the object as
-    MuJoCo moved it is shown beside the planned one, translucent red.
+    MuJoCo moved it is shown beside the planned one, a red wireframe.
     """
     with PlaybackScene(plan, setup, fps, speed, simulated) as scene:
         return scene.static_html(play)
