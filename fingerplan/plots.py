@@ -215,7 +215,7 @@ def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: An
 
 
 def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
-    """A MuJoCo replay against its plan (:class:`~fingerplan.sim.replay.SimulationReport`), four stacked panels.
+    """A MuJoCo replay against its plan (:class:`~fingerplan.sim.report.SimulationReport`), four stacked panels.
 
     Orientation error [deg] with the tolerance, position error [mm], each touching
     fingertip's slip [mm], and each fingertip's simulated normal force beside the

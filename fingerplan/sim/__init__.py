@@ -1,21 +1,17 @@
 """Physics replay of plans in MuJoCo (the ``[sim]`` extra: ``pip install "fingerplan[sim]"``).
 
 * :mod:`fingerplan.sim.model`: the MuJoCo model of a set-up (the plan's own hand and object);
-* :mod:`fingerplan.sim.replay`: a plan's joint trajectory followed by servos with the planned
-  contact forces as feed-forward torques, and what the object did against the plan.
+* :mod:`fingerplan.sim.forces`: the contact forces asked of the fingers (the planner's force QP);
+* :mod:`fingerplan.sim.replay`: a plan's joint trajectory followed by servos with those forces
+  as feed-forward torques;
+* :mod:`fingerplan.sim.report`: what the object did against the plan;
+* :mod:`fingerplan.sim.outputs`: the report, figure, MJCF and playback written together.
 """
 
+from fingerplan.sim.forces import PlannedForces, planned_forces
 from fingerplan.sim.model import SimModel, SimOptions, build_model
-from fingerplan.sim.replay import (
-    PlannedForces,
-    SimSettings,
-    SimulationReport,
-    phase_names,
-    planned_forces,
-    simulate,
-    simulate_hold,
-    simulate_plan,
-)
+from fingerplan.sim.replay import SimSettings, simulate, simulate_hold, simulate_plan
+from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 
 __all__ = [
     "PlannedForces",
@@ -24,6 +20,7 @@ __all__ = [
     "SimSettings",
     "SimulationReport",
     "build_model",
+    "contact_events",
     "phase_names",
     "planned_forces",
     "simulate",

@@ -10,7 +10,7 @@ from typing import Any
 
 from fingerplan._io import atomic_write_all, check_writable
 from fingerplan.sim.model import SimModel
-from fingerplan.sim.replay import SimulationReport
+from fingerplan.sim.report import SimulationReport
 
 __all__ = ["simulation_files", "write_simulation"]
 

@@ -48,19 +48,11 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.timing import resample
 from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.model.contacts import stratum_fingers, stratum_name
-from fingerplan.model.stability import shared_qp
+from fingerplan.sim.forces import planned_forces
 from fingerplan.sim.model import SimModel, SimOptions, _mujoco, build_model
+from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 
-__all__ = [
-    "PlannedForces",
-    "SimSettings",
-    "SimulationReport",
-    "phase_names",
-    "planned_forces",
-    "simulate",
-    "simulate_hold",
-    "simulate_plan",
-]
+__all__ = ["SimSettings", "simulate", "simulate_hold", "simulate_plan"]
 
 
 @dataclass(frozen=True)
@@ -137,225 +129,6 @@ class SimSettings:
                 f"{self.model.timestep!r} s allows (at most {1.0 / self.model.timestep:g} Hz)",
                 self.control_rate,
             )
-
-
-@dataclass(frozen=True)
-class PlannedForces:
-    """The contact forces the replay asks of the fingers, at the plan's samples.
-
-    Attributes:
-        forces: Force [N] each finger applies to the object (palm frame), ``(N, F, 3)``; zero when lifted.
-        normals: Inward unit contact normals in the object's frame, ``(N, F, 3)``; NaN when lifted.
-        torques: Feed-forward joint torques [N m], ``(N, nv)``.
-        squeezed: Samples where no forces in the friction cone hold the weight within the
-            bounds: there every touching finger presses along its normal at the force bound.
-    """
-
-    forces: FloatArray
-    normals: FloatArray
-    torques: FloatArray
-    squeezed: tuple[int, ...]
-
-
-def planned_forces(
-    setup: ManipulationSetup,
-    q: FloatArray,
-    rotation: FloatArray,
-    position: FloatArray,
-    labels: Any,
-    cone_fraction: float = 0.5,
-    squeeze: float = 0.25,
-) -> PlannedForces:
-    """The feed-forward contact forces of every sample (module documentation).
-
-    Every touching finger presses with at least ``squeeze`` times the weight along its
-    normal. Samples with the same touching fingers, contacts and pose (a relocation's lift,
-    move and land) share one force QP; a fingertip that keeps its place on the object
-    keeps its fitted coordinates (one projection).
-    """
-    hand, obj, spec = setup.hand, setup.obj, setup.stability
-    n, nf = len(q), hand.num_fingers
-    forces = np.zeros((n, nf, 3))
-    normals = np.full((n, nf, 3), np.nan)
-    torques = np.zeros((n, hand.model.nv))
-    squeezed = []
-    seeds: dict[int, tuple[float, float]] = {}
-    fitted_of: dict[tuple[Any, ...], FloatArray] = {}
-    cache: dict[tuple[Any, ...], tuple[FloatArray, bool]] = {}
-    weight = spec.weight()
-    max_force = float(spec.max_force if spec.max_force is not None else np.inf)
-    min_force = squeeze * float(np.linalg.norm(weight[:3]))
-    for k in range(n):
-        fingers = stratum_fingers(labels[k])
-        if not fingers:
-            continue
-        pose = pin.SE3(rotation[k], position[k])
-        tips = hand.fingertip_positions(q[k])
-        uv = []
-        for i in fingers:
-            local = (i, *np.round(pose.actInv(tips[i - 1]), 9))
-            if local not in fitted_of:
-                fitted_of[local] = obj.point_to_fitted(tips[i - 1], pose, seeds.get(i))
-            fitted = fitted_of[local]
-            seeds[i] = (float(fitted[0]), float(fitted[1]))
-            uv.append(fitted[:2])
-        points, inward, tangents = obj.contact_frames(np.array(uv), pose)
-        key = (labels[k], *np.round(points, 9).ravel(), *np.round(position[k], 9), *np.round(rotation[k], 9).ravel())
-        bounds = setup.torque_bounds(q[k], fingers, points)
-        if key not in cache:
-            cache[key] = _forces(
-                points, inward, tangents, pose, weight, spec, cone_fraction, (min_force, max_force), bounds
-            )
-        f, squeeze = cache[key]
-        if squeeze:
-            squeezed.append(k)
-        for c, i in enumerate(fingers):
-            forces[k, i - 1] = f[c]
-            normals[k, i - 1] = rotation[k].T @ inward[c]
-            tau = bounds.maps[c] @ f[c]
-            torques[k, list(hand.finger(i).q_indices)] += tau
-    return PlannedForces(forces, normals, torques, tuple(squeezed))
-
-
-def _forces(
-    points: FloatArray,
-    inward: FloatArray,
-    tangents: FloatArray,
-    pose: pin.SE3,
-    weight: FloatArray,
-    spec: Any,
-    cone_fraction: float,
-    force_range: tuple[float, float],
-    bounds: Any,
-) -> tuple[FloatArray, bool]:
-    """Least-effort forces: narrowed cone and squeeze, full cone and squeeze, narrowed, full; else the bound."""
-    min_force, max_force = force_range
-    if len(points) >= 3:
-        narrow = cone_fraction * spec.mu
-        for mu, floor in ((narrow, min_force), (spec.mu, min_force), (narrow, 0.0), (spec.mu, 0.0)):
-            qp = shared_qp(len(points), mu, spec.facets, bounds.joints)
-            sol = qp.solve(points, inward, weight, pose.translation, tangents, max_force, bounds, min_force=floor)
-            if sol.feasible:
-                return sol.forces, False
-    bound = max_force if np.isfinite(max_force) else float(np.linalg.norm(weight))
-    return bound * inward, True
-
-
-@dataclass(frozen=True)
-class SimulationReport:
-    """What a replay found (module documentation). Arrays are per control tick.
-
-    Attributes:
-        t: Times [s] (0 when the object is released).
-        plan_t: The plan's own time [s] at each tick (it stands still while the replay dwells).
-        orientation_error: Angle [rad] between the simulated and the planned orientation.
-        position_error: Distance [m] between the simulated and the planned position.
-        slip: Tangential slip [m] of each fingertip the plan has touching since it was put
-            down, ``(T, F)`` (NaN while the plan has it lifted).
-        touching: Fingers touching in simulation, ``(T, F)``.
-        planned_touching: Fingers touching in the plan, ``(T, F)``.
-        normal_force: Simulated normal force [N] of each fingertip, ``(T, F)``.
-        planned_force: Norm of the feed-forward force [N] asked of each finger, ``(T, F)``.
-        link_contacts: Number of links (not fingertips) touching the object, ``(T,)``.
-        saturation: Largest ``|actuator torque| / effort`` at each tick, ``(T,)``.
-        rotation: Simulated orientations, ``(T, 3, 3)``.
-        position: Simulated positions [m], ``(T, 3)``.
-        phase: Plan phase of each tick, ``(T,)``.
-        events: Contact events: ``{"phase", "kind", "finger", "event", "t"}`` per phase, finger and event.
-        dropped: The object was dropped (the replay stopped there).
-        departure: The first tick whose orientation error exceeds the tolerance (None if none).
-        squeezed: Samples of the plan where the force QP found no holding forces.
-        tolerance_deg: The verdict's orientation tolerance [deg].
-        phase_names: Each phase's description (kind, finger, subsegment).
-        settings: The settings of the replay (plain data).
-    """
-
-    t: FloatArray
-    plan_t: FloatArray
-    orientation_error: FloatArray
-    position_error: FloatArray
-    slip: FloatArray
-    touching: np.ndarray
-    planned_touching: np.ndarray
-    normal_force: FloatArray
-    planned_force: FloatArray
-    link_contacts: np.ndarray
-    saturation: FloatArray
-    rotation: FloatArray
-    position: FloatArray
-    phase: np.ndarray
-    events: tuple[dict[str, Any], ...]
-    dropped: bool
-    departure: int | None
-    squeezed: tuple[int, ...]
-    tolerance_deg: float
-    phase_names: tuple[str, ...]
-    settings: dict[str, Any]
-
-    @property
-    def final_orientation_error_deg(self) -> float:
-        """Orientation error [deg] at the end."""
-        return math.degrees(float(self.orientation_error[-1]))
-
-    @property
-    def max_orientation_error_deg(self) -> float:
-        """Largest orientation error [deg]."""
-        return math.degrees(float(np.max(self.orientation_error)))
-
-    @property
-    def max_slip(self) -> FloatArray:
-        """Largest slip [m] of each finger (0 for a finger that never touches)."""
-        return np.nan_to_num(np.nanmax(np.where(np.isnan(self.slip), -np.inf, self.slip), axis=0), neginf=0.0)
-
-    @property
-    def ok(self) -> bool:
-        """Not dropped, and within the tolerance of the planned final orientation."""
-        return (not self.dropped) and self.final_orientation_error_deg <= self.tolerance_deg
-
-    def departure_text(self) -> str:
-        """Where the object first departs from the plan by more than the tolerance."""
-        if self.departure is None:
-            return f"never (orientation within {self.tolerance_deg:g} deg throughout)"
-        k = self.departure
-        return f"t = {self.t[k]:.3f} s, phase {int(self.phase[k])} ({self.phase_names[int(self.phase[k])]})"
-
-    def to_dict(self) -> dict[str, Any]:
-        """The summary as plain data (JSON)."""
-        return {
-            "ok": self.ok,
-            "dropped": self.dropped,
-            "final_orientation_error_deg": self.final_orientation_error_deg,
-            "max_orientation_error_deg": self.max_orientation_error_deg,
-            "final_position_error_m": float(self.position_error[-1]),
-            "max_position_error_m": float(np.max(self.position_error)),
-            "max_slip_m": [float(s) for s in self.max_slip],
-            "max_normal_force_n": [float(f) for f in np.max(self.normal_force, axis=0)],
-            "max_link_contacts": int(np.max(self.link_contacts)),
-            "max_saturation": float(np.max(self.saturation)),
-            "departure": self.departure_text(),
-            "events": list(self.events),
-            "squeezed_samples": len(self.squeezed),
-            "duration_s": float(self.t[-1]),
-            "tolerance_deg": self.tolerance_deg,
-            "settings": self.settings,
-        }
-
-    def summary(self) -> str:
-        """A short table for people."""
-        lost = sum(1 for e in self.events if e["event"] == "lost")
-        gained = len(self.events) - lost
-        rows = [
-            ("verdict", "HOLDS" if self.ok else ("DROPPED" if self.dropped else "DEPARTS")),
-            ("final orientation error", f"{self.final_orientation_error_deg:.3f} deg"),
-            ("max orientation error", f"{self.max_orientation_error_deg:.3f} deg"),
-            ("max position error", f"{float(np.max(self.position_error)):.2e} m"),
-            ("max slip per finger", " ".join(f"{s:.2e}" for s in self.max_slip) + " m"),
-            ("contact events", f"{lost} lost, {gained} gained"),
-            ("max actuator saturation", f"{float(np.max(self.saturation)):.2f}"),
-            ("departs from the plan", self.departure_text()),
-        ]
-        width = max(len(r[0]) for r in rows)
-        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
 def _planned_poses(t: FloatArray, rotation: FloatArray, position: FloatArray, ticks: FloatArray) -> tuple[Any, Any]:
@@ -567,7 +340,9 @@ def simulate(
             clearance[n] = setup.model.fingertip_distances(joints.q[n], pin.SE3(rotation[n], position[n]))
         return clearance[n]
 
-    events = _events(ticks[sl], tick_phase, names, touching[sl], separation[sl], planned_clearance, gap, st.grace)
+    events = contact_events(
+        ticks[sl], tick_phase, names, touching[sl], separation[sl], planned_clearance, gap, st.grace
+    )
     over = np.nonzero(rot_err > math.radians(st.tolerance_deg))[0]
     return SimulationReport(
         t=ticks[sl] - ticks[0],
@@ -630,45 +405,6 @@ def _with_dwell(
     qdd[paused] = 0.0
     timed = JointTrajectory(new_t, joints.q[pose], joints.residual, joints.rate_error, joints.sigma_min, qd, qdd)
     return timed, rotation[pose], position[pose], [labels[k] for k in tag], phase[tag], t[pose]
-
-
-def _events(
-    t: FloatArray,
-    phase: np.ndarray,
-    names: tuple[str, ...],
-    touching: np.ndarray,
-    separation: FloatArray,
-    planned_clearance: Any,
-    gap: float,
-    grace: float,
-) -> tuple[dict[str, Any], ...]:
-    """The first contact lost and gained per phase and finger (the module documentation says which count).
-
-    Lost: the plan has the finger touching and the simulated fingertip is more than
-    ``gap`` from the object. Gained: it touches in simulation while the planned fingertip
-    is more than ``gap`` away. Ticks within ``grace`` of a phase's start are not counted.
-    """
-    out: list[dict[str, Any]] = []
-    seen: set[tuple[int, int, str]] = set()
-    starts: dict[int, float] = {}
-    for k, p in enumerate(phase):
-        starts.setdefault(int(p), float(t[k]))
-    for k in range(len(t)):
-        p = int(phase[k])
-        if t[k] - starts[p] < grace:
-            continue
-        for i in range(touching.shape[1]):
-            if separation[k, i] > gap:
-                kind = "lost"
-            elif touching[k, i] and np.isnan(separation[k, i]) and planned_clearance(k)[i] > gap:
-                kind = "gained"
-            else:
-                continue
-            if (p, i + 1, kind) in seen:
-                continue
-            seen.add((p, i + 1, kind))
-            out.append({"phase": p, "kind": names[p], "finger": i + 1, "event": kind, "t": float(t[k] - t[0])})
-    return tuple(out)
 
 
 def _settings_dict(st: SimSettings, kp: FloatArray, kv: FloatArray, sm: SimModel) -> dict[str, Any]:
@@ -734,16 +470,6 @@ def simulate_hold(
     joints = JointTrajectory(t, np.array([qv, qv]), 0.0, 0.0, 0.0, zeros, zeros)
     label = stratum_name(fingers)
     return simulate(setup, joints, np.array([rot, rot]), np.array([pos, pos]), [label, label], settings=settings)
-
-
-def phase_names(phases: Any) -> tuple[str, ...]:
-    """Each phase described for the report: ``"move of finger 2, subsegment 5"``."""
-    out = []
-    for ph in phases:
-        kind = getattr(ph.kind, "value", ph.kind)
-        who = f" of finger {ph.finger}" if ph.finger else ""
-        out.append(f"{kind}{who}, subsegment {ph.subsegment}")
-    return tuple(out)
 
 
 def simulate_plan(

@@ -57,7 +57,7 @@ class PlaybackScene:
         setup: The hand and object it was planned with.
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
-        simulated: A :class:`~fingerplan.sim.replay.SimulationReport`: its object is shown
+        simulated: A :class:`~fingerplan.sim.report.SimulationReport`: its object is shown
             beside the planned one (a red wireframe), at the same plan time since the release.
     """
 
@@ -215,7 +215,7 @@ def playback_html(
 ) -> str:
     """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it).
 
-    With ``simulated`` (a :class:`~fingerplan.sim.replay.SimulationReport`), the object as
+    With ``simulated`` (a :class:`~fingerplan.sim.report.SimulationReport`), the object as
     MuJoCo moved it is shown beside the planned one, a red wireframe.
     """
     with PlaybackScene(plan, setup, fps, speed, simulated) as scene:
