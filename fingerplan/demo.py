@@ -1,6 +1,6 @@
 """The egg rotation demo (the README's main job): plan, verify, plot, play back, export.
 
-:func:`run_demo` plans the thesis task with the chosen planners, and writes into one
+`run_demo()` plans the thesis task with the chosen planners, and writes into one
 output folder, per planner: Figures 4.7, 4.10 (or 4.18) and 4.11 as PNG, the meshcat
 playback as a self-contained HTML page, the plan as JSON, and one ``summary.json``. All
 files are written into a temporary folder first and moved into place only when every
@@ -99,30 +99,34 @@ def write_plan_outputs(
     subs = np.array([traj.phases[k].subsegment for k in traj.phase])
     ends = [0, *np.flatnonzero(np.diff(subs)).tolist(), len(traj) - 1]
     written = []
-    fig = new_figure(7, 6)[0]
+    kinds = [p.kind.value if hasattr(p.kind, "value") else p.kind for p in traj.phases]
+    shading = (traj.phase, kinds)
+    fitted = np.stack([plan.fitted_coordinates(f.index)[:, :2] for f in setup.hand.fingers], axis=1)
+    fig = new_figure(12, 5.5)[0]
     fig.clf()
     plot_contact_evolution(
-        fig, setup.obj.tessellation.vertices, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7 ({plan.planner})"
+        fig, setup.obj.tessellation.vertices, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7: {name}", fitted
     )
     written.append(save_figure(fig, folder / f"figure_4_7_{name}.png"))
-    kinds = [p.kind for p in traj.phases]
+    fig = new_figure(8, 7)[0]
+    fig.clf()
+    figure = ANGLES_FIGURE.get(name.split("_")[0], "figure_4_10")
+    label = figure.replace("figure_", "Figure ").replace("_", ".")
+    plot_angles_and_contact(fig, traj.t, traj.rotation, fitted[:, 0], f"{label}: {name}", shading)
+    written.append(save_figure(fig, folder / f"{figure}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
-    shade_phases(ax, traj.t, traj.phase, kinds)
-    plot_angles_and_contact(ax, traj.t, traj.rotation, plan.fitted_coordinates(1), plan.planner)
-    written.append(save_figure(fig, folder / f"{ANGLES_FIGURE.get(name.split('_')[0], 'figure_4_10')}_{name}.png"))
-    fig, ax = new_figure(8, 4.5)
-    shade_phases(ax, traj.t, traj.phase, kinds)
-    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.joint_names[0], f"Figure 4.11: finger 1 ({name})")
+    shade_phases(ax, traj.t, *shading)
+    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.joint_names[0], f"Figure 4.11: finger 1, {name}")
     written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
     rep = plan.report
     mids = [float(np.mean(traj.t[traj.phase == s.phase])) for s in rep.stability]
-    fig, ax = new_figure(8, 4.5)
-    shade_phases(ax, traj.t, traj.phase, kinds)
-    plot_clearances_and_stability(ax, rep.series, rep.stability, mids, f"clearances and stability ({name})")
+    fig = new_figure(8, 6)[0]
+    fig.clf()
+    plot_clearances_and_stability(fig, rep.series, rep.stability, mids, f"clearances and stability: {name}", shading)
     written.append(save_figure(fig, folder / f"clearances_{name}.png"))
     fig = new_figure(8, 7)[0]
     fig.clf()
-    plot_phase_physics(fig, rep.stability, float(setup.stability.max_force or np.inf), f"per phase ({name})")
+    plot_phase_physics(fig, rep.stability, float(setup.stability.max_force or np.inf), f"per phase: {name}")
     written.append(save_figure(fig, folder / f"physics_{name}.png"))
     written.append(export_plan(plan, folder / f"plan_{name}.json"))
     if html:

@@ -1,7 +1,7 @@
 """Figures (matplotlib, no screen needed) and atomic file output.
 
-Every function draws on an :class:`matplotlib.axes.Axes` the caller owns, so figures can
-be combined; :func:`save_figure` writes a PNG atomically (a temporary file in the same
+Every function draws on an `matplotlib.axes.Axes` the caller owns, so figures can
+be combined; `save_figure()` writes a PNG atomically (a temporary file in the same
 folder, then a rename), so a failed run never leaves half a file behind.
 """
 
@@ -90,7 +90,7 @@ def plot_planar_run(
 
 
 def object_angles(rotations: Any) -> np.ndarray:
-    r"""The integrated angular velocity :math:`\int \omega\,dt` of a sampled rotation, ``(N, 3)``.
+    r"""The integrated angular velocity $\int \omega\,dt$ of a sampled rotation, ``(N, 3)``.
 
     The thesis' object "angles" (Figures 4.10, 4.18): their derivatives are the palm-frame
     angular velocity. Between samples the rotation is taken along the geodesic.
@@ -100,19 +100,39 @@ def object_angles(rotations: Any) -> np.ndarray:
     return np.cumsum(np.array(steps), axis=0)
 
 
-def plot_angles_and_contact(ax: Axes, t: Any, rotations: Any, uv: Any, title: str = "") -> None:
-    """Figures 4.10 / 4.18: object angles and finger 1's ``u``, ``v`` against time."""
+def plot_angles_and_contact(
+    fig: Figure, t: Any, rotations: Any, uv: Any, title: str = "", phases: Any = None
+) -> list[Axes]:
+    """Figures 4.10 / 4.18, stacked: each object angle on its own panel, then finger 1's ``u``, ``v``.
+
+    One panel per angle, so that "one input at a time" shows: each angle changes while the
+    others stand still. ``phases`` (``(phase index per sample, kinds)``) shades the object
+    phases, the only ones in which the object turns.
+    """
     ang = object_angles(rotations)
-    for k, name in enumerate(("x", "y", "z")):
-        ax.plot(t, ang[:, k], label=f"object angle {name} [rad]")
     uv = np.asarray(uv, dtype=float)
-    ax.plot(t, uv[:, 0], "--", label="u1 [rad]")
-    ax.plot(t, uv[:, 1], "--", label="v1 [rad]")
-    _time_axes(ax, title)
+    axes = fig.subplots(4, 1, sharex=True)
+    for k, name in enumerate(("x", "y", "z")):
+        axes[k].plot(t, ang[:, k], color=f"C{k}")
+        axes[k].set_ylabel(f"object angle\nabout {name} [rad]", fontsize=8)
+    axes[3].plot(t, uv[:, 0], color="C3", label="u1")
+    axes[3].plot(t, uv[:, 1], color="C4", ls="--", label="v1")
+    axes[3].set_ylabel("finger 1's fitted\ncoordinates [rad]", fontsize=8)
+    axes[3].legend(loc="best", fontsize=8)
+    axes[3].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        if phases is not None:
+            shade_phases(ax, t, *phases)
+    if title:
+        axes[0].set_title(title)
+    return list(axes)
 
 
-def _time_axes(ax: Axes, title: str) -> None:
+def _time_axes(ax: Axes, title: str, ylabel: str = "") -> None:
     ax.set_xlabel("t [s]")
+    if ylabel:
+        ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     if title:
@@ -120,26 +140,43 @@ def _time_axes(ax: Axes, title: str) -> None:
 
 
 def shade_phases(ax: Axes, t: Any, phase: Any, kinds: Any) -> None:
-    """Shade the finger phases (grey) behind a time plot; object phases stay white."""
+    """Shade the object phases (light blue) behind a time plot: the only phases in which the object moves."""
     t = np.asarray(t, dtype=float)
     ph = np.asarray(phase)
     start = 0
     for n in range(1, len(t) + 1):
         if n == len(t) or ph[n] != ph[start]:
-            if kinds[int(ph[start])] != "object":
-                ax.axvspan(t[start], t[min(n, len(t) - 1)], color="0.9", lw=0, zorder=0)
+            if kinds[int(ph[start])] == "object":
+                ax.axvspan(t[start], t[min(n, len(t) - 1)], color="#dbe9f6", lw=0, zorder=0)
             start = n
 
 
-def plot_clearances_and_stability(ax: Axes, series: Any, stability: Any, t_phase_mid: Any, title: str = "") -> None:
-    """Clearances (free fingertip, links) and each phase's force-closure margin against time."""
+def plot_clearances_and_stability(
+    fig: Figure, series: Any, stability: Any, t_phase_mid: Any, title: str = "", phases: Any = None
+) -> list[Axes]:
+    """Two stacked panels: clearances [m] (free fingertip, links) and each phase's force-closure margin.
+
+    ``phases`` (``(phase index per sample, kinds)``) shades the object phases.
+    """
     t = np.asarray(series["t"], dtype=float)
     d = np.asarray(series["fingertip_distance"], dtype=float)
-    ax.plot(t, np.max(d, axis=1), label="free fingertip height [m]")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.plot(t, np.max(d, axis=1), label="free fingertip height")
     ok = ~np.isnan(series["min_link_object"])
-    ax.plot(t[ok], np.asarray(series["min_link_object"])[ok], label="min link-object distance [m]")
-    ax.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=3, label="force-closure margin (per phase)")
-    _time_axes(ax, title)
+    top.plot(t[ok], np.asarray(series["min_link_object"])[ok], label="min link-object distance")
+    top.set_ylabel("distance [m]")
+    top.legend(loc="best", fontsize=8)
+    bottom.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=4)
+    bottom.axhline(1.0, color="k", ls="--", lw=0.8)
+    bottom.set_ylabel("force-closure margin\n[x disturbance]", fontsize=8)
+    bottom.set_xlabel("t [s]")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+        if phases is not None:
+            shade_phases(ax, t, *phases)
+    if title:
+        top.set_title(title)
+    return [top, bottom]
 
 
 def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = "") -> list[Axes]:
@@ -151,7 +188,7 @@ def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = 
 
     Args:
         fig: The figure (four axes are added, sharing the phase axis).
-        phases: The verifier's :class:`~fingerplan.manipulation.verify.PhaseStability` list.
+        phases: The verifier's [`PhaseStability`][fingerplan.manipulation.verify.PhaseStability] list.
         max_force: The contact force bound [N].
         title: Title of the top panel.
     """
@@ -174,30 +211,37 @@ def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = 
     return list(axes)
 
 
-def plot_series(ax: Axes, t: Any, values: Any, labels: Any, title: str = "") -> None:
+def plot_series(ax: Axes, t: Any, values: Any, labels: Any, title: str = "", ylabel: str = "value") -> None:
     """Columns of ``values`` against time, one labelled line each (e.g. Figures 5.4, 6.1)."""
     vv = np.asarray(values, dtype=float)
     for k, label in enumerate(labels):
         ax.plot(t, vv[:, k], label=label)
-    _time_axes(ax, title)
+    _time_axes(ax, title, ylabel)
 
 
 def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:
     """Figure 4.11: one finger's joint angles against time."""
-    plot_series(ax, t, q, [f"{name} [rad]" for name in names], title)
+    plot_series(ax, t, q, list(names), title, "joint angle [rad]")
 
 
-def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "") -> Axes:
+def plot_contact_evolution(
+    fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "", fitted: Any = None
+) -> list[Axes]:
     """Figure 4.7: the fingertip paths in the palm frame around the object, contacts marked.
 
+    With ``fitted`` (each finger's ``(u, v)`` at every sample, ``(N, F, 2)``) a second panel
+    draws the same paths in fitted coordinates, where a small turn's paths, dots in the
+    palm frame, are legible.
+
     Args:
-        fig: The figure (a 3-D axes is added).
+        fig: The figure (a 3-D axes is added, and a 2-D one with ``fitted``).
         vertices: Object surface points to draw (at the initial pose), ``(V, 3)``.
         tips_palm: Fingertips at every sample, ``(N, F, 3)``.
         marks: The contacts to mark with ``*`` (e.g. at subsegment ends), ``(M, F, 3)``.
         title: Axes title.
+        fitted: Optional fitted coordinates of the fingertips, ``(N, F, 2)``.
     """
-    ax = fig.add_subplot(projection="3d")
+    ax = fig.add_subplot(1, 2 if fitted is not None else 1, 1, projection="3d")
     v = np.asarray(vertices, dtype=float)
     ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=1, color="0.8", alpha=0.4)
     tips = np.asarray(tips_palm, dtype=float)
@@ -205,18 +249,33 @@ def plot_contact_evolution(fig: Figure, vertices: Any, tips_palm: Any, marks: An
         ax.plot(tips[:, i, 0], tips[:, i, 1], tips[:, i, 2], lw=0.8, label=f"fingertip {i + 1}")
     m = np.asarray(marks, dtype=float).reshape(-1, 3)
     ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="*", color="k", s=20, label="contacts at subsegment ends")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z (up)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z (up) [m]")
     ax.legend(loc="upper left", fontsize=7)
     if title:
         ax.set_title(title)
-    return ax
+    axes = [ax]
+    if fitted is not None:
+        uv = np.asarray(fitted, dtype=float)
+        flat = fig.add_subplot(1, 2, 2)
+        fig.subplots_adjust(wspace=0.45)
+        for i in range(uv.shape[1]):
+            flat.plot(uv[:, i, 1], uv[:, i, 0], lw=0.8, color=f"C{i}", label=f"fingertip {i + 1}")
+            flat.plot(uv[0, i, 1], uv[0, i, 0], "o", ms=4, color=f"C{i}")
+        flat.set_xlabel("v [rad] (longitude)")
+        flat.set_ylabel("u [rad] (latitude)")
+        flat.set_title("in fitted coordinates (o: start)", fontsize=9)
+        flat.grid(True, alpha=0.3)
+        flat.legend(loc="best", fontsize=7)
+        axes.append(flat)
+    return axes
 
 
 def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
-    """A MuJoCo replay against its plan (:class:`~fingerplan.sim.report.SimulationReport`), four stacked panels.
+    """A MuJoCo replay against its plan, four stacked panels.
 
+    The report is a [`SimulationReport`][fingerplan.sim.report.SimulationReport].
     Orientation error [deg] with the tolerance, position error [mm], each touching
     fingertip's slip [mm], and each fingertip's simulated normal force beside the
     feed-forward force asked of it [N], over time since the release.
