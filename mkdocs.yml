@@ -40,6 +40,11 @@ plugins:
             heading_level: 2
 markdown_extensions:
   - admonition
+  - pymdownx.arithmatex:
+      generic: true
   - tables
   - toc:
       permalink: true
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js

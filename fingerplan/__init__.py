@@ -11,7 +11,7 @@ The public API of the manipulation layer, in the order data flows through it::
     report = fp.verify(fp.load_plan("plan.json"), setup)         # checked again from the file
 
 The robot-free core (Lie brackets, P. Hall basis, stratified and decomposed planning) is
-in :mod:`fingerplan.core`; the hand, object and contact models in :mod:`fingerplan.model`.
+in [`fingerplan.core`][fingerplan.core]; the hand, object and contact models in [`fingerplan.model`][fingerplan.model].
 """
 
 from fingerplan.errors import (

@@ -58,7 +58,7 @@ def atomic_write_all(files: dict[Path, bytes]) -> list[Path]:
 
 
 def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
-    """Refuse, before any work, an output path that :func:`atomic_write` could not write.
+    """Refuse, before any work, an output path that `atomic_write()` could not write.
 
     The target must not be a folder, the nearest existing folder above it must be a
     folder (not a file) that this process may write in. Nothing is created.

@@ -1,8 +1,8 @@
 """Many tasks at once: sweeps on a Dask cluster, embedded by default, results never lost.
 
-A :class:`TaskSpec` is plain data (picklable, one JSON line): the rotation, the planner and
-its settings, and the set-up as its spec (:meth:`ManipulationSetup.spec`; None for the
-thesis hand and the egg). :func:`plan_many` runs a list of them and writes, as each task
+A `TaskSpec` is plain data (picklable, one JSON line): the rotation, the planner and
+its settings, and the set-up as its spec (`ManipulationSetup.spec()`; None for the
+thesis hand and the egg). `plan_many()` runs a list of them and writes, as each task
 finishes, its verified plan (``plans/NAME.json``) and its result (``results/NAME.json``:
 the outcome or the named error, the times, the verification figures), both atomically;
 at the end a summary table (``summary.csv``) and figures (``summary.png``). A task whose
@@ -57,7 +57,7 @@ class TaskSpec:
         contacts: ``thesis`` or ``selected``.
         rate_hz: Samples per second of unit-input flow time.
         step_deg: Largest rotation per subsegment [deg].
-        setup: JSON text of a set-up's spec (:meth:`ManipulationSetup.spec`); None: the
+        setup: JSON text of a set-up's spec (`ManipulationSetup.spec()`); None: the
             thesis hand and the egg.
     """
 
@@ -92,7 +92,7 @@ class TaskSpec:
 
     @classmethod
     def from_dict(cls, data: Any) -> TaskSpec:
-        """The spec a :meth:`to_dict` dict describes.
+        """The spec a `to_dict()` dict describes.
 
         Raises:
             InvalidInputError: not a task spec (the fields are named).
@@ -400,7 +400,7 @@ def random_tasks(
 
 
 def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
-    """The tasks of a JSON-lines file (one :meth:`TaskSpec.to_dict` object a line).
+    """The tasks of a JSON-lines file (one `TaskSpec.to_dict()` object a line).
 
     Raises:
         InvalidInputError: no such file, or a line that is not a task (its number is given).
@@ -428,5 +428,5 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
 
 
 def write_tasks(specs: Iterable[TaskSpec], path: str | os.PathLike[str]) -> None:
-    """Write tasks as JSON lines (atomically): the file :func:`load_tasks` reads."""
+    """Write tasks as JSON lines (atomically): the file `load_tasks()` reads."""
     _write_text(Path(path), "".join(json.dumps(s.to_dict()) + "\n" for s in specs))

@@ -13,7 +13,7 @@ Subcommands:
     Many tasks (``--tasks FILE.jsonl`` or ``--random N``) on a Dask cluster: a local one
     by default, ``--scheduler tcp://host:8786`` for a running one; each task's plan and
     result written as it finishes, a summary at the end, resumed when run again
-    (:mod:`fingerplan.batch`). Exits 0 when every task has a result, verified or not.
+    ([`fingerplan.batch`][fingerplan.batch]). Exits 0 when every task has a result, verified or not.
 ``verify``
     Re-verify an exported JSON plan from its joint angles and object poses.
 ``view``
@@ -21,7 +21,7 @@ Subcommands:
 ``simulate``
     Replay an exported JSON plan in MuJoCo (the ``[sim]`` extra) and report what the
     object did: orientation and position error, slip, contact events, a drop
-    (:mod:`fingerplan.sim`); writes the report, its figure, the MJCF model and, with
+    (`fingerplan.sim`); writes the report, its figure, the MJCF model and, with
     ``--html``, the playback with the simulated object. Exits 1 when the object is
     dropped or ends farther than ``--tolerance`` from the planned orientation.
 
@@ -186,7 +186,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="print the report as JSON")
 
     si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
-    si.add_argument("plan", type=Path)
+    si.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
     si.add_argument("--out", type=Path, required=True, help="folder: simulation.json, simulation.png, model.xml (MJCF)")
     si.add_argument(
         "--html", action="store_true", help="also write playback.html: the simulated object beside the plan"

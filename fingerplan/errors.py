@@ -1,7 +1,7 @@
 """The exception hierarchy of fingerplan.
 
-Every error the package raises on purpose derives from :class:`FingerplanError`. Errors
-about the caller's input also derive from :class:`ValueError` so that generic code that
+Every error the package raises on purpose derives from `FingerplanError`. Errors
+about the caller's input also derive from `ValueError` so that generic code that
 catches ``ValueError`` keeps working. Each error keeps the offending value as an
 attribute and says, in its message, what was wrong with it.
 """

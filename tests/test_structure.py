@@ -166,3 +166,18 @@ def test_every_public_module_has_an_api_page():
     modules.discard("fingerplan")
     assert modules - listed == set(), f"modules missing from docs/api: {sorted(modules - listed)}"
     assert listed - modules - {"fingerplan.errors"} == set()
+
+
+def test_docstrings_are_markdown_not_sphinx():
+    # mkdocstrings renders Google-style docstrings as Markdown: a Sphinx role or directive
+    # would reach the API pages as literal text (math is $...$ / $$...$$, links [name][path]).
+    import re
+
+    role = re.compile(r":(math|func|class|meth|mod|attr|data|exc|obj):`|^\s*\.\. (math|note|warning)::", re.M)
+    found = [
+        f"{path.relative_to(PACKAGE.parent)}:{text[: m.start()].count(chr(10)) + 1}"
+        for path in sorted(PACKAGE.rglob("*.py"))
+        for text in [path.read_text(encoding="utf-8")]
+        for m in role.finditer(text)
+    ]
+    assert found == [], found

@@ -1,16 +1,16 @@
 r"""Adaptive reference points (thesis Algorithm 4) and time-scaled multi-segment plans.
 
-A desired trajectory is given by representative points :math:`x_0, \dots, x_r` with
-prescribed times. Segment ``i`` plans from the point actually reached, :math:`y_{i-1}`,
-to :math:`x_i` and reaches :math:`y_i`. With :math:`D_i = \|x_i - y_{i-1}\|`:
+A desired trajectory is given by representative points $x_0, \dots, x_r$ with
+prescribed times. Segment ``i`` plans from the point actually reached, $y_{i-1}$,
+to $x_i$ and reaches $y_i$. With $D_i = \|x_i - y_{i-1}\|$:
 
-* if :math:`\|x_i - y_i\| \ge F D_i` (and ``i < r``), ``k`` points are inserted on the
-  straight line from :math:`y_i` to :math:`x_{i+1}`,
-  :math:`c_j = y_i + \frac{j}{k+1} (x_{i+1} - y_i)`, with times spread uniformly
-  between those of :math:`x_i` and :math:`x_{i+1}`. (Eq. 3.2 prints a further division
-  by :math:`\|x_{i+1} - y_i\|`; that is a stray normalisation: without it one gets the
-  points the thesis prints, :math:`c_1 = (3.36, 4.62, \dots)` in Section 3.3.)
-* else, if ``i >= nextmod``, ``i < r - 1`` and :math:`\|x_i - y_i\| < S F D_i`, the next
+* if $\|x_i - y_i\| \ge F D_i$ (and ``i < r``), ``k`` points are inserted on the
+  straight line from $y_i$ to $x_{i+1}$,
+  $c_j = y_i + \frac{j}{k+1} (x_{i+1} - y_i)$, with times spread uniformly
+  between those of $x_i$ and $x_{i+1}$. (Eq. 3.2 prints a further division
+  by $\|x_{i+1} - y_i\|$; that is a stray normalisation: without it one gets the
+  points the thesis prints, $c_1 = (3.36, 4.62, \dots)$ in Section 3.3.)
+* else, if ``i >= nextmod``, ``i < r - 1`` and $\|x_i - y_i\| < S F D_i$, the next
   representative point is deleted.
 
 Defaults are the thesis' ``F = 1/3``, ``S = 1/2``, ``k = 3``. The segment planner is a
@@ -42,8 +42,8 @@ class AdaptiveEvent:
         kind: ``"insert"`` or ``"delete"``.
         segment: Index ``i`` of the segment whose result triggered it (1-based, as in
             the thesis).
-        error: :math:`\|x_i - y_i\|`.
-        threshold: :math:`F D_i` (insert) or :math:`S F D_i` (delete).
+        error: $\|x_i - y_i\|$.
+        threshold: $F D_i$ (insert) or $S F D_i$ (delete).
         points: The inserted points, or the deleted one, shape ``(j, n)``.
         times: Their prescribed times.
     """

@@ -1,30 +1,33 @@
 r"""Forward P. Hall coordinates from an extended input.
 
-The formal solution of :math:`\dot S = S (v_1 B_1 + \dots + v_z B_z)` is written
-:math:`S(t) = e^{h_1(t) B_1} \cdots e^{h_z(t) B_z}` (thesis eq. 2.12): the flows of
-:math:`B_1, B_2, \dots` are applied in that order (eq. 2.13). Two ways to get the
-coordinates :math:`h_i` are offered.
+The formal solution of $\dot S = S (v_1 B_1 + \dots + v_z B_z)$ is written
+$S(t) = e^{h_1(t) B_1} \cdots e^{h_z(t) B_z}$ (thesis eq. 2.12): the flows of
+$B_1, B_2, \dots$ are applied in that order (eq. 2.13). Two ways to get the
+coordinates $h_i$ are offered.
 
 ``method="recursion"`` is the thesis' recursion (2.14)-(2.15): for a generator
-:math:`\dot h_i = v_i`, and for :math:`B_i = [B_j, B_k]`
+$\dot h_i = v_i$, and for $B_i = [B_j, B_k]$
 
-.. math:: \dot h_i = -v_j h_k + v_i .
+$$
+\dot h_i = -v_j h_k + v_i .
+$$
 
 It is exact up to degree 2. From degree 3 on it drops terms: for two generators the exact
-equation of :math:`B_5 = [X_2, [X_1, X_2]]` is
-:math:`\dot h_5 = v_5 - v_2 h_3 + \tfrac12 v_1 h_2^2`, where (2.15) (and Example 2)
-gives :math:`v_5 - v_2 h_3`.
+equation of $B_5 = [X_2, [X_1, X_2]]$ is
+$\dot h_5 = v_5 - v_2 h_3 + \tfrac12 v_1 h_2^2$, where (2.15) (and Example 2)
+gives $v_5 - v_2 h_3$.
 
 ``method="exact"`` solves the Chen-Fliess-Sussmann equation in the free nilpotent Lie
 algebra of step ``k``: differentiating the product gives
 
-.. math::
+$$
+$$
 
     \sum_i \dot h_i \, \mathrm{Ad}_{\exp(-h_z B_z)} \cdots \mathrm{Ad}_{\exp(-h_{i+1} B_{i+1})} B_i
     = \sum_i v_i B_i,
 
-a unit lower-triangular linear system for :math:`\dot h` built from the structure
-constants of :class:`~fingerplan.core.hall.HallBasis`.
+a unit lower-triangular linear system for $\dot h$ built from the structure
+constants of [`HallBasis`][fingerplan.core.hall.HallBasis].
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ def _ad_exponentials(basis: HallBasis, h: FloatArray) -> list[FloatArray]:
 
 
 def coordinate_rates(basis: HallBasis, h: FloatArray, v: FloatArray, method: CoordinateMethod) -> FloatArray:
-    r"""Return :math:`\\dot h` at coordinates ``h`` for the extended input ``v``."""
+    r"""Return $\\dot h$ at coordinates ``h`` for the extended input ``v``."""
     z = len(basis)
     if method == "recursion":
         hdot = np.array(v, dtype=float, copy=True)

@@ -2,14 +2,14 @@ r"""Decomposed trajectories: flows regrouped by stratum, basis points, the best 
 
 The BSS flows of a stratified plan are regrouped by stratum: first every flow of one
 stratum's distribution, then the next stratum's, and so on (thesis eq. 4.31, 6.20).
-Between groups the system passes basis points :math:`b_0, \dots, b_l` (Theorem 8); inside
+Between groups the system passes basis points $b_0, \dots, b_l$ (Theorem 8); inside
 a group it may follow any path in that distribution's integral manifold (a straight line
-tracked by oscillatory inputs, :func:`~fingerplan.core.oscillatory.track_line_with_hos`;
-a slice path, :mod:`fingerplan.core.slices`; the object's desired motion in Algorithm 9).
+tracked by oscillatory inputs, [`track_line_with_hos()`][fingerplan.core.oscillatory.track_line_with_hos];
+a slice path, [`fingerplan.core.slices`][fingerplan.core.slices]; the object's desired motion in Algorithm 9).
 
-* :func:`decompose`: regroup a flow sequence by stratum (only across flows whose fields
+* `decompose()`: regroup a flow sequence by stratum (only across flows whose fields
   commute, so the end point is unchanged) and return the basis points;
-* :func:`best_strata_order`: eq. (4.30)-(4.32) and (5.28)-(5.29), the order of the strata
+* `best_strata_order()`: eq. (4.30)-(4.32) and (5.28)-(5.29), the order of the strata
   whose basis points lie closest to a desired trajectory.
 """
 
@@ -41,7 +41,7 @@ class Decomposition:
     Attributes:
         groups: The stratum of each group, in order.
         flows: One flow sequence per group.
-        basis_points: :math:`b_0, \dots, b_l`, shape ``(l + 1, n)``.
+        basis_points: $b_0, \dots, b_l$, shape ``(l + 1, n)``.
     """
 
     groups: tuple[str, ...]
@@ -100,12 +100,12 @@ def best_strata_order(
     r"""Eq. (4.30)-(4.32), (5.28)-(5.29): the order of the strata whose basis points lie closest to ``desired``.
 
     For each order (default: every permutation of the strata in ``flows``) the flows are
-    regrouped (:func:`decompose`; orders that would swap non-commuting flows are skipped)
-    and the basis points :math:`b_i` are compared with the desired trajectory at the
-    times they are reached, :math:`D = \sum_i \|W (b_i - x_d(\sum_{j \le i} t_j))\|`,
-    :math:`W` the diagonal of ``weights`` (default: the identity). Running Algorithm 6
+    regrouped (`decompose()`; orders that would swap non-commuting flows are skipped)
+    and the basis points $b_i$ are compared with the desired trajectory at the
+    times they are reached, $D = \sum_i \|W (b_i - x_d(\sum_{j \le i} t_j))\|$,
+    $W$ the diagonal of ``weights`` (default: the identity). Running Algorithm 6
     for each permutation in the form (4.31) gives these same groups when the flows
-    commute, which :func:`decompose` checks.
+    commute, which `decompose()` checks.
 
     Args:
         flows: The flows, each with its stratum.

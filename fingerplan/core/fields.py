@@ -1,20 +1,21 @@
-r"""Vector fields on :math:`\mathbb{R}^n`, symbolic for exact brackets, fast numerically.
+r"""Vector fields on $\mathbb{R}^n$, symbolic for exact brackets, fast numerically.
 
-A :class:`VectorField` holds a sympy column of expressions in named state symbols. Lie
+A `VectorField` holds a sympy column of expressions in named state symbols. Lie
 brackets are computed symbolically, so they are exact to any depth, and each field is
-compiled once with :func:`sympy.lambdify` for numerical use. Constant fields are
+compiled once with `sympy.lambdify()` for numerical use. Constant fields are
 recognised and take a fast path (their bracket with anything constant is zero, their flow
 is a straight line).
 
 The bracket convention is the thesis' (Appendix, and eq. 2.23):
 
-.. math::
+$$
+$$
 
     [f, g](x) = \frac{\partial g}{\partial x} f(x) - \frac{\partial f}{\partial x} g(x),
 
-for which the flow sequence :math:`\Phi(-g, \varepsilon) \circ \Phi(-f, \varepsilon)
-\circ \Phi(g, \varepsilon) \circ \Phi(f, \varepsilon)` moves by
-:math:`\varepsilon^2 [f, g] + O(\varepsilon^3)` (eq. 2.16).
+for which the flow sequence $\Phi(-g, \varepsilon) \circ \Phi(-f, \varepsilon)
+\circ \Phi(g, \varepsilon) \circ \Phi(f, \varepsilon)$ moves by
+$\varepsilon^2 [f, g] + O(\varepsilon^3)$ (eq. 2.16).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def state_symbols(n: int, prefix: str = "x") -> tuple[sp.Symbol, ...]:
 
 
 class VectorField:
-    r"""A smooth vector field :math:`g : \mathbb{R}^n \to \mathbb{R}^n` given by expressions.
+    r"""A smooth vector field $g : \mathbb{R}^n \to \mathbb{R}^n$ given by expressions.
 
     Args:
         components: The ``n`` components, sympy expressions (or numbers, or strings that
@@ -217,7 +218,7 @@ def _vanishes(expr: sp.Expr, symbols: tuple[sp.Symbol, ...]) -> bool:
 
 
 def lie_bracket(f: VectorField, g: VectorField, name: str | None = None) -> VectorField:
-    r"""Return the Lie bracket :math:`[f, g] = (\partial g/\partial x) f - (\partial f/\partial x) g`.
+    r"""Return the Lie bracket $[f, g] = (\partial g/\partial x) f - (\partial f/\partial x) g$.
 
     The result is exact (symbolic) and expanded, so a bracket that vanishes identically
     for polynomial fields becomes the zero field. Two constant fields commute, and the

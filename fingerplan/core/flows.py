@@ -1,15 +1,15 @@
 r"""Flows and flow sequences, as data, and their simulation.
 
-A :class:`Flow` runs one vector field with a constant input ``amplitude`` for a duration
+A `Flow` runs one vector field with a constant input ``amplitude`` for a duration
 ``time`` [s]; its flow parameter is ``time * amplitude`` (the thesis' signed flow time at
-unit input). A :class:`FlowSequence` applies its flows in order, first to last: the
+unit input). A `FlowSequence` applies its flows in order, first to last: the
 thesis writes the same sequence right to left,
-:math:`\Phi(B_z, t_z) \circ \dots \circ \Phi(B_1, t_1)(x_I)` (eq. 2.13).
+$\Phi(B_z, t_z) \circ \dots \circ \Phi(B_1, t_1)(x_I)$ (eq. 2.13).
 
 Bracket flows are replaced by flows of the generators with the Campbell-Baker-Hausdorff
-sequence (eq. 2.16), recursively for nested brackets (:func:`bracket_word`), and a group
+sequence (eq. 2.16), recursively for nested brackets (`bracket_word()`), and a group
 element of the free nilpotent Lie group can be realised exactly by such words
-(:func:`realize_group_element`).
+(`realize_group_element()`).
 """
 
 from __future__ import annotations
@@ -201,8 +201,8 @@ class FlowSequence:
     def scaled_to(self, T: float) -> FlowSequence:
         r"""Time scaling (thesis Proposition 3): reach the same state at time ``T``.
 
-        Every duration is multiplied by :math:`T / T_s` and every input by
-        :math:`T_s / T`, with :math:`T_s` the current total time; flow parameters, hence
+        Every duration is multiplied by $T / T_s$ and every input by
+        $T_s / T$, with $T_s$ the current total time; flow parameters, hence
         the reached state, are unchanged.
         """
         T = as_positive("T", T)
@@ -252,13 +252,13 @@ def _inverse(word: Word) -> Word:
 def bracket_word(basis: HallBasis, index: int, t: float) -> Word:
     r"""Flows of the generators that approximate the flow of Hall element ``index`` for time ``t``.
 
-    For a generator this is the flow itself. For :math:`B = [X, Y]` of degree ``d`` and
-    :math:`s = |t|^{1/d}`, it is the group commutator of the words of ``X`` (time
-    :math:`s^{\deg X}`) and ``Y`` (time :math:`s^{\deg Y}`): first ``X``, then ``Y``,
+    For a generator this is the flow itself. For $B = [X, Y]$ of degree ``d`` and
+    $s = |t|^{1/d}$, it is the group commutator of the words of ``X`` (time
+    $s^{\deg X}$) and ``Y`` (time $s^{\deg Y}$): first ``X``, then ``Y``,
     then their inverses (eq. 2.16). For ``t < 0`` the left factor is reversed, as the
-    thesis writes :math:`[-g_{1,1}, g_{2,2}]` in eq. (3.22): first ``X`` backwards, then
+    thesis writes $[-g_{1,1}, g_{2,2}]$ in eq. (3.22): first ``X`` backwards, then
     ``Y``, then ``X`` forwards and ``Y`` backwards. The logarithm of the product is
-    :math:`t B` plus terms of degree above ``d``.
+    $t B$ plus terms of degree above ``d``.
     """
     e = basis[index]
     tt = as_finite("t", t)
@@ -287,7 +287,7 @@ def realize_group_element(
     """A word of generator flows equal to ``target`` in the free nilpotent group of step ``k``.
 
     Degree by degree: the remainder ``W^-1 target`` has no part below degree ``d``; its
-    degree-``d`` part is ``sum c_i B_i``, realised by :func:`bracket_word` for each
+    degree-``d`` part is ``sum c_i B_i``, realised by `bracket_word()` for each
     element, whose error terms are all of higher degree. After degree ``k`` the word is
     exact in the truncated group, hence exact for any system whose Lie algebra is
     nilpotent of step ``k``.

@@ -1,18 +1,18 @@
 r"""The P. Hall basis and the free nilpotent Lie algebra it spans.
 
-:class:`HallBasis` lists the P. Hall basis of the free Lie algebra on ``m`` generators up
+`HallBasis` lists the P. Hall basis of the free Lie algebra on ``m`` generators up
 to degree ``k`` in the order of the thesis' Definition A-16: by degree, and inside a degree
 by the indices of the left and then the right factor. Each element is either a generator
-or a bracket :math:`[B_j, B_l]` of two earlier elements with :math:`B_j < B_l` and, when
-:math:`B_l = [B_a, B_b]`, :math:`B_a \le B_j`. The number of elements of each degree is
-given by Witt's formula (:func:`witt_dimension`).
+or a bracket $[B_j, B_l]$ of two earlier elements with $B_j < B_l$ and, when
+$B_l = [B_a, B_b]$, $B_a \le B_j$. The number of elements of each degree is
+given by Witt's formula (`witt_dimension()`).
 
 The same class computes in the free nilpotent Lie algebra of step ``k`` (and in its
 group): elements are expanded as non-commutative polynomials in the generators
-(:math:`[X, Y] = XY - YX`), truncated above degree ``k``, and written back in the Hall
+($[X, Y] = XY - YX$), truncated above degree ``k``, and written back in the Hall
 basis by linear algebra on the words of each degree. This gives the structure constants
 used by the exact forward P. Hall coordinates and the exact realisation of a group element
-by flows of the generators (:mod:`fingerplan.core.flows`).
+by flows of the generators ([`fingerplan.core.flows`][fingerplan.core.flows]).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def _mobius(n: int) -> int:
 def witt_dimension(m: int, d: int) -> int:
     r"""Dimension of the degree-``d`` part of the free Lie algebra on ``m`` generators.
 
-    Witt's formula: :math:`\frac{1}{d} \sum_{e | d} \mu(e)\, m^{d/e}`.
+    Witt's formula: $\frac{1}{d} \sum_{e | d} \mu(e)\, m^{d/e}$.
     """
     m = as_positive_int("m", m)
     d = as_positive_int("d", d)
@@ -218,7 +218,7 @@ class HallBasis:
         return out
 
     def ad_matrix(self, a: int) -> FloatArray:
-        r"""Matrix of :math:`\\mathrm{ad}_{B_a}` in Hall coordinates (nilpotent)."""
+        r"""Matrix of $\\mathrm{ad}_{B_a}$ in Hall coordinates (nilpotent)."""
         return self.structure_constants[a]
 
     # -- the group ---------------------------------------------------------------------

@@ -1,14 +1,14 @@
 r"""Decomposed holonomic stratified planning end to end (thesis Chapter 5, Algorithm 12).
 
-A completely involutive representation (CIR, :class:`~fingerplan.core.involutive.CIR`)
+A completely involutive representation (CIR, [`CIR`][fingerplan.core.involutive.CIR])
 takes one involutive interior of each stratum's distribution; a decomposed trajectory runs
 on one slice (integral manifold) of each interior in turn, passing basis points between
-them. :func:`plan_decomposed_holonomic` is Algorithm 12: the optimal CIR
-(:func:`~fingerplan.core.theorem5.optimal_cir`), basis points with exact flow times
-(:func:`exact_flow_times`: Newton on the composition of flows, where the thesis accepts the
+them. `plan_decomposed_holonomic()` is Algorithm 12: the optimal CIR
+([`optimal_cir()`][fingerplan.core.theorem5.optimal_cir]), basis points with exact flow times
+(`exact_flow_times()`: Newton on the composition of flows, where the thesis accepts the
 smooth planner's approximation for generators that are not nilpotent), a path on every
 slice through the Frobenius chart of Algorithm 11
-(:class:`~fingerplan.core.slices.SliceChart`) with its inputs, moving-off flows at the
+([`SliceChart`][fingerplan.core.slices.SliceChart]) with its inputs, moving-off flows at the
 basis points (as Algorithm 6 inserts them), and a replay of those inputs on the full
 system that must reach every basis point.
 """
@@ -54,7 +54,7 @@ def _compose(fields: Sequence[VectorField], x0: FloatArray, times: FloatArray) -
 def exact_flow_times(
     fields: Sequence[VectorField], x0: Any, x_goal: Any, guess: Any, tol: float = 1e-11, max_iter: int = 30
 ) -> FloatArray:
-    r"""Signed times :math:`s` with :math:`\Phi(g_n, s_n) \circ \cdots \circ \Phi(g_1, s_1)(x_0) = x_{goal}`.
+    r"""Signed times $s$ with $\Phi(g_n, s_n) \circ \cdots \circ \Phi(g_1, s_1)(x_0) = x_{goal}$.
 
     Damped Newton from ``guess`` (e.g. the smooth planner's times) with finite-difference
     Jacobians; the ``n`` fields must be independent along the way.
@@ -129,16 +129,16 @@ class SliceSegment:
 
 @dataclass(frozen=True)
 class DecomposedHolonomicPlan:
-    r"""The result of :func:`plan_decomposed_holonomic`.
+    r"""The result of `plan_decomposed_holonomic()`.
 
     Attributes:
         cir: The CIR planned along.
         conditions: Theorem 5's report for it.
         generators: Names of the generator fields used for the basis points.
-        basis_points: :math:`x(0), b_1, \dots, b_l` (bottom coordinates).
+        basis_points: $x(0), b_1, \dots, b_l$ (bottom coordinates).
         flow_times: Signed times of the generator flows.
         smooth_reached: Where the smooth planner's flows end (the thesis' approximation).
-        steps: The plan in order: :class:`SliceSegment` and moving-off :class:`Flow`.
+        steps: The plan in order: `SliceSegment` and moving-off `Flow`.
         replay_t: Times of the full-state replay.
         replay_x: Full states of the replay.
         basis_errors: Distance of the replay from ``x(0)`` at the start and from each
@@ -227,10 +227,10 @@ def plan_decomposed_holonomic(
     Steps: (1) the BSS of ``system`` (all its moving-on fields); (2) its CIRs and the
     optimum of Algorithm 10, or the given ``cir``; (3) basis points from the smooth
     planner with the CIR's generators (Theorem 5's set, else the approximate candidate),
-    made exact by :func:`exact_flow_times` unless ``exact`` is False; (4) on every slice a
+    made exact by `exact_flow_times()` unless ``exact`` is False; (4) on every slice a
     path straight in the chart of Algorithm 11 between its basis points, or around the
     ``obstacles`` (bottom states, mapped into the chart, kept ``radius`` away there), and
-    its inputs :math:`u = G^{+}\dot x`; (5) moving-off flows of ``t_f`` at the basis
+    its inputs $u = G^{+}\dot x$; (5) moving-off flows of ``t_f`` at the basis
     points. The inputs are replayed on the full system; the plan is returned only if the
     replay passes every basis point within ``tol``.
 

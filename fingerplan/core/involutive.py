@@ -1,13 +1,13 @@
 r"""Involutive interiors, completely involutive representations and the DLARC (thesis Ch. 5, 6).
 
-* :func:`involutive_generators`: the P. Hall generators of one distribution's
+* `involutive_generators()`: the P. Hall generators of one distribution's
   involutive closure at a point (Definition 34's ``pgen``);
-* :func:`involutive_interiors`, :class:`CIR`, :func:`complete_involutive_representations`:
+* `involutive_interiors()`, `CIR`, `complete_involutive_representations()`:
   the involutive interiors of each stratum's distribution and the CIRs of a BSS
   (Definitions 22-24, the conditions CIR1-CIR2);
-* :func:`dlarc`, :func:`check_dlarc`: the decoupled LARC of Proposition 12 (the closures
+* `dlarc()`, `check_dlarc()`: the decoupled LARC of Proposition 12 (the closures
   of the chosen distributions, each built from its own fields, span the bottom stratum);
-* :func:`fundamental_generators`, :func:`extended_generators`: Definitions 36-37.
+* `fundamental_generators()`, `extended_generators()`: Definitions 36-37.
 """
 
 from __future__ import annotations
@@ -175,7 +175,7 @@ def extended_generators(groups: Sequence[Sequence[VectorField]], x: Any, degree:
 
 
 def check_dlarc(groups: Sequence[Sequence[VectorField]], x: Any, degree: int = 3) -> None:
-    """Raise :class:`~fingerplan.errors.NotControllableError` if :func:`dlarc` fails at ``x``.
+    """Raise [`NotControllableError`][fingerplan.errors.NotControllableError] if `dlarc()` fails at ``x``.
 
     A decomposed nonholonomic representation (DNR) whose groups' closures do not span
     cannot be planned along: the error names the rank reached and the groups.

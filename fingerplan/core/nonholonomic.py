@@ -1,24 +1,24 @@
 r"""Nonholonomic stratified planning along an approximated decomposed trajectory (thesis Algorithm 13).
 
-:func:`plan_decomposed_hos` runs the algorithm end to end on a
-:class:`~fingerplan.core.strata.StratifiedSystem`:
+`plan_decomposed_hos()` runs the algorithm end to end on a
+[`StratifiedSystem`][fingerplan.core.strata.StratifiedSystem]:
 
 1-2. the BSS and the flows of Algorithm 1 on it from ``x_I`` to ``x_F`` in time ``T``,
    each flow labelled with the stratum its field comes from;
 3-5. the decomposition of those flows by stratum (a DNR) and its decoupled LARC
-   (:func:`~fingerplan.core.involutive.check_dlarc`, Proposition 12);
-6. the basis points :math:`b_0, \dots, b_l` (Theorem 8, :func:`~fingerplan.core.decomposed.decompose`);
+   ([`check_dlarc()`][fingerplan.core.involutive.check_dlarc], Proposition 12);
+6. the basis points $b_0, \dots, b_l$ (Theorem 8, [`decompose()`][fingerplan.core.decomposed.decompose]);
 7-8. between two basis points, a group of two fields follows the straight line with highly
-   oscillatory inputs (:func:`~fingerplan.core.oscillatory.track_line_with_hos`, Theorem 9),
+   oscillatory inputs ([`track_line_with_hos()`][fingerplan.core.oscillatory.track_line_with_hos], Theorem 9),
    with that group's fields and their bracket only; a group of one field (or one whose
-   straight line leaves its slice) keeps its flows, as Section 6.3 does from :math:`b_1` on;
+   straight line leaves its slice) keeps its flows, as Section 6.3 does from $b_1$ on;
 9. moving-off flows inserted at the basis points as Algorithm 3 inserts them
-   (:func:`~fingerplan.core.stratified.moving_off_flows`, the one used by every planner
+   ([`moving_off_flows()`][fingerplan.core.stratified.moving_off_flows], the one used by every planner
    here): land the levels the next group needs, lift those it frees, and land all at the end.
 
 The plan is then replayed on the full state with the full (tangency-corrected) fields,
 step by step, so the stratum at the start of each group and the state at every basis point
-are checked; :attr:`DecomposedHosPlan.steps` are inputs a robot model can replay itself
+are checked; `DecomposedHosPlan.steps` are inputs a robot model can replay itself
 (``fingerplan.systems.hexapod.replay_on_hexapod`` does, on eq. 2.37 with its switches).
 """
 
@@ -69,7 +69,7 @@ class HosSegment:
         """The state after the segment's oscillatory inputs from ``x``, 16 integration steps a period.
 
         ``velocity(x, u)`` is the model driven by the two inputs ``u``; default
-        :math:`u_1 f_1(x) + u_2 f_2(x)` with the segment's own fields (a robot model, e.g.
+        $u_1 f_1(x) + u_2 f_2(x)$ with the segment's own fields (a robot model, e.g.
         the hexapod's eq. 2.37 with its switches, can stand in for it).
 
         Raises:
@@ -93,14 +93,14 @@ class HosSegment:
 
 @dataclass(frozen=True)
 class DecomposedHosPlan:
-    r"""The result of :func:`plan_decomposed_hos`.
+    r"""The result of `plan_decomposed_hos()`.
 
     Attributes:
         system: The stratified system.
         x_initial: Full start state.
         groups: The strata of the groups, in order.
-        basis_points: :math:`b_0, \dots, b_l` in the bottom coordinates.
-        steps: Moving-off flows, group flows and :class:`HosSegment` s, in order.
+        basis_points: $b_0, \dots, b_l$ in the bottom coordinates.
+        steps: Moving-off flows, group flows and `HosSegment` s, in order.
         times: Full-replay sample times [s].
         states: Full-replay states, one row per time.
         basis_errors: Distance of the replayed state from each basis point (bottom coordinates).

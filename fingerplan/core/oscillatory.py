@@ -1,8 +1,8 @@
 r"""Highly oscillatory inputs (Sussmann and Liu; thesis Section 2.1.3, Example 4).
 
-The inputs :math:`u^j(t) = \sqrt{j}\,(\cos jt, \sin jt)` converge to zero in the sense
-of their integrals, while the trajectories of :math:`\dot x = u_1 f_1(x) + u_2 f_2(x)`
-converge to those of :math:`\dot x = \tfrac12 [f_1, f_2](x)` as :math:`j \to \infty`.
+The inputs $u^j(t) = \sqrt{j}\,(\cos jt, \sin jt)$ converge to zero in the sense
+of their integrals, while the trajectories of $\dot x = u_1 f_1(x) + u_2 f_2(x)$
+converge to those of $\dot x = \tfrac12 [f_1, f_2](x)$ as $j \to \infty$.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ __all__ = ["OscillatoryRun", "oscillatory_input", "simulate_inputs", "simulate_o
 
 
 def oscillatory_input(j: float, scale: float = 1.0) -> Callable[[float], FloatArray]:
-    r"""The input :math:`t \mapsto \sqrt{j\,s}\,(\cos jt, \sin jt)` of Example 4.
+    r"""The input $t \mapsto \sqrt{j\,s}\,(\cos jt, \sin jt)$ of Example 4.
 
-    With ``scale`` :math:`s` the limit motion is :math:`\tfrac{s}{2}[f_1, f_2]`.
+    With ``scale`` $s$ the limit motion is $\tfrac{s}{2}[f_1, f_2]$.
     """
     jj = as_positive("j", j)
     amp = np.sqrt(jj * as_positive("scale", scale))
@@ -41,7 +41,7 @@ def simulate_inputs(
     atol: float = 1e-12,
     t_eval: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    r"""Integrate :math:`\\dot x = \\sum_i u_i(t) f_i(x)` on ``[0, T]``.
+    r"""Integrate $\\dot x = \\sum_i u_i(t) f_i(x)$ on ``[0, T]``.
 
     Returns:
         ``(t, x)``: the times (``t_eval`` or the integrator's steps) and states ``(N, n)``.
@@ -64,14 +64,14 @@ def simulate_inputs(
 
 @dataclass(frozen=True)
 class OscillatoryRun:
-    r"""One run of :func:`simulate_oscillatory_bracket`.
+    r"""One run of `simulate_oscillatory_bracket()`.
 
     Attributes:
         j: Frequency of the input.
         t: Sample times [s].
         x: States driven by the oscillatory input, ``(N, n)``.
-        x_limit: States of the limit system :math:`\\dot x = \\tfrac12[f_1, f_2]`.
-        final_error: :math:`\\|x(T) - x_{limit}(T)\\|`.
+        x_limit: States of the limit system $\\dot x = \\tfrac12[f_1, f_2]$.
+        final_error: $\\|x(T) - x_{limit}(T)\\|$.
         max_error: Largest distance over the samples.
     """
 
@@ -86,7 +86,7 @@ class OscillatoryRun:
 def simulate_oscillatory_bracket(
     f1: VectorField, f2: VectorField, x0: Any, T: float, j: float, samples: int = 201
 ) -> OscillatoryRun:
-    """Drive ``f1, f2`` with :func:`oscillatory_input` and compare with the bracket flow."""
+    """Drive ``f1, f2`` with `oscillatory_input()` and compare with the bracket flow."""
     T = as_positive("T", T)
     t_eval = np.linspace(0.0, T, samples)
     t, x = simulate_inputs([f1, f2], x0, oscillatory_input(j), T, t_eval=t_eval)
@@ -98,7 +98,7 @@ def simulate_oscillatory_bracket(
 
 @dataclass(frozen=True)
 class HosTracking:
-    """The result of :func:`track_line_with_hos`.
+    """The result of `track_line_with_hos()`.
 
     Attributes:
         j: Oscillation frequency.
@@ -108,7 +108,7 @@ class HosTracking:
         max_error: Largest distance to the reference.
         end_error: Distance to the goal at ``T``.
         span_residual: Part of the line's velocity outside the span of
-            :math:`g_1, g_2, [g_1, g_2]` (the least-squares residual, relative).
+            $g_1, g_2, [g_1, g_2]$ (the least-squares residual, relative).
         input_at: ``t -> (u1, u2)``, the inputs that were applied.
     """
 
@@ -134,10 +134,10 @@ def track_line_with_hos(
 ) -> HosTracking:
     r"""Follow the straight line from ``x_start`` to ``x_goal`` in time ``T`` with two inputs.
 
-    At each time the line's velocity is written :math:`a_1 g_1 + a_2 g_2 + a_3 [g_1, g_2]`
+    At each time the line's velocity is written $a_1 g_1 + a_2 g_2 + a_3 [g_1, g_2]$
     at the reference point (least squares); the inputs
-    :math:`u_1 = a_1 + \sqrt{2|a_3| j} \cos jt`, :math:`u_2 = a_2 \pm \sqrt{2|a_3| j} \sin jt`
-    then produce, on average, :math:`a_3 [g_1, g_2]` besides :math:`a_1 g_1 + a_2 g_2`.
+    $u_1 = a_1 + \sqrt{2|a_3| j} \cos jt$, $u_2 = a_2 \pm \sqrt{2|a_3| j} \sin jt$
+    then produce, on average, $a_3 [g_1, g_2]$ besides $a_1 g_1 + a_2 g_2$.
 
     Raises:
         DomainError: the line leaves the slice: its velocity is more than

@@ -1,10 +1,10 @@
 r"""Slices (integral manifolds) of an involutive distribution and paths on them (Alg. 11, Remark 23).
 
-* :func:`follow_line_on_slice`: a straight line on a slice, followed with the slice's own
+* `follow_line_on_slice()`: a straight line on a slice, followed with the slice's own
   fields;
-* :class:`SliceChart`: Algorithm 11's Frobenius chart of a slice (a map by flows, its
+* `SliceChart`: Algorithm 11's Frobenius chart of a slice (a map by flows, its
   inverse, paths straight in slice coordinates);
-* :func:`avoiding_path`: a shortest path in a slice's flat coordinates around obstacle
+* `avoiding_path()`: a shortest path in a slice's flat coordinates around obstacle
   points mapped into them (Remark 23).
 """
 
@@ -68,15 +68,17 @@ def follow_line_on_slice(
 class SliceChart:
     r"""Flat coordinates of the slices of an involutive distribution (proof of Frobenius; Algorithm 11).
 
-    With the distribution's fields :math:`g_1, \dots, g_d` and an ``extension``
-    :math:`g_{d+1}, \dots, g_n` that spans the rest at ``x0``,
+    With the distribution's fields $g_1, \dots, g_d$ and an ``extension``
+    $g_{d+1}, \dots, g_n$ that spans the rest at ``x0``,
 
-    .. math:: \Psi(z) = \Phi(g_1, z_1) \circ \cdots \circ \Phi(g_n, z_n)(x_0)
+    $$
+    \Psi(z) = \Phi(g_1, z_1) \circ \cdots \circ \Phi(g_n, z_n)(x_0)
+    $$
 
     (eq. 5.33) maps coordinates to states; the flows are integrated numerically instead of
-    the thesis' Taylor series (5.34). A slice is where :math:`z_{d+1}, \dots, z_n` are
+    the thesis' Taylor series (5.34). A slice is where $z_{d+1}, \dots, z_n$ are
     constant, so a path between two points of one slice is any path of
-    :math:`(z_1, \dots, z_d)`, mapped back by :math:`\Psi`.
+    $(z_1, \dots, z_d)$, mapped back by $\Psi$.
 
     Raises:
         RankDeficientError: the fields and the extension do not span at ``x0``.
@@ -99,7 +101,7 @@ class SliceChart:
         return len(self.fields)
 
     def to_point(self, z: Any) -> FloatArray:
-        r""":math:`\Psi(z)`: the flows of :math:`g_n, \dots, g_1` for :math:`z_n, \dots, z_1`, in that order."""
+        r"""$\Psi(z)$: the flows of $g_n, \dots, g_1$ for $z_n, \dots, z_1$, in that order."""
         zz = as_vector("z", z, self.x0.shape[0])
         x = self.x0.copy()
         for f, t in zip(reversed(self.fields + self.extension), reversed(zz)):
@@ -107,7 +109,7 @@ class SliceChart:
         return x
 
     def to_coordinates(self, x: Any, guess: Any | None = None, tol: float = 1e-11) -> FloatArray:
-        r""":math:`\Psi^{-1}(x)` by Newton with finite-difference Jacobians.
+        r"""$\Psi^{-1}(x)$ by Newton with finite-difference Jacobians.
 
         Raises:
             ConvergenceError: Newton does not reach ``tol`` (``x`` is far from ``x0``).

@@ -1,28 +1,28 @@
 r"""Smooth motion planning along sequences of flows (Lafferriere and Sussmann).
 
-:class:`DriftlessSystem` is :math:`\dot x = \sum_i u_i g_i(x)`. :func:`plan_smooth`
+`DriftlessSystem` is $\dot x = \sum_i u_i g_i(x)$. `plan_smooth()`
 is the thesis' Algorithm 1:
 
-1. extend the fields by P. Hall brackets until ``n`` of them span :math:`\mathbb{R}^n`
-   at :math:`x_I` (the first independent ones in basis order);
-2. choose the extended input :math:`v` for the straight line from :math:`x_I` to
-   :math:`x_F` in time ``T``;
-3. integrate the forward P. Hall coordinates (:mod:`fingerplan.core.coordinates`);
+1. extend the fields by P. Hall brackets until ``n`` of them span $\mathbb{R}^n$
+   at $x_I$ (the first independent ones in basis order);
+2. choose the extended input $v$ for the straight line from $x_I$ to
+   $x_F$ in time ``T``;
+3. integrate the forward P. Hall coordinates ([`fingerplan.core.coordinates`][fingerplan.core.coordinates]);
 4. replace each bracket flow by flows of the original fields.
 
 Two conventions are offered, chosen by ``mode``:
 
 ``"thesis"``
-    as the thesis computes Example 3: the fields frozen at :math:`x_I`,
-    :math:`v = B(x_I)^{-1} (x_F - x_I)/T`, the recursion (2.15) and the CBH substitution
+    as the thesis computes Example 3: the fields frozen at $x_I$,
+    $v = B(x_I)^{-1} (x_F - x_I)/T$, the recursion (2.15) and the CBH substitution
     (2.16). The plan is approximate whenever the fields vary along the path.
 ``"exact"``
-    :math:`v(t) = B(x(t))^{-1} (x_F - x_I)/T` along the straight line, the exact forward
+    $v(t) = B(x(t))^{-1} (x_F - x_I)/T$ along the straight line, the exact forward
     coordinates, and the exact realisation of the resulting group element by generator
     flows. For a system whose Lie algebra is nilpotent of step ``degree`` the plan reaches
-    :math:`x_F` up to integration round-off.
+    $x_F$ up to integration round-off.
 
-:func:`plan_smooth_iterated` is Algorithm 2 (steps of length at most ``max_step`` until the
+`plan_smooth_iterated()` is Algorithm 2 (steps of length at most ``max_step`` until the
 error is below ``tolerance``).
 """
 
@@ -61,7 +61,7 @@ ROUNDOFF = 1e-12
 
 
 class DriftlessSystem:
-    r"""A driftless control system :math:`\\dot x = \\sum_i u_i g_i(x)`.
+    r"""A driftless control system $\\dot x = \\sum_i u_i g_i(x)$.
 
     Args:
         fields: The control vector fields ``g_1 .. g_m``, on the same state symbols.
@@ -169,7 +169,7 @@ def _basis(m: int, k: int) -> HallBasis:
 
 @dataclass(frozen=True)
 class SmoothPlan:
-    """The result of :func:`plan_smooth`.
+    """The result of `plan_smooth()`.
 
     Attributes:
         system: The system planned for.
@@ -298,10 +298,10 @@ def plan_smooth(
 
 @dataclass(frozen=True)
 class IteratedPlan:
-    """The result of :func:`plan_smooth_iterated`.
+    """The result of `plan_smooth_iterated()`.
 
     Attributes:
-        steps: One :class:`SmoothPlan` per iteration.
+        steps: One `SmoothPlan` per iteration.
         reached: The final state.
         error: Distance from the final state to the goal.
     """
@@ -332,11 +332,11 @@ def plan_smooth_iterated(
 ) -> IteratedPlan:
     r"""Reach ``x_goal`` within ``tolerance`` by repeated Algorithm 1 (thesis Algorithm 2).
 
-    Each iteration aims at :math:`y_i = x_i + \\min(1, D_a / \\|x_F - x_i\\|)(x_F - x_i)`
-    (eq. 2.28) with :math:`D_a` = ``max_step``, and continues from the state actually
+    Each iteration aims at $y_i = x_i + \\min(1, D_a / \\|x_F - x_i\\|)(x_F - x_i)$
+    (eq. 2.28) with $D_a$ = ``max_step``, and continues from the state actually
     reached. The thesis leaves the critical step length to experiment; here a step that
-    does not end closer to its sub-goal :math:`y_i` than it started (Lafferriere and
-    Sussmann's convergence condition) is discarded and :math:`D_a` is halved.
+    does not end closer to its sub-goal $y_i$ than it started (Lafferriere and
+    Sussmann's convergence condition) is discarded and $D_a$ is halved.
 
     Raises:
         ConvergenceError: the error is still above ``tolerance`` after ``max_iterations``
@@ -370,10 +370,10 @@ def plan_smooth_iterated(
 
 @dataclass(frozen=True)
 class AdaptivePlan:
-    """The result of :func:`plan_smooth_adaptive`: one time-scaled plan per segment.
+    """The result of `plan_smooth_adaptive()`: one time-scaled plan per segment.
 
     Attributes:
-        segments: The segments; ``segment.plan`` is the :class:`SmoothPlan`.
+        segments: The segments; ``segment.plan`` is the `SmoothPlan`.
         events: Points inserted or deleted by Algorithm 4.
     """
 
@@ -408,16 +408,16 @@ def plan_smooth_adaptive(
 ) -> AdaptivePlan:
     """Pass representative points at prescribed times (thesis Algorithm 4 with Algorithm 1).
 
-    Each segment is planned by :func:`plan_smooth` from the state reached so far and then
+    Each segment is planned by `plan_smooth()` from the state reached so far and then
     time-scaled (Proposition 3) to end at its prescribed time. See
-    :mod:`fingerplan.core.adaptive` for the insertion and deletion rules.
+    [`fingerplan.core.adaptive`][fingerplan.core.adaptive] for the insertion and deletion rules.
 
     Args:
         system: The driftless system.
         points: Representative points, shape ``(r + 1, n)``.
         times: Prescribed times, strictly increasing.
         adaptive: False plans the segments as given.
-        mode: Convention of :func:`plan_smooth`.
+        mode: Convention of `plan_smooth()`.
         degree: P. Hall degree (None: smallest that spans).
         F: Insertion threshold fraction.
         S: Deletion safety factor.

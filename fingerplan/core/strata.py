@@ -1,8 +1,8 @@
 r"""Stratified systems: strata, level functions, moving-on and moving-off fields (thesis 2.2).
 
-A :class:`StratifiedSystem` is a state space :math:`\mathbb{R}^n` with level functions
-:math:`H_l` (the admissible side is :math:`H_l \ge 0`; a foot height, a fingertip's
-distance to the object), strata :math:`S_I = \{H_l = 0,\ l \in I\}` each with its own
+A `StratifiedSystem` is a state space $\mathbb{R}^n$ with level functions
+$H_l$ (the admissible side is $H_l \ge 0$; a foot height, a fingertip's
+distance to the object), strata $S_I = \{H_l = 0,\ l \in I\}$ each with its own
 moving-on fields (Definition 18), and one moving-off field per level function
 (Definition 17), the field that breaks or makes constraint ``l``.
 
@@ -12,7 +12,7 @@ bottom stratum with the moving-off fields (eq. 2.53) and cut to the bottom strat
 coordinates; extending it by brackets gives the bottom stratified extended system
 (eq. 2.56) that Algorithm 1 plans on. The commutation test of Corollary 1 and the
 controllability test of Theorem 4 live here too; the planner that uses them is
-:mod:`fingerplan.core.stratified`.
+[`fingerplan.core.stratified`][fingerplan.core.stratified].
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ class ControllabilityReport:
 
 @dataclass(frozen=True)
 class BottomStratifiedSystem:
-    """The bottom stratified system (eq. 2.55) of a :class:`StratifiedSystem`.
+    """The bottom stratified system (eq. 2.55) of a `StratifiedSystem`.
 
     Attributes:
         system: The BSS as a driftless system on the bottom stratum's coordinates.
@@ -131,7 +131,7 @@ class StratifiedSystem:
             strings in ``symbols``); the admissible side is ``H >= 0``.
         moving_off: One moving-off field per level function, by level name: the field
             whose flow with input +1 lifts ``H`` off 0 (it must have
-            :math:`\langle dH, f\rangle > 0` on the bottom stratum).
+            $\langle dH, f\rangle > 0$ on the bottom stratum).
         strata: The strata with their moving-on fields. Exactly one stratum must hold
             every constraint (the bottom stratum).
         bss_order: The BSS fields as ``(stratum, field)`` names, in the order of the
@@ -219,7 +219,7 @@ class StratifiedSystem:
         return len(self.symbols)
 
     def level_rate(self, level: str, f: VectorField) -> sp.Expr:
-        r""":math:`\langle dH, f \rangle` as an expression."""
+        r"""$\langle dH, f \rangle$ as an expression."""
         h = self.levels[level]
         return sp.expand(sum(sp.diff(h, s) * e for s, e in zip(self.symbols, f.expressions)))
 
@@ -251,7 +251,7 @@ class StratifiedSystem:
         raise DomainError(f"no declared stratum has exactly the constraints {sorted(on)} that hold at x", x)
 
     def check_in_bottom(self, name: str, x: Any, tol: float = 1e-9) -> FloatArray:
-        """Return ``x`` as a vector, or raise :class:`DomainError` if it is not on the bottom stratum."""
+        """Return ``x`` as a vector, or raise `DomainError` if it is not on the bottom stratum."""
         xv = as_vector(name, x, self.dim)
         st = self.stratum_of(xv, tol)
         if st is not self.bottom:
@@ -295,7 +295,7 @@ class StratifiedSystem:
         return self.commutation_failures()
 
     def check_commutation(self) -> None:
-        """Raise :class:`NonCommutingError`, naming the pairs, if Corollary 1 fails.
+        """Raise `NonCommutingError`, naming the pairs, if Corollary 1 fails.
 
         The symbolic check depends on the system alone: it runs once, and later calls
         repeat its verdict.
@@ -349,7 +349,7 @@ class StratifiedSystem:
         )
 
     def check_controllable(self, x0: Any, sequence: Sequence[str], degree: int = 3) -> ControllabilityReport:
-        """Like :meth:`controllability`, raising :class:`NotControllableError` if the test fails."""
+        """Like `controllability()`, raising `NotControllableError` if the test fails."""
         rep = self.controllability(x0, sequence, degree)
         if not rep.holds:
             raise NotControllableError(
@@ -372,7 +372,7 @@ class StratifiedSystem:
 
     # -- eq. 2.53, 2.55 ------------------------------------------------------------------
     def tangent_to_bottom(self, f: VectorField, stratum: Stratum) -> VectorField:
-        r"""Eq. (2.53): :math:`\tilde g = g - F (dH\,F)^{-1} dH\,g` over the levels free in ``stratum``.
+        r"""Eq. (2.53): $\tilde g = g - F (dH\,F)^{-1} dH\,g$ over the levels free in ``stratum``.
 
         ``F`` holds the moving-off fields of those levels; the result has no component
         along them (it is tangent to the bottom stratum) and differs from ``g`` by a

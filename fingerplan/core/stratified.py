@@ -1,7 +1,7 @@
 r"""Goodwine's stratified planner with the thesis' improvements (Algorithms 3 and 6).
 
-:func:`plan_stratified` is Algorithm 3, and with ``adaptive`` and prescribed times it is
-Algorithm 6: Algorithm 4 on the BSS of a :class:`~fingerplan.core.strata.StratifiedSystem`,
+`plan_stratified()` is Algorithm 3, and with ``adaptive`` and prescribed times it is
+Algorithm 6: Algorithm 4 on the BSS of a [`StratifiedSystem`][fingerplan.core.strata.StratifiedSystem],
 moving-off flows inserted wherever two neighbouring flows run in different strata, and the
 time scaling of Proposition 4.
 
@@ -11,7 +11,7 @@ Switching between strata: a flow in stratum ``S`` starts with every level that i
 never holds fewer constraints than the two strata it switches between. Every segment
 ends in the bottom stratum, where the representative points are. So a segment of flows in
 ``N`` runs of distinct higher strata needs ``2 N`` moving-off flows
-(:func:`moving_off_flows`, shared by every planner that switches strata).
+(`moving_off_flows()`, shared by every planner that switches strata).
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ class StratifiedSegment:
 
 @dataclass(frozen=True)
 class StratifiedPlan:
-    """The result of :func:`plan_stratified`.
+    """The result of `plan_stratified()`.
 
     Attributes:
         system: The stratified system.
         x_initial: Full start state.
         segments: Segments with their prescribed times; ``segment.plan`` is a
-            :class:`StratifiedSegment`. States are bottom coordinates.
+            `StratifiedSegment`. States are bottom coordinates.
         events: Changes made by Algorithm 4.
         t_f: Duration of each moving-off flow [s].
     """
@@ -211,7 +211,7 @@ def plan_stratified(
         off_input: Input of the moving-off flows (> 0): a lift moves its level by
             ``off_input * t_f``.
         adaptive: Apply Algorithm 4 (insert and delete representative points).
-        mode: Convention of :func:`fingerplan.core.smooth.plan_smooth` on the BSS.
+        mode: Convention of [`fingerplan.core.smooth.plan_smooth()`][fingerplan.core.smooth.plan_smooth] on the BSS.
         degree: P. Hall degree for the bottom stratified extended system.
         F: Algorithm 4 insertion threshold.
         S: Algorithm 4 deletion safety factor.

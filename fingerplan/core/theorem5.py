@@ -1,10 +1,10 @@
 r"""Theorem 5's sufficient conditions and the optimal CIR (thesis Ch. 5: Theorem 5, Algorithm 10).
 
-* :func:`theorem5_conditions`: the conditions AS1-AS3 of Theorem 5 at a point, with the
+* `theorem5_conditions()`: the conditions AS1-AS3 of Theorem 5 at a point, with the
   generator set (Definition 27) and structure vector (Definition 28);
-* :func:`nilpotency_step`: the step of the Lie algebra a set of fields generates;
-* :func:`optimal_basis_representations`, :func:`optimal_dimension_representations`,
-  :func:`optimal_cir`: Propositions 10-11 and the heuristic optimum of Algorithm 10
+* `nilpotency_step()`: the step of the Lie algebra a set of fields generates;
+* `optimal_basis_representations()`, `optimal_dimension_representations()`,
+  `optimal_cir()`: Propositions 10-11 and the heuristic optimum of Algorithm 10
   (the largest number of fields per interior, eq. 5.19).
 """
 
@@ -42,7 +42,7 @@ def interior_positions(cir: CIR) -> list[int]:
 def nilpotency_step(fields: Sequence[VectorField], max_degree: int = 5) -> int | None:
     r"""The step of the Lie algebra the fields generate, or None if brackets of ``max_degree`` remain.
 
-    Left-normed brackets :math:`[g_{i_1}, [g_{i_2}, \dots]]` of degree ``d`` span the
+    Left-normed brackets $[g_{i_1}, [g_{i_2}, \dots]]$ of degree ``d`` span the
     degree-``d`` part; the algebra is nilpotent of step ``d - 1`` when they all vanish.
     """
     gens = list(fields)
@@ -114,7 +114,7 @@ class Theorem5Report:
         return self.generators if self.generators is not None else self.candidate
 
     def generator_names(self) -> tuple[str, ...]:
-        """Names of :attr:`generator_set`'s fields."""
+        """Names of `generator_set`'s fields."""
         return tuple(self.cir.fields[i].name for i in self.generator_set or ())
 
     def structure_vector(self) -> tuple[int, ...]:

@@ -1,17 +1,17 @@
 r"""Contact rules: where the fingers take hold of the object at the end of every subsegment.
 
-A :class:`ContactRule` answers one question, :meth:`ContactRule.grasp`: the grasp (contact
+A `ContactRule` answers one question, `ContactRule.grasp()`: the grasp (contact
 points, their fitted coordinates and the joints that reach them) at an object pose, given
-what the planner will do next (a :class:`GraspRequest`: the later poses the contacts must
+what the planner will do next (a `GraspRequest`: the later poses the contacts must
 still be held at, the contacts held now, the relocation path that will run).
 
-* :class:`ThesisContacts`: the thesis' rule, the points where the lines :math:`x = \pm y`
-  of the palm plane :math:`z = 0` meet the object, reached elbow-down, with every link
-  clear of the object (:func:`thesis_contacts`);
-* :class:`SelectedContacts`: contact selection
-  (:func:`~fingerplan.manipulation.contact_selection.select_contacts`), with its knobs.
+* `ThesisContacts`: the thesis' rule, the points where the lines $x = \pm y$
+  of the palm plane $z = 0$ meet the object, reached elbow-down, with every link
+  clear of the object (`thesis_contacts()`);
+* `SelectedContacts`: contact selection
+  ([`select_contacts()`][fingerplan.manipulation.contact_selection.select_contacts]), with its knobs.
 
-:func:`contact_rule` turns the command line's names (``"thesis"``, ``"selected"``) into rules.
+`contact_rule()` turns the command line's names (``"thesis"``, ``"selected"``) into rules.
 """
 
 from __future__ import annotations
@@ -126,13 +126,13 @@ class ThesisContacts:
     name: str = "thesis"
 
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
-        """:func:`thesis_contacts` at the request's pose."""
+        """`thesis_contacts()` at the request's pose."""
         return thesis_contacts(setup, request.rotation, request.position, request.subsegment)
 
 
 @dataclass(frozen=True)
 class SelectedContacts:
-    """Contact selection (:func:`~fingerplan.manipulation.contact_selection.select_contacts`).
+    """Contact selection ([`select_contacts()`][fingerplan.manipulation.contact_selection.select_contacts]).
 
     The knobs left at None are lengths whose defaults scale with the hand (the thesis
     hand's value times the set-up's length scale): ``quadrant_margin`` 0.15 m,
@@ -168,7 +168,7 @@ class SelectedContacts:
             raise InvalidInputError(f"SelectedContacts.candidates must be an integer >= 1, got {self.candidates!r}")
 
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
-        """:func:`~fingerplan.manipulation.contact_selection.select_contacts` for the request."""
+        """[`select_contacts()`][fingerplan.manipulation.contact_selection.select_contacts] for the request."""
         return select_contacts(
             setup,
             request.rotation,
@@ -195,7 +195,7 @@ CONTACT_RULES: dict[str, ContactRule] = {"selected": SelectedContacts(), "thesis
 
 
 def contact_rule(value: str | ContactRule) -> ContactRule:
-    """The rule named ``value`` (a :data:`CONTACT_RULES` key), or ``value`` itself if it is a rule.
+    """The rule named ``value`` (a `CONTACT_RULES` key), or ``value`` itself if it is a rule.
 
     Raises:
         InvalidInputError: an unknown name or an object that is no rule.

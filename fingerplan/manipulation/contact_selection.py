@@ -1,8 +1,8 @@
 r"""Contact selection: one contact per finger that the hand can hold the object with.
 
-The thesis takes the contacts where the lines :math:`x = \pm y` of the palm plane meet
+The thesis takes the contacts where the lines $x = \pm y$ of the palm plane meet
 the object. That rule fails once the object has turned far (about 58 degrees about
-(1, 1, 1) for the shipped hand: finger 3's last link meets the egg). :func:`select_contacts`
+(1, 1, 1) for the shipped hand: finger 3's last link meets the egg). `select_contacts()`
 searches a grid of surface points instead and takes, for each finger, the one nearest to
 its preferred point (the thesis contact's direction at radius 1, level with the object's
 centre) that
@@ -20,7 +20,7 @@ centre) that
   the margin inside their limits, and lifted off at the last;
 * is reached from the finger's ``previous`` contact with the joints inside their limits
   and the links clear, along the relocation path that the planner will run
-  (:mod:`fingerplan.manipulation.relocation`: lift-off, the lifted path, landing).
+  ([`fingerplan.manipulation.relocation`][fingerplan.manipulation.relocation]: lift-off, the lifted path, landing).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
@@ -29,8 +29,9 @@ many only if no combination of those holds.
 It keeps the ``candidates`` best contacts of each finger and takes the combination of
 smallest summed rank in which every three-finger subset (the grasps during relocations)
 holds the object as the set-up's stability spec asks (weight, disturbance, force and joint
-torque bounds: :func:`~fingerplan.manipulation.holding.grasp_check`) and no two fingers
-collide. Contact rules (:mod:`fingerplan.manipulation.contact_rules`) call it with the
+torque bounds: [`grasp_check()`][fingerplan.manipulation.holding.grasp_check]) and no two fingers
+collide. Contact rules
+([`fingerplan.manipulation.contact_rules`][fingerplan.manipulation.contact_rules]) call it with the
 planner's own lift height and relocation path.
 """
 
@@ -152,7 +153,7 @@ def _relocation_reachable(
     Checked at ``samples`` points of every piece of the ``relocation`` path (the one the
     planner will run), with the joints ``joint_margin`` inside their limits, the finger's
     links ``clearance`` away from the object and no joint changing by more than
-    :data:`MAX_BRANCH_STEP` between neighbouring points (a jump to another IK branch).
+    `MAX_BRANCH_STEP` between neighbouring points (a jump to another IK branch).
     """
     try:
         pieces = relocation(
@@ -201,7 +202,7 @@ def select_contacts(
     """Choose a contact per finger at the object pose (see the module documentation).
 
     The knobs that are lengths (``quadrant_margin``, ``clearance``, ``sigma_min``,
-    ``spread``) left at None are :data:`SCALED_KNOBS` times the set-up's length scale.
+    ``spread``) left at None are `SCALED_KNOBS` times the set-up's length scale.
 
     ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
     contact must still be held, with the fingertip lifted ``params.lift_height`` off it at
@@ -210,12 +211,12 @@ def select_contacts(
     ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
     if some order of relocating the fingers to it (of ``orders``, default any) keeps every
     grasp stable, and each finger's ``relocation`` path (default ``params``: the thesis
-    hand's scaled to this hand, :meth:`~fingerplan.manipulation.relocation.PathParams.scaled`; default
-    :class:`~fingerplan.manipulation.relocation.ConstantDistance`) from its previous
+    hand's scaled to this hand, [`scaled()`][fingerplan.manipulation.relocation.PathParams.scaled]; default
+    [`ConstantDistance`][fingerplan.manipulation.relocation.ConstantDistance]) from its previous
     contact is checked at this pose and at ``relocation_poses`` (e.g. the subsegment's
     start, where Algorithm 9 may relocate). With ``min_shift`` [m] (and ``previous``), each
     finger's new contact is at least that far from its previous one: regrasp targets
-    (:func:`regrasp_contacts`).
+    (`regrasp_contacts()`).
 
     Raises:
         GraspUnreachableError: a finger has no admissible contact (it is named), or no
@@ -380,11 +381,11 @@ def regrasp_contacts(
 
     ``current`` is the fitted ``(u, v)`` (or ``(u, v, z)``) the fingers hold, ``(F, 2)``;
     ``shift`` defaults to 0.15 m times the set-up's length scale. The contacts are chosen as
-    :func:`select_contacts` chooses them, with every finger's relocation path from its
+    `select_contacts()` chooses them, with every finger's relocation path from its
     current contact checked and an order of relocating them that keeps every grasp
     stable; pass the result's ``fitted[:, :2]`` to
-    :func:`~fingerplan.manipulation.tasks.regrasp_task`. ``options`` go to
-    :func:`select_contacts`.
+    [`regrasp_task()`][fingerplan.manipulation.tasks.regrasp_task]. ``options`` go to
+    `select_contacts()`.
 
     Raises:
         GraspUnreachableError: no such contacts (the finger is named).

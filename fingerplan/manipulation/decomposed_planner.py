@@ -2,14 +2,14 @@ r"""Fitted manipulation with decomposed path planning (thesis Algorithm 9).
 
 For every subsegment, as the thesis' steps say:
 
-1. Algorithm 6 on the fitted system (:func:`~fingerplan.manipulation.stratified_planner.fitted_flows`)
+1. Algorithm 6 on the fitted system ([`fitted_flows()`][fingerplan.manipulation.stratified_planner.fitted_flows])
    from the contacts held now to the contact rule's contacts at the subsegment's end. The
    fitted fields are constant and commute, so the plan in the form (4.31) for any
    permutation of the strata is the same flows regrouped;
 2. the basis points of every permutation, and
 3. the permutation of least cost (4.30)-(4.32), both by
-   :func:`~fingerplan.core.decomposed.best_strata_order`: the weighted distance
-   (:class:`~fingerplan.manipulation.settings.CostWeights`) of each basis point from the
+   [`best_strata_order()`][fingerplan.core.decomposed.best_strata_order]: the weighted distance
+   ([`CostWeights`][fingerplan.manipulation.settings.CostWeights]) of each basis point from the
    desired trajectory, the straight line in fitted coordinates from start to goal, at the
    time the flows reach it. With ``relocation_order`` STABLE, orders whose grasps would not
    hold (fingers before the object group relocate at the start pose, the others at the
@@ -55,7 +55,7 @@ def plan_decomposed(
         setup: Hand and object.
         settings: Planner settings.
         finger_path: The free fingertip path between two contacts, a
-            :data:`~fingerplan.manipulation.relocation.FingerPath`
+            `FingerPath`
             ``(surface, a_uv, b_uv, params) -> [(kind, duration, s -> point), ...]`` in the
             object frame (default: ``settings.relocation``). Its durations give each
             piece's share of the group's time.
@@ -71,7 +71,7 @@ def plan_decomposed(
         GraspUnreachableError: no grasp at a subsegment end, or no strata order keeps a
             stable grasp (the subsegment is named).
         DomainError, TransformError, VerificationError: as for
-            :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
+            [`plan_fitted_stratified()`][fingerplan.manipulation.stratified_planner.plan_fitted_stratified].
     """
     setup, settings = prepare(task, setup, settings)
     path = finger_path if finger_path is not None else settings.relocation_path

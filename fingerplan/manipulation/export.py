@@ -5,8 +5,8 @@
   contact tolerance, the stability spec), the task, settings (the time law among them),
   phases, verifier report and every sample (times, joint angles, velocities and
   accelerations, object pose, fingertips in the palm frame, stratum labels).
-  :func:`load_plan` refuses another format or version and rebuilds the set-up from the
-  file (:meth:`LoadedPlan.setup`), checking the URDF against its hash.
+  `load_plan()` refuses another format or version and rebuilds the set-up from the
+  file (`LoadedPlan.setup()`), checking the URDF against its hash.
 * NPZ: the same samples as arrays (for numpy users), with the format, version and set-up
   as a JSON string in ``meta``.
 * CSV: one row per sample: time, stratum, phase, subsegment, object position and
@@ -38,7 +38,7 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "MAX_PLAN_BYTES", "LoadedPlan", "export_p
 
 #: What a plan file says it is, and the version of its layout.
 FORMAT, FORMAT_VERSION = "fingerplan-plan", 2
-#: The largest plan file :func:`load_plan` reads (2 GB).
+#: The largest plan file `load_plan()` reads (2 GB).
 MAX_PLAN_BYTES = 2_000_000_000
 
 
@@ -84,7 +84,7 @@ class LoadedPlan:
 
 
 def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
-    """Read a plan written by :func:`export_plan` as JSON.
+    """Read a plan written by `export_plan()` as JSON.
 
     Raises:
         InvalidInputError: the file is not JSON or not a fingerplan plan (a key is

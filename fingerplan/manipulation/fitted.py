@@ -1,20 +1,20 @@
 r"""The fitted stratified model of the hand and object (thesis eq. 4.19, 4.22, 4.25).
 
-State (18 for four fingers): object position :math:`p_o`, three object-rotation
-coordinates, and the fitted coordinates :math:`(u_i, v_i, z_i)` of each fingertip. Every
-field is a constant unit vector; :math:`z_i` is finger ``i``'s level function and
-:math:`e_{z_i}` its moving-off field. In the bottom stratum S1234 only the object moves
+State (18 for four fingers): object position $p_o$, three object-rotation
+coordinates, and the fitted coordinates $(u_i, v_i, z_i)$ of each fingertip. Every
+field is a constant unit vector; $z_i$ is finger ``i``'s level function and
+$e_{z_i}$ its moving-off field. In the bottom stratum S1234 only the object moves
 (the glued fingertips keep their object-frame coordinates); in ``S_jkl`` finger ``i``
-also moves along :math:`u_i, v_i` at constant height. The bottom stratified system has
-dimension :math:`6 + 2 \cdot 4 = 14` and is holonomic (Proposition 6, Corollary 3).
+also moves along $u_i, v_i$ at constant height. The bottom stratified system has
+dimension $6 + 2 \cdot 4 = 14$ and is holonomic (Proposition 6, Corollary 3).
 
 The rotation coordinates are flow parameters, not a chart of SO(3): a flow of
-:math:`\omega_k` for the signed time ``s`` turns the object about the palm axis ``k`` by
-``s``, :math:`R \leftarrow R_k(s) R` (BRIEF section 3). Those rotations do not commute, so
-a subsegment from :math:`R_I` to :math:`R_F` uses the fixed-axis x-y-z angles of
-:math:`R_F R_I^T`, applied in the order x, y, z; the result is exact to round-off.
+$\omega_k$ for the signed time ``s`` turns the object about the palm axis ``k`` by
+``s``, $R \leftarrow R_k(s) R$ (left multiplication: a palm-frame axis). Those rotations do not commute, so
+a subsegment from $R_I$ to $R_F$ uses the fixed-axis x-y-z angles of
+$R_F R_I^T$, applied in the order x, y, z; the result is exact to round-off.
 
-:func:`direct_system` is the direct model (4.11), (4.13) in palm coordinates, which the
+`direct_system()` is the direct model (4.11), (4.13) in palm coordinates, which the
 commutation test rejects (Proposition 5).
 """
 
@@ -100,11 +100,11 @@ def fitted_system(num_fingers: int = 4, finger_order: Sequence[int] | None = Non
 def direct_system(num_fingers: int = 4) -> StratifiedSystem:
     r"""The direct model (4.11), (4.13), (4.17): object pose and fingertip positions in the palm frame.
 
-    State :math:`(p_o, \vartheta, p_{f_1}, \dots)` with :math:`\dot\vartheta = \omega`
+    State $(p_o, \vartheta, p_{f_1}, \dots)$ with $\dot\vartheta = \omega$
     as (4.11) writes it. A glued fingertip moves with the object,
-    :math:`\dot p_{f_i} = v + \omega \times (p_{f_i} - p_o)`; the free one has the three
+    $\dot p_{f_i} = v + \omega \times (p_{f_i} - p_o)$; the free one has the three
     palm-axis velocity fields. The moving-off field of finger ``i`` is the palm-frame
-    velocity along its initial contact normal (the thesis' :math:`G_{off}` are the
+    velocity along its initial contact normal (the thesis' $G_{off}$ are the
     palm-axis fields of the free fingertip, eq. 4.18).
 
     The level functions only serve the model's own checks here: they are the squared
@@ -161,10 +161,10 @@ def direct_system(num_fingers: int = 4) -> StratifiedSystem:
 
 
 def rotation_angles(rotation: Any) -> FloatArray:
-    r"""Fixed-axis angles ``(a, b, c)`` with :math:`R = R_z(c) R_y(b) R_x(a)` (shortest of the two sets).
+    r"""Fixed-axis angles ``(a, b, c)`` with $R = R_z(c) R_y(b) R_x(a)$ (shortest of the two sets).
 
-    The flows :math:`\omega_x` for ``a``, then :math:`\omega_y` for ``b``, then
-    :math:`\omega_z` for ``c`` turn the identity into ``R``.
+    The flows $\omega_x$ for ``a``, then $\omega_y$ for ``b``, then
+    $\omega_z$ for ``c`` turn the identity into ``R``.
     """
     r = as_matrix("rotation", rotation, (3, 3))
     a, b, c = pin.rpy.matrixToRpy(r)
@@ -175,7 +175,7 @@ def rotation_angles(rotation: Any) -> FloatArray:
 
 
 def rotation_of_angles(angles: Any) -> FloatArray:
-    """:math:`R_z(c) R_y(b) R_x(a)` for ``angles = (a, b, c)``."""
+    """$R_z(c) R_y(b) R_x(a)$ for ``angles = (a, b, c)``."""
     a, b, c = (float(x) for x in np.asarray(angles, dtype=float))
     return np.asarray(pin.rpy.rpyToMatrix(a, b, c), dtype=float)
 

@@ -1,15 +1,15 @@
 """Do the contacts hold the object while fingers relocate one at a time?
 
 A relocation leaves three (of four) fingers holding the object; these checks ask the
-friction-cone force model (:func:`~fingerplan.model.stability.check_grasp`) whether those
-contacts do what the set-up's :class:`~fingerplan.model.stability.StabilitySpec` asks:
+friction-cone force model ([`check_grasp()`][fingerplan.model.stability.check_grasp]) whether those
+contacts do what the set-up's [`StabilitySpec`][fingerplan.model.stability.StabilitySpec] asks:
 hold the weight and resist the stated disturbance, every contact force within its bound
 and, where the fingers' joints are known, every joint torque within its effort limit:
 
-* :func:`grasp_check` and :func:`grasp_holds`: one grasp at one pose;
-* :func:`relocations_hold`: every grasp while fingers move from old to new contacts in a
+* `grasp_check()` and `grasp_holds()`: one grasp at one pose;
+* `relocations_hold()`: every grasp while fingers move from old to new contacts in a
   given order, at given poses;
-* :func:`stable_relocation_order`: the first order of the fingers for which they all hold.
+* `stable_relocation_order()`: the first order of the fingers for which they all hold.
 """
 
 from __future__ import annotations
@@ -59,10 +59,10 @@ def grasp_holds(
     q: Any | None = None,
     fingers: Sequence[int] | None = None,
 ) -> bool:
-    """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (:func:`grasp_check`'s ``holds``)?
+    """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (`grasp_check()`'s ``holds``)?
 
-    Decided by :func:`~fingerplan.model.stability.grasp_resists` (the same definition,
-    faster); ``q`` and ``fingers`` as for :func:`grasp_check`.
+    Decided by [`grasp_resists()`][fingerplan.model.stability.grasp_resists] (the same definition,
+    faster); ``q`` and ``fingers`` as for `grasp_check()`.
     """
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))
     return grasp_resists(*_grasp_problem(setup, pose, fitted, stability, q, fingers))
@@ -127,7 +127,7 @@ def stable_relocation_order(
 
     While finger ``k`` moves, the fingers before it in the order hold at their ``new``
     contacts and the ones after it at their ``old`` contacts; those must hold the
-    object's weight (:func:`relocations_hold`). ``orders`` are tried in turn (default:
+    object's weight (`relocations_hold()`). ``orders`` are tried in turn (default:
     1, 2, ..., n first, then every other permutation).
 
     Raises:

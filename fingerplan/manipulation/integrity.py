@@ -4,21 +4,21 @@ They read only the samples (times, joint angles, phase indices, labels and, when
 has a time law, its joint velocities and accelerations) and the hand's limits, so that a
 plan file edited by hand fails them:
 
-* structure (:func:`check_structure`): times finite and strictly increasing, phase indices
+* structure (`check_structure()`): times finite and strictly increasing, phase indices
   within the phase list and never decreasing, every label the phase's stratum or the
   bottom stratum, joint angles finite. A plan that fails here is not checked further.
-* motion (:func:`check_motion`): between consecutive samples no joint moves more than
+* motion (`check_motion()`): between consecutive samples no joint moves more than
   ``max_joint_step`` and no fingertip more than ``max_tip_step`` (the resolution at
   which the other checks see the path); the mean speed over each interval,
-  :math:`|\Delta q| / \Delta t`, and the second divided difference of the samples, which
-  equals :math:`\ddot q` somewhere in the interval (mean value theorem), within the
+  $|\Delta q| / \Delta t$, and the second divided difference of the samples, which
+  equals $\ddot q$ somewhere in the interval (mean value theorem), within the
   velocity and acceleration limits; the stored velocities and accelerations within the
   limits, zero at every phase boundary (a stratum switch is a rest point) and consistent
-  with the angles as any motion within the acceleration limit :math:`a` must be:
-  :math:`|\dot q_{n+1} - \dot q_n| \le a\,\Delta t` and
-  :math:`|\Delta q - \tfrac{\Delta t}{2}(\dot q_n + \dot q_{n+1})| \le a\,\Delta t^2 / 4`
-  (the mean of :math:`\dot q` over an interval differs from the mean of its end values
-  by at most that when :math:`\dot q` is :math:`a`-Lipschitz).
+  with the angles as any motion within the acceleration limit $a$ must be:
+  $|\dot q_{n+1} - \dot q_n| \le a\,\Delta t$ and
+  $|\Delta q - \tfrac{\Delta t}{2}(\dot q_n + \dot q_{n+1})| \le a\,\Delta t^2 / 4$
+  (the mean of $\dot q$ over an interval differs from the mean of its end values
+  by at most that when $\dot q$ is $a$-Lipschitz).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ __all__ = ["MotionFigures", "MotionLimits", "check_motion", "check_structure"]
 
 @dataclass(frozen=True)
 class MotionLimits:
-    """The limits :func:`check_motion` holds a plan to.
+    """The limits `check_motion()` holds a plan to.
 
     Attributes:
         max_acceleration: Joint acceleration limit [rad/s^2].
@@ -55,7 +55,7 @@ class MotionLimits:
 
 @dataclass(frozen=True)
 class MotionFigures:
-    """What :func:`check_motion` measured.
+    """What `check_motion()` measured.
 
     Attributes:
         max_joint_step: Largest joint change between samples [rad].

@@ -1,11 +1,11 @@
 """What the three planners share: subsegments, contact targets, and the finishing pipeline.
 
-Every planner cuts its task into subsegments (:func:`subsegment_ends`), asks the contact
-rule for the contacts at each subsegment end (:func:`contact_targets`, or the task's own
+Every planner cuts its task into subsegments (`subsegment_ends()`), asks the contact
+rule for the contacts at each subsegment end (`contact_targets()`, or the task's own
 final contacts at the last one) and turns its phases into a verified plan with one
-pipeline (:func:`finish`): sample the phases, transform them to joints
-(:func:`~fingerplan.manipulation.transform.joint_trajectory`), verify
-(:func:`~fingerplan.manipulation.verify.verify_plan`). A plan that fails verification is
+pipeline (`finish()`): sample the phases, transform them to joints
+([`joint_trajectory()`][fingerplan.manipulation.transform.joint_trajectory]), verify
+([`verify_plan()`][fingerplan.manipulation.verify.verify_plan]). A plan that fails verification is
 never returned.
 """
 
@@ -176,11 +176,11 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
     return setup, settings
 
 
-#: The running plan's deadline and budget (set by :func:`prepare`, read at every subsegment end).
+#: The running plan's deadline and budget (set by `prepare()`, read at every subsegment end).
 _DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar("deadline", default=None)
 
 
-#: Who is told how the running plan proceeds (:func:`reporting_progress`), and its subsegments.
+#: Who is told how the running plan proceeds (`reporting_progress()`), and its subsegments.
 _PROGRESS: contextvars.ContextVar[Callable[[str, int, int], None] | None] = contextvars.ContextVar(
     "progress", default=None
 )
@@ -213,7 +213,7 @@ def check_time(subsegment: int) -> None:
     """Stop the running plan if its time budget is spent (and report the subsegment done).
 
     Raises:
-        PlanningTimeoutError: past the deadline that :func:`prepare` set.
+        PlanningTimeoutError: past the deadline that `prepare()` set.
     """
     _report("subsegments", subsegment, max(_TOTAL.get(), subsegment))
     deadline = _DEADLINE.get()

@@ -34,7 +34,7 @@ class ManipulationPlan:
         surface: The object's surface (for fitted coordinates of the samples).
         joint_names: Joint names per finger, in the order of the configuration vector.
         setup_spec: The hand and object the plan was made for, as plain data
-            (:meth:`~fingerplan.manipulation.setup.ManipulationSetup.spec`): exports carry
+            ([`spec()`][fingerplan.manipulation.setup.ManipulationSetup.spec]): exports carry
             it, so that a plan file is verified against its own hand and object.
         extra: Planner-specific facts (e.g. the chosen strata orders and their costs).
         timing: Seconds spent sampling, transforming and verifying (not exported: a plan
@@ -77,7 +77,7 @@ class ManipulationPlan:
     def resample(self, rate_hz: float) -> JointSamples:
         """Uniform joint samples (angles, velocities, accelerations) at ``rate_hz`` for a controller.
 
-        See :func:`~fingerplan.manipulation.timing.resample`.
+        See [`resample()`][fingerplan.manipulation.timing.resample].
         """
         return resample(self.joints, rate_hz)
 

@@ -1,8 +1,9 @@
-"""The three fitted planners by name, and :func:`plan`, the one call that runs any of them.
+"""The three fitted planners by name, and `plan()`, the one call that runs any of them.
 
-* ``"stratified"``: :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified` (Algorithm 7);
-* ``"semi"``: :func:`~fingerplan.manipulation.semi_stratified.plan_semi_stratified` (Algorithm 8);
-* ``"decomposed"``: :func:`~fingerplan.manipulation.decomposed_planner.plan_decomposed` (Algorithm 9).
+* ``"stratified"``:
+  [`plan_fitted_stratified()`][fingerplan.manipulation.stratified_planner.plan_fitted_stratified] (Algorithm 7);
+* ``"semi"``: [`plan_semi_stratified()`][fingerplan.manipulation.semi_stratified.plan_semi_stratified] (Algorithm 8);
+* ``"decomposed"``: [`plan_decomposed()`][fingerplan.manipulation.decomposed_planner.plan_decomposed] (Algorithm 9).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ __all__ = ["PLANNERS", "get_planner", "plan"]
 
 #: The planners by their command-line names.
 class _Planners(dict[str, Callable[..., ManipulationPlan]]):
-    """The planners by name; an unknown name is an :class:`InvalidInputError` listing the known ones."""
+    """The planners by name; an unknown name is an `InvalidInputError` listing the known ones."""
 
     def __missing__(self, name: Any) -> Callable[..., ManipulationPlan]:
         raise InvalidInputError(f"unknown planner {name!r}; choose from {sorted(self)}", name)
@@ -36,7 +37,7 @@ PLANNERS: dict[str, Callable[..., ManipulationPlan]] = _Planners(
 
 
 def get_planner(name: str) -> Callable[..., ManipulationPlan]:
-    """The planner called ``name`` (a :data:`PLANNERS` key).
+    """The planner called ``name`` (a `PLANNERS` key).
 
     Raises:
         InvalidInputError: an unknown name (the valid ones are listed).

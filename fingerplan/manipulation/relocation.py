@@ -1,21 +1,21 @@
 r"""Relocation paths: how a free fingertip moves from one contact to the next (thesis 4.2.2).
 
-A relocation path is a :data:`FingerPath`: a callable
+A relocation path is a `FingerPath`: a callable
 ``(surface, a_uv, b_uv, params) -> [PathPiece, ...]`` that returns the pieces of the free
 fingertip's path in the object frame, from the contact with fitted coordinates ``a_uv`` to
-the one at ``b_uv``. The planners turn the pieces into phases (:func:`finger_phases`), and
+the one at ``b_uv``. The planners turn the pieces into phases (`finger_phases()`), and
 contact selection checks the very same pieces at every pose where a finger may relocate, so
 that the contacts it chooses are reachable along the path that will run.
 
 Strategies shipped here:
 
-* :class:`ConstantDistance` (Algorithms 8, 9): up the normal to ``lift_height``, then
-  :math:`(u, v)` linearly at that height, then down;
-* :class:`Straight` (Algorithm 8's other strategy): three straight segments, up the normal,
+* `ConstantDistance` (Algorithms 8, 9): up the normal to ``lift_height``, then
+  $(u, v)$ linearly at that height, then down;
+* `Straight` (Algorithm 8's other strategy): three straight segments, up the normal,
   across, down the normal, raised until the middle one misses the object;
-* :class:`AxisAligned`: the path of Algorithm 7's flows, up, along ``u``, along ``v``, down.
+* `AxisAligned`: the path of Algorithm 7's flows, up, along ``u``, along ``v``, down.
 
-The durations of the pieces follow :class:`PathParams`: lifts and landings take
+The durations of the pieces follow `PathParams`: lifts and landings take
 ``lift_time``, moves go at ``finger_speed`` (at least ``dt``).
 """
 
@@ -78,7 +78,7 @@ class PathPiece(NamedTuple):
     """One piece of a free fingertip's path.
 
     Attributes:
-        kind: Lift, move, land or relocate (a :class:`~fingerplan.manipulation.trajectory.PhaseKind`).
+        kind: Lift, move, land or relocate (a [`PhaseKind`][fingerplan.manipulation.trajectory.PhaseKind]).
         duration: Its duration [s].
         path: ``s -> point`` [m] in the object frame, ``s`` in [0, 1].
     """
@@ -185,7 +185,7 @@ RELOCATIONS: dict[str, FingerPath] = {"constant": ConstantDistance(), "straight"
 
 
 def relocation_strategy(value: str | FingerPath) -> FingerPath:
-    """The strategy named ``value`` (a :data:`RELOCATIONS` key), or ``value`` itself if callable.
+    """The strategy named ``value`` (a `RELOCATIONS` key), or ``value`` itself if callable.
 
     Raises:
         InvalidInputError: an unknown name (the valid ones are listed).
@@ -205,7 +205,7 @@ def free_clearance(params: PathParams) -> float:
 
 
 def _pieces(raw: Sequence[Any], finger: int, sub: int) -> list[PathPiece]:
-    """The pieces of a path as :class:`PathPiece` (a user's tuples checked and converted)."""
+    """The pieces of a path as `PathPiece` (a user's tuples checked and converted)."""
     if not raw:
         raise PathError(finger, sub, "the path has no pieces")
     out = []

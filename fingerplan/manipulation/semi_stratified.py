@@ -83,7 +83,7 @@ def snapshot_fraction(
 
     Candidates are taken every degree (and 5 mm) of the task from ``start`` up to
     ``snapshot_max_step``; for each, the object flows from ``(r0, p0)`` to the candidate's
-    pose are checked every degree (and 5 mm) with :func:`_contacts_holdable`. The first
+    pose are checked every degree (and 5 mm) with `_contacts_holdable()`. The first
     candidate whose flows fail ends the search.
 
     Returns:
@@ -162,7 +162,7 @@ def plan_semi_stratified(
             off to ``max_step``), or a snapshot cannot advance (a finger cannot hold its
             contact even one degree further; the finger is named where one is to blame).
         DomainError, TransformError, VerificationError: as for
-            :func:`~fingerplan.manipulation.stratified_planner.plan_fitted_stratified`.
+            [`plan_fitted_stratified()`][fingerplan.manipulation.stratified_planner.plan_fitted_stratified].
         PathError: a relocation path cannot clear the object.
     """
     setup, settings = prepare(task, setup, settings)

@@ -1,11 +1,12 @@
 """Planner settings: the knobs the three fitted planners share, and the typed choices among them.
 
-:class:`PlannerSettings` holds numbers (steps, timing, heights) and three choices, each an
-object with one job: the contact rule (:mod:`fingerplan.manipulation.contact_rules`), the
-relocation path (:mod:`fingerplan.manipulation.relocation`) and the order in which fingers
-relocate (:class:`RelocationOrder`). The command line's names (``"thesis"``, ``"selected"``,
+`PlannerSettings` holds numbers (steps, timing, heights) and three choices, each an
+object with one job: the contact rule
+([`fingerplan.manipulation.contact_rules`][fingerplan.manipulation.contact_rules]), the
+relocation path ([`fingerplan.manipulation.relocation`][fingerplan.manipulation.relocation]) and the
+order in which fingers relocate (`RelocationOrder`). The command line's names (``"thesis"``, ``"selected"``,
 ``"constant"``, ``"straight"``, ``"stable"``) are accepted and turned into those objects.
-:class:`CostWeights` makes explicit how Algorithm 9's strata-order cost weighs metres,
+`CostWeights` makes explicit how Algorithm 9's strata-order cost weighs metres,
 radians and chart parameters against each other.
 """
 
@@ -40,7 +41,7 @@ class RelocationOrder(str, Enum):
     """In which order the fingers relocate within a subsegment.
 
     ``STABLE``: the first order (1, 2, ..., n first) whose grasps all hold the weight
-    (:func:`~fingerplan.manipulation.holding.stable_relocation_order`); in Algorithm 9,
+    ([`stable_relocation_order()`][fingerplan.manipulation.holding.stable_relocation_order]); in Algorithm 9,
     the cheapest strata order whose grasps hold. ``THESIS``: 1, 2, ..., n (Algorithm 9:
     the cheapest strata order), the check left to the verifier.
     """
@@ -56,11 +57,11 @@ class RelocationOrder(str, Enum):
 class CostWeights:
     r"""How Algorithm 9's cost (eq. 4.30) weighs the parts of the fitted state.
 
-    The distance of a basis point :math:`b` to the desired trajectory point :math:`x_d` is
-    :math:`\|W (b - x_d)\|` with :math:`W` diagonal: ``position`` [1/m] on the object
-    position and the fingertip heights :math:`z_i`, ``angle`` [1/rad] on the object's
+    The distance of a basis point $b$ to the desired trajectory point $x_d$ is
+    $\|W (b - x_d)\|$ with $W$ diagonal: ``position`` [1/m] on the object
+    position and the fingertip heights $z_i$, ``angle`` [1/rad] on the object's
     rotation coordinates (the fixed-axis flow angles), ``chart`` on the fingertips' chart
-    parameters :math:`(u_i, v_i)` [rad of latitude and longitude]. The defaults (all 1)
+    parameters $(u_i, v_i)$ [rad of latitude and longitude]. The defaults (all 1)
     weigh one metre, one radian and one chart radian alike, as the thesis' state-space
     distance does; on the unit egg a chart radian is about a metre of surface.
     """
@@ -88,7 +89,7 @@ class PlannerSettings:
             the thesis hand's 0.02 m link capsules, steps much above 2 degrees about
             (1, 1, 1) make finger 3's last link cut into the egg while the contacts are held.
         max_translation: Largest translation of one subsegment [m] (default: 0.02 m times
-            the hand's length scale, see :meth:`resolved`).
+            the hand's length scale, see `resolved()`).
         dt: Sample spacing of the trajectories [s].
         lift_height: Height of a lifted fingertip above the surface [m] (default 0.05 m
             times the hand's length scale).
@@ -96,7 +97,7 @@ class PlannerSettings:
         finger_speed: Speed of a free fingertip across the surface [m/s] (default 0.5
             m/s times the hand's length scale).
         relocation: The relocation path of Algorithms 8 and 9 (a
-            :data:`~fingerplan.manipulation.relocation.FingerPath`, or ``"constant"`` /
+            `FingerPath`, or ``"constant"`` /
             ``"straight"``).
         snapshot_margin: Algorithm 8 snapshots before a fingertip comes this close [m]
             to its quadrant's border (default 0.05 m times the hand's length scale).
@@ -105,21 +106,21 @@ class PlannerSettings:
             border, a finger can no longer hold its contact (reach, joint limits, links
             clear of the object), or this step is reached.
         contacts: The contacts at the subsegment ends: a
-            :class:`~fingerplan.manipulation.contact_rules.ContactRule`, or ``"thesis"``
+            [`ContactRule`][fingerplan.manipulation.contact_rules.ContactRule], or ``"thesis"``
             (x = +-y, z = 0) / ``"selected"`` (contact selection).
-        relocation_order: :class:`RelocationOrder` (or its name). In Algorithm 7 the
+        relocation_order: `RelocationOrder` (or its name). In Algorithm 7 the
             order is that of the finger fields in the fitted system's BSS
-            (:meth:`~fingerplan.manipulation.setup.ManipulationSetup.fitted_for`).
+            ([`fitted_for()`][fingerplan.manipulation.setup.ManipulationSetup.fitted_for]).
         cost_weights: How Algorithm 9's strata-order cost weighs metres, radians and
-            chart parameters (:class:`CostWeights`).
+            chart parameters (`CostWeights`).
         time_law: The joint acceleration limit and the share of the limits the time law
-            may use (:class:`~fingerplan.manipulation.timing.TimeLaw`).
+            may use ([`TimeLaw`][fingerplan.manipulation.timing.TimeLaw]).
         max_subsegments: The most subsegments a task may need (a bound on the work,
             checked before planning).
         max_samples: The most samples a plan may need, estimated before planning from
             the subsegments, the relocations and ``dt`` (a bound on time and memory).
         time_budget: Seconds a planner may spend before it stops with a
-            :class:`~fingerplan.errors.PlanningTimeoutError` (checked at every subsegment
+            [`PlanningTimeoutError`][fingerplan.errors.PlanningTimeoutError] (checked at every subsegment
             end; None: no limit).
     """
 
@@ -176,7 +177,7 @@ class PlannerSettings:
 
         The thesis hand's defaults: ``max_translation`` 0.02 m, ``lift_height`` 0.05 m,
         ``finger_speed`` 0.5 m/s, ``snapshot_margin`` 0.05 m. The planners call this with
-        their set-up's :attr:`~fingerplan.manipulation.setup.ManipulationSetup.length_scale`.
+        their set-up's [`length_scale`][fingerplan.manipulation.setup.ManipulationSetup.length_scale].
         """
         scale = as_positive("length_scale", length_scale)
         fill = {k: v * scale for k, v in _SCALED.items() if getattr(self, k) is None}

@@ -1,10 +1,10 @@
 """The manipulation set-up: a hand, an object and their contact model, built once and shared by plans.
 
-:class:`ManipulationSetup` also owns the fitted stratified systems of its hand (one per
+`ManipulationSetup` also owns the fitted stratified systems of its hand (one per
 relocation order of the fingers, built on first use) and the checks that depend on the
 set-up alone: whether the object comes too near a finger's base along a task
-(:meth:`ManipulationSetup.check_bases_clear`) and whether a finger's links clear the
-object at a configuration (:meth:`ManipulationSetup.link_clearance`).
+(`ManipulationSetup.check_bases_clear()`) and whether a finger's links clear the
+object at a configuration (`ManipulationSetup.link_clearance()`).
 """
 
 from __future__ import annotations
@@ -38,11 +38,11 @@ class ManipulationSetup:
         contact_tolerance: A fingertip within this distance [m] touches.
         stability: The object's mass, the friction coefficient, gravity in the palm frame,
             the contact force bound and the disturbance every grasp must resist (default
-            :class:`~fingerplan.model.stability.StabilitySpec`: 1 kg, mu 0.5, gravity
+            [`StabilitySpec`][fingerplan.model.stability.StabilitySpec]: 1 kg, mu 0.5, gravity
             along -z, forces up to 5 x the weight, force closure against 0.1 x the weight
             and that force times the object's bounding radius): what every grasp must do,
             in the planners and the verifier alike. Its defaults are filled in
-            (:meth:`~fingerplan.model.stability.StabilitySpec.resolved`) for this object.
+            ([`resolved()`][fingerplan.model.stability.StabilitySpec.resolved]) for this object.
     """
 
     def __init__(
@@ -66,7 +66,7 @@ class ManipulationSetup:
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
 
     def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this set-up (:meth:`from_spec`): hand, object, contact tolerance."""
+        """Plain data that rebuilds this set-up (`from_spec()`): hand, object, contact tolerance."""
         st = self.stability
         return {
             "hand": self.hand.spec(),
@@ -77,7 +77,7 @@ class ManipulationSetup:
 
     @classmethod
     def from_spec(cls, spec: Any) -> ManipulationSetup:
-        """The set-up that :meth:`spec` described.
+        """The set-up that `spec()` described.
 
         Raises:
             ModelError: the hand's URDF does not match its hash, or the spec is not a hand's.
@@ -119,7 +119,7 @@ class ManipulationSetup:
 
         Consecutive samples may differ by 0.35 rad per joint (the transform's own bound on
         a branch jump) and 1.5 x
-        :attr:`sample_resolution` per fingertip: the resolution at which the verifier sees
+        `sample_resolution` per fingertip: the resolution at which the verifier sees
         the path (a plan whose samples were thinned out fails).
         """
         return MotionLimits(float(max_acceleration), 0.35, 1.5 * self.sample_resolution)

@@ -1,11 +1,11 @@
 """Fitted stratified manipulation (thesis Algorithm 7): Algorithm 6 on the fitted system.
 
-For every subsegment the stratified planner (:func:`~fingerplan.core.stratified.plan_stratified`,
+For every subsegment the stratified planner ([`plan_stratified()`][fingerplan.core.stratified.plan_stratified],
 Algorithm 6) runs on the fitted system (4.19), (4.22) from the contacts held now to the
 contacts at the subsegment's end: one fictitious input at a time, the object flows
 (translations, then the fixed-axis rotations x, y, z) first, then for each finger, in the
 order of the BSS fields: lift (moving-off flow), move along ``u``, then ``v`` at constant
-height, land. :func:`fitted_flows` is that step and :func:`flows_to_phases` turns its flows
+height, land. `fitted_flows()` is that step and `flows_to_phases()` turns its flows
 into phases; the semi-stratified and decomposed planners use both.
 """
 
@@ -58,7 +58,7 @@ def fitted_flows(
     """Algorithm 6 on the fitted system from ``(r0, p0, uvz0)`` to ``(r1, p1)`` with contacts ``uv1``.
 
     The state's rotation coordinates start at 0 and end at the fixed-axis angles of
-    :math:`R_1 R_0^T`; each target ``v`` is taken within pi of the current one. Moving-off
+    $R_1 R_0^T$; each target ``v`` is taken within pi of the current one. Moving-off
     flows last ``lift_time`` and lift by ``lift_height``. ``finger_order`` is the BSS order
     of the finger fields (default 1, 2, ..., n).
 

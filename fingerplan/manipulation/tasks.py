@@ -1,14 +1,14 @@
 r"""What a user asks of the manipulation planners: an object motion, optionally final contacts.
 
-An :class:`ObjectTask` is a desired object path :math:`s \mapsto (R(s), p(s))`,
-:math:`s \in [0, 1]`, plus optional final contacts (a regrasp). Build one with
+An `ObjectTask` is a desired object path $s \mapsto (R(s), p(s))$,
+$s \in [0, 1]$, plus optional final contacts (a regrasp). Build one with
 
-* :func:`rotation_task`: turn about a fixed palm axis by any angle (360 degrees and more),
+* `rotation_task()`: turn about a fixed palm axis by any angle (360 degrees and more),
   the position held;
-* :func:`pose_task`: reach a target pose (rotation along the geodesic, position along the
+* `pose_task()`: reach a target pose (rotation along the geodesic, position along the
   straight line);
-* :func:`path_task`: any prescribed path (two callables), checked for continuity;
-* :func:`regrasp_task`: hold the object still and move the contacts (finger gaiting).
+* `path_task()`: any prescribed path (two callables), checked for continuity;
+* `regrasp_task()`: hold the object still and move the contacts (finger gaiting).
 
 The planners cut the path into subsegments of at most ``max_step`` of rotation and
 ``max_translation`` of translation; between the subsegment ends, only the decomposed
@@ -63,7 +63,7 @@ class ObjectTask:
         translation_length: Total translation along the path [m].
         final_contacts: Fitted ``(u, v)`` of each finger at the end, ``(F, 2)``; None
             ends at the thesis contacts (x = +-y, z = 0).
-        axis: The fixed axis of a :func:`rotation_task` (else None).
+        axis: The fixed axis of a `rotation_task()` (else None).
         angle: Its angle [rad] (else None).
         description: A readable summary.
     """

@@ -3,25 +3,29 @@ r"""The time law: every phase time-scaled from rest to rest within the joints' s
 A planner's phases are flows at unit input: their durations are Hall coordinates and
 finger path lengths, not times a hand can keep (a 10 degree plan has object phases of
 0.2 ms). The system is driftless, so a flow followed with its input scaled by
-:math:`\dot s(t)` traces the same path (the thesis' Proposition 3 scales the input by a
-constant; here the scale varies): each phase's path :math:`q(s)`, :math:`s \in [0, 1]`, is
+$\dot s(t)$ traces the same path (the thesis' Proposition 3 scales the input by a
+constant; here the scale varies): each phase's path $q(s)$, $s \in [0, 1]$, is
 followed with
 
-.. math:: s = \sigma(t / T), \quad \sigma(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5,
+$$
+s = \sigma(t / T), \quad \sigma(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5,
+$$
 
-which starts and ends at rest (:math:`\dot s = \ddot s = 0`): a stratum switch is a rest
+which starts and ends at rest ($\dot s = \ddot s = 0$): a stratum switch is a rest
 point and velocities and accelerations are continuous inside a phase and across its ends.
 The duration ``T`` of each phase is the shortest for which
 
-.. math:: |q'(s)|\,\sigma'(\tau)/T \le \eta\, v_{max}, \quad
-   (|q''(s)|\,\sigma'(\tau)^2 + |q'(s)|\,|\sigma''(\tau)|)/T^2 \le \eta\, a_{max}
+$$
+|q'(s)|\,\sigma'(\tau)/T \le \eta\, v_{max}, \quad
+(|q''(s)|\,\sigma'(\tau)^2 + |q'(s)|\,|\sigma''(\tau)|)/T^2 \le \eta\, a_{max}
+$$
 
-on a fine grid of the phase, with :math:`q(s)` the cubic spline through the transform's
-samples, :math:`v_{max}` the URDF's velocity limits, :math:`a_{max}` the stated
-acceleration limit and :math:`\eta` the share of the limits a plan may use (headroom for a
+on a fine grid of the phase, with $q(s)$ the cubic spline through the transform's
+samples, $v_{max}$ the URDF's velocity limits, $a_{max}$ the stated
+acceleration limit and $\eta$ the share of the limits a plan may use (headroom for a
 controller). The samples keep their joint angles (exact solutions of the fingertip targets) and get
 their times, velocities and accelerations from the law;
-:func:`resample` gives uniform samples for a controller (a quintic Hermite interpolant of
+`resample()` gives uniform samples for a controller (a quintic Hermite interpolant of
 ``q``, ``qd``, ``qdd``).
 """
 

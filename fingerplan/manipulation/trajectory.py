@@ -1,19 +1,19 @@
 r"""Phases and the sampled object-and-fingertip trajectory of a plan.
 
-Every planner describes its plan as a list of :class:`Phase` objects of two kinds:
+Every planner describes its plan as a list of `Phase` objects of two kinds:
 
-* an object phase (:attr:`PhaseKind.OBJECT`): the object moves (rotation ``R(s)``,
-  position ``p(s)``, ``s`` in [0, 1]) and every finger is glued, :math:`p_i = p_o + R_o c_i`;
+* an object phase (`PhaseKind.OBJECT`): the object moves (rotation ``R(s)``,
+  position ``p(s)``, ``s`` in [0, 1]) and every finger is glued, $p_i = p_o + R_o c_i$;
 * a finger phase (lift, move, land, relocate): the object holds still and one free
   fingertip follows a path in the object frame.
 
-:func:`sample_phases` samples them at a chosen step of their (unit-input) flow time into
-a :class:`FittedTrajectory`, the input of the fitted-to-joint transform
-(:mod:`fingerplan.manipulation.transform`); the time law
-(:mod:`fingerplan.manipulation.timing`) then follows each phase with the rest-to-rest
-profile :func:`rest_to_rest`.
-The path primitives (:func:`constant`, :func:`segment`, :func:`fitted_segment`,
-:func:`about_axis`, :func:`along`) are the curves the planners build phases from.
+`sample_phases()` samples them at a chosen step of their (unit-input) flow time into
+a `FittedTrajectory`, the input of the fitted-to-joint transform
+([`fingerplan.manipulation.transform`][fingerplan.manipulation.transform]); the time law
+([`fingerplan.manipulation.timing`][fingerplan.manipulation.timing]) then follows each phase with the rest-to-rest
+profile `rest_to_rest()`.
+The path primitives (`constant()`, `segment()`, `fitted_segment()`,
+`about_axis()`, `along()`) are the curves the planners build phases from.
 """
 
 from __future__ import annotations
@@ -79,10 +79,10 @@ class Phase:
     """One phase of a manipulation plan.
 
     Attributes:
-        kind: What moves (:class:`PhaseKind`; a name is converted).
+        kind: What moves (`PhaseKind`; a name is converted).
         stratum: The stratum it runs in (the bottom stratum, e.g. ``S1234``, for object phases).
         duration: Its duration [s]: its flow time (at unit input) until the time law
-            (:func:`~fingerplan.manipulation.timing.time_parametrise`) sets the time it
+            ([`time_parametrise()`][fingerplan.manipulation.timing.time_parametrise]) sets the time it
             takes within the joint limits.
         inputs: The fictitious inputs active in it (e.g. ``("wx",)``, ``("du1",)``).
         subsegment: 1-based subsegment number.
@@ -161,9 +161,9 @@ def along(path: Callable[[float], FloatArray], f0: float, f1: float) -> Curve:
 
 
 def rest_to_rest(tau: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
-    r"""The profile :math:`\sigma(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5` and its first two derivatives.
+    r"""The profile $\sigma(\tau) = 10\tau^3 - 15\tau^4 + 6\tau^5$ and its first two derivatives.
 
-    It goes from 0 to 1 on :math:`[0, 1]` with zero first and second derivatives at both ends.
+    It goes from 0 to 1 on $[0, 1]$ with zero first and second derivatives at both ends.
     """
     t = np.asarray(tau, dtype=float)
     return (

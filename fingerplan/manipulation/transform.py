@@ -1,16 +1,16 @@
 r"""The fitted-to-joint transform (thesis eq. 4.21, 4.23): joint angles along a fitted trajectory.
 
-:func:`joint_trajectory` turns a :class:`~fingerplan.manipulation.trajectory.FittedTrajectory`
+`joint_trajectory()` turns a [`FittedTrajectory`][fingerplan.manipulation.trajectory.FittedTrajectory]
 into joint angles through the fingers' Pinocchio Jacobians, for any hand. At every sample
 each finger starts from its joints at the previous sample and takes Newton steps on
 Pinocchio's forward kinematics toward its fingertip target:
 
-* the first step is (4.21)'s rate formula, :math:`\Delta q_i = J_i^{-1} \Delta p_i`, with
+* the first step is (4.21)'s rate formula, $\Delta q_i = J_i^{-1} \Delta p_i$, with
   the previous sample's position error added (closed-loop correction), so that the joints
   never drift;
 * for a finger with more than three joints the step is a small QP (osqp): the least joint
   motion with a gentle pull toward the middle of the limits (joint centring), subject to
-  :math:`J \Delta q = r`, the joint limits as bounds and at most ``max_joint_step`` from
+  $J \Delta q = r$, the joint limits as bounds and at most ``max_joint_step`` from
   the previous sample: the spare motion is spent away from the limits, not walking into one;
 * near a singularity (smallest singular value below ``singular_threshold``) the step is
   damped least squares;
@@ -20,7 +20,7 @@ Pinocchio's forward kinematics toward its fingertip target:
 A target that cannot be reached, a singular finger, a joint beyond its limits or a jump of
 more than ``max_joint_step`` between samples stops the transform with a named error
 (finger, subsegment, time, phase) instead of producing a trajectory. The rate formula is
-evaluated beside it as a check (:attr:`JointTrajectory.rate_error`).
+evaluated beside it as a check (`JointTrajectory.rate_error`).
 """
 
 from __future__ import annotations
@@ -43,18 +43,18 @@ __all__ = ["JointTrajectory", "joint_trajectory"]
 
 @dataclass(frozen=True)
 class JointTrajectory:
-    r"""Joint angles along a :class:`~fingerplan.manipulation.trajectory.FittedTrajectory`.
+    r"""Joint angles along a [`FittedTrajectory`][fingerplan.manipulation.trajectory.FittedTrajectory].
 
     Attributes:
         t: Times [s].
         q: Configurations [rad], ``(N, nq)``.
         residual: Largest fingertip position error [m] over all samples and fingers.
         rate_error: Largest gap [m/s] between the fingertip velocity that the joints'
-            central-difference rates produce, :math:`J \dot q`, and the planned one
-            :math:`\dot p` (inside phases): the rate formula (4.21) as a check.
+            central-difference rates produce, $J \dot q$, and the planned one
+            $\dot p$ (inside phases): the rate formula (4.21) as a check.
         sigma_min: Smallest singular value of a finger Jacobian along the trajectory.
         qd: Joint velocities [rad/s] of the time law
-            (:func:`~fingerplan.manipulation.timing.time_parametrise`), None before it.
+            ([`time_parametrise()`][fingerplan.manipulation.timing.time_parametrise]), None before it.
         qdd: Joint accelerations [rad/s^2] of the time law, None before it.
     """
 
@@ -70,9 +70,9 @@ class JointTrajectory:
 class _RedundantStep:
     r"""The step QP of one finger with more than three joints (set up once, updated per step).
 
-    :math:`\min \tfrac12 \Delta q^T (W_c + I) \Delta q + (W_c (q - \bar q))^T \Delta q`
-    subject to :math:`J \Delta q = r` and the bounds: the least joint motion, with a gentle
-    pull toward the middle of the limits :math:`\bar q` (:math:`W_c` = ``weight`` over each
+    $\min \tfrac12 \Delta q^T (W_c + I) \Delta q + (W_c (q - \bar q))^T \Delta q$
+    subject to $J \Delta q = r$ and the bounds: the least joint motion, with a gentle
+    pull toward the middle of the limits $\bar q$ ($W_c$ = ``weight`` over each
     joint's range squared).
     """
 

@@ -5,7 +5,7 @@ a time law), the times, the object pose at every sample and the planned stratum 
 never the planner's fitted coordinates: fingertips come from Pinocchio's forward
 kinematics, distances from coal (link capsules, fingertip spheres and the palm against the
 object mesh and each other) and from the exact surface projection (fingertips). First the
-samples as data (:mod:`fingerplan.manipulation.integrity`: times, phase indices and
+samples as data ([`fingerplan.manipulation.integrity`][fingerplan.manipulation.integrity]: times, phase indices and
 labels, joint continuity, speed and acceleration limits, rest at phase boundaries); then,
 at every sample:
 
@@ -21,13 +21,13 @@ at every sample:
 * every fingertip in its own quadrant of the palm;
 * the stratum that the exact distances give equals the plan's label;
 * the stratum that coal identifies equals the plan's label: every finger the plan has
-  touching is within :attr:`~fingerplan.model.contacts.ContactModel.identification_band`
+  touching is within [`identification_band`][fingerplan.model.contacts.ContactModel.identification_band]
   of the object's collision mesh (for a mesh object, the mesh itself), every lifted one
   farther, except lifted fingers whose exact height is within twice the band (the start
   of a lift, the end of a landing: closer than the mesh can tell; counted as unresolved);
 * the final object pose equals the goal;
 * the touching fingers' grasp does what the stability spec asks
-  (:func:`~fingerplan.model.stability.check_grasp`: the weight and the stated disturbance
+  ([`check_grasp()`][fingerplan.model.stability.check_grasp]: the weight and the stated disturbance
   held with every contact force and joint torque within its bound, force closure with a
   margin of at least 1), at every sample (samples with the same grasp once), with the
   margin, the largest force, torque and joint speed reported per phase.
@@ -103,7 +103,7 @@ class VerificationReport:
         coal_unresolved: Finger-samples too near the surface for coal to tell (lift-off
             and touch-down).
         identification_band: The band [m] within which coal calls a fingertip touching.
-        final_rotation_error: Angle of :math:`R_{final} R_{goal}^T`.
+        final_rotation_error: Angle of $R_{final} R_{goal}^T$.
         final_position_error: Distance of the final object position from the goal.
         strata: Count of samples per measured stratum.
         stability: Per phase, how the contacts hold the object (empty if not checked).
@@ -188,7 +188,7 @@ class VerificationReport:
         return "\n".join(lines)
 
     def raise_if_failed(self) -> None:
-        """Raise :class:`VerificationError` unless every check passed."""
+        """Raise `VerificationError` unless every check passed."""
         if self.failures:
             raise VerificationError(list(self.failures), self)
 
@@ -223,9 +223,9 @@ def verify_plan(
         singular_threshold: Smallest admissible Jacobian singular value.
         collision_stride: Check link collisions every this many samples (1: all).
         stability: What every grasp must do (default
-            :class:`~fingerplan.model.stability.StabilitySpec`, resolved for the object).
+            [`StabilitySpec`][fingerplan.model.stability.StabilitySpec], resolved for the object).
         motion: Joint step, speed and acceleration limits (default
-            :class:`~fingerplan.manipulation.integrity.MotionLimits`).
+            [`MotionLimits`][fingerplan.manipulation.integrity.MotionLimits]).
     """
     hand, obj = model.hand, model.obj
     drift_tolerance = as_positive("drift_tolerance", drift_tolerance)
@@ -434,7 +434,7 @@ def _phase_stability(
 
 
 class VerifiablePlan(Protocol):
-    """Anything :func:`verify` can check: a plan just made, or one read back from a file."""
+    """Anything `verify()` can check: a plan just made, or one read back from a file."""
 
     @property
     def trajectory(self) -> FittedTrajectory:
@@ -463,10 +463,10 @@ class VerifiablePlan(Protocol):
 
 
 def verify(plan: VerifiablePlan, setup: ManipulationSetup | None = None, **options: Any) -> VerificationReport:
-    """Check a plan again (a :class:`~fingerplan.manipulation.plan.ManipulationPlan` or a loaded one).
+    """Check a plan again (a [`ManipulationPlan`][fingerplan.manipulation.plan.ManipulationPlan] or a loaded one).
 
     ``setup`` is the hand and object it was made for (default: the thesis hand and egg);
-    ``options`` go to :func:`verify_plan` (tolerances, stability).
+    ``options`` go to `verify_plan()` (tolerances, stability).
 
     Raises:
         InvalidInputError: the plan's joints do not fit the set-up's hand.

@@ -1,13 +1,13 @@
 r"""Contact geometry with coal: fingertip distances, strata, link collisions.
 
-:class:`GraspedObject` puts a surface (:class:`~fingerplan.model.surfaces.ChartSurface`)
+`GraspedObject` puts a surface ([`ChartSurface`][fingerplan.model.surfaces.ChartSurface])
 at a pose in the palm frame, with a coal ``Convex`` of its tessellation (the surfaces are
 convex; for a mesh object, the mesh itself). coal answers the broad questions (distance
 of a fingertip or a link capsule to the mesh, which fingers touch); the exact fitted
-coordinates :math:`(u, v, z)` of a point come from the surface's Newton projection seeded
-by coal's nearest point, and :math:`z` is the exact signed distance.
+coordinates $(u, v, z)$ of a point come from the surface's Newton projection seeded
+by coal's nearest point, and $z$ is the exact signed distance.
 
-:class:`ContactModel` joins a :class:`~fingerplan.model.hand.Hand` and an object: signed
+`ContactModel` joins a [`Hand`][fingerplan.model.hand.Hand] and an object: signed
 fingertip distances, the stratum (which fingers touch, e.g. ``S1234`` or ``S234``),
 link-object and link-link distances through Pinocchio's ``GeometryModel``, and a
 clearance report.
@@ -47,7 +47,7 @@ def stratum_name(touching: Any) -> str:
 
     ``S1234`` for fingers 1-4, ``S234`` with finger 1 lifted, ``S0`` with none; with a
     finger numbered 10 or more the numbers are separated by commas (``S1,2,10``) so that
-    :func:`stratum_fingers` reads every name back.
+    `stratum_fingers()` reads every name back.
     """
     fingers = sorted(int(i) for i in touching)
     if not fingers:
@@ -57,7 +57,7 @@ def stratum_name(touching: Any) -> str:
 
 
 def stratum_fingers(name: str) -> tuple[int, ...]:
-    """The fingers in contact in the stratum ``name`` (the inverse of :func:`stratum_name`).
+    """The fingers in contact in the stratum ``name`` (the inverse of `stratum_name()`).
 
     Raises:
         InvalidInputError: not a stratum name.
@@ -75,9 +75,9 @@ class GraspedObject:
 
     With a ``tip_radius`` (fingertips that are spheres of that radius), the surface the
     planners and the verifier put the fingertip *centres* on is the object's surface
-    offset outward by the radius, :math:`c(u, v) + r\, n(u, v)` (same normals; for a
-    sphere, a sphere of radius :math:`R + r`): a fingertip touches when its centre is on
-    it. The contact points (:meth:`contact_frames`) and the collision mesh stay on the true
+    offset outward by the radius, $c(u, v) + r\, n(u, v)$ (same normals; for a
+    sphere, a sphere of radius $R + r$): a fingertip touches when its centre is on
+    it. The contact points (`contact_frames()`) and the collision mesh stay on the true
     object.
 
     Args:
@@ -106,7 +106,7 @@ class GraspedObject:
         self._result = coal.DistanceResult()
 
     def spec(self) -> dict[str, Any] | None:
-        """Plain data that rebuilds this object (:meth:`from_spec`), or None if its surface has none."""
+        """Plain data that rebuilds this object (`from_spec()`), or None if its surface has none."""
         surface = getattr(self.object_surface, "spec", None)
         if surface is None:
             return None
@@ -114,7 +114,7 @@ class GraspedObject:
 
     @classmethod
     def from_spec(cls, spec: Any) -> GraspedObject:
-        """The object that :meth:`spec` described.
+        """The object that `spec()` described.
 
         Raises:
             InvalidInputError: the spec is not an object's.
@@ -197,7 +197,7 @@ class GraspedObject:
         ``uv`` is ``(k, 2)`` (or ``(k, 3)``, the third column ignored); each output is
         ``(k, 3)``, the points on the object itself (with a tip radius, a radius inside the
         fingertip centres): what the friction-cone force model
-        (:class:`~fingerplan.model.stability.ContactForceQP`) takes.
+        ([`ContactForceQP`][fingerplan.model.stability.ContactForceQP]) takes.
         """
         c = np.atleast_2d(np.asarray(uv, dtype=float))[:, :2]
         surf, rot, r = self.surface, pose.rotation, self.tip_radius
@@ -353,7 +353,7 @@ class ContactModel:
         """Signed link-object and link-link distances [m] from coal at ``(q, pose)``, by geometry name.
 
         The link-object distances are to the object's mesh less 1.5 x its
-        :attr:`GraspedObject.mesh_inset` (the mesh lies up to that much inside the exact
+        `GraspedObject.mesh_inset` (the mesh lies up to that much inside the exact
         surface, or off a mesh object's chart): never more than the true distance, in
         the planners and the verifier alike.
         """

@@ -1,6 +1,6 @@
 r"""The thesis' initial grasp (Section 4.1).
 
-The contacts are where the lines :math:`x = \pm y` of the palm plane :math:`z = 0` meet
+The contacts are where the lines $x = \pm y$ of the palm plane $z = 0$ meet
 the object, one in each finger's quadrant. With sphere fingertips the contact points are
 there, on the true surface, and the fingertip centres on the offset surface at the same
 fitted coordinates (along the normal).
@@ -80,7 +80,7 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
 
 
 def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3) -> Grasp:
-    r"""Contacts on the lines :math:`x = \pm y`, :math:`z = 0`, and the joints that reach them (within the limits)."""
+    r"""Contacts on the lines $x = \pm y$, $z = 0$, and the joints that reach them (within the limits)."""
     points, fitted = [], []
     q = hand.neutral()
     for f in hand.fingers:

@@ -1,11 +1,11 @@
 r"""The multi-fingered hand on Pinocchio: fingertip kinematics, Jacobians and IK.
 
-:class:`Hand` loads a URDF (its text, or a path with the package directories its meshes
+`Hand` loads a URDF (its text, or a path with the package directories its meshes
 live in) whose fingers are serial chains of three or more revolute joints ending in a
 named fingertip frame (``f1_tip`` .. ``f4_tip`` for the thesis hand, which
-:func:`load_thesis_hand` loads from the package data). It gives, for every finger, the
+`load_thesis_hand()` loads from the package data). It gives, for every finger, the
 fingertip position in the palm frame, the 3 x n linear Jacobian
-:math:`\partial p_i / \partial q_i` (Pinocchio's ``LOCAL_WORLD_ALIGNED`` rows), inverse
+$\partial p_i / \partial q_i$ (Pinocchio's ``LOCAL_WORLD_ALIGNED`` rows), inverse
 kinematics (damped Newton within the joint limits, warm-started or from several seeds;
 for a finger with more than three joints the spare motion keeps the joints near the
 middle of their limits), and joint-limit and singularity measures.
@@ -53,7 +53,7 @@ def thesis_hand_urdf() -> str:
 
 @dataclass(frozen=True)
 class Finger:
-    """One finger of a :class:`Hand`.
+    """One finger of a `Hand`.
 
     Attributes:
         index: 1-based finger number.
@@ -87,7 +87,7 @@ class Finger:
 
 @dataclass(frozen=True)
 class IKResult:
-    """Result of :meth:`Hand.inverse_kinematics`.
+    """Result of `Hand.inverse_kinematics()`.
 
     Attributes:
         q: The finger's joint angles [rad].
@@ -226,7 +226,7 @@ class Hand:
         return hashlib.sha256(self.urdf.encode("utf-8")).hexdigest()
 
     def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this hand (:meth:`from_spec`): the URDF text and its hash, tips, quadrants."""
+        """Plain data that rebuilds this hand (`from_spec()`): the URDF text and its hash, tips, quadrants."""
         return {
             "urdf": self.urdf,
             "urdf_sha256": self.urdf_sha256,
@@ -239,7 +239,7 @@ class Hand:
 
     @classmethod
     def from_spec(cls, spec: Any) -> Hand:
-        """The hand that :meth:`spec` described (the thesis hand gets its closed-form IK seed back).
+        """The hand that `spec()` described (the thesis hand gets its closed-form IK seed back).
 
         Raises:
             ModelError: the spec is not a hand's, or the URDF text does not match its hash.
@@ -345,8 +345,8 @@ class Hand:
         """The 3 x n Jacobian of the point of finger ``i``'s distal link at ``point`` [m] (palm frame).
 
         A contact force ``f`` there needs the joint torques ``J^T f`` (plus
-        :meth:`gravity_torques`); at the fingertip frame's origin it is
-        :meth:`fingertip_jacobian`.
+        `gravity_torques()`); at the fingertip frame's origin it is
+        `fingertip_jacobian()`.
         """
         f = self.finger(i)
         qv = self.check_q(q)
@@ -375,7 +375,7 @@ class Hand:
         return float(np.min(np.minimum(qv[idx] - lo, hi - qv[idx])))
 
     def check_limits(self, q: Any, i: int | None = None) -> None:
-        """Raise :class:`JointLimitError` if a joint (of finger ``i``, or any) is out of limits."""
+        """Raise `JointLimitError` if a joint (of finger ``i``, or any) is out of limits."""
         qv = self.check_q(q)
         for f in [self.finger(i)] if i is not None else self.fingers:
             for name, k, lo, hi in zip(f.joint_names, f.q_indices, f.lower, f.upper):
@@ -425,7 +425,7 @@ class Hand:
         r"""Joint angles that put fingertip ``i`` at ``target`` (palm frame).
 
         Damped Newton on Pinocchio's forward kinematics, each iterate kept within the
-        joint limits: :math:`\Delta q = J^T (J J^T + \lambda^2 I)^{-1} r` (:math:`\lambda`
+        joint limits: $\Delta q = J^T (J J^T + \lambda^2 I)^{-1} r$ ($\lambda$
         grows near singularities), plus, for a finger with more than three joints, a step
         toward the middle of the limits in the Jacobian's null space. Started from
         ``q_init`` (a warm start) or, without one, from the hand's own seed (the thesis
@@ -557,8 +557,8 @@ def load_thesis_hand(singular_threshold: float = 1e-6, urdf: str | None = None) 
     """The thesis' four-finger hand from the shipped URDF (elbow-down joint limits).
 
     Its inverse kinematics starts from the thesis finger's closed form
-    (:mod:`fingerplan.model.thesis_finger`). ``urdf`` is a variant of the shipped text
-    (:func:`thesis_hand_urdf`) with the same joints and frames, e.g. other collision
+    ([`fingerplan.model.thesis_finger`][fingerplan.model.thesis_finger]). ``urdf`` is a variant of the shipped text
+    (`thesis_hand_urdf()`) with the same joints and frames, e.g. other collision
     shapes; the closed form assumes the thesis' kinematics.
     """
     text = thesis_hand_urdf() if urdf is None else urdf

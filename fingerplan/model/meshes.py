@@ -1,21 +1,21 @@
 r"""Objects from triangle meshes (STL, OBJ, PLY): the mesh for coal, a smooth chart for the planners.
 
-:func:`mesh_surface` loads a closed convex mesh with `trimesh`, and fits the radius
-:math:`\rho(d)` of the mesh seen from its centre of volume with a polynomial in the
-direction (a spherical-harmonic expansion, :class:`~fingerplan.model.radial.PolynomialRadius`)
-by least squares. The result is a :class:`MeshSurface`: the smooth chart
-:math:`(u, v, z)` the planners and the exact contact checks use, and the mesh itself as
+`mesh_surface()` loads a closed convex mesh with `trimesh`, and fits the radius
+$\rho(d)$ of the mesh seen from its centre of volume with a polynomial in the
+direction (a spherical-harmonic expansion, [`PolynomialRadius`][fingerplan.model.radial.PolynomialRadius])
+by least squares. The result is a `MeshSurface`: the smooth chart
+$(u, v, z)$ the planners and the exact contact checks use, and the mesh itself as
 the object's collision geometry (coal's distances, the stratum identification, the
 link-object checks). How far the two are apart is measured, not assumed: the largest
 radial gap between the chart and the mesh over directions through every mesh vertex (up
 to 5000 of them, evenly spread, on finer meshes) and a dense spiral of others
-(:attr:`MeshSurface.fit_error`), and the fit must be convex at every probed point. The
+(`MeshSurface.fit_error`), and the fit must be convex at every probed point. The
 radius, or its inverse square or fourth power (flat-sided shapes fit better so), is the
 polynomial fitted.
 
 Supported: closed (watertight) convex meshes, or any closed mesh with
 ``convex_hull=True`` (the planners then grasp its convex hull). Others are refused with
-:class:`~fingerplan.errors.UnsupportedShapeError`, as is a mesh that no convex fit of
+[`UnsupportedShapeError`][fingerplan.errors.UnsupportedShapeError], as is a mesh that no convex fit of
 degree up to 12 follows within ``max_error``.
 """
 
@@ -39,7 +39,7 @@ GOOD_FIT = 0.003  # of the radius: the search stops at a convex fit this close
 
 
 class MeshSurface(RadialSurface):
-    """A convex mesh and the smooth radial chart fitted to it (:func:`mesh_surface`).
+    """A convex mesh and the smooth radial chart fitted to it (`mesh_surface()`).
 
     Attributes:
         vertices: The mesh's vertices [m] in the object frame, ``(V, 3)``.
@@ -164,7 +164,7 @@ def mesh_surface(
         scale: Factor applied to the vertices (e.g. 0.001 for a file in millimetres).
         degree: The polynomial degree of the radius (default: the convex fit of degree
             4-12 closest to the mesh).
-        power: Fit :math:`\rho` (0) or :math:`\rho^{-p}` (``p``) by the polynomial
+        power: Fit $\rho$ (0) or $\rho^{-p}$ (``p``) by the polynomial
             (default: whichever of 0, 2, 4 fits closest).
         max_error: The largest admissible radial gap between the chart and the mesh, as a
             fraction of the mesh's bounding radius.
@@ -252,7 +252,7 @@ def mesh_surface(
 
 
 def mesh_from_spec(spec: dict[str, Any]) -> MeshSurface:
-    """The mesh object a :class:`MeshSurface`'s spec describes (the same fit, deterministically).
+    """The mesh object a `MeshSurface`'s spec describes (the same fit, deterministically).
 
     Raises:
         InvalidInputError: the spec's mesh is malformed.
@@ -279,7 +279,7 @@ def example_meshes(size: float = 1.0) -> dict[str, Any]:
     """Three closed convex meshes to try the planners on (``trimesh.Trimesh``, about ``size`` [m] across the waist).
 
     ``icosphere``: a unit sphere subdivided three times (642 vertices); ``rounded_box``: the
-    superellipsoid :math:`|x/0.7|^4 + |y/0.6|^4 + |z/0.5|^4 = 1`, tessellated;
+    superellipsoid $|x/0.7|^4 + |y/0.6|^4 + |z/0.5|^4 = 1$, tessellated;
     ``pebble``: a scanned-looking convex pebble, an ellipsoid (1, 0.85, 0.75) with low
     bumps of 4% and 0.1% noise on 800 points, their convex hull.
     """

@@ -4,8 +4,8 @@ By name, as the CLI and a user's script give them:
 ``"egg"``, ``"sphere"``, ``"ellipsoid"``, ``"superquadric"`` (their default sizes), the same
 with parameters after a colon (``"sphere:0.8"``, ``"ellipsoid:1.2,0.9,0.8"``,
 ``"superquadric:0.9,0.8,1.0,4"``), or the path of an STL, OBJ or PLY file
-(:func:`~fingerplan.model.meshes.mesh_surface`); every one times ``scale``. By spec
-(:func:`surface_from_spec`), as plan files store them.
+([`mesh_surface()`][fingerplan.model.meshes.mesh_surface]); every one times ``scale``. By spec
+(`surface_from_spec()`), as plan files store them.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def named_surface(name: str, scale: float = 1.0, convex_hull: bool = False) -> C
 
     Raises:
         InvalidInputError: an unknown kind, wrong parameters, or a mesh file that cannot
-            be read; :class:`~fingerplan.errors.UnsupportedShapeError` for a mesh that
+            be read; [`UnsupportedShapeError`][fingerplan.errors.UnsupportedShapeError] for a mesh that
             is not closed and convex.
     """
     k = as_positive("scale", scale)
@@ -65,7 +65,7 @@ def named_surface(name: str, scale: float = 1.0, convex_hull: bool = False) -> C
 
 
 def surface_from_spec(spec: Any) -> ChartSurface:
-    """The surface that ``spec`` (a surface's :attr:`ChartSurface.spec`) describes.
+    """The surface that ``spec`` (a surface's `ChartSurface.spec`) describes.
 
     Kinds: ``egg``, ``sphere``, ``ellipsoid``, ``superquadric`` (their parameters, and
     ``scale``), ``mesh`` (its vertices and faces, the fit's degree and power).

@@ -1,12 +1,12 @@
-r"""Star-shaped surfaces :math:`c(u, v) = o + \rho(d)\, d`: a radius for every direction.
+r"""Star-shaped surfaces $c(u, v) = o + \rho(d)\, d$: a radius for every direction.
 
-A :class:`RadialSurface` is the surface whose point in the unit direction :math:`d` from
-its centre :math:`o` is at distance :math:`\rho(d)`. Its chart is the latitude-longitude
-chart of the directions, :math:`d(u, v) = R_p (\cos u \cos v, \cos u \sin v, \sin u)`,
-with the rotation :math:`R_p` taking the chart's pole axis to ``pole_axis``: the poles
+A `RadialSurface` is the surface whose point in the unit direction $d$ from
+its centre $o$ is at distance $\rho(d)$. Its chart is the latitude-longitude
+chart of the directions, $d(u, v) = R_p (\cos u \cos v, \cos u \sin v, \sin u)$,
+with the rotation $R_p$ taking the chart's pole axis to ``pole_axis``: the poles
 can be put where no finger goes. The radius is any smooth function of the direction with
-its first three derivatives (:class:`PolynomialRadius`, fitted to meshes in
-:mod:`fingerplan.model.meshes`; :class:`SuperquadricRadius`), and the chart's derivatives
+its first three derivatives (`PolynomialRadius`, fitted to meshes in
+[`fingerplan.model.meshes`][fingerplan.model.meshes]; `SuperquadricRadius`), and the chart's derivatives
 follow by the chain rule, numerically, exactly (no finite differences).
 """
 
@@ -71,7 +71,7 @@ class Radius(Protocol):
 
 
 def direction_jets(u: FloatArray, v: FloatArray) -> FloatArray:
-    r"""The unit direction :math:`(\cos u \cos v, \cos u \sin v, \sin u)` as jets at ``(u, v)``, ``(N, 3, 10)``."""
+    r"""The unit direction $(\cos u \cos v, \cos u \sin v, \sin u)$ as jets at ``(u, v)``, ``(N, 3, 10)``."""
     cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
     zero = np.zeros_like(u)
     d = np.stack([cu * cv, cu * sv, su], -1)
@@ -85,15 +85,15 @@ def direction_jets(u: FloatArray, v: FloatArray) -> FloatArray:
 
 
 class RadialSurface(ChartSurface):
-    r"""The star-shaped surface :math:`o + \rho(d)\, d` (see the module documentation).
+    r"""The star-shaped surface $o + \rho(d)\, d$ (see the module documentation).
 
     Args:
         name: A label.
-        radius: The radius function (:class:`PolynomialRadius`, :class:`SuperquadricRadius`).
-        centre: The centre :math:`o` [m] in the object frame (inside the object).
+        radius: The radius function (`PolynomialRadius`, `SuperquadricRadius`).
+        centre: The centre $o$ [m] in the object frame (inside the object).
         pole_axis: The chart's pole direction in the object frame (default ``z``).
-        spec: Plain data that rebuilds it (:func:`~fingerplan.model.objects.surface_from_spec`).
-        pole_margin: As :class:`~fingerplan.model.surfaces.ChartSurface`.
+        spec: Plain data that rebuilds it ([`surface_from_spec()`][fingerplan.model.objects.surface_from_spec]).
+        pole_margin: As [`ChartSurface`][fingerplan.model.surfaces.ChartSurface].
     """
 
     def __init__(
@@ -156,18 +156,18 @@ def _rotation_to(axis: FloatArray) -> FloatArray:
 class PolynomialRadius:
     r"""A radius that is a polynomial of degree ``degree`` in the direction's components.
 
-    The basis is the monomials :math:`x^i y^j z^k` with :math:`k \le 1`,
-    :math:`i + j + k \le L`: on the unit sphere (:math:`z^2 = 1 - x^2 - y^2`) they span
-    the spherical harmonics of degree up to :math:`L`, :math:`(L + 1)^2` of them.
+    The basis is the monomials $x^i y^j z^k$ with $k \le 1$,
+    $i + j + k \le L$: on the unit sphere ($z^2 = 1 - x^2 - y^2$) they span
+    the spherical harmonics of degree up to $L$, $(L + 1)^2$ of them.
 
-    With ``power`` :math:`p > 0` the polynomial is :math:`\rho^{-p}` instead, so
-    :math:`\rho = P(d)^{-1/p}`: an ellipsoid is :math:`p = 2`, degree 2, exactly, and
+    With ``power`` $p > 0$ the polynomial is $\rho^{-p}$ instead, so
+    $\rho = P(d)^{-1/p}$: an ellipsoid is $p = 2$, degree 2, exactly, and
     flat-sided convex shapes fit without ripples.
 
     Args:
-        degree: The degree :math:`L`.
-        coefficients: One per monomial, in the order of :meth:`basis`.
-        power: 0 (:math:`\rho = P`) or :math:`p > 0` (:math:`\rho = P^{-1/p}`).
+        degree: The degree $L$.
+        coefficients: One per monomial, in the order of `basis()`.
+        power: 0 ($\rho = P$) or $p > 0$ ($\rho = P^{-1/p}$).
     """
 
     def __init__(self, degree: int, coefficients: Any, power: float = 0.0) -> None:
@@ -214,16 +214,16 @@ class PolynomialRadius:
 
 
 def _inverse_root(f: FloatArray, p: float) -> FloatArray:
-    """The jet of :math:`f^{-1/p}` from the jet of :math:`f > 0`."""
+    """The jet of $f^{-1/p}$ from the jet of $f > 0$."""
     k, f0 = 1.0 / p, f[:, 0]
     derivs = (f0**-k, -k * f0 ** (-k - 1), k * (k + 1) * f0 ** (-k - 2), -k * (k + 1) * (k + 2) * f0 ** (-k - 3))
     return jet_function(f, derivs)
 
 
 class SuperquadricRadius:
-    r"""The radius of the superellipsoid :math:`|x/a|^n + |y/b|^n + |z/c|^n = 1`, ``n`` even.
+    r"""The radius of the superellipsoid $|x/a|^n + |y/b|^n + |z/c|^n = 1$, ``n`` even.
 
-    :math:`\rho(d) = F(d)^{-1/n}` with :math:`F = \sum_i (d_i / s_i)^n`.
+    $\rho(d) = F(d)^{-1/n}$ with $F = \sum_i (d_i / s_i)^n$.
     """
 
     def __init__(self, a: float, b: float, c: float, exponent: int = 4) -> None:
@@ -247,7 +247,7 @@ class SuperquadricRadius:
 def superquadric(
     a: float = 0.9, b: float = 0.8, c: float = 1.0, exponent: int = 4, scale: float = 1.0
 ) -> RadialSurface:
-    """The superellipsoid :math:`|x/a|^n + |y/b|^n + |z/c|^n = 1` [m] about the object origin (a rounded box for n = 4).
+    """The superellipsoid $|x/a|^n + |y/b|^n + |z/c|^n = 1$ [m] about the object origin (a rounded box for n = 4).
 
     Raises:
         DomainError: a semi-axis or the scale not positive.

@@ -1,27 +1,29 @@
 r"""Grasp stability with point contacts with friction: contact forces (osqp) and force closure.
 
-Each contact ``i`` at :math:`p_i` with inward unit normal :math:`n_i` and friction
-coefficient :math:`\mu` transmits forces in the cone :math:`\|f_t\| \le \mu f_n`,
+Each contact ``i`` at $p_i$ with inward unit normal $n_i$ and friction
+coefficient $\mu$ transmits forces in the cone $\|f_t\| \le \mu f_n$,
 linearised by ``m`` generators on its boundary,
 
-.. math:: d_{ij} = \frac{n_i + \mu (\cos\theta_j\, t_1 + \sin\theta_j\, t_2)}{\sqrt{1 + \mu^2}},
-   \quad \theta_j = 2\pi j / m,
+$$
+d_{ij} = \frac{n_i + \mu (\cos\theta_j\, t_1 + \sin\theta_j\, t_2)}{\sqrt{1 + \mu^2}},
+\quad \theta_j = 2\pi j / m,
+$$
 
-(an inscribed pyramid: every force it admits is in the true cone), with :math:`t_1` the
-surface tangent along ``u`` when it is given. A force is :math:`f_i = \sum_j \lambda_{ij}
-d_{ij}`, :math:`\lambda \ge 0`, and the grasp matrix ``G`` maps :math:`\lambda` to the
-wrench :math:`\sum_i (f_i, (p_i - c) \times f_i)` about the reference point ``c``.
+(an inscribed pyramid: every force it admits is in the true cone), with $t_1$ the
+surface tangent along ``u`` when it is given. A force is $f_i = \sum_j \lambda_{ij}
+d_{ij}$, $\lambda \ge 0$, and the grasp matrix ``G`` maps $\lambda$ to the
+wrench $\sum_i (f_i, (p_i - c) \times f_i)$ about the reference point ``c``.
 
-* :func:`check_grasp` asks whether a grasp does what a :class:`StabilitySpec` asks: hold
+* `check_grasp()` asks whether a grasp does what a `StabilitySpec` asks: hold
   the object's weight and resist a stated disturbance on top of it (12 axis wrenches:
   +-force along each palm axis, +-torque about each; and the same disturbance without the
   weight), with every contact force at most ``max_force`` and, given the fingers'
-  Jacobians (:class:`TorqueBounds`), every joint torque within its URDF effort limit. Its
+  Jacobians (`TorqueBounds`), every joint torque within its URDF effort limit. Its
   margin is the largest multiple of that disturbance the grasp resists (one linear
   program, HiGHS): above 0 the grasp is in force closure, at least 1 it holds what the
   spec asks.
-* :class:`ContactForceQP` finds the least-effort forces that balance a wrench within the
-  same bounds, :math:`\min \|\lambda\|^2` s.t. :math:`G\lambda = -w`, :math:`\lambda \ge 0`,
+* `ContactForceQP` finds the least-effort forces that balance a wrench within the
+  same bounds, $\min \|\lambda\|^2$ s.t. $G\lambda = -w$, $\lambda \ge 0$,
   with osqp. The problem is set up once per shape and only its data are updated.
 """
 
@@ -70,8 +72,8 @@ class StabilitySpec:
             palm axis, on top of the weight (default: 0.1 x the weight).
         disturbance_torque: The disturbance torque [N m] it must resist about every palm
             axis (default: the disturbance force x the object's bounding radius, which
-            :meth:`resolved` fills in).
-        require_closure: Require force closure (margin >= 1, see :func:`check_grasp`);
+            `resolved()` fills in).
+        require_closure: Require force closure (margin >= 1, see `check_grasp()`);
             False asks only that the weight be held.
     """
 
@@ -144,14 +146,14 @@ class StabilitySpec:
         return spec
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (:meth:`from_dict` reads it back)."""
+        """Plain data (`from_dict()` reads it back)."""
         out = asdict(self)
         out["gravity"] = list(self.gravity)
         return out
 
     @classmethod
     def from_dict(cls, data: Any) -> StabilitySpec:
-        """The spec that :meth:`to_dict` wrote.
+        """The spec that `to_dict()` wrote.
 
         Raises:
             InvalidInputError: not such a dict, or a value of the wrong type.
@@ -222,13 +224,13 @@ def _check_contacts(points: Any, normals: Any) -> tuple[FloatArray, FloatArray]:
 
 @dataclass(frozen=True)
 class ContactForces:
-    r"""The result of :meth:`ContactForceQP.solve`.
+    r"""The result of `ContactForceQP.solve()`.
 
     Attributes:
         feasible: True when the contacts can balance the wrench.
         forces: Contact forces [N], ``(k, 3)`` (NaN when infeasible).
-        weights: Generator weights :math:`\lambda`, ``(k, m)``.
-        residual: :math:`\|G\lambda + w\|` [N, N m].
+        weights: Generator weights $\lambda$, ``(k, m)``.
+        residual: $\|G\lambda + w\|$ [N, N m].
         status: osqp's status text.
     """
 
@@ -240,7 +242,7 @@ class ContactForces:
 
     @property
     def effort(self) -> float:
-        r""":math:`\|f\|` over all contacts [N]."""
+        r"""$\|f\|$ over all contacts [N]."""
         return float(np.linalg.norm(self.forces))
 
 
@@ -251,10 +253,10 @@ _RHO = 0.1
 class ContactForceQP:
     r"""Least-effort contact forces that balance a wrench, with osqp (set up once, updated per call).
 
-    :math:`\min \|\lambda\|^2` subject to :math:`G\lambda = -w`, :math:`\lambda \ge 0`, every
-    contact's force at most ``max_force`` (:math:`\sum_j \lambda_{ij} \le f_{max}`, which
-    bounds :math:`\|f_i\|` since the generators are unit vectors) and, when torque maps are
-    given, every joint torque :math:`\tau = M_i f_i + b` within its bounds.
+    $\min \|\lambda\|^2$ subject to $G\lambda = -w$, $\lambda \ge 0$, every
+    contact's force at most ``max_force`` ($\sum_j \lambda_{ij} \le f_{max}$, which
+    bounds $\|f_i\|$ since the generators are unit vectors) and, when torque maps are
+    given, every joint torque $\tau = M_i f_i + b$ within its bounds.
 
     Args:
         num_contacts: Number of contacts ``k`` (>= 3).
@@ -382,8 +384,8 @@ def _inequalities(a: FloatArray, lo: FloatArray, hi: FloatArray, nv: int) -> tup
 class TorqueBounds:
     r"""Joint torques of the contacts' fingers as affine maps of the contact forces.
 
-    Finger ``i``'s joints carry :math:`\tau_i = M_i f_i + b_i`: :math:`M_i = J_{c,i}^T`
-    (the transposed Jacobian of its contact point, ``(n_i, 3)``) and :math:`b_i` the
+    Finger ``i``'s joints carry $\tau_i = M_i f_i + b_i$: $M_i = J_{c,i}^T$
+    (the transposed Jacobian of its contact point, ``(n_i, 3)``) and $b_i$ the
     torque that holds the finger's own weight; each must stay within ``+-effort_i``.
 
     Attributes:
@@ -398,7 +400,7 @@ class TorqueBounds:
 
     @classmethod
     def of_hand(cls, hand: Any, q: Any, fingers: Any, points: Any, gravity: Any = (0.0, 0.0, -9.81)) -> TorqueBounds:
-        """The torque maps of a :class:`~fingerplan.model.hand.Hand`'s ``fingers`` touching at ``points``.
+        """The torque maps of a [`Hand`][fingerplan.model.hand.Hand]'s ``fingers`` touching at ``points``.
 
         Joints whose URDF effort limit is 0 (unspecified) are not bounded.
         """
@@ -430,9 +432,9 @@ def _bound_rows(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     r"""Rows (after ``G``) of the bounds on one wrench's weights: ``lambda >= 0``, forces, torques.
 
-    A contact's row :math:`\sum_j \lambda_{ij}` is at most ``max_force`` and at least
-    ``min_force`` times :math:`\sqrt{1 + \mu^2}` (its normal force is that sum over
-    :math:`\sqrt{1 + \mu^2}`: a floor of ``min_force`` on the normal force).
+    A contact's row $\sum_j \lambda_{ij}$ is at most ``max_force`` and at least
+    ``min_force`` times $\sqrt{1 + \mu^2}$ (its normal force is that sum over
+    $\sqrt{1 + \mu^2}$: a floor of ``min_force`` on the normal force).
     """
     k, m, _ = d.shape
     nv = k * m
@@ -458,28 +460,28 @@ def _bound_rows(
 
 @lru_cache(maxsize=64)
 def shared_qp(num_contacts: int, mu: float, facets: int = 8, joints: tuple[int, ...] = ()) -> ContactForceQP:
-    """One :class:`ContactForceQP` per ``(num_contacts, mu, facets, joints)``, set up once and reused.
+    """One `ContactForceQP` per ``(num_contacts, mu, facets, joints)``, set up once and reused.
 
-    Every :meth:`ContactForceQP.solve` replaces all of the problem's data, so callers can
+    Every `ContactForceQP.solve()` replaces all of the problem's data, so callers can
     share an instance (not across threads).
     """
     return ContactForceQP(num_contacts, mu, facets, joints)
 
 
-#: The largest disturbance multiple :func:`check_grasp` reports (the margin is capped there).
+#: The largest disturbance multiple `check_grasp()` reports (the margin is capped there).
 MARGIN_CAP = 100.0
 
 
 @dataclass(frozen=True)
 class GraspCheck:
-    r"""What :func:`check_grasp` found for one grasp.
+    r"""What `check_grasp()` found for one grasp.
 
     Attributes:
         holds: The grasp does what the spec asks: it balances the weight within the
             force and torque bounds and, when force closure is required, its margin is >= 1.
         margin: The largest multiple ``s`` of the stated disturbance the grasp resists,
             on top of the weight and on its own, every force and torque within its bound
-            (capped at :data:`MARGIN_CAP`); ``s > 0`` is force closure; -1 when even the
+            (capped at `MARGIN_CAP`); ``s > 0`` is force closure; -1 when even the
             weight cannot be held.
         forces: The least-effort forces [N] that hold the weight, ``(k, 3)`` (NaN if none).
         max_force: The largest of their norms [N].
@@ -528,17 +530,17 @@ def check_grasp(
 ) -> GraspCheck:
     r"""Does this grasp hold the weight and resist the disturbance, within the bounds?
 
-    One linear program (HiGHS) gives the margin: the largest :math:`s \in [0, s_{cap}]`
-    such that, for each of the 12 axis disturbances :math:`d_k`
-    (:func:`disturbance_wrenches`; by convexity, every wrench in their convex hull), both
-    :math:`w + s\,d_k` (on top of the weight :math:`w`) and :math:`s\,d_k` alone are
+    One linear program (HiGHS) gives the margin: the largest $s \in [0, s_{cap}]$
+    such that, for each of the 12 axis disturbances $d_k$
+    (`disturbance_wrenches()`; by convexity, every wrench in their convex hull), both
+    $w + s\,d_k$ (on top of the weight $w$) and $s\,d_k$ alone are
     balanced by forces in the cones, each at most ``max_force``, with every joint torque
-    within its effort limit. The second makes :math:`s > 0` force closure (every small
+    within its effort limit. The second makes $s > 0$ force closure (every small
     wrench resisted, weight or none): fingers that merely support the object from below
     resist small disturbances on top of its weight but not a pull upward. The least-effort
-    forces for the weight alone then come from osqp (:class:`ContactForceQP`). ``spec``
-    must be :meth:`StabilitySpec.resolved`; without ``require_closure`` only the weight is
-    asked for and a grasp that holds it reports :data:`MARGIN_CAP`.
+    forces for the weight alone then come from osqp (`ContactForceQP`). ``spec``
+    must be `StabilitySpec.resolved()`; without ``require_closure`` only the weight is
+    asked for and a grasp that holds it reports `MARGIN_CAP`.
     """
     p, n, d, g, a_ub1, b_ub1 = _grasp_rows(points, normals, spec, center, tangents, torques)
     k, nv = p.shape[0], g.shape[1]
@@ -597,7 +599,7 @@ def grasp_resists(
     tangents: Any | None = None,
     torques: TorqueBounds | None = None,
 ) -> bool:
-    """Does the grasp do what ``spec`` asks, i.e. is :func:`check_grasp`'s margin at least 1?
+    """Does the grasp do what ``spec`` asks, i.e. is `check_grasp()`'s margin at least 1?
 
     The same definition, decided faster: the margin's linear program shares only ``s``
     between its wrenches, so the margin is at least 1 exactly when every wrench (the

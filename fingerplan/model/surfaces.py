@@ -1,18 +1,18 @@
-r"""Smooth object surfaces with fitted coordinates :math:`(u, v, z)`.
+r"""Smooth object surfaces with fitted coordinates $(u, v, z)$.
 
-A :class:`ParametricSurface` is a latitude-longitude chart :math:`c(u, v)` of a closed
-convex surface in the object frame, :math:`u \in (-\pi/2, \pi/2)` (from the lower to the
-upper pole), :math:`v \in (-\pi, \pi]`. The outward unit normal is
-:math:`n = (c_v \times c_u) / \|c_v \times c_u\|`. A point with fitted coordinates
-:math:`(u, v, z)` is :math:`c(u, v) + z\, n(u, v)` (thesis Section 4.1; BRIEF section 2):
-:math:`z = 0` on the surface, :math:`z > 0` outside.
+A `ParametricSurface` is a latitude-longitude chart $c(u, v)$ of a closed
+convex surface in the object frame, $u \in (-\pi/2, \pi/2)$ (from the lower to the
+upper pole), $v \in (-\pi, \pi]$. The outward unit normal is
+$n = (c_v \times c_u) / \|c_v \times c_u\|$. A point with fitted coordinates
+$(u, v, z)$ is $c(u, v) + z\, n(u, v)$ (thesis Section 4.1):
+$z = 0$ on the surface, $z > 0$ outside.
 
-:class:`ChartSurface` holds what every chart shares (the Newton projection, normals, the
-fitted Jacobian, the tessellation) on its derivatives; :class:`ParametricSurface` gives
-them symbolically (sympy), so they are exact; :class:`OffsetSurface` is a chart moved
-along its normals (the fingertip centres' surface). :func:`egg` is eq. (4.1), with a
+`ChartSurface` holds what every chart shares (the Newton projection, normals, the
+fitted Jacobian, the tessellation) on its derivatives; `ParametricSurface` gives
+them symbolically (sympy), so they are exact; `OffsetSurface` is a chart moved
+along its normals (the fingertip centres' surface). `egg()` is eq. (4.1), with a
 sphere and an ellipsoid beside it; superquadrics and meshes are radial charts
-(:mod:`fingerplan.model.radial`, :mod:`fingerplan.model.meshes`).
+([`fingerplan.model.radial`][fingerplan.model.radial], [`fingerplan.model.meshes`][fingerplan.model.meshes]).
 """
 
 from __future__ import annotations
@@ -62,11 +62,11 @@ class Tessellation:
 class Surface(Protocol):
     r"""What the planners, contact selection and the verifier need of an object's surface.
 
-    A chart :math:`c(u, v)` in the object frame with its outward unit normal and the fitted
-    coordinates :math:`(u, v, z)`: the point :math:`c(u, v) + z\, n(u, v)`.
-    :class:`ChartSurface` is the implementation shipped here: symbolic
-    (:class:`ParametricSurface`), radial (:class:`~fingerplan.model.radial.RadialSurface`,
-    meshes) and offset (:class:`OffsetSurface`) charts.
+    A chart $c(u, v)$ in the object frame with its outward unit normal and the fitted
+    coordinates $(u, v, z)$: the point $c(u, v) + z\, n(u, v)$.
+    `ChartSurface` is the implementation shipped here: symbolic
+    (`ParametricSurface`), radial ([`RadialSurface`][fingerplan.model.radial.RadialSurface],
+    meshes) and offset (`OffsetSurface`) charts.
     """
 
     name: str
@@ -76,11 +76,11 @@ class Surface(Protocol):
         ...
 
     def point(self, u: float, v: float) -> FloatArray:
-        """:math:`c(u, v)` [m]."""
+        """$c(u, v)$ [m]."""
         ...
 
     def derivatives(self, u: float, v: float) -> tuple[FloatArray, FloatArray]:
-        """:math:`(c_u, c_v)`."""
+        """$(c_u, c_v)$."""
         ...
 
     def normal(self, u: float, v: float) -> FloatArray:
@@ -107,16 +107,17 @@ class Surface(Protocol):
 class ChartSurface:
     r"""A closed convex surface given by a latitude-longitude chart, evaluated numerically.
 
-    Subclasses provide :meth:`_funcs` (the point and its first and second derivatives at
-    ``(u, v)``) and, for offsets, :meth:`_jets` (up to the third derivatives); the Newton
+    Subclasses provide `_funcs()` (the point and its first and second derivatives at
+    ``(u, v)``) and, for offsets, `_jets()` (up to the third derivatives); the Newton
     projection, the normals, the fitted Jacobian and the tessellation are shared.
 
     Args:
         name: A label.
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
-        pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
+        pole_margin: Fitted coordinates with $|u| > \pi/2 -$ ``pole_margin``
             are refused: the chart degenerates at the poles.
-        spec: Plain data that rebuilds the surface (:func:`~fingerplan.model.objects.surface_from_spec`), e.g.
+        spec: Plain data that rebuilds the surface
+            ([`surface_from_spec()`][fingerplan.model.objects.surface_from_spec]), e.g.
             ``{"kind": "sphere", "radius": 0.5}``; None for a surface only code can make.
     """
 
@@ -159,12 +160,12 @@ class ChartSurface:
 
     # -- geometry --------------------------------------------------------------------
     def point(self, u: float, v: float) -> FloatArray:
-        """:math:`c(u, v)` in the object frame."""
+        """$c(u, v)$ in the object frame."""
         uu, vv = self.check_uv(u, v)
         return np.array(self._funcs(uu, vv)[0], dtype=float)
 
     def derivatives(self, u: float, v: float) -> tuple[FloatArray, FloatArray]:
-        """The partial derivatives :math:`(c_u, c_v)`."""
+        """The partial derivatives $(c_u, c_v)$."""
         uu, vv = self.check_uv(u, v)
         out = self._funcs(uu, vv)
         return np.array(out[1], dtype=float), np.array(out[2], dtype=float)
@@ -181,21 +182,21 @@ class ChartSurface:
         return c, cu, cv, n, nu, nv
 
     def normal(self, u: float, v: float) -> FloatArray:
-        """The outward unit normal :math:`n(u, v)`."""
+        """The outward unit normal $n(u, v)$."""
         uu, vv = self.check_uv(u, v)
         return self._frame(uu, vv)[3]
 
     def fitted_to_point(self, uvz: Any) -> FloatArray:
-        """The point :math:`c(u, v) + z n(u, v)` of fitted coordinates ``(u, v, z)``."""
+        """The point $c(u, v) + z n(u, v)$ of fitted coordinates ``(u, v, z)``."""
         u, v, z = as_vector("uvz", uvz, 3)
         uu, vv = self.check_uv(u, v)
         c, _, _, n, _, _ = self._frame(uu, vv)
         return c + z * n
 
     def fitted_jacobian(self, uvz: Any) -> FloatArray:
-        r"""The Jacobian :math:`\partial p / \partial (u, v, z)`.
+        r"""The Jacobian $\partial p / \partial (u, v, z)$.
 
-        Columns :math:`c_u + z n_u`, :math:`c_v + z n_v`, :math:`n` (3 x 3).
+        Columns $c_u + z n_u$, $c_v + z n_v$, $n$ (3 x 3).
         """
         u, v, z = as_vector("uvz", uvz, 3)
         uu, vv = self.check_uv(u, v)
@@ -211,7 +212,7 @@ class ChartSurface:
     ) -> FloatArray:
         """Fitted coordinates ``(u, v, z)`` of a point (projection along the normal).
 
-        Newton on :math:`c(u, v) + z n(u, v) = p`, started from ``seed`` (default: the
+        Newton on $c(u, v) + z n(u, v) = p$, started from ``seed`` (default: the
         surface's rough inverse at the point). ``z`` is the signed distance to the
         surface for convex surfaces.
 
@@ -288,14 +289,15 @@ class ParametricSurface(ChartSurface):
 
     Args:
         name: A label.
-        components: The three components of :math:`c(u, v)` as sympy expressions in the
+        components: The three components of $c(u, v)$ as sympy expressions in the
             symbols ``u`` and ``v``.
         u: The latitude symbol.
         v: The longitude symbol.
         seed: A rough inverse of the chart, point -> (u, v), used to start Newton.
-        pole_margin: Fitted coordinates with :math:`|u| > \pi/2 -` ``pole_margin``
+        pole_margin: Fitted coordinates with $|u| > \pi/2 -$ ``pole_margin``
             are refused: the chart degenerates at the poles.
-        spec: Plain data that rebuilds the surface (:func:`~fingerplan.model.objects.surface_from_spec`).
+        spec: Plain data that rebuilds the surface
+            ([`surface_from_spec()`][fingerplan.model.objects.surface_from_spec]).
     """
 
     def __init__(
@@ -369,7 +371,8 @@ def _latlong_seed(sx: float, sy: float, sz: float, z_offset: Callable[[float], f
 def egg(scale: float = 1.0) -> ParametricSurface:
     r"""The egg of eq. (4.1): blunt end up, radius 1 at the equator, height 3 (times ``scale``).
 
-    .. math::
+    $$
+    $$
 
         c(u, v) = ((1 + u/\pi) \cos u \cos v,\ (1 + u/\pi) \cos u \sin v,\ 1.5 \sin u).
     """
@@ -416,13 +419,13 @@ def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3, scale: float = 1.0
 
 
 def offset_surface(surface: Surface, distance: float) -> Surface:
-    r"""The surface moved ``distance`` [m] outward along its normals, :math:`c + d\, n` (same chart, same normals).
+    r"""The surface moved ``distance`` [m] outward along its normals, $c + d\, n$ (same chart, same normals).
 
-    A sphere's offset is the sphere of radius :math:`R + d`; other charts get
-    :class:`OffsetSurface`.
+    A sphere's offset is the sphere of radius $R + d$; other charts get
+    `OffsetSurface`.
 
     Raises:
-        InvalidInputError: a surface that is not a :class:`ChartSurface` (nothing to offset).
+        InvalidInputError: a surface that is not a `ChartSurface` (nothing to offset).
     """
     d = as_positive("distance", distance)
     spec = getattr(surface, "spec", None)
@@ -434,12 +437,12 @@ def offset_surface(surface: Surface, distance: float) -> Surface:
 
 
 class OffsetSurface(ChartSurface):
-    r"""A chart moved ``distance`` outward along its normals: :math:`c + d\, n`, same normals.
+    r"""A chart moved ``distance`` outward along its normals: $c + d\, n$, same normals.
 
     Its point and derivatives come from the base chart's first three derivatives: with
-    :math:`m = c_v \times c_u` and :math:`n = m / |m|`,
-    :math:`n_a = (m_a - n (n \cdot m_a)) / |m|` and
-    :math:`n_{ab} = (m_{ab} - n_b (n \cdot m_a) - n_a (n \cdot m_b) - n (n_b \cdot m_a + n \cdot m_{ab})) / |m|`.
+    $m = c_v \times c_u$ and $n = m / |m|$,
+    $n_a = (m_a - n (n \cdot m_a)) / |m|$ and
+    $n_{ab} = (m_{ab} - n_b (n \cdot m_a) - n_a (n \cdot m_b) - n (n_b \cdot m_a + n \cdot m_{ab})) / |m|$.
     """
 
     def __init__(self, base: ChartSurface, distance: float) -> None:

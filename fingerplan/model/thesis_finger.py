@@ -1,13 +1,13 @@
 r"""Closed forms of the thesis finger (Section 4.1): forward and inverse kinematics of unit links.
 
-In the finger's base frame the tip is :math:`(\rho \cos q_1, \rho \sin q_1, h)` with
-:math:`\rho = \sin q_2 + \sin(q_2 - q_3)` and :math:`h = \cos q_2 + \cos(q_2 - q_3)`. The
-inverse: :math:`\cos q_3 = (\rho^2 + h^2 - 2)/2`, :math:`q_2 = \mathrm{atan2}(\rho, h) + q_3/2`;
-``branch="down"`` takes :math:`q_3 > 0` (the middle joint below the line from base to tip).
+In the finger's base frame the tip is $(\rho \cos q_1, \rho \sin q_1, h)$ with
+$\rho = \sin q_2 + \sin(q_2 - q_3)$ and $h = \cos q_2 + \cos(q_2 - q_3)$. The
+inverse: $\cos q_3 = (\rho^2 + h^2 - 2)/2$, $q_2 = \mathrm{atan2}(\rho, h) + q_3/2$;
+``branch="down"`` takes $q_3 > 0$ (the middle joint below the line from base to tip).
 
 These formulas know only the thesis hand's geometry. They are an oracle for the tests (the
 Pinocchio model and the Jacobian transform are checked against them) and the seed that
-:func:`~fingerplan.model.hand.load_thesis_hand` gives its hand's numerical inverse
+[`load_thesis_hand()`][fingerplan.model.hand.load_thesis_hand] gives its hand's numerical inverse
 kinematics; no plan follows them.
 """
 

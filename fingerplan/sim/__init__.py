@@ -1,11 +1,11 @@
 """Physics replay of plans in MuJoCo (the ``[sim]`` extra: ``pip install "fingerplan[sim]"``).
 
-* :mod:`fingerplan.sim.model`: the MuJoCo model of a set-up (the plan's own hand and object);
-* :mod:`fingerplan.sim.forces`: the contact forces asked of the fingers (the planner's force QP);
-* :mod:`fingerplan.sim.replay`: a plan's joint trajectory followed by servos with those forces
+* [`fingerplan.sim.model`][fingerplan.sim.model]: the MuJoCo model of a set-up (the plan's own hand and object);
+* [`fingerplan.sim.forces`][fingerplan.sim.forces]: the contact forces asked of the fingers (the planner's force QP);
+* [`fingerplan.sim.replay`][fingerplan.sim.replay]: a plan's joint trajectory followed by servos with those forces
   as feed-forward torques;
-* :mod:`fingerplan.sim.report`: what the object did against the plan;
-* :mod:`fingerplan.sim.outputs`: the report, figure, MJCF and playback written together.
+* [`fingerplan.sim.report`][fingerplan.sim.report]: what the object did against the plan;
+* [`fingerplan.sim.outputs`][fingerplan.sim.outputs]: the report, figure, MJCF and playback written together.
 """
 
 from fingerplan.sim.forces import PlannedForces, planned_forces

@@ -1,6 +1,6 @@
 r"""A MuJoCo model of a set-up: the plan's own hand and object, the object free to move.
 
-:func:`build_model` writes MJCF from the Pinocchio model the planners used, not from the
+`build_model()` writes MJCF from the Pinocchio model the planners used, not from the
 URDF a second time, so that the simulated hand is the planned one joint for joint:
 
 * one body per joint, at Pinocchio's joint placement, with a hinge about the joint's axis
@@ -8,15 +8,15 @@ URDF a second time, so that the simulated hand is the planned one joint for join
 * the collision geometry of Pinocchio's ``GeometryModel`` (spheres, capsules, cylinders,
   boxes, convex meshes), at its placement on its joint;
 * the link inertias of the URDF; a link with none (the thesis hand models no link weight)
-  gets the inertia of its collision shapes at :attr:`SimOptions.link_density`. The hand's own
+  gets the inertia of its collision shapes at `SimOptions.link_density`. The hand's own
   weight is compensated (MuJoCo's ``gravcomp``): the plan's torque bounds hold the
   object's load, and the controller is assumed to cancel the links' weight;
-* per joint, a servo (:math:`\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q)`) and a
+* per joint, a servo ($\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q)$) and a
   feed-forward motor, their sum clamped at the URDF's effort limit (``actuatorfrcrange``);
 * the object as a free body: its tessellation (a mesh object: its mesh) as a convex mesh,
   the plan's mass, the inertia of a uniform solid of that shape, the plan's friction
   coefficient at every contact (point contacts with Coulomb friction, ``condim`` 3, elliptic
-  cones), gravity as in the plan's :class:`~fingerplan.model.stability.StabilitySpec`.
+  cones), gravity as in the plan's [`StabilitySpec`][fingerplan.model.stability.StabilitySpec].
 
 Hand geometry collides only with the object (the planners keep the fingers apart; the
 verifier checks it). The palm is the world frame.

@@ -20,8 +20,8 @@ def simulation_files(
 ) -> dict[Path, bytes]:
     """The contents of a replay's files in folder ``out``, made in memory.
 
-    ``simulation.json`` (:meth:`SimulationReport.to_dict`), ``simulation.png``
-    (:func:`~fingerplan.plots.plot_simulation`), ``model.xml`` (the MJCF, to open in
+    ``simulation.json`` (`SimulationReport.to_dict()`), ``simulation.png``
+    ([`plot_simulation()`][fingerplan.plots.plot_simulation]), ``model.xml`` (the MJCF, to open in
     MuJoCo's own viewer) and, given the plan and its set-up, ``playback.html`` with the
     simulated object beside the planned one.
     """
@@ -52,7 +52,7 @@ def simulation_files(
 def write_simulation(
     out: str | os.PathLike[str], report: SimulationReport, model: SimModel, plan: Any = None, setup: Any = None
 ) -> list[Path]:
-    """Write :func:`simulation_files` into ``out``: all of them, or (on a failure) none new."""
+    """Write `simulation_files()` into ``out``: all of them, or (on a failure) none new."""
     files = simulation_files(out, report, model, plan, setup)
     for path in files:
         check_writable(path, "simulation output")

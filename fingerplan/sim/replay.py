@@ -1,13 +1,13 @@
 r"""Replay a plan in MuJoCo: does a hand that follows the joints really turn the object?
 
-The plan's joint trajectory (its time law, resampled at :attr:`SimSettings.control_rate`)
-drives joint servos, :math:`\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q) + \tau_{ff}`,
+The plan's joint trajectory (its time law, resampled at `SimSettings.control_rate`)
+drives joint servos, $\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q) + \tau_{ff}$,
 clamped at the URDF's effort limits. The planned contact forces are realised by the
-feed-forward torques :math:`\tau_{ff} = \sum_i J_{c,i}^T f_i`: at every sample the
+feed-forward torques $\tau_{ff} = \sum_i J_{c,i}^T f_i$: at every sample the
 fingers the plan has touching press with the least-effort forces that hold the object's
-weight (the planner's force QP, :class:`~fingerplan.model.stability.ContactForceQP`, with
+weight (the planner's force QP, [`ContactForceQP`][fingerplan.model.stability.ContactForceQP], with
 the contact force and joint torque bounds) inside a friction cone narrowed to
-:attr:`SimSettings.cone_fraction` of the plan's (a margin against slip; the full cone if
+`SimSettings.cone_fraction` of the plan's (a margin against slip; the full cone if
 the narrow one has no solution). A servo alone would not squeeze: the fingertips are
 planned *on* the surface, so a position target presses only as deep as it is missed.
 Feed-forward torques are sound where the servo tracks well (the fingertips stay where
@@ -15,21 +15,21 @@ planned, so the Jacobians are right); they are interpolated linearly between sam
 Two controller habits make them stick: each finger the plan has touching regulates its
 normal force to the asked one by moving its servo target along the contact normal (an
 integral loop; a finger that landed short presses on until it touches), and the replay
-pauses :attr:`SimSettings.dwell` seconds at every stratum switch, after a touch-down and
+pauses `SimSettings.dwell` seconds at every stratum switch, after a touch-down and
 before a lift-off, so that the load moves between fingers while the plan is at rest.
 
-The object starts at its planned pose, held there for :attr:`SimSettings.settle` seconds
+The object starts at its planned pose, held there for `SimSettings.settle` seconds
 while the fingers press, then released under gravity. The hand's own weight is
-compensated (see :mod:`fingerplan.sim.model`). What is measured, against the plan:
+compensated (see [`fingerplan.sim.model`][fingerplan.sim.model]). What is measured, against the plan:
 
 * the object's orientation and position error over time;
 * slip: how far each touching fingertip has moved over the object (in the simulated
   object's frame, tangentially) since the plan put it down: the plan's contacts do not
   slide, so any motion is slip;
 * contact events: a finger that lost a contact the plan keeps, or gained one the plan does
-  not have (its planned fingertip more than :attr:`SimSettings.event_gap` away), per phase;
+  not have (its planned fingertip more than `SimSettings.event_gap` away), per phase;
 * a link (not a fingertip) touching the object; actuator saturation;
-* a drop: the object farther than :attr:`SimSettings.drop_distance` from its planned position.
+* a drop: the object farther than `SimSettings.drop_distance` from its planned position.
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ class SimSettings:
 
     Attributes:
         control_rate: Servo update rate [Hz] (the plan is resampled at it).
-        stiffness: Servo gain :math:`k_p` [N m/rad]: a number for every joint, or None for
+        stiffness: Servo gain $k_p$ [N m/rad]: a number for every joint, or None for
             each joint's effort limit over ``tracking_error`` (full effort at that error),
-            capped where the servo's natural frequency :math:`\sqrt{k_p / M_{jj}}` would
+            capped where the servo's natural frequency $\sqrt{k_p / M_{jj}}$ would
             exceed 0.5 / timestep (the integrator would not resolve it).
         tracking_error: The joint error [rad] at which the default servo gain reaches the
             effort limit.
-        damping_ratio: Servo damping :math:`k_v = 2\zeta\sqrt{k_p M_{jj}}` (``M_jj`` the
+        damping_ratio: Servo damping $k_v = 2\zeta\sqrt{k_p M_{jj}}$ (``M_jj`` the
             joint's inertia at the start).
         cone_fraction: Share of the friction coefficient the feed-forward forces may use.
         squeeze: Smallest normal force of every touching finger, as a share of the
@@ -458,7 +458,7 @@ def simulate_hold(
 ) -> SimulationReport:
     """Hold the object still with ``fingers`` at configuration ``q`` for ``duration`` seconds.
 
-    The same replay as :func:`simulate`, of a plan that does not move: does this grasp hold
+    The same replay as `simulate()`, of a plan that does not move: does this grasp hold
     under physics?
     """
     duration = as_positive("duration", duration)
@@ -478,10 +478,12 @@ def simulate_plan(
     settings: SimSettings | None = None,
     model: SimModel | None = None,
 ) -> SimulationReport:
-    """Replay a plan (a :class:`~fingerplan.manipulation.plan.ManipulationPlan` or a loaded plan file) in MuJoCo.
+    """Replay a plan (a planner's or a loaded plan file) in MuJoCo.
+
+    The plan is a [`ManipulationPlan`][fingerplan.manipulation.plan.ManipulationPlan] or a loaded file.
 
     Args:
-        plan: The plan, or a :class:`~fingerplan.manipulation.export.LoadedPlan`.
+        plan: The plan, or a [`LoadedPlan`][fingerplan.manipulation.export.LoadedPlan].
         setup: Its hand and object (default: rebuilt from the plan's own set-up spec).
         settings: Replay settings.
         model: A model already built for the set-up.

@@ -1,10 +1,11 @@
 r"""The six-legged robot of thesis Example 6 (eq. 2.37-2.42) as a stratified system.
 
-State :math:`(x, y, \theta, \alpha_1, \alpha_2, h_1, h_2)`: body position and heading,
+State $(x, y, \theta, \alpha_1, \alpha_2, h_1, h_2)$: body position and heading,
 the angles of leg groups 1 (legs 1, 3, 5) and 2 (legs 2, 4, 6), and their heights. Leg
-length ``l = 1``. With :math:`\sigma(h) = 1` if ``h = 0`` else 0 (eq. 2.38):
+length ``l = 1``. With $\sigma(h) = 1$ if ``h = 0`` else 0 (eq. 2.38):
 
-.. math::
+$$
+$$
 
     \dot x = (\sigma_1 \cos\theta, \sigma_1 \sin\theta, l\sigma_1, 1, 0, 0, 0) u_1
            + (\sigma_2 \cos\theta, \sigma_2 \sin\theta, -l\sigma_2, 0, 1, 0, 0) u_2
@@ -13,7 +14,7 @@ length ``l = 1``. With :math:`\sigma(h) = 1` if ``h = 0`` else 0 (eq. 2.38):
 Strata: S12 (both groups down, the bottom, dimension 5), S1 (group 1 down), S2 (group 2
 down), S0 (both up). The thesis names the fields differently in each chapter; this
 module uses the names of eq. (3.20) and keeps the other chapters' names in
-:data:`THESIS_NAMES`, the one place they are mapped:
+`THESIS_NAMES`, the one place they are mapped:
 
 ==========  =======  ======  ==================================  ======  ======
 field       stratum  input   value on the bottom coordinates     (3.20)  (6.13)
@@ -29,8 +30,8 @@ field       stratum  input   value on the bottom coordinates     (3.20)  (6.13)
 ==========  =======  ======  ==================================  ======  ======
 
 Chapter 6 then renumbers the strata 1 = S12, 2 = S1, 3 = S2 (so ``g12,1`` becomes
-``g1,1`` there). :func:`simulate_hexapod` integrates eq. (2.37) itself, with the
-:math:`\sigma` switches, so a stratified plan can be replayed on the robot's own model
+``g1,1`` there). `simulate_hexapod()` integrates eq. (2.37) itself, with the
+$\sigma$ switches, so a stratified plan can be replayed on the robot's own model
 instead of on the planner's fields.
 """
 
@@ -95,7 +96,7 @@ def _input_fields(sigma1: int, sigma2: int) -> tuple[list[Any], list[Any]]:
 
 
 def hexapod(bss_order: Sequence[tuple[str, str]] | None = BSS_ORDER) -> StratifiedSystem:
-    """The hexapod of Example 6 as a :class:`~fingerplan.core.stratified.StratifiedSystem`.
+    """The hexapod of Example 6 as a [`StratifiedSystem`][fingerplan.core.strata.StratifiedSystem].
 
     Args:
         bss_order: Order of the BSS fields; the default is eq. (3.20). ``None`` takes the
@@ -122,8 +123,8 @@ def modified_hexapod() -> StratifiedSystem:
     r"""The modified, holonomic hexapod of Chapter 5 (eq. 5.39-5.41).
 
     S12's two fields are replaced by the brackets of the original ones,
-    :math:`g_{12,1} = [g^o_{12,1}, g^o_{12,2}] = (-2\sin\theta, 2\cos\theta, 0, 0, 0)` and
-    :math:`g_{12,2} = [g^o_{12,2}, [g^o_{12,1}, g^o_{12,2}]] = (2\cos\theta, 2\sin\theta, 0, 0, 0)`;
+    $g_{12,1} = [g^o_{12,1}, g^o_{12,2}] = (-2\sin\theta, 2\cos\theta, 0, 0, 0)$ and
+    $g_{12,2} = [g^o_{12,2}, [g^o_{12,1}, g^o_{12,2}]] = (2\cos\theta, 2\sin\theta, 0, 0, 0)$;
     S1 and S2 keep their body field and free swing (eq. 5.40, 5.41). The BSS (5.42) holds
     all six fields, in the order S12, S1, S2.
     """
@@ -154,15 +155,16 @@ def modified_hexapod() -> StratifiedSystem:
 def slice_coordinates_5_47(taylor: bool = False) -> tuple[sp.Expr, ...]:
     r"""The thesis' flat coordinates (5.47) of the slices of S1 in the modified hexapod.
 
-    On the bottom coordinates :math:`(x, y, \theta, \alpha_1, \alpha_2)`:
+    On the bottom coordinates $(x, y, \theta, \alpha_1, \alpha_2)$:
 
-    .. math::
+    $$
+    $$
 
         \Psi_2 = \bigl(x,\ \alpha_2,\ x - \tfrac25 - (\sin\theta - \sin(\theta - \alpha_1)),\
         y - \tfrac25 + (\cos\theta - \cos(\theta - \alpha_1)),\ \theta - \alpha_1\bigr).
 
     The printed (5.47) is garbled: it shows the third-order Taylor series of the two
-    brackets in :math:`\alpha_1` about :math:`\theta - \alpha_1` (the thesis expands the
+    brackets in $\alpha_1$ about $\theta - \alpha_1$ (the thesis expands the
     flows in series), with ``x(1)`` for ``x(2)`` in the fourth row; ``taylor=True`` gives
     that series. The last three coordinates are first integrals of S1's fields, so they
     are constant on a slice; the first two move along it, and the fields carried to them
@@ -247,8 +249,8 @@ def _input_index(name: str) -> int:
 def replay_on_hexapod(x0: Any, steps: Sequence[Flow | HosSegment]) -> tuple[FloatArray, FloatArray]:
     """Drive eq. (2.37), with its switches, by the inputs of a plan's steps; states at every step's end.
 
-    A flow is a constant input on its field's input (:func:`hexapod_inputs`); a
-    :class:`~fingerplan.core.nonholonomic.HosSegment` applies its oscillatory inputs to the
+    A flow is a constant input on its field's input (`hexapod_inputs()`); a
+    [`HosSegment`][fingerplan.core.nonholonomic.HosSegment] applies its oscillatory inputs to the
     inputs of its two fields, integrated finely enough for the oscillation (16 steps a period).
 
     Returns:

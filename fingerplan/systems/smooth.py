@@ -14,7 +14,8 @@ __all__ = ["brockett_integrator", "chained_form", "thesis_example3", "thesis_exa
 def thesis_example3() -> DriftlessSystem:
     r"""Thesis Example 3 (eq. 2.22): a smooth nonlinear system that is not nilpotent.
 
-    .. math::
+    $$
+    $$
 
         g_1 = (\cos x_1, \sin(x_1 + x_3), \sin^2 x_2), \quad g_2 = (1, \cos x_3, \cos x_1).
     """
@@ -26,9 +27,9 @@ def thesis_example3() -> DriftlessSystem:
 
 
 def thesis_example4() -> DriftlessSystem:
-    r"""Thesis Example 4 (eq. 2.31): :math:`\dot x_1 = u_1, \dot x_2 = u_2, \dot x_3 = u_2 x_1`.
+    r"""Thesis Example 4 (eq. 2.31): $\dot x_1 = u_1, \dot x_2 = u_2, \dot x_3 = u_2 x_1$.
 
-    Nilpotent of step 2, with :math:`[f_1, f_2] = (0, 0, 1)`.
+    Nilpotent of step 2, with $[f_1, f_2] = (0, 0, 1)$.
     """
     x = state_symbols(3)
     return DriftlessSystem([VectorField([1, 0, 0], x, "f1"), VectorField([0, 1, x[0]], x, "f2")], "thesis example 4")
@@ -37,7 +38,9 @@ def thesis_example4() -> DriftlessSystem:
 def brockett_integrator() -> DriftlessSystem:
     r"""The Heisenberg (Brockett) integrator, nilpotent of step 2.
 
-    .. math:: g_1 = (1, 0, -x_2/2), \quad g_2 = (0, 1, x_1/2), \quad [g_1, g_2] = (0, 0, 1).
+    $$
+    g_1 = (1, 0, -x_2/2), \quad g_2 = (0, 1, x_1/2), \quad [g_1, g_2] = (0, 0, 1).
+    $$
     """
     x = state_symbols(3)
     x1, x2 = x[0], x[1]
@@ -50,7 +53,9 @@ def brockett_integrator() -> DriftlessSystem:
 def chained_form(n: int = 4) -> DriftlessSystem:
     r"""The chained form with ``n`` states, nilpotent of step ``n - 1``.
 
-    .. math:: g_1 = (1, 0, x_2, x_3, \dots, x_{n-1}), \quad g_2 = (0, 1, 0, \dots, 0).
+    $$
+    g_1 = (1, 0, x_2, x_3, \dots, x_{n-1}), \quad g_2 = (0, 1, 0, \dots, 0).
+    $$
     """
     n = as_positive_int("n", n, minimum=3)
     x = state_symbols(n)

@@ -50,14 +50,14 @@ def frame_indices(t: Any, fps: float, speed: float) -> np.ndarray:
 
 
 class PlaybackScene:
-    """A meshcat scene for one plan or plan file (it starts a local meshcat server; call :meth:`close`).
+    """A meshcat scene for one plan or plan file (it starts a local meshcat server; call `close()`).
 
     Args:
         plan: The plan to show.
         setup: The hand and object it was planned with.
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
-        simulated: A :class:`~fingerplan.sim.report.SimulationReport`: its object is shown
+        simulated: A [`SimulationReport`][fingerplan.sim.report.SimulationReport]: its object is shown
             beside the planned one (a red wireframe), at the same plan time since the release.
     """
 
@@ -213,9 +213,9 @@ def playback_html(
     play: bool = False,
     simulated: Any | None = None,
 ) -> str:
-    """The plan's playback as one self-contained HTML page (the text; :func:`save_html` writes it).
+    """The plan's playback as one self-contained HTML page (the text; `save_html()` writes it).
 
-    With ``simulated`` (a :class:`~fingerplan.sim.report.SimulationReport`), the object as
+    With ``simulated`` (a [`SimulationReport`][fingerplan.sim.report.SimulationReport]), the object as
     MuJoCo moved it is shown beside the planned one, a red wireframe.
     """
     with PlaybackScene(plan, setup, fps, speed, simulated) as scene:
