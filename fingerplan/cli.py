@@ -177,6 +177,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
+    pl.add_argument(
+        "--play", action="store_true", help="the playback page starts playing when opened (default: paused)"
+    )
+    pl.add_argument(
+        "--speed", type=_positive, default=2.0, help="playback speed relative to the plan's time (default 2)"
+    )
     pl.add_argument("--json", action="store_true", help="print the summary as JSON")
     task_args(pl)
     object_args(pl)
@@ -312,7 +318,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         plan = get_planner(args.planner)(_task(args), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
-    html = playback_html(plan, setup) if args.html is not None else None
+    html = playback_html(plan, setup, speed=args.speed, play=args.play) if args.html is not None else None
     before = args.out.read_bytes() if html is not None and args.out.is_file() else None
     export_plan(plan, args.out)
     if html is not None:

@@ -238,3 +238,13 @@ def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatc
     fresh = tmp_path / "fresh.json"
     assert main(["plan", "--out", str(fresh), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
     assert not fresh.exists()
+
+
+def test_plan_play_makes_the_page_start_playing(tmp_path):
+    pages = {}
+    for flag in ([], ["--play"]):
+        page = tmp_path / f"p{len(flag)}.html"
+        assert main(["plan", "--out", str(tmp_path / f"p{len(flag)}.json"), "--html", str(page), *flag, *FAST]) == 0
+        pages[bool(flag)] = page.read_text()
+    assert pages[True] != pages[False]  # the animation command differs only in its play option
+    assert len(pages[True]) == len(pages[False])

@@ -31,7 +31,7 @@ def test_frame_indices_follow_time():
 @pytest.fixture(scope="module")
 def planned():
     setup = ManipulationSetup()
-    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(2.0)), setup, PlannerSettings(dt=0.05))
+    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(6.0)), setup, PlannerSettings(dt=0.05))
     return plan, setup
 
 
@@ -41,10 +41,10 @@ def html(planned, tmp_path_factory):
     return save_html(plan, setup, tmp_path_factory.mktemp("html") / "plan.html")
 
 
-def _screenshot(page, tmp_path):
-    """The page rendered by headless Chromium (RGB in [0, 1])."""
+def _screenshot(page, tmp_path, at=None):
+    """The page rendered by headless Chromium (RGB in [0, 1]), at a fraction ``at`` of its animation."""
     assert CHROMIUM is not None, "CI must install chromium (see .ci/run)"
-    shot = tmp_path / "shot.png"
+    shot = tmp_path / f"shot{at}.png"
     cmd = [
         CHROMIUM,
         "--headless",
@@ -59,7 +59,7 @@ def _screenshot(page, tmp_path):
         "--window-size=800,600",
         "--virtual-time-budget=5000",
         f"--screenshot={shot}",
-        page.as_uri(),
+        page.as_uri() + ("" if at is None else f"#at={at}"),
     ]
     subprocess.run(cmd, check=True, capture_output=True, timeout=180)
     return imread(shot)[..., :3]
@@ -82,13 +82,14 @@ def test_static_html_is_self_contained(html):
 def test_headless_browser_renders_the_scene(html, tmp_path):
     img = _screenshot(html, tmp_path)
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    # The egg: warm beige (red > green > blue), in the middle of the picture.
-    egg = (r > 0.45) & (r - b > 0.12) & (r >= g) & (g > b)
+    # The egg: warm (beige with brown stripes, translucent over the blue), in the middle of the picture.
+    egg = (r > 0.2) & (r - b > 0.05)
     # The hand: dark grey links.
     links = (np.abs(r - g) < 0.05) & (np.abs(g - b) < 0.06) & (r < 0.35)
-    assert egg.mean() > 0.05, egg.mean()
+    assert egg.mean() > 0.03, egg.mean()
     assert links.mean() > 0.002, links.mean()
-    assert egg[200:400, 300:500].mean() > 0.5
+    assert egg[200:400, 330:470].mean() > 0.5
+    assert egg[:150].mean() < 0.01 and egg[450:].mean() < 0.01  # sky and floor are not
 
 
 def test_the_simulated_object_is_in_the_page(planned, tmp_path):
@@ -109,3 +110,23 @@ def test_the_simulated_object_is_in_the_page(planned, tmp_path):
     plain.write_text(playback_html(plan, setup), encoding="utf-8")
     without = _reddish(_screenshot(plain, tmp_path))
     assert with_sim[150:450, 250:550].mean() > 0.01 > without[150:450, 250:550].mean()
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
+def test_the_turn_and_the_phase_show_as_the_playback_runs(html, tmp_path):
+    start, middle, end = (_screenshot(html, tmp_path, at) for at in (0, 0.5, 1))
+    scene = (slice(150, 450), slice(250, 550))  # the object, in the middle of the picture
+    caption = (slice(72, 90), slice(10, 480))  # the phase line
+
+    def moved(a, b, where):
+        return float(np.abs(a[where] - b[where]).mean())
+
+    # The striped object turns (6 degrees): the frames differ where it is ...
+    assert moved(start, middle, scene) > 0.002 and moved(start, end, scene) > 0.005, (
+        moved(start, middle, scene),
+        moved(start, end, scene),
+    )
+    # ... and the caption names another phase.
+    assert moved(start, middle, caption) > 0.01
+    text = html.read_text()
+    assert 'id="fingerplan-phase"' in text and "fp-speed" in text

@@ -1,16 +1,21 @@
 """meshcat playback of a manipulation plan: live in a browser, or as one self-contained HTML file.
 
-The scene: the hand (Pinocchio's visual model, posed at every sample), the egg mesh posed
-over time, a marker on every fingertip, green while it touches the object and orange
-while it is free (the stratum), and each fingertip's whole path as a thin trail. The
-static HTML file adds a caption with the planner, the task and the verifier's verdict
-(meshcat has no text in the 3-D scene). Planners never import this module.
+The scene: the hand (Pinocchio's visual model, posed at every sample), the object posed
+over time (translucent, with meridian stripes and its axes, so that a turn shows), the
+goal pose as a green wireframe, a marker on every fingertip, green while it touches the
+object and orange while it is free (the stratum), and each fingertip's whole path as a
+thin trail; with a simulation report, the object as MuJoCo moved it (a red wireframe).
+The static HTML file adds a caption with the planner, the task and the verifier's
+verdict, the current phase and stratum as the animation runs, play, pause and restart
+buttons and a speed menu (meshcat has no text in the 3-D scene); ``#at=0.5`` in its
+address opens it paused at that fraction. Planners never import this module.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -35,8 +40,53 @@ TOUCH = 0x2CA02C
 FREE = 0xFF7F0E
 TRAIL = 0x1F77B4
 EGG = 0xE8D9B0
+STRIPE = 0x8C6D46
 SIMULATED = 0xD62728
+GOAL = 0x2CA02C
 HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
+
+
+#: The caption's controls and phase text (the static page's global ``viewer`` is meshcat's).
+_CONTROLS = """<script>
+(function () {
+  var texts = __TEXTS__, index = __INDEX__, fps = __FPS__;
+  function animator() { return (typeof viewer !== "undefined" && viewer.animator) ? viewer.animator : null; }
+  function show() {
+    var a = animator();
+    if (a) {
+      var k = Math.min(index.length - 1, Math.max(0, Math.floor(a.time * fps + 1e-6)));
+      document.getElementById("fingerplan-phase").textContent = texts[index[k]];
+    }
+  }
+  document.getElementById("fp-play").onclick = function () { var a = animator(); if (a) a.play(); };
+  document.getElementById("fp-pause").onclick = function () { var a = animator(); if (a) a.pause(); };
+  document.getElementById("fp-reset").onclick = function () { var a = animator(); if (a) { a.reset(); a.play(); } };
+  document.getElementById("fp-speed").onchange = function (e) {
+    var a = animator(); if (a) a.mixer.timeScale = parseFloat(e.target.value);
+  };
+  function seekFromAddress() {
+    var m = /at=([0-9.]+)/.exec(window.location.hash), a = animator();
+    if (!m || !a) return;
+    var t = Math.min(1, Math.max(0, parseFloat(m[1]))) * a.duration;
+    a.play(); a.seek(t); a.pause(); a.display_progress(t); show();
+  }
+  window.addEventListener("hashchange", seekFromAddress);
+  window.addEventListener("load", function () { setTimeout(seekFromAddress, 200); });
+  setInterval(show, 100);
+})();
+</script>"""
+
+
+def object_colors(vertices: Any) -> np.ndarray:
+    """Per-vertex colours of the object: meridian stripes every 30 degrees, the upper half darker."""
+    v = np.asarray(vertices, dtype=float)
+    longitude = np.arctan2(v[:, 1], v[:, 0])
+    stripe = (np.floor(longitude / (np.pi / 6.0)) % 2 == 0) & (np.abs(v[:, 2]) < 0.98 * np.max(np.abs(v[:, 2])))
+    base = np.array([(EGG >> 16) & 255, (EGG >> 8) & 255, EGG & 255]) / 255.0
+    dark = np.array([(STRIPE >> 16) & 255, (STRIPE >> 8) & 255, STRIPE & 255]) / 255.0
+    colors = np.where(stripe[:, None], dark, base)
+    colors[v[:, 2] > 0] *= 0.85
+    return colors.astype(np.float32)
 
 
 def frame_indices(t: Any, fps: float, speed: float) -> np.ndarray:
@@ -79,13 +129,24 @@ class PlaybackScene:
         self.viz.initViewer(viewer=self.vis)
         self.viz.loadViewerModel("hand", visual_color=[0.35, 0.35, 0.4, 1.0])
         tess = setup.obj.tessellation
+        # Marked so that a turn shows: meridian stripes every 30 degrees of longitude, a
+        # darker cap above the equator, the object's axes as a triad; translucent, so the
+        # fingers behind it show.
         self.vis["object"].set_object(
-            mg.TriangularMeshGeometry(tess.vertices, tess.triangles),
-            mg.MeshLambertMaterial(color=EGG, opacity=0.85, transparent=True),
+            mg.TriangularMeshGeometry(tess.vertices, tess.triangles, color=object_colors(tess.vertices)),
+            mg.MeshLambertMaterial(vertexColors=True, opacity=0.7, transparent=True),
         )
+        radius = setup.object_radius
+        self.vis["object/axes"].set_object(mg.triad(1.3 * radius))
+        # The goal: the object at the task's goal pose, a green wireframe that stays.
+        coarse = setup.obj.object_surface.tessellate(16, 32)
+        self.vis["goal"].set_object(
+            mg.TriangularMeshGeometry(coarse.vertices, coarse.triangles),
+            mg.MeshBasicMaterial(color=GOAL, wireframe=True, opacity=0.5, transparent=True),
+        )
+        self.vis["goal"].set_transform(pin.SE3(plan.goal_rotation, plan.goal_position).homogeneous)
         tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
         if simulated is not None:  # a coarse red wireframe: visible where it coincides with the planned object
-            coarse = setup.obj.object_surface.tessellate(16, 32)
             self.vis["simulated"].set_object(
                 mg.TriangularMeshGeometry(coarse.vertices, coarse.triangles),
                 mg.MeshBasicMaterial(color=SIMULATED, wireframe=True),
@@ -143,8 +204,29 @@ class PlaybackScene:
         self.vis.set_animation(self.animation(), play=True, repetitions=1)
         return str(self.vis.url())
 
+    def timeline(self) -> tuple[list[str], list[int]]:
+        """The caption's phase text: the distinct texts and, per animation frame, which one."""
+        traj = self.plan.trajectory
+        texts: list[str] = []
+        index: list[int] = []
+        for n in self.frames:
+            ph = traj.phases[traj.phase[n]] if traj.phases else None
+            kind = "" if ph is None else f"{getattr(ph.kind, 'value', ph.kind)}"
+            who = f" of finger {ph.finger}" if ph is not None and ph.finger else ""
+            sub = f", subsegment {ph.subsegment}" if ph is not None else ""
+            text = f"{kind} phase{who}{sub}; stratum {traj.label[n]}" if ph is not None else f"stratum {traj.label[n]}"
+            if text not in texts:
+                texts.append(text)
+            index.append(texts.index(text))
+        return texts, index
+
     def static_html(self, play: bool = False) -> str:
-        """A self-contained HTML page with the animation and a caption."""
+        """A self-contained HTML page with the animation, a caption and playback controls.
+
+        The caption says the current phase and stratum as the animation runs; its buttons
+        play, pause and restart, and a menu sets the speed. The page's address can name a
+        moment: ``page.html#at=0.5`` opens paused half-way through (``0`` to ``1``).
+        """
         self.vis.set_animation(self.animation(), play=play, repetitions=1)
         html = self.vis.static_html()
         planner, description, subsegments, ok, drift, final = _caption_facts(self.plan)
@@ -156,6 +238,7 @@ class PlaybackScene:
             f"final orientation error {sim.final_orientation_error_deg:.2f} deg"
             f"{', dropped' if sim.dropped else ''}<br>"
         )
+        texts, index = self.timeline()
         caption = (
             '<div id="fingerplan-caption" style="position:absolute;top:8px;left:8px;z-index:10;'
             'font:13px sans-serif;background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px">'
@@ -164,9 +247,19 @@ class PlaybackScene:
             f"final orientation error {final:.1e} rad<br>{sim_line}"
             f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
             f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
-            "open the Animations menu to play</div>"
+            f'<span style="color:#{GOAL:06x}">&#9633;</span> goal pose (green wireframe)<br>'
+            f'<span id="fingerplan-phase" style="font-weight:bold">{texts[index[0]]}</span><br>'
+            '<button id="fp-play">&#9654; play</button> <button id="fp-pause">&#10074;&#10074; pause</button> '
+            '<button id="fp-reset">&#8634; restart</button> speed <select id="fp-speed">'
+            + "".join(
+                f'<option value="{v}"{" selected" if v == 1 else ""}>{v:g}x</option>' for v in (0.25, 0.5, 1, 2, 4)
+            )
+            + "</select></div>"
         )
-        return html.strip().replace("<body>", "<body>" + caption, 1)
+        script = _CONTROLS.replace("__TEXTS__", json.dumps(texts)).replace("__INDEX__", json.dumps(index))
+        script = script.replace("__FPS__", repr(float(self.fps)))
+        html = html.strip().replace("<body>", "<body>" + caption, 1)
+        return html.replace("</body>", script + "</body>", 1) if "</body>" in html else html + script
 
     def close(self) -> None:
         """Stop the meshcat server this scene started."""
