@@ -188,7 +188,7 @@ def _parser() -> argparse.ArgumentParser:
     object_args(pl)
 
     v = sub.add_parser("verify", help="re-verify an exported JSON plan")
-    v.add_argument("plan", type=Path)
+    v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
 
     si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
@@ -218,9 +218,15 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
     sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
     sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
-    sw.add_argument("--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw")
-    sw.add_argument("--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"])
-    sw.add_argument("--rules", nargs="+", choices=["thesis", "selected"], default=["thesis"], help="contact rules")
+    sw.add_argument(
+        "--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw (default 15 30 45)"
+    )
+    sw.add_argument(
+        "--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"], help="planners (default decomposed)"
+    )
+    sw.add_argument(
+        "--rules", nargs="+", choices=["thesis", "selected"], default=["thesis"], help="contact rules (default thesis)"
+    )
     sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
     sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
 

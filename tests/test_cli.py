@@ -248,3 +248,23 @@ def test_plan_play_makes_the_page_start_playing(tmp_path):
         pages[bool(flag)] = page.read_text()
     assert pages[True] != pages[False]  # the animation command differs only in its play option
     assert len(pages[True]) == len(pages[False])
+
+
+def test_every_option_has_help_and_says_its_default():
+    import argparse
+
+    from fingerplan.cli import _parser
+
+    missing = []
+    for action in _parser()._actions:
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        for name, sub in action.choices.items():
+            for opt in sub._actions:
+                if opt.dest == "help":
+                    continue
+                text = opt.help or ""
+                needs_default = opt.default not in (None, False) and not opt.required
+                if not text or (needs_default and "default" not in text):
+                    missing.append((name, opt.option_strings or opt.dest))
+    assert missing == []
