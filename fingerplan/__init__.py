@@ -17,6 +17,7 @@ in [`fingerplan.core`][fingerplan.core]; the hand, object and contact models in 
 from fingerplan.errors import (
     FingerplanError,
     GraspUnreachableError,
+    OutOfReachError,
     InvalidInputError,
     PathError,
     PlanFileError,
@@ -77,6 +78,7 @@ __all__ = [
     "GraspCheck",
     "GraspRequest",
     "GraspUnreachableError",
+    "OutOfReachError",
     "GraspedObject",
     "Hand",
     "InvalidInputError",

@@ -50,7 +50,7 @@ from tqdm import tqdm
 
 from fingerplan._io import atomic_write, check_writable
 from fingerplan.demo import plan_summary, run_demo
-from fingerplan.errors import FingerplanError, InvalidInputError, PlanFileError, PlanningError
+from fingerplan.errors import FingerplanError, InvalidInputError, OutOfReachError, PlanFileError, PlanningError
 from fingerplan.manipulation.export import export_plan, load_plan
 from fingerplan.manipulation.pipeline import reporting_progress
 from fingerplan.manipulation.planners import PLANNERS, get_planner
@@ -454,8 +454,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return commands[args.command](args)
     except PlanningError as exc:
-        thesis = getattr(args, "contacts", None) == "thesis" and "selected" not in str(exc)
-        hint = "; try --contacts selected" if thesis else ""
+        # Contact selection can help where the thesis rule found no grasp, not where the
+        # object is out of reach (or its message already says so).
+        thesis = getattr(args, "contacts", None) == "thesis" and not isinstance(exc, OutOfReachError)
+        hint = "; try --contacts selected" if thesis and "--contacts selected" not in str(exc) else ""
         print(f"fingerplan: no verified plan: {exc}{hint}", file=sys.stderr)
         return EXIT_PLANNING
     except (FingerplanError, OSError) as exc:  # bad input (InvalidInputError) and unusable files

@@ -22,6 +22,7 @@ __all__ = [
     "NonCommutingError",
     "NonFiniteError",
     "NotControllableError",
+    "OutOfReachError",
     "PathError",
     "PlanFileError",
     "PlanningError",
@@ -293,6 +294,14 @@ class GraspUnreachableError(PlanningError):
         self.subsegment = subsegment
         self.reason = reason
 
+
+
+class OutOfReachError(GraspUnreachableError):
+    """A task no contact choice can do: the object beyond a finger's reach, or against its base.
+
+    Raised before any planning (`ManipulationSetup.check_bases_clear()`), with the finger,
+    the distance and the limit.
+    """
 
 class PathError(InvalidInputError):
     """A fingertip path for a relocation is unusable (it misses its ends or hits the object).

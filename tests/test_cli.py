@@ -268,3 +268,17 @@ def test_every_option_has_help_and_says_its_default():
                 if not text or (needs_default and "default" not in text):
                     missing.append((name, opt.option_strings or opt.dest))
     assert missing == []
+
+
+def test_an_object_out_of_reach_is_refused_up_front_in_the_users_words(tmp_path, capsys):
+    import fingerplan as fp
+
+    assert main(["plan", "--out", str(tmp_path / "p.json"), "--height", "4", *FAST]) == EXIT_PLANNING
+    err = capsys.readouterr().err
+    assert "out of the finger's reach" in err and "2.845 m from the finger's base" in err
+    assert "reaches 2.030 m" in err and "--contacts selected" not in err  # no contact rule helps
+    assert not (tmp_path / "p.json").exists()
+    # The API raises the named error before any contact is chosen, for either contact rule.
+    task = fp.rotation_task((1, 1, 1), 0.1, position=(0.0, 0.0, 4.0))
+    with pytest.raises(fp.OutOfReachError, match="finger 1"):
+        fp.plan(task, settings=fp.PlannerSettings(contacts="selected"))

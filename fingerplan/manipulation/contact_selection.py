@@ -306,8 +306,10 @@ def select_contacts(
         chosen = _best_combination(setup, pose, uv, options, tried, holds, subsegment, stability, previous, orders)
         if isinstance(chosen, tuple):
             return Grasp(*chosen)
-        reason, tried = chosen, count
-    raise GraspUnreachableError(None, subsegment, f"no stable grasp among the candidate contacts ({reason})")
+        reason, tried = chosen or reason, count
+    raise GraspUnreachableError(
+        None, subsegment, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
+    )
 
 
 def _best_combination(
@@ -324,6 +326,8 @@ def _best_combination(
 ) -> tuple[FloatArray, FloatArray, FloatArray] | str:
     """The combination of candidates of smallest summed rank that holds: ``(points, fitted, q)``, or why none does.
 
+    The reason is empty when every combination was tried before.
+
     Combinations whose ranks are all below ``tried`` were tried before and are skipped;
     ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
     """
@@ -333,7 +337,7 @@ def _best_combination(
     fitted_of = {k: np.array([*uv[k], 0.0]) for k in ids}
     # Combinations in order of their summed preference rank: the first that holds wins.
     combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
-    reason = "no candidates"
+    reason = ""  # no combination that was not tried before
     for ranks in combos:
         if max(ranks) < tried:
             continue

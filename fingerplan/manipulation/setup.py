@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from fingerplan._validation import FloatArray
 from fingerplan.core.strata import StratifiedSystem
-from fingerplan.errors import GraspUnreachableError, InvalidInputError
+from fingerplan.errors import InvalidInputError, OutOfReachError
 from fingerplan.manipulation.fitted import fitted_system
 from fingerplan.manipulation.integrity import MotionLimits
 from fingerplan.manipulation.tasks import ObjectTask
@@ -186,26 +186,39 @@ class ManipulationSetup:
         return name, own[name]
 
     def check_bases_clear(self, task: ObjectTask, ends: Sequence[float]) -> None:
-        """Refuse a task whose object comes nearer a finger's base than the finger's link radius.
+        """Refuse a task whose object comes nearer a finger's base than its link radius, or beyond its reach.
 
-        Checked at the subsegment ends ``ends`` (path parameters) and their midpoints.
+        Checked at the subsegment ends ``ends`` (path parameters) and their midpoints. A
+        fingertip touches with its centre a tip radius off the surface, so an object whose
+        nearest point is farther from a finger's base than its reach plus that radius
+        cannot be touched by the finger at all (e.g. the egg raised to 3 m).
 
         A base inside (or against) the object leaves no joint angles with the links clear,
         whatever the contacts: e.g. a half turn about (1, 1, 1) with the egg centred at the
         palm origin puts finger 1's base 0.15 m inside it.
 
         Raises:
-            GraspUnreachableError: names the finger, the path parameter and the distance.
+            OutOfReachError: names the finger, the path parameter, the distance and the limit.
         """
         samples = [(0, ends[0])] + [(k, s) for k in range(1, len(ends)) for s in ((ends[k - 1] + ends[k]) / 2, ends[k])]
         for f in self.hand.fingers:
             radius = self.model.link_radius(f.index)
             base = f.base.translation
+            reach = self.hand.reach(f.index) + self.hand.tip_radius(f.index)
             for k, s in samples:
                 pose = pin.SE3(task.rotation_at(s), task.position_at(s))
                 d, _ = self.obj.coal_distance(base, pose)
+                if d > reach:
+                    where = ", ".join(f"{c:.3g}" for c in pose.translation)
+                    raise OutOfReachError(
+                        f.index,
+                        k,
+                        f"the object at ({where}) m is out of the finger's reach: at s = {s:.4g} of the task its "
+                        f"nearest point is {d:.3f} m from the finger's base, and the finger reaches {reach:.3f} m "
+                        "(links and fingertip); move the object nearer the hand",
+                    )
                 if d < radius:
-                    raise GraspUnreachableError(
+                    raise OutOfReachError(
                         f.index,
                         k,
                         f"at s = {s:.4g} of the task the object is {d:.3f} m from the finger's base (its links are "
