@@ -231,7 +231,7 @@ def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatc
         return real(path, write)
 
     monkeypatch.setattr(cli, "atomic_write", page_fails)
-    monkeypatch.setattr(cli, "playback_html", lambda plan, setup: "<html></html>")
+    monkeypatch.setattr(cli, "playback_html", lambda plan, setup, **kw: "<html></html>")
     assert main(["plan", "--out", str(out), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
     assert "disk full" in capsys.readouterr().err
     assert out.read_text() == "the previous plan" and not (tmp_path / "p.html").exists()
