@@ -7,8 +7,9 @@ Subcommands:
     summary into an output folder (the README's main job).
 ``plan``
     One planner on one rotation of an object (``--object``: the egg, another analytic
-    surface or a mesh file); writes the plan (``.json``, ``.npz`` or ``.csv``) and
-    optionally the HTML playback; ``--json`` prints the summary as JSON.
+    surface or a mesh file), a target pose (``--pose FILE.json``) or a regrasp with the
+    object held still (``--regrasp FILE.json``); writes the plan (``.json``, ``.npz`` or
+    ``.csv``) and optionally the HTML playback; ``--json`` prints the summary as JSON.
 ``sweep``
     Many tasks (``--tasks FILE.jsonl`` or ``--random N``) on a Dask cluster: a local one
     by default, ``--scheduler tcp://host:8786`` for a running one; each task's plan and
@@ -46,17 +47,20 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from fingerplan._io import atomic_write, check_writable
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, OutOfReachError, PlanFileError, PlanningError
+from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.manipulation.contact_selection import regrasp_contacts, select_contacts
 from fingerplan.manipulation.export import export_plan, load_plan
 from fingerplan.manipulation.pipeline import reporting_progress
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.verify import verify
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.objects import named_surface
@@ -147,6 +151,23 @@ def _parser() -> argparse.ArgumentParser:
             "(reach, clearance and a stable grasp along the path; try it when the thesis rule fails) (default thesis)",
         )
 
+    def goal_args(sp: argparse.ArgumentParser) -> None:
+        goal = sp.add_mutually_exclusive_group()
+        goal.add_argument(
+            "--pose",
+            type=Path,
+            default=None,
+            help='instead of --angle/--axis, reach a pose from a JSON file: {"rotation": a 3x3 matrix or a '
+            'quaternion [x, y, z, w], "position": [x, y, z]} (default: none)',
+        )
+        goal.add_argument(
+            "--regrasp",
+            type=Path,
+            default=None,
+            help='instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON '
+            'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]} (default: none)',
+        )
+
     d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     d.add_argument(
@@ -185,6 +206,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("--json", action="store_true", help="print the summary as JSON")
     task_args(pl)
+    goal_args(pl)
     object_args(pl)
 
     v = sub.add_parser("verify", help="re-verify an exported JSON plan")
@@ -240,6 +262,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
     task_args(w)
+    goal_args(w)
     object_args(w)
     return p
 
@@ -258,8 +281,40 @@ def _position(args: argparse.Namespace) -> list[float]:
     return list(args.position) if args.position is not None else [0.0, 0.0, args.height]
 
 
-def _task(args: argparse.Namespace) -> Any:
-    return rotation_task(args.axis, math.radians(args.angle), position=_position(args))
+def _json_file(path: Path, option: str) -> dict[str, Any]:
+    """A JSON object from ``path``, or the named error that says what is wrong with it."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise InvalidInputError(f"{option}: cannot read a JSON object from {str(path)!r}: {exc}", str(path)) from exc
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"{option}: {str(path)!r} holds a {type(data).__name__}, not a JSON object", str(path))
+    return data
+
+
+def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
+    """The task: a rotation (``--angle``, ``--axis``), a pose (``--pose``) or a regrasp (``--regrasp``)."""
+    position = _position(args)
+    if getattr(args, "pose", None) is not None:
+        data = _json_file(args.pose, "--pose")
+        if "rotation" not in data:
+            raise InvalidInputError(f"--pose: {str(args.pose)!r} has no \"rotation\"", str(args.pose))
+        return pose_task(data["rotation"], data.get("position", position), position0=position)
+    if getattr(args, "regrasp", None) is not None:
+        data = _json_file(args.regrasp, "--regrasp")
+        contacts = data.get("contacts")
+        if contacts == "auto":
+            current = (
+                select_contacts(setup, np.eye(3), position)
+                if args.contacts == "selected"
+                else thesis_contacts(setup, np.eye(3), position)
+            )
+            shift = data.get("shift")
+            contacts = regrasp_contacts(setup, np.eye(3), position, current.fitted, shift).fitted
+        elif contacts is None:
+            raise InvalidInputError(f"--regrasp: {str(args.regrasp)!r} has no \"contacts\"", str(args.regrasp))
+        return regrasp_task(contacts, position=position)
+    return rotation_task(args.axis, math.radians(args.angle), position=position)
 
 
 def _setup(args: argparse.Namespace) -> ManipulationSetup:
@@ -321,7 +376,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     setup = _setup(args)
     t0 = time.perf_counter()
     with _progress_bar(args.planner):
-        plan = get_planner(args.planner)(_task(args), setup, _settings(args))
+        plan = get_planner(args.planner)(_task(args, setup), setup, _settings(args))
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
     html = playback_html(plan, setup, speed=args.speed, play=args.play) if args.html is not None else None
@@ -392,7 +447,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     setup = _setup(args)
     with _progress_bar(args.planner):
-        plan = get_planner(args.planner)(_task(args), setup, _settings(args))
+        plan = get_planner(args.planner)(_task(args, setup), setup, _settings(args))
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:

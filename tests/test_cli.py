@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, EXIT_PLANNING, main
@@ -282,3 +283,39 @@ def test_an_object_out_of_reach_is_refused_up_front_in_the_users_words(tmp_path,
     task = fp.rotation_task((1, 1, 1), 0.1, position=(0.0, 0.0, 4.0))
     with pytest.raises(fp.OutOfReachError, match="finger 1"):
         fp.plan(task, settings=fp.PlannerSettings(contacts="selected"))
+
+
+def test_plan_a_target_pose_and_a_regrasp_from_json_files(tmp_path, capsys):
+    import math
+
+    import pinocchio as pin
+
+    half = math.radians(2.5)
+    pose = tmp_path / "pose.json"
+    pose.write_text(json.dumps({"rotation": [0.0, 0.0, math.sin(half), math.cos(half)]}))
+    out = tmp_path / "pose_plan.json"
+    assert main(["plan", "--pose", str(pose), "--out", str(out), "--rate", "20"]) == EXIT_OK
+    goal = np.array(json.loads(out.read_text())["task"]["goal_rotation"])
+    assert np.allclose(goal, pin.utils.rotate("z", math.radians(5.0)), atol=1e-12)
+    regrasp = tmp_path / "regrasp.json"
+    regrasp.write_text(json.dumps({"contacts": "auto", "shift": 0.2}))
+    out = tmp_path / "regrasp_plan.json"
+    assert main(["plan", "--regrasp", str(regrasp), "--out", str(out), "--rate", "20"]) == EXIT_OK
+    data = json.loads(out.read_text())
+    assert data["task"]["description"] == "regrasp"
+    assert np.allclose(data["task"]["goal_rotation"], np.eye(3))
+    tips = np.array(data["samples"]["fingertips_palm"])
+    assert np.all(np.linalg.norm(tips[-1] - tips[0], axis=1) >= 0.2 - 1e-9)  # every finger moved by the shift
+    # Files that say nothing usable: exit 2 with the option and the file named.
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    assert main(["plan", "--pose", str(bad), "--out", str(tmp_path / "x.json")]) == EXIT_INPUT
+    assert "--pose" in capsys.readouterr().err
+    bad.write_text('{"position": [0, 0, 0]}')
+    assert main(["plan", "--pose", str(bad), "--out", str(tmp_path / "x.json")]) == EXIT_INPUT
+    assert 'has no "rotation"' in capsys.readouterr().err
+    assert main(["plan", "--regrasp", str(bad), "--out", str(tmp_path / "x.json")]) == EXIT_INPUT
+    assert 'has no "contacts"' in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
+    with pytest.raises(SystemExit):  # argparse: one goal at a time
+        main(["plan", "--pose", str(pose), "--regrasp", str(regrasp), "--out", str(tmp_path / "x.json")])

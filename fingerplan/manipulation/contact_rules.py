@@ -21,8 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
-import pinocchio as pin
-
 from fingerplan._validation import FloatArray
 from fingerplan.errors import (
     DomainError,
@@ -36,6 +34,7 @@ from fingerplan.errors import (
 from fingerplan.manipulation.contact_selection import SCALED_KNOBS, select_contacts
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp, thesis_grasp
 
 __all__ = [
@@ -103,7 +102,7 @@ def thesis_contacts(setup: ManipulationSetup, rotation: Any, position: Any, subs
             would touch the object there (the finger is named), or the contacts do not
             exist (the palm origin is outside the object, or on a pole).
     """
-    pose = pin.SE3(rotation, position)
+    pose = pose_from(rotation, position)
     try:
         grasp = thesis_grasp(setup.hand, setup.obj, pose)
     except (UnreachableError, JointLimitError, SingularConfigurationError) as exc:

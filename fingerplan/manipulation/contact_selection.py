@@ -56,6 +56,7 @@ from fingerplan.errors import (
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.model.surfaces import Surface
@@ -231,7 +232,7 @@ def select_contacts(
     spread = SCALED_KNOBS["spread"] * scale if spread is None else spread
     path = relocation if relocation is not None else ConstantDistance()
     params = params if params is not None else PathParams().scaled(setup.length_scale)
-    pose = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
+    pose = pose_from(rotation, position)
     uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
     later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
     moving = [pose] + [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in relocation_poses]
