@@ -8,6 +8,7 @@ nav:
   - Home: index.md
   - Installation: installation.md
   - Tutorial (the egg rotation): tutorial.md
+  - How-to guides: howto.md
   - Concepts: concepts.md
   - The physical model: physical_model.md
   - Objects and meshes: objects.md
@@ -42,6 +43,11 @@ markdown_extensions:
   - admonition
   - pymdownx.arithmatex:
       generic: true
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+  - pymdownx.highlight
+  - pymdownx.superfences
   - tables
   - toc:
       permalink: true

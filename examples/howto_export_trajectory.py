@@ -1,0 +1,43 @@
+"""How to: export a time-parametrised joint trajectory for a controller.
+
+A plan's joints carry their time law (each phase from rest to rest within the URDF's speed
+limits and a stated acceleration limit). ``plan.resample(rate)`` gives uniform samples of
+angles, velocities and accelerations; ``export_plan`` writes JSON (re-verifiable), NPZ or
+CSV (for controllers and analysis).
+
+Run: python examples/howto_export_trajectory.py [--out out/howto] [--rate 200]
+"""
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+import fingerplan as fp
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--out", type=Path, default=Path("out/howto"))
+parser.add_argument("--rate", type=float, default=200.0, help="controller rate [Hz] (default 200)")
+args = parser.parse_args()
+
+setup = fp.ManipulationSetup()
+plan = fp.plan(fp.rotation_task((1, 1, 1), math.radians(4.0)), setup, settings=fp.PlannerSettings(dt=0.05))
+samples = plan.resample(args.rate)  # uniform: t, q, qd, qdd
+vmax = setup.hand.model.velocityLimit
+print(f"{len(samples.t)} samples at {args.rate:g} Hz over {samples.t[-1]:.2f} s")
+print(f"largest joint speed {np.max(np.abs(samples.qd)):.3f} rad/s (limit {np.min(vmax):g})")
+print(f"largest joint acceleration {np.max(np.abs(samples.qdd)):.3f} rad/s^2 (limit {plan.max_acceleration:g})")
+args.out.mkdir(parents=True, exist_ok=True)
+np.savetxt(
+    args.out / "joints_200hz.csv",
+    np.column_stack([samples.t, samples.q, samples.qd]),
+    delimiter=",",
+    header="t," + ",".join(f"q{j}" for j in range(samples.q.shape[1])) + "," + ",".join(
+        f"qd{j}" for j in range(samples.q.shape[1])
+    ),
+    comments="",
+)
+for suffix in ("json", "npz", "csv"):  # the plan's own samples, with object poses and strata
+    fp.export_plan(plan, args.out / f"plan.{suffix}")
+print(f"wrote {args.out}/joints_200hz.csv and plan.json, .npz, .csv")
