@@ -130,3 +130,20 @@ def test_the_turn_and_the_phase_show_as_the_playback_runs(html, tmp_path):
     assert moved(start, middle, caption) > 0.01
     text = html.read_text()
     assert 'id="fingerplan-phase"' in text and "fp-speed" in text
+
+
+def test_the_page_is_written_without_a_server(planned, monkeypatch):
+    import meshcat.visualizer
+
+    from fingerplan.errors import InvalidInputError
+    from fingerplan.viz.playback import PlaybackScene
+
+    def no_server(*args, **kwargs):
+        raise AssertionError("a meshcat server was started")
+
+    monkeypatch.setattr(meshcat.visualizer, "start_zmq_server_as_subprocess", no_server)
+    plan, setup = planned
+    page = playback_html(plan, setup)
+    assert page.startswith("<!DOCTYPE html>") and "viewer.handle_command_bytearray" in page
+    with PlaybackScene(plan, setup, server=False) as scene, pytest.raises(InvalidInputError, match="no meshcat server"):
+        scene.play()

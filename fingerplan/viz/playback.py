@@ -24,11 +24,15 @@ import meshcat
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
+import umsgpack
 from meshcat.animation import Animation
+from meshcat.servers.tree import SceneTree, find_node, walk
+from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 from pinocchio.visualize import MeshcatVisualizer
 
 from fingerplan._io import atomic_write
 from fingerplan._validation import as_positive
+from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.export import LoadedPlan
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -77,6 +81,58 @@ _CONTROLS = """<script>
 </script>"""
 
 
+class _SceneWindow:
+    """A meshcat window that keeps the scene in this process: enough to write the static page, no server.
+
+    It records every command as meshcat's server does (the same scene tree) and writes the
+    page from it with meshcat's own viewer script.
+    """
+
+    server_proc = None
+    web_url = ""
+
+    def __init__(self) -> None:
+        self.tree = SceneTree()
+
+    def send(self, command: Any) -> None:
+        data = command.lower()
+        kind, path = data["type"], [p for p in data["path"].split("/") if p]
+        packed = umsgpack.packb(data)
+        if kind == "delete":
+            if path:
+                find_node(self.tree, path[:-1]).pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+            return
+        node = find_node(self.tree, path)
+        if kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_object":
+            node.object, node.properties = packed, []
+        elif kind == "set_property":
+            node.properties.append(packed)
+        elif kind == "set_animation":
+            node.animation = packed
+
+    def get_scene(self) -> str:
+        commands = "".join(
+            create_command(blob)
+            for node in walk(self.tree)
+            for blob in [node.object, *node.properties, node.transform, node.animation]
+            if blob is not None
+        )
+        script = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
+        return (
+            "<!DOCTYPE html>\n<html>\n<head> <meta charset=utf-8> <title>MeshCat</title> </head>\n<body>\n"
+            '<div id="meshcat-pane"></div>\n'
+            f"<script>\n{script}\n</script>\n"
+            '<script>\nvar viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));\n'
+            f"{commands}\n</script>\n"
+            "<style> body {margin: 0; } #meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; } </style>\n"
+            "</body>\n</html>\n"
+        )
+
+
 def object_colors(vertices: Any) -> np.ndarray:
     """Per-vertex colours of the object: meridian stripes every 30 degrees, the upper half darker."""
     v = np.asarray(vertices, dtype=float)
@@ -109,6 +165,8 @@ class PlaybackScene:
         speed: Playback speed relative to the plan's time.
         simulated: A [`SimulationReport`][fingerplan.sim.report.SimulationReport]: its object is shown
             beside the planned one (a red wireframe), at the same plan time since the release.
+        server: Start a local meshcat server (for `play`); without one the scene is kept
+            in this process and only `static_html` works (what `playback_html` does).
     """
 
     def __init__(
@@ -118,12 +176,16 @@ class PlaybackScene:
         fps: float = 30.0,
         speed: float = 2.0,
         simulated: Any | None = None,
+        server: bool = True,
     ):
         self.plan, self.setup = plan, setup
         self.simulated = simulated
         self.fps, self.speed = fps, speed
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
-            self.vis = meshcat.Visualizer()
+        if server:
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
+                self.vis = meshcat.Visualizer()
+        else:
+            self.vis = meshcat.Visualizer(window=_SceneWindow())
         hand = setup.hand
         self.viz = MeshcatVisualizer(hand.model, hand.collision_model, hand.visual_model)
         self.viz.initViewer(viewer=self.vis)
@@ -200,7 +262,15 @@ class PlaybackScene:
         return anim
 
     def play(self) -> str:
-        """Send the animation to the live viewer; returns its URL."""
+        """Send the animation to the live viewer; returns its URL.
+
+        Raises:
+            InvalidInputError: the scene was made without a server.
+        """
+        if isinstance(self.vis.window, _SceneWindow):
+            raise InvalidInputError(
+                "this scene has no meshcat server to play in: make it with PlaybackScene(..., server=True)", None
+            )
         self.vis.set_animation(self.animation(), play=True, repetitions=1)
         return str(self.vis.url())
 
@@ -311,7 +381,7 @@ def playback_html(
     With ``simulated`` (a [`SimulationReport`][fingerplan.sim.report.SimulationReport]), the object as
     MuJoCo moved it is shown beside the planned one, a red wireframe.
     """
-    with PlaybackScene(plan, setup, fps, speed, simulated) as scene:
+    with PlaybackScene(plan, setup, fps, speed, simulated, server=False) as scene:
         return scene.static_html(play)
 
 
