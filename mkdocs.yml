@@ -39,6 +39,9 @@ plugins:
             show_source: false
             show_root_heading: true
             heading_level: 2
+            # Classes show their constructor's signature, defaults included (dataclasses too).
+            merge_init_into_class: true
+            separate_signature: true
 markdown_extensions:
   - admonition
   - pymdownx.arithmatex:
