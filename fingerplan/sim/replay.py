@@ -7,8 +7,9 @@ feed-forward torques $\tau_{ff} = \sum_i J_{c,i}^T f_i$: at every sample the
 fingers the plan has touching press with the least-effort forces that hold the object's
 weight (the planner's force QP, [`ContactForceQP`][fingerplan.model.stability.ContactForceQP], with
 the contact force and joint torque bounds) inside a friction cone narrowed to
-`SimSettings.cone_fraction` of the plan's (a margin against slip; the full cone if
-the narrow one has no solution). A servo alone would not squeeze: the fingertips are
+`SimSettings.cone_fraction` of the plan's (a margin against slip), every touching finger
+pressing at least `SimSettings.squeeze` times the weight (the floor, then the narrowing,
+dropped where no such forces exist; see `fingerplan.sim.forces`). A servo alone would not squeeze: the fingertips are
 planned *on* the surface, so a position target presses only as deep as it is missed.
 Feed-forward torques are sound where the servo tracks well (the fingertips stay where
 planned, so the Jacobians are right); they are interpolated linearly between samples.
