@@ -52,6 +52,37 @@ def test_fitted_round_trip(surface):
         np.testing.assert_allclose(back, uvz, atol=1e-12)
 
 
+def _charts():
+    from fingerplan.model.radial import superquadric
+    from fingerplan.model.surfaces import offset_surface
+
+    offsets = [offset_surface(egg(), 0.03), offset_surface(superquadric(), 0.02)]
+    return [egg(), ellipsoid(1.0, 0.7, 1.4), superquadric(), *offsets]
+
+
+@pytest.mark.parametrize("surface", _charts(), ids=lambda s: s.name)
+def test_batched_charts_and_projection_agree_with_the_scalar_ones(surface):
+    rng = np.random.default_rng(21)
+    uvz = np.column_stack([rng.uniform(-1.2, 1.2, 60), rng.uniform(-np.pi, np.pi, 60), rng.uniform(-0.2, 0.5, 60)])
+    one_by_one = np.array([np.array(surface._funcs(u, v), dtype=float) for u, v, _ in uvz]).swapaxes(0, 1)
+    np.testing.assert_allclose(surface.funcs_many(uvz[:, 0], uvz[:, 1]), one_by_one, atol=1e-14)
+    points = np.array([surface.fitted_to_point(x) for x in uvz])
+    # the batched Newton recovers the coordinates the points were made from (a round trip)
+    np.testing.assert_allclose(surface.points_to_fitted(points), uvz, atol=1e-12)
+    seeds = uvz[:, :2] + 0.05
+    np.testing.assert_allclose(surface.points_to_fitted(points, seeds), uvz, atol=1e-12)
+
+
+def test_batched_projection_refuses_a_polar_point_and_bad_input():
+    s = egg()
+    with pytest.raises(DomainError, match="outside the chart"):
+        s.points_to_fitted([[0.3, 0.2, 0.0], [0.0, 0.0, 2.0]])
+    with pytest.raises(InvalidInputError):
+        s.points_to_fitted([[0.3, float("nan"), 0.0]])
+    with pytest.raises(InvalidInputError):
+        s.points_to_fitted([[0.3, 0.2]])
+
+
 def test_fitted_jacobian_finite_differences():
     s = egg()
     uvz = np.array([0.3, 0.9, 0.2])

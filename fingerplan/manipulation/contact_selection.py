@@ -56,6 +56,7 @@ from fingerplan.errors import (
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.trajectory import curve_points
 from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp
 from fingerplan.model.stability import StabilitySpec
@@ -162,7 +163,8 @@ def _relocation_reachable(
         )
     except PlanningError:  # e.g. no straight path clears the object
         return False
-    points = np.array([piece[2](s) for piece in pieces for s in np.linspace(0.0, 1.0, samples)])
+    grid = np.linspace(0.0, 1.0, samples)
+    points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
     for pose in poses:
         qi = None
         for point in points @ pose.rotation.T + pose.translation:

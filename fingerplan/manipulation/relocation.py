@@ -30,7 +30,7 @@ import numpy as np
 
 from fingerplan._validation import Curve, FloatArray, as_positive, nearest_angle
 from fingerplan.errors import InvalidInputError, PathError, PlanningError
-from fingerplan.manipulation.trajectory import Phase, PhaseKind, fitted_segment, segment
+from fingerplan.manipulation.trajectory import Phase, PhaseKind, curve_points, fitted_segment, segment
 from fingerplan.model.surfaces import Surface
 
 __all__ = [
@@ -165,7 +165,8 @@ class Straight:
         h = params.lift_height
         for _ in range(30):
             pa, pb = a + h * na, b + h * nb
-            clear = min(float(surface.point_to_fitted(pa + s * (pb - pa))[2]) for s in np.linspace(0.0, 1.0, 41))
+            line = curve_points(segment(pa, pb), np.linspace(0.0, 1.0, 41))
+            clear = float(np.min(surface.points_to_fitted(line)[:, 2]))
             if clear >= 0.5 * params.lift_height:
                 break
             h *= 1.3
@@ -242,14 +243,12 @@ def check_finger_path(
     for j, piece in enumerate(pieces):
         if not np.isfinite(piece.duration) or piece.duration <= 0.0:
             raise PathError(finger, sub, f"piece {j + 1} ({piece.kind}) has duration {piece.duration!r}")
-        for s in np.linspace(0.0, 1.0, 21):
-            if (j == 0 and s == 0.0) or (j == len(pieces) - 1 and s == 1.0):
-                continue
-            z = float(surface.point_to_fitted(piece.path(s))[2])
-            if z < clearance:
-                raise PathError(
-                    finger, sub, f"piece {j + 1} ({piece.kind}) comes within {z:.3g} m of the object at s = {s:.3g}"
-                )
+        grid = np.linspace(0.0, 1.0, 21)[(1 if j == 0 else 0) : (-1 if j == len(pieces) - 1 else None)]
+        z = surface.points_to_fitted(curve_points(piece.path, grid))[:, 2]
+        if np.min(z) < clearance:
+            k = int(np.argmin(z))
+            where = f"comes within {z[k]:.3g} m of the object at s = {grid[k]:.3g}"
+            raise PathError(finger, sub, f"piece {j + 1} ({piece.kind}) {where}")
 
 
 def finger_phases(

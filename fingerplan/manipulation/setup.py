@@ -173,7 +173,7 @@ class ManipulationSetup:
         the palm (the bodies that belong to no finger), whose distance is then reported if
         it is the smaller.
         """
-        links, pairs = self.model.link_distances(q, pose)
+        links, pairs = self.model.link_distances(q, pose, finger)
         finger_of = self.model.finger_of_geometry
         own = {name: d for name, d in links.items() if finger is None or finger_of(name) == finger}
         if finger is not None:

@@ -38,6 +38,7 @@ __all__ = [
     "along",
     "axis_rotation",
     "constant",
+    "curve_points",
     "fitted_segment",
     "rest_to_rest",
     "sample_phases",
@@ -133,14 +134,50 @@ def constant(value: FloatArray) -> Curve:
     return lambda s: value.copy()
 
 
+def curve_points(curve: Curve, ss: Any) -> FloatArray:
+    """A curve's points at the parameters ``ss``, ``(N, 3)``: at once where it can (its ``many``)."""
+    ss = np.asarray(ss, dtype=float)
+    many = getattr(curve, "many", None)
+    if many is not None:
+        return np.asarray(many(ss), dtype=float)
+    return np.array([curve(float(s)) for s in ss], dtype=float).reshape(len(ss), -1)
+
+
+class _Segment:
+    """The straight line from ``a`` to ``b``: a curve, also at many parameters (``many``)."""
+
+    def __init__(self, a: FloatArray, b: FloatArray) -> None:
+        self.a, self.b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+
+    def __call__(self, s: float) -> FloatArray:
+        return self.a + s * (self.b - self.a)
+
+    def many(self, ss: FloatArray) -> FloatArray:
+        return self.a + np.asarray(ss, dtype=float)[:, None] * (self.b - self.a)
+
+
+class _FittedSegment(_Segment):
+    """The point whose fitted coordinates run linearly from ``a`` to ``b`` on ``surface``."""
+
+    def __init__(self, surface: Surface, a: FloatArray, b: FloatArray) -> None:
+        super().__init__(a, b)
+        self.surface = surface
+
+    def __call__(self, s: float) -> FloatArray:
+        return self.surface.fitted_to_point(super().__call__(s))
+
+    def many(self, ss: FloatArray) -> FloatArray:
+        return self.surface.fitted_to_points(super().many(ss))
+
+
 def segment(a: FloatArray, b: FloatArray) -> Curve:
     """The straight line from ``a`` to ``b``."""
-    return lambda s: a + s * (b - a)
+    return _Segment(a, b)
 
 
 def fitted_segment(surface: Surface, a: FloatArray, b: FloatArray) -> Curve:
     """The point whose fitted coordinates move linearly from ``a`` to ``b`` (object frame)."""
-    return lambda s: surface.fitted_to_point(a + s * (b - a))
+    return _FittedSegment(surface, a, b)
 
 
 def axis_rotation(k: int, angle: float) -> FloatArray:
@@ -224,7 +261,7 @@ def _path_length(ph: Phase, tips: FloatArray) -> float:
     if ph.kind is PhaseKind.OBJECT:
         points = np.array([ph.rotation(s) @ tips.T + ph.position(s)[:, None] for s in grid])  # type: ignore[misc]
         return float(np.max(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1), axis=0)))
-    points = np.array([ph.path(s) for s in grid])  # type: ignore[misc]
+    points = curve_points(ph.path, grid)  # type: ignore[arg-type]
     return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
 
 
@@ -269,6 +306,8 @@ def sample_phases(
             n = max(n, int(np.ceil(_path_length(ph, tips) / res - 1e-9)))
         if ph.kind is not PhaseKind.OBJECT and ph.touching_start:
             labels[-1] = bottom
+        if ph.kind is not PhaseKind.OBJECT:
+            moved = curve_points(ph.path, np.arange(1, n + 1) / n)  # type: ignore[arg-type]
         for j in range(1, n + 1):
             s = j / n
             if ph.kind is PhaseKind.OBJECT:
@@ -276,7 +315,7 @@ def sample_phases(
                 label = ph.stratum
             else:
                 tips = tips.copy()
-                tips[ph.finger - 1] = ph.path(s)  # type: ignore[index, misc]
+                tips[ph.finger - 1] = moved[j - 1]
                 label = bottom if (j == n and ph.touching_end) else ph.stratum
             ts.append(t + s * flow)
             rs.append(np.asarray(r, dtype=float))

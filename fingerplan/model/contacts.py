@@ -287,6 +287,18 @@ class ContactModel:
                     self._pairs.append(("link", a, b))
         for _, a, b in self._pairs:
             self.geom_model.addCollisionPair(pin.CollisionPair(a, b))
+        own = self._finger_of
+        # Each finger's pairs: its links against the object and against the palm (no finger's).
+        self._finger_pairs = {
+            f.index: [
+                k
+                for k, (kind, a, b) in enumerate(self._pairs)
+                if (own[a] == f.index and (kind == "object" or own[b] is None))
+                or (kind == "link" and own[b] == f.index and own[a] is None)
+            ]
+            for f in hand.fingers
+        }
+        self._names = [g.name for g in self.geom_model.geometryObjects]
         self.geom_data = pin.GeometryData(self.geom_model)
         for req in self.geom_data.distanceRequests:
             req.epa_max_iterations = 1000
@@ -349,22 +361,33 @@ class ContactModel:
         """The stratum at ``(q, pose)``, e.g. ``S1234`` (all touch) or ``S234``."""
         return stratum_name(self.touching(q, pose))
 
-    def link_distances(self, q: Any, pose: pin.SE3) -> tuple[dict[str, float], dict[tuple[str, str], float]]:
+    def link_distances(
+        self, q: Any, pose: pin.SE3, finger: int | None = None
+    ) -> tuple[dict[str, float], dict[tuple[str, str], float]]:
         """Signed link-object and link-link distances [m] from coal at ``(q, pose)``, by geometry name.
 
         The link-object distances are to the object's mesh less 1.5 x its
         `GraspedObject.mesh_inset` (the mesh lies up to that much inside the exact
         surface, or off a mesh object's chart): never more than the true distance, in
-        the planners and the verifier alike.
+        the planners and the verifier alike. With ``finger``, only that finger's links
+        against the object and against the palm (the bodies of no finger) are computed.
         """
         inset = 1.5 * self.obj.mesh_inset
         qv = self.hand.check_q(q)
         self.geom_model.geometryObjects[self._obj_id].placement = pose
-        pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
-        names = [g.name for g in self.geom_model.geometryObjects]
+        if finger is None:
+            pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
+            ks = range(len(self._pairs))
+        else:
+            ks = self._finger_pairs[finger]
+            pin.updateGeometryPlacements(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
+            for k in ks:
+                pin.computeDistance(self.geom_model, self.geom_data, k)
+        names = self._names
         link_obj: dict[str, float] = {}
         link_link: dict[tuple[str, str], float] = {}
-        for k, (kind, a, b) in enumerate(self._pairs):
+        for k in ks:
+            kind, a, b = self._pairs[k]
             d = float(self.geom_data.distanceResults[k].min_distance)
             if kind == "object":
                 link_obj[names[a]] = d - inset

@@ -441,21 +441,21 @@ class Hand:
         f = self.finger(i)
         p_target = as_vector("target", target, 3)
         starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else self._seeds(f, p_target)
-        best: tuple[float, FloatArray, int] = (np.inf, 0.5 * (f.lower + f.upper), 0)
+        best: tuple[float, FloatArray, int, FloatArray | None] = (np.inf, 0.5 * (f.lower + f.upper), 0, None)
         for start in starts:
-            qf, err, it = self._newton(f, p_target, start, tol, max_iter, clip=q_init is None)
+            qf, err, it, jac = self._newton(f, p_target, start, tol, max_iter, clip=q_init is None)
             if err < best[0]:
-                best = (err, qf, it)
+                best = (err, qf, it, jac)
             if err <= max(tol, 1e-10):
                 break
-        err, qf, it = best
+        err, qf, it, jac = best
         if err > max(tol, 1e-10):
             reach = float(np.linalg.norm(f.base.actInv(p_target)))
             raise UnreachableError(
                 f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, p_target.tolist(), err
             )
         q = self.set_finger_q(self.neutral(), i, qf)
-        smin = float(np.linalg.svd(self._tip_and_jacobian(q, i)[1], compute_uv=False)[-1])
+        smin = float(np.linalg.svd(jac, compute_uv=False)[-1])  # at qf, from Newton's last step
         if smin < self.singular_threshold:
             raise SingularConfigurationError(i, qf.tolist(), smin, self.singular_threshold)
         if check_limits:
@@ -464,8 +464,8 @@ class Hand:
 
     def _newton(
         self, f: Finger, target: FloatArray, start: FloatArray, tol: float, max_iter: int, clip: bool
-    ) -> tuple[FloatArray, float, int]:
-        """Damped Newton from ``start``; returns the finger's joints, the residual and the iterations.
+    ) -> tuple[FloatArray, float, int, FloatArray]:
+        """Damped Newton from ``start``: the finger's joints, the residual, the iterations and the Jacobian there.
 
         With ``clip`` (a cold start) each step is a bounded least-squares step: a joint that
         the step would take past a limit is held there and the others move instead (an
@@ -482,14 +482,14 @@ class Hand:
         centre = clip and f.num_joints > 3
         settled = not centre
         err, it = np.inf, 0
-        reached: tuple[FloatArray, float, int] | None = None  # the last iterate on the target
+        reached: tuple[FloatArray, float, int, FloatArray] | None = None  # the last iterate on the target
         history: list[float] = []
         for it in range(max_iter + 1):
             p, jac = self._tip_and_jacobian(q, f.index)
             r = target - p
             err = float(np.linalg.norm(r))
             if err <= tol:
-                reached = (q[cols].copy(), err, it)
+                reached = (q[cols].copy(), err, it, jac)
             if (err <= tol and settled) or it == max_iter:
                 break
             history.append(err)
@@ -525,7 +525,7 @@ class Hand:
             q[cols] = np.clip(qf + dq, f.lower, f.upper) if clip else qf + dq
         if err > tol and reached is not None:
             return reached
-        return q[cols].copy(), err, it
+        return q[cols].copy(), err, it, jac
 
 
 def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:

@@ -131,6 +131,10 @@ class RadialSurface(ChartSurface):
     def _jets(self, u: float, v: float) -> FloatArray:
         return self.jets_many(np.array([u]), np.array([v]))[:, 0]
 
+    def funcs_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at many ``(u, v)``: ``(6, N, 3)``."""
+        return self.jets_many(u, v)[:6]
+
     def values(self, d: FloatArray) -> FloatArray:
         """The radius at unit directions ``d`` ``(N, 3)`` (object frame)."""
         jets = np.zeros((len(d), 3, 10))

@@ -25,7 +25,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import sympy as sp
 
-from fingerplan._validation import FloatArray, as_finite, as_positive, as_positive_int, as_vector
+from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive, as_positive_int, as_vector
 from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError
 
 __all__ = [
@@ -93,6 +93,14 @@ class Surface(Protocol):
 
     def point_to_fitted(self, point: Any, seed: tuple[float, float] | None = None) -> FloatArray:
         """Fitted coordinates ``(u, v, z)`` of a point (projection along the normal)."""
+        ...
+
+    def fitted_to_points(self, uvz: Any) -> FloatArray:
+        """`fitted_to_point()` of ``(N, 3)`` fitted coordinates at once."""
+        ...
+
+    def points_to_fitted(self, points: Any, seeds: Any = None) -> FloatArray:
+        """`point_to_fitted()` of ``(N, 3)`` points at once."""
         ...
 
     def seed(self, point: Any) -> tuple[float, float]:
@@ -171,15 +179,15 @@ class ChartSurface:
         return np.array(out[1], dtype=float), np.array(out[2], dtype=float)
 
     def _frame(self, u: float, v: float) -> tuple[FloatArray, ...]:
-        c, cu, cv, cuu, cuv, cvv = np.array(self._funcs(u, v), dtype=float)
-        m = _cross(cv, cu)
-        norm = float(np.sqrt(m @ m))
-        n = m / norm
-        mu = _cross(cuv, cu) + _cross(cv, cuu)
-        mv = _cross(cvv, cu) + _cross(cv, cuv)
-        nu = (mu - n * (n @ mu)) / norm
-        nv = (mv - n * (n @ mv)) / norm
-        return c, cu, cv, n, nu, nv
+        return _frame_of(np.array(self._funcs(u, v), dtype=float))
+
+    def funcs_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at many ``(u, v)``: ``(6, N, 3)``."""
+        return np.array([self._funcs(a, b) for a, b in zip(u, v)], dtype=float).reshape(-1, 6, 3).swapaxes(0, 1)
+
+    def jets_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """The chart and its derivatives up to the third at many ``(u, v)``: ``(10, N, 3)``."""
+        return np.array([self._jets(a, b) for a, b in zip(u, v)], dtype=float).reshape(-1, 10, 3).swapaxes(0, 1)
 
     def normal(self, u: float, v: float) -> FloatArray:
         """The outward unit normal $n(u, v)$."""
@@ -192,6 +200,19 @@ class ChartSurface:
         uu, vv = self.check_uv(u, v)
         c, _, _, n, _, _ = self._frame(uu, vv)
         return c + z * n
+
+    def fitted_to_points(self, uvz: Any) -> FloatArray:
+        """`fitted_to_point()` of many fitted coordinates at once, ``(N, 3)`` -> ``(N, 3)``.
+
+        Raises:
+            DomainError: a ``u`` outside the chart (as `check_uv()`).
+        """
+        x = as_matrix("uvz", uvz, (None, 3))
+        polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
+        if polar.any():
+            self.check_uv(float(x[np.argmax(polar), 0]), 0.0)
+        c, _, _, n, _, _ = _frame_of(self.funcs_many(x[:, 0], x[:, 1]))
+        return c + x[:, 2:] * n
 
     def fitted_jacobian(self, uvz: Any) -> FloatArray:
         r"""The Jacobian $\partial p / \partial (u, v, z)$.
@@ -245,6 +266,61 @@ class ChartSurface:
         uu, vv = self.check_uv(x[0], x[1])
         return np.array([uu, vv, x[2]])
 
+    def points_to_fitted(self, points: Any, seeds: Any = None, tol: float = 1e-13, max_iter: int = 50) -> FloatArray:
+        """`point_to_fitted()` of many points at once, ``(N, 3)`` -> ``(N, 3)`` (one batched Newton).
+
+        Args:
+            points: ``(N, 3)`` points in the object frame.
+            seeds: ``(N, 2)`` starting ``(u, v)``, or None for the surface's rough inverse.
+            tol: Residual tolerance, relative to ``max(1, |p|)``.
+            max_iter: Newton iterations at most.
+
+        Raises:
+            DomainError: a point projects onto (or too near) a pole.
+            ConvergenceError: Newton did not converge for a point.
+        """
+        p = as_matrix("points", points, (None, 3))
+        uv = np.array([self._seed(q) for q in p] if seeds is None else seeds, dtype=float).reshape(-1, 2)
+        x = np.empty((len(p), 3))
+        x[:, 0] = np.clip(uv[:, 0], -HALF_PI + 2 * self.pole_margin, HALF_PI - 2 * self.pole_margin)
+        x[:, 1] = uv[:, 1]
+        c, _, _, n, _, _ = _frame_of(self.funcs_many(x[:, 0], x[:, 1]))
+        x[:, 2] = np.sum(n * (p - c), axis=1)
+        bound = tol * np.maximum(1.0, np.linalg.norm(p, axis=1))
+        active = np.arange(len(p))
+        err = np.full(len(p), np.inf)
+        for _ in range(max_iter):
+            xa = x[active]
+            c, cu, cv, n, nu, nv = _frame_of(self.funcs_many(xa[:, 0], xa[:, 1]))
+            z = xa[:, 2:]
+            r = c + z * n - p[active]
+            err[active] = np.linalg.norm(r, axis=1)
+            going = err[active] > bound[active]
+            active = active[going]
+            if not len(active):
+                break
+            jac = np.stack([cu + z * nu, cv + z * nv, n], axis=-1)[going]
+            step = np.linalg.solve(jac, -r[going][..., None])[..., 0]
+            # Keep the latitude step inside the chart.
+            scale = np.ones(len(active))
+            out = np.abs(x[active, 0] + step[:, 0]) >= HALF_PI
+            while out.any():
+                scale[out] *= 0.5
+                out &= (np.abs(x[active, 0] + scale * step[:, 0]) >= HALF_PI) & (scale > 1e-6)
+            x[active] += scale[:, None] * step
+        else:
+            i = int(active[0])
+            raise ConvergenceError(f"projection of {p[i].tolist()} onto {self.name!r}", float(err[i]), tol, max_iter)
+        polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
+        if polar.any():
+            i = int(np.argmax(polar))
+            raise DomainError(
+                f"u = {x[i, 0]!r} is outside the chart of {self.name!r}: |u| must be <= pi/2 - {self.pole_margin}",
+                x[i, 0],
+            )
+        x[:, 1] = np.pi - np.mod(np.pi - x[:, 1], 2.0 * np.pi)
+        return x
+
     # -- meshes ------------------------------------------------------------------------
     def tessellate(self, n_u: int = 64, n_v: int = 128) -> Tessellation:
         """A latitude-longitude mesh with the two poles as vertices."""
@@ -252,10 +328,9 @@ class ChartSurface:
         n_v = as_positive_int("n_v", n_v, 3)
         us = np.linspace(-HALF_PI, HALF_PI, n_u + 1)[1:-1]
         vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
-        funcs = self._funcs
-        pole_lo = np.array(funcs(-HALF_PI, 0.0)[0], dtype=float)
-        pole_hi = np.array(funcs(HALF_PI, 0.0)[0], dtype=float)
-        verts = [pole_lo] + [np.array(funcs(u, v)[0], dtype=float) for u in us for v in vs] + [pole_hi]
+        grid_u = np.concatenate([[-HALF_PI], np.repeat(us, n_v), [HALF_PI]])
+        grid_v = np.concatenate([[0.0], np.tile(vs, len(us)), [0.0]])
+        vertices = self.funcs_many(grid_u, grid_v)[0]
         tris = []
         ring = lambda i, j: 1 + i * n_v + (j % n_v)  # noqa: E731
         for j in range(n_v):
@@ -264,10 +339,9 @@ class ChartSurface:
             for j in range(n_v):
                 a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
                 tris.extend([(a, b, d), (a, d, c)])
-        top = len(verts) - 1
+        top = len(vertices) - 1
         for j in range(n_v):
             tris.append((top, ring(len(us) - 1, j), ring(len(us) - 1, j + 1)))
-        vertices = np.array(verts)
         triangles = np.array(tris, dtype=np.int64)
         inset = self._mesh_inset(vertices, triangles)
         return Tessellation(vertices, triangles, inset)
@@ -279,7 +353,7 @@ class ChartSurface:
         stride = max(1, (2 * len(triangles)) // max_probes)
         sel = triangles[::stride]
         probes = np.vstack([vertices[sel].mean(axis=1), 0.5 * (vertices[sel[:, 0]] + vertices[sel[:, 1]])])
-        return max(0.0, max(-float(self.point_to_fitted(p)[2]) for p in probes))
+        return max(0.0, float(-np.min(self.points_to_fitted(probes)[:, 2])))
 
 
 class ParametricSurface(ChartSurface):
@@ -314,26 +388,43 @@ class ParametricSurface(ChartSurface):
         self._c = sp.Matrix(components)
         self._u, self._v = u, v
 
-    @cached_property
-    def _lambdified(self) -> Callable[[float, float], Any]:
-        c = self._c
-        cu, cv = c.diff(self._u), c.diff(self._v)
-        exprs = [c, cu, cv, cu.diff(self._u), cu.diff(self._v), cv.diff(self._v)]
-        return sp.lambdify((self._u, self._v), [list(e) for e in exprs], modules="math", cse=True)
-
-    @cached_property
-    def _lambdified_jets(self) -> Callable[[float, float], Any]:
+    def _lambdify(self, count: int, module: str) -> Callable[[Any, Any], Any]:
+        """The first ``count`` of ``c, c_u, c_v, c_uu, c_uv, c_vv, c_uuu, c_uuv, c_uvv, c_vvv`` as one function."""
         c, u, v = self._c, self._u, self._v
         cu, cv = c.diff(u), c.diff(v)
         derivs = [c, cu, cv, cu.diff(u), cu.diff(v), cv.diff(v)]
         derivs += [cu.diff(u, u), cu.diff(u, v), cu.diff(v, v), cv.diff(v, v)]
-        return sp.lambdify((u, v), [list(e) for e in derivs], modules="math", cse=True)
+        return sp.lambdify((u, v), [list(e) for e in derivs[:count]], modules=module, cse=True)
+
+    @cached_property
+    def _lambdified(self) -> Callable[[float, float], Any]:
+        return self._lambdify(6, "math")
+
+    @cached_property
+    def _lambdified_jets(self) -> Callable[[float, float], Any]:
+        return self._lambdify(10, "math")
+
+    @cached_property
+    def _lambdified_many(self) -> Callable[[FloatArray, FloatArray], Any]:
+        return self._lambdify(6, "numpy")
+
+    @cached_property
+    def _lambdified_jets_many(self) -> Callable[[FloatArray, FloatArray], Any]:
+        return self._lambdify(10, "numpy")
 
     def _funcs(self, u: float, v: float) -> Any:
         return self._lambdified(u, v)
 
     def _jets(self, u: float, v: float) -> Any:
         return self._lambdified_jets(u, v)
+
+    def funcs_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at many ``(u, v)``: ``(6, N, 3)``."""
+        return _rows(self._lambdified_many(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
+
+    def jets_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """The chart and its derivatives up to the third at many ``(u, v)``: ``(10, N, 3)``."""
+        return _rows(self._lambdified_jets_many(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
 
     def scaled(self, scale: float) -> ParametricSurface:
         """The surface scaled by ``scale`` about the object origin."""
@@ -354,8 +445,35 @@ class ParametricSurface(ChartSurface):
 
 
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product of two 3-vectors (numpy's is slow for single vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    """Cross products over the last axis (numpy's ``cross`` is slow for small arrays)."""
+    if a.ndim == 1:  # one vector: scalar arithmetic is the fastest
+        return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _rows(rows: Any, n: int) -> FloatArray:
+    """A lambdified list of 3-vectors of arrays (constants left scalar) as ``(K, n, 3)``."""
+    return np.array([[np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in row] for row in rows]).swapaxes(1, 2)
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot products over the last axis, kept as an axis of length 1."""
+    return a @ b if a.ndim == 1 else (a * b).sum(axis=-1, keepdims=True)
+
+
+def _frame_of(funcs: FloatArray) -> tuple[FloatArray, ...]:
+    """``c, c_u, c_v, n, n_u, n_v`` from ``[c, c_u, c_v, c_uu, c_uv, c_vv]`` (``(6, ..., 3)``)."""
+    c, cu, cv, cuu, cuv, cvv = funcs
+    m = _cross(cv, cu)
+    norm = np.sqrt(_dot(m, m))
+    n = m / norm
+    mu = _cross(cuv, cu) + _cross(cv, cuu)
+    mv = _cross(cvv, cu) + _cross(cv, cuv)
+    nu = (mu - n * _dot(n, mu)) / norm
+    nv = (mv - n * _dot(n, mv)) / norm
+    return c, cu, cv, n, nu, nv
 
 
 def _latlong_seed(sx: float, sy: float, sz: float, z_offset: Callable[[float], float] | None = None):
@@ -450,38 +568,40 @@ class OffsetSurface(ChartSurface):
         self.base = base
         self.distance = float(distance)
 
-    def _funcs(self, uu: float, vv: float) -> list[FloatArray]:
-        d = self.distance
-        p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = np.array(self.base._jets(uu, vv), dtype=float)
-        second = {("u", "u"): puu, ("u", "v"): puv, ("v", "v"): pvv}
-        third = {("u", "u", "u"): puuu, ("u", "u", "v"): puuv, ("u", "v", "v"): puvv, ("v", "v", "v"): pvvv}
+    def _funcs(self, uu: float, vv: float) -> FloatArray:
+        return _offset_funcs(np.array(self.base._jets(uu, vv), dtype=float), self.distance)
 
-        def c2(*ab: str) -> FloatArray:
-            return second[tuple(sorted(ab))]  # type: ignore[index]
+    def funcs_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
+        """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at many ``(u, v)``: ``(6, N, 3)``."""
+        return _offset_funcs(self.base.jets_many(u, v), self.distance)
 
-        def c3(*abc: str) -> FloatArray:
-            return third[tuple(sorted(abc))]  # type: ignore[index]
 
-        m = _cross(pv, pu)
-        norm = float(np.sqrt(m @ m))
-        n = m / norm
-        ma = {a: _cross(c2("v", a), pu) + _cross(pv, c2("u", a)) for a in "uv"}
-        na = {a: (ma[a] - n * (n @ ma[a])) / norm for a in "uv"}
+def _offset_funcs(jets: FloatArray, d: float) -> FloatArray:
+    """The offset chart's ``[c, c_u, c_v, c_uu, c_uv, c_vv]`` from the base's jets ``(10, ..., 3)``."""
+    p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = jets
+    second = {("u", "u"): puu, ("u", "v"): puv, ("v", "v"): pvv}
+    third = {("u", "u", "u"): puuu, ("u", "u", "v"): puuv, ("u", "v", "v"): puvv, ("v", "v", "v"): pvvv}
 
-        def nab(a: str, b: str) -> FloatArray:
-            mab = (
-                _cross(c3("v", a, b), pu)
-                + _cross(c2("v", a), c2("u", b))
-                + _cross(c2("v", b), c2("u", a))
-                + _cross(pv, c3("u", a, b))
-            )
-            return (mab - na[b] * (n @ ma[a]) - na[a] * (n @ ma[b]) - n * (na[b] @ ma[a] + n @ mab)) / norm
+    def c2(*ab: str) -> FloatArray:
+        return second[tuple(sorted(ab))]  # type: ignore[index]
 
-        return [
-            p + d * n,
-            pu + d * na["u"],
-            pv + d * na["v"],
-            puu + d * nab("u", "u"),
-            puv + d * nab("u", "v"),
-            pvv + d * nab("v", "v"),
-        ]
+    def c3(*abc: str) -> FloatArray:
+        return third[tuple(sorted(abc))]  # type: ignore[index]
+
+    m = _cross(pv, pu)
+    norm = np.sqrt(_dot(m, m))
+    n = m / norm
+    ma = {a: _cross(c2("v", a), pu) + _cross(pv, c2("u", a)) for a in "uv"}
+    na = {a: (ma[a] - n * _dot(n, ma[a])) / norm for a in "uv"}
+
+    def nab(a: str, b: str) -> FloatArray:
+        mab = (
+            _cross(c3("v", a, b), pu)
+            + _cross(c2("v", a), c2("u", b))
+            + _cross(c2("v", b), c2("u", a))
+            + _cross(pv, c3("u", a, b))
+        )
+        return (mab - na[b] * _dot(n, ma[a]) - na[a] * _dot(n, ma[b]) - n * (_dot(na[b], ma[a]) + _dot(n, mab))) / norm
+
+    first = [p + d * n, pu + d * na["u"], pv + d * na["v"]]
+    return np.stack([*first, puu + d * nab("u", "u"), puv + d * nab("u", "v"), pvv + d * nab("v", "v")])
