@@ -6,8 +6,10 @@ Cases (all through the public API, warmed up, repeated; median and percentiles):
   stage (planning, sampling, joint transform, verification);
 * ``transform/<method>``: the fitted-to-joint transform on the same fingertip targets (a
   90 degree turn about z at 100 Hz): fingerplan's position-level Newton, differential IK
-  with pink (a QP per sample, as a Pinocchio user would write it) and open-loop
-  integration of (4.21) as the thesis does; with the largest contact drift of each;
+  with pink (one QP a sample, as a Pinocchio user would first write it, with osqp and with
+  daqp; and daqp iterated at each sample until the drift equals fingerplan's: the fair
+  baseline) and open-loop integration of (4.21) as the thesis does; with the largest
+  contact drift of each and pink's QPs a sample;
 * ``floor/fk_jacobians``: bare Pinocchio FK plus the four fingertip Jacobians at the same
   samples;
 * ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z) and
@@ -69,8 +71,22 @@ def drift(setup: ManipulationSetup, q: np.ndarray, targets: np.ndarray) -> float
     )
 
 
-def transform_pink(setup: ManipulationSetup, q0: np.ndarray, t: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Differential IK with pink: one QP per sample toward the next targets."""
+def transform_pink(
+    setup: ManipulationSetup,
+    q0: np.ndarray,
+    t: np.ndarray,
+    targets: np.ndarray,
+    solver: str = "osqp",
+    tolerance: float | None = None,
+    max_iterations: int = 10,
+) -> tuple[np.ndarray, float]:
+    """Differential IK with pink: a QP per step toward the sample's targets.
+
+    Without ``tolerance``, one QP per sample (as a Pinocchio user would first write it);
+    with it, QPs at each sample until every fingertip is within ``tolerance`` [m] of its
+    target (at most ``max_iterations``): pink iterated to fingerplan's accuracy. Returns the
+    joints and the mean number of QPs a sample.
+    """
     from pink import Configuration, solve_ik
     from pink.tasks import FrameTask
 
@@ -78,14 +94,19 @@ def transform_pink(setup: ManipulationSetup, q0: np.ndarray, t: np.ndarray, targ
     conf = Configuration(hand.model, hand.model.createData(), q0.copy())
     tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0) for f in hand.fingers]
     out = [q0.copy()]
+    solves = 0
     for n in range(1, len(t)):
         for task, tgt in zip(tasks, targets[n]):
             task.set_target(pin.SE3(np.eye(3), tgt))
         dt = float(t[n] - t[n - 1])
-        v = solve_ik(conf, tasks, dt, solver="osqp")
-        conf.integrate_inplace(v, dt)
+        for _ in range(1 if tolerance is None else max_iterations):
+            v = solve_ik(conf, tasks, dt, solver=solver)
+            conf.integrate_inplace(v, dt)
+            solves += 1
+            if tolerance is not None and np.max(np.abs(hand.fingertip_positions(conf.q) - targets[n])) <= tolerance:
+                break
         out.append(conf.q.copy())
-    return np.array(out)
+    return np.array(out), solves / max(1, len(t) - 1)
 
 
 def transform_open_loop(setup: ManipulationSetup, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -174,18 +195,34 @@ def run(quick: bool) -> dict[str, object]:
     def ours() -> None:
         out["fingerplan"] = joint_trajectory(setup.hand, traj, q0).q
 
-    def pink_() -> None:
-        out["pink"] = transform_pink(setup, q0, traj.t, targets)
+    qps: dict[str, float] = {}
+
+    def pink_(label: str, solver: str, exact: bool) -> Callable[[], None]:
+        def run_pink() -> None:
+            # iterated: each sample until the fingertips are as near their targets as fingerplan's
+            tol = max(drift(setup, out["fingerplan"], targets), 1e-15) if exact else None
+            out[label], qps[label] = transform_pink(setup, q0, traj.t, targets, solver, tol)
+
+        return run_pink
 
     def open_loop() -> None:
         out["open_loop"] = transform_open_loop(setup, q0, targets)
 
-    for label, fn in (("fingerplan", ours), ("pink", pink_), ("open_loop", open_loop)):
+    methods: list[tuple[str, Callable[[], None]]] = [
+        ("fingerplan", ours),
+        ("pink", pink_("pink", "osqp", False)),
+        ("pink_daqp", pink_("pink_daqp", "daqp", False)),
+        ("pink_daqp_iterated", pink_("pink_daqp_iterated", "daqp", True)),
+        ("open_loop", open_loop),
+    ]
+    for label, fn in methods:
         stat = measure(fn, rep)
         d = drift(setup, out[label], targets)
         cases[f"transform/{label}"] = stat | {"max_drift_m": d, "samples": len(traj)}
+        if label in qps:
+            cases[f"transform/{label}"]["qps_per_sample"] = qps[label]
         print(
-            f"transform {label:10s}: {stat['median_s']:.3f} s for {len(traj)} samples, max drift {d:.2e} m", flush=True
+            f"transform {label:18s}: {stat['median_s']:.3f} s for {len(traj)} samples, max drift {d:.2e} m", flush=True
         )
     stat = measure(lambda: floor(setup, out["fingerplan"]), rep * 3)
     cases["floor/fk_jacobians"] = stat | {"samples": len(traj)}
@@ -248,10 +285,12 @@ def run(quick: bool) -> dict[str, object]:
     # -- targets ---------------------------------------------------------------------------
     ours_t = cases["transform/fingerplan"]["median_s"]
     targets_ = {
-        "transform >= 10x faster than pink": cases["transform/pink"]["median_s"] / ours_t >= 10.0,
-        "drift >= 1e4x smaller than both baselines": all(
+        "transform >= 10x faster than pink (daqp) at equal drift": cases["transform/pink_daqp_iterated"]["median_s"]
+        / ours_t
+        >= 10.0,
+        "drift >= 1e4x smaller than one-QP-a-sample pink and open loop": all(
             cases[f"transform/{b}"]["max_drift_m"] >= 1e4 * max(cases["transform/fingerplan"]["max_drift_m"], 1e-300)
-            for b in ("pink", "open_loop")
+            for b in ("pink", "pink_daqp", "open_loop")
         ),
         "transform within 3x of the FK+Jacobian floor": ours_t <= 3.0 * cases["floor/fk_jacobians"]["median_s"],
         "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,
@@ -262,6 +301,7 @@ def run(quick: bool) -> dict[str, object]:
         print(f"target: {k}: {'pass' if ok else 'short'}")
     ratio = {
         "pink_over_fingerplan": cases["transform/pink"]["median_s"] / ours_t,
+        "pink_daqp_iterated_over_fingerplan": cases["transform/pink_daqp_iterated"]["median_s"] / ours_t,
         "fingerplan_over_floor": ours_t / cases["floor/fk_jacobians"]["median_s"],
     }
     results["ratios"] = ratio

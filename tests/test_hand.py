@@ -71,6 +71,11 @@ def test_jacobian_against_eq_4_3_and_finite_differences(hand):
                 ]
             )
             np.testing.assert_allclose(hand.fingertip_jacobian(q, f.index), fd, atol=1e-8)
+        # one forward-kinematics pass gives every fingertip and Jacobian the per-finger calls give
+        tips, jacs = hand.fingertips_and_jacobians(q)
+        np.testing.assert_allclose(tips, hand.fingertip_positions(q), atol=1e-15)
+        for f, jac in zip(hand.fingers, jacs):
+            np.testing.assert_allclose(jac, hand.fingertip_jacobian(q, f.index), atol=1e-15)
 
 
 def test_ik_round_trips(hand):

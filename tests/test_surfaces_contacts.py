@@ -73,6 +73,28 @@ def test_batched_charts_and_projection_agree_with_the_scalar_ones(surface):
     np.testing.assert_allclose(surface.points_to_fitted(points, seeds), uvz, atol=1e-12)
 
 
+def test_batched_object_projection_matches_the_scalar_one_and_falls_back_for_misses(egg_object):
+    rng = np.random.default_rng(3)
+    surf = egg_object.surface
+    uvz = np.column_stack([rng.uniform(-1.2, 1.2, 40), rng.uniform(-np.pi, np.pi, 40), rng.uniform(-0.1, 0.3, 40)])
+    local = np.array([surf.fitted_to_point(x) for x in uvz])
+    np.testing.assert_allclose(egg_object.local_points_to_fitted(local), uvz, atol=1e-12)
+    # a point over the pole: the batched Newton leaves it (NaN), the one-point path names it
+    assert np.isnan(surf.points_to_fitted(np.vstack([local, [[0.0, 0.0, 2.0]]]), strict=False)[-1]).all()
+    with pytest.raises(DomainError):
+        egg_object.local_points_to_fitted(np.vstack([local, [[0.0, 0.0, 2.0]]]))
+
+
+def test_curves_evaluate_at_many_parameters_as_one_by_one():
+    from fingerplan.manipulation.trajectory import curve_points, fitted_segment, segment
+
+    s = egg()
+    a, b = np.array([0.2, -1.0, 0.05]), np.array([-0.4, 2.0, 0.05])
+    grid = np.linspace(0.0, 1.0, 9)
+    for curve in (fitted_segment(s, a, b), segment(a, b), lambda t: s.fitted_to_point(a + t * (b - a))):
+        np.testing.assert_allclose(curve_points(curve, grid), np.array([curve(t) for t in grid]), atol=1e-14)
+
+
 def test_batched_projection_refuses_a_polar_point_and_bad_input():
     s = egg()
     with pytest.raises(DomainError, match="outside the chart"):

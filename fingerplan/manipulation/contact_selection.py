@@ -365,7 +365,7 @@ def _best_combination(
                 "(StabilitySpec: mu, max_force, disturbance_force, disturbance_torque)"
             )
             continue
-        if model.clearances(q, pose).min_link_link <= 0.0:
+        if min(model.link_distances(q, pose)[1].values(), default=np.inf) <= 0.0:
             reason = "the fingers collide"
             continue
         if previous is not None:

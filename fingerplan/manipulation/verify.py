@@ -253,20 +253,20 @@ def verify_plan(
 
     where = traj.where
 
-    seeds: list[tuple[float, float] | None] = [None] * nf
     tip_series = np.empty((len(traj), nf))
-    tip_points = np.empty((len(traj), nf, 3))
     lo_series = np.full(len(traj), np.nan)
     ll_series = np.full(len(traj), np.nan)
+    # Forward kinematics of every sample, then every fingertip's exact projection onto the
+    # surface at once (object frame).
+    kinematics = [hand.fingertips_and_jacobians(qn) for qn in q]
+    tip_points = np.array([tips for tips, _ in kinematics]).reshape(len(traj), nf, 3)
+    local = np.einsum("nji,nfj->nfi", traj.rotation, tip_points - traj.position[:, None, :])
+    fitted_all = obj.local_points_to_fitted(local.reshape(-1, 3)).reshape(len(traj), nf, 3)
+    tip_uv = fitted_all[:, :, :2]
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
-        tips = hand.fingertip_positions(q[n])
-        tip_points[n] = tips
-        # Each fingertip's projection starts from its previous sample's (u, v) (coal's
-        # nearest point seeds the first one and any that fails).
-        fitted = [obj.point_to_fitted(p, pose, seeds[i]) for i, p in enumerate(tips)]
-        seeds = [(float(f[0]), float(f[1])) for f in fitted]
-        dist = np.array([f[2] for f in fitted])
+        tips, jacs = kinematics[n]
+        dist = fitted_all[n, :, 2]
         measured = stratum_name([i + 1 for i in range(nf) if abs(dist[i]) <= tol])
         strata[measured] = strata.get(measured, 0) + 1
         label = traj.label[n]
@@ -312,7 +312,7 @@ def verify_plan(
             if hand.fingers[i].quadrant is not None and hand.quadrant_of(tips[i]) != finger:
                 quad_bad += 1
                 fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant {where(n)}")
-            min_sigma = min(min_sigma, hand.sigma_min(q[n], finger))
+            min_sigma = min(min_sigma, float(np.linalg.svd(jacs[i], compute_uv=False)[-1]))
         min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
             link_obj, link_link = model.link_distances(q[n], pose)
@@ -343,7 +343,7 @@ def verify_plan(
     figures, motion_failures = check_motion(hand, traj, q, joints.qd, joints.qdd, motion or MotionLimits(), tip_points)
     for k, message in enumerate(motion_failures):
         fail(f"motion{k}", message)
-    phases = _phase_stability(model, traj, q, tip_points, spec, figures.speed_ratio)
+    phases = _phase_stability(model, traj, q, tip_points, tip_uv, spec, figures.speed_ratio)
     for ps in phases:
         if not ps.holds:
             fail(
@@ -387,13 +387,15 @@ def _phase_stability(
     traj: FittedTrajectory,
     q: FloatArray,
     tip_points: FloatArray,
+    tip_uv: FloatArray,
     spec: StabilitySpec,
     speed_ratio: FloatArray,
 ) -> list[PhaseStability]:
     """The grasp check (forces, torques, force closure) at every sample, gathered per phase.
 
-    Samples with the same pose, the same touching fingers and the same fingertips (the
-    holding fingers of a lift, move or land) are checked once.
+    ``tip_points`` are the replay's fingertips and ``tip_uv`` their surface projections
+    (the per-sample loop's). Samples with the same pose, the same touching fingers and the
+    same fingertips (the holding fingers of a lift, move or land) are checked once.
     """
     hand, obj = model.hand, model.obj
     cache: dict[bytes, GraspCheck] = {}
@@ -414,8 +416,7 @@ def _phase_stability(
             key += bytes(fingers)
             check = cache.get(key)
             if check is None:
-                uv = np.array([obj.point_to_fitted(p, pose)[:2] for p in tips])
-                points, normals, tangents = obj.contact_frames(uv, pose)
+                points, normals, tangents = obj.contact_frames(tip_uv[n][[f - 1 for f in fingers]], pose)
                 torques = TorqueBounds.of_hand(hand, q[n], fingers, points, spec.gravity)
                 check = check_grasp(points, normals, spec, pose.translation, tangents, torques)
                 cache[key] = check

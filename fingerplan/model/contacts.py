@@ -187,6 +187,19 @@ class GraspedObject:
         _, nearest = self.coal_distance(p, pose)
         return self.surface.point_to_fitted(local, seed=self.surface.seed(pose.actInv(nearest)))
 
+    def local_points_to_fitted(self, local: Any) -> FloatArray:
+        """Exact fitted coordinates of many object-frame points, ``(N, 3)`` -> ``(N, 3)``.
+
+        One batched Newton from the surface's rough inverse; a point it misses is projected
+        on its own from coal's nearest point (as `point_to_fitted()`).
+        """
+        p = np.asarray(local, dtype=float).reshape(-1, 3)
+        x = self.surface.points_to_fitted(p, strict=False)
+        here = pin.SE3.Identity()
+        for k in np.flatnonzero(np.isnan(x[:, 0])):
+            x[k] = self.point_to_fitted(p[k], here)
+        return x
+
     def fitted_to_point(self, uvz: Any, pose: pin.SE3) -> FloatArray:
         """The palm-frame point of fitted coordinates ``(u, v, z)``."""
         return pose.act(self.surface.fitted_to_point(uvz))
@@ -331,8 +344,11 @@ class ContactModel:
 
     def fingertip_distances(self, q: Any, pose: pin.SE3) -> FloatArray:
         """Exact signed distance [m] of every fingertip to the object surface."""
-        tips = self.hand.fingertip_positions(q)
-        return np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
+        return self._tip_heights(self.hand.fingertip_positions(q), pose)
+
+    def _tip_heights(self, tips: FloatArray, pose: pin.SE3) -> FloatArray:
+        """The exact signed distances of palm-frame fingertip centres to the surface [m]."""
+        return self.obj.local_points_to_fitted((tips - pose.translation) @ pose.rotation)[:, 2]
 
     @property
     def identification_band(self) -> float:
@@ -399,7 +415,7 @@ class ContactModel:
         """Fingertip, link-object and link-link distances at ``(q, pose)``."""
         link_obj, link_link = self.link_distances(q, pose)
         tips = self.hand.fingertip_positions(q)
-        exact = np.array([self.obj.point_to_fitted(p, pose)[2] for p in tips])
+        exact = self._tip_heights(tips, pose)
         coal_d = np.array([self.obj.coal_distance(p, pose)[0] for p in tips])
         touching = [i + 1 for i in np.flatnonzero(np.abs(exact) <= self.contact_tolerance)]
         return ClearanceReport(exact, coal_d, stratum_name(touching), link_obj, link_link, self.contact_tolerance)

@@ -325,6 +325,18 @@ class Hand:
         pin.framesForwardKinematics(self.model, self.data, qv)
         return np.array([self.data.oMf[f].translation for f in self._tip_ids])
 
+    def fingertips_and_jacobians(self, q: Any) -> tuple[FloatArray, list[FloatArray]]:
+        """All fingertip positions ``(num_fingers, 3)`` and each finger's 3 x n Jacobian, from one FK pass."""
+        qv = self.check_q(q)
+        pin.computeJointJacobians(self.model, self.data, qv)
+        pin.updateFramePlacements(self.model, self.data)
+        tips = np.array([self.data.oMf[f].translation for f in self._tip_ids])
+        jacs = [
+            pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, list(f.q_indices)]
+            for fid, f in zip(self._tip_ids, self.fingers)
+        ]
+        return tips, jacs
+
     def _tip_and_jacobian(self, qv: FloatArray, i: int) -> tuple[FloatArray, FloatArray]:
         fid = self._tip_ids[i - 1]
         jac = pin.computeFrameJacobian(self.model, self.data, qv, fid, pin.LOCAL_WORLD_ALIGNED)

@@ -266,7 +266,9 @@ class ChartSurface:
         uu, vv = self.check_uv(x[0], x[1])
         return np.array([uu, vv, x[2]])
 
-    def points_to_fitted(self, points: Any, seeds: Any = None, tol: float = 1e-13, max_iter: int = 50) -> FloatArray:
+    def points_to_fitted(
+        self, points: Any, seeds: Any = None, tol: float = 1e-13, max_iter: int = 50, strict: bool = True
+    ) -> FloatArray:
         """`point_to_fitted()` of many points at once, ``(N, 3)`` -> ``(N, 3)`` (one batched Newton).
 
         Args:
@@ -274,12 +276,31 @@ class ChartSurface:
             seeds: ``(N, 2)`` starting ``(u, v)``, or None for the surface's rough inverse.
             tol: Residual tolerance, relative to ``max(1, |p|)``.
             max_iter: Newton iterations at most.
+            strict: Raise for a point that fails (True), or give it a row of NaN (False).
 
         Raises:
-            DomainError: a point projects onto (or too near) a pole.
-            ConvergenceError: Newton did not converge for a point.
+            DomainError: with ``strict``, a point projects onto (or too near) a pole.
+            ConvergenceError: with ``strict``, Newton did not converge for a point.
         """
         p = as_matrix("points", points, (None, 3))
+        x, err = self._project(p, seeds, tol, max_iter)
+        bad = ~(err <= tol * np.maximum(1.0, np.linalg.norm(p, axis=1)))
+        if bad.any() and strict:
+            i = int(np.argmax(bad))
+            raise ConvergenceError(f"projection of {p[i].tolist()} onto {self.name!r}", float(err[i]), tol, max_iter)
+        polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
+        if polar.any() and strict:
+            i = int(np.argmax(polar))
+            raise DomainError(
+                f"u = {x[i, 0]!r} is outside the chart of {self.name!r}: |u| must be <= pi/2 - {self.pole_margin}",
+                x[i, 0],
+            )
+        x[:, 1] = np.pi - np.mod(np.pi - x[:, 1], 2.0 * np.pi)
+        x[bad | polar] = np.nan
+        return x
+
+    def _project(self, p: FloatArray, seeds: Any, tol: float, max_iter: int) -> tuple[FloatArray, FloatArray]:
+        """Batched Newton for `points_to_fitted()`: the iterates and each point's last residual (no raising)."""
         uv = np.array([self._seed(q) for q in p] if seeds is None else seeds, dtype=float).reshape(-1, 2)
         x = np.empty((len(p), 3))
         x[:, 0] = np.clip(uv[:, 0], -HALF_PI + 2 * self.pole_margin, HALF_PI - 2 * self.pole_margin)
@@ -300,7 +321,10 @@ class ChartSurface:
             if not len(active):
                 break
             jac = np.stack([cu + z * nu, cv + z * nv, n], axis=-1)[going]
-            step = np.linalg.solve(jac, -r[going][..., None])[..., 0]
+            step, singular = _solve_rows(jac, -r[going])
+            if singular.any():  # e.g. a sphere's centre: no normal through it; those points fail
+                err[active[singular]] = np.inf
+                active, step = active[~singular], step[~singular]
             # Keep the latitude step inside the chart.
             scale = np.ones(len(active))
             out = np.abs(x[active, 0] + step[:, 0]) >= HALF_PI
@@ -308,18 +332,7 @@ class ChartSurface:
                 scale[out] *= 0.5
                 out &= (np.abs(x[active, 0] + scale * step[:, 0]) >= HALF_PI) & (scale > 1e-6)
             x[active] += scale[:, None] * step
-        else:
-            i = int(active[0])
-            raise ConvergenceError(f"projection of {p[i].tolist()} onto {self.name!r}", float(err[i]), tol, max_iter)
-        polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
-        if polar.any():
-            i = int(np.argmax(polar))
-            raise DomainError(
-                f"u = {x[i, 0]!r} is outside the chart of {self.name!r}: |u| must be <= pi/2 - {self.pole_margin}",
-                x[i, 0],
-            )
-        x[:, 1] = np.pi - np.mod(np.pi - x[:, 1], 2.0 * np.pi)
-        return x
+        return x, err
 
     # -- meshes ------------------------------------------------------------------------
     def tessellate(self, n_u: int = 64, n_v: int = 128) -> Tessellation:
@@ -451,6 +464,21 @@ def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _solve_rows(a: FloatArray, b: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """``a[k] x[k] = b[k]`` for every ``k`` (``(K, 3, 3)``, ``(K, 3)``), and which ``a[k]`` are singular."""
+    singular = np.zeros(len(a), dtype=bool)
+    try:
+        return np.linalg.solve(a, b[..., None])[..., 0], singular
+    except np.linalg.LinAlgError:
+        x = np.zeros_like(b)
+        for k in range(len(a)):
+            try:
+                x[k] = np.linalg.solve(a[k], b[k])
+            except np.linalg.LinAlgError:
+                singular[k] = True
+        return x, singular
 
 
 def _rows(rows: Any, n: int) -> FloatArray:
