@@ -18,7 +18,8 @@ Writes the plans (JSON) and, with ``--html``, a meshcat playback with the Allegr
 A task that is geometrically impossible ends with the planner's named error (finger, why).
 
 Needs the ``hands`` extra: ``pip install "fingerplan[hands]"``.
-Run: python examples/allegro_regrasp.py [--out out/allegro] [--html] [--planner semi]
+Run: python examples/allegro_regrasp.py [--out out/allegro] [--html] [--planner semi] [--quick]
+(CI runs the short mode, --quick: the regrasp and a 6-degree turn about z.)
 """
 
 import argparse
@@ -38,6 +39,7 @@ parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("out/allegro"))
 parser.add_argument("--html", action="store_true", help="also write playback pages")
 parser.add_argument("--planner", choices=sorted(fp.PLANNERS), default="decomposed")
+parser.add_argument("--quick", action="store_true", help="CI's short mode: the regrasp and a 6-degree turn about z")
 args = parser.parse_args()
 
 try:
@@ -89,6 +91,8 @@ tasks = {
     "rotate_z_15": fp.rotation_task([0, 0, 1], math.radians(15.0), position=centre),
     "rotate_x_15": fp.rotation_task([1, 0, 0], math.radians(15.0), position=centre),
 }
+if args.quick:
+    tasks = {"regrasp": tasks["regrasp"], "rotate_z_6": fp.rotation_task([0, 0, 1], math.radians(6.0), position=centre)}
 args.out.mkdir(parents=True, exist_ok=True)
 for name, task in tasks.items():
     t0 = time.perf_counter()

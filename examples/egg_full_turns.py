@@ -15,7 +15,7 @@ per-phase stability, and writes the figures, the plan (JSON) and, with ``--html`
 playback page.
 
 Run: python examples/egg_full_turns.py [--turns 1 2] [--planner decomposed] [--out out/full_turns] [--html]
-(CI runs the short mode, a quarter turn: --turns 0.25.)
+(CI runs the short mode, 36 degrees: --turns 0.1; the test suite turns the raised egg 120 degrees.)
 """
 
 import argparse
@@ -36,7 +36,7 @@ from fingerplan.model.stability import StabilitySpec
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument(
-    "--turns", type=float, nargs="+", default=[1, 2], help="turns to plan (default 1 2; CI's short mode: 0.25)"
+    "--turns", type=float, nargs="+", default=[1, 2], help="turns to plan (default 1 2; CI's short mode: 0.1)"
 )
 parser.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed")
 parser.add_argument("--height", type=float, default=0.7, help="height of the egg's centre above the palm [m]")

@@ -239,9 +239,29 @@ def _task(kind, setup, position):
     return rotation_task(axis, np.radians(20.0), position=position)
 
 
+# Every object once, every kind of task on three objects (one of them a mesh read from STL);
+# examples/objects.py runs all 27 pairs.
+CASES = [
+    ("egg", "rotate_x"),
+    ("icosphere_stl", "rotate_x"),
+    ("sphere_off_centre", "rotate_x"),
+    ("ellipsoid_flat", "rotate_z"),
+    ("pebble_stl", "rotate_z"),
+    ("superquadric", "rotate_z"),
+    ("ellipsoid_tall", "regrasp"),
+    ("rounded_box_stl", "regrasp"),
+    ("sphere", "regrasp"),
+]
+
+
+def test_the_cases_cover_every_object_and_every_kind_with_a_mesh():
+    assert sorted(name for name, _ in CASES) == sorted(OBJECTS)
+    for kind in ("rotate_x", "rotate_z", "regrasp"):
+        assert any(name.endswith("_stl") for name, k in CASES if k == kind)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["rotate_x", "rotate_z", "regrasp"])
-@pytest.mark.parametrize("name", sorted(OBJECTS))
+@pytest.mark.parametrize(("name", "kind"), CASES)
 def test_every_object_is_planned_and_verified_with_coal_strata(meshes, name, kind):
     make, position = OBJECTS[name]
     setup = ManipulationSetup(obj=GraspedObject(make(meshes)))

@@ -81,7 +81,7 @@ def _grid(surface: Surface, pole_margin: float, n_u: int, n_v: int) -> tuple[Flo
     us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
     vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
     uv = np.array([(u, v) for u in us for v in vs])
-    return uv, np.array([surface.point(u, v) for u, v in uv])
+    return uv, surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
 
 
 def _reach_clear(
@@ -99,10 +99,10 @@ def _reach_clear(
         ik = hand.inverse_kinematics(finger, point, q_init=q_init, check_limits=True)
     except (UnreachableError, SingularConfigurationError, JointLimitError):
         return None
-    q_full = hand.set_finger_q(hand.neutral(), finger, ik.q)
-    if hand.joint_limit_margin(q_full, finger) < joint_margin:
+    f = hand.fingers[finger - 1]
+    if min(np.min(ik.q - f.lower), np.min(f.upper - ik.q)) < joint_margin:
         return None
-    if setup.link_clearance(q_full, pose, finger)[1] < clearance:
+    if setup.link_clearance(hand.set_finger_q(hand.neutral(), finger, ik.q), pose, finger)[1] < clearance:
         return None
     return ik.q
 
@@ -292,21 +292,23 @@ def select_contacts(
                 taken.append(pts[k])
                 yield int(k), ik.q
 
-    sources = [admissible(f) for f in hand.fingers]
-    options: list[list[tuple[int, FloatArray]]] = [[] for _ in hand.fingers]
+    options = [_Candidates(admissible(f)) for f in hand.fingers]
+    for f, found in zip(hand.fingers, options):
+        if found.get(0) is None:
+            raise GraspUnreachableError(
+                f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
+            )
     reason = ""
     holds: dict[tuple[int, ...], bool] = {}
-    # The candidates are gathered lazily: ``candidates`` a finger first, twice and four
-    # times as many only if no combination of those holds (then only new combinations).
+    # The candidates are gathered lazily: the combinations of the first ``candidates`` a
+    # finger first, then of twice and four times as many only if none of those holds (then
+    # only the new combinations); a finger's candidates are drawn only as deep as the
+    # combinations tried reach.
     tried = 0
     for count in (candidates, 2 * candidates, 4 * candidates):
-        for f, src, found in zip(hand.fingers, sources, options):
-            found.extend(itertools.islice(src, count - len(found)))
-            if not found:
-                raise GraspUnreachableError(
-                    f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
-                )
-        chosen = _best_combination(setup, pose, uv, options, tried, holds, subsegment, stability, previous, orders)
+        chosen = _best_combination(
+            setup, pose, uv, options, count, tried, holds, subsegment, stability, previous, orders
+        )
         if isinstance(chosen, tuple):
             return Grasp(*chosen)
         reason, tried = chosen or reason, count
@@ -315,11 +317,29 @@ def select_contacts(
     )
 
 
+class _Candidates:
+    """A finger's admissible candidates ``(grid index, joints)``, drawn from its source only as deep as asked."""
+
+    def __init__(self, source: Iterator[tuple[int, FloatArray]]) -> None:
+        self._source = source
+        self.found: list[tuple[int, FloatArray]] = []
+
+    def get(self, rank: int) -> tuple[int, FloatArray] | None:
+        """The candidate of this rank (0: the preferred one), or None if the finger has fewer."""
+        while len(self.found) <= rank:
+            nxt = next(self._source, None)
+            if nxt is None:
+                return None
+            self.found.append(nxt)
+        return self.found[rank]
+
+
 def _best_combination(
     setup: ManipulationSetup,
     pose: pin.SE3,
     uv: FloatArray,
-    options: list[list[tuple[int, FloatArray]]],
+    options: list[_Candidates],
+    count: int,
     tried: int,
     holds: dict[tuple[int, ...], bool],
     subsegment: int,
@@ -331,30 +351,37 @@ def _best_combination(
 
     The reason is empty when every combination was tried before.
 
-    Combinations whose ranks are all below ``tried`` were tried before and are skipped;
-    ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
+    Combinations of the first ``count`` candidates a finger, whose ranks are not all below
+    ``tried`` (those were tried before); ``holds`` remembers which three-contact grasps
+    (grid indices) hold the weight.
     """
     hand, model = setup.hand, setup.model
     spec = setup.stability if stability is None else setup.resolve_stability(stability)
-    ids = sorted({k for opts in options for k, _ in opts})
-    fitted_of = {k: np.array([*uv[k], 0.0]) for k in ids}
     # Combinations in order of their summed preference rank: the first that holds wins.
-    combos = sorted(itertools.product(*(range(len(o)) for o in options)), key=lambda r: (sum(r), r))
+    combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
     reason = ""  # no combination that was not tried before
     for ranks in combos:
         if max(ranks) < tried:
             continue
-        ks = [options[i][r][0] for i, r in enumerate(ranks)]
+        picks = []
+        for found, r in zip(options, ranks):
+            pick = found.get(r)
+            if pick is None:  # the finger has fewer candidates
+                break
+            picks.append(pick)
+        if len(picks) < len(options):
+            continue
+        ks = [k for k, _ in picks]
         q = hand.neutral()
-        for f, r in zip(hand.fingers, ranks):
-            q = hand.set_finger_q(q, f.index, options[f.index - 1][r][1])
+        for f, (_, qf) in zip(hand.fingers, picks):
+            q = hand.set_finger_q(q, f.index, qf)
         weak = None
         for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
             idx = list(subset)
             key = tuple(ks[i] for i in idx)
             if key not in holds:
                 # A candidate's joints are its own IK solution, so the key fixes the torques too.
-                fitted = np.array([fitted_of[k] for k in key])
+                fitted = np.column_stack([uv[list(key)], np.zeros(len(key))])
                 holds[key] = grasp_holds(setup, pose.rotation, pose.translation, fitted, spec, q, [i + 1 for i in idx])
             if not holds[key]:
                 weak = tuple(i + 1 for i in idx)

@@ -101,7 +101,7 @@ def _ends(a_uv: Any, b_uv: Any) -> tuple[FloatArray, FloatArray]:
 
 def _fitted_length(surface: Surface, a: FloatArray, b: FloatArray, pieces: int = 20) -> float:
     """Length [m] of the curve whose fitted coordinates run linearly from ``a`` to ``b``."""
-    pts = np.array([surface.fitted_to_point(a + j / pieces * (b - a)) for j in range(pieces + 1)])
+    pts = curve_points(fitted_segment(surface, a, b), np.linspace(0.0, 1.0, pieces + 1))
     return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 

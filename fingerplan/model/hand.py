@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -193,6 +194,7 @@ class Hand:
         self.fingers: tuple[Finger, ...] = tuple(fingers)
         self._tip_ids = [self.model.getFrameId(n) for n in tip_frames]
         self._reach = [self._chain_length(f) for f in self.fingers]
+        self._cols = [list(f.q_indices) for f in self.fingers]
 
     def reach(self, i: int) -> float:
         """Finger ``i``'s reach [m] from its first joint at most: the sum of its link lengths."""
@@ -340,8 +342,7 @@ class Hand:
     def _tip_and_jacobian(self, qv: FloatArray, i: int) -> tuple[FloatArray, FloatArray]:
         fid = self._tip_ids[i - 1]
         jac = pin.computeFrameJacobian(self.model, self.data, qv, fid, pin.LOCAL_WORLD_ALIGNED)
-        cols = list(self.fingers[i - 1].q_indices)
-        return self.data.oMf[fid].translation.copy(), jac[:3, cols].copy()
+        return self.data.oMf[fid].translation.copy(), jac[:3, self._cols[i - 1]]
 
     def fingertip_position(self, q: Any, i: int) -> FloatArray:
         """Fingertip ``i`` [m] in the palm frame."""
@@ -466,12 +467,11 @@ class Hand:
             raise UnreachableError(
                 f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, p_target.tolist(), err
             )
-        q = self.set_finger_q(self.neutral(), i, qf)
         smin = float(np.linalg.svd(jac, compute_uv=False)[-1])  # at qf, from Newton's last step
         if smin < self.singular_threshold:
             raise SingularConfigurationError(i, qf.tolist(), smin, self.singular_threshold)
-        if check_limits:
-            self.check_limits(q, i)
+        if check_limits and (np.any(qf < f.lower - 1e-12) or np.any(qf > f.upper + 1e-12)):
+            self.check_limits(self.set_finger_q(self.neutral(), i, qf), i)  # raises, naming the joint
         return IKResult(qf, err, it, smin)
 
     def _newton(
@@ -494,12 +494,15 @@ class Hand:
         centre = clip and f.num_joints > 3
         settled = not centre
         err, it = np.inf, 0
+        # Damping on the scale of the finger's reach: it keeps steps near a singularity
+        # bounded and costs a factor (lambda / sigma)^2 ~ 1e-5 of convergence elsewhere.
+        lam2, eye = (5e-4 * self._reach[f.index - 1]) ** 2, np.eye(3)
         reached: tuple[FloatArray, float, int, FloatArray] | None = None  # the last iterate on the target
         history: list[float] = []
         for it in range(max_iter + 1):
             p, jac = self._tip_and_jacobian(q, f.index)
             r = target - p
-            err = float(np.linalg.norm(r))
+            err = math.sqrt(r @ r)
             if err <= tol:
                 reached = (q[cols].copy(), err, it, jac)
             if (err <= tol and settled) or it == max_iter:
@@ -508,14 +511,16 @@ class Hand:
             if reached is None and len(history) > 12 and err > 0.9 * history[-12] and err > 1e-6:
                 break  # stalled far from the target (a limit, or out of reach): give this start up
             qf = q[cols]
+            if not clip:  # a warm start: a plain damped Newton step
+                dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye, r)
+                step = math.sqrt(dq @ dq)
+                q[cols] = qf + (dq * (0.5 / step) if step > 0.5 else dq)
+                continue
             free = np.ones(f.num_joints, dtype=bool)
-            # Damping on the scale of the finger's reach: it keeps steps near a singularity
-            # bounded and costs a factor (lambda / sigma)^2 ~ 1e-5 of convergence elsewhere.
-            lam2 = (5e-4 * self._reach[f.index - 1]) ** 2
             for _ in range(f.num_joints):
                 jf = jac[:, free]
                 dq = np.zeros(f.num_joints)
-                dq[free] = jf.T @ np.linalg.solve(jf @ jf.T + lam2 * np.eye(3), r)
+                dq[free] = jf.T @ np.linalg.solve(jf @ jf.T + lam2 * eye, r)
                 if centre and free.sum() > 3 and err <= 1e-8:
                     # Converged: a small step toward the middle of the limits in the null
                     # space (at most 0.05 rad); the next steps correct its second-order error.
@@ -525,8 +530,6 @@ class Hand:
                         spare *= 0.05 / size
                     dq[free] += spare
                     settled = size < 1e-10
-                if not clip:
-                    break
                 out = free & ((qf + dq < f.lower - 1e-12) | (qf + dq > f.upper + 1e-12))
                 if not out.any() or free.sum() - out.sum() < 3:
                     break
@@ -534,7 +537,7 @@ class Hand:
             step = float(np.linalg.norm(dq))
             if step > 0.5:
                 dq *= 0.5 / step
-            q[cols] = np.clip(qf + dq, f.lower, f.upper) if clip else qf + dq
+            q[cols] = np.clip(qf + dq, f.lower, f.upper)
         if err > tol and reached is not None:
             return reached
         return q[cols].copy(), err, it, jac
