@@ -3,7 +3,7 @@
 For each trial (seeded) a random axis and an angle drawn from ``--angles``, planned with
 the chosen planner under each contact rule of ``--rules`` (the thesis rule and contact
 selection), the egg's centre ``--height`` above the palm, all through
-:func:`fingerplan.batch.plan_many` on a local Dask cluster (``--workers``, default the
+`fingerplan.batch.plan_many` on a local Dask cluster (``--workers``, default the
 cores; ``--scheduler tcp://host:8786`` for a running one). Prints each outcome and the
 success rate per rule; failures are the planners' named errors (which finger, which
 subsegment, what went wrong), tallied by kind. The plans, the results and a summary are
@@ -11,6 +11,7 @@ in ``--out``; running it again resumes (finished tasks are skipped).
 
 Run: python examples/sweep_random_axes.py [--trials 6] [--seed 1] [--angles 15 30 45] [--height 0]
      [--rules thesis selected] [--planner decomposed] [--workers 2] [--out out/sweep]
+(CI runs three trials: --trials 3.)
 """
 
 import argparse

@@ -85,6 +85,25 @@ def test_batched_object_projection_matches_the_scalar_one_and_falls_back_for_mis
         egg_object.local_points_to_fitted(np.vstack([local, [[0.0, 0.0, 2.0]]]))
 
 
+def test_contact_frames_are_the_points_normals_and_tangents_of_the_chart(tip_object):
+    import pinocchio as pin
+
+    rng = np.random.default_rng(8)
+    uv = np.column_stack([rng.uniform(-1.2, 1.2, 7), rng.uniform(-np.pi, np.pi, 7)])
+    pose = pin.SE3(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix(), np.array([0.1, -0.2, 0.3]))
+    points, normals, tangents = tip_object.contact_frames(uv, pose)
+    surf, rot = tip_object.surface, pose.rotation
+    for k, (u, v) in enumerate(uv):
+        n = -(rot @ surf.normal(u, v))
+        np.testing.assert_allclose(normals[k], n, atol=1e-14)
+        np.testing.assert_allclose(points[k], pose.act(surf.point(u, v)) + tip_object.tip_radius * n, atol=1e-14)
+        np.testing.assert_allclose(tangents[k], rot @ surf.derivatives(u, v)[0], atol=1e-14)
+        # on the object itself: a tip radius inside the fingertip centres' surface
+        assert abs(tip_object.object_surface.point_to_fitted(pose.actInv(points[k]))[2]) < 1e-12
+    with pytest.raises(DomainError):
+        tip_object.contact_frames([[1.6, 0.0]], pose)
+
+
 def test_curves_evaluate_at_many_parameters_as_one_by_one():
     from fingerplan.manipulation.trajectory import curve_points, fitted_segment, segment
 

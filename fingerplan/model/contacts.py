@@ -212,13 +212,12 @@ class GraspedObject:
         fingertip centres): what the friction-cone force model
         ([`ContactForceQP`][fingerplan.model.stability.ContactForceQP]) takes.
         """
-        c = np.atleast_2d(np.asarray(uv, dtype=float))[:, :2]
-        surf, rot, r = self.surface, pose.rotation, self.tip_radius
-        normals = np.array([-(rot @ surf.normal(u, v)) for u, v in c]).reshape(-1, 3)
+        rot = pose.rotation
+        centres, cu, outward = self.surface.frames_many(uv)
+        normals = -outward @ rot.T
         # On the true surface: the fingertip centre less its radius along the outward normal.
-        points = np.array([pose.act(surf.point(u, v)) for u, v in c]).reshape(-1, 3) + r * normals
-        tangents = np.array([rot @ surf.derivatives(u, v)[0] for u, v in c]).reshape(-1, 3)
-        return points, normals, tangents
+        points = centres @ rot.T + pose.translation + self.tip_radius * normals
+        return points, normals, cu @ rot.T
 
 
 @dataclass(frozen=True)

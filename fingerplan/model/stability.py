@@ -37,7 +37,6 @@ import highspy
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive_int, as_vector
 from fingerplan.errors import DomainError, InvalidInputError
@@ -349,13 +348,11 @@ class ContactForceQP:
             # osqp stopped short (ill-conditioned grasps near the friction limit): decide
             # feasibility exactly with a linear program instead (HiGHS, min sum of weights).
             a_ub, b_ub = _inequalities(a, lo, hi, self._nv)
-            lp = linprog(
-                np.ones(self._nv), A_ub=a_ub, b_ub=b_ub, A_eq=g, b_eq=-w, bounds=[(0, None)] * self._nv, method="highs"
-            )
-            if lp.status != 0:
+            x = _solve_lp(np.ones(self._nv), g, -w, a_ub, b_ub, np.full(self._nv, np.inf))
+            if x is None:
                 nan = np.full((self.num_contacts, 3), np.nan)
                 return ContactForces(False, nan, np.full((self.num_contacts, self.facets), np.nan), np.inf, status)
-            lam = np.maximum(np.asarray(lp.x, dtype=float), 0.0)
+            lam = np.maximum(x, 0.0)
             status = f"{status}; HiGHS LP feasible"
         residual = float(np.linalg.norm(g @ lam + w))
         weights = lam.reshape(self.num_contacts, self.facets)
@@ -559,24 +556,18 @@ def check_grasp(
     b_ub = np.tile(b_ub1, blocks)
     c = np.zeros(blocks * nv + 1)
     c[-1] = -1.0
-    lp = linprog(
-        c,
-        A_ub=a_ub,
-        b_ub=b_ub,
-        A_eq=a_eq,
-        b_eq=b_eq,
-        bounds=[(0, None)] * (blocks * nv) + [(0.0, MARGIN_CAP)],
-        method="highs",
-    )
+    upper = np.full(blocks * nv + 1, np.inf)
+    upper[-1] = MARGIN_CAP
+    x = _solve_lp(c, a_eq, b_eq, a_ub, b_ub, upper)
     nan = np.full((k, 3), np.nan)
-    if lp.status != 0:
+    if x is None:
         return GraspCheck(
             False, -1.0, nan, np.inf, np.inf, "it cannot hold the weight within the force and torque bounds"
         )
-    margin = float(lp.x[-1]) if spec.require_closure else MARGIN_CAP
+    margin = float(x[-1]) if spec.require_closure else MARGIN_CAP
     qp = shared_qp(k, spec.mu, spec.facets, joints)
     sol = qp.solve(p, n, w, center, tangents, float(spec.max_force), torques)
-    forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", np.asarray(lp.x[:nv]).reshape(k, -1), d)
+    forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", x[:nv].reshape(k, -1), d)
     max_force = float(np.max(np.linalg.norm(forces, axis=1)))
     ratio = torques.ratio(forces) if torques is not None else 0.0
     holds = margin >= 1.0 - 1e-9
@@ -627,14 +618,50 @@ def grasp_resists(
 def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> Any:
     """A HiGHS model of ``g x = (set later)``, ``a_ub x <= b_ub``, ``x >= 0``, no objective."""
     nv = g.shape[1]
-    matrix = sp.csc_matrix(np.vstack([g, a_ub]))
+    return _highs_model(
+        np.zeros(nv),
+        sp.csc_matrix(np.vstack([g, a_ub])),
+        np.concatenate([np.zeros(6), np.full(len(b_ub), -highspy.kHighsInf)]),
+        np.concatenate([np.zeros(6), b_ub]),
+        np.zeros(nv),
+        np.full(nv, highspy.kHighsInf),
+    )
+
+
+def _solve_lp(
+    cost: FloatArray, a_eq: Any, b_eq: FloatArray, a_ub: Any, b_ub: FloatArray, upper: FloatArray
+) -> FloatArray | None:
+    """``argmin cost x``, ``a_eq x = b_eq``, ``a_ub x <= b_ub``, ``0 <= x <= upper`` (HiGHS); None if infeasible."""
+    model = _highs_model(
+        cost,
+        sp.vstack([sp.csr_matrix(a_eq), sp.csr_matrix(a_ub)]).tocsc(),
+        np.concatenate([b_eq, np.full(len(b_ub), -highspy.kHighsInf)]),
+        np.concatenate([b_eq, b_ub]),
+        np.zeros(len(cost)),
+        np.where(np.isfinite(upper), upper, highspy.kHighsInf),
+    )
+    model.run()
+    if model.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.asarray(model.getSolution().col_value, dtype=float)
+
+
+def _highs_model(
+    cost: FloatArray,
+    matrix: sp.csc_matrix,
+    row_lower: FloatArray,
+    row_upper: FloatArray,
+    col_lower: FloatArray,
+    col_upper: FloatArray,
+) -> Any:
+    """A HiGHS model: minimise ``cost x`` with ``row_lower <= matrix x <= row_upper`` and the column bounds."""
     lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = nv, matrix.shape[0]
-    lp.col_cost_ = np.zeros(nv)
-    lp.col_lower_ = np.zeros(nv)
-    lp.col_upper_ = np.full(nv, highspy.kHighsInf)
-    lp.row_lower_ = np.concatenate([np.zeros(6), np.full(len(b_ub), -highspy.kHighsInf)])
-    lp.row_upper_ = np.concatenate([np.zeros(6), b_ub])
+    lp.num_col_, lp.num_row_ = matrix.shape[1], matrix.shape[0]
+    lp.col_cost_ = cost
+    lp.col_lower_ = col_lower
+    lp.col_upper_ = col_upper
+    lp.row_lower_ = row_lower
+    lp.row_upper_ = row_upper
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
     lp.a_matrix_.start_ = matrix.indptr
     lp.a_matrix_.index_ = matrix.indices

@@ -26,7 +26,7 @@ import numpy as np
 import sympy as sp
 
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive, as_positive_int, as_vector
-from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError
+from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError, NonFiniteError
 
 __all__ = [
     "ParametricSurface",
@@ -101,6 +101,10 @@ class Surface(Protocol):
 
     def points_to_fitted(self, points: Any, seeds: Any = None) -> FloatArray:
         """`point_to_fitted()` of ``(N, 3)`` points at once."""
+        ...
+
+    def frames_many(self, uv: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Points, ``c_u`` tangents and outward unit normals at ``(N, 2)`` ``(u, v)``."""
         ...
 
     def seed(self, point: Any) -> tuple[float, float]:
@@ -207,12 +211,28 @@ class ChartSurface:
         Raises:
             DomainError: a ``u`` outside the chart (as `check_uv()`).
         """
-        x = as_matrix("uvz", uvz, (None, 3))
+        x = self._check_many(as_matrix("uvz", uvz, (None, 3)))
+        c, _, _, n, _, _ = _frame_of(self.funcs_many(x[:, 0], x[:, 1]))
+        return c + x[:, 2:] * n
+
+    def frames_many(self, uv: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The points $c$, the tangents $c_u$ and the outward unit normals $n$ at many ``(u, v)``, each ``(N, 3)``.
+
+        Raises:
+            DomainError: a ``u`` outside the chart (as `check_uv()`).
+        """
+        c = self._check_many(np.atleast_2d(np.asarray(uv, dtype=float))[:, :2])
+        point, cu, _, n, _, _ = _frame_of(self.funcs_many(c[:, 0], c[:, 1]))
+        return point, cu, n
+
+    def _check_many(self, x: FloatArray) -> FloatArray:
+        """``x`` (rows starting with ``u, v``) if every ``u`` is on the chart; else `check_uv()`'s error."""
+        if not np.all(np.isfinite(x)):
+            raise NonFiniteError("uv", x)
         polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
         if polar.any():
             self.check_uv(float(x[np.argmax(polar), 0]), 0.0)
-        c, _, _, n, _, _ = _frame_of(self.funcs_many(x[:, 0], x[:, 1]))
-        return c + x[:, 2:] * n
+        return x
 
     def fitted_jacobian(self, uvz: Any) -> FloatArray:
         r"""The Jacobian $\partial p / \partial (u, v, z)$.
