@@ -90,6 +90,6 @@ class ManipulationPlan:
 
     def fitted_coordinates(self, finger: int) -> FloatArray:
         """``(u, v, z)`` of a fingertip at every sample (exact projection, ``v`` unwrapped), ``(N, 3)``."""
-        out = np.array([self.surface.point_to_fitted(p) for p in self.trajectory.tips[:, finger - 1]])
+        out = self.surface.points_to_fitted(self.trajectory.tips[:, finger - 1])
         out[:, 1] = np.unwrap(out[:, 1])
         return out
