@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -420,6 +419,7 @@ class ParametricSurface(ChartSurface):
         super().__init__(name, seed, pole_margin, spec)
         self._c = sp.Matrix(components)
         self._u, self._v = u, v
+        self._functions: dict[tuple[int, str], Callable[[Any, Any], Any]] = {}
 
     def _lambdify(self, count: int, module: str) -> Callable[[Any, Any], Any]:
         """The first ``count`` of ``c, c_u, c_v, c_uu, c_uv, c_vv, c_uuu, c_uuv, c_uvv, c_vvv`` as one function."""
@@ -429,35 +429,26 @@ class ParametricSurface(ChartSurface):
         derivs += [cu.diff(u, u), cu.diff(u, v), cu.diff(v, v), cv.diff(v, v)]
         return sp.lambdify((u, v), [list(e) for e in derivs[:count]], modules=module, cse=True)
 
-    @cached_property
-    def _lambdified(self) -> Callable[[float, float], Any]:
-        return self._lambdify(6, "math")
-
-    @cached_property
-    def _lambdified_jets(self) -> Callable[[float, float], Any]:
-        return self._lambdify(10, "math")
-
-    @cached_property
-    def _lambdified_many(self) -> Callable[[FloatArray, FloatArray], Any]:
-        return self._lambdify(6, "numpy")
-
-    @cached_property
-    def _lambdified_jets_many(self) -> Callable[[FloatArray, FloatArray], Any]:
-        return self._lambdify(10, "numpy")
+    def _compiled(self, count: int, module: str) -> Callable[[Any, Any], Any]:
+        """`_lambdify()`, once per ``(count, module)``: 6 or 10 derivatives, ``math`` (one point) or ``numpy``."""
+        key = (count, module)
+        if key not in self._functions:
+            self._functions[key] = self._lambdify(count, module)
+        return self._functions[key]
 
     def _funcs(self, u: float, v: float) -> Any:
-        return self._lambdified(u, v)
+        return self._compiled(6, "math")(u, v)
 
     def _jets(self, u: float, v: float) -> Any:
-        return self._lambdified_jets(u, v)
+        return self._compiled(10, "math")(u, v)
 
     def funcs_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
         """``[c, c_u, c_v, c_uu, c_uv, c_vv]`` at many ``(u, v)``: ``(6, N, 3)``."""
-        return _rows(self._lambdified_many(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
+        return _rows(self._compiled(6, "numpy")(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
 
     def jets_many(self, u: FloatArray, v: FloatArray) -> FloatArray:
         """The chart and its derivatives up to the third at many ``(u, v)``: ``(10, N, 3)``."""
-        return _rows(self._lambdified_jets_many(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
+        return _rows(self._compiled(10, "numpy")(np.asarray(u, dtype=float), np.asarray(v, dtype=float)), len(u))
 
     def scaled(self, scale: float) -> ParametricSurface:
         """The surface scaled by ``scale`` about the object origin."""
