@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 import osqp
-import pinocchio as pin
 import scipy.sparse as sparse
 
 from fingerplan._validation import FloatArray, as_positive
@@ -148,7 +147,7 @@ def joint_trajectory(
     square = [k for k, f in enumerate(fingers) if f.num_joints == 3]
     square_cols = [c for k in square for c in cols[k]]
     qps = {k: _RedundantStep(f) for k, f in enumerate(fingers) if f.num_joints > 3}
-    kinematics = _Kinematics(hand)
+    kinematics = hand.fingertips_and_jacobians  # one FK pass: every fingertip and Jacobian
     n_samples = len(traj)
     out = np.empty((n_samples, hand.nq))
     jac_out = [np.empty((n_samples, 3, f.num_joints)) for f in fingers]
@@ -191,24 +190,6 @@ def joint_trajectory(
         _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
     rate = _rate_error(traj, out, targets, jac_out, hand)
     return JointTrajectory(traj.t.copy(), out, residual, rate, float(np.min(sigma)))
-
-
-class _Kinematics:
-    """Pinocchio FK with every fingertip and its 3 x n Jacobian, in one pass."""
-
-    def __init__(self, hand: Hand) -> None:
-        self.model, self.data = hand.model, hand.model.createData()
-        self.fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
-        self.cols = [list(f.q_indices) for f in hand.fingers]
-
-    def __call__(self, q: FloatArray) -> tuple[FloatArray, list[FloatArray]]:
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        tips = np.array([data.oMf[fid].translation for fid in self.fids])
-        frame = pin.LOCAL_WORLD_ALIGNED
-        jacs = [pin.getFrameJacobian(model, data, fid, frame)[:3, c] for fid, c in zip(self.fids, self.cols)]
-        return tips, jacs
 
 
 def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray:
