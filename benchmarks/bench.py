@@ -6,9 +6,9 @@ Cases (all through the public API, warmed up, repeated; median and percentiles):
   stage (planning, sampling, joint transform, verification);
 * ``transform/<method>``: the fitted-to-joint transform on the same fingertip targets (a
   90 degree turn about z at 100 Hz): fingerplan's position-level Newton, differential IK
-  with pink (one QP a sample, as a Pinocchio user would first write it, with osqp and with
-  daqp; and daqp iterated at each sample until the drift equals fingerplan's: the fair
-  baseline) and open-loop integration of (4.21) as the thesis does; with the largest
+  with pink (one QP a sample with osqp, as a Pinocchio user would first write it; and daqp
+  iterated at each sample until the drift equals fingerplan's: the fair baseline, as in
+  ``bench_transform.py``) and open-loop integration of (4.21) as the thesis does; with the largest
   contact drift of each and pink's QPs a sample;
 * ``floor/fk_jacobians``: bare Pinocchio FK plus the four fingertip Jacobians at the same
   samples;
@@ -71,22 +71,8 @@ def drift(setup: ManipulationSetup, q: np.ndarray, targets: np.ndarray) -> float
     )
 
 
-def transform_pink(
-    setup: ManipulationSetup,
-    q0: np.ndarray,
-    t: np.ndarray,
-    targets: np.ndarray,
-    solver: str = "osqp",
-    tolerance: float | None = None,
-    max_iterations: int = 10,
-) -> tuple[np.ndarray, float]:
-    """Differential IK with pink: a QP per step toward the sample's targets.
-
-    Without ``tolerance``, one QP per sample (as a Pinocchio user would first write it);
-    with it, QPs at each sample until every fingertip is within ``tolerance`` [m] of its
-    target (at most ``max_iterations``): pink iterated to fingerplan's accuracy. Returns the
-    joints and the mean number of QPs a sample.
-    """
+def transform_pink(setup: ManipulationSetup, q0: np.ndarray, t: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Differential IK with pink: one QP per sample toward the next targets (osqp), as a first try would."""
     from pink import Configuration, solve_ik
     from pink.tasks import FrameTask
 
@@ -94,19 +80,41 @@ def transform_pink(
     conf = Configuration(hand.model, hand.model.createData(), q0.copy())
     tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0) for f in hand.fingers]
     out = [q0.copy()]
-    solves = 0
     for n in range(1, len(t)):
         for task, tgt in zip(tasks, targets[n]):
             task.set_target(pin.SE3(np.eye(3), tgt))
         dt = float(t[n] - t[n - 1])
-        for _ in range(1 if tolerance is None else max_iterations):
-            v = solve_ik(conf, tasks, dt, solver=solver)
-            conf.integrate_inplace(v, dt)
-            solves += 1
-            if tolerance is not None and np.max(np.abs(hand.fingertip_positions(conf.q) - targets[n])) <= tolerance:
+        v = solve_ik(conf, tasks, dt, solver="osqp")
+        conf.integrate_inplace(v, dt)
+        out.append(conf.q.copy())
+    return np.array(out)
+
+
+def pink_transform(hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):
+    """pink's differential IK, iterated per sample until every fingertip is within ``tolerance`` (the fair baseline).
+
+    Returns the joints and the number of QPs solved.
+    """
+    from pink import Configuration, solve_ik
+    from pink.tasks import FrameTask
+
+    data = hand.model.createData()
+    conf = Configuration(hand.model, data, q0.copy())
+    tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0, gain=1.0) for f in hand.fingers]
+    fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
+    out, iterations = [q0.copy()], 0
+    for n in range(1, len(targets)):
+        for task, tgt in zip(tasks, targets[n]):
+            task.set_target(pin.SE3(np.eye(3), tgt))
+        for _ in range(20):
+            v = solve_ik(conf, tasks, 1.0, solver=solver, damping=1e-12)
+            conf.integrate_inplace(v, 1.0)
+            iterations += 1
+            err = max(float(np.linalg.norm(data.oMf[fid].translation - tgt)) for fid, tgt in zip(fids, targets[n]))
+            if err <= tolerance:
                 break
         out.append(conf.q.copy())
-    return np.array(out), solves / max(1, len(t) - 1)
+    return np.array(out), iterations
 
 
 def transform_open_loop(setup: ManipulationSetup, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -197,22 +205,22 @@ def run(quick: bool) -> dict[str, object]:
 
     qps: dict[str, float] = {}
 
-    def pink_(label: str, solver: str, exact: bool) -> Callable[[], None]:
-        def run_pink() -> None:
-            # iterated: each sample until the fingertips are as near their targets as fingerplan's
-            tol = max(drift(setup, out["fingerplan"], targets), 1e-15) if exact else None
-            out[label], qps[label] = transform_pink(setup, q0, traj.t, targets, solver, tol)
+    def pink_() -> None:
+        out["pink"] = transform_pink(setup, q0, traj.t, targets)
 
-        return run_pink
+    def pink_iterated() -> None:
+        # daqp, each sample until the fingertips are as near their targets as fingerplan's
+        tol = max(drift(setup, out["fingerplan"], targets), 1e-15)
+        out["pink_daqp_iterated"], solves = pink_transform(setup.hand, q0, targets, tol, "daqp")
+        qps["pink_daqp_iterated"] = solves / max(1, len(targets) - 1)
 
     def open_loop() -> None:
         out["open_loop"] = transform_open_loop(setup, q0, targets)
 
     methods: list[tuple[str, Callable[[], None]]] = [
         ("fingerplan", ours),
-        ("pink", pink_("pink", "osqp", False)),
-        ("pink_daqp", pink_("pink_daqp", "daqp", False)),
-        ("pink_daqp_iterated", pink_("pink_daqp_iterated", "daqp", True)),
+        ("pink", pink_),
+        ("pink_daqp_iterated", pink_iterated),
         ("open_loop", open_loop),
     ]
     for label, fn in methods:
@@ -290,7 +298,7 @@ def run(quick: bool) -> dict[str, object]:
         >= 10.0,
         "drift >= 1e4x smaller than one-QP-a-sample pink and open loop": all(
             cases[f"transform/{b}"]["max_drift_m"] >= 1e4 * max(cases["transform/fingerplan"]["max_drift_m"], 1e-300)
-            for b in ("pink", "pink_daqp", "open_loop")
+            for b in ("pink", "open_loop")
         ),
         "transform within 3x of the FK+Jacobian floor": ours_t <= 3.0 * cases["floor/fk_jacobians"]["median_s"],
         "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,

@@ -35,35 +35,11 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from bench import drift, floor, measure, transform_open_loop
+from bench import drift, floor, measure, pink_transform, transform_open_loop
 
 import fingerplan as fp
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.model.hand import THESIS_QUADRANTS
-
-
-def pink_transform(hand: fp.Hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):
-    """pink's differential IK, iterated per sample until every fingertip is within ``tolerance``."""
-    from pink import Configuration, solve_ik
-    from pink.tasks import FrameTask
-
-    data = hand.model.createData()
-    conf = Configuration(hand.model, data, q0.copy())
-    tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0, gain=1.0) for f in hand.fingers]
-    fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
-    out, iterations = [q0.copy()], 0
-    for n in range(1, len(targets)):
-        for task, tgt in zip(tasks, targets[n]):
-            task.set_target(pin.SE3(np.eye(3), tgt))
-        for _ in range(20):
-            v = solve_ik(conf, tasks, 1.0, solver=solver, damping=1e-12)
-            conf.integrate_inplace(v, 1.0)
-            iterations += 1
-            err = max(float(np.linalg.norm(data.oMf[fid].translation - tgt)) for fid, tgt in zip(fids, targets[n]))
-            if err <= tolerance:
-                break
-        out.append(conf.q.copy())
-    return np.array(out), iterations
 
 
 def run(quick: bool) -> dict[str, object]:
