@@ -14,6 +14,7 @@ nav:
   - Objects and meshes: objects.md
   - Sweeps on a cluster: sweeps.md
   - Physics replay in MuJoCo: simulation.md
+  - Performance: performance.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md
       - Example 4 (oscillatory inputs): examples/example4.md
