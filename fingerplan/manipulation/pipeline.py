@@ -32,13 +32,14 @@ from fingerplan.errors import (
     UnreachableError,
 )
 from fingerplan.manipulation.contact_rules import GraspRequest
+from fingerplan.manipulation.fitted import rotation_angles
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import FingerPath, free_clearance
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import time_parametrise
-from fingerplan.manipulation.trajectory import Phase, sample_phases
+from fingerplan.manipulation.trajectory import Phase, axis_rotation, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
@@ -63,11 +64,22 @@ def subsegment_ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
     return task.fractions(settings.max_step, settings.max_translation)
 
 
-def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float) -> list[Pose]:
-    """The next subsegment's middle and end poses (where contacts chosen now must still hold)."""
+def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float, axis_flows: bool = False) -> list[Pose]:
+    """The next subsegment's middle and end poses (where contacts chosen now must still hold).
+
+    With ``axis_flows`` (Algorithm 7, which turns the object about one palm axis at a time)
+    the poses half-way through and at the end of the next subsegment's x and y flows come
+    first: that path leaves the straight one between its ends.
+    """
     fr = subsegment_ends(task, settings)
     step = fr[1] if len(fr) > 1 else 1.0
     out = []
+    if axis_flows and frac + step <= 1.0 + 1e-12:
+        r0, p0 = task.rotation_at(frac), task.position_at(frac)
+        a, b, _ = rotation_angles(task.rotation_at(min(frac + step, 1.0)) @ r0.T)
+        rx = axis_rotation(0, a) @ r0
+        for r in (axis_rotation(0, 0.5 * a) @ r0, rx, axis_rotation(1, 0.5 * b) @ rx, axis_rotation(1, b) @ rx):
+            out.append((r, p0))
     for f in (frac + 0.5 * step, frac + step):
         if f <= 1.0 + 1e-12:
             f = min(f, 1.0)
@@ -116,11 +128,13 @@ def contact_targets(
     current: FloatArray | None = None,
     orders: Sequence[Sequence[int]] | None = None,
     relocation_poses: Sequence[Pose] = (),
+    axis_flows: bool = False,
 ) -> FloatArray:
     """Fitted contacts ``(F, 3)`` at the end of subsegment ``sub`` (path parameter ``frac``).
 
     The task's final contacts at the end of the task, else the contact rule's, asked with
-    the relocation path the planner will run and the lift height of ``settings``.
+    the relocation path the planner will run, the lift height of ``settings`` and the
+    `lookahead()` poses (``axis_flows``: Algorithm 7's).
     """
     check_time(sub)
     if frac >= 1.0 - 1e-12 and task.final_contacts is not None:
@@ -129,7 +143,7 @@ def contact_targets(
         task.rotation_at(frac),
         task.position_at(frac),
         sub,
-        lookahead(task, settings, frac),
+        lookahead(task, settings, frac, axis_flows),
         current,
         orders,
         relocation_poses,
@@ -140,15 +154,22 @@ def contact_targets(
 
 
 def initial_grasp(
-    setup: ManipulationSetup, task: ObjectTask, settings: PlannerSettings, relocation: FingerPath
+    setup: ManipulationSetup,
+    task: ObjectTask,
+    settings: PlannerSettings,
+    relocation: FingerPath,
+    axis_flows: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
-    """The fitted contacts and the joints at the start, after refusing tasks that reach a finger's base."""
+    """The fitted contacts and the joints at the start, after refusing tasks that reach a finger's base.
+
+    ``axis_flows`` as for `lookahead()`.
+    """
     setup.check_bases_clear(task, subsegment_ends(task, settings))
     request = GraspRequest(
         task.rotation0,
         task.position0,
         0,
-        lookahead(task, settings, 0.0),
+        lookahead(task, settings, 0.0, axis_flows),
         relocation=relocation,
         params=settings.path_params,
     )

@@ -192,7 +192,7 @@ def plan_fitted_stratified(
         VerificationError: the replay fails a check.
     """
     setup, settings = prepare(task, setup, settings)
-    uvz0, q0 = initial_grasp(setup, task, settings, ALGORITHM7_PATH)
+    uvz0, q0 = initial_grasp(setup, task, settings, ALGORITHM7_PATH, axis_flows=True)
     fr = subsegment_ends(task, settings)
     phases: list[Phase] = []
     r, p, uvz = task.rotation0, task.position0, uvz0.copy()
@@ -202,7 +202,7 @@ def plan_fitted_stratified(
         # Algorithm 7 relocates the fingers in the order of the BSS fields: 1, 2, 3, 4, or
         # (relocation_order STABLE) the BSS ordered so that every grasp holds.
         orders = None if stable else [default]
-        target = contact_targets(setup, task, settings, fr[j], j, ALGORITHM7_PATH, uvz, orders)
+        target = contact_targets(setup, task, settings, fr[j], j, ALGORITHM7_PATH, uvz, orders, axis_flows=True)
         r1, p1 = task.rotation_at(fr[j]), task.position_at(fr[j])
         order = stable_relocation_order(setup, r1, p1, uvz, target, j) if stable else default
         ph, r, uvz = stratified_phases(setup, r, p, uvz, r1, p1, target, settings, j, order)
