@@ -490,6 +490,20 @@ def test_a_third_of_a_turn_about_111_with_the_egg_raised():
     assert rep.motion.max_acceleration_ratio <= 1.0 and rep.motion.max_boundary_speed == 0.0
 
 
+@pytest.mark.slow
+def test_algorithm_7_chooses_contacts_that_clear_its_axis_by_axis_path():
+    # A random task of benchmarks/fuzz_tasks.py (seed 1, task 12): Algorithm 7 turns the
+    # raised egg about x, then y, then z in each subsegment, off the straight path between
+    # the subsegment ends; contacts checked only at those ends let finger 2's last link
+    # into the egg (-2.4 mm) half-way through an x flow. Checked along the flows, they do not.
+    from fingerplan.model.stability import StabilitySpec
+
+    setup = ManipulationSetup(stability=StabilitySpec(mu=1.0))
+    task = rotation_task([-0.0983, 0.0955, 0.0356], np.radians(26.27), position=[0, 0, 0.7])
+    plan = plan_fitted_stratified(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    assert plan.report.ok and plan.report.min_link_object > 0.0
+
+
 def test_target_pose_and_target_contacts(setup):
     from fingerplan.manipulation.contact_selection import select_contacts
 
