@@ -334,8 +334,8 @@ class Hand:
         pin.updateFramePlacements(self.model, self.data)
         tips = np.array([self.data.oMf[f].translation for f in self._tip_ids])
         jacs = [
-            pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, list(f.q_indices)]
-            for fid, f in zip(self._tip_ids, self.fingers)
+            pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
+            for fid, cols in zip(self._tip_ids, self._cols)
         ]
         return tips, jacs
 
