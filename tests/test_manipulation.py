@@ -504,6 +504,45 @@ def test_algorithm_7_chooses_contacts_that_clear_its_axis_by_axis_path():
     assert plan.report.ok and plan.report.min_link_object > 0.0
 
 
+def test_axis_flow_lookahead_lies_on_the_object_flows_path(setup):
+    # The lookahead of Algorithms 7 and 8 names poses on the path their object flows take
+    # (translate, then turn about x, y, z): each is a pose the phases pass through, and the
+    # subsegment's end is looked at even when it is the task's end (a short last step).
+    from fingerplan.manipulation.pipeline import lookahead
+    from fingerplan.manipulation.stratified_planner import stratified_phases
+
+    task = pose_task(pin.exp3(np.radians(7.0) * np.array([0.6, -0.48, 0.64])), [0.02, -0.01, 0.03])
+    settings = PlannerSettings(max_step=np.radians(2.0)).resolved(setup.length_scale)
+    contacts = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
+    for frac in (0.0, 0.95):
+        end = min(frac + task.fractions(settings.max_step, settings.max_translation)[1], 1.0)
+        phases, _, _ = stratified_phases(
+            setup, task.rotation_at(frac), task.position_at(frac), contacts,
+            task.rotation_at(end), task.position_at(end), contacts, settings, 1,
+        )  # fmt: skip
+        on_path = [(ph.rotation(s), ph.position(s)) for ph in phases for s in np.linspace(0.0, 1.0, 201)]
+        poses = lookahead(task, settings, frac, axis_flows=True)
+        assert len(poses) == 7  # after the translation, x and y flows half-way and at their ends, middle, end
+        for r, p in poses[:5]:
+            assert min(np.linalg.norm(pin.log3(r @ r1.T)) + np.linalg.norm(p - p1) for r1, p1 in on_path) < 1e-9
+        np.testing.assert_allclose(poses[-1][0], task.rotation_at(end), atol=1e-12)
+    assert lookahead(task, settings, 1.0, axis_flows=True) == []
+
+
+@pytest.mark.slow
+def test_algorithm_8_chooses_contacts_that_clear_its_axis_by_axis_path():
+    # A random task of benchmarks/fuzz_tasks.py (seed 1, task 2): Algorithm 8's object
+    # flows turn the raised egg about x, y, z too; contacts checked only on the straight
+    # path left finger 3's second link 1.9 mm from the egg one degree into the next step,
+    # and the planner stopped (GraspUnreachableError). Checked along the flows, it plans.
+    from fingerplan.model.stability import StabilitySpec
+
+    setup = ManipulationSetup(stability=StabilitySpec(mu=1.0))
+    task = rotation_task([0.9054, 0.4464, -0.5370], np.radians(55.01), position=[0, 0, 0.7])
+    plan = plan_semi_stratified(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    assert plan.report.ok and plan.report.min_link_object > 0.0
+
+
 def test_target_pose_and_target_contacts(setup):
     from fingerplan.manipulation.contact_selection import select_contacts
 

@@ -67,23 +67,26 @@ def subsegment_ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
 def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float, axis_flows: bool = False) -> list[Pose]:
     """The next subsegment's middle and end poses (where contacts chosen now must still hold).
 
-    With ``axis_flows`` (Algorithm 7, which turns the object about one palm axis at a time)
-    the poses half-way through and at the end of the next subsegment's x and y flows come
-    first: that path leaves the straight one between its ends.
+    The next subsegment ends one ``max_step`` further, or at the task's end. With
+    ``axis_flows`` (Algorithms 7 and 8, whose object flows translate first and then turn
+    the object about one palm axis at a time) the poses after the translation and half-way
+    through and at the end of the x and y flows come first: that path leaves the straight
+    one between the subsegment's ends.
     """
     fr = subsegment_ends(task, settings)
-    step = fr[1] if len(fr) > 1 else 1.0
+    end = min(frac + (fr[1] if len(fr) > 1 else 1.0), 1.0)
+    if end <= frac + 1e-12:
+        return []
     out = []
-    if axis_flows and frac + step <= 1.0 + 1e-12:
-        r0, p0 = task.rotation_at(frac), task.position_at(frac)
-        a, b, _ = rotation_angles(task.rotation_at(min(frac + step, 1.0)) @ r0.T)
+    r0, p1 = task.rotation_at(frac), task.position_at(end)
+    if axis_flows:
+        a, b, _ = rotation_angles(task.rotation_at(end) @ r0.T)
         rx = axis_rotation(0, a) @ r0
-        for r in (axis_rotation(0, 0.5 * a) @ r0, rx, axis_rotation(1, 0.5 * b) @ rx, axis_rotation(1, b) @ rx):
-            out.append((r, p0))
-    for f in (frac + 0.5 * step, frac + step):
-        if f <= 1.0 + 1e-12:
-            f = min(f, 1.0)
-            out.append((task.rotation_at(f), task.position_at(f)))
+        turns = [axis_rotation(0, 0.5 * a) @ r0, rx, axis_rotation(1, 0.5 * b) @ rx, axis_rotation(1, b) @ rx]
+        moved = not np.allclose(p1, task.position_at(frac))
+        out.extend((r, p1) for r in ([r0] if moved else []) + turns)
+    for f in (0.5 * (frac + end), end):
+        out.append((task.rotation_at(f), task.position_at(f)))
     return out
 
 

@@ -144,7 +144,7 @@ def _snapshot_contacts(
     frac = 1.0 if snapshot > 1.0 - 1e-12 else snapshot
     while True:
         try:
-            target = contact_targets(setup, task, settings, frac, sub, path, held, orders)
+            target = contact_targets(setup, task, settings, frac, sub, path, held, orders, axis_flows=True)
             return frac, target
         except GraspUnreachableError:
             if frac <= smallest + 1e-12:
@@ -167,7 +167,7 @@ def plan_semi_stratified(
     """
     setup, settings = prepare(task, setup, settings)
     path = settings.relocation_path
-    uvz0, q0 = initial_grasp(setup, task, settings, path)
+    uvz0, q0 = initial_grasp(setup, task, settings, path, axis_flows=True)
     phases: list[Phase] = []
     r, p, uvz, q = task.rotation0, task.position0, uvz0.copy(), q0
     fingers = setup.finger_indices
