@@ -197,3 +197,42 @@ def test_link_capsules_loaded(hand):
         link2 = next(g for g in capsules if g.name.startswith(f"f{i}_link2"))
         assert link2.geometry.halfLength * 2 == pytest.approx(0.995)
         assert link2.placement.translation[2] + link2.geometry.halfLength == pytest.approx(0.995)
+
+
+# -- batched kinematics: the same numbers as Pinocchio, configuration by configuration ------
+def _batched_against_pinocchio(hand, count=50, seed=12):
+    rng = np.random.default_rng(seed)
+    q = np.array([random_q(hand, rng) for _ in range(count)])
+    tips, jacs = hand.fingertips_and_jacobians_many(q)
+    worst = 0.0
+    for n in range(count):
+        tp, jp = hand.fingertips_and_jacobians(q[n])
+        worst = max(worst, np.abs(tips[n] - tp).max(), max(np.abs(a[n] - b).max() for a, b in zip(jacs, jp)))
+    return worst
+
+
+def test_batched_kinematics_agree_with_pinocchio(hand):
+    from hands import hand_urdf
+
+    assert _batched_against_pinocchio(hand) < 1e-14  # palm-axis and unaligned revolute joints
+    four = Hand(hand_urdf(four_joints=True), ["f1_tip", "f2_tip", "f3_tip", "f4_tip"])
+    assert _batched_against_pinocchio(four) < 1e-14  # four joints a finger (3 x 4 Jacobians)
+    # A base rotated about all three axes (a general placement rotation).
+    text = hand_urdf().replace('rpy="0 0 -1.5707963267948966"', 'rpy="0.3 -0.2 -1.5"')
+    tilted = Hand(text, ["f1_tip", "f2_tip", "f3_tip", "f4_tip"])
+    assert not np.allclose(tilted.finger(3).base.rotation, hand.finger(3).base.rotation)
+    assert _batched_against_pinocchio(tilted) < 1e-14
+
+
+def test_batched_kinematics_decline_joints_they_do_not_cover():
+    import pinocchio as pin
+    from hands import hand_urdf
+
+    from fingerplan.model.chains import FingerChains
+
+    # A continuous joint has two configuration variables in Pinocchio (cos, sin).
+    text = hand_urdf().replace('<joint name="f1_j1" type="revolute">', '<joint name="f1_j1" type="continuous">')
+    model = pin.buildModelFromXML(text)
+    assert model.nq == 13
+    tip = model.getFrameId("f1_tip")
+    assert FingerChains.of_model(model, [tip], [[0, 1, 2]]) is None

@@ -147,6 +147,47 @@ def test_joint_trajectory_stops_at_the_reach_limit_with_a_named_error(setup):
     assert info.value.finger == 2 and info.value.subsegment == 3
 
 
+def test_joint_trajectory_at_once_is_the_sample_by_sample_continuation(setup, small_plans):
+    # The batched solve (all samples at once, three-joint fingers) against the per-sample
+    # continuation from the previous sample's joints, on every planner's trajectory.
+    from fingerplan.manipulation import transform
+
+    hand = setup.hand
+    for plan in small_plans.values():
+        targets = plan.trajectory.tips_palm()
+        q0 = plan.joints.q[0].copy()
+        at_once = transform._solve_at_once(hand, targets, q0.copy(), 0.35, 1e-13)
+        assert at_once is not None
+        in_turn = transform._solve_in_turn(hand, plan.trajectory, targets, q0.copy(), 0.35, 1e-13, 12)
+        np.testing.assert_allclose(at_once[0], in_turn[0], atol=1e-11)
+        np.testing.assert_allclose(at_once[1], targets, atol=1e-13)
+
+
+def test_joint_trajectory_at_once_refuses_a_jump(setup):
+    # Finger 2's target leaps 0.6 m between two samples: each sample alone is reachable, so
+    # the batched Newton converges everywhere, but its joints jump between neighbours: the
+    # result is refused, and the per-sample continuation stops with a named error.
+    from fingerplan.manipulation import transform
+
+    hand, surf = setup.hand, setup.surface
+    uvz0 = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
+    tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
+    leap = Phase(
+        "relocate", "S134", 1.0, ("p2",), 3, finger=2,
+        path=lambda s: tips0[1] + (0.0 if s < 0.5 else 0.6) * np.array([0.0, -0.6, 0.8]),
+    )  # fmt: skip
+    traj = sample_phases([leap], np.eye(3), np.zeros(3), tips0, "S1234", 0.1)
+    q0 = hand.neutral()
+    for f in hand.fingers:
+        q0 = hand.set_finger_q(q0, f.index, hand.inverse_kinematics(f.index, traj.tips_palm()[0, f.index - 1]).q)
+    targets = traj.tips_palm()
+    for n in range(len(traj)):  # every target alone is reachable
+        hand.inverse_kinematics(2, targets[n, 1])
+    assert transform._solve_at_once(hand, targets, q0.copy(), 0.35, 1e-13) is None
+    with pytest.raises(TransformError, match="finger 2"):
+        joint_trajectory(hand, traj, q0)
+
+
 # -- the planners ----------------------------------------------------------------------------
 @pytest.mark.parametrize("name", [fn.__name__ for fn in PLANNERS])
 def test_planners_return_verified_plans(setup, small_plans, name):

@@ -17,6 +17,16 @@ Pinocchio's forward kinematics toward its fingertip target:
 * further steps (minimum-norm Newton, tiny) refine the position until the fingertip is
   within ``tol`` of its target.
 
+For a hand whose fingers all have three joints, the samples are first solved 500 at a
+time: Newton's method on batched forward kinematics
+([`Hand.fingertips_and_jacobians_many()`][fingerplan.model.hand.Hand.fingertips_and_jacobians_many])
+from the last joints solved, each step shortened to ``max_joint_step``. Its result is taken
+only if every fingertip is within ``tol`` and the joints move continuously from the first
+configuration (no joint changes by more than ``max_joint_step`` between samples): then it
+is the solution the sample-by-sample continuation reaches, to round-off (the tests compare
+the two), at a fraction of the cost. Otherwise, and for any other hand, the samples are
+solved one after the other as above.
+
 A target that cannot be reached, a singular finger, a joint beyond its limits or a jump of
 more than ``max_joint_step`` between samples stops the transform with a named error
 (finger, subsegment, time, phase) instead of producing a trajectory. The rate formula is
@@ -142,6 +152,33 @@ def joint_trajectory(
     max_joint_step = as_positive("max_joint_step", max_joint_step)
     targets = traj.tips_palm()
     q = hand.check_q(q0).copy()
+    solved = None
+    if all(f.num_joints == 3 for f in hand.fingers):
+        solved = _solve_at_once(hand, targets, q, max_joint_step, tol)
+    if solved is None:
+        solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter)
+    out, tips_out, jac_out = solved
+    residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
+    sigma = np.column_stack([_smallest_singular_values(j) for j in jac_out])  # (N, F)
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
+    bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
+    for n in np.flatnonzero(bad)[:1]:
+        _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
+    rate = _rate_error(traj, out, targets, jac_out, hand)
+    return JointTrajectory(traj.t.copy(), out, residual, rate, float(np.min(sigma)))
+
+
+def _solve_in_turn(
+    hand: Hand,
+    traj: FittedTrajectory,
+    targets: FloatArray,
+    q: FloatArray,
+    max_joint_step: float,
+    tol: float,
+    max_iter: int,
+) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
+    """Sample by sample, each from the previous one's joints: the joints, fingertips and Jacobians."""
     fingers = hand.fingers
     cols = [list(f.q_indices) for f in fingers]
     square = [k for k, f in enumerate(fingers) if f.num_joints == 3]
@@ -181,15 +218,65 @@ def joint_trajectory(
         out[n], tips_out[n] = q, tips
         for k in range(len(fingers)):
             jac_out[k][n] = jacs[k]
-    residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
-    sigma = np.column_stack([np.linalg.svd(j, compute_uv=False)[:, -1] for j in jac_out])  # (N, F)
-    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
-    bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
-    bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
-    for n in np.flatnonzero(bad)[:1]:
-        _check_sample(hand, traj, out, int(n), sigma[n], singular_threshold, max_joint_step)
-    rate = _rate_error(traj, out, targets, jac_out, hand)
-    return JointTrajectory(traj.t.copy(), out, residual, rate, float(np.min(sigma)))
+    return out, tips_out, jac_out
+
+
+def _solve_at_once(
+    hand: Hand,
+    targets: FloatArray,
+    q0: FloatArray,
+    max_joint_step: float,
+    tol: float,
+    max_iter: int = 40,
+    chunk: int = 500,
+) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
+    """The samples ``chunk`` at a time (three-joint fingers): Newton on the batched kinematics.
+
+    Every sample of a chunk starts from the joints of the previous chunk's last sample
+    (``q0`` for the first), each Newton step shortened to at most ``max_joint_step`` a
+    joint. The result is taken only if every fingertip is within ``tol`` of its target and
+    the joints move continuously from ``q0`` (no joint changes by more than
+    ``max_joint_step`` between neighbouring samples): then it is the solution
+    `_solve_in_turn()` continues to, sample by sample (the same to round-off). None
+    otherwise, or for a hand the batched kinematics do not cover.
+    """
+    cols = [c for f in hand.fingers for c in f.q_indices]
+    q = np.empty((len(targets), len(q0)))
+    tips = np.empty(targets.shape)
+    jacs = [np.empty((len(targets), 3, f.num_joints)) for f in hand.fingers]
+    last = q0
+    for start in range(0, len(targets), chunk):
+        part = slice(start, start + chunk)
+        goal = targets[part]
+        qc = np.tile(last, (len(goal), 1))
+        for _ in range(max_iter + 1):
+            got = hand.fingertips_and_jacobians_many(qc)
+            if got is None:
+                return None
+            tc, jc = got
+            r = goal - tc
+            if float(np.max(np.linalg.norm(r, axis=2))) <= tol:  # False for NaN: no result
+                break
+            try:
+                steps = np.linalg.solve(np.stack(jc, axis=1), r[..., None])[..., 0]  # (N, F, 3)
+            except np.linalg.LinAlgError:
+                return None
+            longest = np.max(np.abs(steps), axis=(1, 2))
+            shorten = max_joint_step / np.maximum(longest, max_joint_step)
+            qc[:, cols] += (steps * shorten[:, None, None]).reshape(len(goal), -1)
+        else:
+            return None
+        if not float(np.max(np.abs(np.diff(np.vstack([last, qc]), axis=0)))) <= max_joint_step:
+            return None
+        q[part], tips[part], last = qc, tc, qc[-1]
+        for k, jk in enumerate(jc):
+            jacs[k][part] = jk
+    return q, tips, jacs
+
+
+def _smallest_singular_values(jac: FloatArray) -> FloatArray:
+    """The smallest singular value of each of ``(N, 3, n)`` Jacobians: the root of J J^T's least eigenvalue."""
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))
 
 
 def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray:

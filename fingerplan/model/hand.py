@@ -17,7 +17,7 @@ import hashlib
 import itertools
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -34,6 +34,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from fingerplan.model.chains import FingerChains
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
 __all__ = ["Finger", "Hand", "IKResult", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
@@ -195,6 +196,7 @@ class Hand:
         self._tip_ids = [self.model.getFrameId(n) for n in tip_frames]
         self._reach = [self._chain_length(f) for f in self.fingers]
         self._cols = [list(f.q_indices) for f in self.fingers]
+        self._chains = FingerChains.of_model(self.model, self._tip_ids, self._cols)
 
     def reach(self, i: int) -> float:
         """Finger ``i``'s reach [m] from its first joint at most: the sum of its link lengths."""
@@ -339,6 +341,17 @@ class Hand:
         ]
         return tips, jacs
 
+    def fingertips_and_jacobians_many(self, q: FloatArray) -> tuple[FloatArray, list[FloatArray]] | None:
+        """`fingertips_and_jacobians()` at many configurations ``(N, nq)``: ``(N, F, 3)`` and ``(N, 3, n)`` each.
+
+        Batched numpy kinematics of the fingers' chains
+        ([`FingerChains`][fingerplan.model.chains.FingerChains]); None for a hand with a joint
+        they do not cover (then call `fingertips_and_jacobians()` per configuration).
+        """
+        if self._chains is None:
+            return None
+        return self._chains.tips_and_jacobians(np.asarray(q, dtype=float))
+
     def _tip_and_jacobian(self, qv: FloatArray, i: int) -> tuple[FloatArray, FloatArray]:
         fid = self._tip_ids[i - 1]
         jac = pin.computeFrameJacobian(self.model, self.data, qv, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -404,27 +417,26 @@ class Hand:
         return None
 
     # -- inverse kinematics ------------------------------------------------------------
-    def _seeds(self, f: Finger, target: FloatArray) -> list[FloatArray]:
+    def _seeds(self, f: Finger, target: FloatArray) -> Iterator[FloatArray]:
         """Starting points of the IK: the hand's own seed, the middle of the limits, then a 3^n grid about it.
 
-        Empty when the target is beyond the finger's reach (the sum of its link lengths) or
-        the hand's own seed says it is out of reach.
+        Made one at a time, as the IK asks for the next (the first usually converges). None
+        when the target is beyond the finger's reach (the sum of its link lengths) or the
+        hand's own seed says it is out of reach.
         """
         if float(np.linalg.norm(target - f.base.translation)) > self._reach[f.index - 1] + 1e-9:
-            return []
-        out = []
+            return
         if self._ik_seed is not None:
             seed = self._ik_seed(f, target)
             if seed is None:
-                return []
-            out.append(np.asarray(seed, dtype=float))
+                return
+            yield np.asarray(seed, dtype=float)
         lo, hi = f.lower, f.upper
         mid = 0.5 * (lo + hi)
-        out.append(mid)
+        yield mid
         for signs in itertools.product((-1, 0, 1), repeat=f.num_joints):
             if any(signs):
-                out.append(mid + 0.3 * np.array(signs) * (hi - lo))
-        return out
+                yield mid + 0.3 * np.array(signs) * (hi - lo)
 
     def inverse_kinematics(
         self,
@@ -473,6 +485,39 @@ class Hand:
         if check_limits and (np.any(qf < f.lower - 1e-12) or np.any(qf > f.upper + 1e-12)):
             self.check_limits(self.set_finger_q(self.neutral(), i, qf), i)  # raises, naming the joint
         return IKResult(qf, err, it, smin)
+
+    def inverse_kinematics_many(
+        self, i: int, targets: Any, q_init: Any, tol: float = 1e-13, max_iter: int = 60
+    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """Warm-started IK of finger ``i`` for many targets ``(M, 3)`` at once, every one from ``q_init``.
+
+        The warm start of `inverse_kinematics()` (damped Newton, steps of at most 0.5 rad)
+        on the batched kinematics, all targets together. Returns the joints ``(M, n)``,
+        whether each converged (within ``tol``, its Jacobian's smallest singular value at
+        least ``singular_threshold``; joint limits are not checked) and those singular
+        values; None for a hand the batched kinematics do not cover.
+        """
+        if self._chains is None:
+            return None
+        f = self.finger(i)
+        targets = np.asarray(targets, dtype=float).reshape(-1, 3)
+        m, cols = len(targets), self._cols[f.index - 1]
+        q = np.zeros((m, self.nq))
+        q[:, cols] = as_vector("q_init", q_init, f.num_joints)
+        lam2 = (5e-4 * self._reach[f.index - 1]) ** 2
+        for _ in range(max_iter + 1):
+            tips, jac = self._chains.tip_and_jacobian(f.index - 1, q)
+            r = targets - tips
+            err = np.sqrt(np.einsum("ij,ij->i", r, r))
+            if not float(np.max(err, initial=0.0)) > tol:  # every target reached (or NaN: stop)
+                break
+            jjt = jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3)
+            dq = np.einsum("mji,mj->mi", jac, np.linalg.solve(jjt, r[..., None])[..., 0])
+            step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
+            q[:, cols] += dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None]
+        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))
+        ok = (err <= max(tol, 1e-10)) & (sigma >= self.singular_threshold)
+        return q[:, cols], ok, sigma
 
     def _newton(
         self, f: Finger, target: FloatArray, start: FloatArray, tol: float, max_iter: int, clip: bool
