@@ -228,10 +228,15 @@ class StratifiedSystem:
         subs = {h: 0 for lname, h in self.levels.items() if lname in st.constrained and h in self.symbols}
         return sp.expand(expr.subs(subs)) if subs else expr
 
+    @cached_property
+    def _level_functions(self) -> dict[str, Any]:
+        """Every level function compiled once (``math``)."""
+        return {k: sp.lambdify(self.symbols, h, "math") for k, h in self.levels.items()}
+
     def level_values(self, x: Any) -> dict[str, float]:
         """Value of every level function at ``x``."""
         xv = as_vector("x", x, self.dim)
-        return {k: float(sp.lambdify(self.symbols, h, "math")(*xv)) for k, h in self.levels.items()}
+        return {k: float(fn(*xv)) for k, fn in self._level_functions.items()}
 
     def stratum_of(self, x: Any, tol: float = 1e-9) -> Stratum:
         """The stratum that contains ``x`` (the levels within ``tol`` of 0 are its constraints).
