@@ -165,17 +165,43 @@ def _relocation_reachable(
         return False
     grid = np.linspace(0.0, 1.0, samples)
     points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
-    for pose in poses:
-        qi = None
-        for point in points @ pose.rotation.T + pose.translation:
-            previous = qi
-            qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
-            if qi is None:
+    return all(
+        _follows(setup, finger, points @ pose.rotation.T + pose.translation, pose, joint_margin, clearance)
+        for pose in poses
+    )
+
+
+def _follows(
+    setup: ManipulationSetup, finger: int, points: FloatArray, pose: pin.SE3, joint_margin: float, clearance: float
+) -> bool:
+    """Can the fingertip follow ``points`` (palm frame) at the object ``pose``, as `_reach_clear()` asks at each?
+
+    The joints must follow the points continuously: a jump of more than `MAX_BRANCH_STEP`
+    between neighbours is another IK branch, which the transform would refuse. The IK of all
+    points after the first is solved at once from the first's joints where the batched
+    kinematics cover the hand and its result is continuous (then it is the continuation);
+    otherwise point by point, each from the previous one's joints.
+    """
+    hand = setup.hand
+    qi = _reach_clear(setup, finger, points[0], pose, None, joint_margin, clearance)
+    if qi is None:
+        return False
+    at_once = hand.inverse_kinematics_many(finger, points[1:], qi)
+    if at_once is not None:
+        q, ok, _ = at_once
+        if ok.all() and float(np.max(np.abs(np.diff(np.vstack([qi, q]), axis=0)), initial=0.0)) <= MAX_BRANCH_STEP:
+            f = hand.fingers[finger - 1]
+            if float(np.min(np.minimum(q - f.lower, f.upper - q), initial=np.inf)) < joint_margin:
                 return False
-            # The joints must follow the path continuously: a jump between neighbouring
-            # points is another IK branch, which the transform would refuse.
-            if previous is not None and np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
-                return False
+            neutral = hand.neutral()
+            return all(
+                setup.link_clearance(hand.set_finger_q(neutral, finger, qk), pose, finger)[1] >= clearance for qk in q
+            )
+    for point in points[1:]:
+        previous = qi
+        qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
+        if qi is None or np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
+            return False
     return True
 
 
