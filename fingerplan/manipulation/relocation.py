@@ -240,14 +240,17 @@ def check_finger_path(
     for j in range(1, len(pieces)):
         if np.linalg.norm(starts[j] - ends[j]) > 1e-9:
             raise PathError(finger, sub, f"piece {j + 1} does not start where piece {j} ends")
+    grids = []
     for j, piece in enumerate(pieces):
         if not np.isfinite(piece.duration) or piece.duration <= 0.0:
             raise PathError(finger, sub, f"piece {j + 1} ({piece.kind}) has duration {piece.duration!r}")
-        grid = np.linspace(0.0, 1.0, 21)[(1 if j == 0 else 0) : (-1 if j == len(pieces) - 1 else None)]
-        z = surface.points_to_fitted(curve_points(piece.path, grid))[:, 2]
+        grids.append(np.linspace(0.0, 1.0, 21)[(1 if j == 0 else 0) : (-1 if j == len(pieces) - 1 else None)])
+    # Every piece's points projected at once (one batched Newton), then checked piece by piece.
+    heights = surface.points_to_fitted(np.concatenate([curve_points(p.path, g) for p, g in zip(pieces, grids)]))[:, 2]
+    for j, (piece, z) in enumerate(zip(pieces, np.split(heights, np.cumsum([len(g) for g in grids])[:-1]))):
         if np.min(z) < clearance:
             k = int(np.argmin(z))
-            where = f"comes within {z[k]:.3g} m of the object at s = {grid[k]:.3g}"
+            where = f"comes within {z[k]:.3g} m of the object at s = {grids[j][k]:.3g}"
             raise PathError(finger, sub, f"piece {j + 1} ({piece.kind}) {where}")
 
 

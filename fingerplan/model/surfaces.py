@@ -505,11 +505,13 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
 def _frame_of(funcs: FloatArray) -> tuple[FloatArray, ...]:
     """``c, c_u, c_v, n, n_u, n_v`` from ``[c, c_u, c_v, c_uu, c_uv, c_vv]`` (``(6, ..., 3)``)."""
     c, cu, cv, cuu, cuv, cvv = funcs
-    m = _cross(cv, cu)
+    if funcs.ndim == 2:  # one point: scalar cross products are the fastest
+        m, mu, mv = _cross(cv, cu), _cross(cuv, cu) + _cross(cv, cuu), _cross(cvv, cu) + _cross(cv, cuv)
+    else:  # many: all five cross products at once
+        x = _cross(np.stack([cv, cuv, cv, cvv, cv]), np.stack([cu, cu, cuu, cu, cuv]))
+        m, mu, mv = x[0], x[1] + x[2], x[3] + x[4]
     norm = np.sqrt(_dot(m, m))
     n = m / norm
-    mu = _cross(cuv, cu) + _cross(cv, cuu)
-    mv = _cross(cvv, cu) + _cross(cv, cuv)
     nu = (mu - n * _dot(n, mu)) / norm
     nv = (mv - n * _dot(n, mv)) / norm
     return c, cu, cv, n, nu, nv
@@ -618,29 +620,20 @@ class OffsetSurface(ChartSurface):
 def _offset_funcs(jets: FloatArray, d: float) -> FloatArray:
     """The offset chart's ``[c, c_u, c_v, c_uu, c_uv, c_vv]`` from the base's jets ``(10, ..., 3)``."""
     p, pu, pv, puu, puv, pvv, puuu, puuv, puvv, pvvv = jets
-    second = {("u", "u"): puu, ("u", "v"): puv, ("v", "v"): pvv}
-    third = {("u", "u", "u"): puuu, ("u", "u", "v"): puuv, ("u", "v", "v"): puvv, ("v", "v", "v"): pvvv}
-
-    def c2(*ab: str) -> FloatArray:
-        return second[tuple(sorted(ab))]  # type: ignore[index]
-
-    def c3(*abc: str) -> FloatArray:
-        return third[tuple(sorted(abc))]  # type: ignore[index]
-
-    m = _cross(pv, pu)
+    # m = c_v x c_u, m_a = c_va x c_u + c_v x c_ua and
+    # m_ab = c_vab x c_u + c_va x c_ub + c_vb x c_ua + c_v x c_uab: all 17 cross products at once.
+    left = np.stack([pv, puv, pv, pvv, pv, puuv, puv, puv, pv, puvv, puv, pvv, pv, pvvv, pvv, pvv, pv])
+    right = np.stack([pu, pu, puu, pu, puv, pu, puu, puu, puuu, pu, puv, puu, puuv, pu, puv, puv, puvv])
+    x = _cross(left, right)
+    m, ma, mab = x[0], (x[1] + x[2], x[3] + x[4]), (x[5:9].sum(axis=0), x[9:13].sum(axis=0), x[13:17].sum(axis=0))
     norm = np.sqrt(_dot(m, m))
     n = m / norm
-    ma = {a: _cross(c2("v", a), pu) + _cross(pv, c2("u", a)) for a in "uv"}
-    na = {a: (ma[a] - n * _dot(n, ma[a])) / norm for a in "uv"}
+    n_ma = (_dot(n, ma[0]), _dot(n, ma[1]))
+    na = ((ma[0] - n * n_ma[0]) / norm, (ma[1] - n * n_ma[1]) / norm)
 
-    def nab(a: str, b: str) -> FloatArray:
-        mab = (
-            _cross(c3("v", a, b), pu)
-            + _cross(c2("v", a), c2("u", b))
-            + _cross(c2("v", b), c2("u", a))
-            + _cross(pv, c3("u", a, b))
-        )
-        return (mab - na[b] * _dot(n, ma[a]) - na[a] * _dot(n, ma[b]) - n * (_dot(na[b], ma[a]) + _dot(n, mab))) / norm
+    def nab(a: int, b: int, k: int) -> FloatArray:
+        """n_ab from m_ab (``mab[k]``)."""
+        return (mab[k] - na[b] * n_ma[a] - na[a] * n_ma[b] - n * (_dot(na[b], ma[a]) + _dot(n, mab[k]))) / norm
 
-    first = [p + d * n, pu + d * na["u"], pv + d * na["v"]]
-    return np.stack([*first, puu + d * nab("u", "u"), puv + d * nab("u", "v"), pvv + d * nab("v", "v")])
+    first = [p + d * n, pu + d * na[0], pv + d * na[1]]
+    return np.stack([*first, puu + d * nab(0, 0, 0), puv + d * nab(0, 1, 1), pvv + d * nab(1, 1, 2)])
