@@ -1,4 +1,4 @@
-r"""Grasp stability with point contacts with friction: contact forces (osqp) and force closure.
+r"""Grasp stability with point contacts with friction: contact forces (daqp) and force closure.
 
 Each contact ``i`` at $p_i$ with inward unit normal $n_i$ and friction
 coefficient $\mu$ transmits forces in the cone $\|f_t\| \le \mu f_n$,
@@ -24,18 +24,19 @@ wrench $\sum_i (f_i, (p_i - c) \times f_i)$ about the reference point ``c``.
   spec asks.
 * `ContactForceQP` finds the least-effort forces that balance a wrench within the
   same bounds, $\min \|\lambda\|^2$ s.t. $G\lambda = -w$, $\lambda \ge 0$,
-  with osqp. The problem is set up once per shape and only its data are updated.
+  with daqp (a dense active-set solver: exact, and the same for the same data).
 """
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import asdict, dataclass, fields, replace
 from functools import lru_cache
 from typing import Any
 
+import daqp
 import highspy
 import numpy as np
-import osqp
 import scipy.sparse as sp
 
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive_int, as_vector
@@ -230,7 +231,7 @@ class ContactForces:
         forces: Contact forces [N], ``(k, 3)`` (NaN when infeasible).
         weights: Generator weights $\lambda$, ``(k, m)``.
         residual: $\|G\lambda + w\|$ [N, N m].
-        status: osqp's status text.
+        status: The QP solver's status text.
     """
 
     feasible: bool
@@ -245,29 +246,36 @@ class ContactForces:
         return float(np.linalg.norm(self.forces))
 
 
-#: osqp's initial step size, restored before every solve (osqp adapts it as it goes).
-_RHO = 0.1
+#: daqp's infinity: larger bounds are no bound.
+_DAQP_INF = 1e30
+_DAQP_STATUS = {
+    1: "solved",
+    2: "solved (soft)",
+    -1: "primal infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+}
 
 
 class ContactForceQP:
-    r"""Least-effort contact forces that balance a wrench, with osqp (set up once, updated per call).
+    r"""Least-effort contact forces that balance a wrench, with daqp (a dense active-set QP solver).
 
     $\min \|\lambda\|^2$ subject to $G\lambda = -w$, $\lambda \ge 0$, every
     contact's force at most ``max_force`` ($\sum_j \lambda_{ij} \le f_{max}$, which
     bounds $\|f_i\|$ since the generators are unit vectors) and, when torque maps are
-    given, every joint torque $\tau = M_i f_i + b$ within its bounds.
+    given, every joint torque $\tau = M_i f_i + b$ within its bounds. An active-set
+    method solves this small dense problem exactly (no iteration tolerance) and the same
+    way for the same data: the forces depend on the grasp alone.
 
     Args:
         num_contacts: Number of contacts ``k`` (>= 3).
         mu: Friction coefficient (>= 0).
         facets: Generators per cone ``m`` (>= 3).
         joints: Joints per contact for torque rows (empty: no torque bounds).
-        tolerance: osqp's absolute and relative tolerance.
     """
 
-    def __init__(
-        self, num_contacts: int, mu: float, facets: int = 8, joints: tuple[int, ...] = (), tolerance: float = 1e-10
-    ) -> None:
+    def __init__(self, num_contacts: int, mu: float, facets: int = 8, joints: tuple[int, ...] = ()) -> None:
         self.num_contacts = as_positive_int("num_contacts", num_contacts, 3)
         self.mu = _check_mu(mu)
         self.facets = as_positive_int("facets", facets, 3)
@@ -276,29 +284,10 @@ class ContactForceQP:
             raise InvalidInputError(f"{len(self.joints)} joint counts for {self.num_contacts} contacts", joints)
         nv = self.num_contacts * self.facets
         self._nv = nv
-        self._rows = 6 + nv + self.num_contacts + sum(self.joints)
-        # A dense pattern: only the values change from call to call.
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            sp.identity(nv, format="csc"),
-            np.zeros(nv),
-            sp.csc_matrix(np.ones((self._rows, nv))),
-            np.zeros(self._rows),
-            np.ones(self._rows),
-            verbose=False,
-            eps_abs=tolerance,
-            eps_rel=tolerance,
-            eps_prim_inf=1e-9,
-            eps_dual_inf=1e-9,
-            polishing=True,
-            max_iter=20000,
-            rho=_RHO,
-            # Cold starts and rho adapted every 25 iterations (osqp's default adapts on a
-            # timer): the forces depend on the grasp alone, not on the previous call or the
-            # machine's speed (a plan file is the same bytes for the same input).
-            warm_starting=False,
-            adaptive_rho_interval=25,
-        )
+        self._hessian = np.eye(nv)
+        self._cost = np.zeros(nv)
+        self._sense = np.zeros(6 + nv + self.num_contacts + sum(self.joints), dtype=ctypes.c_int)
+        self._sense[:6] = 5  # the balance rows: equalities (daqp's active and immutable)
 
     def solve(
         self,
@@ -337,16 +326,15 @@ class ContactForceQP:
         g = grasp_matrix(p, d, center)
         a, lo, hi = _bound_rows(d, max_force, torques, self.joints, min_force)
         full = np.vstack([g, a])
-        self._solver.update(Ax=full.ravel(order="F"), l=np.concatenate([-w, lo]), u=np.concatenate([-w, hi]))
-        self._solver.update_settings(rho=_RHO)  # osqp adapts rho: start every solve from the same one
-        res = self._solver.solve(raise_error=False)
-        status = str(res.info.status)
-        solved = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-        lam = np.maximum(np.asarray(res.x, dtype=float), 0.0) if solved and res.x is not None else None
+        upper = np.concatenate([-w, np.minimum(hi, _DAQP_INF)])
+        lower = np.concatenate([-w, np.maximum(lo, -_DAQP_INF)])
+        x, _, flag, _ = daqp.solve(self._hessian, self._cost, full, upper, lower, self._sense.copy())
+        status = _DAQP_STATUS.get(int(flag), f"daqp exit flag {int(flag)}")
+        lam = np.maximum(np.asarray(x, dtype=float), 0.0) if int(flag) in (1, 2) else None
         scale = max(1.0, float(np.linalg.norm(w)))
         if lam is None or not np.all(np.isfinite(lam)) or not _within(full, lam, w, lo, hi, scale):
-            # osqp stopped short (ill-conditioned grasps near the friction limit): decide
-            # feasibility exactly with a linear program instead (HiGHS, min sum of weights).
+            # daqp found none (or stopped short on an ill-conditioned grasp near the friction
+            # limit): decide feasibility exactly with a linear program (HiGHS, min sum of weights).
             a_ub, b_ub = _inequalities(a, lo, hi, self._nv)
             x = _solve_lp(np.ones(self._nv), g, -w, a_ub, b_ub, np.full(self._nv, np.inf))
             if x is None:
@@ -361,7 +349,7 @@ class ContactForceQP:
 
 
 def _within(a: FloatArray, lam: FloatArray, w: FloatArray, lo: FloatArray, hi: FloatArray, scale: float) -> bool:
-    """Does ``lam`` balance ``w`` and keep the bound rows (to osqp's accuracy)?"""
+    """Does ``lam`` balance ``w`` and keep the bound rows (to 1e-6, relative)?"""
     if float(np.linalg.norm(a[:6] @ lam + w)) > 1e-6 * scale:
         return False
     rows = a[6:] @ lam
@@ -527,7 +515,7 @@ def check_grasp(
 ) -> GraspCheck:
     r"""Does this grasp hold the weight and resist the disturbance, within the bounds?
 
-    One linear program (HiGHS) gives the margin: the largest $s \in [0, s_{cap}]$
+    A linear program (HiGHS) gives the margin: the largest $s \in [0, s_{cap}]$
     such that, for each of the 12 axis disturbances $d_k$
     (`disturbance_wrenches()`; by convexity, every wrench in their convex hull), both
     $w + s\,d_k$ (on top of the weight $w$) and $s\,d_k$ alone are
@@ -535,39 +523,25 @@ def check_grasp(
     within its effort limit. The second makes $s > 0$ force closure (every small
     wrench resisted, weight or none): fingers that merely support the object from below
     resist small disturbances on top of its weight but not a pull upward. The least-effort
-    forces for the weight alone then come from osqp (`ContactForceQP`). ``spec``
+    forces for the weight alone then come from daqp (`ContactForceQP`). ``spec``
     must be `StabilitySpec.resolved()`; without ``require_closure`` only the weight is
     asked for and a grasp that holds it reports `MARGIN_CAP`.
     """
-    p, n, d, g, a_ub1, b_ub1 = _grasp_rows(points, normals, spec, center, tangents, torques)
-    k, nv = p.shape[0], g.shape[1]
+    p, n, d, g, a_ub, b_ub = _grasp_rows(points, normals, spec, center, tangents, torques)
+    k = p.shape[0]
     joints = torques.joints if torques is not None else ()
     w = spec.weight()
     dist = disturbance_wrenches(spec) if spec.require_closure else np.zeros((0, 6))
-    # One vector of generator weights per wrench, then s: the weight alone, the weight plus
-    # s d_k, and s d_k alone (the last make s > 0 force closure, not mere support).
-    loads = np.vstack([w, np.tile(w, (len(dist), 1)), np.zeros_like(dist)])
-    scaled = np.vstack([np.zeros(6), dist, dist])
-    blocks = loads.shape[0]
-    eye = sp.identity(blocks, format="csr")
-    a_eq = sp.hstack([sp.kron(eye, sp.csr_matrix(g)), sp.csr_matrix(scaled.reshape(-1, 1))])
-    b_eq = -loads.ravel()
-    a_ub = sp.hstack([sp.kron(eye, sp.csr_matrix(a_ub1)), sp.csr_matrix((blocks * a_ub1.shape[0], 1))])
-    b_ub = np.tile(b_ub1, blocks)
-    c = np.zeros(blocks * nv + 1)
-    c[-1] = -1.0
-    upper = np.full(blocks * nv + 1, np.inf)
-    upper[-1] = MARGIN_CAP
-    x = _solve_lp(c, a_eq, b_eq, a_ub, b_ub, upper)
+    x, margin = _margin(g, a_ub, b_ub, w, dist)
     nan = np.full((k, 3), np.nan)
     if x is None:
         return GraspCheck(
             False, -1.0, nan, np.inf, np.inf, "it cannot hold the weight within the force and torque bounds"
         )
-    margin = float(x[-1]) if spec.require_closure else MARGIN_CAP
+    margin = margin if spec.require_closure else MARGIN_CAP
     qp = shared_qp(k, spec.mu, spec.facets, joints)
     sol = qp.solve(p, n, w, center, tangents, float(spec.max_force), torques)
-    forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", x[:nv].reshape(k, -1), d)
+    forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", x.reshape(k, -1), d)
     max_force = float(np.max(np.linalg.norm(forces, axis=1)))
     ratio = torques.ratio(forces) if torques is not None else 0.0
     holds = margin >= 1.0 - 1e-9
@@ -580,6 +554,45 @@ def check_grasp(
         )
     )
     return GraspCheck(holds, margin, forces, max_force, ratio, reason)
+
+
+def _margin(
+    g: FloatArray, a_ub: FloatArray, b_ub: FloatArray, w: FloatArray, dist: FloatArray
+) -> tuple[FloatArray | None, float]:
+    r"""Generator weights that balance the weight ``w`` alone, and the margin: the largest $s \le$ `MARGIN_CAP`.
+
+    The margin's linear program (`check_grasp()`) shares only $s$ between its wrenches,
+    so its optimum is the least over the wrenches of each one's own largest $s$: for
+    each $d_k$, $w + s\,d_k$ and $s\,d_k$ balanced within the bounds. One HiGHS model
+    ``g x + s d = -load``, ``a_ub x <= b_ub``, whose ``d`` column and right-hand side
+    change from wrench to wrench, warm started. None (and -1) if the weight alone
+    cannot be held.
+    """
+    nv = g.shape[1]
+    model = _highs_model(
+        np.concatenate([np.zeros(nv), [-1.0]]),
+        sp.csc_matrix(np.block([[g, np.ones((6, 1))], [a_ub, np.zeros((len(b_ub), 1))]])),
+        np.concatenate([-w, np.full(len(b_ub), -highspy.kHighsInf)]),
+        np.concatenate([-w, b_ub]),
+        np.zeros(nv + 1),
+        np.concatenate([np.full(nv, highspy.kHighsInf), [0.0]]),  # s = 0: the weight alone
+    )
+    rows = np.arange(6, dtype=np.int32)
+    model.run()
+    if model.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None, -1.0
+    x = np.asarray(model.getSolution().col_value, dtype=float)[:nv]
+    model.changeColBounds(nv, 0.0, MARGIN_CAP)
+    margin = MARGIN_CAP
+    for dk in dist:
+        for r in range(6):
+            model.changeCoeff(r, nv, float(dk[r]))
+        for load in (w, np.zeros(6)):
+            model.changeRowsBounds(6, rows, -load, -load)
+            if not _solved(model):  # pragma: no cover - s = 0 is always feasible here
+                return x, 0.0  # the safe side: no margin
+            margin = min(margin, float(model.getSolution().col_value[nv]))
+    return x, margin
 
 
 def grasp_resists(
@@ -609,10 +622,24 @@ def grasp_resists(
     rows = np.arange(6, dtype=np.int32)
     for wrench in wrenches:
         model.changeRowsBounds(6, rows, -wrench, -wrench)
-        model.run()
-        if model.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        if not _solved(model):
             return False
     return True
+
+
+def _solved(model: Any) -> bool:
+    """Run a (changed) HiGHS model from its last basis: is it optimal?
+
+    A warm start that ends neither optimal nor infeasible (HiGHS reports an error now and
+    then after a change) is run again from scratch.
+    """
+    model.run()
+    status = model.getModelStatus()
+    if status in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
+        return status == highspy.HighsModelStatus.kOptimal
+    model.clearSolver()
+    model.run()
+    return model.getModelStatus() == highspy.HighsModelStatus.kOptimal
 
 
 def _feasibility_model(g: FloatArray, a_ub: FloatArray, b_ub: FloatArray) -> Any:
