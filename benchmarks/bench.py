@@ -12,6 +12,9 @@ Cases (all through the public API, warmed up, repeated; median and percentiles):
   contact drift of each and pink's QPs a sample;
 * ``floor/fk_jacobians``: bare Pinocchio FK plus the four fingertip Jacobians at the same
   samples;
+* ``verify/decomposed/1,1,1/20`` and ``floor/verifier``: `verify()` of a 20 degree plan, and
+  what any verifier must do for it at the least (`verifier_floor()`: FK, coal's fingertip and
+  link distances a sample, the fingertips' projections, one force QP per distinct grasp);
 * ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z) and
   the sample rate, with the fitted slope and R^2;
 * ``core/...``: Lafferriere-Sussmann on Example 3, one hexapod subsegment, the P. Hall basis
@@ -48,6 +51,9 @@ from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.manipulation.transform import joint_trajectory
+from fingerplan.manipulation.verify import verify
+from fingerplan.model.contacts import stratum_fingers
+from fingerplan.model.stability import TorqueBounds, shared_qp
 from fingerplan.systems import hexapod, thesis_example3, thesis_example4
 
 
@@ -143,6 +149,39 @@ def floor(setup: ManipulationSetup, q: np.ndarray) -> None:
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
 
 
+def verifier_floor(setup: ManipulationSetup, plan) -> int:
+    """What the verifier must do at the least; returns the number of distinct grasps.
+
+    At every sample: Pinocchio FK with the fingertip Jacobians, coal's fingertip and link
+    distances; all fingertips projected onto the surface at once; one force QP (osqp) per
+    distinct grasp (same pose, fingers and fingertips), as the verifier counts them.
+    """
+    hand, model, obj = setup.hand, setup.model, setup.obj
+    traj, q = plan.trajectory, plan.joints.q
+    spec = setup.stability.resolved(obj.bounding_radius)
+    tips = np.empty((len(traj), hand.num_fingers, 3))
+    grasps: dict[bytes, tuple[int, tuple[int, ...]]] = {}
+    for n in range(len(traj)):
+        pose = pin.SE3(traj.rotation[n], traj.position[n])
+        tips[n] = hand.fingertips_and_jacobians(q[n])[0]
+        model.coal_fingertip_distances(tips[n], pose)
+        model.link_distances(q[n], pose)
+        fingers = stratum_fingers(traj.label[n])
+        if len(fingers) >= 3:
+            held = tips[n][[f - 1 for f in fingers]]
+            key = np.concatenate([traj.rotation[n].ravel(), traj.position[n], held.ravel()]).round(12).tobytes()
+            grasps.setdefault(key + bytes(fingers), (n, fingers))
+    local = np.einsum("nji,nfj->nfi", traj.rotation, tips - traj.position[:, None, :])
+    uv = obj.local_points_to_fitted(local.reshape(-1, 3)).reshape(tips.shape)
+    for n, fingers in grasps.values():
+        pose = pin.SE3(traj.rotation[n], traj.position[n])
+        points, normals, tangents = obj.contact_frames(uv[n][[f - 1 for f in fingers]], pose)
+        torques = TorqueBounds.of_hand(hand, q[n], fingers, points, spec.gravity)
+        qp = shared_qp(len(fingers), spec.mu, spec.facets, torques.joints)
+        qp.solve(points, normals, spec.weight(), pose.translation, tangents, float(spec.max_force), torques)
+    return len(grasps)
+
+
 def linear_fit(x: list[float], y: list[float]) -> dict[str, float]:
     slope, icpt = np.polyfit(x, y, 1)
     pred = np.polyval([slope, icpt], x)
@@ -236,6 +275,19 @@ def run(quick: bool) -> dict[str, object]:
     cases["floor/fk_jacobians"] = stat | {"samples": len(traj)}
     print(f"floor (FK + 4 Jacobians): {stat['median_s']:.4f} s", flush=True)
 
+    # -- the verifier against its floor ----------------------------------------------------
+    checked = PLANNERS["decomposed"](rotation_task((1, 1, 1), math.radians(20)), setup, PlannerSettings(dt=0.05))
+    stat = measure(lambda: verify(checked, setup), rep)
+    cases["verify/decomposed/1,1,1/20"] = stat | {"samples": len(checked.trajectory)}
+    grasps: list[int] = []
+    stat = measure(lambda: grasps.append(verifier_floor(setup, checked)), rep)
+    cases["floor/verifier"] = stat | {"samples": len(checked.trajectory), "distinct_grasps": grasps[-1]}
+    print(
+        f"verifier: {cases['verify/decomposed/1,1,1/20']['median_s']:.3f} s for {len(checked.trajectory)} samples, "
+        f"floor {stat['median_s']:.3f} s ({grasps[-1]} distinct grasps)",
+        flush=True,
+    )
+
     # -- scaling ---------------------------------------------------------------------------
     angles = [30, 90, 180] if quick else [30, 90, 180, 360, 720]
     t_angle = []
@@ -301,6 +353,8 @@ def run(quick: bool) -> dict[str, object]:
             for b in ("pink", "open_loop")
         ),
         "transform within 3x of the FK+Jacobian floor": ours_t <= 3.0 * cases["floor/fk_jacobians"]["median_s"],
+        "verifier within 3x of its floor": cases["verify/decomposed/1,1,1/20"]["median_s"]
+        <= 3.0 * cases["floor/verifier"]["median_s"],
         "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,
         "time linear in rate (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
     }
@@ -311,6 +365,7 @@ def run(quick: bool) -> dict[str, object]:
         "pink_over_fingerplan": cases["transform/pink"]["median_s"] / ours_t,
         "pink_daqp_iterated_over_fingerplan": cases["transform/pink_daqp_iterated"]["median_s"] / ours_t,
         "fingerplan_over_floor": ours_t / cases["floor/fk_jacobians"]["median_s"],
+        "verifier_over_floor": cases["verify/decomposed/1,1,1/20"]["median_s"] / cases["floor/verifier"]["median_s"],
     }
     results["ratios"] = ratio
     print(f"ratios: {ratio}")
