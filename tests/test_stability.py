@@ -1,4 +1,4 @@
-"""Contact forces with friction (osqp) and force closure: analytic cases on the egg."""
+"""Contact forces with friction (daqp) and force closure: analytic cases on the egg."""
 
 from __future__ import annotations
 
@@ -208,3 +208,46 @@ def test_the_fast_decision_agrees_with_the_margin():
         assert fast == check.holds, (check.margin, spec)
         agree[fast] += 1
     assert agree[True] >= 5 and agree[False] >= 5
+
+
+def test_the_margin_equals_the_coupled_linear_program():
+    # check_grasp solves one LP per disturbance wrench; the margin's definition is one LP
+    # over all wrenches at once, sharing s. Built here from the definition (scipy's
+    # linprog, the coupled form) on random grasps, the two optima agree.
+    from scipy.optimize import linprog
+
+    from fingerplan.model.stability import _grasp_rows
+
+    rng = np.random.default_rng(8)
+    compared = 0
+    for _ in range(25):
+        k = int(rng.integers(3, 5))
+        vs = rng.uniform(-np.pi, np.pi, k)
+        us = rng.uniform(-0.6, 0.6, k)
+        pts = np.array([EGG.point(u, v) for u, v in zip(us, vs)])
+        n = -np.array([EGG.normal(u, v) for u, v in zip(us, vs)])
+        spec = StabilitySpec(mu=rng.uniform(0.3, 1.0), max_force=rng.uniform(5.0, 60.0)).resolved(1.5)
+        check = check_grasp(pts, n, spec)
+        _, _, _, g, a_ub, b_ub = _grasp_rows(pts, n, spec, None, None, None)
+        w, d = spec.weight(), disturbance_wrenches(spec)
+        loads = [w] + [w] * len(d) + [np.zeros(6)] * len(d)
+        scaled = [np.zeros(6), *d, *d]
+        nv, blocks = g.shape[1], len(loads)
+        a_eq = np.zeros((6 * blocks, nv * blocks + 1))
+        a_in = np.zeros((len(b_ub) * blocks, nv * blocks + 1))
+        for b in range(blocks):
+            a_eq[6 * b : 6 * b + 6, nv * b : nv * b + nv] = g
+            a_eq[6 * b : 6 * b + 6, -1] = scaled[b]
+            a_in[len(b_ub) * b : len(b_ub) * (b + 1), nv * b : nv * b + nv] = a_ub
+        cost = np.zeros(nv * blocks + 1)
+        cost[-1] = -1.0
+        res = linprog(
+            cost, a_in, np.tile(b_ub, blocks), a_eq, -np.concatenate(loads),
+            bounds=[(0, None)] * (nv * blocks) + [(0, MARGIN_CAP)], method="highs",
+        )  # fmt: skip
+        if not res.success:
+            assert check.margin == -1.0 and not check.holds
+            continue
+        assert check.margin == pytest.approx(res.x[-1], abs=1e-7)
+        compared += 1
+    assert compared >= 10
