@@ -193,10 +193,12 @@ def _follows(
             f = hand.fingers[finger - 1]
             if float(np.min(np.minimum(q - f.lower, f.upper - q), initial=np.inf)) < joint_margin:
                 return False
-            neutral = hand.neutral()
-            return all(
-                setup.link_clearance(hand.set_finger_q(neutral, finger, qk), pose, finger)[1] >= clearance for qk in q
-            )
+            full, cols = hand.neutral(), list(f.q_indices)
+            for qk in q:
+                full[cols] = qk
+                if setup.link_clearance(full, pose, finger)[1] < clearance:
+                    return False
+            return True
     for point in points[1:]:
         previous = qi
         qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)

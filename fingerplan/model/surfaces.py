@@ -494,7 +494,11 @@ def _solve_rows(a: FloatArray, b: FloatArray) -> tuple[FloatArray, np.ndarray]:
 
 def _rows(rows: Any, n: int) -> FloatArray:
     """A lambdified list of 3-vectors of arrays (constants left scalar) as ``(K, n, 3)``."""
-    return np.array([[np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in row] for row in rows]).swapaxes(1, 2)
+    out = np.empty((len(rows), n, 3))
+    for k, row in enumerate(rows):
+        for j, x in enumerate(row):
+            out[k, :, j] = x  # an array of n, or a constant broadcast
+    return out
 
 
 def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
