@@ -610,19 +610,30 @@ def grasp_resists(
     weight; with force closure required, each ``d_k`` alone and the weight plus each
     ``d_k``) can be balanced within the bounds on its own. Those are feasibility problems
     of one grasp that differ only in their right-hand side: one HiGHS model, warm started
-    from wrench to wrench, and the first that fails ends it.
+    from wrench to wrench, and the first that fails ends it. The weight plus ``d_k`` needs
+    no LP where the sum of the weight's and ``d_k``'s solutions keeps the bounds (it
+    balances their sum).
     """
     _, _, _, g, a_ub, b_ub = _grasp_rows(points, normals, spec, center, tangents, torques)
     w = spec.weight()
-    wrenches = [w]
-    if spec.require_closure:
-        dist = disturbance_wrenches(spec)
-        wrenches += list(dist) + [w + dk for dk in dist]
+    dist = disturbance_wrenches(spec) if spec.require_closure else np.zeros((0, 6))
     model = _feasibility_model(g, a_ub, b_ub)
     rows = np.arange(6, dtype=np.int32)
-    for wrench in wrenches:
+
+    def balanced(wrench: FloatArray) -> FloatArray | None:
         model.changeRowsBounds(6, rows, -wrench, -wrench)
-        if not _solved(model):
+        return np.asarray(model.getSolution().col_value, dtype=float) if _solved(model) else None
+
+    held = balanced(w)
+    if held is None:
+        return False
+    for dk in dist:
+        alone = balanced(dk)
+        if alone is None:
+            return False
+        if np.all(a_ub @ (held + alone) <= b_ub + 1e-9 * (1.0 + np.abs(b_ub))):
+            continue  # held + alone balances w + d_k within the bounds
+        if balanced(w + dk) is None:
             return False
     return True
 
