@@ -236,3 +236,20 @@ def test_batched_kinematics_decline_joints_they_do_not_cover():
     assert model.nq == 13
     tip = model.getFrameId("f1_tip")
     assert FingerChains.of_model(model, [tip], [[0, 1, 2]]) is None
+
+
+def test_batched_ik_round_trips_and_flags_what_it_cannot_reach(hand):
+    rng = np.random.default_rng(13)
+    f = hand.finger(2)
+    start = 0.5 * (f.lower + f.upper)
+    wanted = start + rng.uniform(-0.3, 0.3, size=(30, 3))
+    targets = np.array([hand.fingertip_position(hand.set_finger_q(hand.neutral(), 2, w), 2) for w in wanted])
+    far = f.base.translation + np.array([0.0, 0.0, 3.0])  # beyond the finger's 2 m reach
+    q, ok, sigma = hand.inverse_kinematics_many(2, np.vstack([targets, far]), start)
+    assert ok[:-1].all() and not ok[-1]
+    for n in range(len(targets)):  # Pinocchio's FK of the answer, and the one-target IK's answer
+        np.testing.assert_allclose(
+            hand.fingertip_position(hand.set_finger_q(hand.neutral(), 2, q[n]), 2), targets[n], atol=1e-12
+        )
+        np.testing.assert_allclose(q[n], hand.inverse_kinematics(2, targets[n], q_init=start).q, atol=1e-9)
+        assert sigma[n] == pytest.approx(hand.sigma_min(hand.set_finger_q(hand.neutral(), 2, q[n]), 2), rel=1e-9)
