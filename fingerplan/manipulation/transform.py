@@ -19,8 +19,9 @@ Pinocchio's forward kinematics toward its fingertip target:
 
 For a hand whose fingers all have three joints, the samples are first solved 500 at a
 time: Newton's method on batched forward kinematics
-([`Hand.fingertips_and_jacobians_many()`][fingerplan.model.hand.Hand.fingertips_and_jacobians_many])
-from the last joints solved, each step shortened to ``max_joint_step``. Its result is taken
+([`Hand.fingertips_and_jacobians_many()`][fingerplan.model.hand.Hand.fingertips_and_jacobians_many]),
+every 8th sample from the last joints solved, then all from the joints interpolated
+between those, each step shortened to ``max_joint_step``. Its result is taken
 only if every fingertip is within ``tol`` and the joints move continuously from the first
 configuration (no joint changes by more than ``max_joint_step`` between samples): then it
 is the solution the sample-by-sample continuation reaches, to round-off (the tests compare
@@ -227,16 +228,17 @@ def _solve_at_once(
     q0: FloatArray,
     max_joint_step: float,
     tol: float,
-    max_iter: int = 40,
     chunk: int = 500,
+    stride: int = 8,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
     """The samples ``chunk`` at a time (three-joint fingers): Newton on the batched kinematics.
 
-    Every sample of a chunk starts from the joints of the previous chunk's last sample
-    (``q0`` for the first), each Newton step shortened to at most ``max_joint_step`` a
-    joint. The result is taken only if every fingertip is within ``tol`` of its target and
-    the joints move continuously from ``q0`` (no joint changes by more than
-    ``max_joint_step`` between neighbouring samples): then it is the solution
+    In each chunk every ``stride``-th sample (and the last) is solved first, each from the
+    joints of the previous chunk's last sample (``q0`` for the first); the others start
+    from the joints interpolated between those. Each Newton step is shortened to at most
+    ``max_joint_step`` a joint. The result is taken only if every fingertip is within
+    ``tol`` of its target and the joints move continuously from ``q0`` (no joint changes
+    by more than ``max_joint_step`` between neighbouring samples): then it is the solution
     `_solve_in_turn()` continues to, sample by sample (the same to round-off). None
     otherwise, or for a hand the batched kinematics do not cover.
     """
@@ -248,30 +250,53 @@ def _solve_at_once(
     for start in range(0, len(targets), chunk):
         part = slice(start, start + chunk)
         goal = targets[part]
-        qc = np.tile(last, (len(goal), 1))
-        for _ in range(max_iter + 1):
-            got = hand.fingertips_and_jacobians_many(qc)
-            if got is None:
-                return None
-            tc, jc = got
-            r = goal - tc
-            if float(np.max(np.linalg.norm(r, axis=2))) <= tol:  # False for NaN: no result
-                break
-            try:
-                steps = np.linalg.solve(np.stack(jc, axis=1), r[..., None])[..., 0]  # (N, F, 3)
-            except np.linalg.LinAlgError:
-                return None
-            longest = np.max(np.abs(steps), axis=(1, 2))
-            shorten = max_joint_step / np.maximum(longest, max_joint_step)
-            qc[:, cols] += (steps * shorten[:, None, None]).reshape(len(goal), -1)
-        else:
+        coarse = np.unique(np.append(np.arange(0, len(goal), stride), len(goal) - 1))
+        rough = _newton_at_once(hand, goal[coarse], np.tile(last, (len(coarse), 1)), cols, max_joint_step, tol)
+        if rough is None:
             return None
+        guess = np.column_stack([np.interp(np.arange(len(goal)), coarse, c) for c in rough[0].T])
+        solved = _newton_at_once(hand, goal, guess, cols, max_joint_step, tol)
+        if solved is None:
+            return None
+        qc, tc, jc = solved
         if not float(np.max(np.abs(np.diff(np.vstack([last, qc]), axis=0)))) <= max_joint_step:
             return None
         q[part], tips[part], last = qc, tc, qc[-1]
         for k, jk in enumerate(jc):
             jacs[k][part] = jk
     return q, tips, jacs
+
+
+def _newton_at_once(
+    hand: Hand,
+    goal: FloatArray,
+    q: FloatArray,
+    cols: list[int],
+    max_joint_step: float,
+    tol: float,
+    max_iter: int = 40,
+) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
+    """Newton from the joints ``q`` (``(M, nq)``, changed in place) to the fingertip targets ``goal``, all at once.
+
+    The joints, fingertips and Jacobians at the end, or None if some sample does not get
+    within ``tol`` in ``max_iter`` steps (or a Jacobian is singular).
+    """
+    for _ in range(max_iter + 1):
+        got = hand.fingertips_and_jacobians_many(q)
+        if got is None:
+            return None
+        tips, jacs = got
+        r = goal - tips
+        if float(np.max(np.linalg.norm(r, axis=2))) <= tol:  # False for NaN: no result
+            return q, tips, jacs
+        try:
+            steps = np.linalg.solve(np.stack(jacs, axis=1), r[..., None])[..., 0]  # (M, F, 3)
+        except np.linalg.LinAlgError:
+            return None
+        longest = np.max(np.abs(steps), axis=(1, 2))
+        shorten = max_joint_step / np.maximum(longest, max_joint_step)
+        q[:, cols] += (steps * shorten[:, None, None]).reshape(len(goal), -1)
+    return None
 
 
 def _smallest_singular_values(jac: FloatArray) -> FloatArray:
