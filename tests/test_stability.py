@@ -187,20 +187,25 @@ def test_spec_round_trip_and_defaults():
         StabilitySpec.from_dict({"mu": 0.5, "bogus": 1})
 
 
-def test_the_fast_decision_agrees_with_the_margin():
-    # grasp_resists splits the margin's LP by wrench: on random grasps (near the threshold
-    # too) it must say "holds" exactly when check_grasp's margin is at least 1.
-    from fingerplan.model.stability import grasp_resists
-
-    rng = np.random.default_rng(7)
-    agree = {True: 0, False: 0}
-    for _ in range(60):
+def random_egg_grasps(seed, count):
+    """Three or four contacts anywhere on the egg's middle, random friction and force bounds."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
         k = int(rng.integers(3, 5))
         vs = rng.uniform(-np.pi, np.pi, k)
         us = rng.uniform(-0.6, 0.6, k)
         pts = np.array([EGG.point(u, v) for u, v in zip(us, vs)])
         n = -np.array([EGG.normal(u, v) for u, v in zip(us, vs)])
-        spec = StabilitySpec(mu=rng.uniform(0.3, 1.0), max_force=rng.uniform(5.0, 60.0)).resolved(1.5)
+        yield pts, n, StabilitySpec(mu=rng.uniform(0.3, 1.0), max_force=rng.uniform(5.0, 60.0)).resolved(1.5)
+
+
+def test_the_fast_decision_agrees_with_the_margin():
+    # grasp_resists splits the margin's LP by wrench: on random grasps (near the threshold
+    # too) it must say "holds" exactly when check_grasp's margin is at least 1.
+    from fingerplan.model.stability import grasp_resists
+
+    agree = {True: 0, False: 0}
+    for pts, n, spec in random_egg_grasps(7, 60):
         check = check_grasp(pts, n, spec)
         if abs(check.margin - 1.0) < 1e-6:
             continue
@@ -218,15 +223,8 @@ def test_the_margin_equals_the_coupled_linear_program():
 
     from fingerplan.model.stability import _grasp_rows
 
-    rng = np.random.default_rng(8)
     compared = 0
-    for _ in range(25):
-        k = int(rng.integers(3, 5))
-        vs = rng.uniform(-np.pi, np.pi, k)
-        us = rng.uniform(-0.6, 0.6, k)
-        pts = np.array([EGG.point(u, v) for u, v in zip(us, vs)])
-        n = -np.array([EGG.normal(u, v) for u, v in zip(us, vs)])
-        spec = StabilitySpec(mu=rng.uniform(0.3, 1.0), max_force=rng.uniform(5.0, 60.0)).resolved(1.5)
+    for pts, n, spec in random_egg_grasps(8, 25):
         check = check_grasp(pts, n, spec)
         _, _, _, g, a_ub, b_ub = _grasp_rows(pts, n, spec, None, None, None)
         w, d = spec.weight(), disturbance_wrenches(spec)
