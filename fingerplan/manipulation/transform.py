@@ -46,6 +46,7 @@ import scipy.sparse as sparse
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError
 from fingerplan.manipulation.trajectory import FittedTrajectory
+from fingerplan.model.chains import smallest_singular_values
 from fingerplan.model.hand import Finger, Hand
 
 __all__ = ["JointTrajectory", "joint_trajectory"]
@@ -160,7 +161,7 @@ def joint_trajectory(
         solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter)
     out, tips_out, jac_out = solved
     residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
-    sigma = np.column_stack([_smallest_singular_values(j) for j in jac_out])  # (N, F)
+    sigma = np.column_stack([smallest_singular_values(j) for j in jac_out])  # (N, F)
     lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
     bad = np.any(sigma < singular_threshold, axis=1) | np.any((out < lo - 1e-12) | (out > hi + 1e-12), axis=1)
     bad[1:] |= np.any(np.abs(np.diff(out, axis=0)) > max_joint_step, axis=1)
@@ -297,11 +298,6 @@ def _newton_at_once(
         shorten = max_joint_step / np.maximum(longest, max_joint_step)
         q[:, cols] += (steps * shorten[:, None, None]).reshape(len(goal), -1)
     return None
-
-
-def _smallest_singular_values(jac: FloatArray) -> FloatArray:
-    """The smallest singular value of each of ``(N, 3, n)`` Jacobians: the root of J J^T's least eigenvalue."""
-    return np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))
 
 
 def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray:

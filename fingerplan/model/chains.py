@@ -24,7 +24,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray
 from fingerplan.model.surfaces import _cross
 
-__all__ = ["FingerChains"]
+__all__ = ["FingerChains", "smallest_singular_values"]
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -192,3 +192,8 @@ class FingerChains:
 def _apply(rot: FloatArray, v: FloatArray, n: int) -> FloatArray:
     """``R_i v`` for the ``N`` stacked rotations of each finger: ``(G, 3N, 3)`` times ``(G, 3, 1)`` -> ``(G, 3, N)``."""
     return (rot @ v).reshape(len(rot), n, 3).transpose(0, 2, 1)
+
+
+def smallest_singular_values(jac: FloatArray) -> FloatArray:
+    """The smallest singular value of each of ``(N, 3, n)`` Jacobians: the root of J J^T's least eigenvalue."""
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))

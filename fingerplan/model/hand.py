@@ -34,7 +34,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.model.chains import FingerChains
+from fingerplan.model.chains import FingerChains, smallest_singular_values
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
 __all__ = ["Finger", "Hand", "IKResult", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
@@ -515,7 +515,7 @@ class Hand:
             dq = np.einsum("mji,mj->mi", jac, np.linalg.solve(jjt, r[..., None])[..., 0])
             step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
             q[:, cols] += dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None]
-        sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))
+        sigma = smallest_singular_values(jac)
         ok = (err <= max(tol, 1e-10)) & (sigma >= self.singular_threshold)
         return q[:, cols], ok, sigma
 
