@@ -70,6 +70,27 @@ def _reddish(img):
     return (r > 0.5) & (r - g > 0.25) & (r - b > 0.25)
 
 
+def test_animation_quaternions_in_closed_form_are_meshcats():
+    # The playback's animation frames take quaternions in closed form (Pinocchio) instead
+    # of meshcat's eigen-decomposition: the same numbers, for rotations and the scaled
+    # (hidden) markers alike.
+    import meshcat.animation as frames
+    import pinocchio as pin
+
+    from fingerplan.viz.playback import HIDDEN, _closed_form_quaternions
+
+    rng = np.random.default_rng(5)
+    mats = []
+    for _ in range(100):
+        m = pin.SE3(pin.exp3(2.0 * rng.normal(size=3)), rng.normal(size=3)).homogeneous
+        mats += [m, m @ HIDDEN]
+    general = [frames.js_quaternion(m) for m in mats]
+    with _closed_form_quaternions():
+        closed = [frames.js_quaternion(m) for m in mats]
+    np.testing.assert_allclose(closed, general, atol=1e-12)
+    assert frames.js_quaternion is not None and [frames.js_quaternion(m) for m in mats[:2]] == general[:2]
+
+
 def test_static_html_is_self_contained(html):
     text = html.read_text()
     assert text.startswith("<!DOCTYPE html>")

@@ -22,7 +22,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_positive, as_rotation, as_vector
+from fingerplan._validation import FloatArray, as_matrix, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
 from fingerplan.model.objects import surface_from_spec
@@ -170,6 +170,18 @@ class GraspedObject:
             self._result,
         )
         return float(d), np.array(self._result.getNearestPoint2())
+
+    def coal_distances(self, points: Any, pose: pin.SE3) -> FloatArray:
+        """`coal_distance()` of many palm-frame points ``(N, 3)`` at one object pose: the distances only."""
+        p = as_matrix("points", points, (None, 3))
+        placed = coal.Transform3s(pose.rotation, pose.translation)
+        out = np.empty(len(p))
+        for k, point in enumerate(p):
+            self._result.clear()
+            out[k] = coal.distance(
+                self._probe, coal.Transform3s(np.eye(3), point), self.geometry, placed, self._request, self._result
+            )
+        return out
 
     def point_to_fitted(self, point: Any, pose: pin.SE3, seed: tuple[float, float] | None = None) -> FloatArray:
         """Exact fitted coordinates ``(u, v, z)`` of a palm-frame point.
@@ -364,8 +376,7 @@ class ContactModel:
 
         ``tips`` are the fingertip centres in the palm frame, ``(F, 3)``.
         """
-        r = self.obj.tip_radius
-        return np.array([self.obj.coal_distance(p, pose)[0] - r for p in np.asarray(tips, dtype=float)])
+        return self.obj.coal_distances(tips, pose) - self.obj.tip_radius
 
     def touching(self, q: Any, pose: pin.SE3) -> tuple[int, ...]:
         """The fingers whose tips are within the contact tolerance of the surface."""

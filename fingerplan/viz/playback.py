@@ -50,6 +50,33 @@ GOAL = 0x2CA02C
 HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
 
 
+@contextlib.contextmanager
+def _closed_form_quaternions() -> Any:
+    """Within the block, meshcat's animation frames take a transform's quaternion in closed form.
+
+    meshcat finds it by an eigen-decomposition of each 4 x 4 matrix (most of an animation's
+    cost); Pinocchio's closed form for rotation matrices gives the same quaternion (the
+    sign with w >= 0, as meshcat's). A scaled rotation (a hidden marker) is scaled back first.
+    """
+    import meshcat.animation as frames
+
+    general = frames.js_quaternion
+
+    def closed_form(matrix: Any) -> list[float]:
+        rot = np.asarray(matrix, dtype=float)[:3, :3]
+        scale = float(np.cbrt(np.linalg.det(rot)))
+        if not scale > 0.0:  # pragma: no cover - not a scaled rotation
+            return general(matrix)
+        x, y, z, w = pin.Quaternion(rot / scale).coeffs()
+        return [x, y, z, w] if w >= 0.0 else [-x, -y, -z, -w]
+
+    frames.js_quaternion = closed_form
+    try:
+        yield
+    finally:
+        frames.js_quaternion = general
+
+
 #: The caption's controls and phase text (the static page's global ``viewer`` is meshcat's).
 _CONTROLS = """<script>
 (function () {
@@ -256,9 +283,10 @@ class PlaybackScene:
     def animation(self) -> Animation:
         """The plan as a meshcat animation (one frame per shown sample)."""
         anim = Animation(default_framerate=self.fps)
-        for k, n in enumerate(self.frames):
-            with anim.at_frame(self.vis, k) as frame:
-                self._show(int(n), frame)
+        with _closed_form_quaternions():
+            for k, n in enumerate(self.frames):
+                with anim.at_frame(self.vis, k) as frame:
+                    self._show(int(n), frame)
         return anim
 
     def play(self) -> str:
