@@ -91,6 +91,26 @@ def test_animation_quaternions_in_closed_form_are_meshcats():
     assert frames.js_quaternion is not None and [frames.js_quaternion(m) for m in mats[:2]] == general[:2]
 
 
+def test_scene_commands_pack_to_meshcats_bytes():
+    # The page's scene is packed with msgpack (C): byte for byte what meshcat's umsgpack
+    # makes, for every command of a real plan's scene (objects, meshes, transforms).
+    import umsgpack
+
+    from fingerplan.viz import playback
+
+    sent = []
+    record = playback._SceneWindow.send
+    setup = ManipulationSetup()
+    plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(2.0)), setup, PlannerSettings(dt=0.1))
+    try:
+        playback._SceneWindow.send = lambda self, command: (sent.append(command.lower()), record(self, command))[1]
+        playback_html(plan, setup)
+    finally:
+        playback._SceneWindow.send = record
+    assert len(sent) > 20
+    assert all(playback.pack(c) == umsgpack.packb(c) for c in sent)
+
+
 def test_static_html_is_self_contained(html):
     text = html.read_text()
     assert text.startswith("<!DOCTYPE html>")

@@ -22,6 +22,7 @@ from typing import Any
 
 import meshcat
 import meshcat.geometry as mg
+import msgpack
 import numpy as np
 import pinocchio as pin
 import umsgpack
@@ -108,6 +109,17 @@ _CONTROLS = """<script>
 </script>"""
 
 
+def _ext(value: Any) -> msgpack.ExtType:
+    if isinstance(value, umsgpack.Ext):  # meshcat's typed arrays
+        return msgpack.ExtType(value.type, value.data)
+    raise TypeError(f"cannot pack {type(value).__name__}")  # pragma: no cover - meshcat sends no other
+
+
+def pack(command: Any) -> bytes:
+    """A meshcat command as msgpack bytes: the same bytes as meshcat's (pure Python) umsgpack, made in C."""
+    return msgpack.packb(command, default=_ext)
+
+
 class _SceneWindow:
     """A meshcat window that keeps the scene in this process: enough to write the static page, no server.
 
@@ -124,7 +136,7 @@ class _SceneWindow:
     def send(self, command: Any) -> None:
         data = command.lower()
         kind, path = data["type"], [p for p in data["path"].split("/") if p]
-        packed = umsgpack.packb(data)
+        packed = pack(data)
         if kind == "delete":
             if path:
                 find_node(self.tree, path[:-1]).pop(path[-1], None)
