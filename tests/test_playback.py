@@ -77,13 +77,13 @@ def test_animation_quaternions_in_closed_form_are_meshcats():
     import meshcat.animation as frames
     import pinocchio as pin
 
-    from fingerplan.viz.playback import HIDDEN, _closed_form_quaternions
+    from fingerplan.viz.playback import _closed_form_quaternions
 
     rng = np.random.default_rng(5)
     mats = []
     for _ in range(100):
         m = pin.SE3(pin.exp3(2.0 * rng.normal(size=3)), rng.normal(size=3)).homogeneous
-        mats += [m, m @ HIDDEN]
+        mats += [m, m @ np.diag([1e-6, 1e-6, 1e-6, 1.0])]
     general = [frames.js_quaternion(m) for m in mats]
     with _closed_form_quaternions():
         closed = [frames.js_quaternion(m) for m in mats]
@@ -109,6 +109,32 @@ def test_scene_commands_pack_to_meshcats_bytes():
         playback._SceneWindow.send = record
     assert len(sent) > 20
     assert all(playback.pack(c) == umsgpack.packb(c) for c in sent)
+
+
+def test_the_animation_shows_which_fingertips_touch(planned):
+    # The markers: at every frame the touching fingers' "touch" marker is full size and
+    # their "free" one shrunk away, the lifted fingers' the other way round (a scale track:
+    # meshcat's animation frames keep no scale from a transform).
+    from fingerplan.model.contacts import stratum_fingers
+    from fingerplan.viz.playback import PlaybackScene
+
+    plan, setup = planned
+    scene = PlaybackScene(plan, setup, server=False)
+    anim = scene.animation()
+    scales = {}
+    for path, clip in anim.clips.items():
+        name = path.entries[-1]
+        if name.startswith(("touch", "free")):
+            track = clip.tracks["scale"]
+            scales[name] = dict(zip(track.frames, (v[0] for v in track.values)))
+    lifted_somewhere = False
+    for k, n in enumerate(scene.frames):
+        touching = stratum_fingers(plan.trajectory.label[int(n)])
+        lifted_somewhere |= len(touching) < setup.hand.num_fingers
+        for f in setup.hand.fingers:
+            shown, hidden = ("touch", "free") if f.index in touching else ("free", "touch")
+            assert scales[f"{shown}{f.index}"][k] == 1.0 and scales[f"{hidden}{f.index}"][k] < 1e-5
+    assert lifted_somewhere
 
 
 def test_static_html_is_self_contained(html):

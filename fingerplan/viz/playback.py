@@ -26,7 +26,7 @@ import msgpack
 import numpy as np
 import pinocchio as pin
 import umsgpack
-from meshcat.animation import Animation
+from meshcat.animation import Animation, AnimationFrameVisualizer
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 from pinocchio.visualize import MeshcatVisualizer
@@ -291,6 +291,11 @@ class PlaybackScene:
             on, off = (at, at @ HIDDEN) if i in touching else (at @ HIDDEN, at)
             target[f"markers/touch{i}"].set_transform(on)
             target[f"markers/free{i}"].set_transform(off)
+            if isinstance(target, AnimationFrameVisualizer):
+                # An animation frame keeps a transform's position and rotation, not its scale:
+                # the shown and the hidden marker get a scale track of their own.
+                for name, matrix in ((f"markers/touch{i}", on), (f"markers/free{i}", off)):
+                    target[name].set_property("scale", "vector3", [float(matrix[0, 0])] * 3)
 
     def animation(self) -> Animation:
         """The plan as a meshcat animation (one frame per shown sample)."""
