@@ -56,12 +56,13 @@ from fingerplan.manipulation.tasks import ObjectTask, path_task, pose_task, regr
 from fingerplan.manipulation.timing import JointSamples, TimeLaw
 from fingerplan.manipulation.trajectory import Phase, PhaseKind
 from fingerplan.manipulation.verify import VerificationReport, verify, verify_plan
+from fingerplan.model.closure import GraspCheck
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
 from fingerplan.model.meshes import MeshSurface, mesh_surface
 from fingerplan.model.objects import named_surface
 from fingerplan.model.radial import RadialSurface, superquadric
-from fingerplan.model.stability import GraspCheck, StabilitySpec
+from fingerplan.model.stability import StabilitySpec
 from fingerplan.model.surfaces import ChartSurface, ParametricSurface, Surface, egg, ellipsoid, sphere
 
 __version__ = "0.1.0"

@@ -6,16 +6,8 @@ import numpy as np
 import pytest
 
 from fingerplan.errors import DomainError, InvalidInputError, NonFiniteError, ShapeError
-from fingerplan.model.stability import (
-    MARGIN_CAP,
-    ContactForceQP,
-    StabilitySpec,
-    TorqueBounds,
-    check_grasp,
-    cone_generators,
-    disturbance_wrenches,
-    grasp_matrix,
-)
+from fingerplan.model.closure import MARGIN_CAP, check_grasp, disturbance_wrenches
+from fingerplan.model.stability import ContactForceQP, StabilitySpec, TorqueBounds, cone_generators, grasp_matrix
 from fingerplan.model.surfaces import egg
 
 EGG = egg()
@@ -202,7 +194,7 @@ def random_egg_grasps(seed, count):
 def test_the_fast_decision_agrees_with_the_margin():
     # grasp_resists splits the margin's LP by wrench: on random grasps (near the threshold
     # too) it must say "holds" exactly when check_grasp's margin is at least 1.
-    from fingerplan.model.stability import grasp_resists
+    from fingerplan.model.closure import grasp_resists
 
     agree = {True: 0, False: 0}
     for pts, n, spec in random_egg_grasps(7, 60):
@@ -221,7 +213,7 @@ def test_the_margin_equals_the_coupled_linear_program():
     # linprog, the coupled form) on random grasps, the two optima agree.
     from scipy.optimize import linprog
 
-    from fingerplan.model.stability import _grasp_rows
+    from fingerplan.model.closure import _grasp_rows
 
     compared = 0
     for pts, n, spec in random_egg_grasps(8, 25):

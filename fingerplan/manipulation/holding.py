@@ -1,7 +1,7 @@
 """Do the contacts hold the object while fingers relocate one at a time?
 
 A relocation leaves three (of four) fingers holding the object; these checks ask the
-friction-cone force model ([`check_grasp()`][fingerplan.model.stability.check_grasp]) whether those
+friction-cone force model ([`check_grasp()`][fingerplan.model.closure.check_grasp]) whether those
 contacts do what the set-up's [`StabilitySpec`][fingerplan.model.stability.StabilitySpec] asks:
 hold the weight and resist the stated disturbance, every contact force within its bound
 and, where the fingers' joints are known, every joint torque within its effort limit:
@@ -24,7 +24,8 @@ import pinocchio as pin
 from fingerplan._validation import as_rotation, as_vector
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.model.stability import GraspCheck, StabilitySpec, check_grasp, grasp_resists
+from fingerplan.model.closure import GraspCheck, check_grasp, grasp_resists
+from fingerplan.model.stability import StabilitySpec
 
 __all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order"]
 
@@ -61,7 +62,7 @@ def grasp_holds(
 ) -> bool:
     """Do these fitted contacts ``(k, 2 or 3)`` hold the object at the pose (`grasp_check()`'s ``holds``)?
 
-    Decided by [`grasp_resists()`][fingerplan.model.stability.grasp_resists] (the same definition,
+    Decided by [`grasp_resists()`][fingerplan.model.closure.grasp_resists] (the same definition,
     faster); ``q`` and ``fingers`` as for `grasp_check()`.
     """
     pose = pin.SE3(as_rotation("rotation", rotation), as_vector("position", position, 3))

@@ -27,7 +27,7 @@ at every sample:
   of a lift, the end of a landing: closer than the mesh can tell; counted as unresolved);
 * the final object pose equals the goal;
 * the touching fingers' grasp does what the stability spec asks
-  ([`check_grasp()`][fingerplan.model.stability.check_grasp]: the weight and the stated disturbance
+  ([`check_grasp()`][fingerplan.model.closure.check_grasp]: the weight and the stated disturbance
   held with every contact force and joint torque within its bound, force closure with a
   margin of at least 1), at every sample (samples with the same grasp once), with the
   margin, the largest force, torque and joint speed reported per phase.
@@ -47,8 +47,9 @@ from fingerplan.manipulation.integrity import MotionFigures, MotionLimits, check
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.manipulation.transform import JointTrajectory
+from fingerplan.model.closure import GraspCheck, check_grasp
 from fingerplan.model.contacts import ContactModel, stratum_fingers, stratum_name
-from fingerplan.model.stability import GraspCheck, StabilitySpec, TorqueBounds, check_grasp
+from fingerplan.model.stability import StabilitySpec, TorqueBounds
 
 __all__ = ["PhaseStability", "VerifiablePlan", "VerificationReport", "verify", "verify_plan"]
 
