@@ -225,7 +225,13 @@ def plot_joints(ax: Axes, t: Any, q: Any, names: Any, title: str = "") -> None:
 
 
 def plot_contact_evolution(
-    fig: Figure, vertices: Any, tips_palm: Any, marks: Any, title: str = "", fitted: Any = None
+    fig: Figure,
+    vertices: Any,
+    tips_palm: Any,
+    marks: Any,
+    title: str = "",
+    fitted: Any = None,
+    max_points: int = 3000,
 ) -> list[Axes]:
     """Figure 4.7: the fingertip paths in the palm frame around the object, contacts marked.
 
@@ -235,14 +241,18 @@ def plot_contact_evolution(
 
     Args:
         fig: The figure (a 3-D axes is added, and a 2-D one with ``fitted``).
-        vertices: Object surface points to draw (at the initial pose), ``(V, 3)``.
+        vertices: Object surface points to draw (at the initial pose), ``(V, 3)``: every
+            k-th of them, at most ``max_points`` (a faint backdrop of the paths; a 3-D
+            scatter of a fine tessellation's 18,000 vertices is most of the figure's time).
         tips_palm: Fingertips at every sample, ``(N, F, 3)``.
         marks: The contacts to mark with ``*`` (e.g. at subsegment ends), ``(M, F, 3)``.
         title: Axes title.
         fitted: Optional fitted coordinates of the fingertips, ``(N, F, 2)``.
+        max_points: The most surface points drawn.
     """
     ax = fig.add_subplot(1, 2 if fitted is not None else 1, 1, projection="3d")
     v = np.asarray(vertices, dtype=float)
+    v = v[:: max(1, -(-len(v) // max_points))]
     ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=1, color="0.8", alpha=0.4)
     tips = np.asarray(tips_palm, dtype=float)
     for i in range(tips.shape[1]):
