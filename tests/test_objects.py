@@ -47,6 +47,29 @@ def test_thesis_grasp_on_a_sphere_anywhere_closed_form(centre_z):
         np.testing.assert_allclose(point, contact + hand.tip_radius(1) * normal, atol=1e-12)
 
 
+def test_the_ray_exit_by_newton_is_the_bracketed_root(monkeypatch):
+    # diagonal_contact finds where a ray leaves the object by Newton on c(u, v) = s d; with
+    # Newton switched off it brackets the root of the exact signed distance instead. The
+    # two agree on random poses of three objects.
+    import pinocchio as pin
+
+    from fingerplan.model import grasp
+
+    rng = np.random.default_rng(21)
+    cases = []
+    for surf in (egg(), sphere(1.2), ellipsoid(1.2, 0.9, 0.8)):
+        obj = GraspedObject(surf, tip_radius=0.03)
+        for _ in range(4):
+            pose = pin.SE3(pin.exp3(0.5 * rng.normal(size=3)), 0.05 * rng.normal(size=3))
+            cases += [(obj, pose, np.array([a, b, 0.0])) for a in (1.0, -1.0) for b in (1.0, -1.0)]
+    newton = [grasp.diagonal_contact(obj, pose, d) for obj, pose, d in cases]
+    solved = sum(grasp._ray_exit(obj, pose, d / np.linalg.norm(d), 1.0) is not None for obj, pose, d in cases)
+    assert solved >= 0.9 * len(cases)
+    monkeypatch.setattr(grasp, "_ray_exit", lambda *args, **kwargs: None)
+    bracketed = [grasp.diagonal_contact(obj, pose, d) for obj, pose, d in cases]
+    np.testing.assert_allclose(newton, bracketed, atol=1e-12)
+
+
 def test_thesis_grasp_on_the_flat_ellipsoid():
     # (1.2, 0.9, 0.8) at the origin: the diagonal meets x^2/a^2 + y^2/b^2 = 1 at
     # s^2 (1/a^2 + 1/b^2) / 2 = 1.

@@ -15,7 +15,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from fingerplan._validation import FloatArray
-from fingerplan.errors import PlanningError
+from fingerplan.errors import ConvergenceError, DomainError, PlanningError
 from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.hand import Hand
 
@@ -66,9 +66,13 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
         )
     if coal_signed(s_max) <= 0.0:
         raise PlanningError(f"the ray along {d.tolist()} does not leave the object within {s_max} m")
-    # Where the ray leaves the mesh (bisection on coal's distance), then the exact root in a
-    # bracket a few mesh insets wide about it, where every point projects onto the surface.
+    # Where the ray leaves the mesh (bisection on coal's distance), then the exact point:
+    # Newton on c(u, v) = s d from there, or (if that fails) the root of the exact signed
+    # distance in a bracket a few mesh insets wide about it.
     s_mesh = brentq(coal_signed, 0.0, s_max, xtol=1e-9)
+    exact = _ray_exit(obj, pose, d, s_mesh)
+    if exact is not None:
+        return exact * d
     width = 4.0 * obj.mesh_inset + 1e-6 * max(1.0, s_mesh)
     lo, hi = max(0.5 * s_mesh, s_mesh - width), s_mesh + width
     while signed(lo) >= 0.0 and lo > 0.5 * s_mesh:
@@ -77,6 +81,32 @@ def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s
         hi = min(s_max, s_mesh + 4.0 * (hi - s_mesh))
     s = brentq(signed, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     return s * d
+
+
+def _ray_exit(obj: GraspedObject, pose: pin.SE3, d: FloatArray, s0: float, max_iter: int = 20) -> float | None:
+    r"""The ``s`` where the ray ``s d`` (palm frame, from the origin) meets the object's surface, near ``s0``.
+
+    Newton on the three equations $c(u, v) = o + s\,d_o$ (object frame) from ``s0`` and
+    the projection of its point; None if it does not converge to round-off, leaves the
+    chart or turns back along the ray.
+    """
+    surf = obj.object_surface
+    origin = pose.actInv(np.zeros(3))
+    ray = pose.rotation.T @ d
+    try:
+        u, v = surf.point_to_fitted(origin + s0 * ray)[:2]
+        s = s0
+        for _ in range(max_iter):
+            at = origin + s * ray
+            r = surf.point(u, v) - at
+            if float(np.linalg.norm(r)) <= 4.0 * np.finfo(float).eps * max(1.0, float(np.linalg.norm(at))):
+                return float(s) if s > 0.0 else None
+            cu, cv = surf.derivatives(u, v)
+            du, dv, ds = np.linalg.solve(np.column_stack([cu, cv, -ray]), -r)
+            u, v, s = u + du, v + dv, s + ds
+    except (DomainError, ConvergenceError, np.linalg.LinAlgError):
+        return None
+    return None
 
 
 def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3) -> Grasp:
