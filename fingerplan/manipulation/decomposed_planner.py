@@ -104,12 +104,13 @@ def plan_decomposed(
             return x0 + min(t / total, 1.0) * (x1 - x0) if total > 0 else x1
 
         old = uvz.copy()
+        known: dict[bytes, bool] = {}  # the grasps the orders share, each checked once
 
-        def holds(order: tuple[str, ...], r0=r0, p0=p0, r1=r1, p1=p1, old=old, new=target) -> bool:
+        def holds(order: tuple[str, ...], r0=r0, p0=p0, r1=r1, p1=p1, old=old, new=target, known=known) -> bool:
             k = order.index(bottom) if bottom in order else len(order)
             before = [lifted(s) for s in order[:k]]
             after = [lifted(s) for s in order[k + 1 :]]
-            return relocations_hold(setup, [(r0, p0, before), (r1, p1, after)], old, new)
+            return relocations_hold(setup, [(r0, p0, before), (r1, p1, after)], old, new, known=known)
 
         try:
             best, _, tried = best_strata_order(on, x0, desired, weights=weights, admissible=holds if stable else None)

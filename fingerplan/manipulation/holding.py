@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import as_rotation, as_vector
+from fingerplan._validation import FloatArray, as_rotation, as_vector
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.closure import GraspCheck, check_grasp, grasp_resists
@@ -93,22 +93,33 @@ def relocations_hold(
     old: Any,
     new: Any,
     stability: StabilitySpec | None = None,
+    known: dict[bytes, bool] | None = None,
 ) -> bool:
     """Do the grasps hold while fingers move from ``old`` to ``new`` contacts one at a time?
 
     ``groups`` lists ``(rotation, position, fingers)``: at each object pose the named
     fingers relocate in that order. The full grasp at each pose and every grasp during a
     relocation (moved fingers at ``new``, the others at ``old``) must hold the weight.
+    ``known`` remembers the answer for each grasp (pose and holding contacts) across calls
+    that try other orders of the same relocations: most of their grasps are the same.
     """
     fingers_all = setup.finger_indices
     state = np.asarray(old, dtype=float)[:, :2].copy()
     target = np.asarray(new, dtype=float)[:, :2]
+    known = {} if known is None else known
+
+    def holds(rotation: Any, position: Any, contacts: FloatArray) -> bool:
+        key = np.concatenate([np.ravel(rotation), np.ravel(position), contacts.ravel()]).tobytes()
+        if key not in known:
+            known[key] = grasp_holds(setup, rotation, position, contacts, stability)
+        return known[key]
+
     for rotation, position, fingers in groups:
-        if not grasp_holds(setup, rotation, position, state, stability):
+        if not holds(rotation, position, state):
             return False
         for f in fingers:
             holding = [g - 1 for g in fingers_all if g != f]
-            if not grasp_holds(setup, rotation, position, state[holding], stability):
+            if not holds(rotation, position, state[holding]):
                 return False
             state[f - 1] = target[f - 1]
     return True
@@ -136,8 +147,9 @@ def stable_relocation_order(
     """
     fingers = setup.finger_indices
     candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(fingers))
+    known: dict[bytes, bool] = {}
     for order in candidates:
-        if relocations_hold(setup, [(rotation, position, order)], old, new, stability):
+        if relocations_hold(setup, [(rotation, position, order)], old, new, stability, known):
             return tuple(int(f) for f in order)
     raise GraspUnreachableError(
         None, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"
