@@ -101,7 +101,8 @@ def relocations_hold(
     fingers relocate in that order. The full grasp at each pose and every grasp during a
     relocation (moved fingers at ``new``, the others at ``old``) must hold the weight.
     ``known`` remembers the answer for each grasp (pose and holding contacts) across calls
-    that try other orders of the same relocations: most of their grasps are the same.
+    that try other orders of the same relocations with the same ``stability``: most of
+    their grasps are the same.
     """
     fingers_all = setup.finger_indices
     state = np.asarray(old, dtype=float)[:, :2].copy()

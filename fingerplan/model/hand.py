@@ -486,6 +486,10 @@ class Hand:
             self.check_limits(self.set_finger_q(self.neutral(), i, qf), i)  # raises, naming the joint
         return IKResult(qf, err, it, smin)
 
+    def _damping(self, f: Finger) -> float:
+        """The IK's damping lambda^2, on the scale of the finger's reach (bounded steps near a singularity)."""
+        return (5e-4 * self._reach[f.index - 1]) ** 2
+
     def inverse_kinematics_many(
         self, i: int, targets: Any, q_init: Any, tol: float = 1e-13, max_iter: int = 60
     ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
@@ -504,7 +508,7 @@ class Hand:
         m, cols = len(targets), self._cols[f.index - 1]
         q = np.zeros((m, self.nq))
         q[:, cols] = as_vector("q_init", q_init, f.num_joints)
-        lam2 = (5e-4 * self._reach[f.index - 1]) ** 2
+        lam2 = self._damping(f)
         for _ in range(max_iter + 1):
             tips, jac = self._chains.tip_and_jacobian(f.index - 1, q)
             r = targets - tips
@@ -541,7 +545,7 @@ class Hand:
         err, it = np.inf, 0
         # Damping on the scale of the finger's reach: it keeps steps near a singularity
         # bounded and costs a factor (lambda / sigma)^2 ~ 1e-5 of convergence elsewhere.
-        lam2, eye = (5e-4 * self._reach[f.index - 1]) ** 2, np.eye(3)
+        lam2, eye = self._damping(f), np.eye(3)
         reached: tuple[FloatArray, float, int, FloatArray] | None = None  # the last iterate on the target
         history: list[float] = []
         for it in range(max_iter + 1):
