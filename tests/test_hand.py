@@ -222,6 +222,45 @@ def test_batched_kinematics_agree_with_pinocchio(hand):
     tilted = Hand(text, ["f1_tip", "f2_tip", "f3_tip", "f4_tip"])
     assert not np.allclose(tilted.finger(3).base.rotation, hand.finger(3).base.rotation)
     assert _batched_against_pinocchio(tilted) < 1e-14
+    # Yaw about x: every finger (columns turned), only finger 1 (a general axis at that depth).
+    tips = ["f1_tip", "f2_tip", "f3_tip", "f4_tip"]
+    for count in (-1, 1):
+        about_x = Hand(hand_urdf().replace('<axis xyz="0 0 1"/>', '<axis xyz="1 0 0"/>', count), tips)
+        assert _batched_against_pinocchio(about_x) < 1e-14
+
+
+def test_closed_form_small_linear_algebra_agrees_with_lapack():
+    from fingerplan._batched import cross, smallest_singular_values, solve3
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 400, 3))
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(cross(a[0], b[0]), np.cross(a[0], b[0]), rtol=0, atol=1e-15)
+    jac = rng.normal(size=(2000, 3, 3))
+    r = rng.normal(size=(2000, 3))
+    x = solve3(jac, r)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", jac, x), r, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(x, np.linalg.solve(jac, r[..., None])[..., 0], rtol=1e-8, atol=1e-10)
+    flat = np.tile(np.arange(1.0, 10.0).reshape(3, 3), (2, 1, 1))  # singular: no exception, no finite answer
+    assert not np.isfinite(solve3(flat, r[:2])).any()
+    # The smallest singular value: generic, one small (down to 1e-8 of the largest), two
+    # small and meeting, the two largest meeting, all equal, and 3 x 4 matrices.
+    u, s, vt = np.linalg.svd(jac)
+    cases = [jac, rng.normal(size=(500, 3, 4)), np.tile(np.eye(3), (4, 1, 1)), np.zeros((2, 3, 3))]
+    for small in (1e-3, 1e-5, 1e-8):
+        for second in (None, 1.0 + 1e-9, 1.0 + 1e-3):
+            t = s.copy()
+            t[:, 2] = small * s[:, 0]
+            if second is not None:
+                t[:, 1] = second * t[:, 2]
+            cases.append(u @ (t[:, :, None] * vt))
+    t = s.copy()
+    t[:, 1] = t[:, 0] * (1.0 - 1e-9)
+    cases.append(u @ (t[:, :, None] * vt))
+    for m in cases:
+        exact = np.linalg.svd(m, compute_uv=False)
+        error = np.abs(smallest_singular_values(m) - exact[:, -1])
+        assert np.all(error <= 1e-12 * np.maximum(exact[:, 0], 1e-300)), (m.shape, error.max())
 
 
 def test_batched_kinematics_decline_joints_they_do_not_cover():

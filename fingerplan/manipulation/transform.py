@@ -17,16 +17,17 @@ Pinocchio's forward kinematics toward its fingertip target:
 * further steps (minimum-norm Newton, tiny) refine the position until the fingertip is
   within ``tol`` of its target.
 
-For a hand whose fingers all have three joints, the samples are first solved 500 at a
-time: Newton's method on batched forward kinematics
+For a hand whose fingers all have three joints, the samples are first solved 4096 at a
+time, coarse to fine: Newton's method on batched forward kinematics
 ([`Hand.fingertips_and_jacobians_many()`][fingerplan.model.hand.Hand.fingertips_and_jacobians_many]),
-every 8th sample from the last joints solved, then all from the joints interpolated
-between those, each step shortened to ``max_joint_step``. Its result is taken
-only if every fingertip is within ``tol`` and the joints move continuously from the first
-configuration (no joint changes by more than ``max_joint_step`` between samples): then it
-is the solution the sample-by-sample continuation reaches, to round-off (the tests compare
-the two), at a fraction of the cost. Otherwise, and for any other hand, the samples are
-solved one after the other as above.
+every 32nd sample from the last joints solved, then every 4th and then all, each from the
+cubic Hermite interpolation of the coarser level's joints (their slopes from its
+Jacobians), each step shortened to ``max_joint_step``, only the samples not yet within
+``tol`` stepping on. Its result is taken only if every fingertip is within ``tol`` and the
+joints move continuously from the first configuration (no joint changes by more than
+``max_joint_step`` between samples): then it is the solution the sample-by-sample
+continuation reaches, to round-off (the tests compare the two), at a fraction of the
+cost. Otherwise, and for any other hand, the samples are solved one after the other as above.
 
 A target that cannot be reached, a singular finger, a joint beyond its limits or a jump of
 more than ``max_joint_step`` between samples stops the transform with a named error
@@ -42,11 +43,12 @@ from typing import Any
 import numpy as np
 import osqp
 import scipy.sparse as sparse
+from scipy.interpolate import CubicHermiteSpline
 
+from fingerplan._batched import smallest_singular_values, solve3
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError
 from fingerplan.manipulation.trajectory import FittedTrajectory
-from fingerplan.model.chains import smallest_singular_values
 from fingerplan.model.hand import Finger, Hand
 
 __all__ = ["JointTrajectory", "joint_trajectory"]
@@ -229,14 +231,16 @@ def _solve_at_once(
     q0: FloatArray,
     max_joint_step: float,
     tol: float,
-    chunk: int = 500,
-    stride: int = 8,
+    chunk: int = 4096,
+    strides: tuple[int, ...] = (32, 4, 1),
 ) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
-    """The samples ``chunk`` at a time (three-joint fingers): Newton on the batched kinematics.
+    """The samples ``chunk`` at a time (three-joint fingers): Newton on the batched kinematics, coarse to fine.
 
-    In each chunk every ``stride``-th sample (and the last) is solved first, each from the
-    joints of the previous chunk's last sample (``q0`` for the first); the others start
-    from the joints interpolated between those. Each Newton step is shortened to at most
+    In each chunk every ``strides[0]``-th sample (and the last) is solved first, each from
+    the joints of the previous chunk's last sample (``q0`` for the first); then every
+    ``strides[1]``-th and so on, each level starting from the cubic Hermite interpolation
+    of the coarser one's joints and slopes ``dq/dn = J^-1 dp/dn`` (central differences of
+    the targets over the samples). Each Newton step is shortened to at most
     ``max_joint_step`` a joint. The result is taken only if every fingertip is within
     ``tol`` of its target and the joints move continuously from ``q0`` (no joint changes
     by more than ``max_joint_step`` between neighbouring samples): then it is the solution
@@ -246,26 +250,27 @@ def _solve_at_once(
     cols = [c for f in hand.fingers for c in f.q_indices]
     q = np.empty((len(targets), len(q0)))
     tips = np.empty(targets.shape)
-    jacs = [np.empty((len(targets), 3, f.num_joints)) for f in hand.fingers]
+    jacs = np.empty((*targets.shape, 3))  # (N, F, 3, 3)
     last = q0
     for start in range(0, len(targets), chunk):
         part = slice(start, start + chunk)
         goal = targets[part]
-        coarse = np.unique(np.append(np.arange(0, len(goal), stride), len(goal) - 1))
-        rough = _newton_at_once(hand, goal[coarse], np.tile(last, (len(coarse), 1)), cols, max_joint_step, tol)
-        if rough is None:
-            return None
-        guess = np.column_stack([np.interp(np.arange(len(goal)), coarse, c) for c in rough[0].T])
-        solved = _newton_at_once(hand, goal, guess, cols, max_joint_step, tol)
-        if solved is None:
-            return None
-        qc, tc, jc = solved
+        slope = np.gradient(goal, axis=0) if len(goal) > 1 else np.zeros_like(goal)
+        levels = [np.unique(np.append(np.arange(0, len(goal), s), len(goal) - 1)) for s in strides]
+        guess = np.tile(last, (len(levels[0]), 1))
+        for at, finer in zip(levels, [*levels[1:], None]):
+            solved = _newton_at_once(hand, goal[at], guess, cols, max_joint_step, tol)
+            if solved is None:
+                return None
+            qc, tc, jc = solved
+            if finer is not None:
+                rates = solve3(jc, slope[at]).reshape(len(at), -1)  # dq/dn of the fingers' joints
+                guess = np.tile(last, (len(finer), 1))
+                guess[:, cols] = CubicHermiteSpline(at, qc[:, cols], rates)(finer) if len(at) > 1 else qc[:, cols]
         if not float(np.max(np.abs(np.diff(np.vstack([last, qc]), axis=0)))) <= max_joint_step:
             return None
-        q[part], tips[part], last = qc, tc, qc[-1]
-        for k, jk in enumerate(jc):
-            jacs[k][part] = jk
-    return q, tips, jacs
+        q[part], tips[part], jacs[part], last = qc, tc, jc, qc[-1]
+    return q, tips, [jacs[:, k] for k in range(len(hand.fingers))]
 
 
 def _newton_at_once(
@@ -276,27 +281,32 @@ def _newton_at_once(
     max_joint_step: float,
     tol: float,
     max_iter: int = 40,
-) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """Newton from the joints ``q`` (``(M, nq)``, changed in place) to the fingertip targets ``goal``, all at once.
 
-    The joints, fingertips and Jacobians at the end, or None if some sample does not get
-    within ``tol`` in ``max_iter`` steps (or a Jacobian is singular).
+    Only the samples not yet within ``tol`` take a step (and their kinematics anew). The
+    joints, fingertips ``(M, F, 3)`` and Jacobians ``(M, F, 3, 3)`` at the end, or None if
+    some sample does not get within ``tol`` in ``max_iter`` steps (or a Jacobian is singular).
     """
+    tips, jacs = np.empty(goal.shape), np.empty((*goal.shape, 3))
+    active = np.arange(len(goal))
     for _ in range(max_iter + 1):
-        got = hand.fingertips_and_jacobians_many(q)
+        got = hand.fingertips_and_jacobians_many(q[active])
         if got is None:
             return None
-        tips, jacs = got
-        r = goal - tips
-        if float(np.max(np.linalg.norm(r, axis=2))) <= tol:  # False for NaN: no result
+        tips[active], jacs[active] = got[0], np.stack(got[1], axis=1)
+        r = goal[active] - tips[active]
+        err = np.sqrt(np.einsum("mfi,mfi->mf", r, r)).max(axis=1)
+        going = ~(err <= tol)
+        if not going.any():
             return q, tips, jacs
-        try:
-            steps = np.linalg.solve(np.stack(jacs, axis=1), r[..., None])[..., 0]  # (M, F, 3)
-        except np.linalg.LinAlgError:
+        active, r = active[going], r[going]
+        steps = solve3(jacs[active], r)  # (M', F, 3)
+        if not np.all(np.isfinite(steps)):  # a singular Jacobian, or NaN
             return None
         longest = np.max(np.abs(steps), axis=(1, 2))
         shorten = max_joint_step / np.maximum(longest, max_joint_step)
-        q[:, cols] += (steps * shorten[:, None, None]).reshape(len(goal), -1)
+        q[np.ix_(active, cols)] += (steps * shorten[:, None, None]).reshape(len(active), -1)
     return None
 
 

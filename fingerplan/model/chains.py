@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from fingerplan._batched import cross
 from fingerplan._validation import FloatArray
-from fingerplan.model.surfaces import _cross
 
-__all__ = ["FingerChains", "smallest_singular_values"]
+__all__ = ["FingerChains"]
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -72,7 +72,9 @@ class _Group:
 
     ``depths`` holds, per depth of the chains, the fingers' joint placements (translations
     ``(G, 3, 1)``, rotations ``(G, 3, 3)`` or None where all are the identity), axes
-    ``(G, 3, 1)`` and their cross-product matrices, configuration indices and the Jacobian column.
+    ``(G, 3, 1)``, the palm axis all of them turn about (0, 1, 2 for x, y, z; None
+    otherwise) or else the axes' cross-product matrices, configuration indices and the
+    Jacobian column.
     """
 
     def __init__(self, fingers: list[int], depths: list[tuple], tips: FloatArray, width: int) -> None:
@@ -84,12 +86,13 @@ class _Group:
         for joints in zip(*chains):  # the group's joints at one depth of their chains
             rot = np.array([j.rotation for j in joints])
             axes = np.array([j.axis for j in joints])
+            palm = next((k for k in range(3) if np.array_equal(axes, np.broadcast_to(np.eye(3)[k], axes.shape))), None)
             depths.append(
                 (
                     np.array([j.translation for j in joints])[:, :, None],
                     None if np.array_equal(rot, np.broadcast_to(np.eye(3), rot.shape)) else rot,
                     axes[:, :, None],
-                    _skew(axes),
+                    palm if palm is not None else _skew(axes),
                     [j.q_index for j in joints],
                     joints[0].column,
                 )
@@ -101,7 +104,8 @@ class _Group:
         i = self.fingers.index(k)
         cut = slice(i, i + 1)
         depths = [
-            (t[cut], None if r is None else r[cut], a[cut], sk[cut], qi[cut], c) for t, r, a, sk, qi, c in self.depths
+            (t[cut], None if r is None else r[cut], a[cut], sk if isinstance(sk, int) else sk[cut], qi[cut], c)
+            for t, r, a, sk, qi, c in self.depths
         ]
         return _Group([k], depths, self.tips[cut], self.width)
 
@@ -110,26 +114,32 @@ class _Group:
 
         Rotations are kept as ``(G, 3N, 3)`` (N stacked 3 x 3 blocks a finger) and only ever
         multiplied by constant 3 x 3 matrices on the right: one BLAS product a finger, far
-        faster than batched 3 x 3 products.
+        faster than batched 3 x 3 products. A turn about a palm axis mixes two columns.
         """
         n, g = len(q), len(self.fingers)
-        rot = np.broadcast_to(np.eye(3), (g, n, 3, 3)).reshape(g, 3 * n, 3)
+        rot = np.tile(np.eye(3), (g, n, 1))  # written in place below: every product makes a new one
         pos = np.zeros((g, 3, n))
         moving = []
-        for trans, place, axis, skew, q_index, column in self.depths:
+        for trans, place, axis, turn, q_index, column in self.depths:
             pos = pos + _apply(rot, trans, n)
             if place is not None:
                 rot = rot @ place
             if column is not None:  # the axis (palm frame) is not moved by its own joint
                 moving.append((column, pos, _apply(rot, axis, n)))
-            # R Rod(a, x) = R + sin x (R K) + (1 - cos x) (R K K), each factor repeated on a block's 3 rows
-            x = q[:, q_index].T.reshape(g, n, 1).repeat(3, axis=1).reshape(g, 3 * n, 1)
-            rk = rot @ skew
-            rot = rot + np.sin(x) * rk + (1.0 - np.cos(x)) * (rk @ skew)
+            x = q[:, q_index].T  # (G, N), each angle repeated on its block's 3 rows below
+            sin, cos = np.sin(x).repeat(3, axis=1)[:, :, None], np.cos(x).repeat(3, axis=1)[:, :, None]
+            if isinstance(turn, int):  # about palm axis e_k: columns i, j = k + 1, k + 2 turn
+                i, j = (turn + 1) % 3, (turn + 2) % 3
+                ri, rj = rot[:, :, i : i + 1].copy(), rot[:, :, j : j + 1]
+                rot[:, :, i : i + 1] = cos * ri + sin * rj
+                rot[:, :, j : j + 1] = cos * rj - sin * ri
+            else:  # R Rod(a, x) = R + sin x (R K) + (1 - cos x) (R K K)
+                rk = rot @ turn
+                rot = rot + sin * rk + (1.0 - cos) * (rk @ turn)
         tip = pos + _apply(rot, self.tips, n)
         jac = np.empty((g, n, 3, self.width))
         for column, origin, axis in moving:  # a revolute joint's column: axis x (tip - joint origin)
-            jac[:, :, :, column] = _cross(axis.transpose(0, 2, 1), (tip - origin).transpose(0, 2, 1))
+            jac[:, :, :, column] = cross(axis.transpose(0, 2, 1), (tip - origin).transpose(0, 2, 1))
         return tip, jac
 
 
@@ -192,8 +202,3 @@ class FingerChains:
 def _apply(rot: FloatArray, v: FloatArray, n: int) -> FloatArray:
     """``R_i v`` for the ``N`` stacked rotations of each finger: ``(G, 3N, 3)`` times ``(G, 3, 1)`` -> ``(G, 3, N)``."""
     return (rot @ v).reshape(len(rot), n, 3).transpose(0, 2, 1)
-
-
-def smallest_singular_values(jac: FloatArray) -> FloatArray:
-    """The smallest singular value of each of ``(N, 3, n)`` Jacobians: the root of J J^T's least eigenvalue."""
-    return np.sqrt(np.maximum(np.linalg.eigvalsh(jac @ jac.transpose(0, 2, 1))[:, 0], 0.0))

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from fingerplan._batched import smallest_singular_values
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.errors import (
     InvalidInputError,
@@ -34,7 +35,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.model.chains import FingerChains, smallest_singular_values
+from fingerplan.model.chains import FingerChains
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
 __all__ = ["Finger", "Hand", "IKResult", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]

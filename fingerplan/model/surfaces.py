@@ -24,6 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import sympy as sp
 
+from fingerplan._batched import cross
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive, as_positive_int, as_vector
 from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError, NonFiniteError
 
@@ -468,15 +469,6 @@ class ParametricSurface(ChartSurface):
         )
 
 
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross products over the last axis (numpy's ``cross`` is slow for small arrays)."""
-    if a.ndim == 1:  # one vector: scalar arithmetic is the fastest
-        return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _solve_rows(a: FloatArray, b: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """``a[k] x[k] = b[k]`` for every ``k`` (``(K, 3, 3)``, ``(K, 3)``), and which ``a[k]`` are singular."""
     singular = np.zeros(len(a), dtype=bool)
@@ -510,9 +502,9 @@ def _frame_of(funcs: FloatArray) -> tuple[FloatArray, ...]:
     """``c, c_u, c_v, n, n_u, n_v`` from ``[c, c_u, c_v, c_uu, c_uv, c_vv]`` (``(6, ..., 3)``)."""
     c, cu, cv, cuu, cuv, cvv = funcs
     if funcs.ndim == 2:  # one point: scalar cross products are the fastest
-        m, mu, mv = _cross(cv, cu), _cross(cuv, cu) + _cross(cv, cuu), _cross(cvv, cu) + _cross(cv, cuv)
+        m, mu, mv = cross(cv, cu), cross(cuv, cu) + cross(cv, cuu), cross(cvv, cu) + cross(cv, cuv)
     else:  # many: all five cross products at once
-        x = _cross(np.stack([cv, cuv, cv, cvv, cv]), np.stack([cu, cu, cuu, cu, cuv]))
+        x = cross(np.stack([cv, cuv, cv, cvv, cv]), np.stack([cu, cu, cuu, cu, cuv]))
         m, mu, mv = x[0], x[1] + x[2], x[3] + x[4]
     norm = np.sqrt(_dot(m, m))
     n = m / norm
@@ -628,7 +620,7 @@ def _offset_funcs(jets: FloatArray, d: float) -> FloatArray:
     # m_ab = c_vab x c_u + c_va x c_ub + c_vb x c_ua + c_v x c_uab: all 17 cross products at once.
     left = np.stack([pv, puv, pv, pvv, pv, puuv, puv, puv, pv, puvv, puv, pvv, pv, pvvv, pvv, pvv, pv])
     right = np.stack([pu, pu, puu, pu, puv, pu, puu, puu, puuu, pu, puv, puu, puuv, pu, puv, puv, puvv])
-    x = _cross(left, right)
+    x = cross(left, right)
     m, ma, mab = x[0], (x[1] + x[2], x[3] + x[4]), (x[5:9].sum(axis=0), x[9:13].sum(axis=0), x[13:17].sum(axis=0))
     norm = np.sqrt(_dot(m, m))
     n = m / norm
