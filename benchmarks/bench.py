@@ -15,8 +15,11 @@ Cases (all through the public API, warmed up, repeated; median and percentiles):
 * ``verify/decomposed/1,1,1/20`` and ``floor/verifier``: `verify()` of a 20 degree plan, and
   what any verifier must do for it at the least (`verifier_floor()`: FK, coal's fingertip and
   link distances a sample, the fingertips' projections, one force QP per distinct grasp);
-* ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z) and
-  the sample rate, with the fitted slope and R^2;
+* ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z),
+  with the fitted slope and R^2; and against the sample rate (10-100 Hz, 90 degrees): the
+  planning time apart (it does not depend on the rate), the per-sample stages fitted
+  against the relocation and object samples (a per-phase part, a cost a sample of each
+  kind, R^2);
 * ``core/...``: Lafferriere-Sussmann on Example 3, one hexapod subsegment, the P. Hall basis
   and coordinates to degree 5, highly oscillatory inputs at j = 500.
 
@@ -301,22 +304,58 @@ def run(quick: bool) -> dict[str, object]:
         )
         t_angle.append(s["median_s"])
     cases["scaling/angle"] = {"angles_deg": angles, "median_s": t_angle} | linear_fit(angles, t_angle)
-    rates = [10, 25, 50] if quick else [10, 25, 50, 100]
-    t_rate = []
+    # Against the rate: planning does not depend on it; the per-sample stages (sampling,
+    # transform, verification) are fitted against the samples of each kind, since the count
+    # is not proportional to the rate (each phase also gets enough samples for its path's
+    # resolution) and an object-phase sample costs a grasp check of its own.
+    rates = [10, 50, 100] if quick else [10, 20, 25, 40, 50, 75, 100]
+    rows: list[dict[str, float]] = []
     for r in rates:
-        s = measure(
-            lambda r=r: PLANNERS["decomposed"](
+        runs: list[dict[str, float]] = []
+
+        def one_rate(r=r, runs=runs) -> None:
+            t0 = time.perf_counter()
+            plan = PLANNERS["decomposed"](
                 rotation_task((0, 0, 1), math.radians(90)),
                 setup,
                 PlannerSettings(dt=1.0 / r, max_step=math.radians(10.0)),
-            ),
-            1,
-            0,
-        )
-        t_rate.append(s["median_s"])
-    cases["scaling/rate"] = {"rates_hz": rates, "median_s": t_rate} | linear_fit(rates, t_rate)
+            )
+            total = time.perf_counter() - t0
+            tr = plan.trajectory
+            kinds = [tr.phases[int(k)].kind.value for k in tr.phase]
+            runs.append(
+                {
+                    "total_s": total,
+                    "planning_s": total - sum(plan.timing.values()),
+                    "per_sample_stages_s": sum(plan.timing.values()),
+                    "samples": len(tr),
+                    "object_samples": kinds.count("object"),
+                }
+            )
+
+        measure(one_rate, rep, 0)
+        rows.append({"rate_hz": r} | {k: statistics.median(x[k] for x in runs) for k in runs[0]})
+    design = np.array([[1.0, x["samples"] - x["object_samples"], x["object_samples"]] for x in rows])
+    staged = np.array([x["per_sample_stages_s"] for x in rows])
+    coef = np.linalg.lstsq(design, staged, rcond=None)[0]
+    resid = staged - design @ coef
+    planning = [x["planning_s"] for x in rows]
+    cases["scaling/rate"] = {
+        "rows": rows,
+        "planning_median_s": statistics.median(planning),
+        "planning_spread": (max(planning) - min(planning)) / statistics.median(planning),
+        "per_phase_s": float(coef[0]),
+        "per_relocation_sample_s": float(coef[1]),
+        "per_object_sample_s": float(coef[2]),
+        "r2": float(1.0 - np.sum(resid**2) / np.sum((staged - staged.mean()) ** 2)),
+    }
+    sr = cases["scaling/rate"]
     print(
-        f"scaling: angle R^2 {cases['scaling/angle']['r2']:.4f}, rate R^2 {cases['scaling/rate']['r2']:.4f}", flush=True
+        f"scaling: angle R^2 {cases['scaling/angle']['r2']:.4f}; against the rate: planning "
+        f"{sr['planning_median_s']:.2f} s (spread {sr['planning_spread']:.0%}), per-sample stages "
+        f"{sr['per_phase_s']:.2f} s + {sr['per_relocation_sample_s'] * 1e3:.2f} ms a relocation sample + "
+        f"{sr['per_object_sample_s'] * 1e3:.2f} ms an object sample, R^2 {sr['r2']:.4f}",
+        flush=True,
     )
 
     # -- core ------------------------------------------------------------------------------
@@ -356,7 +395,7 @@ def run(quick: bool) -> dict[str, object]:
         "verifier within 3x of its floor": cases["verify/decomposed/1,1,1/20"]["median_s"]
         <= 3.0 * cases["floor/verifier"]["median_s"],
         "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,
-        "time linear in rate (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
+        "per-sample stages linear in the samples (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
     }
     results["targets"] = targets_
     for k, ok in targets_.items():

@@ -11,7 +11,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray
 
-__all__ = ["cross", "smallest_singular_values", "solve3"]
+__all__ = ["cross", "quaternions", "smallest_singular_values", "solve3"]
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -69,3 +69,29 @@ def smallest_singular_values(jac: FloatArray) -> FloatArray:
     if meet.any():
         out[meet] = np.linalg.svd(jac[meet], compute_uv=False)[:, -1]
     return out
+
+
+def quaternions(rot: FloatArray) -> FloatArray:
+    """Unit quaternions ``(K, 4)`` as ``(x, y, z, w)`` with ``w >= 0`` of rotation matrices ``(K, 3, 3)``.
+
+    Shepperd's method, as Pinocchio's ``Quaternion(R)``: each from the largest of the
+    trace and the diagonal, so no component comes from the root of a tiny difference.
+    """
+    r = rot
+    diag = np.stack([r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2], r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    case = np.argmax(diag, axis=1)
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    top = np.sqrt(np.maximum(1.0 + 2.0 * diag[np.arange(len(r)), case] - diag[:, 0], 0.0)) * 2.0  # 4 |largest|
+    # (x, y, z, w) times 4 |largest| for each case: w, x, y or z largest.
+    candidates = np.stack(
+        [
+            np.stack([d21, d02, d10, 0.25 * top * top], axis=1),
+            np.stack([0.25 * top * top, s01, s02, d21], axis=1),
+            np.stack([s01, 0.25 * top * top, s12, d02], axis=1),
+            np.stack([s02, s12, 0.25 * top * top, d10], axis=1),
+        ]
+    )
+    quat = candidates[case, np.arange(len(r))] / top[:, None]
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return np.where(quat[:, 3:] < 0.0, -quat, quat)

@@ -70,25 +70,53 @@ def _reddish(img):
     return (r > 0.5) & (r - g > 0.25) & (r - b > 0.25)
 
 
-def test_animation_quaternions_in_closed_form_are_meshcats():
-    # The playback's animation frames take quaternions in closed form (Pinocchio) instead
-    # of meshcat's eigen-decomposition: the same numbers, for rotations and the scaled
-    # (hidden) markers alike.
-    import meshcat.animation as frames
+def test_batched_quaternions_are_pinocchios():
+    # Shepperd's method on stacks of rotations: Pinocchio's quaternion (sign w >= 0), also
+    # near half turns, where a component comes from a small difference.
     import pinocchio as pin
 
-    from fingerplan.viz.playback import _closed_form_quaternions
+    from fingerplan._batched import quaternions
 
     rng = np.random.default_rng(5)
-    mats = []
-    for _ in range(100):
-        m = pin.SE3(pin.exp3(2.0 * rng.normal(size=3)), rng.normal(size=3)).homogeneous
-        mats += [m, m @ np.diag([1e-6, 1e-6, 1e-6, 1.0])]
-    general = [frames.js_quaternion(m) for m in mats]
-    with _closed_form_quaternions():
-        closed = [frames.js_quaternion(m) for m in mats]
-    np.testing.assert_allclose(closed, general, atol=1e-12)
-    assert frames.js_quaternion is not None and [frames.js_quaternion(m) for m in mats[:2]] == general[:2]
+    axes = rng.normal(size=(300, 3))
+    vecs = [rng.uniform(0.0, 3.1) * a / np.linalg.norm(a) for a in axes[:200]]
+    vecs += [(np.pi - 1e-9) * a / np.linalg.norm(a) for a in axes[200:]] + [np.zeros(3)]
+    rot = np.array([pin.exp3(v) for v in vecs])
+    expected = []
+    for r in rot:
+        x, y, z, w = pin.Quaternion(r).coeffs()
+        expected.append([x, y, z, w] if w >= 0.0 else [-x, -y, -z, -w])
+    np.testing.assert_allclose(quaternions(rot), expected, rtol=0, atol=1e-14)
+
+
+def test_the_animation_poses_the_hand_as_pinocchios_visualizer(planned):
+    # The animation's tracks, built for all frames at once, against meshcat's own
+    # per-frame recording of Pinocchio's MeshcatVisualizer.display() (its quaternions by
+    # meshcat's eigen-decomposition) and of the object's pose.
+    import pinocchio as pin
+    from meshcat.animation import Animation
+
+    from fingerplan.viz.playback import PlaybackScene
+
+    plan, setup = planned
+    traj = plan.trajectory
+    scene = PlaybackScene(plan, setup, server=False)
+    anim = scene.animation()
+    reference = Animation(default_framerate=scene.fps)
+    try:
+        for k, n in enumerate(int(n) for n in scene.frames):
+            with reference.at_frame(scene.vis, k) as frame:
+                scene.viz.viewer = frame
+                scene.viz.display(plan.joints.q[n])
+                frame["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
+    finally:
+        scene.viz.viewer = scene.vis
+    assert len(reference.clips) > 10 and len(scene.frames) > 10
+    for path, clip in reference.clips.items():
+        for prop in ("position", "quaternion"):
+            ours = anim.clips[path].tracks[prop]
+            assert ours.frames == clip.tracks[prop].frames, path.lower()
+            np.testing.assert_allclose(ours.values, clip.tracks[prop].values, rtol=0, atol=1e-12)
 
 
 def test_scene_commands_pack_to_meshcats_bytes():

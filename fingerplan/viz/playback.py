@@ -26,13 +26,14 @@ import msgpack
 import numpy as np
 import pinocchio as pin
 import umsgpack
-from meshcat.animation import Animation, AnimationFrameVisualizer
+from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 from pinocchio.visualize import MeshcatVisualizer
 
+from fingerplan._batched import quaternions
 from fingerplan._io import atomic_write
-from fingerplan._validation import as_positive
+from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.export import LoadedPlan
 from fingerplan.manipulation.plan import ManipulationPlan
@@ -49,33 +50,6 @@ STRIPE = 0x8C6D46
 SIMULATED = 0xD62728
 GOAL = 0x2CA02C
 HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
-
-
-@contextlib.contextmanager
-def _closed_form_quaternions() -> Any:
-    """Within the block, meshcat's animation frames take a transform's quaternion in closed form.
-
-    meshcat finds it by an eigen-decomposition of each 4 x 4 matrix (most of an animation's
-    cost); Pinocchio's closed form for rotation matrices gives the same quaternion (the
-    sign with w >= 0, as meshcat's). A scaled rotation (a hidden marker) is scaled back first.
-    """
-    import meshcat.animation as frames
-
-    general = frames.js_quaternion
-
-    def closed_form(matrix: Any) -> list[float]:
-        rot = np.asarray(matrix, dtype=float)[:3, :3]
-        scale = float(np.cbrt(np.linalg.det(rot)))
-        if not scale > 0.0:  # pragma: no cover - not a scaled rotation
-            return general(matrix)
-        x, y, z, w = pin.Quaternion(rot / scale).coeffs()
-        return [x, y, z, w] if w >= 0.0 else [-x, -y, -z, -w]
-
-    frames.js_quaternion = closed_form
-    try:
-        yield
-    finally:
-        frames.js_quaternion = general
 
 
 #: The caption's controls and phase text (the static page's global ``viewer`` is meshcat's).
@@ -246,7 +220,7 @@ class PlaybackScene:
             mg.MeshBasicMaterial(color=GOAL, wireframe=True, opacity=0.5, transparent=True),
         )
         self.vis["goal"].set_transform(pin.SE3(plan.goal_rotation, plan.goal_position).homogeneous)
-        tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
+        self._tips = tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
         if simulated is not None:  # a coarse red wireframe: visible where it coincides with the planned object
             self.vis["simulated"].set_object(
                 mg.TriangularMeshGeometry(coarse.vertices, coarse.triangles),
@@ -267,43 +241,65 @@ class PlaybackScene:
         self.frames = frame_indices(plan.trajectory.t, fps, speed)
         self._show(0, self.vis)
 
-    def _show(self, n: int, target: Any) -> None:
-        """Pose everything at sample ``n`` on ``target`` (the viewer or an animation frame)."""
-        plan = self.plan
-        traj = plan.trajectory
-        q = plan.joints.q[n]
-        self.viz.viewer = target
-        try:
-            self.viz.display(q)
-        finally:
-            self.viz.viewer = self.vis
-        target["object"].set_transform(pin.SE3(traj.rotation[n], traj.position[n]).homogeneous)
+    def _poses(self, samples: Any) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
+        """Every moving node's positions ``(K, 3)``, rotations ``(K, 3, 3)`` and scales ``(K, 3)`` at these samples.
+
+        The hand's visuals as Pinocchio's `MeshcatVisualizer.display()` places them (their
+        mesh scale included), the object (and the simulated one), and the fingertip markers:
+        the touching or the free one shown (scale 1), the other hidden (scale 1e-6).
+        """
+        samples = np.asarray(samples, dtype=int)
+        traj, q = self.plan.trajectory, self.plan.joints.q
+        viz, k = self.viz, len(samples)
+        visuals = viz.visual_model.geometryObjects
+        pos, rot = np.empty((len(visuals), k, 3)), np.empty((len(visuals), k, 3, 3))
+        for j, n in enumerate(samples):
+            pin.forwardKinematics(viz.model, viz.data, q[n])
+            pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+            for g, placement in enumerate(viz.visual_data.oMg):
+                pos[g, j], rot[g, j] = placement.translation, placement.rotation
+        out = {
+            viz.getViewerNodeName(v, pin.GeometryType.VISUAL): (pos[g], rot[g], np.tile(v.meshScale, (k, 1)))
+            for g, v in enumerate(visuals)
+        }
+        ones, still = np.ones((k, 3)), np.tile(np.eye(3), (k, 1, 1))
+        out["object"] = (traj.position[samples], traj.rotation[samples], ones)
         sim = self.simulated
         if sim is not None:  # the MuJoCo object at the same plan time since its release
-            k = min(int(np.searchsorted(sim.plan_t, traj.t[n] - traj.t[0])), len(sim.t) - 1)
-            target["simulated"].set_transform(pin.SE3(sim.rotation[k], sim.position[k]).homogeneous)
-        tips = self.setup.hand.fingertip_positions(q)
-        touching = stratum_fingers(traj.label[n])
+            at = np.minimum(np.searchsorted(sim.plan_t, traj.t[samples] - traj.t[0]), len(sim.t) - 1)
+            out["simulated"] = (sim.position[at], sim.rotation[at], ones)
+        labels = [traj.label[n] for n in samples]
         for f in self.setup.hand.fingers:
             i = f.index
-            at = np.eye(4)
-            at[:3, 3] = tips[i - 1]
-            on, off = (at, at @ HIDDEN) if i in touching else (at @ HIDDEN, at)
-            target[f"markers/touch{i}"].set_transform(on)
-            target[f"markers/free{i}"].set_transform(off)
-            if isinstance(target, AnimationFrameVisualizer):
-                # An animation frame keeps a transform's position and rotation, not its scale:
-                # the shown and the hidden marker get a scale track of their own.
-                for name, matrix in ((f"markers/touch{i}", on), (f"markers/free{i}", off)):
-                    target[name].set_property("scale", "vector3", [float(matrix[0, 0])] * 3)
+            touching = np.array([i in stratum_fingers(label) for label in labels])[:, None]
+            shown, hidden = ones, np.full((k, 3), HIDDEN[0, 0])
+            out[f"markers/touch{i}"] = (self._tips[samples, i - 1], still, np.where(touching, shown, hidden))
+            out[f"markers/free{i}"] = (self._tips[samples, i - 1], still, np.where(touching, hidden, shown))
+        return out
+
+    def _show(self, n: int, target: Any) -> None:
+        """Pose everything at sample ``n`` in the viewer ``target``."""
+        for name, (pos, rot, scale) in self._poses([n]).items():
+            matrix = np.eye(4)
+            matrix[:3, :3], matrix[:3, 3] = rot[0] * scale[0], pos[0]
+            target[name].set_transform(matrix)
 
     def animation(self) -> Animation:
-        """The plan as a meshcat animation (one frame per shown sample)."""
+        """The plan as a meshcat animation (one frame per shown sample).
+
+        A track of positions and one of quaternions a node; the markers also get a scale
+        track (an animation keeps a transform's position and rotation, not its scale).
+        """
         anim = Animation(default_framerate=self.fps)
-        with _closed_form_quaternions():
-            for k, n in enumerate(self.frames):
-                with anim.at_frame(self.vis, k) as frame:
-                    self._show(int(n), frame)
+        keys = list(range(len(self.frames)))
+        for name, (pos, rot, scale) in self._poses(self.frames).items():
+            tracks = {
+                "position": AnimationTrack("position", "vector3", keys, pos.tolist()),
+                "quaternion": AnimationTrack("quaternion", "quaternion", keys, quaternions(rot).tolist()),
+            }
+            if name.startswith("markers/"):
+                tracks["scale"] = AnimationTrack("scale", "vector3", keys, scale.tolist())
+            anim.clips[self.vis.path.append(name)] = AnimationClip(tracks, fps=self.fps)
         return anim
 
     def play(self) -> str:
