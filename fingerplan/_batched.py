@@ -44,9 +44,12 @@ def smallest_singular_values(jac: FloatArray) -> FloatArray:
     characteristic cubic, then one step of ``l3 = det A / (l1 l2)``, ``l1 l2 = c2 - l3 (c1 - l3)``
     (``c1``, ``c2`` the sums of A's eigenvalues and of their pairwise products), which makes a
     small eigenvalue as exact as ``det A``. Where two eigenvalues (nearly) meet, the cubic's
-    solution loses digits: those matrices go to LAPACK's SVD. Agrees with the SVD to
+    solution loses digits: those matrices go to LAPACK's SVD (as do fewer than 48 matrices,
+    for which it is the faster). Agrees with the SVD to
     ``1e-12`` of the largest singular value (the tests measure it, down to ``sigma = 1e-8 |J|``).
     """
+    if len(jac) < 48:  # a few: LAPACK's SVD is the faster
+        return np.linalg.svd(jac, compute_uv=False)[:, -1]
     r0, r1, r2 = jac[:, 0], jac[:, 1], jac[:, 2]
     a00, a11, a22 = (np.einsum("ni,ni->n", r, r) for r in (r0, r1, r2))
     a01, a02, a12 = (np.einsum("ni,ni->n", r, s) for r, s in ((r0, r1), (r0, r2), (r1, r2)))

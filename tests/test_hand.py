@@ -246,7 +246,7 @@ def test_closed_form_small_linear_algebra_agrees_with_lapack():
     # The smallest singular value: generic, one small (down to 1e-8 of the largest), two
     # small and meeting, the two largest meeting, all equal, and 3 x 4 matrices.
     u, s, vt = np.linalg.svd(jac)
-    cases = [jac, rng.normal(size=(500, 3, 4)), np.tile(np.eye(3), (4, 1, 1)), np.zeros((2, 3, 3))]
+    cases = [jac, rng.normal(size=(500, 3, 4)), np.tile(np.eye(3), (60, 1, 1)), np.zeros((60, 3, 3))]
     for small in (1e-3, 1e-5, 1e-8):
         for second in (None, 1.0 + 1e-9, 1.0 + 1e-3):
             t = s.copy()

@@ -335,6 +335,28 @@ def test_verifier_catches_a_slipping_finger(setup, small_plans):
         rep.raise_if_failed()
 
 
+def test_verifier_catches_a_quadrant_a_joint_limit_and_a_singular_finger(setup, small_plans):
+    # One sample each: finger 1 reaching into finger 2's quadrant, finger 2's first joint
+    # past its upper limit, finger 3 stretched straight (a singular Jacobian).
+    plan = small_plans["plan_fitted_stratified"]
+    hand, n = setup.hand, len(plan.joints.q) // 2
+    clean = verify_plan(setup.model, plan.trajectory, plan.joints, plan.task.goal_rotation, plan.task.goal_position)
+    assert clean.quadrant_violations == 0 and clean.min_joint_margin > 0 and clean.min_sigma > 1e-3
+    across = hand.inverse_kinematics(1, np.array([0.7, -0.05, 0.0])).q
+    edits = [
+        ([0, 1, 2], across, "finger 1 leaves its quadrant"),
+        ([3], hand.model.upperPositionLimit[3] + 0.01, "beyond its limits"),
+        ([8], 0.0, "sigma_min"),
+    ]
+    for columns, value, message in edits:
+        q = plan.joints.q.copy()
+        q[n, columns] = value
+        bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
+        rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position)
+        assert any(message in f for f in rep.failures), (message, rep.failures)
+    assert rep.min_sigma < 1e-3
+
+
 def test_verifier_catches_a_wrong_goal(setup, small_plans):
     plan = small_plans["plan_semi_stratified"]
     rep = verify_plan(setup.model, plan.trajectory, plan.joints, np.eye(3), plan.task.goal_position)

@@ -266,7 +266,7 @@ def verify_plan(
     tip_uv = fitted_all[:, :, :2]
     for n in range(len(traj)):
         pose = pin.SE3(traj.rotation[n], traj.position[n])
-        tips, jacs = kinematics[n]
+        tips = tip_points[n]
         dist = fitted_all[n, :, 2]
         measured = stratum_name([i + 1 for i in range(nf) if abs(dist[i]) <= tol])
         strata[measured] = strata.get(measured, 0) + 1
@@ -310,11 +310,6 @@ def verify_plan(
             else:
                 anchor[i] = None
                 min_free = min(min_free, float(dist[i]))
-            if hand.fingers[i].quadrant is not None and hand.quadrant_of(tips[i]) != finger:
-                quad_bad += 1
-                fail(f"quadrant{finger}", f"finger {finger} leaves its quadrant {where(n)}")
-            min_sigma = min(min_sigma, float(np.linalg.svd(jacs[i], compute_uv=False)[-1]))
-        min_margin = min(min_margin, hand.joint_limit_margin(q[n]))
         if n % stride == 0 or n == len(traj) - 1:
             link_obj, link_link = model.link_distances(q[n], pose)
             link = min(link_obj, key=link_obj.__getitem__)
@@ -326,6 +321,19 @@ def verify_plan(
                 fail("links", f"link {link} hits the object ({link_obj[link]:.4f} m) {where(n)}")
             if link_link[pair] <= link_margin:
                 fail("linklink", f"links {pair[0]} and {pair[1]} collide ({link_link[pair]:.4f} m) {where(n)}")
+    # Whole-trajectory checks: quadrants, Jacobian singular values, joint limits.
+    for f in hand.fingers:
+        if f.quadrant is None:
+            continue
+        out = np.flatnonzero(hand.quadrants_of(tip_points[:, f.index - 1]) != f.index)
+        quad_bad += len(out)
+        if len(out):
+            fail(f"quadrant{f.index}", f"finger {f.index} leaves its quadrant {where(int(out[0]))}")
+    for i in range(nf):
+        jac_i = np.array([jacs[i] for _, jacs in kinematics])
+        min_sigma = min(min_sigma, float(np.linalg.svd(jac_i, compute_uv=False)[:, -1].min()))
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    min_margin = float(np.min(np.minimum(q - lo, hi - q)))
     if gap > tol:
         fail("gap", f"a glued fingertip is {gap:.2e} m off the surface")
     if min_tip < -tol:

@@ -411,11 +411,16 @@ class Hand:
 
     def quadrant_of(self, point: Any) -> int | None:
         """The finger that owns the palm quadrant of ``point`` (None on an axis)."""
-        p = as_vector("point", point, 3)
-        for f in self.fingers:
-            if f.quadrant is not None and p[0] * f.quadrant[0] > 0 and p[1] * f.quadrant[1] > 0:
-                return f.index
-        return None
+        owner = int(self.quadrants_of(as_vector("point", point, 3)[None])[0])
+        return owner or None
+
+    def quadrants_of(self, points: FloatArray) -> np.ndarray:
+        """`quadrant_of()` for points ``(N, 3)``: the owning fingers, 0 where none."""
+        owner = np.zeros(len(points), dtype=int)
+        for f in reversed(self.fingers):  # the first finger whose quadrant holds the point
+            if f.quadrant is not None:
+                owner[(points[:, 0] * f.quadrant[0] > 0) & (points[:, 1] * f.quadrant[1] > 0)] = f.index
+        return owner
 
     # -- inverse kinematics ------------------------------------------------------------
     def _seeds(self, f: Finger, target: FloatArray) -> Iterator[FloatArray]:
