@@ -164,7 +164,7 @@ def _parser() -> argparse.ArgumentParser:
             "--regrasp",
             type=Path,
             default=None,
-            help='instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON '
+            help="instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON "
             'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]} (default: none)',
         )
 
@@ -298,7 +298,7 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
     if getattr(args, "pose", None) is not None:
         data = _json_file(args.pose, "--pose")
         if "rotation" not in data:
-            raise InvalidInputError(f"--pose: {str(args.pose)!r} has no \"rotation\"", str(args.pose))
+            raise InvalidInputError(f'--pose: {str(args.pose)!r} has no "rotation"', str(args.pose))
         return pose_task(data["rotation"], data.get("position", position), position0=position)
     if getattr(args, "regrasp", None) is not None:
         data = _json_file(args.regrasp, "--regrasp")
@@ -312,7 +312,7 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
             shift = data.get("shift")
             contacts = regrasp_contacts(setup, np.eye(3), position, current.fitted, shift).fitted
         elif contacts is None:
-            raise InvalidInputError(f"--regrasp: {str(args.regrasp)!r} has no \"contacts\"", str(args.regrasp))
+            raise InvalidInputError(f'--regrasp: {str(args.regrasp)!r} has no "contacts"', str(args.regrasp))
         return regrasp_task(contacts, position=position)
     return rotation_task(args.axis, math.radians(args.angle), position=position)
 

@@ -295,13 +295,13 @@ class GraspUnreachableError(PlanningError):
         self.reason = reason
 
 
-
 class OutOfReachError(GraspUnreachableError):
     """A task no contact choice can do: the object beyond a finger's reach, or against its base.
 
     Raised before any planning (`ManipulationSetup.check_bases_clear()`), with the finger,
     the distance and the limit.
     """
+
 
 class PathError(InvalidInputError):
     """A fingertip path for a relocation is unusable (it misses its ends or hits the object).
