@@ -16,10 +16,10 @@ Cases (all through the public API, warmed up, repeated; median and percentiles):
   what any verifier must do for it at the least (`verifier_floor()`: FK, coal's fingertip and
   link distances a sample, the fingertips' projections, one force QP per distinct grasp);
 * ``scaling/angle`` and ``scaling/rate``: end-to-end time against the angle (about z),
-  with the fitted slope and R^2; and against the sample rate (10-100 Hz, 90 degrees): the
-  planning time apart (it does not depend on the rate), the per-sample stages fitted
-  against the relocation and object samples (a per-phase part, a cost a sample of each
-  kind, R^2);
+  with the fitted slope and R^2; and against the sample rate (10-100 Hz, 90 degrees) in
+  three parts measured apart: planning (it does not depend on the rate), the verifier's
+  per-phase checks (a grasp check per distinct grasp) and the per-sample rest, fitted
+  against the number of samples (slope, R^2);
 * ``core/...``: Lafferriere-Sussmann on Example 3, one hexapod subsegment, the P. Hall basis
   and coordinates to degree 5, highly oscillatory inputs at j = 500.
 
@@ -49,6 +49,7 @@ from fingerplan.core.hall import HallBasis
 from fingerplan.core.oscillatory import simulate_oscillatory_bracket
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.core.stratified import plan_stratified
+from fingerplan.manipulation import verify as verify_module
 from fingerplan.manipulation.planners import PLANNERS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -304,57 +305,72 @@ def run(quick: bool) -> dict[str, object]:
         )
         t_angle.append(s["median_s"])
     cases["scaling/angle"] = {"angles_deg": angles, "median_s": t_angle} | linear_fit(angles, t_angle)
-    # Against the rate: planning does not depend on it; the per-sample stages (sampling,
-    # transform, verification) are fitted against the samples of each kind, since the count
-    # is not proportional to the rate (each phase also gets enough samples for its path's
-    # resolution) and an object-phase sample costs a grasp check of its own.
+    # Against the rate, three parts measured apart: planning (it does not depend on the
+    # rate), the verifier's grasp checks (one per distinct grasp: per phase while fingers
+    # relocate, per sample while the object turns) and the per-sample rest (sampling,
+    # transform and time law, the verifier's per-sample checks), fitted against the number
+    # of samples (not proportional to the rate: each phase also gets enough samples for its
+    # path's resolution). Each rate's fastest run is kept: this machine has bursts that slow
+    # every stage of a run alike.
     rates = [10, 50, 100] if quick else [10, 20, 25, 40, 50, 75, 100]
     rows: list[dict[str, float]] = []
+    stability, grasp = verify_module._phase_stability, verify_module.check_grasp
     for r in rates:
         runs: list[dict[str, float]] = []
 
         def one_rate(r=r, runs=runs) -> None:
-            t0 = time.perf_counter()
-            plan = PLANNERS["decomposed"](
-                rotation_task((0, 0, 1), math.radians(90)),
-                setup,
-                PlannerSettings(dt=1.0 / r, max_step=math.radians(10.0)),
-            )
-            total = time.perf_counter() - t0
-            tr = plan.trajectory
-            kinds = [tr.phases[int(k)].kind.value for k in tr.phase]
+            spent, count = [0.0], [0]
+
+            def timed_stability(*args, **kwargs):
+                t = time.perf_counter()
+                try:
+                    return stability(*args, **kwargs)
+                finally:
+                    spent[0] += time.perf_counter() - t
+
+            def counted_grasp(*args, **kwargs):
+                count[0] += 1
+                return grasp(*args, **kwargs)
+
+            verify_module._phase_stability, verify_module.check_grasp = timed_stability, counted_grasp
+            try:
+                t0 = time.perf_counter()
+                plan = PLANNERS["decomposed"](
+                    rotation_task((0, 0, 1), math.radians(90)),
+                    setup,
+                    PlannerSettings(dt=1.0 / r, max_step=math.radians(10.0)),
+                )
+                total = time.perf_counter() - t0
+            finally:
+                verify_module._phase_stability, verify_module.check_grasp = stability, grasp
+            staged = sum(plan.timing.values())
             runs.append(
                 {
                     "total_s": total,
-                    "planning_s": total - sum(plan.timing.values()),
-                    "per_sample_stages_s": sum(plan.timing.values()),
-                    "samples": len(tr),
-                    "object_samples": kinds.count("object"),
+                    "planning_s": total - staged,
+                    "grasp_checks_s": spent[0],
+                    "grasp_checks": count[0],
+                    "per_sample_s": staged - spent[0],
+                    "samples": len(plan.trajectory),
                 }
             )
 
         measure(one_rate, rep, 0)
-        rows.append({"rate_hz": r} | {k: statistics.median(x[k] for x in runs) for k in runs[0]})
-    design = np.array([[1.0, x["samples"] - x["object_samples"], x["object_samples"]] for x in rows])
-    staged = np.array([x["per_sample_stages_s"] for x in rows])
-    coef = np.linalg.lstsq(design, staged, rcond=None)[0]
-    resid = staged - design @ coef
-    planning = [x["planning_s"] for x in rows]
+        rows.append({"rate_hz": r} | min(runs, key=lambda x: x["total_s"]))
+    fit = linear_fit([x["samples"] for x in rows], [x["per_sample_s"] for x in rows])
     cases["scaling/rate"] = {
         "rows": rows,
-        "planning_median_s": statistics.median(planning),
-        "planning_spread": (max(planning) - min(planning)) / statistics.median(planning),
-        "per_phase_s": float(coef[0]),
-        "per_relocation_sample_s": float(coef[1]),
-        "per_object_sample_s": float(coef[2]),
-        "r2": float(1.0 - np.sum(resid**2) / np.sum((staged - staged.mean()) ** 2)),
+        "planning_median_s": statistics.median(x["planning_s"] for x in rows),
+        "grasp_check_s": sum(x["grasp_checks_s"] for x in rows) / sum(x["grasp_checks"] for x in rows),
+        "per_sample_s": fit["slope"],
+        "per_sample_intercept_s": fit["intercept"],
+        "r2": fit["r2"],
     }
     sr = cases["scaling/rate"]
     print(
         f"scaling: angle R^2 {cases['scaling/angle']['r2']:.4f}; against the rate: planning "
-        f"{sr['planning_median_s']:.2f} s (spread {sr['planning_spread']:.0%}), per-sample stages "
-        f"{sr['per_phase_s']:.2f} s + {sr['per_relocation_sample_s'] * 1e3:.2f} ms a relocation sample + "
-        f"{sr['per_object_sample_s'] * 1e3:.2f} ms an object sample, R^2 {sr['r2']:.4f}",
+        f"{sr['planning_median_s']:.2f} s, {sr['grasp_check_s'] * 1e3:.2f} ms a grasp check, the rest "
+        f"{sr['per_sample_s'] * 1e3:.3f} ms a sample + {sr['per_sample_intercept_s']:.2f} s (R^2 {sr['r2']:.4f})",
         flush=True,
     )
 
@@ -395,7 +411,7 @@ def run(quick: bool) -> dict[str, object]:
         "verifier within 3x of its floor": cases["verify/decomposed/1,1,1/20"]["median_s"]
         <= 3.0 * cases["floor/verifier"]["median_s"],
         "time linear in angle (R^2 > 0.99)": cases["scaling/angle"]["r2"] > 0.99,
-        "per-sample stages linear in the samples (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
+        "per-sample part linear in the samples (R^2 > 0.99)": cases["scaling/rate"]["r2"] > 0.99,
     }
     results["targets"] = targets_
     for k, ok in targets_.items():

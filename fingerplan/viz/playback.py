@@ -245,8 +245,9 @@ class PlaybackScene:
         """Every moving node's positions ``(K, 3)``, rotations ``(K, 3, 3)`` and scales ``(K, 3)`` at these samples.
 
         The hand's visuals as Pinocchio's `MeshcatVisualizer.display()` places them (their
-        mesh scale included), the object (and the simulated one), and the fingertip markers:
-        the touching or the free one shown (scale 1), the other hidden (scale 1e-6).
+        mesh scale included; a URDF has no plane or half-space, which it would also shift),
+        the object (and the simulated one), and the fingertip markers: the touching or the
+        free one shown (scale 1), the other hidden (scale 1e-6).
         """
         samples = np.asarray(samples, dtype=int)
         traj, q = self.plan.trajectory, self.plan.joints.q
