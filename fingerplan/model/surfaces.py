@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import sympy as sp
 
-from fingerplan._batched import cross
+from fingerplan._batched import cross, solve3
 from fingerplan._validation import FloatArray, as_finite, as_matrix, as_positive, as_positive_int, as_vector
 from fingerplan.errors import ConvergenceError, DomainError, InvalidInputError, NonFiniteError
 
@@ -341,7 +341,8 @@ class ChartSurface:
             if not len(active):
                 break
             jac = np.stack([cu + z * nu, cv + z * nv, n], axis=-1)[going]
-            step, singular = _solve_rows(jac, -r[going])
+            step = solve3(jac, -r[going])
+            singular = ~np.isfinite(step).all(axis=1)
             if singular.any():  # e.g. a sphere's centre: no normal through it; those points fail
                 err[active[singular]] = np.inf
                 active, step = active[~singular], step[~singular]
@@ -467,21 +468,6 @@ class ParametricSurface(ChartSurface):
             self.pole_margin,
             spec,
         )
-
-
-def _solve_rows(a: FloatArray, b: FloatArray) -> tuple[FloatArray, np.ndarray]:
-    """``a[k] x[k] = b[k]`` for every ``k`` (``(K, 3, 3)``, ``(K, 3)``), and which ``a[k]`` are singular."""
-    singular = np.zeros(len(a), dtype=bool)
-    try:
-        return np.linalg.solve(a, b[..., None])[..., 0], singular
-    except np.linalg.LinAlgError:
-        x = np.zeros_like(b)
-        for k in range(len(a)):
-            try:
-                x[k] = np.linalg.solve(a[k], b[k])
-            except np.linalg.LinAlgError:
-                singular[k] = True
-        return x, singular
 
 
 def _rows(rows: Any, n: int) -> FloatArray:

@@ -269,10 +269,10 @@ class PlaybackScene:
         if sim is not None:  # the MuJoCo object at the same plan time since its release
             at = np.minimum(np.searchsorted(sim.plan_t, traj.t[samples] - traj.t[0]), len(sim.t) - 1)
             out["simulated"] = (sim.position[at], sim.rotation[at], ones)
-        labels = [traj.label[n] for n in samples]
+        held = [stratum_fingers(traj.label[n]) for n in samples]
         for f in self.setup.hand.fingers:
             i = f.index
-            touching = np.array([i in stratum_fingers(label) for label in labels])[:, None]
+            touching = np.array([i in fingers for fingers in held])[:, None]
             shown, hidden = ones, np.full((k, 3), HIDDEN[0, 0])
             out[f"markers/touch{i}"] = (self._tips[samples, i - 1], still, np.where(touching, shown, hidden))
             out[f"markers/free{i}"] = (self._tips[samples, i - 1], still, np.where(touching, hidden, shown))
