@@ -49,7 +49,7 @@ from fingerplan.core.hall import HallBasis
 from fingerplan.core.oscillatory import simulate_oscillatory_bracket
 from fingerplan.core.smooth import plan_smooth
 from fingerplan.core.stratified import plan_stratified
-from fingerplan.manipulation import verify as verify_module
+from fingerplan.manipulation.limits import grasp as grasp_module
 from fingerplan.manipulation.planners import PLANNERS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -222,7 +222,7 @@ def run(quick: bool) -> dict[str, object]:
 
         def one(name=name, task=task, settings=settings, stages=stages) -> None:
             t0 = time.perf_counter()
-            plan = PLANNERS[name](task, setup, settings)
+            plan = PLANNERS[name].plan(task, setup, settings)
             total = time.perf_counter() - t0
             tm = plan.timing
             stages.append({"total": total, "planning": total - sum(tm.values()), **tm, "samples": len(plan.trajectory)})
@@ -233,7 +233,7 @@ def run(quick: bool) -> dict[str, object]:
         print(f"egg {name:10s} {angle:4d} deg about {axis}: {stat['median_s']:.2f} s  {split}", flush=True)
 
     # -- transform against baselines, and the floor -------------------------------------
-    plan = PLANNERS["decomposed"](
+    plan = PLANNERS["decomposed"].plan(
         rotation_task((0, 0, 1), math.radians(30 if quick else 90)),
         setup,
         PlannerSettings(dt=0.01, max_step=math.radians(10.0)),
@@ -280,7 +280,7 @@ def run(quick: bool) -> dict[str, object]:
     print(f"floor (FK + 4 Jacobians): {stat['median_s']:.4f} s", flush=True)
 
     # -- the verifier against its floor ----------------------------------------------------
-    checked = PLANNERS["decomposed"](rotation_task((1, 1, 1), math.radians(20)), setup, PlannerSettings(dt=0.05))
+    checked = PLANNERS["decomposed"].plan(rotation_task((1, 1, 1), math.radians(20)), setup, PlannerSettings(dt=0.05))
     stat = measure(lambda: verify(checked, setup), rep)
     cases["verify/decomposed/1,1,1/20"] = stat | {"samples": len(checked.trajectory)}
     grasps: list[int] = []
@@ -297,7 +297,7 @@ def run(quick: bool) -> dict[str, object]:
     t_angle = []
     for a in angles:
         s = measure(
-            lambda a=a: PLANNERS["decomposed"](
+            lambda a=a: PLANNERS["decomposed"].plan(
                 rotation_task((0, 0, 1), math.radians(a)), setup, PlannerSettings(max_step=math.radians(10.0))
             ),
             1,
@@ -314,7 +314,7 @@ def run(quick: bool) -> dict[str, object]:
     # every stage of a run alike.
     rates = [10, 50, 100] if quick else [10, 20, 25, 40, 50, 75, 100]
     rows: list[dict[str, float]] = []
-    stability, grasp = verify_module._phase_stability, verify_module.check_grasp
+    stability, grasp = grasp_module.grasp_stability, grasp_module.check_grasp
     for r in rates:
         runs: list[dict[str, float]] = []
 
@@ -332,17 +332,17 @@ def run(quick: bool) -> dict[str, object]:
                 count[0] += 1
                 return grasp(*args, **kwargs)
 
-            verify_module._phase_stability, verify_module.check_grasp = timed_stability, counted_grasp
+            grasp_module.grasp_stability, grasp_module.check_grasp = timed_stability, counted_grasp
             try:
                 t0 = time.perf_counter()
-                plan = PLANNERS["decomposed"](
+                plan = PLANNERS["decomposed"].plan(
                     rotation_task((0, 0, 1), math.radians(90)),
                     setup,
                     PlannerSettings(dt=1.0 / r, max_step=math.radians(10.0)),
                 )
                 total = time.perf_counter() - t0
             finally:
-                verify_module._phase_stability, verify_module.check_grasp = stability, grasp
+                grasp_module.grasp_stability, grasp_module.check_grasp = stability, grasp
             staged = sum(plan.timing.values())
             runs.append(
                 {

@@ -35,7 +35,7 @@ def main() -> None:
     args = parser.parse_args()
 
     setup = fp.ManipulationSetup(stability=StabilitySpec(mu=1.0, mass=1.0))
-    settings = fp.PlannerSettings(contacts="selected", dt=0.05)
+    settings = fp.PlannerSettings(contacts=fp.SelectedContacts(), dt=0.05)
     task = fp.rotation_task(np.ones(3), math.radians(args.degrees), position=[0.0, 0.0, 0.7])
 
     # Time spent choosing contacts: select_contacts wrapped where the contact rules call it.
@@ -53,7 +53,7 @@ def main() -> None:
 
     contact_rules.select_contacts = timed  # type: ignore[assignment]
     t0 = time.perf_counter()
-    plan = fp.plan_decomposed(task, setup, settings)
+    plan = fp.plan(task, setup, "decomposed", settings)
     total = time.perf_counter() - t0
     rep = plan.report
     stages = {k: float(v) for k, v in plan.timing.items()}

@@ -40,7 +40,7 @@ def main() -> None:
 
     rng = np.random.default_rng(args.seed)
     setup = fp.ManipulationSetup(stability=fp.StabilitySpec(mu=args.mu))
-    settings = fp.PlannerSettings(contacts="selected", dt=0.05, time_budget=args.budget)
+    settings = fp.PlannerSettings(contacts=fp.SelectedContacts(), dt=0.05)
     planners = sorted(fp.PLANNERS)
     outcomes: Counter[str] = Counter()
     rows = []
@@ -51,7 +51,7 @@ def main() -> None:
         task = fp.rotation_task(axis, math.radians(angle), position=[0.0, 0.0, args.height])
         start = time.perf_counter()
         try:
-            plan = fp.plan(task, setup, planner, settings)
+            plan = fp.plan(task, setup, planner, settings, fp.PlanningContext(time_budget=args.budget))
             outcome = "verified" if plan.report.ok else "returned unverified"
         except fp.FingerplanError as exc:
             outcome = type(exc).__name__

@@ -32,6 +32,9 @@ import numpy as np
 import pinocchio as pin
 
 import fingerplan as fp
+from fingerplan.manipulation.contact_selection import select_contacts
+from fingerplan.manipulation.replay import Replay
+from fingerplan.manipulation.state import GraspState
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.viz.playback import save_html
 
@@ -53,13 +56,13 @@ setup = fp.ManipulationSetup(
     hand, fp.GraspedObject(fp.sphere(0.035)), stability=StabilitySpec(mu=0.8, mass=0.05, gravity=tuple(gravity))
 )
 centre = np.array([0.10, 0.0, 0.03])
-settings = fp.PlannerSettings(contacts="selected", dt=0.02, max_step=math.radians(3.0))
+settings = fp.PlannerSettings(contacts=fp.SelectedContacts(), dt=0.02, max_step=math.radians(3.0))
 print(
     f"Allegro: {hand.nq} joints, {hand.num_fingers} fingers, tip radius {hand.tip_radius(1)} m, "
     f"length scale {setup.length_scale:.3f} of the thesis hand"
 )
 
-start = fp.select_contacts(setup, np.eye(3), centre)
+start = select_contacts(setup, np.eye(3), centre)
 print("initial contacts (palm frame):", np.round(start.points, 4).tolist())
 
 
@@ -77,7 +80,9 @@ def new_contact(finger: int, fitted: np.ndarray) -> np.ndarray:
                 ik = hand.inverse_kinematics(finger, point)
             except fp.FingerplanError:
                 continue
-            clearance = setup.link_clearance(hand.set_finger_q(start.q, finger, ik.q), pose, finger)[1]
+            state = GraspState(pose.rotation, pose.translation, start.fitted, hand.set_finger_q(start.q, finger, ik.q))
+            links = Replay.of_state(setup.model, state, (finger,)).links  # coal: its links, the ball, the palm
+            clearance = min(links.link_object[0], links.link_link[0])
             if clearance > room:
                 best, room = uv, clearance
     if best is None:

@@ -4,7 +4,7 @@ At the thesis position (the egg centred at the palm origin) no hand of this layo
 the egg all the way: past about 130 degrees the egg reaches finger 1's base (at 180
 degrees the base is 0.15 m inside it), and the planners refuse such a task up front with
 the finger, the path parameter and the distance. With the centre raised 0.7 above the palm
-every base stays clear; contact selection (``PlannerSettings(contacts="selected")``)
+every base stays clear; contact selection (``PlannerSettings(contacts=SelectedContacts())``)
 re-chooses the contacts at every 2-degree subsegment end, so that each three-finger grasp
 is in force closure against the stated disturbance with its forces within 5 x the weight
 (rubber fingertips, mu 1.0: with 0.5 the reachable contacts on the tilted egg lie below
@@ -28,6 +28,7 @@ import numpy as np
 
 from fingerplan.demo import plan_summary, write_plan_outputs
 from fingerplan.errors import GraspUnreachableError
+from fingerplan.manipulation.contact_selection import SelectedContacts
 from fingerplan.manipulation.planners import PLANNERS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -50,9 +51,9 @@ axis = np.ones(3) / np.sqrt(3.0)
 # that force x the egg's radius as a torque) along every axis with at most 5 x its weight
 # at a contact and the joints within their 150 N m.
 setup = ManipulationSetup(stability=StabilitySpec(mu=args.mu, mass=1.0))
-settings = PlannerSettings(contacts="selected", dt=0.05)
+settings = PlannerSettings(contacts=SelectedContacts(), dt=0.05)
 try:
-    PLANNERS[args.planner](rotation_task(axis, 2 * math.pi), setup, settings)
+    PLANNERS[args.planner].plan(rotation_task(axis, 2 * math.pi), setup, settings)
 except GraspUnreachableError as exc:
     print(f"at the palm origin: refused: {exc}")
 
@@ -61,7 +62,7 @@ summary = {}
 for turns in args.turns:
     task = rotation_task(axis, 2 * math.pi * turns, position=[0.0, 0.0, args.height])
     t0 = time.perf_counter()
-    plan = PLANNERS[args.planner](task, setup, settings)
+    plan = PLANNERS[args.planner].plan(task, setup, settings)
     seconds = time.perf_counter() - t0
     rep = plan.report
     holding = [s for s in rep.stability if len(s.fingers) == 3]

@@ -18,7 +18,9 @@ import math
 import numpy as np
 
 import fingerplan as fp
+from fingerplan.manipulation.decomposed_planner import DecomposedPlanner
 from fingerplan.manipulation.relocation import PathPiece
+from fingerplan.manipulation.settings import DecomposedOptions
 from fingerplan.manipulation.trajectory import PhaseKind, fitted_segment
 
 
@@ -40,7 +42,7 @@ def high_arc(surface, a_uv, b_uv, params):
 
 setup = fp.ManipulationSetup()
 task = fp.rotation_task((1, 1, 1), math.radians(6.0))
-plan = fp.plan_decomposed(task, setup, fp.PlannerSettings(dt=0.05), finger_path=high_arc)
+plan = DecomposedPlanner(DecomposedOptions(relocation=high_arc)).plan(task, setup, fp.PlannerSettings(dt=0.05))
 print(plan.report.summary())
 heights = plan.report.series["fingertip_distance"]
 print(f"highest free fingertip {np.max(heights):.3f} m (default paths: {setup.length_scale * 0.05:.3f} m)")

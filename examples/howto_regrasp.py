@@ -13,10 +13,11 @@ Run: python examples/howto_regrasp.py
 import numpy as np
 
 import fingerplan as fp
+from fingerplan.manipulation.contact_rules import thesis_contacts
 
 setup = fp.ManipulationSetup()
 rotation, position = np.eye(3), np.zeros(3)
-current = fp.thesis_contacts(setup, rotation, position)  # a Grasp: fitted (u, v, z), points, joints q
+current = thesis_contacts(setup, rotation, position)  # a Grasp: fitted (u, v, z), points, joints q
 print("current contacts (u, v):", np.round(current.fitted[:, :2], 3).tolist())
 new = fp.regrasp_contacts(setup, rotation, position, current.fitted, shift=0.2)
 print("new contacts (u, v):    ", np.round(new.fitted[:, :2], 3).tolist())

@@ -13,7 +13,7 @@ import numpy as np
 from fingerplan.model.contacts import ContactModel, GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
-from fingerplan.model.surfaces import egg
+from fingerplan.model.shapes import egg
 
 hand = load_thesis_hand()
 obj = GraspedObject(egg(), tip_radius=hand.tip_radius(1))  # fingertip spheres of radius 0.03 m

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import fingerplan as fp
+from fingerplan.manipulation.contact_selection import select_contacts
 from fingerplan.model.meshes import example_meshes
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -54,12 +55,12 @@ RUNS = (
     if args.quick
     else [(o, t) for o in OBJECTS for t in TASKS]
 )
-settings = fp.PlannerSettings(contacts="selected")
+settings = fp.PlannerSettings(contacts=fp.SelectedContacts())
 
 
 def make_task(kind: str, setup: fp.ManipulationSetup, position: np.ndarray) -> fp.ObjectTask:
     if kind == "regrasp":  # new contacts 0.15 m from the ones contact selection takes now
-        start = fp.select_contacts(setup, np.eye(3), position)
+        start = select_contacts(setup, np.eye(3), position)
         new = fp.regrasp_contacts(setup, np.eye(3), position, start.fitted)
         return fp.regrasp_task(new.fitted[:, :2], position=position)
     axis = [1.0, 0.0, 0.0] if kind == "rotate_x" else [0.0, 0.0, 1.0]

@@ -11,7 +11,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray
 
-__all__ = ["cross", "quaternions", "smallest_singular_values", "solve3"]
+__all__ = ["cross", "dot", "quaternions", "smallest_singular_values", "solve3"]
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -21,6 +21,11 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot products over the last axis, kept as an axis of length 1 (a scalar for two vectors)."""
+    return a @ b if a.ndim == 1 else (a * b).sum(axis=-1, keepdims=True)
 
 
 def solve3(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -49,7 +54,7 @@ def smallest_singular_values(jac: FloatArray) -> FloatArray:
     ``1e-12`` of the largest singular value (the tests measure it, down to ``sigma = 1e-8 |J|``).
     """
     if len(jac) < 48:  # a few: LAPACK's SVD is the faster
-        return np.linalg.svd(jac, compute_uv=False)[:, -1]
+        return np.asarray(np.linalg.svd(jac, compute_uv=False)[:, -1], dtype=float)
     r0, r1, r2 = jac[:, 0], jac[:, 1], jac[:, 2]
     a00, a11, a22 = (np.einsum("ni,ni->n", r, r) for r in (r0, r1, r2))
     a01, a02, a12 = (np.einsum("ni,ni->n", r, s) for r, s in ((r0, r1), (r0, r2), (r1, r2)))

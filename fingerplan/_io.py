@@ -45,16 +45,25 @@ def atomic_write_all(files: dict[Path, bytes]) -> list[Path]:
     try:
         for path, content in files.items():
             before = path.read_bytes() if path.is_file() else None
-            atomic_write(path, lambda tmp, c=content: Path(tmp).write_bytes(c))
+            atomic_write(path, _bytes_writer(content))
             done.append((path, before))
     except BaseException:
         for path, before in reversed(done):
             if before is None:
                 path.unlink(missing_ok=True)
             else:
-                atomic_write(path, lambda tmp, b=before: Path(tmp).write_bytes(b))
+                atomic_write(path, _bytes_writer(before))
         raise
     return [path for path, _ in done]
+
+
+def _bytes_writer(content: bytes) -> Callable[[str], int]:
+    """An `atomic_write()` writer that puts ``content`` in the temporary file."""
+
+    def write(tmp: str) -> int:
+        return Path(tmp).write_bytes(content)
+
+    return write
 
 
 def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:

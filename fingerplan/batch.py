@@ -33,13 +33,23 @@ import numpy as np
 
 from fingerplan._io import atomic_write, check_writable
 from fingerplan.errors import FingerplanError, InvalidInputError
+from fingerplan.manipulation.contact_rules import contact_rule
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 
-__all__ = ["TaskResult", "TaskSpec", "load_tasks", "plan_many", "random_tasks", "run_task", "write_tasks"]
+__all__ = [
+    "TaskResult",
+    "TaskSpec",
+    "load_tasks",
+    "plan_many",
+    "random_tasks",
+    "run_task",
+    "write_summary",
+    "write_tasks",
+]
 
 _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
 
@@ -122,7 +132,9 @@ class TaskSpec:
 
     def settings(self) -> PlannerSettings:
         """The planner settings of the task."""
-        return PlannerSettings(dt=1.0 / self.rate_hz, max_step=math.radians(self.step_deg), contacts=self.contacts)
+        return PlannerSettings(
+            dt=1.0 / self.rate_hz, max_step=math.radians(self.step_deg), contacts=contact_rule(self.contacts)
+        )
 
 
 @dataclass(frozen=True)
@@ -169,7 +181,7 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
     try:
         setup = _setup(spec.setup)
         task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=spec.position)
-        plan = get_planner(spec.planner)(task, setup, spec.settings())
+        plan = get_planner(spec.planner).plan(task, setup, spec.settings())
         plan_file = f"plans/{spec.name}.json"
         export_plan(plan, out / plan_file)
         rep = plan.report

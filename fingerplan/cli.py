@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import math
 import signal
@@ -50,14 +49,15 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from fingerplan._io import atomic_write, check_writable
+from fingerplan._io import atomic_write_all, check_writable
+from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import FingerplanError, InvalidInputError, OutOfReachError, PlanFileError, PlanningError
-from fingerplan.manipulation.contact_rules import thesis_contacts
-from fingerplan.manipulation.contact_selection import regrasp_contacts, select_contacts
-from fingerplan.manipulation.export import export_plan, load_plan
-from fingerplan.manipulation.pipeline import reporting_progress
-from fingerplan.manipulation.planners import PLANNERS, get_planner
+from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
+from fingerplan.manipulation.context import PlanningContext
+from fingerplan.manipulation.export import load_plan, plan_bytes
+from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
+from fingerplan.manipulation.relocation import RELOCATIONS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
@@ -71,210 +71,14 @@ __all__ = ["main"]
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 
 
-def _axis(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}") from exc
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}")
-    return values
+def _settings(args: argparse.Namespace) -> PlannerSettings:
+    return PlannerSettings(max_step=math.radians(args.step), dt=1.0 / args.rate, contacts=contact_rule(args.contacts))
 
 
-def _number(text: str, positive: bool) -> float:
-    try:
-        v = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
-    if not math.isfinite(v) or (positive and v <= 0):
-        raise argparse.ArgumentTypeError(f"expected a {'positive' if positive else 'finite'} number, got {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    return _number(text, True)
-
-
-def _finite(text: str) -> float:
-    return _number(text, False)
-
-
-def _parser() -> argparse.ArgumentParser:
-
-    p = argparse.ArgumentParser(
-        prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
-    )
-    p.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
-    sub = p.add_subparsers(dest="command", required=True)
-
-    def task_args(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--angle", type=_finite, default=30.0, help="rotation angle [deg] (default 30)")
-        sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1 (default 1,1,1)")
-        sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg] (default 2)")
-        sp.add_argument(
-            "--rate",
-            type=_positive,
-            default=50.0,
-            help="samples per second of unit-input flow time (the sampling density; the time law then sets "
-            "the times within the joint limits) (default 50)",
-        )
-        sp.add_argument(
-            "--relocation",
-            choices=["constant", "straight"],
-            default="constant",
-            help="a relocating fingertip's path: up the normal, across at constant height over the surface, "
-            "down (constant), or up, a straight segment across, down (straight) (default constant)",
-        )
-        where = sp.add_mutually_exclusive_group()
-        where.add_argument(
-            "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
-        )
-        where.add_argument(
-            "--position",
-            type=_finite,
-            nargs=3,
-            metavar=("X", "Y", "Z"),
-            default=None,
-            help="the object's initial position in the palm frame [m] (default 0 0 HEIGHT)",
-        )
-        sp.add_argument(
-            "--time-budget",
-            type=_positive,
-            default=None,
-            help="seconds a planner may spend before it stops with a named error (default: no limit)",
-        )
-        sp.add_argument(
-            "--contacts",
-            choices=["thesis", "selected"],
-            default="thesis",
-            help="contacts at the subsegment ends: the thesis rule (x = +-y in the palm plane) or contact selection "
-            "(reach, clearance and a stable grasp along the path; try it when the thesis rule fails) (default thesis)",
-        )
-
-    def goal_args(sp: argparse.ArgumentParser) -> None:
-        goal = sp.add_mutually_exclusive_group()
-        goal.add_argument(
-            "--pose",
-            type=Path,
-            default=None,
-            help='instead of --angle/--axis, reach a pose from a JSON file: {"rotation": a 3x3 matrix or a '
-            'quaternion [x, y, z, w], "position": [x, y, z]} (default: none)',
-        )
-        goal.add_argument(
-            "--regrasp",
-            type=Path,
-            default=None,
-            help="instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON "
-            'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]} (default: none)',
-        )
-
-    d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
-    d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    d.add_argument(
-        "--planner", choices=[*sorted(PLANNERS), "all"], default="all", help="one planner, or all three (default all)"
-    )
-    d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
-    task_args(d)
-
-    def object_args(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument(
-            "--object",
-            default="egg",
-            help="egg, sphere, ellipsoid, superquadric (parameters after ':', e.g. ellipsoid:1.2,0.9,0.8) "
-            "or a closed convex mesh file (.stl, .obj, .ply) (default egg)",
-        )
-        sp.add_argument("--scale", type=_positive, default=1.0, help="scale of the object (default 1)")
-        sp.add_argument(
-            "--convex-hull", action="store_true", help="plan on a non-convex mesh's convex hull instead of refusing it"
-        )
-
-    pl = sub.add_parser("plan", help="plan one rotation and write the plan")
-    pl.add_argument(
-        "--planner",
-        choices=sorted(PLANNERS),
-        default="decomposed",
-        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
-        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
-    )
-    pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
-    pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
-    pl.add_argument(
-        "--play", action="store_true", help="the playback page starts playing when opened (default: paused)"
-    )
-    pl.add_argument(
-        "--speed", type=_positive, default=2.0, help="playback speed relative to the plan's time (default 2)"
-    )
-    pl.add_argument("--json", action="store_true", help="print the summary as JSON")
-    task_args(pl)
-    goal_args(pl)
-    object_args(pl)
-
-    v = sub.add_parser("verify", help="re-verify an exported JSON plan")
-    v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
-    v.add_argument("--json", action="store_true", help="print the report as JSON")
-
-    si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
-    si.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
-    si.add_argument("--out", type=Path, required=True, help="folder: simulation.json, simulation.png, model.xml (MJCF)")
-    si.add_argument(
-        "--html", action="store_true", help="also write playback.html: the simulated object beside the plan"
-    )
-    si.add_argument("--rate", type=_positive, default=500.0, help="servo update rate [Hz] (default 500)")
-    si.add_argument(
-        "--tracking-error",
-        type=_positive,
-        default=0.1,
-        help="joint error [rad] at which a servo reaches its effort limit: its stiffness (default 0.1)",
-    )
-    si.add_argument("--friction", type=_positive, default=None, help="friction coefficient (default: the plan's)")
-    si.add_argument(
-        "--tolerance", type=_positive, default=3.0, help="final orientation error [deg] that passes (default 3)"
-    )
-    si.add_argument("--json", action="store_true", help="print the report as JSON")
-
-    sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
-    source = sw.add_mutually_exclusive_group(required=True)
-    source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")
-    source.add_argument("--random", type=int, metavar="N", help="N random rotation axes (each planner and rule)")
-    sw.add_argument("--out", type=Path, required=True, help="sweep folder: results/, plans/, summary.csv/.png")
-    sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
-    sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
-    sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
-    sw.add_argument(
-        "--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw (default 15 30 45)"
-    )
-    sw.add_argument(
-        "--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"], help="planners (default decomposed)"
-    )
-    sw.add_argument(
-        "--rules", nargs="+", choices=["thesis", "selected"], default=["thesis"], help="contact rules (default thesis)"
-    )
-    sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
-    sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
-
-    w = sub.add_parser("view", help="plan and play back live in meshcat")
-    w.add_argument(
-        "--planner",
-        choices=sorted(PLANNERS),
-        default="decomposed",
-        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
-        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
-    )
-    w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
-    task_args(w)
-    goal_args(w)
-    object_args(w)
-    return p
-
-
-def _settings(args: argparse.Namespace) -> Any:
-    return PlannerSettings(
-        max_step=math.radians(args.step),
-        dt=1.0 / args.rate,
-        relocation=args.relocation,
-        contacts=args.contacts,
-        time_budget=args.time_budget,
-    )
+def _planner(args: argparse.Namespace, name: str | None = None) -> Planner:
+    """The planner of ``--planner`` (or ``name``) with the ``--relocation`` path, if one is given."""
+    path = None if args.relocation is None else RELOCATIONS[args.relocation]
+    return planner_named(name or args.planner, path)
 
 
 def _position(args: argparse.Namespace) -> list[float]:
@@ -304,13 +108,9 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
         data = _json_file(args.regrasp, "--regrasp")
         contacts = data.get("contacts")
         if contacts == "auto":
-            current = (
-                select_contacts(setup, np.eye(3), position)
-                if args.contacts == "selected"
-                else thesis_contacts(setup, np.eye(3), position)
-            )
-            shift = data.get("shift")
-            contacts = regrasp_contacts(setup, np.eye(3), position, current.fitted, shift).fitted
+            contacts = regrasp_targets(
+                setup, contact_rule(args.contacts), np.eye(3), position, data.get("shift")
+            ).fitted
         elif contacts is None:
             raise InvalidInputError(f'--regrasp: {str(args.regrasp)!r} has no "contacts"', str(args.regrasp))
         return regrasp_task(contacts, position=position)
@@ -323,10 +123,11 @@ def _setup(args: argparse.Namespace) -> ManipulationSetup:
 
 
 @contextlib.contextmanager
-def _progress_bar(label: str) -> Iterator[Callable[[str], None]]:
+def _progress_bar(label: str, time_budget: float | None) -> Iterator[tuple[Callable[[str], None], PlanningContext]]:
     """A bar on stderr (when it is a terminal) over a plan's subsegments, then its verification.
 
-    Yields a function that names what is being planned (a planner, for the demo).
+    Yields a function that names what is being planned (a planner, for the demo), and the
+    planning context (the time budget, the bar as its progress callback).
     """
     bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=not sys.stderr.isatty())
 
@@ -343,17 +144,25 @@ def _progress_bar(label: str) -> Iterator[Callable[[str], None]]:
         bar.set_description(label)
 
     try:
-        with reporting_progress(update):
-            yield name
+        yield name, PlanningContext(time_budget, update)
     finally:
         bar.close()
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
-    with _progress_bar("planning") as progress:
+    planners = [_planner(args, name) for name in names]
+    with _progress_bar("planning", args.time_budget) as (progress, context):
         summary = run_demo(
-            args.out, args.angle, args.axis, names, _settings(args), not args.no_html, progress, _position(args)
+            args.out,
+            args.angle,
+            args.axis,
+            planners,
+            _settings(args),
+            not args.no_html,
+            progress,
+            _position(args),
+            context,
         )
     for name, s in summary["plans"].items():
         print(
@@ -374,23 +183,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.html is not None:
         check_writable(args.html, "playback page (--html)")
     setup = _setup(args)
+    planner = _planner(args)
     t0 = time.perf_counter()
-    with _progress_bar(args.planner):
-        plan = get_planner(args.planner)(_task(args, setup), setup, _settings(args))
+    with _progress_bar(args.planner, args.time_budget) as (_, context):
+        plan = planner.plan(_task(args, setup), setup, _settings(args), context)
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
-    html = playback_html(plan, setup, speed=args.speed, play=args.play) if args.html is not None else None
-    before = args.out.read_bytes() if html is not None and args.out.is_file() else None
-    export_plan(plan, args.out)
-    if html is not None:
-        try:
-            atomic_write(args.html, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
-        except BaseException:  # the plan file goes back to what it was
-            if before is None:
-                args.out.unlink(missing_ok=True)
-            else:
-                atomic_write(args.out, lambda tmp: Path(tmp).write_bytes(before))
-            raise
+    files = {args.out: plan_bytes(plan, args.out.suffix)}
+    if args.html is not None:
+        files[args.html] = playback_html(plan, setup, speed=args.speed, play=args.play).encode("utf-8")
+    atomic_write_all(files)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -409,11 +211,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     rep = verify(loaded, setup)
     if args.json:
-        d = dataclasses.asdict(rep)
-        d.pop("series", None)
-        d["motion"].pop("speed_ratio", None)
-        d["ok"] = rep.ok
-        print(json.dumps(d, default=str, indent=2))
+        print(json.dumps(rep.to_dict(), default=str, indent=2))
     else:
         print(rep.summary())
     return EXIT_OK if rep.ok else EXIT_FAILED
@@ -446,8 +244,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     setup = _setup(args)
-    with _progress_bar(args.planner):
-        plan = get_planner(args.planner)(_task(args, setup), setup, _settings(args))
+    planner = _planner(args)
+    with _progress_bar(args.planner, args.time_budget) as (_, context):
+        plan = planner.plan(_task(args, setup), setup, _settings(args), context)
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
@@ -496,7 +295,7 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit code (see the module documentation)."""
-    parser = _parser()
+    parser = build_parser()
     args = parser.parse_args(argv)
     commands = {
         "demo": _cmd_demo,

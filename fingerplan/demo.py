@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.plan import ManipulationPlan
-from fingerplan.manipulation.planners import get_planner
+from fingerplan.manipulation.planners import Planner, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
@@ -140,17 +141,20 @@ def run_demo(
     out: str | os.PathLike[str] = "out/demo",
     angle_deg: float = 30.0,
     axis: Sequence[float] = (1.0, 1.0, 1.0),
-    planners: Sequence[str] = ("stratified", "semi", "decomposed"),
+    planners: Sequence[str | Planner] = ("stratified", "semi", "decomposed"),
     settings: PlannerSettings | None = None,
     html: bool = True,
     progress: Callable[[str], None] | None = None,
     position: Sequence[float] = (0.0, 0.0, 0.0),
+    context: PlanningContext | None = None,
 ) -> dict[str, Any]:
     """Plan the egg rotation with each planner and write everything into ``out``.
 
     ``position`` is the object's centre [m] (the thesis: the palm origin). A full turn
     about (1, 1, 1) needs it raised (e.g. 0.7 above the palm) with
-    ``PlannerSettings(contacts="selected")``: at the origin the egg reaches finger 1's base.
+    ``PlannerSettings(contacts=SelectedContacts())``: at the origin the egg reaches finger 1's
+    base. ``progress(name)`` is told which planner runs; ``context`` (progress callback, time
+    budget) goes to every planner.
 
     Returns:
         The summary (also written as ``summary.json``).
@@ -160,7 +164,8 @@ def run_demo(
         PlanningError: a planner fails (nothing is written).
         OSError: the output folder cannot be written (nothing is left half-written).
     """
-    chosen = {name: get_planner(name) for name in planners}
+    chosen = {p.name: p for p in (get_planner(p) if isinstance(p, str) else p for p in planners)}
+    context = context if context is not None else PlanningContext()
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     task = rotation_task(axis, math.radians(angle_deg), position=position)
@@ -169,11 +174,11 @@ def run_demo(
     summary: dict[str, Any] = {"task": task.description, "plans": {}}
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        for name in planners:
+        for name in chosen:
             if progress:
                 progress(name)
             t0 = time.perf_counter()
-            plan = chosen[name](task, setup, settings)
+            plan = chosen[name].plan(task, setup, settings, context)
             seconds = time.perf_counter() - t0
             files = write_plan_outputs(plan, setup, name, tmp, html)
             summary["plans"][name] = plan_summary(plan, seconds) | {

@@ -174,20 +174,23 @@ class TimeBudgetError(PlanningError):
 
 
 class PlanningTimeoutError(PlanningError):
-    """A planner spent its time budget (``PlannerSettings.time_budget``) before the task was done.
+    """A plan spent its time budget (``PlanningContext.time_budget``) before it was done.
 
     Attributes:
         budget: The budget [s].
         subsegment: The subsegment it had reached.
+        stage: What it was doing (``"subsegments"``, ``"sampling"``, ``"transform"``,
+            ``"verifying"``).
     """
 
-    def __init__(self, budget: float, subsegment: int) -> None:
+    def __init__(self, budget: float, subsegment: int, stage: str = "subsegments") -> None:
+        where = f"at subsegment {subsegment}" if stage == "subsegments" else f"while {stage} ({subsegment} subsegments)"
         super().__init__(
-            f"the time budget of {budget:g} s is spent at subsegment {subsegment} "
-            "(raise PlannerSettings.time_budget, or take a smaller task)"
+            f"the time budget of {budget:g} s is spent {where} (raise the time budget, or take a smaller task)"
         )
         self.budget = budget
         self.subsegment = subsegment
+        self.stage = stage
 
 
 class UnreachableError(PlanningError):

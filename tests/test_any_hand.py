@@ -9,6 +9,7 @@ from hands import hand_urdf
 
 import fingerplan as fp
 from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
+from fingerplan.errors import PlanFileError
 from fingerplan.model.hand import THESIS_QUADRANTS
 from fingerplan.model.stability import StabilitySpec
 
@@ -76,7 +77,7 @@ def test_a_swapped_hand_fails_verification(plans, tmp_path, capsys):
     # The URDF swapped for the thesis hand's, the hash left: the file says it was changed.
     data["setup"]["hand"]["urdf"] = thesis.urdf
     path.write_text(json.dumps(data))
-    with pytest.raises(fp.PlanFileError, match="does not match its SHA-256"):
+    with pytest.raises(PlanFileError, match="does not match its SHA-256"):
         fp.load_plan(path).setup()
     assert main(["verify", str(path)]) == EXIT_FAILED
     assert "FAIL" in capsys.readouterr().out
@@ -95,6 +96,6 @@ def test_unknown_plan_formats_are_refused(plans, tmp_path):
     for key, value, message in (("format_version", 999, "format version 999"), ("format", "other", "not a fingerplan")):
         bad = dict(data, **{key: value})
         path.write_text(json.dumps(bad))
-        with pytest.raises(fp.PlanFileError, match=message):
+        with pytest.raises(PlanFileError, match=message):
             fp.load_plan(path)
         assert main(["verify", str(path)]) == EXIT_INPUT

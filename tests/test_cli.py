@@ -128,10 +128,10 @@ def test_hostile_plan_files_and_unexpected_errors_give_one_line(tmp_path, capsys
 def test_unusable_output_paths_are_refused_before_planning(tmp_path, capsys, monkeypatch):
     import fingerplan.cli as cli
 
-    def no_planning(name):
+    def no_planning(*args):
         raise AssertionError("planning started")
 
-    monkeypatch.setattr(cli, "get_planner", no_planning)
+    monkeypatch.setattr(cli, "planner_named", no_planning)
     blocked = tmp_path / "file"
     blocked.write_text("keep")
     good = tmp_path / "plan.json"
@@ -220,18 +220,19 @@ def test_objects_from_the_command_line(tmp_path, capsys):
 def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatch, capsys):
     # Both outputs are written together: if the page cannot be written after the plan,
     # the plan file is what it was before the run.
+    import fingerplan._io as io
     import fingerplan.cli as cli
 
     out = tmp_path / "plan.json"
     out.write_text("the previous plan")
-    real = cli.atomic_write
+    real = io.atomic_write
 
     def page_fails(path, write):
         if str(path).endswith(".html"):
             raise OSError("disk full")
         return real(path, write)
 
-    monkeypatch.setattr(cli, "atomic_write", page_fails)
+    monkeypatch.setattr(io, "atomic_write", page_fails)
     monkeypatch.setattr(cli, "playback_html", lambda plan, setup, **kw: "<html></html>")
     assert main(["plan", "--out", str(out), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
     assert "disk full" in capsys.readouterr().err
@@ -247,17 +248,30 @@ def test_plan_play_makes_the_page_start_playing(tmp_path):
         page = tmp_path / f"p{len(flag)}.html"
         assert main(["plan", "--out", str(tmp_path / f"p{len(flag)}.json"), "--html", str(page), *flag, *FAST]) == 0
         pages[bool(flag)] = page.read_text()
-    assert pages[True] != pages[False]  # the animation command differs only in its play option
-    assert len(pages[True]) == len(pages[False])
+    # The page's animation command (base64 msgpack, as meshcat packs it) says whether to play.
+    import base64
+    import re
+
+    import msgpack
+
+    def animation_options(page):
+        for blob in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page):
+            command = msgpack.unpackb(base64.b64decode(blob), raw=False, strict_map_key=False)
+            if command.get("type") == "set_animation":
+                return command["options"]
+        raise AssertionError("no animation in the page")
+
+    assert animation_options(pages[True])["play"] is True
+    assert animation_options(pages[False])["play"] is False
 
 
 def test_every_option_has_help_and_says_its_default():
     import argparse
 
-    from fingerplan.cli import _parser
+    from fingerplan.cli_options import build_parser
 
     missing = []
-    for action in _parser()._actions:
+    for action in build_parser()._actions:
         if not isinstance(action, argparse._SubParsersAction):
             continue
         for name, sub in action.choices.items():
@@ -273,6 +287,7 @@ def test_every_option_has_help_and_says_its_default():
 
 def test_an_object_out_of_reach_is_refused_up_front_in_the_users_words(tmp_path, capsys):
     import fingerplan as fp
+    from fingerplan.errors import OutOfReachError
 
     assert main(["plan", "--out", str(tmp_path / "p.json"), "--height", "4", *FAST]) == EXIT_PLANNING
     err = capsys.readouterr().err
@@ -281,8 +296,8 @@ def test_an_object_out_of_reach_is_refused_up_front_in_the_users_words(tmp_path,
     assert not (tmp_path / "p.json").exists()
     # The API raises the named error before any contact is chosen, for either contact rule.
     task = fp.rotation_task((1, 1, 1), 0.1, position=(0.0, 0.0, 4.0))
-    with pytest.raises(fp.OutOfReachError, match="finger 1"):
-        fp.plan(task, settings=fp.PlannerSettings(contacts="selected"))
+    with pytest.raises(OutOfReachError, match="finger 1"):
+        fp.plan(task, settings=fp.PlannerSettings(contacts=fp.SelectedContacts()))
 
 
 def test_plan_a_target_pose_and_a_regrasp_from_json_files(tmp_path, capsys):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import fingerplan.demo as demo
-from fingerplan.manipulation.decomposed_planner import plan_decomposed
+from fingerplan.manipulation.planners import plan
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
@@ -17,7 +17,7 @@ from fingerplan.manipulation.tasks import rotation_task
 @pytest.fixture(scope="module")
 def figures(tmp_path_factory):
     setup = ManipulationSetup()
-    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(4.0)), setup, PlannerSettings(dt=0.05))
+    plan_ = plan(rotation_task([1, 1, 1], np.radians(4.0)), setup, "decomposed", PlannerSettings(dt=0.05))
     seen: dict[str, list] = {}
     real = demo.save_figure
 
@@ -36,7 +36,7 @@ def figures(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setattr(demo, "save_figure", record)
     try:
-        written = demo.write_plan_outputs(plan, setup, "decomposed", tmp_path_factory.mktemp("demo"), html=False)
+        written = demo.write_plan_outputs(plan_, setup, "decomposed", tmp_path_factory.mktemp("demo"), html=False)
     finally:
         mp.undo()
     assert all(p.exists() for p in written)

@@ -9,6 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import fingerplan as fp
+from fingerplan.manipulation.planners import get_planner
+from fingerplan.manipulation.settings import DecomposedOptions, SemiStratifiedOptions
 
 # Anything a caller might pass where a number, a vector or a matrix is expected.
 junk = st.one_of(
@@ -38,24 +40,24 @@ def test_bad_arguments_give_named_errors(a, b, c):
     named_or_fine(fp.pose_task, a, b)
     named_or_fine(fp.regrasp_task, a, position=b)
     named_or_fine(fp.PlannerSettings, max_step=a, dt=b)
-    named_or_fine(fp.PlannerSettings, contacts=a, relocation=b, relocation_order=c)
+    named_or_fine(fp.PlannerSettings, contacts=a, relocation_order=c)
+    named_or_fine(SemiStratifiedOptions, relocation=b, snapshot_margin=c)
+    named_or_fine(DecomposedOptions, relocation=a, cost_weights=b)
+    named_or_fine(fp.PlanningContext, time_budget=a, progress=b)
     named_or_fine(fp.StabilitySpec, mu=a, mass=b, max_force=c)
     named_or_fine(fp.TimeLaw, max_acceleration=a, limit_fraction=b)
-    named_or_fine(fp.get_planner, a)
+    named_or_fine(get_planner, a)
     named_or_fine(fp.plan, a, None, "decomposed", b)
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    axis=st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.1),
-    degrees=st.floats(0.5, 4.0),
-    planner=st.sampled_from(sorted(fp.PLANNERS)),
-    height=st.sampled_from([0.0, 0.7]),
-)
-def test_random_small_tasks_plan_or_fail_by_name(axis, degrees, planner, height):
-    task = fp.rotation_task(axis, math.radians(degrees), position=[0.0, 0.0, height])
-    try:
-        plan = fp.plan(task, None, planner, fp.PlannerSettings(dt=0.05))
-    except fp.FingerplanError:
-        return
-    assert plan.report.ok and plan.report.final_rotation_error <= 1e-9
+def test_random_small_tasks_plan():
+    # Small turns about random axes, the egg at the thesis position: each verifies with each
+    # planner (a named error fails the test too; the fuzz above covers bad input).
+    rng = np.random.default_rng(7)
+    names = sorted(fp.PLANNERS)
+    for k in range(3):
+        axis = rng.normal(size=3)
+        degrees = rng.uniform(0.5, 4.0)
+        task = fp.rotation_task(axis, math.radians(degrees))
+        plan = fp.plan(task, None, names[k], fp.PlannerSettings(dt=0.05))
+        assert plan.report.ok and plan.report.final_rotation_error <= 1e-9, (axis, degrees)

@@ -25,19 +25,28 @@ from fingerplan.errors import (
     VerificationError,
 )
 from fingerplan.manipulation.contact_rules import thesis_contacts
-from fingerplan.manipulation.decomposed_planner import plan_decomposed
+from fingerplan.manipulation.contact_selection import SelectedContacts
+from fingerplan.manipulation.context import PlanningContext
+from fingerplan.manipulation.decomposed_planner import DecomposedPlanner
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.fitted import direct_system, rotation_angles, rotation_of_angles
-from fingerplan.manipulation.semi_stratified import plan_semi_stratified
-from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.relocation import Straight
+from fingerplan.manipulation.semi_stratified import SemiStratifiedPlanner
+from fingerplan.manipulation.settings import (
+    DecomposedOptions,
+    PlannerSettings,
+    RelocationOrder,
+    SemiStratifiedOptions,
+)
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.stratified_planner import plan_fitted_stratified
+from fingerplan.manipulation.stratified_planner import StratifiedPlanner
 from fingerplan.manipulation.tasks import path_task, pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.trajectory import Phase, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
-PLANNERS = [plan_fitted_stratified, plan_semi_stratified, plan_decomposed]
+STRATIFIED, SEMI, DECOMPOSED = StratifiedPlanner(), SemiStratifiedPlanner(), DecomposedPlanner()
+PLANNERS = [STRATIFIED, SEMI, DECOMPOSED]
 FAST = PlannerSettings(max_step=np.radians(2.0), dt=0.05)
 
 
@@ -49,7 +58,7 @@ def setup() -> ManipulationSetup:
 @pytest.fixture(scope="module")
 def small_plans(setup):
     task = rotation_task([1, 1, 1], np.radians(4.0))
-    return {fn.__name__: fn(task, setup, FAST) for fn in PLANNERS}
+    return {fn.name: fn.plan(task, setup, FAST) for fn in PLANNERS}
 
 
 # -- the fitted model (Propositions 5 and 6) ---------------------------------------------
@@ -189,7 +198,7 @@ def test_joint_trajectory_at_once_refuses_a_jump(setup):
 
 
 # -- the planners ----------------------------------------------------------------------------
-@pytest.mark.parametrize("name", [fn.__name__ for fn in PLANNERS])
+@pytest.mark.parametrize("name", [fn.name for fn in PLANNERS])
 def test_planners_return_verified_plans(setup, small_plans, name):
     plan = small_plans[name]
     rep = plan.report
@@ -200,7 +209,7 @@ def test_planners_return_verified_plans(setup, small_plans, name):
     assert rep.quadrant_violations == 0 and rep.stratum_mismatches == 0
     # Algorithms 7 and 9 cut 4 degrees into two 2-degree subsegments; Algorithm 8 turns
     # the object as far as the contacts can be held (here all the way) before relocating.
-    assert plan.subsegments == (1 if name == "plan_semi_stratified" else 2)
+    assert plan.subsegments == (1 if name == "semi" else 2)
     counts = plan.phase_counts()
     assert counts["lift"] == counts["land"] == 4 * plan.subsegments  # every finger relocated in each subsegment
     # Never two fingers off the object: every label keeps at least three contacts.
@@ -212,14 +221,14 @@ def test_planners_return_verified_plans(setup, small_plans, name):
 
 
 def test_stratified_plan_has_one_input_at_a_time(small_plans):
-    plan = small_plans["plan_fitted_stratified"]
+    plan = small_plans["stratified"]
     assert all(len(p.inputs) == 1 for p in plan.phases)
     kinds = [p.kind for p in plan.phases if p.subsegment == 1]
     assert kinds[:3] == ["object"] * 3  # rotations about x, y, z
     assert kinds[3:] == ["lift", "move", "move", "land"] * 4
 
 
-def _independent_strata_costs(setup, task, f0, f1):
+def _independent_strata_costs(setup, task, f0, f1, weights=np.ones(18)):
     """Eq. (4.30)-(4.32) by hand: group displacements of the fitted state, times at unit input, straight x_d."""
     r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
     uv0 = thesis_contacts(setup, r0, task.position_at(f0)).fitted[:, :2]
@@ -238,15 +247,17 @@ def _independent_strata_costs(setup, task, f0, f1):
         for g in order:
             x = x + moves[g]
             t += float(np.sum(np.abs(moves[g])))
-            cost += float(np.linalg.norm(x - (t / total_time) * total_move))
+            cost += float(np.linalg.norm(weights * (x - (t / total_time) * total_move)))
         costs[order] = cost
     return costs
 
 
 def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
-    # relocation_order="thesis": the cheapest order of all, no stability filter.
+    # relocation_order=RelocationOrder.THESIS: the cheapest order of all, no stability filter.
     task = rotation_task([1, 1, 1], np.radians(4.0))
-    plan = plan_decomposed(task, setup, PlannerSettings(max_step=np.radians(2.0), dt=0.05, relocation_order="thesis"))
+    plan = DECOMPOSED.plan(
+        task, setup, PlannerSettings(max_step=np.radians(2.0), dt=0.05, relocation_order=RelocationOrder.THESIS)
+    )
     traj = plan.trajectory
     for n in np.flatnonzero([traj.phases[k].kind == "object" for k in traj.phase]):
         # Every object sample lies on the geodesic about (1, 1, 1).
@@ -272,12 +283,32 @@ def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
         assert k.flow_time == pytest.approx(float(np.sum(np.abs(angles))), rel=1e-12)
 
 
+def test_decomposed_cost_weights_reach_the_planner(setup):
+    # Other weights (position 1/m, angle 3/rad, chart 0.5/rad): the costs the planner reports
+    # are eq. (4.30) with them, and differ from the default's.
+    from fingerplan.manipulation.settings import CostWeights
+
+    weights = CostWeights(position=1.0, angle=3.0, chart=0.5)
+    planner = DecomposedPlanner(DecomposedOptions(cost_weights=weights))
+    task = rotation_task([1, 1, 1], np.radians(2.0))
+    settings = PlannerSettings(dt=0.05, relocation_order=RelocationOrder.THESIS)
+    plan = planner.plan(task, setup, settings)
+    reported = plan.extra["strata_costs"][0]
+    costs = _independent_strata_costs(setup, task, 0.0, 1.0, weights.diagonal(4))
+    plain = _independent_strata_costs(setup, task, 0.0, 1.0)
+    for order, cost in costs.items():
+        name = " -> ".join("S" + "".join(str(k) for k in range(1, 5) if k != g) for g in order)
+        assert reported[name] == pytest.approx(cost, rel=1e-9, abs=1e-12)
+    assert max(abs(costs[o] - plain[o]) / plain[o] for o in costs) > 0.1
+    assert plan.options["cost_weights"] == {"position": 1.0, "angle": 3.0, "chart": 0.5}
+
+
 def test_semi_stratified_takes_large_steps_and_relocates_less_often(setup):
     # Algorithm 8 holds the contacts while the object turns, snapshotting only where a
     # finger could no longer hold its contact; Algorithm 7 relocates every max_step.
     task = rotation_task([1, 1, 1], np.radians(12.0))
-    semi = plan_semi_stratified(task, setup, FAST)
-    strat = plan_fitted_stratified(task, setup, FAST)
+    semi = SEMI.plan(task, setup, FAST)
+    strat = STRATIFIED.plan(task, setup, FAST)
     assert semi.report.ok and strat.report.ok
     assert strat.subsegments == 6 and strat.phase_counts()["lift"] == 24
     assert semi.subsegments < strat.subsegments
@@ -323,12 +354,12 @@ def test_core_strata_order_cost_differs_between_orders_and_follows_the_weights()
 
 
 def test_verifier_catches_a_slipping_finger(setup, small_plans):
-    plan = small_plans["plan_fitted_stratified"]
+    plan = small_plans["stratified"]
     q = plan.joints.q.copy()
     n = len(q) // 3
     q[n:, 0] += 1e-5  # finger 1's yaw drifts from one sample on
     bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
-    rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position)
+    rep = verify_plan(setup, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position, plan.limits)
     assert not rep.ok
     assert any("finger 1 slides" in f for f in rep.failures)
     with pytest.raises(VerificationError):
@@ -338,9 +369,11 @@ def test_verifier_catches_a_slipping_finger(setup, small_plans):
 def test_verifier_catches_a_quadrant_a_joint_limit_and_a_singular_finger(setup, small_plans):
     # One sample each: finger 1 reaching into finger 2's quadrant, finger 2's first joint
     # past its upper limit, finger 3 stretched straight (a singular Jacobian).
-    plan = small_plans["plan_fitted_stratified"]
+    plan = small_plans["stratified"]
     hand, n = setup.hand, len(plan.joints.q) // 2
-    clean = verify_plan(setup.model, plan.trajectory, plan.joints, plan.task.goal_rotation, plan.task.goal_position)
+    clean = verify_plan(
+        setup, plan.trajectory, plan.joints, plan.task.goal_rotation, plan.task.goal_position, plan.limits
+    )
     assert clean.quadrant_violations == 0 and clean.min_joint_margin > 0 and clean.min_sigma > 1e-3
     across = hand.inverse_kinematics(1, np.array([0.7, -0.05, 0.0])).q
     edits = [
@@ -352,19 +385,19 @@ def test_verifier_catches_a_quadrant_a_joint_limit_and_a_singular_finger(setup, 
         q = plan.joints.q.copy()
         q[n, columns] = value
         bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
-        rep = verify_plan(setup.model, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position)
+        rep = verify_plan(setup, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position, plan.limits)
         assert any(message in f for f in rep.failures), (message, rep.failures)
     assert rep.min_sigma < 1e-3
 
 
 def test_verifier_catches_a_wrong_goal(setup, small_plans):
-    plan = small_plans["plan_semi_stratified"]
-    rep = verify_plan(setup.model, plan.trajectory, plan.joints, np.eye(3), plan.task.goal_position)
+    plan = small_plans["semi"]
+    rep = verify_plan(setup, plan.trajectory, plan.joints, np.eye(3), plan.task.goal_position, plan.limits)
     assert any("final pose" in f for f in rep.failures)
 
 
 def test_exports_round_trip(tmp_path, small_plans):
-    plan = small_plans["plan_decomposed"]
+    plan = small_plans["decomposed"]
     js = export_plan(plan, tmp_path / "plan.json")
     data = json.loads(js.read_text())
     assert data["report"]["failures"] == []
@@ -395,25 +428,27 @@ def test_bad_tasks_are_refused(setup):
     # Poses the hand cannot hold: the object over finger 1's base, or turned so far that
     # finger 2's contact is out at its base.
     with pytest.raises(GraspUnreachableError, match="finger 1 at the end of subsegment 0") as info:
-        plan_fitted_stratified(rotation_task([0, 0, 1], 0.1, position=[0.9, 0.9, 0]), setup, FAST)
+        STRATIFIED.plan(rotation_task([0, 0, 1], 0.1, position=[0.9, 0.9, 0]), setup, FAST)
     assert "m from the finger's base" in info.value.reason
     turned = pin.exp3(np.radians(100.0) * np.ones(3) / np.sqrt(3))
     with pytest.raises(GraspUnreachableError, match="finger 2 at the end of subsegment 0"):
-        plan_decomposed(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
-    with pytest.raises(InvalidInputError):
-        PlannerSettings(relocation="teleport")  # type: ignore[arg-type]
+        DECOMPOSED.plan(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
+    with pytest.raises(InvalidInputError, match="contacts must be a ContactRule"):
+        PlannerSettings(contacts="selected")  # type: ignore[arg-type]  # names are parsed at the edges
+    with pytest.raises(InvalidInputError, match="relocation path"):
+        SemiStratifiedOptions(relocation="teleport")  # type: ignore[arg-type]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
 def test_thirty_degrees_about_111(setup, fn):
-    plan = fn(rotation_task([1, 1, 1], np.radians(30.0)), setup)
+    plan = fn.plan(rotation_task([1, 1, 1], np.radians(30.0)), setup)
     assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
     assert plan.report.final_rotation_error <= 1e-12
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
 def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
     # capsule) meets the egg at the diagonal contact from about 56 degrees on (its coal
@@ -422,9 +457,9 @@ def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # plan.
     # Algorithm 8 holds its contacts through larger steps, so its subsegments are numbered
     # differently; it too stops at finger 3's last link.
-    where = r"subsegment \d+" if fn is plan_semi_stratified else "subsegment 2[7-9]"
+    where = r"subsegment \d+" if fn is SEMI else "subsegment 2[7-9]"
     with pytest.raises(GraspUnreachableError, match=f"finger 3 at the end of {where}") as info:
-        fn(rotation_task([1, 1, 1], np.radians(60.0)), setup)
+        fn.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup)
     assert info.value.finger == 3 and "link f3_link2_0" in info.value.reason
 
 
@@ -433,8 +468,8 @@ def test_pose_task_moves_and_turns_the_object(setup):
     goal_r = pin.exp3(np.array([0.0, 0.0, np.radians(3.0)]))
     task = pose_task(goal_r, [0.01, -0.01, 0.02])
     assert task.translation_length == pytest.approx(np.sqrt(6) * 0.01)
-    for fn in (plan_fitted_stratified, plan_decomposed):
-        plan = fn(task, setup, FAST)
+    for fn in (STRATIFIED, DECOMPOSED):
+        plan = fn.plan(task, setup, FAST)
         assert plan.report.ok and plan.report.final_position_error <= 1e-12
         np.testing.assert_allclose(plan.trajectory.position[-1], [0.01, -0.01, 0.02], atol=1e-12)
         assert plan.subsegments == 2  # 0.0245 m in steps of at most 0.02 m
@@ -445,7 +480,7 @@ def test_regrasp_ends_at_the_given_contacts(setup):
     contacts = thesis_contacts(setup, goal, np.zeros(3), 1).fitted[:, :2].copy()
     contacts[0] += [0.05, 0.08]  # finger 1 ends higher and further round
     task = rotation_task([1, 1, 1], np.radians(2.0), final_contacts=contacts)
-    plan = plan_semi_stratified(task, setup, FAST)
+    plan = SEMI.plan(task, setup, FAST)
     got = plan.fitted_coordinates(1)[-1]
     np.testing.assert_allclose(got[:2], contacts[0], atol=1e-9)
     assert abs(got[2]) < 1e-9
@@ -456,10 +491,10 @@ def test_bad_contacts_and_paths_are_refused(setup):
         rotation_task([0, 0, 1], 0.1, final_contacts=[[0, 0.8, 0], [0, -0.8, 0.01], [0, 2.4, 0], [0, -2.4, 0]])
     swapped = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[[1, 0, 2, 3], :2]
     with pytest.raises(DomainError, match=r"final contact of finger 1 .* is outside its quadrant"):
-        plan_decomposed(regrasp_task(swapped), setup, FAST)
+        DECOMPOSED.plan(regrasp_task(swapped), setup, FAST)
     at_pole = [[1.5705, 0.8], [0, -0.8], [0, 2.4], [0, -2.4]]
     with pytest.raises(DomainError, match="final contact of finger 1"):
-        plan_fitted_stratified(rotation_task([0, 0, 1], 0.01, final_contacts=at_pole), setup, FAST)
+        STRATIFIED.plan(rotation_task([0, 0, 1], 0.01, final_contacts=at_pole), setup, FAST)
     with pytest.raises(DomainError, match="jumps"):
         path_task(lambda s: np.eye(3) if s < 0.5 else pin.exp3(np.array([0, 0, 1.0])), lambda s: np.zeros(3))
 
@@ -469,7 +504,8 @@ def test_bad_contacts_and_paths_are_refused(setup):
         return [("relocate", 0.5, lambda s: a + s * (b - a) - 0.3 * np.sin(np.pi * s) * a)]
 
     with pytest.raises(PathError, match=r"finger \d's path in subsegment 1") as info:
-        plan_decomposed(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST, finger_path=through_the_egg)
+        planner = DecomposedPlanner(DecomposedOptions(relocation=through_the_egg))
+        planner.plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST)
     assert "comes within" in info.value.reason
 
 
@@ -479,7 +515,7 @@ def test_prescribed_object_path_is_followed_by_the_decomposed_planner(setup):
         return pin.exp3(np.array([0.03 * np.sin(np.pi * s), 0.0, 0.06 * s]))
 
     task = path_task(rot, lambda s: np.zeros(3))
-    plan = plan_decomposed(task, setup, FAST)
+    plan = DECOMPOSED.plan(task, setup, FAST)
     traj = plan.trajectory
     assert plan.report.ok
     for n in np.flatnonzero([traj.phases[k].kind == "object" for k in traj.phase])[::5]:
@@ -491,7 +527,9 @@ def test_prescribed_object_path_is_followed_by_the_decomposed_planner(setup):
 
 def test_straight_relocations(setup):
     task = rotation_task([1, 1, 1], np.radians(2.0))
-    plan = plan_semi_stratified(task, setup, PlannerSettings(relocation="straight", dt=0.05))
+    plan = SemiStratifiedPlanner(SemiStratifiedOptions(relocation=Straight())).plan(
+        task, setup, PlannerSettings(dt=0.05)
+    )
     assert plan.report.ok
     assert plan.phase_counts()["relocate"] == 4
 
@@ -500,7 +538,7 @@ def test_straight_relocations(setup):
 def test_full_turn_about_z(setup):
     # About z the contacts stay on the egg's equator: a full turn (and more) works.
     settings = PlannerSettings(max_step=np.radians(10.0), dt=0.05)
-    plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(370.0)), setup, settings)
+    plan = DECOMPOSED.plan(rotation_task([0, 0, 1], np.radians(370.0)), setup, settings)
     assert plan.report.ok and plan.subsegments == 37
     assert plan.report.final_rotation_error <= 1e-12
 
@@ -521,7 +559,7 @@ def test_full_turns_about_111_at_the_palm_origin_are_refused(setup):
     base = setup.hand.finger(1).base.translation
     assert _inside_egg(half.T @ base)
     with pytest.raises(GraspUnreachableError, match="finger 1 at the end of subsegment") as info:
-        plan_decomposed(rotation_task([1, 1, 1], 2 * np.pi), setup, PlannerSettings(contacts="selected"))
+        DECOMPOSED.plan(rotation_task([1, 1, 1], 2 * np.pi), setup, PlannerSettings(contacts=SelectedContacts()))
     assert "from the finger's base" in info.value.reason
     # Raised 0.7 above the palm every base stays outside the egg all the way round.
     for k in range(0, 360, 5):
@@ -539,9 +577,9 @@ def test_a_third_of_a_turn_about_111_with_the_egg_raised():
     from fingerplan.model.stability import StabilitySpec
 
     setup = ManipulationSetup(stability=StabilitySpec(mu=0.8))
-    settings = PlannerSettings(contacts="selected", dt=0.05)
+    settings = PlannerSettings(contacts=SelectedContacts(), dt=0.05)
     task = rotation_task([1, 1, 1], np.radians(120.0), position=[0, 0, 0.7])
-    plan = plan_semi_stratified(task, setup, settings)
+    plan = SEMI.plan(task, setup, settings)
     rep = plan.report
     assert rep.ok and rep.max_contact_drift <= 1e-9 and rep.min_fingertip_distance >= -1e-9
     assert rep.final_rotation_error <= 1e-12 and rep.final_position_error <= 1e-12
@@ -563,7 +601,7 @@ def test_algorithm_7_chooses_contacts_that_clear_its_axis_by_axis_path():
 
     setup = ManipulationSetup(stability=StabilitySpec(mu=1.0))
     task = rotation_task([-0.0983, 0.0955, 0.0356], np.radians(26.27), position=[0, 0, 0.7])
-    plan = plan_fitted_stratified(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    plan = STRATIFIED.plan(task, setup, PlannerSettings(contacts=SelectedContacts(), dt=0.05))
     assert plan.report.ok and plan.report.min_link_object > 0.0
 
 
@@ -571,18 +609,17 @@ def test_axis_flow_lookahead_lies_on_the_object_flows_path(setup):
     # The lookahead of Algorithms 7 and 8 names poses on the path their object flows take
     # (translate, then turn about x, y, z): each is a pose the phases pass through, and the
     # subsegment's end is looked at even when it is the task's end (a short last step).
+    from fingerplan.manipulation.fitted_flows import stratified_phases
     from fingerplan.manipulation.pipeline import lookahead
-    from fingerplan.manipulation.stratified_planner import stratified_phases
+    from fingerplan.manipulation.state import GraspState
 
     task = pose_task(pin.exp3(np.radians(7.0) * np.array([0.6, -0.48, 0.64])), [0.02, -0.01, 0.03])
-    settings = PlannerSettings(max_step=np.radians(2.0)).resolved(setup.length_scale)
+    settings = PlannerSettings(max_step=np.radians(2.0)).resolve(setup.length_scale)
     contacts = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
     for frac in (0.0, 0.95):
         end = min(frac + task.fractions(settings.max_step, settings.max_translation)[1], 1.0)
-        phases, _, _ = stratified_phases(
-            setup, task.rotation_at(frac), task.position_at(frac), contacts,
-            task.rotation_at(end), task.position_at(end), contacts, settings, 1,
-        )  # fmt: skip
+        state = GraspState(task.rotation_at(frac), task.position_at(frac), contacts)
+        phases, _ = stratified_phases(setup, state, task.rotation_at(end), task.position_at(end), contacts, settings, 1)
         on_path = [(ph.rotation(s), ph.position(s)) for ph in phases for s in np.linspace(0.0, 1.0, 201)]
         poses = lookahead(task, settings, frac, axis_flows=True)
         assert len(poses) == 7  # after the translation, x and y flows half-way and at their ends, middle, end
@@ -602,7 +639,7 @@ def test_algorithm_8_chooses_contacts_that_clear_its_axis_by_axis_path():
 
     setup = ManipulationSetup(stability=StabilitySpec(mu=1.0))
     task = rotation_task([0.9054, 0.4464, -0.5370], np.radians(55.01), position=[0, 0, 0.7])
-    plan = plan_semi_stratified(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    plan = SEMI.plan(task, setup, PlannerSettings(contacts=SelectedContacts(), dt=0.05))
     assert plan.report.ok and plan.report.min_link_object > 0.0
 
 
@@ -614,7 +651,7 @@ def test_target_pose_and_target_contacts(setup):
     goal_p = np.array([0.02, -0.03, 0.05])
     target = select_contacts(setup, goal_r, goal_p).fitted[:, :2] + [[0.05, 0.05], [0, 0], [-0.04, 0.03], [0, 0]]
     task = pose_task(goal_r, goal_p, final_contacts=target)
-    plan = plan_decomposed(task, setup, PlannerSettings(contacts="selected", dt=0.05))
+    plan = DECOMPOSED.plan(task, setup, PlannerSettings(contacts=SelectedContacts(), dt=0.05))
     assert plan.report.ok and plan.report.final_rotation_error <= 1e-12 and plan.report.final_position_error <= 1e-12
     for finger in range(1, 5):
         np.testing.assert_allclose(plan.fitted_coordinates(finger)[-1, :2], target[finger - 1], atol=1e-9)
@@ -659,23 +696,23 @@ def test_selected_contacts_where_the_thesis_rule_fails(setup):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
 def test_sixty_degrees_about_111_with_selected_contacts(setup, fn):
     # The thesis rule stops at 58 degrees (finger 3's link); selected contacts, checked
     # through the next subsegment, with a relocation order that keeps every grasp stable,
     # take the egg to 60 with all three planners.
-    settings = PlannerSettings(contacts="selected")
-    plan = fn(rotation_task([1, 1, 1], np.radians(60.0)), setup, settings)
+    settings = PlannerSettings(contacts=SelectedContacts())
+    plan = fn.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup, settings)
     assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
     assert plan.report.final_rotation_error <= 1e-12
     assert all(s.holds for s in plan.report.stability)
 
 
-@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.__name__ for fn in PLANNERS])
+@pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
 def test_regrasp_with_the_object_held_still(setup, fn):
     start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[:, :2]
     goal = start + np.array([[0.06, 0.05], [-0.05, -0.04], [0.04, -0.05], [-0.06, 0.05]])
-    plan = fn(regrasp_task(goal), setup, FAST)
+    plan = fn.plan(regrasp_task(goal), setup, FAST)
     assert plan.report.ok and plan.subsegments == 1
     np.testing.assert_allclose(plan.trajectory.rotation, np.broadcast_to(np.eye(3), plan.trajectory.rotation.shape))
     for finger in range(1, 5):
@@ -738,15 +775,17 @@ def test_jacobian_transform_agrees_with_the_closed_form(setup, small_plans):
 
 def test_plain_python_errors_of_bad_input_are_named_errors():
     from fingerplan.errors import FingerplanError
-    from fingerplan.manipulation.planners import PLANNERS
+    from fingerplan.manipulation.planners import PLANNERS, get_planner, plan
 
     with pytest.raises(InvalidInputError, match="unknown planner 'bogus'"):
-        PLANNERS["bogus"]
-    assert "bogus" not in PLANNERS and PLANNERS.get("bogus") is None
+        get_planner("bogus")
+    assert "bogus" not in PLANNERS
+    with pytest.raises(InvalidInputError, match="planner must be a name"):
+        plan(rotation_task([0, 0, 1], 0.1), None, object())  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="task must be an ObjectTask"):
-        plan_decomposed(None, ManipulationSetup())
+        DECOMPOSED.plan(None, ManipulationSetup())
     with pytest.raises(InvalidInputError, match="settings must be PlannerSettings"):
-        plan_semi_stratified(rotation_task([0, 0, 1], 0.1), None, {"dt": 0.1})
+        SEMI.plan(rotation_task([0, 0, 1], 0.1), None, {"dt": 0.1})
     with pytest.raises(FingerplanError, match="final contacts must be numbers"):
         regrasp_task([["a", "b"]] * 4)
 
@@ -759,8 +798,8 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
     def no_work(*args, **kwargs):
         raise AssertionError("planning started")
 
-    monkeypatch.setattr(alg9, "initial_grasp", no_work)
-    monkeypatch.setattr(alg7, "initial_grasp", no_work)
+    monkeypatch.setattr(alg9, "initial_state", no_work)
+    monkeypatch.setattr(alg7, "initial_state", no_work)
     cases = [
         (rotation_task([1, 1, 1], 1e9), None, "subsegments of at most 2 deg; the limit is 100,000"),
         (rotation_task([1, 1, 1], 1e308), None, "about inf subsegments"),
@@ -769,37 +808,51 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
     ]
     for task, settings, message in cases:
         with pytest.raises(DomainError, match=message):
-            plan_decomposed(task, None, settings)
+            DECOMPOSED.plan(task, None, settings)
     # The limit is a setting: lowered, a small task is refused too.
     with pytest.raises(DomainError, match="max_samples"):
-        plan_fitted_stratified(rotation_task([0, 0, 1], 0.02), None, PlannerSettings(dt=1e-4, max_samples=100))
+        STRATIFIED.plan(rotation_task([0, 0, 1], 0.02), None, PlannerSettings(dt=1e-4, max_samples=100))
 
 
 def test_a_time_budget_ends_the_search_with_a_named_error():
     from fingerplan.errors import PlanningTimeoutError
 
     with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent at subsegment \d+") as info:
-        plan_decomposed(rotation_task([1, 1, 1], np.radians(30.0)), None, PlannerSettings(time_budget=0.5))
+        DECOMPOSED.plan(rotation_task([1, 1, 1], np.radians(30.0)), None, None, PlanningContext(time_budget=0.5))
     assert info.value.budget == 0.5 and info.value.subsegment >= 1
 
 
 def test_plans_report_their_progress(setup):
-    from fingerplan.manipulation.pipeline import reporting_progress
-
     seen = []
-    with reporting_progress(lambda *a: seen.append(a)):
-        plan_decomposed(rotation_task([1, 1, 1], np.radians(6.0)), setup)
-    # 6 degrees in steps of at most 2: three subsegment ends, then the verification.
-    assert seen == [
-        ("subsegments", 1, 3),
-        ("subsegments", 2, 3),
-        ("subsegments", 3, 3),
-        ("verifying", 0, 1),
-        ("verifying", 1, 1),
-    ]
+    plan = DECOMPOSED.plan(
+        rotation_task([1, 1, 1], np.radians(6.0)), setup, None, PlanningContext(None, lambda *a: seen.append(a))
+    )
+    # 6 degrees in steps of at most 2: three subsegment ends, then the sampling, the joint
+    # transform and the verification, each from its first item, the verification to its last.
+    assert seen[:3] == [("subsegments", 1, 3), ("subsegments", 2, 3), ("subsegments", 3, 3)]
+    stages = [s for s, _, _ in seen[3:]]
+    assert stages == sorted(stages, key=["sampling", "transform", "verifying"].index)
+    assert {"sampling", "transform", "verifying"} <= set(stages)
+    assert seen[-1] == ("verifying", len(plan.trajectory), len(plan.trajectory))
     seen.clear()
-    plan_decomposed(rotation_task([1, 1, 1], np.radians(2.0)), setup)
-    assert seen == []  # outside the block, nobody is told
+    DECOMPOSED.plan(rotation_task([1, 1, 1], np.radians(2.0)), setup)
+    assert seen == []  # another plan's context: nobody is told
+
+
+def test_the_time_budget_holds_during_sampling_transform_and_verification(setup):
+    import time
+
+    from fingerplan.errors import PlanningTimeoutError
+
+    for stage in ("sampling", "transform", "verifying"):
+
+        def slow(name, done, total, stage=stage):
+            if name == stage:
+                time.sleep(0.6)
+
+        with pytest.raises(PlanningTimeoutError, match=f"while {stage}") as info:
+            STRATIFIED.plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST, PlanningContext(0.5, slow))
+        assert info.value.stage == stage
 
 
 def test_pose_goals_in_every_rotation_form():

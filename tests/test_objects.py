@@ -13,20 +13,19 @@ from fingerplan import (
     load_plan,
     regrasp_task,
     rotation_task,
-    select_contacts,
     verify,
 )
 from fingerplan import plan as plan_with
 from fingerplan.cli import main as cli_main
 from fingerplan.errors import InvalidInputError, UnsupportedShapeError
-from fingerplan.manipulation.contact_selection import regrasp_contacts
+from fingerplan.manipulation.contact_selection import SelectedContacts, regrasp_contacts, select_contacts
 from fingerplan.model.contacts import GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
 from fingerplan.model.meshes import MeshSurface, example_meshes, mesh_surface
 from fingerplan.model.objects import named_surface, surface_from_spec
 from fingerplan.model.radial import PolynomialRadius, RadialSurface, superquadric
-from fingerplan.model.surfaces import egg, ellipsoid, sphere
+from fingerplan.model.shapes import egg, ellipsoid, sphere
 
 
 @pytest.mark.parametrize("centre_z", [0.0, 0.1, -0.1, 0.3])
@@ -250,7 +249,7 @@ OBJECTS = {
     "rounded_box_stl": (lambda m: m["rounded_box"], (0.0, 0.0, 0.0)),
     "pebble_stl": (lambda m: m["pebble"], (0.0, 0.0, 0.0)),
 }
-SELECTED = PlannerSettings(contacts="selected")
+SELECTED = PlannerSettings(contacts=SelectedContacts())
 
 
 def _task(kind, setup, position):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from fingerplan.manipulation.decomposed_planner import plan_decomposed
+from fingerplan.manipulation.planners import plan as make_plan
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
@@ -31,7 +31,7 @@ def test_frame_indices_follow_time():
 @pytest.fixture(scope="module")
 def planned():
     setup = ManipulationSetup()
-    plan = plan_decomposed(rotation_task([1, 1, 1], np.radians(6.0)), setup, PlannerSettings(dt=0.05))
+    plan = make_plan(rotation_task([1, 1, 1], np.radians(6.0)), setup, "decomposed", PlannerSettings(dt=0.05))
     return plan, setup
 
 
@@ -129,7 +129,7 @@ def test_scene_commands_pack_to_meshcats_bytes():
     sent = []
     record = playback._SceneWindow.send
     setup = ManipulationSetup()
-    plan = plan_decomposed(rotation_task([0, 0, 1], np.radians(2.0)), setup, PlannerSettings(dt=0.1))
+    plan = make_plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, "decomposed", PlannerSettings(dt=0.1))
     try:
         playback._SceneWindow.send = lambda self, command: (sent.append(command.lower()), record(self, command))[1]
         playback_html(plan, setup)

@@ -14,6 +14,7 @@ import fingerplan as fp
 from fingerplan.cli import main
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.manipulation.holding import grasp_check
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.sim import SimOptions, SimSettings, build_model, planned_forces, simulate_hold, simulate_plan
 from fingerplan.sim.outputs import write_simulation
@@ -74,9 +75,9 @@ def test_a_grasp_the_force_qp_rejects_drops_and_one_it_accepts_holds():
     pose = pin.SE3.Identity()
     rows = [f - 1 for f in HOLDERS]
     # The planner's own verdicts: with mu 0.05 no forces in the cones hold the weight.
-    check = fp.grasp_check(low, pose, fitted[rows], q=q, fingers=HOLDERS)
+    check = grasp_check(low, pose, fitted[rows], q=q, fingers=HOLDERS)
     assert not check.holds and check.margin == -1.0
-    assert fp.grasp_check(high, pose, fitted[rows], q=q, fingers=HOLDERS).holds
+    assert grasp_check(high, pose, fitted[rows], q=q, fingers=HOLDERS).holds
     label = fp.model.contacts.stratum_name(HOLDERS)
     assert planned_forces(low, q[None], np.eye(3)[None], np.zeros((1, 3)), [label]).squeezed == (0,)
     assert planned_forces(high, q[None], np.eye(3)[None], np.zeros((1, 3)), [label]).squeezed == ()
@@ -131,7 +132,7 @@ def test_bad_settings_are_refused(make):
 def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     setup = fp.ManipulationSetup()
     task = fp.rotation_task((1, 1, 1), math.radians(10.0))
-    plan = fp.plan_decomposed(task, setup, fp.PlannerSettings(dt=0.05))
+    plan = fp.plan(task, setup, "decomposed", fp.PlannerSettings(dt=0.05))
     rep = simulate_plan(plan, setup)
     assert not rep.dropped
     assert rep.final_orientation_error_deg < 3.0, rep.summary()

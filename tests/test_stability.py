@@ -7,8 +7,8 @@ import pytest
 
 from fingerplan.errors import DomainError, InvalidInputError, NonFiniteError, ShapeError
 from fingerplan.model.closure import MARGIN_CAP, check_grasp, disturbance_wrenches
+from fingerplan.model.shapes import egg
 from fingerplan.model.stability import ContactForceQP, StabilitySpec, TorqueBounds, cone_generators, grasp_matrix
-from fingerplan.model.surfaces import egg
 
 EGG = egg()
 V4 = np.radians([45.0, -45.0, 135.0, -135.0])

@@ -83,22 +83,51 @@ def test_no_import_cycle():
     assert _cycle(graph) is None, _cycle(graph)
 
 
-def test_layers_import_one_way():
-    graph = _imports()
+#: What each layer may not import: core knows no robot, model no planner, the planners no front end.
+FRONT = ("fingerplan.sim", "fingerplan.viz", "fingerplan.batch", "fingerplan.cli", "fingerplan.demo", "fingerplan.plots")
+FORBIDDEN = {
+    "fingerplan.core": ("fingerplan.model", "fingerplan.manipulation", *FRONT),
+    "fingerplan.model": ("fingerplan.manipulation", *FRONT),
+    "fingerplan.manipulation": FRONT,
+}
+
+
+def _layer_violations(graph: dict[str, set[str]]) -> list[str]:
+    out = []
     for module, deps in graph.items():
-        if module.startswith("fingerplan.core"):
-            bad = {d for d in deps if d.startswith(("fingerplan.model", "fingerplan.manipulation", "fingerplan.viz"))}
-            assert not bad, f"{module} (core) imports {bad}"
-        if module.startswith("fingerplan.model"):
-            bad = {d for d in deps if d.startswith(("fingerplan.manipulation", "fingerplan.viz", "fingerplan.sim"))}
-            assert not bad, f"{module} (model) imports {bad}"
-        if module.startswith("fingerplan.manipulation"):
-            bad = {
-                d
-                for d in deps
-                if d.startswith(("fingerplan.viz", "fingerplan.cli", "fingerplan.demo", "fingerplan.sim"))
-            }
-            assert not bad, f"{module} (manipulation) imports {bad}"
+        for layer, forbidden in FORBIDDEN.items():
+            if module == layer or module.startswith(layer + "."):
+                out.extend(f"{module} imports {d}" for d in sorted(deps) if d.startswith(forbidden))
+    return out
+
+
+def test_layers_import_one_way():
+    assert _layer_violations(_imports()) == []
+
+
+def test_the_layer_rule_catches_a_forbidden_import():
+    fake = {
+        "fingerplan.model.x": {"fingerplan.manipulation.verify", "fingerplan.core.fields"},
+        "fingerplan.core.y": {"fingerplan.plots"},
+        "fingerplan.manipulation.z": {"fingerplan.model.hand", "fingerplan.sim.replay"},
+    }
+    assert _layer_violations(fake) == [
+        "fingerplan.model.x imports fingerplan.manipulation.verify",
+        "fingerplan.core.y imports fingerplan.plots",
+        "fingerplan.manipulation.z imports fingerplan.sim.replay",
+    ]
+
+
+def test_the_planners_are_siblings_on_the_fitted_flows():
+    graph = _imports()
+    planners = {
+        "fingerplan.manipulation.stratified_planner",
+        "fingerplan.manipulation.semi_stratified",
+        "fingerplan.manipulation.decomposed_planner",
+    }
+    for name in planners:
+        assert "fingerplan.manipulation.fitted_flows" in graph[name], f"{name} does not build on the fitted flows"
+        assert not graph[name] & (planners - {name}), f"{name} imports another planner"
 
 
 def test_no_type_checking_imports():
@@ -107,13 +136,23 @@ def test_no_type_checking_imports():
         assert "TYPE_CHECKING" not in path.read_text(encoding="utf-8"), path
 
 
-def test_manipulation_files_hold_one_concept():
-    for path in (PACKAGE / "manipulation").glob("*.py"):
-        lines = len(path.read_text(encoding="utf-8").splitlines())
-        assert lines <= 500, f"{path.name} has {lines} lines"
-    for path in (PACKAGE / "core").glob("*.py"):
-        lines = len(path.read_text(encoding="utf-8").splitlines())
-        assert lines <= 500, f"{path.name} has {lines} lines"
+def test_modules_and_functions_are_of_a_readable_size():
+    long_modules, long_functions = [], []
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if len(text.splitlines()) > 500:
+            long_modules.append((path.name, len(text.splitlines())))
+        if path.parent.name not in ("manipulation", "model") and path.parent.parent.name != "manipulation":
+            continue
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
+                long_functions.append(f"{path.name}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert long_modules == [], long_modules
+    assert long_functions == [], long_functions
+
+
+def test_the_top_level_api_is_small():
+    assert len(fingerplan.__all__) <= 35
 
 
 def test_every_module_opens_with_its_job():
@@ -164,6 +203,13 @@ def test_every_public_module_has_an_api_page():
         if not p.name.startswith("_") and "robots" not in p.parts and p.parent != PACKAGE.parent
     }
     modules.discard("fingerplan")
+    # A subpackage whose __init__ holds its own code (not only re-exports) has a page too.
+    owners = {
+        _module_name(p)
+        for p in PACKAGE.rglob("__init__.py")
+        if p.parent != PACKAGE and any(isinstance(n, ast.ClassDef) for n in ast.parse(p.read_text()).body)
+    }
+    modules |= owners
     assert modules - listed == set(), f"modules missing from docs/api: {sorted(modules - listed)}"
     assert listed - modules - {"fingerplan.errors"} == set()
 

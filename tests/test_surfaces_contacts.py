@@ -8,7 +8,7 @@ from fingerplan.errors import DomainError, InvalidInputError
 from fingerplan.model.contacts import ContactModel, GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
-from fingerplan.model.surfaces import egg, ellipsoid, sphere
+from fingerplan.model.shapes import egg, ellipsoid, sphere
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_fitted_round_trip(surface):
 
 def _charts():
     from fingerplan.model.radial import superquadric
-    from fingerplan.model.surfaces import offset_surface
+    from fingerplan.model.shapes import offset_surface
 
     offsets = [offset_surface(egg(), 0.03), offset_surface(superquadric(), 0.02)]
     return [egg(), ellipsoid(1.0, 0.7, 1.4), superquadric(), *offsets]
@@ -224,7 +224,7 @@ def test_bad_surface_input():
 def test_offset_chart_derivatives_agree_with_the_symbolic_offset():
     import sympy as sp
 
-    from fingerplan.model.surfaces import ParametricSurface, offset_surface
+    from fingerplan.model.shapes import ParametricSurface, offset_surface
 
     base = egg()
     fast = offset_surface(base, 0.03)

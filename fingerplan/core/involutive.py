@@ -13,7 +13,7 @@ r"""Involutive interiors, completely involutive representations and the DLARC (t
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -102,7 +102,7 @@ class CIR:
         return "(" + ",".join("(" + ",".join(str(i + 1) for i in it) + ")" for it in self.interiors) + ")"
 
 
-def complete_involutive_representations(strata_fields: dict[str, Sequence[VectorField]], x: Any) -> list[CIR]:
+def complete_involutive_representations(strata_fields: Mapping[str, Sequence[VectorField]], x: Any) -> list[CIR]:
     """Every choice of involutive interiors, at most one a stratum, that is a CIR at ``x``.
 
     Each stratum contributes a nonempty involutive subset of its own fields (no coupled

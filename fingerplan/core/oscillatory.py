@@ -19,7 +19,14 @@ from fingerplan.core.fields import VectorField, lie_bracket
 from fingerplan.core.flows import flow_map
 from fingerplan.errors import DomainError, InvalidInputError, PlanningError
 
-__all__ = ["OscillatoryRun", "oscillatory_input", "simulate_inputs", "simulate_oscillatory_bracket"]
+__all__ = [
+    "HosTracking",
+    "OscillatoryRun",
+    "oscillatory_input",
+    "simulate_inputs",
+    "simulate_oscillatory_bracket",
+    "track_line_with_hos",
+]
 
 
 def oscillatory_input(j: float, scale: float = 1.0) -> Callable[[float], FloatArray]:

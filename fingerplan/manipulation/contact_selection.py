@@ -2,10 +2,11 @@ r"""Contact selection: one contact per finger that the hand can hold the object 
 
 The thesis takes the contacts where the lines $x = \pm y$ of the palm plane meet
 the object. That rule fails once the object has turned far (about 58 degrees about
-(1, 1, 1) for the shipped hand: finger 3's last link meets the egg). `select_contacts()`
+(1, 1, 1) for the shipped hand: finger 3's last link meets the egg). `SelectedContacts`
 searches a grid of surface points instead and takes, for each finger, the one nearest to
 its preferred point (the thesis contact's direction at radius 1, level with the object's
-centre) that
+centre) that keeps the set-up's limits ([`Limits`][fingerplan.manipulation.limits.Limits])
+held to the rule's stricter bounds:
 
 * lies in the finger's quadrant, at least ``quadrant_margin`` from its borders (a hand
   whose fingers own no quadrants prefers the point nearest each fingertip with the joints
@@ -13,32 +14,29 @@ centre) that
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
-* leaves the finger's links at least ``clearance`` from the object (coal; the distal
-  link's capsule ends inside the fingertip sphere, so near a contact it keeps about the
-  sphere's radius less the capsule's);
+* leaves the finger's links at least ``clearance`` from the object and the palm (coal;
+  the distal link's capsule ends inside the fingertip sphere, so near a contact it keeps
+  about the sphere's radius less the capsule's);
 * can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
-  the margin inside their limits, and lifted off at the last;
-* is reached from the finger's ``previous`` contact with the joints inside their limits
-  and the links clear, along the relocation path that the planner will run
+  the margin inside their limits and the links half the clearance away, and lifted off at
+  the last;
+* is reached from the finger's ``previous`` contact with the joints and links so, along
+  the relocation path that the planner will run
   ([`fingerplan.manipulation.relocation`][fingerplan.manipulation.relocation]: lift-off, the lifted path, landing).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
-many only if no combination of those holds.
-
-It keeps the ``candidates`` best contacts of each finger and takes the combination of
-smallest summed rank in which every three-finger subset (the grasps during relocations)
-holds the object as the set-up's stability spec asks (weight, disturbance, force and joint
-torque bounds: [`grasp_check()`][fingerplan.manipulation.holding.grasp_check]) and no two fingers
-collide. Contact rules
-([`fingerplan.manipulation.contact_rules`][fingerplan.manipulation.contact_rules]) call it with the
-planner's own lift height and relocation path.
+many only if no combination of those holds. It takes the combination of smallest summed
+rank in which every three-finger subset (the grasps during relocations) holds the object
+as the set-up's stability spec asks ([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds])
+and no two fingers collide.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -48,301 +46,372 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import (
     GraspUnreachableError,
+    InvalidInputError,
     JointLimitError,
     PlanningError,
     SingularConfigurationError,
     UnreachableError,
 )
+from fingerplan.manipulation.grasp_request import GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
-from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
+from fingerplan.manipulation.limits import Limits
+from fingerplan.manipulation.relocation import PathParams
+from fingerplan.manipulation.replay import Replay
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.state import GraspState
 from fingerplan.manipulation.trajectory import curve_points
-from fingerplan.model.contacts import pose_from
+from fingerplan.model.contacts import GraspedObject, pose_from
 from fingerplan.model.grasp import Grasp
-from fingerplan.model.stability import StabilitySpec
-from fingerplan.model.surfaces import Surface
 
-__all__ = [
-    "SCALED_KNOBS",
-    "regrasp_contacts",
-    "select_contacts",
-]
+__all__ = ["MAX_BRANCH_STEP", "SCALED_KNOBS", "SelectedContacts", "regrasp_contacts", "select_contacts"]
 
-#: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
-#: these times the set-up's length scale.
 #: The largest joint change [rad] between neighbouring checked points of a relocation path.
 MAX_BRANCH_STEP = 0.5
-
+#: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
+#: these times the set-up's length scale.
 SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.005, "sigma_min": 0.1, "spread": 0.1}
+#: The limits a configuration along the way must keep (its joints and its links).
+_REACH = ("joint_position", "link_object", "link_link")
+
+
+@dataclass(frozen=True)
+class SelectedContacts:
+    """Contact selection (see the module documentation), with its knobs.
+
+    The knobs left at None are lengths whose defaults scale with the hand (`SCALED_KNOBS`
+    times the set-up's length scale): ``quadrant_margin`` 0.15 m, ``clearance`` 0.005 m,
+    ``sigma_min`` 0.1 m, ``spread`` 0.1 m.
+
+    Attributes:
+        quadrant_margin: Contacts lie at least this far [m] inside the finger's quadrant.
+        clearance: Smallest link-object (and link-palm) distance [m] at the contact.
+        joint_margin: Joints at least this far [rad] inside their limits.
+        sigma_min: Smallest singular value [m] of the finger Jacobian at the contact.
+        pole_margin: Contacts at least this far [rad] from the chart's poles in ``u``.
+        candidates: Candidates per finger tried first (then twice and four times as many).
+        spread: Smallest distance [m] between two candidates of one finger.
+        grid: Latitude and longitude counts of the grid of candidate points.
+        max_tries: Grid points tried per finger (nearest to its preferred point first).
+    """
+
+    name: str = "selected"
+    quadrant_margin: float | None = None
+    clearance: float | None = None
+    joint_margin: float = 0.15
+    sigma_min: float | None = None
+    pole_margin: float = 0.35
+    candidates: int = 5
+    spread: float | None = None
+    grid: tuple[int, int] = (25, 72)
+    max_tries: int = 400
+
+    def __post_init__(self) -> None:
+        for knob in ("quadrant_margin", "clearance", "joint_margin", "sigma_min", "pole_margin", "spread"):
+            value = getattr(self, knob)
+            if value is None and knob in SCALED_KNOBS:
+                continue
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"SelectedContacts.{knob} must be a finite number >= 0, got {value!r}", value)
+        for knob in ("candidates", "max_tries"):
+            value = getattr(self, knob)
+            if not isinstance(value, int) or value < 1:
+                raise InvalidInputError(f"SelectedContacts.{knob} must be an integer >= 1, got {value!r}", value)
+        if len(self.grid) != 2 or any(not isinstance(n, int) or n < 2 for n in self.grid):
+            raise InvalidInputError(f"SelectedContacts.grid must be two integers >= 2, got {self.grid!r}", self.grid)
+
+    def knob(self, name: str, length_scale: float) -> float:
+        """A knob's value [m or rad] for a hand of ``length_scale`` (scaled defaults filled in)."""
+        value = getattr(self, name)
+        return SCALED_KNOBS[name] * length_scale if value is None else float(value)
+
+    def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
+        """The selected grasp for the request (see the module documentation)."""
+        return _Search(setup, request, self).select()
 
 
 @lru_cache(maxsize=8)
-def _grid(surface: Surface, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
+def _grid(obj: GraspedObject, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
+    """The candidate grid of an object's fingertip surface: fitted ``(u, v)`` and the points (object frame)."""
     us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
     vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
     uv = np.array([(u, v) for u in us for v in vs])
-    return uv, surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
+    return uv, obj.surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
 
 
-def _reach_clear(
-    setup: ManipulationSetup,
-    finger: int,
-    point: FloatArray,
-    pose: pin.SE3,
-    q_init: FloatArray | None,
-    joint_margin: float,
-    clearance: float,
-) -> FloatArray | None:
-    """The joints that put the fingertip at ``point`` with ``joint_margin`` and link ``clearance``, or None."""
-    hand = setup.hand
-    try:
-        ik = hand.inverse_kinematics(finger, point, q_init=q_init, check_limits=True)
-    except (UnreachableError, SingularConfigurationError, JointLimitError):
-        return None
-    f = hand.fingers[finger - 1]
-    if min(np.min(ik.q - f.lower), np.min(f.upper - ik.q)) < joint_margin:
-        return None
-    if setup.link_clearance(hand.set_finger_q(hand.neutral(), finger, ik.q), pose, finger)[1] < clearance:
-        return None
-    return ik.q
+@dataclass
+class _Rejections:
+    """Why a finger's grid points were not taken, counted by check."""
+
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def add(self, why: str) -> None:
+        self.counts[why] = self.counts.get(why, 0) + 1
+
+    def __str__(self) -> str:
+        return ", ".join(f"{n} {why}" for why, n in sorted(self.counts.items(), key=lambda kv: -kv[1])) or "none"
 
 
-def _holds_later(
-    setup: ManipulationSetup,
-    finger: int,
-    uv: FloatArray,
-    q_contact: FloatArray,
-    pose: pin.SE3,
-    later: list[pin.SE3],
-    lift_height: float,
-    clearance: float,
-    joint_margin: float,
-) -> bool:
-    """The finger lands on the contact from above now, holds it at the later poses and lifts off at the last.
+class _Search:
+    """One selection: the request, the rule's bounds on the set-up's limits and the candidate grid."""
 
-    At each of these the joints must stay ``joint_margin`` inside their limits and the
-    links ``clearance`` away from the object.
-    """
-    surf = setup.obj.surface
-    c, n = surf.point(*uv), surf.normal(*uv)
-    targets = [(pose, c + lift_height * n)]
-    for j, later_pose in enumerate(later):
-        targets.append((later_pose, c))
-        if j == len(later) - 1:
-            targets.append((later_pose, c + lift_height * n))
-    qi: FloatArray | None = q_contact
-    for target_pose, point in targets:
-        qi = _reach_clear(setup, finger, target_pose.act(point), target_pose, qi, joint_margin, clearance)
+    def __init__(
+        self, setup: ManipulationSetup, request: GraspRequest, rule: SelectedContacts, min_shift: float = 0.0
+    ) -> None:
+        self.setup, self.request, self.rule, self.min_shift = setup, request, rule, float(min_shift)
+        scale = setup.length_scale
+        limits = request.limits_of(setup)
+        clearance, margin = rule.knob("clearance", scale), rule.joint_margin
+        #: At the contact: the rule's margins over the set-up's limits.
+        self.strict = limits.stricter(
+            joint_position=margin,
+            singularity=rule.knob("sigma_min", scale),
+            link_object=clearance,
+            link_link=clearance,
+            quadrant=rule.knob("quadrant_margin", scale),
+            pole=rule.pole_margin,
+        )
+        #: Along the way (later poses, relocation paths): half those margins.
+        self.along = limits.stricter(
+            joint_position=0.5 * margin, link_object=0.5 * clearance, link_link=0.5 * clearance
+        )
+        self.limits = limits
+        self.pose = pose_from(request.rotation, request.position)
+        self.params: PathParams = request.params_of(setup)
+        self.later = [pose_from(r, p) for r, p in request.lookahead]
+        self.moving = [self.pose] + [pose_from(r, p) for r, p in request.relocation_poses]
+        self.previous = None if request.previous is None else np.asarray(request.previous, dtype=float)
+        self.uv, pts_obj = _grid(setup.obj, rule.pole_margin, *rule.grid)
+        self.points = pts_obj @ self.pose.rotation.T + self.pose.translation
+        self.rejected = {f.index: _Rejections() for f in setup.hand.fingers}
+
+    # -- one finger ---------------------------------------------------------------------
+    def _state(self, finger: int, q_finger: FloatArray, pose: pin.SE3) -> GraspState:
+        hand = self.setup.hand
+        q = hand.set_finger_q(hand.neutral(), finger, q_finger)
+        return GraspState(pose.rotation, pose.translation, np.zeros((hand.num_fingers, 3)), q)
+
+    def reach_clear(
+        self, finger: int, point: FloatArray, pose: pin.SE3, q_init: FloatArray | None, limits: Limits
+    ) -> FloatArray | None:
+        """The joints that put the fingertip at ``point`` keeping ``limits`` (joints, links), or None."""
+        try:
+            ik = self.setup.hand.inverse_kinematics(finger, point, q_init=q_init, check_limits=True)
+        except (UnreachableError, SingularConfigurationError, JointLimitError):
+            return None
+        if limits.check(self._state(finger, ik.q, pose), (finger,), _REACH):
+            return None
+        return ik.q
+
+    def holds_later(self, finger: int, k: int, q_contact: FloatArray) -> bool:
+        """The finger lands on grid point ``k`` from above, holds it at the later poses and lifts off at the last."""
+        surf = self.setup.surface
+        c, n = surf.point(*self.uv[k]), surf.normal(*self.uv[k])
+        targets = [(self.pose, c + self.params.lift_height * n)]
+        for j, later_pose in enumerate(self.later):
+            targets.append((later_pose, c))
+            if j == len(self.later) - 1:
+                targets.append((later_pose, c + self.params.lift_height * n))
+        qi: FloatArray | None = q_contact
+        for target_pose, point in targets:
+            qi = self.reach_clear(finger, target_pose.act(point), target_pose, qi, self.along)
+            if qi is None:
+                return False
+        return True
+
+    def relocation_reachable(self, finger: int, k: int, samples: int = 12) -> bool:
+        """Can the fingertip relocate from its previous contact to grid point ``k`` at every relocation pose?
+
+        Checked at ``samples`` points of every piece of the request's relocation path,
+        `follows()` at each pose.
+        """
+        if self.previous is None:
+            return True
+        try:
+            pieces = self.request.relocation(self.setup.surface, self.previous[finger - 1, :2], self.uv[k], self.params)
+        except PlanningError:  # e.g. no straight path clears the object
+            return False
+        grid = np.linspace(0.0, 1.0, samples)
+        points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
+        return all(self.follows(finger, points @ pose.rotation.T + pose.translation, pose) for pose in self.moving)
+
+    def follows(self, finger: int, points: FloatArray, pose: pin.SE3) -> bool:
+        """Can the fingertip follow ``points`` (palm frame) at ``pose``, continuously, keeping the limits along the way?
+
+        A jump of more than `MAX_BRANCH_STEP` between neighbours is another IK branch,
+        which the transform would refuse. The IK of all points after the first is solved at
+        once from the first's joints where the batched kinematics cover the hand and its
+        result is continuous (then it is the continuation); otherwise point by point.
+        """
+        hand = self.setup.hand
+        qi = self.reach_clear(finger, points[0], pose, None, self.along)
         if qi is None:
             return False
-    return True
-
-
-def _relocation_reachable(
-    setup: ManipulationSetup,
-    finger: int,
-    old: FloatArray,
-    new: FloatArray,
-    poses: Sequence[pin.SE3],
-    relocation: FingerPath,
-    params: PathParams,
-    joint_margin: float,
-    clearance: float,
-    samples: int = 12,
-) -> bool:
-    """Can the fingertip relocate from ``old`` to ``new`` (fitted ``(u, v)``) at each of the object ``poses``?
-
-    Checked at ``samples`` points of every piece of the ``relocation`` path (the one the
-    planner will run), with the joints ``joint_margin`` inside their limits, the finger's
-    links ``clearance`` away from the object and no joint changing by more than
-    `MAX_BRANCH_STEP` between neighbouring points (a jump to another IK branch).
-    """
-    try:
-        pieces = relocation(
-            setup.obj.surface, np.asarray(old, dtype=float)[:2], np.asarray(new, dtype=float)[:2], params
-        )
-    except PlanningError:  # e.g. no straight path clears the object
-        return False
-    grid = np.linspace(0.0, 1.0, samples)
-    points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
-    return all(
-        _follows(setup, finger, points @ pose.rotation.T + pose.translation, pose, joint_margin, clearance)
-        for pose in poses
-    )
-
-
-def _follows(
-    setup: ManipulationSetup, finger: int, points: FloatArray, pose: pin.SE3, joint_margin: float, clearance: float
-) -> bool:
-    """Can the fingertip follow ``points`` (palm frame) at the object ``pose``, as `_reach_clear()` asks at each?
-
-    The joints must follow the points continuously: a jump of more than `MAX_BRANCH_STEP`
-    between neighbours is another IK branch, which the transform would refuse. The IK of all
-    points after the first is solved at once from the first's joints where the batched
-    kinematics cover the hand and its result is continuous (then it is the continuation);
-    otherwise point by point, each from the previous one's joints.
-    """
-    hand = setup.hand
-    qi = _reach_clear(setup, finger, points[0], pose, None, joint_margin, clearance)
-    if qi is None:
-        return False
-    at_once = hand.inverse_kinematics_many(finger, points[1:], qi)
-    if at_once is not None:
-        q, ok, _ = at_once
-        if ok.all() and float(np.max(np.abs(np.diff(np.vstack([qi, q]), axis=0)), initial=0.0)) <= MAX_BRANCH_STEP:
-            f = hand.fingers[finger - 1]
-            if float(np.min(np.minimum(q - f.lower, f.upper - q), initial=np.inf)) < joint_margin:
+        at_once = hand.inverse_kinematics_many(finger, points[1:], qi)
+        if at_once is not None:
+            q, ok, _ = at_once
+            if ok.all() and float(np.max(np.abs(np.diff(np.vstack([qi, q]), axis=0)), initial=0.0)) <= MAX_BRANCH_STEP:
+                full = np.tile(hand.neutral(), (len(q), 1))
+                full[:, list(hand.finger(finger).q_indices)] = q
+                replay = Replay.of_path(self.setup.model, pose, full, (finger,))
+                return not any(getattr(self.along, kind).check_many(replay).violations for kind in _REACH)
+        for point in points[1:]:
+            previous = qi
+            qi = self.reach_clear(finger, point, pose, qi, self.along)
+            if qi is None or np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
                 return False
-            full, cols = hand.neutral(), list(f.q_indices)
-            for qk in q:
-                full[cols] = qk
-                if setup.link_clearance(full, pose, finger)[1] < clearance:
-                    return False
-            return True
-    for point in points[1:]:
-        previous = qi
-        qi = _reach_clear(setup, finger, point, pose, qi, joint_margin, clearance)
-        if qi is None or np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
-            return False
-    return True
+        return True
 
-
-def select_contacts(
-    setup: ManipulationSetup,
-    rotation: Any,
-    position: Any,
-    subsegment: int = 0,
-    quadrant_margin: float | None = None,
-    clearance: float | None = None,
-    joint_margin: float = 0.15,
-    sigma_min: float | None = None,
-    pole_margin: float = 0.35,
-    stability: StabilitySpec | None = None,
-    grid: tuple[int, int] = (25, 72),
-    max_tries: int = 400,
-    candidates: int = 5,
-    lookahead: Sequence[tuple[Any, Any]] = (),
-    previous: Any | None = None,
-    orders: Sequence[Sequence[int]] | None = None,
-    spread: float | None = None,
-    relocation_poses: Sequence[tuple[Any, Any]] = (),
-    relocation: FingerPath | None = None,
-    params: PathParams | None = None,
-    min_shift: float = 0.0,
-) -> Grasp:
-    """Choose a contact per finger at the object pose (see the module documentation).
-
-    The knobs that are lengths (``quadrant_margin``, ``clearance``, ``sigma_min``,
-    ``spread``) left at None are `SCALED_KNOBS` times the set-up's length scale.
-
-    ``lookahead`` lists later object poses (e.g. the next subsegment end) at which the
-    contact must still be held, with the fingertip lifted ``params.lift_height`` off it at
-    the last one (where the finger will relocate): a contact is admitted only if the
-    finger reaches all of these within its joint limits with its links clear. With
-    ``previous`` (the fitted contacts the fingers hold now), a combination is taken only
-    if some order of relocating the fingers to it (of ``orders``, default any) keeps every
-    grasp stable, and each finger's ``relocation`` path (default ``params``: the thesis
-    hand's scaled to this hand, [`scaled()`][fingerplan.manipulation.relocation.PathParams.scaled]; default
-    [`ConstantDistance`][fingerplan.manipulation.relocation.ConstantDistance]) from its previous
-    contact is checked at this pose and at ``relocation_poses`` (e.g. the subsegment's
-    start, where Algorithm 9 may relocate). With ``min_shift`` [m] (and ``previous``), each
-    finger's new contact is at least that far from its previous one: regrasp targets
-    (`regrasp_contacts()`).
-
-    Raises:
-        GraspUnreachableError: a finger has no admissible contact (it is named), or no
-            three-finger subset can hold the weight.
-    """
-    hand, obj = setup.hand, setup.obj
-    surf = obj.surface
-    scale = setup.length_scale
-    quadrant_margin = SCALED_KNOBS["quadrant_margin"] * scale if quadrant_margin is None else quadrant_margin
-    clearance = SCALED_KNOBS["clearance"] * scale if clearance is None else clearance
-    sigma_min = SCALED_KNOBS["sigma_min"] * scale if sigma_min is None else sigma_min
-    spread = SCALED_KNOBS["spread"] * scale if spread is None else spread
-    path = relocation if relocation is not None else ConstantDistance()
-    params = params if params is not None else PathParams().scaled(setup.length_scale)
-    pose = pose_from(rotation, position)
-    uv, pts_obj = _grid(surf, pole_margin, grid[0], grid[1])
-    later = [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in lookahead]
-    moving = [pose] + [pin.SE3(np.asarray(r, dtype=float), np.asarray(p, dtype=float)) for r, p in relocation_poses]
-    pts = pts_obj @ pose.rotation.T + pose.translation
-    neutral_tips = hand.fingertip_positions(hand.neutral())
-
-    def admissible(f: Any) -> Iterator[tuple[int, FloatArray]]:
-        """The finger's admissible contacts, nearest to its preferred point first."""
+    def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
+        """Which grid points the finger may take, and the point it prefers."""
+        hand = self.setup.hand
+        f = hand.finger(finger)
+        inside = self.strict.quadrant.admits(finger, self.points)
         if f.quadrant is not None:  # the thesis hand: its quadrant, the diagonal direction preferred
             qx, qy = f.quadrant
-            inside = (pts[:, 0] * qx > quadrant_margin) & (pts[:, 1] * qy > quadrant_margin)
-            preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + pose.translation
+            preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + self.pose.translation
         else:  # any hand: nearest the fingertip with its joints in the middle of their limits
-            inside = np.ones(len(pts), dtype=bool)
-            preferred = neutral_tips[f.index - 1]
-        if min_shift > 0.0 and previous is not None:
-            old = pose.act(surf.point(*np.asarray(previous, dtype=float)[f.index - 1, :2]))
-            inside &= np.linalg.norm(pts - old, axis=1) >= min_shift
+            preferred = hand.fingertip_positions(hand.neutral())[finger - 1]
+        if self.min_shift > 0.0 and self.previous is not None:
+            old = self.pose.act(self.setup.surface.point(*self.previous[finger - 1, :2]))
+            inside &= np.linalg.norm(self.points - old, axis=1) >= self.min_shift
+        return inside, preferred
+
+    def admissible(self, finger: int) -> Iterator[tuple[int, FloatArray]]:
+        """The finger's admissible contacts ``(grid index, joints)``, nearest to its preferred point first."""
+        inside, preferred = self.preferred(finger)
+        pts = self.points
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
+        spread = self.rule.knob("spread", self.setup.length_scale)
         taken: list[FloatArray] = []
-        for k in np.argsort(dist)[:max_tries]:
+        why = self.rejected[finger]
+        for k in np.argsort(dist)[: self.rule.max_tries]:
             if not np.isfinite(dist[k]):
                 return
             if any(np.linalg.norm(pts[k] - c) < spread for c in taken):
                 continue
             try:
-                ik = hand.inverse_kinematics(f.index, pts[k], check_limits=False)
+                ik = self.setup.hand.inverse_kinematics(finger, pts[k], check_limits=False)
             except (UnreachableError, SingularConfigurationError):
+                why.add("out of reach")
                 continue
-            if np.any(ik.q < f.lower + joint_margin) or np.any(ik.q > f.upper - joint_margin):
-                continue
-            if ik.sigma_min < sigma_min:
-                continue
-            own = setup.link_clearance(hand.set_finger_q(hand.neutral(), f.index, ik.q), pose, f.index)[1]
-            if (
-                own >= clearance
-                and _holds_later(
-                    setup, f.index, uv[k], ik.q, pose, later, params.lift_height, 0.5 * clearance, 0.5 * joint_margin
-                )
-                and (
-                    previous is None
-                    or _relocation_reachable(
-                        setup,
-                        f.index,
-                        np.asarray(previous)[f.index - 1],
-                        uv[k],
-                        moving,
-                        path,
-                        params,
-                        0.5 * joint_margin,
-                        0.5 * clearance,
-                    )
-                )
-            ):
-                taken.append(pts[k])
-                yield int(k), ik.q
-
-    options = [_Candidates(admissible(f)) for f in hand.fingers]
-    for f, found in zip(hand.fingers, options):
-        if found.get(0) is None:
-            raise GraspUnreachableError(
-                f.index, subsegment, "no contact in its quadrant that it reaches with its links clear of the object"
+            found = self.strict.check(
+                self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *_REACH[1:])
             )
-    reason = ""
-    holds: dict[tuple[int, ...], bool] = {}
-    # The candidates are gathered lazily: the combinations of the first ``candidates`` a
-    # finger first, then of twice and four times as many only if none of those holds (then
-    # only the new combinations); a finger's candidates are drawn only as deep as the
-    # combinations tried reach.
-    tried = 0
-    for count in (candidates, 2 * candidates, 4 * candidates):
-        chosen = _best_combination(
-            setup, pose, uv, options, count, tried, holds, subsegment, stability, previous, orders
+            if found:
+                why.add(found[0].kind.replace("_", "-") + " limit")
+                continue
+            if not self.holds_later(finger, int(k), ik.q):
+                why.add("not held at the next poses")
+                continue
+            if not self.relocation_reachable(finger, int(k)):
+                why.add("relocation path blocked")
+                continue
+            taken.append(pts[k])
+            yield int(k), ik.q
+
+    # -- the combination ------------------------------------------------------------------
+    def select(self) -> Grasp:
+        """The grasp (see the module documentation).
+
+        Raises:
+            GraspUnreachableError: a finger has no admissible contact (it is named, with what
+                its candidates failed), or no three-finger subset can hold the weight.
+        """
+        hand = self.setup.hand
+        options = [_Candidates(self.admissible(f.index)) for f in hand.fingers]
+        for f, found in zip(hand.fingers, options):
+            if found.get(0) is None:
+                where = "in its quadrant " if f.quadrant is not None else ""
+                raise GraspUnreachableError(
+                    f.index,
+                    self.request.subsegment,
+                    f"no contact {where}that it reaches keeping the limits (grid points rejected: "
+                    f"{self.rejected[f.index]})",
+                )
+        reason = ""
+        holds: dict[tuple[int, ...], bool] = {}
+        # The candidates are gathered lazily: the combinations of the first ``candidates`` a
+        # finger first, then of twice and four times as many only if none of those holds (then
+        # only the new combinations); a finger's candidates are drawn only as deep as the
+        # combinations tried reach.
+        tried, first = 0, self.rule.candidates
+        for count in (first, 2 * first, 4 * first):
+            chosen = self._best_combination(options, count, tried, holds)
+            if isinstance(chosen, Grasp):
+                return chosen
+            reason, tried = chosen or reason, count
+        raise GraspUnreachableError(
+            None,
+            self.request.subsegment,
+            f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})",
         )
-        if isinstance(chosen, tuple):
-            return Grasp(*chosen)
-        reason, tried = chosen or reason, count
-    raise GraspUnreachableError(
-        None, subsegment, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
-    )
+
+    def _best_combination(
+        self, options: list[_Candidates], count: int, tried: int, holds: dict[tuple[int, ...], bool]
+    ) -> Grasp | str:
+        """The combination of candidates of smallest summed rank that holds, or why none does.
+
+        Combinations of the first ``count`` candidates a finger, whose ranks are not all
+        below ``tried`` (those were tried before); ``holds`` remembers which three-contact
+        grasps (grid indices) hold the weight. The reason is empty when every combination was
+        tried before.
+        """
+        hand, setup, pose = self.setup.hand, self.setup, self.pose
+        combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
+        reason = ""
+        for ranks in combos:
+            if max(ranks) < tried:
+                continue
+            picks = [found.get(r) for found, r in zip(options, ranks)]
+            if any(p is None for p in picks):  # a finger has fewer candidates
+                continue
+            ks = [k for k, _ in picks]  # type: ignore[misc]  # checked above
+            q = hand.neutral()
+            for f, (_, qf) in zip(hand.fingers, picks):  # type: ignore[misc]
+                q = hand.set_finger_q(q, f.index, qf)
+            weak = self._weak_subset(ks, q, holds)
+            if weak is not None:
+                reason = (
+                    f"fingers {weak} cannot hold the object with the stated force bound and disturbance "
+                    "(StabilitySpec: mu, max_force, disturbance_force, disturbance_torque)"
+                )
+                continue
+            fitted = np.column_stack([self.uv[ks], np.zeros(hand.num_fingers)])
+            if self.limits.check(GraspState(pose.rotation, pose.translation, fitted, q), kinds=("link_link",)):
+                reason = "the fingers collide"
+                continue
+            if self.previous is not None:
+                try:
+                    stable_relocation_order(
+                        setup,
+                        pose.rotation,
+                        pose.translation,
+                        self.previous,
+                        self.uv[ks],
+                        self.request.subsegment,
+                        None,
+                        self.request.orders,
+                    )
+                except GraspUnreachableError:
+                    reason = "no relocation order from the current contacts keeps a stable grasp"
+                    continue
+            return Grasp(np.array([setup.obj.fitted_to_point(c, pose) for c in fitted]), fitted, q)
+        return reason
+
+    def _weak_subset(self, ks: list[int], q: FloatArray, holds: dict[tuple[int, ...], bool]) -> tuple[int, ...] | None:
+        """The first three-finger subset (of grid indices ``ks``) that cannot hold the object, or None."""
+        hand, pose = self.setup.hand, self.pose
+        for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
+            idx = list(subset)
+            key = tuple(ks[i] for i in idx)
+            if key not in holds:
+                # A candidate's joints are its own IK solution, so the key fixes the torques too.
+                fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
+                fingers = [i + 1 for i in idx]
+                holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
+            if not holds[key]:
+                return tuple(i + 1 for i in idx)
+        return None
 
 
 class _Candidates:
@@ -362,97 +431,55 @@ class _Candidates:
         return self.found[rank]
 
 
-def _best_combination(
+def select_contacts(
     setup: ManipulationSetup,
-    pose: pin.SE3,
-    uv: FloatArray,
-    options: list[_Candidates],
-    count: int,
-    tried: int,
-    holds: dict[tuple[int, ...], bool],
-    subsegment: int,
-    stability: StabilitySpec | None,
-    previous: Any | None,
-    orders: Sequence[Sequence[int]] | None,
-) -> tuple[FloatArray, FloatArray, FloatArray] | str:
-    """The combination of candidates of smallest summed rank that holds: ``(points, fitted, q)``, or why none does.
+    rotation: Any,
+    position: Any,
+    subsegment: int = 0,
+    rule: SelectedContacts | None = None,
+    request: GraspRequest | None = None,
+) -> Grasp:
+    """Choose a contact per finger at the object pose with contact selection (see the module documentation).
 
-    The reason is empty when every combination was tried before.
+    ``rule`` holds the knobs (default `SelectedContacts()`); ``request`` the rest of what a
+    planner asks (the later poses, the contacts held now, the relocation path, the limits;
+    default: a grasp on its own, checked against the set-up's
+    [`state_limits()`][fingerplan.manipulation.setup.ManipulationSetup.state_limits]); its pose
+    and subsegment are replaced by ``rotation``, ``position`` and ``subsegment``.
 
-    Combinations of the first ``count`` candidates a finger, whose ranks are not all below
-    ``tried`` (those were tried before); ``holds`` remembers which three-contact grasps
-    (grid indices) hold the weight.
+    Raises:
+        GraspUnreachableError: a finger has no admissible contact (it is named), or no
+            three-finger subset can hold the weight.
     """
-    hand, model = setup.hand, setup.model
-    spec = setup.stability if stability is None else setup.resolve_stability(stability)
-    # Combinations in order of their summed preference rank: the first that holds wins.
-    combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
-    reason = ""  # no combination that was not tried before
-    for ranks in combos:
-        if max(ranks) < tried:
-            continue
-        picks = []
-        for found, r in zip(options, ranks):
-            pick = found.get(r)
-            if pick is None:  # the finger has fewer candidates
-                break
-            picks.append(pick)
-        if len(picks) < len(options):
-            continue
-        ks = [k for k, _ in picks]
-        q = hand.neutral()
-        for f, (_, qf) in zip(hand.fingers, picks):
-            q = hand.set_finger_q(q, f.index, qf)
-        weak = None
-        for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
-            idx = list(subset)
-            key = tuple(ks[i] for i in idx)
-            if key not in holds:
-                # A candidate's joints are its own IK solution, so the key fixes the torques too.
-                fitted = np.column_stack([uv[list(key)], np.zeros(len(key))])
-                holds[key] = grasp_holds(setup, pose.rotation, pose.translation, fitted, spec, q, [i + 1 for i in idx])
-            if not holds[key]:
-                weak = tuple(i + 1 for i in idx)
-                break
-        if weak is not None:
-            reason = (
-                f"fingers {weak} cannot hold the object with the stated force bound and disturbance "
-                "(StabilitySpec: mu, max_force, disturbance_force, disturbance_torque)"
-            )
-            continue
-        if min(model.link_distances(q, pose)[1].values(), default=np.inf) <= 0.0:
-            reason = "the fingers collide"
-            continue
-        if previous is not None:
-            try:
-                stable_relocation_order(
-                    setup, pose.rotation, pose.translation, previous, uv[ks], subsegment, spec, orders
-                )
-            except GraspUnreachableError:
-                reason = "no relocation order from the current contacts keeps a stable grasp"
-                continue
-        fitted = np.column_stack([uv[ks], np.zeros(hand.num_fingers)])
-        return np.array([setup.obj.fitted_to_point(c, pose) for c in fitted]), fitted, q
-    return reason
+    pose = pose_from(rotation, position)
+    base = request if request is not None else GraspRequest(rotation=pose.rotation, position=pose.translation)
+    asked = replace(base, rotation=pose.rotation, position=pose.translation, subsegment=subsegment)
+    return _Search(setup, asked, rule or SelectedContacts()).select()
 
 
 def regrasp_contacts(
-    setup: ManipulationSetup, rotation: Any, position: Any, current: Any, shift: float | None = None, **options: Any
+    setup: ManipulationSetup,
+    rotation: Any,
+    position: Any,
+    current: Any,
+    shift: float | None = None,
+    rule: SelectedContacts | None = None,
 ) -> Grasp:
     """New contacts for a regrasp of the object held at a pose: each finger ``shift`` [m] or more from its current one.
 
     ``current`` is the fitted ``(u, v)`` (or ``(u, v, z)``) the fingers hold, ``(F, 2)``;
     ``shift`` defaults to 0.15 m times the set-up's length scale. The contacts are chosen as
-    `select_contacts()` chooses them, with every finger's relocation path from its
-    current contact checked and an order of relocating them that keeps every grasp
+    `select_contacts()` chooses them (``rule``'s knobs), with every finger's relocation path
+    from its current contact checked and an order of relocating them that keeps every grasp
     stable; pass the result's ``fitted[:, :2]`` to
-    [`regrasp_task()`][fingerplan.manipulation.tasks.regrasp_task]. ``options`` go to
-    `select_contacts()`.
+    [`regrasp_task()`][fingerplan.manipulation.tasks.regrasp_task].
 
     Raises:
         GraspUnreachableError: no such contacts (the finger is named).
     """
     shift = 0.15 * setup.length_scale if shift is None else as_positive("shift", shift)
-    current = np.asarray(current, dtype=float)
-    previous = np.column_stack([current[:, :2], np.zeros(len(current))])
-    return select_contacts(setup, rotation, position, previous=previous, min_shift=shift, **options)
+    held = np.asarray(current, dtype=float)
+    previous = np.column_stack([held[:, :2], np.zeros(len(held))])
+    pose = pose_from(rotation, position)
+    request = GraspRequest(rotation=pose.rotation, position=pose.translation, previous=previous)
+    return _Search(setup, request, rule or SelectedContacts(), min_shift=shift).select()

@@ -17,7 +17,7 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
+import io
 import json
 import os
 from dataclasses import dataclass
@@ -29,15 +29,26 @@ import pinocchio as pin
 
 from fingerplan._io import atomic_write
 from fingerplan.errors import InvalidInputError, ModelError, PlanFileError
+from fingerplan.manipulation.limits import StateSettings
 from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.relocation import PathParams, free_clearance
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
 from fingerplan.manipulation.transform import JointTrajectory
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "MAX_PLAN_BYTES", "LoadedPlan", "export_plan", "load_plan", "plan_to_dict"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "MAX_PLAN_BYTES",
+    "LoadedPlan",
+    "export_plan",
+    "load_plan",
+    "plan_bytes",
+    "plan_to_dict",
+]
 
 #: What a plan file says it is, and the version of its layout.
-FORMAT, FORMAT_VERSION = "fingerplan-plan", 2
+FORMAT, FORMAT_VERSION = "fingerplan-plan", 3
 #: The largest plan file `load_plan()` reads (2 GB).
 MAX_PLAN_BYTES = 2_000_000_000
 
@@ -63,12 +74,24 @@ class LoadedPlan:
     path: str = ""
 
     @property
-    def max_acceleration(self) -> float:
-        """The joint acceleration limit [rad/s^2] of the plan's time law (from its settings)."""
+    def limit_settings(self) -> StateSettings:
+        """The settings its limits depend on, from the file: the free fingertip's clearance, the acceleration limit.
+
+        Raises:
+            PlanFileError: the file's settings state no lift height or time law.
+        """
         try:
-            return float(self.data["settings"]["time_law"]["max_acceleration"])
+            settings = self.data["settings"]
+            lift = float(settings["lift_height"])
+            accel = float(settings["time_law"]["max_acceleration"])
         except (KeyError, TypeError, ValueError) as exc:
-            raise PlanFileError(self.path, f"its settings state no time law: {exc!r}") from exc
+            raise PlanFileError(self.path, f"its settings state no lift height or time law: {exc!r}") from exc
+        return StateSettings(free_clearance(PathParams(lift_height=lift)), accel)
+
+    @property
+    def stored_limits(self) -> Any:
+        """The limits the file says it was verified against (`verify()` compares them with the set-up's)."""
+        return self.data.get("limits")
 
     def setup(self) -> ManipulationSetup:
         """The hand and object the plan was made for, rebuilt from the file.
@@ -189,11 +212,7 @@ def _rounded(value: Any) -> Any:
 def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     """Everything in a plan as plain JSON-ready data."""
     traj = plan.trajectory
-    rep = dataclasses.asdict(plan.report)
-    rep.pop("series", None)  # per-sample measurements: 'fingerplan verify' recomputes them
-    rep["motion"].pop("speed_ratio", None)
-    rep = _rounded(rep)
-    rep["failures"] = list(rep["failures"])
+    rep = _rounded(plan.report.to_dict())  # no per-sample series: 'fingerplan verify' recomputes them
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -201,6 +220,8 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
         "planner": plan.planner,
         "task": plan.task.to_dict(),
         "settings": plan.settings.to_dict(),
+        "options": plan.options,
+        "limits": plan.limits.to_dict() if plan.limits is not None else None,
         "subsegments": plan.subsegments,
         "phases": [p.describe() for p in plan.phases],
         "report": rep,
@@ -220,52 +241,65 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
     }
 
 
-def _write_json(plan: ManipulationPlan, tmp: str) -> None:
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(plan_to_dict(plan), fh)
+def _json_bytes(plan: ManipulationPlan) -> bytes:
+    return json.dumps(plan_to_dict(plan)).encode("utf-8")
 
 
-def _write_npz(plan: ManipulationPlan, tmp: str) -> None:
+def _npz_bytes(plan: ManipulationPlan) -> bytes:
     traj = plan.trajectory
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(
-            fh,
-            t=traj.t,
-            q=plan.joints.q,
-            qd=_timed(plan.joints.qd, plan.joints.q),
-            qdd=_timed(plan.joints.qdd, plan.joints.q),
-            object_rotation=traj.rotation,
-            object_position=traj.position,
-            fingertips_object=traj.tips,
-            fingertips_palm=traj.tips_palm(),
-            stratum=np.array(traj.label),
-            phase=traj.phase,
-            meta=np.array(json.dumps({"format": FORMAT, "format_version": FORMAT_VERSION, "setup": plan.setup_spec})),
-        )
+    buffer = io.BytesIO()
+    np.savez_compressed(
+        buffer,
+        t=traj.t,
+        q=plan.joints.q,
+        qd=_timed(plan.joints.qd, plan.joints.q),
+        qdd=_timed(plan.joints.qdd, plan.joints.q),
+        object_rotation=traj.rotation,
+        object_position=traj.position,
+        fingertips_object=traj.tips,
+        fingertips_palm=traj.tips_palm(),
+        stratum=np.array(traj.label),
+        phase=traj.phase,
+        meta=np.array(json.dumps({"format": FORMAT, "format_version": FORMAT_VERSION, "setup": plan.setup_spec})),
+    )
+    return buffer.getvalue()
 
 
-def _write_csv(plan: ManipulationPlan, tmp: str) -> None:
+def _csv_bytes(plan: ManipulationPlan) -> bytes:
     traj = plan.trajectory
     quats = _quaternions(traj.rotation)
     names = [name for f in plan.joint_names for name in f]
     qd, qdd = _timed(plan.joints.qd, plan.joints.q), _timed(plan.joints.qdd, plan.joints.q)
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        rates = [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names]
-        w.writerow(["t", "stratum", "phase", "subsegment", "px", "py", "pz", "qx", "qy", "qz", "qw", *names, *rates])
-        for n in range(len(traj)):
-            sub = traj.subsegment_at(n)
-            w.writerow(
-                [f"{traj.t[n]:.9g}", traj.label[n], int(traj.phase[n]), sub]
-                + [f"{v:.17g}" for v in traj.position[n]]
-                + [f"{v:.17g}" for v in quats[n]]
-                + [f"{v:.17g}" for v in plan.joints.q[n]]
-                + [f"{v:.17g}" for v in qd[n]]
-                + [f"{v:.17g}" for v in qdd[n]]
-            )
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    rates = [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names]
+    w.writerow(["t", "stratum", "phase", "subsegment", "px", "py", "pz", "qx", "qy", "qz", "qw", *names, *rates])
+    for n in range(len(traj)):
+        sub = traj.subsegment_at(n)
+        w.writerow(
+            [f"{traj.t[n]:.9g}", traj.label[n], int(traj.phase[n]), sub]
+            + [f"{v:.17g}" for v in traj.position[n]]
+            + [f"{v:.17g}" for v in quats[n]]
+            + [f"{v:.17g}" for v in plan.joints.q[n]]
+            + [f"{v:.17g}" for v in qd[n]]
+            + [f"{v:.17g}" for v in qdd[n]]
+        )
+    return text.getvalue().encode("utf-8")
 
 
-_WRITERS = {".json": _write_json, ".npz": _write_npz, ".csv": _write_csv}
+_WRITERS = {".json": _json_bytes, ".npz": _npz_bytes, ".csv": _csv_bytes}
+
+
+def plan_bytes(plan: ManipulationPlan, suffix: str) -> bytes:
+    """The export of ``plan`` in the format of ``suffix`` (``.json``, ``.npz``, ``.csv``), as bytes.
+
+    Raises:
+        InvalidInputError: an unknown suffix.
+    """
+    writer = _WRITERS.get(suffix.lower())
+    if writer is None:
+        raise InvalidInputError(f"unknown export format {suffix!r}; use one of {sorted(_WRITERS)}", suffix)
+    return writer(plan)
 
 
 def export_plan(plan: ManipulationPlan, path: str | os.PathLike[str]) -> Path:
@@ -275,7 +309,7 @@ def export_plan(plan: ManipulationPlan, path: str | os.PathLike[str]) -> Path:
         InvalidInputError: an unknown suffix (nothing is written).
     """
     target = Path(path)
-    writer = _WRITERS.get(target.suffix.lower())
-    if writer is None:
+    if target.suffix.lower() not in _WRITERS:
         raise InvalidInputError(f"unknown export format {target.suffix!r}; use one of {sorted(_WRITERS)}", str(path))
-    return atomic_write(target, lambda tmp: writer(plan, tmp))
+    data = plan_bytes(plan, target.suffix)
+    return atomic_write(target, lambda tmp: Path(tmp).write_bytes(data))

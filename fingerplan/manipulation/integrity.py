@@ -7,55 +7,35 @@ plan file edited by hand fails them:
 * structure (`check_structure()`): times finite and strictly increasing, phase indices
   within the phase list and never decreasing, every label the phase's stratum or the
   bottom stratum, joint angles finite. A plan that fails here is not checked further.
-* motion (`check_motion()`): between consecutive samples no joint moves more than
-  ``max_joint_step`` and no fingertip more than ``max_tip_step`` (the resolution at
-  which the other checks see the path); the mean speed over each interval,
-  $|\Delta q| / \Delta t$, and the second divided difference of the samples, which
-  equals $\ddot q$ somewhere in the interval (mean value theorem), within the
-  velocity and acceleration limits; the stored velocities and accelerations within the
-  limits, zero at every phase boundary (a stratum switch is a rest point) and consistent
-  with the angles as any motion within the acceleration limit $a$ must be:
+* the time law (`check_time_law()`): the stored velocities zero at every phase boundary
+  (a stratum switch is a rest point) and consistent with the angles as any motion within
+  the acceleration limit $a$ must be:
   $|\dot q_{n+1} - \dot q_n| \le a\,\Delta t$ and
   $|\Delta q - \tfrac{\Delta t}{2}(\dot q_n + \dot q_{n+1})| \le a\,\Delta t^2 / 4$
   (the mean of $\dot q$ over an interval differs from the mean of its end values
   by at most that when $\dot q$ is $a$-Lipschitz).
+
+The joint limits themselves (position, speed, acceleration, branch jumps) are limits
+([`fingerplan.manipulation.limits`][fingerplan.manipulation.limits]).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from fingerplan._validation import FloatArray
 from fingerplan.manipulation.timing import phase_runs
 from fingerplan.manipulation.trajectory import FittedTrajectory
-from fingerplan.model.hand import Hand
 
-__all__ = ["MotionFigures", "MotionLimits", "check_motion", "check_structure"]
-
-
-@dataclass(frozen=True)
-class MotionLimits:
-    """The limits `check_motion()` holds a plan to.
-
-    Attributes:
-        max_acceleration: Joint acceleration limit [rad/s^2].
-        max_joint_step: Largest joint change between samples [rad].
-        max_tip_step: Largest fingertip displacement between samples [m].
-        slack: Relative slack on the velocity and acceleration limits (rounding).
-    """
-
-    max_acceleration: float = 5.0
-    max_joint_step: float = 0.35
-    max_tip_step: float = 0.03
-    slack: float = 1e-6
+__all__ = ["MotionFigures", "check_structure", "check_time_law"]
 
 
 @dataclass(frozen=True)
 class MotionFigures:
-    """What `check_motion()` measured.
+    """What the joint motion checks measured.
 
     Attributes:
         max_joint_step: Largest joint change between samples [rad].
@@ -77,7 +57,9 @@ class MotionFigures:
     speed_ratio: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
 
 
-def check_structure(traj: FittedTrajectory, q: FloatArray) -> list[str]:
+def check_structure(
+    traj: FittedTrajectory, q: FloatArray, qd: FloatArray | None = None, qdd: FloatArray | None = None
+) -> list[str]:
     """Failures of the samples' structure (empty: sound); see the module documentation."""
     out = []
     t, phase = traj.t, np.asarray(traj.phase)
@@ -94,6 +76,13 @@ def check_structure(traj: FittedTrajectory, q: FloatArray) -> list[str]:
     bad_q = np.argwhere(~np.isfinite(q))
     if bad_q.size:
         out.append(f"joint {bad_q[0][1]} of sample {bad_q[0][0]} is not finite")
+    if (qd is None) != (qdd is None) or (
+        qd is not None
+        and qdd is not None
+        and (qd.shape != q.shape or qdd.shape != q.shape or not (np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))))
+    ):
+        shapes = (getattr(qd, "shape", None), getattr(qdd, "shape", None))
+        out.append(f"stored velocities / accelerations {shapes} do not fit the angles {q.shape} or are not finite")
     count = len(traj.phases)
     wrong = np.flatnonzero((phase < 0) | (phase >= max(count, 1)))
     if wrong.size:
@@ -109,103 +98,40 @@ def check_structure(traj: FittedTrajectory, q: FloatArray) -> list[str]:
     return out
 
 
-def check_motion(
-    hand: Hand,
-    traj: FittedTrajectory,
+def check_time_law(
+    t: FloatArray,
+    phase: np.ndarray,
     q: FloatArray,
     qd: FloatArray | None,
-    qdd: FloatArray | None,
-    limits: MotionLimits,
-    tips: FloatArray,
-) -> tuple[MotionFigures, list[str]]:
-    """Joint continuity and limits of the samples (module documentation).
+    max_acceleration: float,
+    slack: float,
+    where: Callable[[int, int], str],
+) -> tuple[float, float, list[str]]:
+    """Rest at the phase boundaries and angles consistent with the stored velocities (module documentation).
 
-    Args:
-        hand: The hand (its velocity limits; 0 in the URDF means none).
-        traj: Times and phases.
-        q: Joint angles ``(N, nq)``.
-        qd: Stored joint velocities, or None (a plan without a time law).
-        qdd: Stored joint accelerations, or None.
-        limits: The limits.
-        tips: Fingertip positions ``(N, F, 3)`` from the verifier's forward kinematics.
+    ``where(sample, column)`` describes a joint at a sample for the messages.
 
     Returns:
-        The figures and one message per failed check, naming the sample, finger and joint.
+        The largest stored speed at a boundary [rad/s], the largest continuity gap over
+        what the acceleration limit allows, and one message per failed check.
     """
-    t = traj.t
-    out: list[str] = []
-    if len(t) < 2:
-        return MotionFigures(), out
-    names = [name for f in hand.fingers for name in f.joint_names]
-    finger_of = {k: f.index for f in hand.fingers for k in f.q_indices}
-    vmax = np.where(hand.model.velocityLimit > 0, hand.model.velocityLimit, np.inf)
-    amax = float(limits.max_acceleration)
-    grow = 1.0 + limits.slack
-    dt = np.diff(t)
-    dq = np.diff(q, axis=0)
-
-    def where(n: int, j: int | None = None) -> str:
-        joint = "" if j is None else f" joint {names[j]} of finger {finger_of.get(j, '?')}"
-        return f"at sample {n}{joint} {traj.where(n)}"
-
-    def first(mask: np.ndarray) -> tuple[int, int]:
-        n, j = np.argwhere(mask)[0]
-        return int(n), int(j)
-
-    step = np.abs(dq)
-    if np.any(step > limits.max_joint_step):
-        n, j = first(step > limits.max_joint_step)
-        out.append(f"joint step {step[n, j]:.3f} rad > {limits.max_joint_step:g} rad {where(n + 1, j)}")
-    tip_step = np.linalg.norm(np.diff(tips, axis=0), axis=2)
-    if np.any(tip_step > limits.max_tip_step):
-        n, i = first(tip_step > limits.max_tip_step)
-        out.append(f"finger {i + 1}'s tip jumps {tip_step[n, i]:.4f} m > {limits.max_tip_step:.4g} m {where(n + 1)}")
-    mean_speed = step / dt[:, None]
-    ratio = mean_speed / vmax
-    if np.any(ratio > grow):
-        n, j = first(ratio > grow)
-        out.append(f"joint speed {mean_speed[n, j]:.3g} rad/s > limit {vmax[j]:.3g} rad/s {where(n + 1, j)}")
-    velocity = dq / dt[:, None]
-    accel = 2.0 * np.diff(velocity, axis=0) / (dt[1:] + dt[:-1])[:, None] if len(t) > 2 else np.zeros((0, q.shape[1]))
-    accel_ratio = np.abs(accel) / amax
-    if accel_ratio.size and np.any(accel_ratio > grow):
-        n, j = first(accel_ratio > grow)
-        out.append(f"joint acceleration {abs(accel[n, j]):.3g} rad/s^2 > limit {amax:g} rad/s^2 {where(n + 1, j)}")
-    speed_per_sample = np.concatenate([[0.0], ratio.max(axis=1)])
-    figures: dict[str, Any] = {
-        "max_joint_step": float(step.max()),
-        "max_tip_step": float(tip_step.max()),
-        "max_speed_ratio": float(ratio.max()),
-        "max_acceleration_ratio": float(accel_ratio.max(initial=0.0)),
-    }
-    if qd is not None and qdd is not None:
-        if qd.shape != q.shape or qdd.shape != q.shape or not (np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
-            out.append(f"stored velocities {qd.shape} / accelerations {qdd.shape} do not fit the angles {q.shape}")
-            return MotionFigures(**figures, speed_ratio=speed_per_sample), out
-        stored = np.abs(qd) / vmax
-        if np.any(stored > grow):
-            n, j = first(stored > grow)
-            out.append(f"stored joint speed {abs(qd[n, j]):.3g} rad/s > limit {vmax[j]:.3g} rad/s {where(n, j)}")
-        if np.any(np.abs(qdd) > amax * grow):
-            n, j = first(np.abs(qdd) > amax * grow)
-            out.append(f"stored joint acceleration {abs(qdd[n, j]):.3g} rad/s^2 > limit {amax:g} {where(n, j)}")
-        ends = np.unique([n for run in phase_runs(np.asarray(traj.phase)) for n in run])
-        moving = np.abs(qd[ends]) > 1e-12
-        if np.any(moving):
-            k, j = first(moving)
-            out.append(f"not at rest at a phase boundary: {qd[ends[k], j]:.3g} rad/s {where(int(ends[k]), j)}")
-        trapezoid = np.abs(dq - dt[:, None] / 2 * (qd[1:] + qd[:-1])) / (amax * dt[:, None] ** 2 / 4)
-        change = np.abs(np.diff(qd, axis=0)) / (amax * dt[:, None])
-        gap = np.maximum(trapezoid, change)
-        if np.any(gap > grow):
-            n, j = first(gap > grow)
-            out.append(
-                f"joint angles and velocities disagree: no motion within {amax:g} rad/s^2 joins samples "
-                f"{n} and {n + 1} ({gap[n, j]:.3g} x the limit) {where(n + 1, j)}"
-            )
-        figures["max_speed_ratio"] = max(figures["max_speed_ratio"], float(stored.max()))
-        figures["max_acceleration_ratio"] = max(figures["max_acceleration_ratio"], float(np.abs(qdd).max() / amax))
-        figures["max_boundary_speed"] = float(np.abs(qd[ends]).max())
-        figures["max_continuity_ratio"] = float(gap.max())
-        speed_per_sample = np.maximum(speed_per_sample, stored.max(axis=1))
-    return MotionFigures(**figures, speed_ratio=speed_per_sample), out
+    if qd is None or len(t) < 2:
+        return 0.0, 0.0, []
+    out = []
+    amax, grow = float(max_acceleration), 1.0 + slack
+    ends = np.unique([n for run in phase_runs(np.asarray(phase)) for n in run])
+    moving = np.abs(qd[ends]) > 1e-12
+    if np.any(moving):
+        k, j = (int(i) for i in np.argwhere(moving)[0])
+        out.append(f"not at rest at a phase boundary: {qd[ends[k], j]:.3g} rad/s {where(int(ends[k]), j)}")
+    dt = np.diff(t)[:, None]
+    trapezoid = np.abs(np.diff(q, axis=0) - dt / 2 * (qd[1:] + qd[:-1])) / (amax * dt**2 / 4)
+    change = np.abs(np.diff(qd, axis=0)) / (amax * dt)
+    gap = np.maximum(trapezoid, change)
+    if np.any(gap > grow):
+        n, j = (int(i) for i in np.argwhere(gap > grow)[0])
+        out.append(
+            f"joint angles and velocities disagree: no motion within {amax:g} rad/s^2 joins samples "
+            f"{n} and {n + 1} ({gap[n, j]:.3g} x the limit) {where(n + 1, j)}"
+        )
+    return float(np.abs(qd[ends]).max()), float(gap.max()), out

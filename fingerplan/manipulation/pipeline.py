@@ -4,18 +4,18 @@ Every planner cuts its task into subsegments (`subsegment_ends()`), asks the con
 rule for the contacts at each subsegment end (`contact_targets()`, or the task's own
 final contacts at the last one) and turns its phases into a verified plan with one
 pipeline (`finish()`): sample the phases, transform them to joints
-([`joint_trajectory()`][fingerplan.manipulation.transform.joint_trajectory]), verify
-([`verify_plan()`][fingerplan.manipulation.verify.verify_plan]). A plan that fails verification is
-never returned.
+([`joint_trajectory()`][fingerplan.manipulation.transform.joint_trajectory]), time them
+([`time_parametrise()`][fingerplan.manipulation.timing.time_parametrise]) and verify
+([`verify_plan()`][fingerplan.manipulation.verify.verify_plan]) against the set-up's limits
+([`ManipulationSetup.limits()`][fingerplan.manipulation.setup.ManipulationSetup.limits]), the
+planning context checked at every stage. A plan that fails verification is never returned.
 """
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -27,44 +27,34 @@ from fingerplan.errors import (
     GraspUnreachableError,
     InvalidInputError,
     JointLimitError,
-    PlanningTimeoutError,
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.contact_rules import GraspRequest
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.fitted import rotation_angles
+from fingerplan.manipulation.grasp_request import GraspRequest
 from fingerplan.manipulation.plan import ManipulationPlan
-from fingerplan.manipulation.relocation import FingerPath, free_clearance
-from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.relocation import FingerPath
+from fingerplan.manipulation.settings import PlannerSettings, ResolvedSettings
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.state import GraspState, Subsegment
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import time_parametrise
-from fingerplan.manipulation.trajectory import Phase, axis_rotation, sample_phases
+from fingerplan.manipulation.trajectory import axis_rotation, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.manipulation.verify import verify_plan
 
-__all__ = [
-    "SINGULAR_THRESHOLD",
-    "contact_targets",
-    "finish",
-    "initial_grasp",
-    "lookahead",
-    "reporting_progress",
-    "subsegment_ends",
-]
+__all__ = ["check_size", "contact_targets", "finish", "initial_state", "lookahead", "prepare", "subsegment_ends"]
 
 Pose = tuple[FloatArray, FloatArray]
 
-#: Smallest admissible singular value [m] of a finger Jacobian for the thesis hand (times the length scale).
-SINGULAR_THRESHOLD = 1e-3
 
-
-def subsegment_ends(task: ObjectTask, settings: PlannerSettings) -> list[float]:
+def subsegment_ends(task: ObjectTask, settings: ResolvedSettings) -> list[float]:
     """Path parameters of the subsegment ends: equal steps within ``max_step`` and ``max_translation``."""
     return task.fractions(settings.max_step, settings.max_translation)
 
 
-def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float, axis_flows: bool = False) -> list[Pose]:
+def lookahead(task: ObjectTask, settings: ResolvedSettings, frac: float, axis_flows: bool = False) -> list[Pose]:
     """The next subsegment's middle and end poses (where contacts chosen now must still hold).
 
     The next subsegment ends one ``max_step`` further, or at the task's end. With
@@ -77,7 +67,7 @@ def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float, axis_flo
     end = min(frac + (fr[1] if len(fr) > 1 else 1.0), 1.0)
     if end <= frac + 1e-12:
         return []
-    out = []
+    out: list[Pose] = []
     r0, p1 = task.rotation_at(frac), task.position_at(end)
     if axis_flows:
         a, b, _ = rotation_angles(task.rotation_at(end) @ r0.T)
@@ -93,7 +83,7 @@ def lookahead(task: ObjectTask, settings: PlannerSettings, frac: float, axis_flo
 def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int) -> FloatArray:
     """The task's final contacts as fitted ``(u, v, 0)``, checked on the chart and for reach."""
     fc = task.final_contacts
-    if fc is None:  # pragma: no cover - callers check
+    if fc is None:
         raise DomainError("the task has no final contacts", fc)
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
@@ -124,67 +114,74 @@ def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub
 def contact_targets(
     setup: ManipulationSetup,
     task: ObjectTask,
-    settings: PlannerSettings,
-    frac: float,
-    sub: int,
+    settings: ResolvedSettings,
+    state: GraspState,
+    *,
+    end: float,
+    subsegment: int,
     relocation: FingerPath,
-    current: FloatArray | None = None,
+    context: PlanningContext,
     orders: Sequence[Sequence[int]] | None = None,
     relocation_poses: Sequence[Pose] = (),
     axis_flows: bool = False,
 ) -> FloatArray:
-    """Fitted contacts ``(F, 3)`` at the end of subsegment ``sub`` (path parameter ``frac``).
+    """Fitted contacts ``(F, 3)`` at the end of ``subsegment`` (path parameter ``end``), from ``state``.
 
     The task's final contacts at the end of the task, else the contact rule's, asked with
     the relocation path the planner will run, the lift height of ``settings`` and the
     `lookahead()` poses (``axis_flows``: Algorithm 7's).
     """
-    check_time(sub)
-    if frac >= 1.0 - 1e-12 and task.final_contacts is not None:
-        return _final_contacts(setup, task, frac, sub)
+    context.check("subsegments", subsegment)
+    if end >= 1.0 - 1e-12 and task.final_contacts is not None:
+        return _final_contacts(setup, task, end, subsegment)
     request = GraspRequest(
-        task.rotation_at(frac),
-        task.position_at(frac),
-        sub,
-        lookahead(task, settings, frac, axis_flows),
-        current,
-        orders,
-        relocation_poses,
-        relocation,
-        settings.path_params,
+        rotation=task.rotation_at(end),
+        position=task.position_at(end),
+        subsegment=subsegment,
+        lookahead=lookahead(task, settings, end, axis_flows),
+        previous=np.array(state.contacts),
+        orders=orders,
+        relocation_poses=relocation_poses,
+        relocation=relocation,
+        params=settings.path_params,
+        limits=setup.limits(settings),
     )
-    return settings.contact_rule.grasp(setup, request).fitted
+    return settings.contacts.grasp(setup, request).fitted
 
 
-def initial_grasp(
+def initial_state(
     setup: ManipulationSetup,
     task: ObjectTask,
-    settings: PlannerSettings,
+    settings: ResolvedSettings,
     relocation: FingerPath,
     axis_flows: bool = False,
-) -> tuple[FloatArray, FloatArray]:
-    """The fitted contacts and the joints at the start, after refusing tasks that reach a finger's base.
+) -> GraspState:
+    """The grasp at the start (contacts and joints), after refusing tasks that reach a finger's base.
 
     ``axis_flows`` as for `lookahead()`.
     """
     setup.check_bases_clear(task, subsegment_ends(task, settings))
     request = GraspRequest(
-        task.rotation0,
-        task.position0,
-        0,
-        lookahead(task, settings, 0.0, axis_flows),
+        rotation=task.rotation0,
+        position=task.position0,
+        subsegment=0,
+        lookahead=lookahead(task, settings, 0.0, axis_flows),
         relocation=relocation,
         params=settings.path_params,
+        limits=setup.limits(settings),
     )
-    grasp = settings.contact_rule.grasp(setup, request)
-    return grasp.fitted, grasp.q
+    grasp = settings.contacts.grasp(setup, request)
+    return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q)
 
 
-def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[ManipulationSetup, PlannerSettings]:
-    """Check a planner's arguments and fill in their defaults: the set-up and the resolved settings.
+def prepare(
+    task: Any, setup: Any | None, settings: Any | None, context: Any | None
+) -> tuple[ManipulationSetup, ResolvedSettings, PlanningContext]:
+    """Check a planner's arguments, fill in their defaults and start the context's clock.
 
     Raises:
-        InvalidInputError: a task, set-up or settings of the wrong type.
+        InvalidInputError: a task, set-up, settings or context of the wrong type.
+        DomainError: a task too large for the settings' bounds (`check_size()`).
     """
     if not isinstance(task, ObjectTask):
         raise InvalidInputError(f"task must be an ObjectTask (e.g. from rotation_task), got {task!r}", task)
@@ -192,60 +189,15 @@ def prepare(task: Any, setup: Any | None, settings: Any | None) -> tuple[Manipul
         raise InvalidInputError(f"setup must be a ManipulationSetup, got {setup!r}", setup)
     if settings is not None and not isinstance(settings, PlannerSettings):
         raise InvalidInputError(f"settings must be PlannerSettings, got {settings!r}", settings)
+    if context is not None and not isinstance(context, PlanningContext):
+        raise InvalidInputError(f"context must be a PlanningContext, got {context!r}", context)
     setup = setup or ManipulationSetup()
-    settings = (settings or PlannerSettings()).resolved(setup.length_scale)
-    _TOTAL.set(check_size(task, settings, setup.hand.num_fingers))
-    budget = settings.time_budget
-    _DEADLINE.set(None if budget is None else (time.monotonic() + budget, budget))
-    return setup, settings
+    resolved = (settings or PlannerSettings()).resolve(setup.length_scale)
+    total = check_size(task, resolved, setup.hand.num_fingers)
+    return setup, resolved, (context or PlanningContext()).start(total)
 
 
-#: The running plan's deadline and budget (set by `prepare()`, read at every subsegment end).
-_DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar("deadline", default=None)
-
-
-#: Who is told how the running plan proceeds (`reporting_progress()`), and its subsegments.
-_PROGRESS: contextvars.ContextVar[Callable[[str, int, int], None] | None] = contextvars.ContextVar(
-    "progress", default=None
-)
-_TOTAL: contextvars.ContextVar[int] = contextvars.ContextVar("subsegments", default=0)
-
-
-@contextlib.contextmanager
-def reporting_progress(callback: Callable[[str, int, int], None]) -> Iterator[None]:
-    """Within the block, plans call ``callback(stage, done, total)`` as they proceed.
-
-    ``stage`` is ``"subsegments"`` (``done`` of about ``total`` subsegment ends have their
-    contacts; the total is estimated from the task's length and ``max_step``, and
-    Algorithm 8 takes fewer, longer ones) or ``"verifying"`` (the phases are sampled,
-    transformed to joints and replayed; ``done`` is 0, then 1 when the plan is verified).
-    """
-    token = _PROGRESS.set(callback)
-    try:
-        yield
-    finally:
-        _PROGRESS.reset(token)
-
-
-def _report(stage: str, done: int, total: int) -> None:
-    callback = _PROGRESS.get()
-    if callback is not None:
-        callback(stage, done, total)
-
-
-def check_time(subsegment: int) -> None:
-    """Stop the running plan if its time budget is spent (and report the subsegment done).
-
-    Raises:
-        PlanningTimeoutError: past the deadline that `prepare()` set.
-    """
-    _report("subsegments", subsegment, max(_TOTAL.get(), subsegment))
-    deadline = _DEADLINE.get()
-    if deadline is not None and time.monotonic() > deadline[0]:
-        raise PlanningTimeoutError(deadline[1], subsegment)
-
-
-def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> int:
+def check_size(task: ObjectTask, settings: ResolvedSettings, fingers: int) -> int:
     """Refuse a task that would need more subsegments or samples than the settings allow, before any work.
 
     Returns the number of subsegments it needs (about).
@@ -257,11 +209,7 @@ def check_size(task: ObjectTask, settings: PlannerSettings, fingers: int) -> int
         DomainError: over ``settings.max_subsegments`` or ``settings.max_samples`` (the
             message says which and how to raise it).
     """
-    steps = max(
-        task.rotation_length / settings.max_step,
-        task.translation_length / float(settings.max_translation or np.inf),
-        1.0,
-    )
+    steps = max(task.rotation_length / settings.max_step, task.translation_length / settings.max_translation, 1.0)
     if not np.isfinite(steps) or steps > settings.max_subsegments:
         raise DomainError(
             f"the task needs about {steps:.3g} subsegments of at most {math.degrees(settings.max_step):g} deg; "
@@ -284,56 +232,56 @@ def finish(
     planner: str,
     setup: ManipulationSetup,
     task: ObjectTask,
-    settings: PlannerSettings,
-    phases: list[Phase],
-    uvz0: FloatArray,
-    q0: FloatArray,
-    subsegments: int,
+    settings: ResolvedSettings,
+    subsegments: Sequence[Subsegment],
+    start: GraspState,
+    context: PlanningContext,
+    options: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> ManipulationPlan:
-    """Sample the phases, transform them to joints and verify: the verified plan.
+    """Sample the subsegments' phases, transform them to joints, time and verify them: the verified plan.
 
     Raises:
         TransformError: the joints cannot follow (reach, singularity, limits, a branch jump).
         VerificationError: the replay fails a check.
+        PlanningTimeoutError: the context's time budget is spent.
     """
     surf = setup.surface
-    tips0 = np.array([surf.fitted_to_point(c) for c in uvz0])
-    _report("verifying", 0, 1)
+    limits = setup.limits(settings)
+    tips0 = np.array([surf.fitted_to_point(c) for c in start.contacts])
+    phases = Subsegment.phases_of(subsegments)
     t0 = time.perf_counter()
     traj = sample_phases(
-        phases, task.rotation0, task.position0, tips0, setup.bottom, settings.dt, setup.sample_resolution
+        phases, start.rotation, start.position, tips0, setup.bottom, settings.dt, setup.sample_resolution, context
     )
     t1 = time.perf_counter()
-    threshold = SINGULAR_THRESHOLD * setup.length_scale
-    joints = joint_trajectory(setup.hand, traj, q0, singular_threshold=threshold)
+    joints = joint_trajectory(
+        setup.hand,
+        traj,
+        start.joints(),
+        singular_threshold=limits.singularity.threshold,
+        max_joint_step=limits.branch_jump.max_joint_step,
+        context=context,
+    )
     traj, joints = time_parametrise(setup.hand, traj, joints, settings.time_law)
     t2 = time.perf_counter()
-    report = verify_plan(
-        setup.model,
-        traj,
-        joints,
-        task.goal_rotation,
-        task.goal_position,
-        min_free_clearance=free_clearance(settings.path_params),
-        singular_threshold=threshold,
-        stability=setup.stability,
-        motion=setup.motion_limits(settings.time_law.max_acceleration),
-    )
+    report = verify_plan(setup, traj, joints, task.goal_rotation, task.goal_position, limits, context=context)
     t3 = time.perf_counter()
     report.raise_if_failed()
-    _report("verifying", 1, 1)
+    context.report("verifying", len(traj), len(traj))
     return ManipulationPlan(
-        planner,
-        task,
-        settings,
-        traj,
-        joints,
-        report,
-        subsegments,
-        surf,
-        tuple(f.joint_names for f in setup.hand.fingers),
-        setup.spec(),
-        dict(extra or {}),
-        {"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2},
+        planner=planner,
+        task=task,
+        settings=settings,
+        trajectory=traj,
+        joints=joints,
+        report=report,
+        subsegments=len(subsegments),
+        surface=surf,
+        joint_names=tuple(f.joint_names for f in setup.hand.fingers),
+        setup_spec=setup.spec(),
+        limits=limits,
+        options=dict(options or {}),
+        extra=dict(extra or {}),
+        timing={"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2},
     )

@@ -8,12 +8,13 @@ from typing import Any
 import numpy as np
 
 from fingerplan._validation import FloatArray
-from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.limits import Limits
+from fingerplan.manipulation.report import VerificationReport
+from fingerplan.manipulation.settings import ResolvedSettings
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import JointSamples, resample
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase
 from fingerplan.manipulation.transform import JointTrajectory
-from fingerplan.manipulation.verify import VerificationReport
 from fingerplan.model.surfaces import Surface
 
 __all__ = ["ManipulationPlan"]
@@ -26,7 +27,7 @@ class ManipulationPlan:
     Attributes:
         planner: Which algorithm made it.
         task: The task.
-        settings: The settings used.
+        settings: The settings used (resolved for the set-up).
         trajectory: Object poses, fingertips and stratum labels at every sample.
         joints: The joint trajectory.
         report: The verifier's report (it passed).
@@ -36,6 +37,8 @@ class ManipulationPlan:
         setup_spec: The hand and object the plan was made for, as plain data
             ([`spec()`][fingerplan.manipulation.setup.ManipulationSetup.spec]): exports carry
             it, so that a plan file is verified against its own hand and object.
+        limits: The limits it was verified against (a plan file records their parameters).
+        options: The planner's own options (as plain data).
         extra: Planner-specific facts (e.g. the chosen strata orders and their costs).
         timing: Seconds spent sampling, transforming and verifying (not exported: a plan
             file depends on its input alone).
@@ -43,7 +46,7 @@ class ManipulationPlan:
 
     planner: str
     task: ObjectTask
-    settings: PlannerSettings
+    settings: ResolvedSettings
     trajectory: FittedTrajectory
     joints: JointTrajectory
     report: VerificationReport
@@ -51,6 +54,8 @@ class ManipulationPlan:
     surface: Surface
     joint_names: tuple[tuple[str, ...], ...] = ()
     setup_spec: dict[str, Any] = field(default_factory=dict, repr=False)
+    limits: Limits | None = field(default=None, repr=False, compare=False)
+    options: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict, compare=False)
 
@@ -70,9 +75,9 @@ class ManipulationPlan:
         return self.task.goal_position
 
     @property
-    def max_acceleration(self) -> float:
-        """The joint acceleration limit [rad/s^2] of its time law."""
-        return self.settings.time_law.max_acceleration
+    def limit_settings(self) -> ResolvedSettings:
+        """The settings its limits depend on (free clearance, acceleration limit)."""
+        return self.settings
 
     def resample(self, rate_hz: float) -> JointSamples:
         """Uniform joint samples (angles, velocities, accelerations) at ``rate_hz`` for a controller.

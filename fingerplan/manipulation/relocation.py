@@ -44,7 +44,6 @@ __all__ = [
     "check_finger_path",
     "finger_phases",
     "free_clearance",
-    "relocation_strategy",
 ]
 
 
@@ -183,21 +182,6 @@ class Straight:
 
 #: The relocation strategies by name (the command line's ``--relocation``).
 RELOCATIONS: dict[str, FingerPath] = {"constant": ConstantDistance(), "straight": Straight()}
-
-
-def relocation_strategy(value: str | FingerPath) -> FingerPath:
-    """The strategy named ``value`` (a `RELOCATIONS` key), or ``value`` itself if callable.
-
-    Raises:
-        InvalidInputError: an unknown name (the valid ones are listed).
-    """
-    if callable(value):
-        return value
-    if isinstance(value, str) and value in RELOCATIONS:
-        return RELOCATIONS[value]
-    raise InvalidInputError(
-        f"unknown relocation {value!r}; choose from {sorted(RELOCATIONS)} or pass a FingerPath", value
-    )
 
 
 def free_clearance(params: PathParams) -> float:

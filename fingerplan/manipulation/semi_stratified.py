@@ -4,34 +4,45 @@ The object moves with the contacts held, by fitted stratified object flows (Algo
 object flows: translations, then fixed-axis rotations x, y, z), as far as it can: to a
 snapshot taken before a fingertip would leave its quadrant (within ``snapshot_margin``),
 before a finger could no longer hold its contact (out of reach, a joint at its limit, a
-singular finger, a link within 2 mm of the object), or at ``snapshot_max_step`` of
-rotation. Then the fingers relocate one at a time in free space (each in its own higher
-stratum), along the settings' relocation path, to the contact rule's contacts at the
-snapshot's pose. Where the contacts allow it, the steps are much larger than Algorithm 7's
-subsegments, and the fingers relocate less often.
+singular finger, a link within `SNAPSHOT_LINK_CLEARANCE` of the object), or at
+``snapshot_max_step`` of rotation. Then the fingers relocate one at a time in free space
+(each in its own higher stratum), along the options' relocation path, to the contact
+rule's contacts at the snapshot's pose. Where the contacts allow it, the steps are much
+larger than Algorithm 7's subsegments, and the fingers relocate less often. Its options are
+[`SemiStratifiedOptions`][fingerplan.manipulation.settings.SemiStratifiedOptions].
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
-from fingerplan.errors import GraspUnreachableError, JointLimitError, SingularConfigurationError, UnreachableError
+from fingerplan.errors import (
+    GraspUnreachableError,
+    InvalidInputError,
+    JointLimitError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+from fingerplan.manipulation.context import PlanningContext
+from fingerplan.manipulation.fitted_flows import stratified_phases
 from fingerplan.manipulation.holding import stable_relocation_order
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_grasp, prepare, subsegment_ends
+from fingerplan.manipulation.limits import Limits
+from fingerplan.manipulation.pipeline import contact_targets, finish, initial_state, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
-from fingerplan.manipulation.relocation import FingerPath, finger_phases
-from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
+from fingerplan.manipulation.relocation import finger_phases
+from fingerplan.manipulation.settings import PlannerSettings, ResolvedSettings, SemiStratifiedOptions
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.stratified_planner import stratified_phases
+from fingerplan.manipulation.state import GraspState, Subsegment
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.trajectory import Phase
 from fingerplan.model.contacts import stratum_name
 
-__all__ = ["SNAPSHOT_LINK_CLEARANCE", "plan_semi_stratified", "snapshot_fraction"]
+__all__ = ["SNAPSHOT_LINK_CLEARANCE", "SemiStratifiedPlanner", "holdable", "snapshot_fraction", "snapshot_limits"]
 
 #: Smallest link-object distance [m] at which a held contact still counts as holdable (times the length scale).
 SNAPSHOT_LINK_CLEARANCE = 2e-3
@@ -39,32 +50,40 @@ SNAPSHOT_LINK_CLEARANCE = 2e-3
 _CHECK_ANGLE, _CHECK_SHIFT = math.radians(1.0), 0.005
 
 
-def _contacts_holdable(
-    setup: ManipulationSetup, pose: pin.SE3, local: FloatArray, q: FloatArray, settings: PlannerSettings
+def snapshot_limits(setup: ManipulationSetup, limits: Limits, options: SemiStratifiedOptions) -> Limits:
+    """The limits a held grasp keeps until the snapshot: the quadrant margin and the link clearance of the options."""
+    scale = setup.length_scale
+    return limits.stricter(quadrant=options.margin(scale), link_object=SNAPSHOT_LINK_CLEARANCE * scale)
+
+
+def holdable(
+    setup: ManipulationSetup, limits: Limits, pose: pin.SE3, local: FloatArray, q: FloatArray
 ) -> tuple[FloatArray | None, int | None, str]:
-    """The joints that hold the object-frame contacts ``local`` at ``pose`` (warm-started at ``q``).
+    """The joints that hold the object-frame fingertips ``local`` at ``pose`` (warm-started at ``q``) within ``limits``.
 
     Returns:
-        The joints (None if the contacts cannot be held), the finger to blame and why.
+        The joints (None if the contacts cannot be held), the finger to blame (None:
+        none in particular) and why.
     """
     hand = setup.hand
     q = q.copy()
     for f, c in zip(hand.fingers, local):
         tip = pose.act(c)
-        qx, qy = f.quadrant or (0, 0)
-        if f.quadrant is not None and min(tip[0] * qx, tip[1] * qy) < settings.snapshot_margin:
+        if not limits.quadrant.admits(f.index, tip[None])[0]:
             return (
                 None,
-                f"finger {f.index}'s contact comes within {settings.snapshot_margin} m of its quadrant's border",
+                f.index,
+                f"finger {f.index}'s contact comes within {limits.quadrant.margin:g} m of its quadrant's border",
             )
         idx = list(f.q_indices)
         try:
             q[idx] = hand.inverse_kinematics(f.index, tip, q_init=q[idx], check_limits=True).q
         except (UnreachableError, SingularConfigurationError, JointLimitError) as exc:
             return None, f.index, str(exc)
-    link, d = setup.link_clearance(q, pose)
-    if d < SNAPSHOT_LINK_CLEARANCE * setup.length_scale:
-        return None, setup.model.finger_of_geometry(link), f"link {link} comes within {d:.4f} m of the object"
+    state = GraspState(pose.rotation, pose.translation, np.zeros((hand.num_fingers, 3)), q)
+    found = limits.check(state, kinds=("link_object",))
+    if found:
+        return None, found[0].finger, found[0].message
     return q, None, ""
 
 
@@ -72,47 +91,46 @@ def snapshot_fraction(
     setup: ManipulationSetup,
     task: ObjectTask,
     start: float,
-    r0: FloatArray,
-    p0: FloatArray,
-    contacts: FloatArray,
-    q0: FloatArray,
-    settings: PlannerSettings,
+    state: GraspState,
+    settings: ResolvedSettings,
+    options: SemiStratifiedOptions,
     sub: int,
+    limits: Limits,
 ) -> tuple[float, int | None, str]:
-    """Algorithm 8's snapshot: the furthest path parameter the object flows reach with the contacts held.
+    """Algorithm 8's snapshot: the furthest path parameter the object flows reach with the contacts of ``state`` held.
 
     Candidates are taken every degree (and 5 mm) of the task from ``start`` up to
-    ``snapshot_max_step``; for each, the object flows from ``(r0, p0)`` to the candidate's
-    pose are checked every degree (and 5 mm) with `_contacts_holdable()`. The first
-    candidate whose flows fail ends the search.
+    ``snapshot_max_step``; for each, the object flows from the state's pose to the
+    candidate's pose are checked every degree (and 5 mm) with `holdable()` within the
+    snapshot's limits (`snapshot_limits()`). The first candidate whose flows fail ends
+    the search.
 
     Returns:
         The snapshot's path parameter (``start`` if not even the first candidate can be
         reached), the finger that stopped the search there and why (None and "" if nothing did).
     """
     step = min(
-        settings.snapshot_max_step / task.rotation_length if task.rotation_length > 0 else 1.0,
+        options.snapshot_max_step / task.rotation_length if task.rotation_length > 0 else 1.0,
         settings.max_translation / task.translation_length if task.translation_length > 0 else 1.0,
     )
     limit = min(1.0, start + step)
     per = max(task.rotation_length / _CHECK_ANGLE, task.translation_length / _CHECK_SHIFT, 1.0)
     count = max(1, math.ceil((limit - start) * per - 1e-9))
+    contacts = np.array(state.contacts)
     local = np.array([setup.surface.fitted_to_point(c) for c in contacts])
     best = start
     for frac in np.linspace(start, limit, count + 1)[1:]:
         r1, p1 = task.rotation_at(frac), task.position_at(frac)
-        phases, _, _ = stratified_phases(setup, r0, p0, contacts, r1, p1, contacts, settings, sub)
-        q = q0
+        phases, _ = stratified_phases(setup, state, r1, p1, contacts, settings, sub)
+        q = state.joints()
         for ph in phases:
-            if ph.rotation is None or ph.position is None:  # pragma: no cover - object phases only
-                continue
+            if ph.rotation is None or ph.position is None:
+                raise InvalidInputError(f"subsegment {sub}: an object flow without a pose path", ph)
             turn = float(np.linalg.norm(pin.log3(ph.rotation(1.0) @ ph.rotation(0.0).T)))
             shift = float(np.linalg.norm(ph.position(1.0) - ph.position(0.0)))
             n = max(1, math.ceil(max(turn / _CHECK_ANGLE, shift / _CHECK_SHIFT)))
             for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-                held, finger, why = _contacts_holdable(
-                    setup, pin.SE3(ph.rotation(s), ph.position(s)), local, q, settings
-                )
+                held, finger, why = holdable(setup, limits, pin.SE3(ph.rotation(s), ph.position(s)), local, q)
                 if held is None:
                     return best, finger, why
                 q = held
@@ -120,86 +138,135 @@ def snapshot_fraction(
     return best, None, ""
 
 
-def _snapshot_contacts(
-    setup: ManipulationSetup,
-    task: ObjectTask,
-    settings: PlannerSettings,
-    start: float,
-    snapshot: float,
-    sub: int,
-    held: FloatArray,
-    path: FingerPath,
-    orders: list[tuple[int, ...]] | None,
-) -> tuple[float, FloatArray]:
-    """The snapshot's path parameter and the contact rule's contacts there, backing off toward ``start``.
+class SemiStratifiedPlanner:
+    """Algorithm 8 (see the module documentation), with its options."""
 
-    Held to the last degree, a finger may be unable to lift off (a joint at its limit): the
-    snapshot is then moved back by halves, down to one ``max_step`` of rotation from
-    ``start``, and the rule asked again.
+    name = "semi"
+    title = "fitted semi-stratified (Algorithm 8)"
 
-    Raises:
-        GraspUnreachableError: the rule has no contacts even there (the last refusal).
-    """
-    smallest = start + min(snapshot - start, subsegment_ends(task, settings)[1])
-    frac = 1.0 if snapshot > 1.0 - 1e-12 else snapshot
-    while True:
-        try:
-            target = contact_targets(setup, task, settings, frac, sub, path, held, orders, axis_flows=True)
-            return frac, target
-        except GraspUnreachableError:
-            if frac <= smallest + 1e-12:
-                raise
-            frac = max(smallest, start + 0.5 * (frac - start))
+    def __init__(self, options: SemiStratifiedOptions | None = None) -> None:
+        if options is not None and not isinstance(options, SemiStratifiedOptions):
+            raise InvalidInputError(f"options must be SemiStratifiedOptions, got {options!r}", options)
+        self.options = options or SemiStratifiedOptions()
 
+    def _snapshot_contacts(
+        self,
+        setup: ManipulationSetup,
+        task: ObjectTask,
+        settings: ResolvedSettings,
+        state: GraspState,
+        start: float,
+        snapshot: float,
+        sub: int,
+        context: PlanningContext,
+    ) -> tuple[float, FloatArray]:
+        """The snapshot's path parameter and the contact rule's contacts there, backing off toward ``start``.
 
-def plan_semi_stratified(
-    task: ObjectTask, setup: ManipulationSetup | None = None, settings: PlannerSettings | None = None
-) -> ManipulationPlan:
-    """Algorithm 8 (see the module documentation).
+        Held to the last degree, a finger may be unable to lift off (a joint at its limit):
+        the snapshot is then moved back by halves, down to one ``max_step`` of rotation from
+        ``start``, and the rule asked again.
 
-    Raises:
-        GraspUnreachableError: no grasp under the contact rule at a snapshot (even backed
-            off to ``max_step``), or a snapshot cannot advance (a finger cannot hold its
-            contact even one degree further; the finger is named where one is to blame).
-        DomainError, TransformError, VerificationError: as for
-            [`plan_fitted_stratified()`][fingerplan.manipulation.stratified_planner.plan_fitted_stratified].
-        PathError: a relocation path cannot clear the object.
-    """
-    setup, settings = prepare(task, setup, settings)
-    path = settings.relocation_path
-    uvz0, q0 = initial_grasp(setup, task, settings, path, axis_flows=True)
-    phases: list[Phase] = []
-    r, p, uvz, q = task.rotation0, task.position0, uvz0.copy(), q0
-    fingers = setup.finger_indices
-    stable = settings.relocation_order is RelocationOrder.STABLE
-    frac, sub = 0.0, 0
-    while frac < 1.0 - 1e-12:
-        sub += 1
-        nxt, finger, why = snapshot_fraction(setup, task, frac, r, p, uvz, q, settings, sub)
-        if nxt <= frac:
-            raise GraspUnreachableError(
-                finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
-            )
-        nxt, target = _snapshot_contacts(
-            setup, task, settings, frac, nxt, sub, uvz, path, None if stable else [fingers]
+        Raises:
+            GraspUnreachableError: the rule has no contacts even there (the last refusal).
+        """
+        smallest = start + min(snapshot - start, subsegment_ends(task, settings)[1])
+        frac = 1.0 if snapshot > 1.0 - 1e-12 else snapshot
+        orders = None if settings.stable else [setup.finger_indices]
+        while True:
+            try:
+                target = contact_targets(
+                    setup,
+                    task,
+                    settings,
+                    state,
+                    end=frac,
+                    subsegment=sub,
+                    relocation=self.options.relocation,
+                    context=context,
+                    orders=orders,
+                    axis_flows=True,
+                )
+                return frac, target
+            except GraspUnreachableError:
+                if frac <= smallest + 1e-12:
+                    raise
+                frac = max(smallest, start + 0.5 * (frac - start))
+
+    def _relocations(
+        self, setup: ManipulationSetup, settings: ResolvedSettings, state: GraspState, target: FloatArray, sub: int
+    ) -> tuple[list[Phase], tuple[int, ...], GraspState]:
+        """The fingers' relocations to ``target`` at the state's pose, in a stable order; the state after them."""
+        fingers = setup.finger_indices
+        rotation, position = np.asarray(state.rotation), np.asarray(state.position)
+        order = (
+            stable_relocation_order(setup, rotation, position, state.contacts, target, sub)
+            if settings.stable
+            else fingers
         )
-        r1, p1 = task.rotation_at(nxt), task.position_at(nxt)
-        ph, r, uvz = stratified_phases(setup, r, p, uvz, r1, p1, uvz, settings, sub)
-        p = p1
-        phases.extend(ph)
-        order = stable_relocation_order(setup, r1, p1, uvz, target, sub) if stable else fingers
+        phases: list[Phase] = []
+        uvz = np.array(state.contacts)
         for i in order:
             others = stratum_name(f for f in fingers if f != i)
             phases.extend(
                 finger_phases(
-                    i, uvz[i - 1, :2], target[i - 1, :2], setup.surface, settings.path_params, sub, others, path
+                    i,
+                    uvz[i - 1, :2],
+                    target[i - 1, :2],
+                    setup.surface,
+                    settings.path_params,
+                    sub,
+                    others,
+                    self.options.relocation,
                 )
             )
             uvz[i - 1] = target[i - 1]
-        pose = pin.SE3(r1, p1)
-        q = q.copy()
+        pose = pin.SE3(rotation, position)
+        q = state.joints()
         for f in setup.hand.fingers:
             point = pose.act(setup.surface.fitted_to_point(uvz[f.index - 1]))
             q[list(f.q_indices)] = setup.hand.inverse_kinematics(f.index, point).q
-        frac = nxt
-    return finish("fitted semi-stratified (Algorithm 8)", setup, task, settings, phases, uvz0, q0, sub)
+        return phases, tuple(order), state.with_contacts(uvz, q)
+
+    def plan(
+        self,
+        task: ObjectTask,
+        setup: ManipulationSetup | None = None,
+        settings: PlannerSettings | None = None,
+        context: PlanningContext | None = None,
+    ) -> ManipulationPlan:
+        """Plan ``task``: a verified plan or a named error.
+
+        Raises:
+            GraspUnreachableError: no grasp under the contact rule at a snapshot (even backed
+                off to ``max_step``), or a snapshot cannot advance (a finger cannot hold its
+                contact even one degree further; the finger is named where one is to blame).
+            DomainError, TransformError, VerificationError, PlanningTimeoutError: as for
+                [`StratifiedPlanner.plan()`][fingerplan.manipulation.stratified_planner.StratifiedPlanner.plan].
+            PathError: a relocation path cannot clear the object.
+        """
+        setup, resolved, ctx = prepare(task, setup, settings, context)
+        limits = snapshot_limits(setup, setup.limits(resolved), self.options)
+        start = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True)
+        done: list[Subsegment] = []
+        state, frac, sub = start, 0.0, 0
+        while frac < 1.0 - 1e-12:
+            sub += 1
+            nxt, finger, why = snapshot_fraction(setup, task, frac, state, resolved, self.options, sub, limits)
+            if nxt <= frac:
+                raise GraspUnreachableError(
+                    finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
+                )
+            nxt, target = self._snapshot_contacts(setup, task, resolved, state, frac, nxt, sub, ctx)
+            r1, p1 = task.rotation_at(nxt), task.position_at(nxt)
+            moved, held = stratified_phases(setup, state, r1, p1, state.contacts, resolved, sub)
+            relocations, order, after = self._relocations(setup, resolved, held, target, sub)
+            phases = tuple(moved + relocations)
+            done.append(
+                Subsegment(index=sub, start=frac, end=nxt, phases=phases, before=state, after=after, order=order)
+            )
+            state, frac = after, nxt
+        return finish(self.title, setup, task, resolved, done, start, ctx, self.options_dict())
+
+    def options_dict(self) -> dict[str, Any]:
+        """The planner's options as plain data."""
+        return self.options.to_dict()

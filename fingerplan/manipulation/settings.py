@@ -1,40 +1,46 @@
-"""Planner settings: the knobs the three fitted planners share, and the typed choices among them.
+"""Planner settings: what the three fitted planners share, and the options each planner alone reads.
 
-`PlannerSettings` holds numbers (steps, timing, heights) and three choices, each an
-object with one job: the contact rule
-([`fingerplan.manipulation.contact_rules`][fingerplan.manipulation.contact_rules]), the
-relocation path ([`fingerplan.manipulation.relocation`][fingerplan.manipulation.relocation]) and the
-order in which fingers relocate (`RelocationOrder`). The command line's names (``"thesis"``, ``"selected"``,
-``"constant"``, ``"straight"``, ``"stable"``) are accepted and turned into those objects.
-`CostWeights` makes explicit how Algorithm 9's strata-order cost weighs metres,
-radians and chart parameters against each other.
+`PlannerSettings` holds the numbers every planner uses (steps, timing, heights, bounds on
+the work) and two choices, each an object with one job: the contact rule
+([`fingerplan.manipulation.contact_rules`][fingerplan.manipulation.contact_rules]) and the
+order in which fingers relocate (`RelocationOrder`). Lengths left at None scale with the
+hand; `PlannerSettings.resolve()` fills them in for a set-up and gives the one type the
+planners work with, `ResolvedSettings`. Names (``"thesis"``, ``"constant"``...) are
+parsed where users type them (the command line, sweep task files), not here.
+
+Options of one planner go to that planner
+([`fingerplan.manipulation.planners`][fingerplan.manipulation.planners]): `SemiStratifiedOptions`
+(Algorithm 8's snapshots and relocation path) and `DecomposedOptions` (Algorithm 9's
+relocation path and the `CostWeights` of its strata-order cost).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields
 from enum import Enum
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
 from fingerplan._validation import FloatArray, as_nonnegative, as_positive, as_positive_int
 from fingerplan.errors import InvalidInputError
-from fingerplan.manipulation.contact_rules import ContactRule, contact_rule
-from fingerplan.manipulation.relocation import FingerPath, PathParams, relocation_strategy
+from fingerplan.manipulation.contact_rules import ContactRule, ThesisContacts
+from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams, free_clearance
 from fingerplan.manipulation.timing import TimeLaw
 
-__all__ = ["CostWeights", "PlannerSettings", "RelocationOrder"]
+__all__ = [
+    "CostWeights",
+    "DecomposedOptions",
+    "PlannerSettings",
+    "RelocationOrder",
+    "ResolvedSettings",
+    "SemiStratifiedOptions",
+]
 
 _PATH = PathParams()
 #: The lengths whose defaults scale with the hand: the thesis hand's values [m, m/s].
-_SCALED = {
-    "max_translation": 0.02,
-    "lift_height": _PATH.lift_height,
-    "finger_speed": _PATH.finger_speed,
-    "snapshot_margin": 0.05,
-}
+_SCALED = {"max_translation": 0.02, "lift_height": _PATH.lift_height, "finger_speed": _PATH.finger_speed}
 
 
 class RelocationOrder(str, Enum):
@@ -80,48 +86,108 @@ class CostWeights:
         return np.array([self.position] * 3 + [self.angle] * 3 + finger * num_fingers)
 
 
+def _check_path(path: Any, owner: str) -> FingerPath:
+    if not callable(path):
+        raise InvalidInputError(
+            f"{owner}.relocation must be a relocation path (e.g. ConstantDistance() or Straight()), got {path!r}", path
+        )
+    return path
+
+
+def _name_of(value: Any) -> Any:
+    """A choice by name for exports (numbers as they are)."""
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, (int, float)) or value is None:
+        return value
+    if isinstance(value, (CostWeights, TimeLaw)):
+        return {f.name: getattr(value, f.name) for f in fields(value)}
+    return getattr(value, "name", type(value).__name__)
+
+
+@dataclass(frozen=True)
+class SemiStratifiedOptions:
+    """Algorithm 8's own options.
+
+    Attributes:
+        relocation: The relocation path (a `FingerPath`: ``ConstantDistance()`` or
+            ``Straight()``, the thesis' two strategies).
+        snapshot_margin: Snapshot before a fingertip comes this close [m] to its
+            quadrant's border (None: 0.05 m times the hand's length scale).
+        snapshot_max_step: The largest rotation between snapshots [rad].
+    """
+
+    relocation: FingerPath = field(default_factory=ConstantDistance)
+    snapshot_margin: float | None = None
+    snapshot_max_step: float = math.radians(30.0)
+
+    def __post_init__(self) -> None:
+        _check_path(self.relocation, "SemiStratifiedOptions")
+        if self.snapshot_margin is not None:
+            as_positive("snapshot_margin", self.snapshot_margin)
+        as_positive("snapshot_max_step", self.snapshot_max_step)
+
+    def margin(self, length_scale: float) -> float:
+        """The snapshot margin [m] for a hand of ``length_scale``."""
+        return 0.05 * length_scale if self.snapshot_margin is None else float(self.snapshot_margin)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for exports."""
+        return {f.name: _name_of(getattr(self, f.name)) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class DecomposedOptions:
+    """Algorithm 9's own options.
+
+    Attributes:
+        relocation: The free fingertip's path between two contacts (a `FingerPath`); its
+            pieces' durations give each piece's share of the group's time.
+        cost_weights: How the strata-order cost weighs metres, radians and chart
+            parameters (`CostWeights`).
+    """
+
+    relocation: FingerPath = field(default_factory=ConstantDistance)
+    cost_weights: CostWeights = field(default_factory=CostWeights)
+
+    def __post_init__(self) -> None:
+        _check_path(self.relocation, "DecomposedOptions")
+        if not isinstance(self.cost_weights, CostWeights):
+            raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for exports."""
+        return {f.name: _name_of(getattr(self, f.name)) for f in fields(self)}
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
-    """Knobs shared by the planners.
+    """What the planners share.
 
     Attributes:
         max_step: Largest rotation of one subsegment [rad] (Algorithms 7 and 9). With
             the thesis hand's 0.02 m link capsules, steps much above 2 degrees about
             (1, 1, 1) make finger 3's last link cut into the egg while the contacts are held.
-        max_translation: Largest translation of one subsegment [m] (default: 0.02 m times
-            the hand's length scale, see `resolved()`).
+        max_translation: Largest translation of one subsegment [m] (None: 0.02 m times
+            the hand's length scale).
         dt: Sample spacing of the trajectories [s].
-        lift_height: Height of a lifted fingertip above the surface [m] (default 0.05 m
+        lift_height: Height of a lifted fingertip above the surface [m] (None: 0.05 m
             times the hand's length scale).
         lift_time: Duration of a lift or a landing (moving-off flow) [s].
-        finger_speed: Speed of a free fingertip across the surface [m/s] (default 0.5
-            m/s times the hand's length scale).
-        relocation: The relocation path of Algorithms 8 and 9 (a
-            `FingerPath`, or ``"constant"`` /
-            ``"straight"``).
-        snapshot_margin: Algorithm 8 snapshots before a fingertip comes this close [m]
-            to its quadrant's border (default 0.05 m times the hand's length scale).
-        snapshot_max_step: Algorithm 8's largest rotation between snapshots [rad]: the
-            object turns with the contacts held until a fingertip nears its quadrant's
-            border, a finger can no longer hold its contact (reach, joint limits, links
-            clear of the object), or this step is reached.
+        finger_speed: Speed of a free fingertip across the surface [m/s] (None: 0.5 m/s
+            times the hand's length scale).
         contacts: The contacts at the subsegment ends: a
-            [`ContactRule`][fingerplan.manipulation.contact_rules.ContactRule], or ``"thesis"``
-            (x = +-y, z = 0) / ``"selected"`` (contact selection).
-        relocation_order: `RelocationOrder` (or its name). In Algorithm 7 the
-            order is that of the finger fields in the fitted system's BSS
+            [`ContactRule`][fingerplan.manipulation.contact_rules.ContactRule]
+            (``ThesisContacts()``: x = +-y, z = 0; ``SelectedContacts()``: contact selection).
+        relocation_order: `RelocationOrder`. In Algorithm 7 the order is that of the finger
+            fields in the fitted system's BSS
             ([`fitted_for()`][fingerplan.manipulation.setup.ManipulationSetup.fitted_for]).
-        cost_weights: How Algorithm 9's strata-order cost weighs metres, radians and
-            chart parameters (`CostWeights`).
         time_law: The joint acceleration limit and the share of the limits the time law
             may use ([`TimeLaw`][fingerplan.manipulation.timing.TimeLaw]).
         max_subsegments: The most subsegments a task may need (a bound on the work,
             checked before planning).
         max_samples: The most samples a plan may need, estimated before planning from
             the subsegments, the relocations and ``dt`` (a bound on time and memory).
-        time_budget: Seconds a planner may spend before it stops with a
-            [`PlanningTimeoutError`][fingerplan.errors.PlanningTimeoutError] (checked at every subsegment
-            end; None: no limit).
     """
 
     max_step: float = math.radians(2.0)
@@ -130,88 +196,86 @@ class PlannerSettings:
     lift_height: float | None = None
     lift_time: float = _PATH.lift_time
     finger_speed: float | None = None
-    relocation: FingerPath | str = "constant"
-    snapshot_margin: float | None = None
-    snapshot_max_step: float = math.radians(30.0)
-    contacts: ContactRule | str = "thesis"
-    relocation_order: RelocationOrder | str = RelocationOrder.STABLE
-    cost_weights: CostWeights = field(default_factory=CostWeights)
+    contacts: ContactRule = field(default_factory=ThesisContacts)
+    relocation_order: RelocationOrder = RelocationOrder.STABLE
     time_law: TimeLaw = field(default_factory=TimeLaw)
     max_subsegments: int = 100_000
     max_samples: int = 5_000_000
-    time_budget: float | None = None
 
     def __post_init__(self) -> None:
-        for name in (
-            "max_step",
-            "max_translation",
-            "dt",
-            "lift_height",
-            "lift_time",
-            "finger_speed",
-            "snapshot_margin",
-            "snapshot_max_step",
-        ):
+        for name in ("max_step", "max_translation", "dt", "lift_height", "lift_time", "finger_speed"):
             if getattr(self, name) is not None or name not in _SCALED:
-                object.__setattr__(self, name, as_positive(name, getattr(self, name)))
-        object.__setattr__(self, "relocation", relocation_strategy(self.relocation))
-        object.__setattr__(self, "contacts", contact_rule(self.contacts))
-        try:
-            object.__setattr__(self, "relocation_order", RelocationOrder(self.relocation_order))
-        except ValueError as exc:
+                as_positive(name, getattr(self, name))
+        if not isinstance(self.contacts, ContactRule):
             raise InvalidInputError(
-                f"relocation_order must be one of {[o.value for o in RelocationOrder]}, got {self.relocation_order!r}",
-                self.relocation_order,
-            ) from exc
-        if not isinstance(self.cost_weights, CostWeights):
-            raise InvalidInputError(f"cost_weights must be CostWeights, got {self.cost_weights!r}", self.cost_weights)
-        if self.time_budget is not None:
-            object.__setattr__(self, "time_budget", as_positive("time_budget", self.time_budget))
-        for name in ("max_subsegments", "max_samples"):
-            object.__setattr__(self, name, as_positive_int(name, getattr(self, name)))
+                f"contacts must be a ContactRule (e.g. ThesisContacts() or SelectedContacts()), got {self.contacts!r}",
+                self.contacts,
+            )
+        if not isinstance(self.relocation_order, RelocationOrder):
+            raise InvalidInputError(
+                f"relocation_order must be a RelocationOrder, got {self.relocation_order!r}", self.relocation_order
+            )
         if not isinstance(self.time_law, TimeLaw):
             raise InvalidInputError(f"time_law must be a TimeLaw, got {self.time_law!r}", self.time_law)
+        for name in ("max_subsegments", "max_samples"):
+            as_positive_int(name, getattr(self, name))
 
-    def resolved(self, length_scale: float) -> PlannerSettings:
-        """These settings with every length left to its default set to the thesis hand's times ``length_scale``.
+    def resolve(self, length_scale: float) -> ResolvedSettings:
+        """These settings for a hand ``length_scale`` times the thesis hand's size: every length set.
 
-        The thesis hand's defaults: ``max_translation`` 0.02 m, ``lift_height`` 0.05 m,
-        ``finger_speed`` 0.5 m/s, ``snapshot_margin`` 0.05 m. The planners call this with
-        their set-up's [`length_scale`][fingerplan.manipulation.setup.ManipulationSetup.length_scale].
+        The lengths left at None are the thesis hand's ``max_translation`` 0.02 m,
+        ``lift_height`` 0.05 m and ``finger_speed`` 0.5 m/s times ``length_scale`` (the
+        set-up's [`length_scale`][fingerplan.manipulation.setup.ManipulationSetup.length_scale]).
         """
         scale = as_positive("length_scale", length_scale)
-        fill = {k: v * scale for k, v in _SCALED.items() if getattr(self, k) is None}
-        return replace(self, **fill) if fill else self
-
-    @property
-    def path_params(self) -> PathParams:
-        """Lift height, lift time, finger speed and sample spacing for relocation paths (resolved settings)."""
-        if self.lift_height is None or self.finger_speed is None:
-            raise InvalidInputError("settings with default lengths must be resolved for a hand first (resolved())")
-        return PathParams(self.lift_height, self.lift_time, self.finger_speed, self.dt)
-
-    @property
-    def contact_rule(self) -> ContactRule:
-        """The contact rule (``contacts`` as an object)."""
-        return cast(ContactRule, self.contacts)  # converted in __post_init__
-
-    @property
-    def relocation_path(self) -> FingerPath:
-        """The relocation path (``relocation`` as a callable)."""
-        return cast(FingerPath, self.relocation)  # converted in __post_init__
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        for name, value in _SCALED.items():
+            if values[name] is None:
+                values[name] = value * scale
+        return ResolvedSettings(length_scale=scale, **values)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for exports: numbers as they are, choices by name."""
-        out: dict[str, Any] = {}
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if isinstance(value, CostWeights):
-                value = {"position": value.position, "angle": value.angle, "chart": value.chart}
-            elif isinstance(value, TimeLaw):
-                value = value.to_dict()
-            elif isinstance(value, Enum):
-                value = value.value
-            elif not isinstance(value, (int, float)):
-                value = getattr(value, "name", type(value).__name__)
-            out[name] = value
-        return out
+        return {f.name: _name_of(getattr(self, f.name)) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class ResolvedSettings:
+    """`PlannerSettings` for one set-up: every length in metres (see `PlannerSettings`)."""
+
+    length_scale: float
+    max_step: float
+    max_translation: float
+    dt: float
+    lift_height: float
+    lift_time: float
+    finger_speed: float
+    contacts: ContactRule
+    relocation_order: RelocationOrder
+    time_law: TimeLaw
+    max_subsegments: int
+    max_samples: int
+
+    @property
+    def path_params(self) -> PathParams:
+        """Lift height, lift time, finger speed and sample spacing for relocation paths."""
+        return PathParams(self.lift_height, self.lift_time, self.finger_speed, self.dt)
+
+    @property
+    def free_clearance(self) -> float:
+        """Smallest height [m] of a lifted fingertip above the surface (a limit)."""
+        return free_clearance(self.path_params)
+
+    @property
+    def max_acceleration(self) -> float:
+        """The joint acceleration limit [rad/s^2] of the time law (a limit)."""
+        return self.time_law.max_acceleration
+
+    @property
+    def stable(self) -> bool:
+        """The relocation order keeps every grasp stable (`RelocationOrder.STABLE`)."""
+        return self.relocation_order is RelocationOrder.STABLE
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for exports: numbers as they are, choices by name."""
+        return {f.name: _name_of(getattr(self, f.name)) for f in fields(self) if f.name != "length_scale"}

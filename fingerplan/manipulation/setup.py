@@ -3,8 +3,8 @@
 `ManipulationSetup` also owns the fitted stratified systems of its hand (one per
 relocation order of the fingers, built on first use) and the checks that depend on the
 set-up alone: whether the object comes too near a finger's base along a task
-(`ManipulationSetup.check_bases_clear()`) and whether a finger's links clear the
-object at a configuration (`ManipulationSetup.link_clearance()`).
+(`ManipulationSetup.check_bases_clear()`), and the limits every plan keeps
+(`ManipulationSetup.limits()`).
 """
 
 from __future__ import annotations
@@ -15,16 +15,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray
 from fingerplan.core.strata import StratifiedSystem
 from fingerplan.errors import InvalidInputError, OutOfReachError
 from fingerplan.manipulation.fitted import fitted_system
-from fingerplan.manipulation.integrity import MotionLimits
+from fingerplan.manipulation.limits import Limits, LimitSettings, StateSettings, build_limits
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.model.contacts import ContactModel, GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.shapes import egg
 from fingerplan.model.stability import StabilitySpec, TorqueBounds
-from fingerplan.model.surfaces import Surface, egg
+from fingerplan.model.surfaces import Surface
 
 __all__ = ["ManipulationSetup"]
 
@@ -64,6 +64,8 @@ class ManipulationSetup:
         self.model = ContactModel(self.hand, self.obj, contact_tolerance)
         self.stability = self.resolve_stability(stability if stability is not None else StabilitySpec())
         self._fitted: dict[tuple[int, ...], StratifiedSystem] = {}
+        self._state_limits: Limits | None = None
+        self._limits: dict[tuple[float, float], Limits] = {}
 
     def spec(self) -> dict[str, Any]:
         """Plain data that rebuilds this set-up (`from_spec()`): hand, object, contact tolerance."""
@@ -114,15 +116,26 @@ class ManipulationSetup:
         """
         return TorqueBounds.of_hand(self.hand, q, fingers, points, self.stability.gravity)
 
-    def motion_limits(self, max_acceleration: float) -> MotionLimits:
-        """The verifier's joint step, fingertip step and acceleration limits for this hand.
+    def limits(self, settings: LimitSettings) -> Limits:
+        """The limits every plan of this set-up keeps, at ``settings`` (the one list; see `Limits`).
 
-        Consecutive samples may differ by 0.35 rad per joint (the transform's own bound on
-        a branch jump) and 1.5 x
-        `sample_resolution` per fingertip: the resolution at which the verifier sees
-        the path (a plan whose samples were thinned out fails).
+        Lengths are the thesis hand's times `length_scale`; the free fingertip's clearance
+        and the acceleration limit come from ``settings`` (e.g.
+        [`ResolvedSettings`][fingerplan.manipulation.settings.ResolvedSettings]); the force
+        limits from the set-up's stability spec.
         """
-        return MotionLimits(float(max_acceleration), 0.35, 1.5 * self.sample_resolution)
+        key = (float(settings.free_clearance), float(settings.max_acceleration))
+        if key not in self._limits:
+            self._limits[key] = build_limits(
+                self.model, self.stability, self.length_scale, settings, self.sample_resolution
+            )
+        return self._limits[key]
+
+    def state_limits(self) -> Limits:
+        """The limits of a single grasp state (no free fingertip, no time law): what a contact rule checks alone."""
+        if self._state_limits is None:
+            self._state_limits = self.limits(StateSettings())
+        return self._state_limits
 
     @property
     def sample_resolution(self) -> float:
@@ -165,25 +178,6 @@ class ManipulationSetup:
     def bottom(self) -> str:
         """Name of the bottom stratum (every finger in contact)."""
         return self.fitted.bottom.name
-
-    def link_clearance(self, q: FloatArray, pose: pin.SE3, finger: int | None = None) -> tuple[str, float]:
-        """The link nearest the object at ``(q, pose)`` and its signed distance [m] (coal).
-
-        With ``finger``, only that finger's links count, against the object and against
-        the palm (the bodies that belong to no finger), whose distance is then reported if
-        it is the smaller.
-        """
-        links, pairs = self.model.link_distances(q, pose, finger)
-        finger_of = self.model.finger_of_geometry
-        own = {name: d for name, d in links.items() if finger is None or finger_of(name) == finger}
-        if finger is not None:
-            for (a, b), d in pairs.items():
-                fa, fb = finger_of(a), finger_of(b)
-                if (fa == finger and fb is None) or (fb == finger and fa is None):
-                    key = a if fa == finger else b
-                    own[f"{key} (against the palm)"] = min(d, own.get(f"{key} (against the palm)", np.inf))
-        name = min(own, key=own.__getitem__)
-        return name, own[name]
 
     def check_bases_clear(self, task: ObjectTask, ends: Sequence[float]) -> None:
         """Refuse a task whose object comes nearer a finger's base than its link radius, or beyond its reach.

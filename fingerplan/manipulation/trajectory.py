@@ -28,6 +28,7 @@ import pinocchio as pin
 
 from fingerplan._validation import Curve, FloatArray, as_positive
 from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.model.surfaces import Surface
 
 __all__ = [
@@ -58,7 +59,8 @@ class PhaseKind(str, Enum):
     def __str__(self) -> str:
         return self.value
 
-    __format__ = str.__format__
+    def __format__(self, format_spec: str) -> str:
+        return format(self.value, format_spec)
 
     @classmethod
     def of(cls, value: Any) -> PhaseKind:
@@ -273,6 +275,7 @@ def sample_phases(
     bottom: str,
     dt: float = 0.02,
     resolution: float | None = None,
+    context: PlanningContext | None = None,
 ) -> FittedTrajectory:
     """Sample phases at (at most) ``dt`` apart in flow time, phase boundaries included once.
 
@@ -285,6 +288,8 @@ def sample_phases(
         dt: Largest time step [s].
         resolution: With it, each phase gets enough samples that no fingertip moves much
             more than this [m] between two (its path is measured at 17 points).
+        context: A [`PlanningContext`][fingerplan.manipulation.context.PlanningContext]
+            checked (progress, time budget) at every 64th phase, or None.
     """
     dt = as_positive("dt", dt)
     res = None if resolution is None else as_positive("resolution", resolution)
@@ -294,6 +299,8 @@ def sample_phases(
     ts, rs, ps, tp, labels, idx = [0.0], [r], [p], [tips.copy()], [bottom], [0]
     t = 0.0
     for k, ph in enumerate(phases):
+        if context is not None and k % 64 == 0:
+            context.check("sampling", k, len(phases))
         flow = float(ph.flow_time if ph.flow_time is not None else ph.duration)
         if flow <= 0.0:
             continue
@@ -315,7 +322,7 @@ def sample_phases(
                 label = ph.stratum
             else:
                 tips = tips.copy()
-                tips[ph.finger - 1] = moved[j - 1]
+                tips[int(ph.finger or 0) - 1] = moved[j - 1]
                 label = bottom if (j == n and ph.touching_end) else ph.stratum
             ts.append(t + s * flow)
             rs.append(np.asarray(r, dtype=float))

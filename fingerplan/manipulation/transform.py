@@ -48,6 +48,7 @@ from scipy.interpolate import CubicHermiteSpline
 from fingerplan._batched import smallest_singular_values, solve3
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.model.hand import Finger, Hand
 
@@ -136,6 +137,7 @@ def joint_trajectory(
     max_joint_step: float = 0.35,
     tol: float = 1e-13,
     max_iter: int = 12,
+    context: PlanningContext | None = None,
 ) -> JointTrajectory:
     """Solve the joints of every sample through the finger Jacobians (see the module documentation).
 
@@ -147,6 +149,8 @@ def joint_trajectory(
         max_joint_step: Largest admissible joint change [rad] between samples.
         tol: Fingertip position tolerance [m] of the Newton refinement.
         max_iter: Newton steps per sample at most.
+        context: A [`PlanningContext`][fingerplan.manipulation.context.PlanningContext]
+            checked (progress, time budget) at every chunk of samples, or None.
 
     Raises:
         TransformError: at the first sample where a target is out of reach, a finger
@@ -158,9 +162,9 @@ def joint_trajectory(
     q = hand.check_q(q0).copy()
     solved = None
     if all(f.num_joints == 3 for f in hand.fingers):
-        solved = _solve_at_once(hand, targets, q, max_joint_step, tol)
+        solved = _solve_at_once(hand, targets, q, max_joint_step, tol, context=context)
     if solved is None:
-        solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter)
+        solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter, context)
     out, tips_out, jac_out = solved
     residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
     sigma = np.column_stack([smallest_singular_values(j) for j in jac_out])  # (N, F)
@@ -181,6 +185,7 @@ def _solve_in_turn(
     max_joint_step: float,
     tol: float,
     max_iter: int,
+    context: PlanningContext | None = None,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
     """Sample by sample, each from the previous one's joints: the joints, fingertips and Jacobians."""
     fingers = hand.fingers
@@ -195,6 +200,8 @@ def _solve_in_turn(
     tips_out = np.empty((n_samples, len(fingers), 3))
     tips, jacs = kinematics(q)
     for n in range(n_samples):
+        if context is not None and n % 256 == 0:
+            context.check("transform", n, n_samples)
         # Every joint stays within max_joint_step of its previous sample (and within its limits).
         lower = np.maximum(hand.model.lowerPositionLimit, q - max_joint_step)
         upper = np.minimum(hand.model.upperPositionLimit, q + max_joint_step)
@@ -233,6 +240,7 @@ def _solve_at_once(
     tol: float,
     chunk: int = 4096,
     strides: tuple[int, ...] = (32, 4, 1),
+    context: PlanningContext | None = None,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray]] | None:
     """The samples ``chunk`` at a time (three-joint fingers): Newton on the batched kinematics, coarse to fine.
 
@@ -253,6 +261,8 @@ def _solve_at_once(
     jacs = np.empty((*targets.shape, 3))  # (N, F, 3, 3)
     last = q0
     for start in range(0, len(targets), chunk):
+        if context is not None:
+            context.check("transform", start, len(targets))
         part = slice(start, start + chunk)
         goal = targets[part]
         slope = np.gradient(goal, axis=0) if len(goal) > 1 else np.zeros_like(goal)
@@ -319,7 +329,7 @@ def _square_steps(jac: FloatArray, r: FloatArray, max_step: float) -> FloatArray
     for k in np.flatnonzero(~np.all(np.abs(steps) <= max_step, axis=1)):
         # Near a singularity the exact step explodes: damped least squares instead.
         steps[k] = jac[k].T @ np.linalg.solve(jac[k] @ jac[k].T + 1e-6 * np.eye(3), r[k])
-    return steps.ravel()
+    return np.asarray(steps, dtype=float).ravel()
 
 
 def _step(

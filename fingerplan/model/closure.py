@@ -75,17 +75,27 @@ def disturbance_wrenches(spec: StabilitySpec) -> FloatArray:
     return np.vstack([np.diag(scale), -np.diag(scale)])
 
 
+def _max_force(spec: StabilitySpec) -> float:
+    """A resolved spec's force bound [N] per contact.
+
+    Raises:
+        InvalidInputError: the spec is not resolved (`StabilitySpec.resolved()`).
+    """
+    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
+        raise InvalidInputError("the grasp checks need a resolved StabilitySpec (StabilitySpec.resolved)", spec)
+    return float(spec.max_force)
+
+
 def _grasp_rows(
     points: Any, normals: Any, spec: StabilitySpec, center: Any, tangents: Any, torques: TorqueBounds | None
 ) -> tuple[FloatArray, ...]:
     """Checked contacts, generators, grasp matrix and the bound rows as ``A x <= b`` of a grasp."""
     p, n = _check_contacts(points, normals)
-    if spec.max_force is None or spec.disturbance_force is None or spec.disturbance_torque is None:
-        raise InvalidInputError("the grasp checks need a resolved StabilitySpec (StabilitySpec.resolved)", spec)
+    max_force = _max_force(spec)
     d = cone_generators(n, spec.mu, spec.facets, tangents)
     g = grasp_matrix(p, d, center)
     joints = torques.joints if torques is not None else ()
-    a, lo, hi = _bound_rows(d, float(spec.max_force), torques, joints)
+    a, lo, hi = _bound_rows(d, max_force, torques, joints)
     a_ub, b_ub = _inequalities(a, lo, hi, g.shape[1])
     return p, n, d, g, a_ub, b_ub
 
@@ -125,7 +135,7 @@ def check_grasp(
         )
     margin = margin if spec.require_closure else MARGIN_CAP
     qp = shared_qp(k, spec.mu, spec.facets, joints)
-    sol = qp.solve(p, n, w, center, tangents, float(spec.max_force), torques)
+    sol = qp.solve(p, n, w, center, tangents, _max_force(spec), torques)
     forces = sol.forces if sol.feasible else np.einsum("km,kmi->ki", x.reshape(k, -1), d)
     max_force = float(np.max(np.linalg.norm(forces, axis=1)))
     ratio = torques.ratio(forces) if torques is not None else 0.0

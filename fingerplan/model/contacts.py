@@ -15,6 +15,7 @@ clearance report.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +27,8 @@ from fingerplan._validation import FloatArray, as_matrix, as_positive, as_rotati
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
 from fingerplan.model.objects import surface_from_spec
-from fingerplan.model.surfaces import Surface, offset_surface
+from fingerplan.model.shapes import offset_surface
+from fingerplan.model.surfaces import Surface
 
 __all__ = ["ClearanceReport", "ContactModel", "GraspedObject", "pose_from", "stratum_fingers", "stratum_name"]
 
@@ -401,6 +403,7 @@ class ContactModel:
         inset = 1.5 * self.obj.mesh_inset
         qv = self.hand.check_q(q)
         self.geom_model.geometryObjects[self._obj_id].placement = pose
+        ks: Sequence[int]
         if finger is None:
             pin.computeDistances(self.hand.model, self.hand.data, self.geom_model, self.geom_data, qv)
             ks = range(len(self._pairs))

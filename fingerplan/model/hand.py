@@ -1,4 +1,4 @@
-r"""The multi-fingered hand on Pinocchio: fingertip kinematics, Jacobians and IK.
+r"""The multi-fingered hand on Pinocchio: fingertip kinematics, Jacobians and limits.
 
 `Hand` loads a URDF (its text, or a path with the package directories its meshes
 live in) whose fingers are serial chains of three or more revolute joints ending in a
@@ -8,16 +8,15 @@ fingertip position in the palm frame, the 3 x n linear Jacobian
 $\partial p_i / \partial q_i$ (Pinocchio's ``LOCAL_WORLD_ALIGNED`` rows), inverse
 kinematics (damped Newton within the joint limits, warm-started or from several seeds;
 for a finger with more than three joints the spare motion keeps the joints near the
-middle of their limits), and joint-limit and singularity measures.
+middle of their limits: [`fingerplan.model.ik`][fingerplan.model.ik]), and joint-limit
+and singularity measures.
 """
 
 from __future__ import annotations
 
 import hashlib
-import itertools
-import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -26,19 +25,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._batched import smallest_singular_values
 from fingerplan._validation import FloatArray, as_vector
-from fingerplan.errors import (
-    InvalidInputError,
-    JointLimitError,
-    ModelError,
-    SingularConfigurationError,
-    UnreachableError,
-)
+from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
+from fingerplan.model import ik
 from fingerplan.model.chains import FingerChains
+from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
-__all__ = ["Finger", "Hand", "IKResult", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
+__all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
 
 #: A hand-specific first guess for the inverse kinematics: ``(finger, target) -> q_finger``, or None
 #: when the hand knows the target is out of the finger's reach.
@@ -86,23 +80,6 @@ class Finger:
     def num_joints(self) -> int:
         """Number of joints of the finger."""
         return len(self.q_indices)
-
-
-@dataclass(frozen=True)
-class IKResult:
-    """Result of `Hand.inverse_kinematics()`.
-
-    Attributes:
-        q: The finger's joint angles [rad].
-        residual: Fingertip position error [m].
-        iterations: Newton iterations used.
-        sigma_min: Smallest singular value of the Jacobian at ``q``.
-    """
-
-    q: FloatArray
-    residual: float
-    iterations: int
-    sigma_min: float
 
 
 class Hand:
@@ -188,7 +165,7 @@ class Hand:
                     self.model.lowerPositionLimit[list(idx)].copy(),
                     self.model.upperPositionLimit[list(idx)].copy(),
                     pin.SE3(base),
-                    tuple(quadrants[k]) if quadrants is not None else None,  # type: ignore[arg-type]
+                    (quadrants[k][0], quadrants[k][1]) if quadrants is not None else None,
                     self.model.effortLimit[list(idx)].copy(),
                     self.model.velocityLimit[list(idx)].copy(),
                 )
@@ -422,28 +399,7 @@ class Hand:
                 owner[(points[:, 0] * f.quadrant[0] > 0) & (points[:, 1] * f.quadrant[1] > 0)] = f.index
         return owner
 
-    # -- inverse kinematics ------------------------------------------------------------
-    def _seeds(self, f: Finger, target: FloatArray) -> Iterator[FloatArray]:
-        """Starting points of the IK: the hand's own seed, the middle of the limits, then a 3^n grid about it.
-
-        Made one at a time, as the IK asks for the next (the first usually converges). None
-        when the target is beyond the finger's reach (the sum of its link lengths) or the
-        hand's own seed says it is out of reach.
-        """
-        if float(np.linalg.norm(target - f.base.translation)) > self._reach[f.index - 1] + 1e-9:
-            return
-        if self._ik_seed is not None:
-            seed = self._ik_seed(f, target)
-            if seed is None:
-                return
-            yield np.asarray(seed, dtype=float)
-        lo, hi = f.lower, f.upper
-        mid = 0.5 * (lo + hi)
-        yield mid
-        for signs in itertools.product((-1, 0, 1), repeat=f.num_joints):
-            if any(signs):
-                yield mid + 0.3 * np.array(signs) * (hi - lo)
-
+    # -- inverse kinematics ([`fingerplan.model.ik`][fingerplan.model.ik]) ---------------
     def inverse_kinematics(
         self,
         i: int,
@@ -469,32 +425,7 @@ class Hand:
             JointLimitError: with ``check_limits``, the answer is outside the limits
                 (only possible from a ``q_init`` outside them).
         """
-        f = self.finger(i)
-        p_target = as_vector("target", target, 3)
-        starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else self._seeds(f, p_target)
-        best: tuple[float, FloatArray, int, FloatArray | None] = (np.inf, 0.5 * (f.lower + f.upper), 0, None)
-        for start in starts:
-            qf, err, it, jac = self._newton(f, p_target, start, tol, max_iter, clip=q_init is None)
-            if err < best[0]:
-                best = (err, qf, it, jac)
-            if err <= max(tol, 1e-10):
-                break
-        err, qf, it, jac = best
-        if err > max(tol, 1e-10):
-            reach = float(np.linalg.norm(f.base.actInv(p_target)))
-            raise UnreachableError(
-                f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, p_target.tolist(), err
-            )
-        smin = float(np.linalg.svd(jac, compute_uv=False)[-1])  # at qf, from Newton's last step
-        if smin < self.singular_threshold:
-            raise SingularConfigurationError(i, qf.tolist(), smin, self.singular_threshold)
-        if check_limits and (np.any(qf < f.lower - 1e-12) or np.any(qf > f.upper + 1e-12)):
-            self.check_limits(self.set_finger_q(self.neutral(), i, qf), i)  # raises, naming the joint
-        return IKResult(qf, err, it, smin)
-
-    def _damping(self, f: Finger) -> float:
-        """The IK's damping lambda^2, on the scale of the finger's reach (bounded steps near a singularity)."""
-        return (5e-4 * self._reach[f.index - 1]) ** 2
+        return ik.inverse_kinematics(self, i, target, q_init, tol, max_iter, check_limits)
 
     def inverse_kinematics_many(
         self, i: int, targets: Any, q_init: Any, tol: float = 1e-13, max_iter: int = 60
@@ -507,95 +438,7 @@ class Hand:
         least ``singular_threshold``; joint limits are not checked) and those singular
         values; None for a hand the batched kinematics do not cover.
         """
-        if self._chains is None:
-            return None
-        f = self.finger(i)
-        targets = np.asarray(targets, dtype=float).reshape(-1, 3)
-        m, cols = len(targets), self._cols[f.index - 1]
-        q = np.zeros((m, self.nq))
-        q[:, cols] = as_vector("q_init", q_init, f.num_joints)
-        lam2 = self._damping(f)
-        for _ in range(max_iter + 1):
-            tips, jac = self._chains.tip_and_jacobian(f.index - 1, q)
-            r = targets - tips
-            err = np.sqrt(np.einsum("ij,ij->i", r, r))
-            if not float(np.max(err, initial=0.0)) > tol:  # every target reached (or NaN: stop)
-                break
-            jjt = jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3)
-            dq = np.einsum("mji,mj->mi", jac, np.linalg.solve(jjt, r[..., None])[..., 0])
-            step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
-            q[:, cols] += dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None]
-        sigma = smallest_singular_values(jac)
-        ok = (err <= max(tol, 1e-10)) & (sigma >= self.singular_threshold)
-        return q[:, cols], ok, sigma
-
-    def _newton(
-        self, f: Finger, target: FloatArray, start: FloatArray, tol: float, max_iter: int, clip: bool
-    ) -> tuple[FloatArray, float, int, FloatArray]:
-        """Damped Newton from ``start``: the finger's joints, the residual, the iterations and the Jacobian there.
-
-        With ``clip`` (a cold start) each step is a bounded least-squares step: a joint that
-        the step would take past a limit is held there and the others move instead (an
-        active set); a finger with spare joints also moves, in the Jacobian's null space,
-        toward the middle of its limits (each joint weighed by its range) until that motion
-        settles. A warm start (``clip`` False) takes plain damped Newton steps.
-        """
-        q = self.neutral()
-        cols = list(f.q_indices)
-        q[cols] = np.clip(start, f.lower, f.upper) if clip else start
-        mid = 0.5 * (f.lower + f.upper)
-        span2 = np.maximum(f.upper - f.lower, 1e-6) ** 2
-        centring = float(np.mean(span2)) / span2
-        centre = clip and f.num_joints > 3
-        settled = not centre
-        err, it = np.inf, 0
-        # Damping on the scale of the finger's reach: it keeps steps near a singularity
-        # bounded and costs a factor (lambda / sigma)^2 ~ 1e-5 of convergence elsewhere.
-        lam2, eye = self._damping(f), np.eye(3)
-        reached: tuple[FloatArray, float, int, FloatArray] | None = None  # the last iterate on the target
-        history: list[float] = []
-        for it in range(max_iter + 1):
-            p, jac = self._tip_and_jacobian(q, f.index)
-            r = target - p
-            err = math.sqrt(r @ r)
-            if err <= tol:
-                reached = (q[cols].copy(), err, it, jac)
-            if (err <= tol and settled) or it == max_iter:
-                break
-            history.append(err)
-            if reached is None and len(history) > 12 and err > 0.9 * history[-12] and err > 1e-6:
-                break  # stalled far from the target (a limit, or out of reach): give this start up
-            qf = q[cols]
-            if not clip:  # a warm start: a plain damped Newton step
-                dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye, r)
-                step = math.sqrt(dq @ dq)
-                q[cols] = qf + (dq * (0.5 / step) if step > 0.5 else dq)
-                continue
-            free = np.ones(f.num_joints, dtype=bool)
-            for _ in range(f.num_joints):
-                jf = jac[:, free]
-                dq = np.zeros(f.num_joints)
-                dq[free] = jf.T @ np.linalg.solve(jf @ jf.T + lam2 * eye, r)
-                if centre and free.sum() > 3 and err <= 1e-8:
-                    # Converged: a small step toward the middle of the limits in the null
-                    # space (at most 0.05 rad); the next steps correct its second-order error.
-                    spare = (np.eye(int(free.sum())) - np.linalg.pinv(jf) @ jf) @ (0.5 * (centring * (mid - qf))[free])
-                    size = float(np.linalg.norm(spare))
-                    if size > 0.05:
-                        spare *= 0.05 / size
-                    dq[free] += spare
-                    settled = size < 1e-10
-                out = free & ((qf + dq < f.lower - 1e-12) | (qf + dq > f.upper + 1e-12))
-                if not out.any() or free.sum() - out.sum() < 3:
-                    break
-                free &= ~out
-            step = float(np.linalg.norm(dq))
-            if step > 0.5:
-                dq *= 0.5 / step
-            q[cols] = np.clip(qf + dq, f.lower, f.upper)
-        if err > tol and reached is not None:
-            return reached
-        return q[cols].copy(), err, it, jac
+        return ik.inverse_kinematics_many(self, i, targets, q_init, tol, max_iter)
 
 
 def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:

@@ -31,7 +31,7 @@ from fingerplan.errors import InvalidInputError, UnsupportedShapeError
 from fingerplan.model.radial import PolynomialRadius, RadialSurface
 from fingerplan.model.surfaces import Tessellation
 
-__all__ = ["MeshSurface", "example_meshes", "fibonacci_directions", "mesh_surface", "min_curvature"]
+__all__ = ["MeshSurface", "example_meshes", "fibonacci_directions", "mesh_from_spec", "mesh_surface", "min_curvature"]
 
 DEGREES = (4, 6, 8, 10, 12)
 POWERS = (0.0, 2.0, 4.0)
@@ -178,59 +178,16 @@ def mesh_surface(
     """
     k = as_positive("scale", scale)
     max_error = as_positive("max_error", max_error)
-    mesh = _load(source)
-    label = name or (Path(str(source)).name if isinstance(source, (str, Path)) else "mesh")
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise InvalidInputError(f"mesh {label!r} has non-finite vertices", label)
-    mesh.apply_scale(k)
-    if not mesh.is_watertight:
-        raise UnsupportedShapeError(f"mesh {label!r} is not closed (watertight): it bounds no solid", 0.0, 0.0)
-    hull = mesh.convex_hull
-    if hull.volume <= 0.0:
-        raise UnsupportedShapeError(f"mesh {label!r} encloses no volume", float(hull.volume), 0.0)
-    deficit = float((hull.volume - abs(mesh.volume)) / hull.volume)
-    if deficit > 1e-3 and not convex_hull:
-        raise UnsupportedShapeError(
-            f"mesh {label!r} is not convex: its convex hull is {100 * deficit:.2f}% larger than it (limit 0.1%); "
-            "pass convex_hull=True (--convex-hull) to plan on the hull",
-            deficit,
-            1e-3,
-        )
+    hull, label = _convex_solid(source, k, convex_hull, name)
     vertices = np.asarray(hull.vertices, dtype=float)
     faces = np.asarray(hull.faces, dtype=np.int64)
     centre = np.asarray(hull.center_mass, dtype=float)
     normals = np.asarray(hull.face_normals, dtype=float)
-    offsets = np.einsum("fi,fi->f", normals, vertices[faces[:, 0]] - centre)
     bound = float(np.max(np.linalg.norm(vertices - centre, axis=1)))
     limit = max_error * bound
-    # Fit on a spiral; measure on another spiral and on the directions of every vertex,
-    # where the mesh's radius has its kinks.
-    fit_dirs = fibonacci_directions(6000)
-    spokes = (vertices - centre) / np.linalg.norm(vertices - centre, axis=1, keepdims=True)
-    spokes = spokes[:: max(1, len(spokes) // 5000)]  # at most about 5000 of them (a fine scan's hull)
-    probe_dirs = np.vstack([fibonacci_directions(9001, 0.25), spokes])
-    fit_r, probe_r = _radii(normals, offsets, fit_dirs), _radii(normals, offsets, probe_dirs)
-    check_dirs = fibonacci_directions(2000, 0.75)
     candidates = (int(degree),) if degree is not None else DEGREES
-    best: tuple[float, PolynomialRadius] | None = None
-    tried = []
     powers = POWERS if power is None else (float(power),)
-    for deg, pw in [(d, p) for d in candidates for p in powers]:
-        if deg < 0 or deg > 16:
-            raise InvalidInputError(f"degree must be in 0..16, got {deg}", deg)
-        target = fit_r if pw == 0 else fit_r**-pw
-        coef = np.linalg.lstsq(PolynomialRadius.design(deg, fit_dirs), target, rcond=None)[0]
-        radius = PolynomialRadius(deg, coef, pw)
-        with np.errstate(invalid="ignore"):
-            err = float(np.max(np.abs(radius.values(probe_dirs) - probe_r)))
-        # Convex: no principal curvature below -1% of the inverse radius (nowhere more
-        # concave than a sphere a hundred times the object's size).
-        convex = err < limit and min_curvature(RadialSurface("fit", radius, centre), check_dirs) >= -0.01 / bound
-        tried.append(f"degree {deg} power {pw:g}: {err:.3g} m{'' if convex else ' (not convex)'}")
-        if convex and (best is None or err < best[0]):
-            best = (err, radius)
-        if best is not None and best[0] <= GOOD_FIT * bound:
-            break
+    best, tried = _fit_radius(vertices, faces, normals, centre, [(d, p) for d in candidates for p in powers], limit)
     if best is None or best[0] > limit:
         raise UnsupportedShapeError(
             f"no convex smooth chart fits mesh {label!r} within {limit:.3g} m ({max_error:g} of its radius "
@@ -249,6 +206,82 @@ def mesh_surface(
         "max_error": max_error,
     }
     return MeshSurface(f"mesh {label}", vertices, faces, radius, centre, err, spec)
+
+
+def _convex_solid(source: Any, scale: float, convex_hull: bool, name: str | None) -> tuple[Any, str]:
+    """The convex hull (a ``trimesh.Trimesh``) of the closed mesh ``source`` scaled by ``scale``, and its label.
+
+    Raises:
+        InvalidInputError: no such file, not a mesh, or non-finite vertices.
+        UnsupportedShapeError: the mesh is not closed, encloses no volume, or is not
+            convex (without ``convex_hull``).
+    """
+    mesh = _load(source)
+    label = name or (Path(str(source)).name if isinstance(source, (str, Path)) else "mesh")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise InvalidInputError(f"mesh {label!r} has non-finite vertices", label)
+    mesh.apply_scale(scale)
+    if not mesh.is_watertight:
+        raise UnsupportedShapeError(f"mesh {label!r} is not closed (watertight): it bounds no solid", 0.0, 0.0)
+    hull = mesh.convex_hull
+    if hull.volume <= 0.0:
+        raise UnsupportedShapeError(f"mesh {label!r} encloses no volume", float(hull.volume), 0.0)
+    deficit = float((hull.volume - abs(mesh.volume)) / hull.volume)
+    if deficit > 1e-3 and not convex_hull:
+        raise UnsupportedShapeError(
+            f"mesh {label!r} is not convex: its convex hull is {100 * deficit:.2f}% larger than it (limit 0.1%); "
+            "pass convex_hull=True (--convex-hull) to plan on the hull",
+            deficit,
+            1e-3,
+        )
+    return hull, label
+
+
+def _fit_radius(
+    vertices: FloatArray,
+    faces: np.ndarray,
+    normals: FloatArray,
+    centre: FloatArray,
+    candidates: list[tuple[int, float]],
+    limit: float,
+) -> tuple[tuple[float, PolynomialRadius] | None, list[str]]:
+    """The closest convex fit of the candidate ``(degree, power)`` pairs (its error [m]), and a line per try.
+
+    Each is a least-squares fit on a spiral of directions, measured on another spiral and
+    on the directions of every vertex (where the mesh's radius has its kinks); the search
+    stops at a convex fit within `GOOD_FIT` of the mesh's bounding radius. None when no
+    fit is convex within ``limit``.
+
+    Raises:
+        InvalidInputError: a degree outside 0..16.
+    """
+    offsets = np.einsum("fi,fi->f", normals, vertices[faces[:, 0]] - centre)
+    bound = float(np.max(np.linalg.norm(vertices - centre, axis=1)))
+    fit_dirs = fibonacci_directions(6000)
+    spokes = (vertices - centre) / np.linalg.norm(vertices - centre, axis=1, keepdims=True)
+    spokes = spokes[:: max(1, len(spokes) // 5000)]  # at most about 5000 of them (a fine scan's hull)
+    probe_dirs = np.vstack([fibonacci_directions(9001, 0.25), spokes])
+    fit_r, probe_r = _radii(normals, offsets, fit_dirs), _radii(normals, offsets, probe_dirs)
+    check_dirs = fibonacci_directions(2000, 0.75)
+    best: tuple[float, PolynomialRadius] | None = None
+    tried = []
+    for deg, pw in candidates:
+        if deg < 0 or deg > 16:
+            raise InvalidInputError(f"degree must be in 0..16, got {deg}", deg)
+        target = fit_r if pw == 0 else fit_r**-pw
+        coef = np.linalg.lstsq(PolynomialRadius.design(deg, fit_dirs), target, rcond=None)[0]
+        radius = PolynomialRadius(deg, coef, pw)
+        with np.errstate(invalid="ignore"):
+            err = float(np.max(np.abs(radius.values(probe_dirs) - probe_r)))
+        # Convex: no principal curvature below -1% of the inverse radius (nowhere more
+        # concave than a sphere a hundred times the object's size).
+        convex = err < limit and min_curvature(RadialSurface("fit", radius, centre), check_dirs) >= -0.01 / bound
+        tried.append(f"degree {deg} power {pw:g}: {err:.3g} m{'' if convex else ' (not convex)'}")
+        if convex and (best is None or err < best[0]):
+            best = (err, radius)
+        if best is not None and best[0] <= GOOD_FIT * bound:
+            break
+    return best, tried
 
 
 def mesh_from_spec(spec: dict[str, Any]) -> MeshSurface:

@@ -18,7 +18,8 @@ from fingerplan._validation import as_positive
 from fingerplan.errors import InvalidInputError
 from fingerplan.model.meshes import mesh_from_spec, mesh_surface
 from fingerplan.model.radial import superquadric
-from fingerplan.model.surfaces import ChartSurface, egg, ellipsoid, sphere
+from fingerplan.model.shapes import egg, ellipsoid, sphere
+from fingerplan.model.surfaces import ChartSurface
 
 __all__ = ["ANALYTIC_KINDS", "named_surface", "surface_from_spec"]
 

@@ -23,6 +23,7 @@ from fingerplan.model.surfaces import ChartSurface
 __all__ = [
     "PolynomialRadius",
     "RadialSurface",
+    "Radius",
     "SuperquadricRadius",
     "direction_jets",
     "jet_function",

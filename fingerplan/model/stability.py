@@ -483,7 +483,7 @@ def _highs_model(
     lp.a_matrix_.value_ = matrix.data
     # The bare solver class: highspy.Highs prints a banner on stdout when first made (and
     # sets up Python callbacks this does not need).
-    model = highspy._Highs()
+    model = highspy._Highs()  # type: ignore[attr-defined]  # highspy's stubs leave out the private _Highs class
     model.setOptionValue("output_flag", False)
     model.passModel(lp)
     return model

@@ -4,6 +4,8 @@
 * [`fingerplan.sim.forces`][fingerplan.sim.forces]: the contact forces asked of the fingers (the planner's force QP);
 * [`fingerplan.sim.replay`][fingerplan.sim.replay]: a plan's joint trajectory followed by servos with those forces
   as feed-forward torques;
+* [`fingerplan.sim.control`][fingerplan.sim.control]: the replay's controller (servo gains, force regulation,
+  the contact measurement, the control loop);
 * [`fingerplan.sim.report`][fingerplan.sim.report]: what the object did against the plan;
 * [`fingerplan.sim.outputs`][fingerplan.sim.outputs]: the report, figure, MJCF and playback written together.
 """

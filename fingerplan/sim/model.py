@@ -171,15 +171,50 @@ def build_model(setup: ManipulationSetup, options: SimOptions | None = None) -> 
     mujoco = _mujoco()
     opt = options or SimOptions()
     hand, spec = setup.hand, setup.stability
-    m = hand.model
     mu = float(spec.mu if opt.friction is None else opt.friction)
+    root = _mjcf_root(opt, spec.gravity, mu)
+    assets = ET.SubElement(root, "asset")
+    world = ET.SubElement(root, "worldbody")
+    actuator = ET.SubElement(root, "actuator")
+    _add_hand(hand, world, assets, actuator)
+    mass = float(spec.mass)
+    _add_object(setup, world, assets, mass)
+    xml = ET.tostring(root, encoding="unicode")
+    try:
+        model = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise ModelError(f"MuJoCo refused the model of this set-up: {exc}") from exc
+    qpos_of, dof_of, servo, motor = _joint_addresses(mujoco, model, hand.model)
+    tip_names = {g.name: f.index for f in hand.fingers for g in _tip_geometries(hand, f.index)}
+    tips: dict[int, list[int]] = {f.index: [] for f in hand.fingers}
+    for name, finger in tip_names.items():
+        tips[finger].append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name))
+    free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    return SimModel(
+        xml,
+        model,
+        qpos_of,
+        dof_of,
+        servo,
+        motor,
+        {k: tuple(v) for k, v in tips.items()},
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object"),
+        int(model.jnt_qposadr[free]),
+        int(model.jnt_dofadr[free]),
+        mu,
+        mass,
+    )
+
+
+def _mjcf_root(opt: SimOptions, gravity: Any, mu: float) -> ET.Element:
+    """The MJCF's ``mujoco`` element with its compiler, physics options and geom defaults."""
     root = ET.Element("mujoco", model="fingerplan")
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="auto", boundmass="1e-6", boundinertia="1e-10")
     option = ET.SubElement(
         root,
         "option",
         timestep=_fmt([opt.timestep]),
-        gravity=_fmt(spec.gravity),
+        gravity=_fmt(gravity),
         integrator="implicitfast",
         cone="elliptic",
         impratio=_fmt([opt.impratio]),
@@ -198,61 +233,70 @@ def build_model(setup: ManipulationSetup, options: SimOptions | None = None) -> 
         density=_fmt([opt.link_density]),
         rgba="0.6 0.6 0.65 1",
     )
-    assets = ET.SubElement(root, "asset")
-    world = ET.SubElement(root, "worldbody")
+    return root
+
+
+def _add_hand(hand: Any, world: ET.Element, assets: ET.Element, actuator: ET.Element) -> None:
+    """The hand's bodies (one per joint, with its hinge, servo and motor), then its collision geoms on them."""
+    m = hand.model
     bodies: dict[int, ET.Element] = {0: world}
+    for j in range(1, m.njoints):
+        bodies[j] = _joint_body(m, j, bodies[int(m.parents[j])], actuator)
     geoms_of: dict[int, list[Any]] = {}
     for g in hand.collision_model.geometryObjects:
         geoms_of.setdefault(int(g.parentJoint), []).append(g)
-    actuator = ET.SubElement(root, "actuator")
-    tip_names = {g.name: f.index for f in hand.fingers for g in _tip_geometries(hand, f.index)}
-    for j in range(1, m.njoints):
-        placement = m.jointPlacements[j]
-        body = ET.SubElement(
-            bodies[int(m.parents[j])],
-            "body",
-            name=f"body_{m.names[j]}",
-            pos=_fmt(placement.translation),
-            quat=_quat(placement.rotation),
-            gravcomp="1",
-        )
-        bodies[j] = body
-        inertia = m.inertias[j]
-        if inertia.mass > 0:
-            ET.SubElement(
-                body,
-                "inertial",
-                pos=_fmt(inertia.lever),
-                mass=_fmt([inertia.mass]),
-                fullinertia=_fmt(inertia.inertia[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]),
-            )
-        idx = m.joints[j].idx_q
-        effort = float(m.effortLimit[idx])
-        jattrs = {
-            "name": m.names[j],
-            "type": "hinge",
-            "axis": _fmt(_joint_axis(m.joints[j])),
-            "range": _fmt([m.lowerPositionLimit[idx], m.upperPositionLimit[idx]]),
-            "limited": "true",
-        }
-        if effort > 0:
-            jattrs.update(actuatorfrclimited="true", actuatorfrcrange=_fmt([-effort, effort]))
-        ET.SubElement(body, "joint", jattrs)
-        ET.SubElement(
-            actuator,
-            "general",
-            name=f"servo_{m.names[j]}",
-            joint=m.names[j],
-            gainprm="0",
-            biastype="affine",
-            biasprm="0 0 0",
-        )
-        ET.SubElement(actuator, "motor", name=f"motor_{m.names[j]}", joint=m.names[j], gear="1")
     for j, objs in geoms_of.items():
         for g in objs:
             _geom(bodies[j], assets, g.name, g.geometry, g.placement)
-    # The object.
-    mass = float(spec.mass)
+
+
+def _joint_body(m: pin.Model, j: int, parent: ET.Element, actuator: ET.Element) -> ET.Element:
+    """Joint ``j``'s body on ``parent``: its URDF inertia (if any) and hinge; its servo and motor on ``actuator``."""
+    placement = m.jointPlacements[j]
+    body = ET.SubElement(
+        parent,
+        "body",
+        name=f"body_{m.names[j]}",
+        pos=_fmt(placement.translation),
+        quat=_quat(placement.rotation),
+        gravcomp="1",
+    )
+    inertia = m.inertias[j]
+    if inertia.mass > 0:
+        ET.SubElement(
+            body,
+            "inertial",
+            pos=_fmt(inertia.lever),
+            mass=_fmt([inertia.mass]),
+            fullinertia=_fmt(inertia.inertia[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]),
+        )
+    idx = m.joints[j].idx_q
+    effort = float(m.effortLimit[idx])
+    jattrs = {
+        "name": m.names[j],
+        "type": "hinge",
+        "axis": _fmt(_joint_axis(m.joints[j])),
+        "range": _fmt([m.lowerPositionLimit[idx], m.upperPositionLimit[idx]]),
+        "limited": "true",
+    }
+    if effort > 0:
+        jattrs.update(actuatorfrclimited="true", actuatorfrcrange=_fmt([-effort, effort]))
+    ET.SubElement(body, "joint", jattrs)
+    ET.SubElement(
+        actuator,
+        "general",
+        name=f"servo_{m.names[j]}",
+        joint=m.names[j],
+        gainprm="0",
+        biastype="affine",
+        biasprm="0 0 0",
+    )
+    ET.SubElement(actuator, "motor", name=f"motor_{m.names[j]}", joint=m.names[j], gear="1")
+    return body
+
+
+def _add_object(setup: ManipulationSetup, world: ET.Element, assets: ET.Element, mass: float) -> None:
+    """The object as a free body of ``mass`` [kg]: its tessellation as a convex mesh, a uniform solid's inertia."""
     tess = setup.obj.tessellation
     m0, com, inertia0 = setup.obj.mass_properties(1.0)
     ET.SubElement(assets, "mesh", name="object_mesh", vertex=_fmt(tess.vertices), face=_fmt(tess.triangles))
@@ -276,11 +320,10 @@ def build_model(setup: ManipulationSetup, options: SimOptions | None = None) -> 
         rgba="0.91 0.85 0.69 1",
         density="0",
     )
-    xml = ET.tostring(root, encoding="unicode")
-    try:
-        model = mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ModelError(f"MuJoCo refused the model of this set-up: {exc}") from exc
+
+
+def _joint_addresses(mujoco: Any, model: Any, m: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For each of Pinocchio's joints: its ``qpos`` and ``qvel`` addresses, its servo's and its motor's ids."""
     pin_joint = [m.joints[j] for j in range(1, m.njoints)]
     qpos_of = np.zeros(m.nq, dtype=int)
     dof_of = np.zeros(m.nv, dtype=int)
@@ -293,24 +336,7 @@ def build_model(setup: ManipulationSetup, options: SimOptions | None = None) -> 
     for jm, name in zip(pin_joint, m.names[1:]):
         servo[jm.idx_v] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"servo_{name}")
         motor[jm.idx_v] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{name}")
-    tips: dict[int, list[int]] = {f.index: [] for f in hand.fingers}
-    for name, finger in tip_names.items():
-        tips[finger].append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name))
-    free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
-    return SimModel(
-        xml,
-        model,
-        qpos_of,
-        dof_of,
-        servo,
-        motor,
-        {k: tuple(v) for k, v in tips.items()},
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object"),
-        int(model.jnt_qposadr[free]),
-        int(model.jnt_dofadr[free]),
-        mu,
-        mass,
-    )
+    return qpos_of, dof_of, servo, motor
 
 
 def _tip_geometries(hand: Any, finger: int) -> list[Any]:

@@ -17,7 +17,8 @@ Two controller habits make them stick: each finger the plan has touching regulat
 normal force to the asked one by moving its servo target along the contact normal (an
 integral loop; a finger that landed short presses on until it touches), and the replay
 pauses `SimSettings.dwell` seconds at every stratum switch, after a touch-down and
-before a lift-off, so that the load moves between fingers while the plan is at rest.
+before a lift-off, so that the load moves between fingers while the plan is at rest
+(the controller and its measurements: [`fingerplan.sim.control`][fingerplan.sim.control]).
 
 The object starts at its planned pose, held there for `SimSettings.settle` seconds
 while the fingers press, then released under gravity. The hand's own weight is
@@ -49,7 +50,8 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.timing import resample
 from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.model.contacts import stratum_fingers, stratum_name
-from fingerplan.sim.forces import planned_forces
+from fingerplan.sim.control import Controller, TickPlan, Trace, servo_gains, set_state
+from fingerplan.sim.forces import PlannedForces, planned_forces
 from fingerplan.sim.model import SimModel, SimOptions, _mujoco, build_model
 from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 
@@ -172,6 +174,82 @@ def simulate(
     """
     mujoco = _mujoco()
     st = settings or SimSettings()
+    rotation, position, phase, names = _checked(joints, rotation, position, labels, phase, phase_names)
+    joints, rotation, position, labels, phase, plan_time = _with_dwell(
+        joints, rotation, position, list(labels), phase, st.dwell
+    )
+    sm = model or build_model(setup, st.model)
+    planned = planned_forces(setup, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
+    plan = _tick_plan(joints, rotation, position, labels, planned, setup.hand.num_fingers, st.control_rate)
+    length = setup.length_scale
+    gap = st.event_gap if st.event_gap is not None else 1e-3 * length
+    drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
+    controller = _controller(mujoco, setup, sm, plan, joints.q[0], rotation[0], position[0], st)
+    # Settle: the object held at its start pose while the fingers press; then released.
+    controller.settle(round(st.settle * st.control_rate), rotation[0], position[0])
+    trace = controller.run(gap, drop)
+    tick_phase = phase[plan.sample[: trace.ticks]]
+    clearance: dict[int, FloatArray] = {}
+
+    def planned_clearance(k: int) -> FloatArray:
+        """The plan's exact fingertip distances at the sample of tick ``k`` (computed when asked)."""
+        n = int(plan.sample[k])
+        if n not in clearance:
+            clearance[n] = setup.model.fingertip_distances(joints.q[n], pin.SE3(rotation[n], position[n]))
+        return clearance[n]
+
+    last = slice(0, trace.ticks)
+    events = contact_events(
+        plan.t[last], tick_phase, names, trace.touching[last], trace.separation[last], planned_clearance, gap, st.grace
+    )
+    plan_t = np.interp(plan.t, joints.t, plan_time) - plan_time[0]
+    settings_used = _settings_dict(st, controller.kp, controller.kv, sm)
+    return _report(plan, trace, planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
+
+
+def _controller(
+    mujoco: Any,
+    setup: ManipulationSetup,
+    sm: SimModel,
+    plan: TickPlan,
+    q: FloatArray,
+    rotation: FloatArray,
+    position: FloatArray,
+    st: SimSettings,
+) -> Controller:
+    """The replay's controller, its data at the start state (``q``, the object at its pose), its gains set.
+
+    Raises:
+        InvalidInputError: a joint has no effort limit and ``st`` no stiffness.
+    """
+    data = mujoco.MjData(sm.model)
+    set_state(data, sm, q, rotation, position)
+    mujoco.mj_forward(sm.model, data)
+    kp, kv, effort = servo_gains(mujoco, sm, data, setup.hand, st.stiffness, st.tracking_error, st.damping_ratio)
+    length = setup.length_scale
+    return Controller(
+        mujoco,
+        sm,
+        data,
+        setup.hand,
+        plan,
+        kp,
+        kv,
+        effort,
+        substeps=max(1, round(1.0 / (st.control_rate * sm.model.opt.timestep))),
+        regulation_step=(st.regulation_speed if st.regulation_speed is not None else 0.1 * length) / st.control_rate,
+        regulation_max=st.regulation_depth if st.regulation_depth is not None else 5e-3 * length,
+    )
+
+
+def _checked(
+    joints: JointTrajectory, rotation: Any, position: Any, labels: Any, phase: Any | None, phase_names: Any
+) -> tuple[FloatArray, FloatArray, np.ndarray, tuple[str, ...]]:
+    """`simulate()`'s arrays checked: the rotations, positions, phase of each sample and the phases' names.
+
+    Raises:
+        InvalidInputError: the arrays do not match or the trajectory has no time law.
+    """
     n = len(joints.t)
     rotation, position = np.asarray(rotation, dtype=float), np.asarray(position, dtype=float)
     if joints.qd is None or joints.qdd is None:
@@ -182,21 +260,23 @@ def simulate(
         )
     phase = np.zeros(n, dtype=int) if phase is None else np.asarray(phase, dtype=int)
     names = tuple(phase_names) or tuple(f"phase {k}" for k in range(int(phase.max()) + 1))
-    joints, rotation, position, labels, phase, plan_time = _with_dwell(
-        joints, rotation, position, list(labels), phase, st.dwell
-    )
+    return rotation, position, phase, names
+
+
+def _tick_plan(
+    joints: JointTrajectory,
+    rotation: FloatArray,
+    position: FloatArray,
+    labels: list[str],
+    planned: PlannedForces,
+    nf: int,
+    control_rate: float,
+) -> TickPlan:
+    """The plan resampled at the control rate: the controller's targets, torques, poses and touching fingers."""
     n = len(joints.t)
-    hand = setup.hand
-    sm = model or build_model(setup, st.model)
-    m = sm.model
-    data = mujoco.MjData(m)
-    nf = hand.num_fingers
-    planned = planned_forces(setup, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
-    # Control ticks: the plan resampled at the control rate.
-    samples = resample(joints, st.control_rate)
+    samples = resample(joints, control_rate)
     ticks = samples.t
-    nt = len(ticks)
-    ff = np.column_stack([np.interp(ticks, joints.t, planned.torques[:, c]) for c in range(hand.model.nv)])
+    ff = np.column_stack([np.interp(ticks, joints.t, planned.torques[:, c]) for c in range(planned.torques.shape[1])])
     plan_rot, plan_pos = _planned_poses(joints.t, rotation, position, ticks)
     sample_of = np.clip(np.searchsorted(joints.t, ticks, side="left"), 0, n - 1)
     before = np.clip(np.searchsorted(joints.t, ticks, side="right") - 1, 0, n - 1)
@@ -207,166 +287,52 @@ def simulate(
     # A finger touches in the plan between two samples where it touches at both (not while
     # it comes down to its touch-down sample or leaves its lift-off sample).
     touch_tick = plan_touch[before] & plan_touch[sample_of]
-    length = setup.length_scale
-    gap = st.event_gap if st.event_gap is not None else 1e-3 * length
-    drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
-    # Gains.
-    effort = np.where(hand.model.effortLimit > 0, hand.model.effortLimit, np.inf)
-    kp = np.full(hand.model.nv, st.stiffness) if st.stiffness is not None else effort / st.tracking_error
-    if not np.all(np.isfinite(kp)):
-        raise InvalidInputError("a joint has no effort limit: give SimSettings.stiffness", hand.model.effortLimit)
-    _set_state(data, sm, joints.q[0], rotation[0], position[0])
-    mujoco.mj_forward(m, data)
-    inertia = np.diag(_mass_matrix(mujoco, m, data))[sm.dof_of]
-    if st.stiffness is None:
-        # A servo faster than the integrator resolves is unstable: its natural frequency
-        # sqrt(kp / M_jj) is kept at most 0.5 / timestep (light links, e.g. the Allegro's).
-        kp = np.minimum(kp, inertia * (0.5 / m.opt.timestep) ** 2)
-    kv = 2.0 * st.damping_ratio * np.sqrt(kp * inertia)
-    for c in range(hand.model.nv):
-        a = sm.servo[c]
-        m.actuator_gainprm[a, 0] = kp[c]
-        m.actuator_biasprm[a, :3] = (0.0, -kp[c], -kv[c])
-    limit = effort
-    substeps = max(1, round(1.0 / (st.control_rate * m.opt.timestep)))
-
-    regulation_step = (st.regulation_speed if st.regulation_speed is not None else 0.1 * length) / st.control_rate
-    regulation_max = st.regulation_depth if st.regulation_depth is not None else 5e-3 * length
-    depth = np.zeros(nf)
-    offset = np.zeros(hand.model.nq)
-
-    def command(k: int) -> None:
-        data.ctrl[sm.servo] = samples.q[k] + offset + kv / kp * samples.qd[k]
-        data.ctrl[sm.motor] = ff[k]
-
     # The normal force asked of each finger at the samples.
     asked = np.einsum("nfi,nij,nfj->nf", planned.forces, rotation, np.nan_to_num(planned.normals))
-    tip_finger = {g: f for f, gs in sm.tip_geoms.items() for g in gs}
-    force6 = np.zeros(6)
+    return TickPlan(ticks, samples.q, samples.qd, ff, plan_rot, plan_pos, sample_of, touch_tick, planned.normals, asked)
 
-    def measure() -> tuple[np.ndarray, FloatArray, int]:
-        """Which fingertips touch the object, their normal forces [N], and how many links touch it."""
-        touch, force, links_now = np.zeros(nf, dtype=bool), np.zeros(nf), set()
-        for c in range(data.ncon):
-            con = data.contact[c]
-            g1, g2 = int(con.geom1), int(con.geom2)
-            other = g2 if g1 == sm.object_geom else (g1 if g2 == sm.object_geom else None)
-            if other is None:
-                continue
-            finger = tip_finger.get(other)
-            if finger is None:
-                links_now.add(other)
-                continue
-            mujoco.mj_contactForce(m, data, c, force6)
-            touch[finger - 1] = True
-            force[finger - 1] += abs(force6[0])
-        return touch, force, len(links_now)
 
-    def regulate(k: int, force_now: FloatArray) -> None:
-        """Press each finger the plan has touching along its normal until its force is the asked one."""
-        s = sample_of[k]
-        for i in range(nf):
-            idx = list(hand.finger(i + 1).q_indices)
-            if not touch_tick[k, i]:
-                depth[i] = 0.0
-                offset[idx] = 0.0
-                continue
-            want = max(float(asked[s, i]), 1e-9)
-            step = regulation_step * np.clip((want - force_now[i]) / want, -1.0, 1.0)
-            depth[i] = float(np.clip(depth[i] + step, -regulation_max, regulation_max))
-            inward = plan_rot[k] @ planned.normals[s, i]
-            jac = hand.fingertip_jacobian(samples.q[k], i + 1)
-            offset[idx] = np.linalg.lstsq(jac, depth[i] * inward, rcond=None)[0]
+def _report(
+    plan: TickPlan,
+    trace: Trace,
+    planned: PlannedForces,
+    plan_t: FloatArray,
+    tick_phase: np.ndarray,
+    events: Any,
+    names: tuple[str, ...],
+    tolerance_deg: float,
+    settings: dict[str, Any],
+) -> SimulationReport:
+    """The report of a replay: its trace against the plan over the ticks replayed.
 
-    # Settle: the object held at its start pose while the fingers press.
-    for _ in range(round(st.settle * st.control_rate)):
-        regulate(0, measure()[1])
-        command(0)
-        for _ in range(substeps):
-            mujoco.mj_step(m, data)
-            _set_object(data, sm, rotation[0], position[0])
-    out_rot = np.zeros((nt, 3, 3))
-    out_pos = np.zeros((nt, 3))
-    slip = np.full((nt, nf), np.nan)
-    separation = np.full((nt, nf), np.nan)
-    touching = np.zeros((nt, nf), dtype=bool)
-    normal = np.zeros((nt, nf))
-    links = np.zeros(nt, dtype=int)
-    saturation = np.zeros(nt)
-    anchor: dict[int, FloatArray] = {}
-    last = nt
-    dropped = False
-    for k in range(nt):
-        regulate(k, normal[k - 1] if k > 0 else measure()[1])
-        command(k)
-        for _ in range(substeps):
-            mujoco.mj_step(m, data)
-        adr = sm.object_qpos
-        w, x, y, z = data.qpos[adr + 3 : adr + 7]
-        out_rot[k] = pin.Quaternion(w, x, y, z).normalized().matrix()
-        out_pos[k] = data.qpos[adr : adr + 3]
-        touching[k], normal[k], links[k] = measure()
-        saturation[k] = float(np.max(np.abs(data.actuator_force[sm.servo] + data.actuator_force[sm.motor]) / limit))
-        # Slip: how far each fingertip the plan has touching has moved over the simulated
-        # object (its frame, tangentially) since the plan put it down.
-        s = sample_of[k]
-        for i in range(nf):
-            if not touch_tick[k, i]:
-                anchor.pop(i, None)
-                continue
-            separation[k, i] = (
-                0.0
-                if touching[k, i]
-                else mujoco.mj_geomDistance(m, data, sm.tip_geoms[i + 1][0], sm.object_geom, 2 * gap, None)
-            )
-            local = out_rot[k].T @ (data.geom_xpos[sm.tip_geoms[i + 1][0]] - out_pos[k])
-            moved = local - anchor.setdefault(i, local)
-            nrm = planned.normals[s, i]
-            slip[k, i] = float(np.linalg.norm(moved - np.dot(moved, nrm) * nrm))
-        if np.linalg.norm(out_pos[k] - plan_pos[k]) > drop:
-            dropped, last = True, k + 1
-            break
-    sl = slice(0, last)
-    rot_err = np.array([np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(plan_rot[sl], out_rot[sl])])
-    pos_err = np.linalg.norm(out_pos[sl] - plan_pos[sl], axis=1)
-    tick_phase = phase[sample_of[sl]]
-    planned_touching = touch_tick[sl]
-    planned_force = np.linalg.norm(planned.forces[sample_of[sl]], axis=2)
-    clearance: dict[int, FloatArray] = {}
-
-    def planned_clearance(k: int) -> FloatArray:
-        """The plan's exact fingertip distances at the sample of tick ``k`` (computed when asked)."""
-        n = int(sample_of[k])
-        if n not in clearance:
-            clearance[n] = setup.model.fingertip_distances(joints.q[n], pin.SE3(rotation[n], position[n]))
-        return clearance[n]
-
-    events = contact_events(
-        ticks[sl], tick_phase, names, touching[sl], separation[sl], planned_clearance, gap, st.grace
-    )
-    over = np.nonzero(rot_err > math.radians(st.tolerance_deg))[0]
+    ``plan_t`` is each tick's time in the plan (dwells left out), ``tick_phase`` the phase
+    of each tick replayed, ``settings`` the replay's settings as plain data.
+    """
+    sl = slice(0, trace.ticks)
+    rot_err = np.array([np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(plan.rotation[sl], trace.rotation[sl])])
+    over = np.nonzero(rot_err > math.radians(tolerance_deg))[0]
     return SimulationReport(
-        t=ticks[sl] - ticks[0],
-        plan_t=np.interp(ticks[sl], joints.t, plan_time) - plan_time[0],
+        t=plan.t[sl] - plan.t[0],
+        plan_t=plan_t[sl],
         orientation_error=rot_err,
-        position_error=pos_err,
-        slip=slip[sl],
-        touching=touching[sl],
-        planned_touching=planned_touching,
-        normal_force=normal[sl],
-        planned_force=planned_force,
-        link_contacts=links[sl],
-        saturation=saturation[sl],
-        rotation=out_rot[sl],
-        position=out_pos[sl],
+        position_error=np.linalg.norm(trace.position[sl] - plan.position[sl], axis=1),
+        slip=trace.slip[sl],
+        touching=trace.touching[sl],
+        planned_touching=plan.touching[sl],
+        normal_force=trace.normal[sl],
+        planned_force=np.linalg.norm(planned.forces[plan.sample[sl]], axis=2),
+        link_contacts=trace.links[sl],
+        saturation=trace.saturation[sl],
+        rotation=trace.rotation[sl],
+        position=trace.position[sl],
         phase=tick_phase,
         events=events,
-        dropped=dropped,
+        dropped=trace.dropped,
         departure=int(over[0]) if len(over) else None,
         squeezed=planned.squeezed,
-        tolerance_deg=st.tolerance_deg,
+        tolerance_deg=tolerance_deg,
         phase_names=names,
-        settings=_settings_dict(st, kp, kv, sm),
+        settings=settings,
     )
 
 
@@ -388,6 +354,8 @@ def _with_dwell(
     t = np.asarray(joints.t, dtype=float)
     if dwell <= 0:
         return joints, rotation, position, labels, phase, t
+    if joints.qd is None or joints.qdd is None:
+        raise InvalidInputError("the joint trajectory has no time law (qd, qdd): time-parametrise it first", None)
     touched = [set(stratum_fingers(lab)) for lab in labels]
     # (sample whose pose is taken, sample whose stratum and phase are taken, pause before it)
     rows: list[tuple[int, int, bool]] = []
@@ -422,30 +390,6 @@ def _settings_dict(st: SimSettings, kp: FloatArray, kv: FloatArray, sm: SimModel
         "impratio": st.model.impratio,
         "solref": list(st.model.solref),
     }
-
-
-def _mass_matrix(mujoco: Any, m: Any, data: Any) -> FloatArray:
-    """The dense joint-space inertia matrix (MuJoCo 4 takes the data, MuJoCo 3 its sparse ``qM``)."""
-    out = np.zeros((m.nv, m.nv))
-    try:
-        mujoco.mj_fullM(m, data, out)
-    except TypeError:
-        mujoco.mj_fullM(m, out, data.qM)
-    return out
-
-
-def _set_object(data: Any, sm: SimModel, rotation: FloatArray, position: FloatArray) -> None:
-    adr, dof = sm.object_qpos, sm.object_dof
-    quat = pin.Quaternion(np.asarray(rotation, dtype=float))
-    data.qpos[adr : adr + 3] = position
-    data.qpos[adr + 3 : adr + 7] = (quat.w, quat.x, quat.y, quat.z)
-    data.qvel[dof : dof + 6] = 0.0
-
-
-def _set_state(data: Any, sm: SimModel, q: FloatArray, rotation: FloatArray, position: FloatArray) -> None:
-    data.qpos[sm.qpos_of] = q
-    data.qvel[:] = 0.0
-    _set_object(data, sm, rotation, position)
 
 
 def simulate_hold(

@@ -40,7 +40,7 @@ from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
 
-__all__ = ["PlaybackScene", "frame_indices", "playback_html", "save_html"]
+__all__ = ["PlaybackScene", "frame_indices", "object_colors", "pack", "playback_html", "save_html"]
 
 TOUCH = 0x2CA02C
 FREE = 0xFF7F0E

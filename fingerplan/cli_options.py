@@ -1,0 +1,217 @@
+"""The ``fingerplan`` command's options: the parser of every subcommand (`build_parser()`).
+
+Names users type (planners, contact rules, relocation paths) are offered from the
+registries that parse them ([`PLANNERS`][fingerplan.manipulation.planners.PLANNERS],
+[`CONTACT_RULES`][fingerplan.manipulation.contact_rules.CONTACT_RULES],
+[`RELOCATIONS`][fingerplan.manipulation.relocation.RELOCATIONS]); numbers are checked here,
+before any work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from fingerplan.manipulation.contact_rules import CONTACT_RULES
+from fingerplan.manipulation.planners import PLANNERS
+from fingerplan.manipulation.relocation import RELOCATIONS
+
+__all__ = ["build_parser"]
+
+
+def _axis(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}") from exc
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}")
+    return values
+
+
+def _number(text: str, positive: bool) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise argparse.ArgumentTypeError(f"expected a {'positive' if positive else 'finite'} number, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    return _number(text, True)
+
+
+def _finite(text: str) -> float:
+    return _number(text, False)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``fingerplan`` command's parser: every subcommand and its options."""
+    p = argparse.ArgumentParser(
+        prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
+    )
+    p.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def task_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--angle", type=_finite, default=30.0, help="rotation angle [deg] (default 30)")
+        sp.add_argument("--axis", type=_axis, default=[1.0, 1.0, 1.0], help="rotation axis, e.g. 1,1,1 (default 1,1,1)")
+        sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg] (default 2)")
+        sp.add_argument(
+            "--rate",
+            type=_positive,
+            default=50.0,
+            help="samples per second of unit-input flow time (the sampling density; the time law then sets "
+            "the times within the joint limits) (default 50)",
+        )
+        sp.add_argument(
+            "--relocation",
+            choices=sorted(RELOCATIONS),
+            default=None,
+            help="a relocating fingertip's path in the semi and decomposed planners: up the normal, across at "
+            "constant height over the surface, down (constant), or up, a straight segment across, down (straight) "
+            "(default constant; the stratified planner's fingers follow its flows)",
+        )
+        where = sp.add_mutually_exclusive_group()
+        where.add_argument(
+            "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
+        )
+        where.add_argument(
+            "--position",
+            type=_finite,
+            nargs=3,
+            metavar=("X", "Y", "Z"),
+            default=None,
+            help="the object's initial position in the palm frame [m] (default 0 0 HEIGHT)",
+        )
+        sp.add_argument(
+            "--time-budget",
+            type=_positive,
+            default=None,
+            help="seconds a planner may spend before it stops with a named error (default: no limit)",
+        )
+        sp.add_argument(
+            "--contacts",
+            choices=sorted(CONTACT_RULES),
+            default="thesis",
+            help="contacts at the subsegment ends: the thesis rule (x = +-y in the palm plane) or contact selection "
+            "(reach, clearance and a stable grasp along the path; try it when the thesis rule fails) (default thesis)",
+        )
+
+    def goal_args(sp: argparse.ArgumentParser) -> None:
+        goal = sp.add_mutually_exclusive_group()
+        goal.add_argument(
+            "--pose",
+            type=Path,
+            default=None,
+            help='instead of --angle/--axis, reach a pose from a JSON file: {"rotation": a 3x3 matrix or a '
+            'quaternion [x, y, z, w], "position": [x, y, z]} (default: none)',
+        )
+        goal.add_argument(
+            "--regrasp",
+            type=Path,
+            default=None,
+            help="instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON "
+            'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]} (default: none)',
+        )
+
+    d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
+    d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
+    d.add_argument(
+        "--planner", choices=[*sorted(PLANNERS), "all"], default="all", help="one planner, or all three (default all)"
+    )
+    d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
+    task_args(d)
+
+    def object_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--object",
+            default="egg",
+            help="egg, sphere, ellipsoid, superquadric (parameters after ':', e.g. ellipsoid:1.2,0.9,0.8) "
+            "or a closed convex mesh file (.stl, .obj, .ply) (default egg)",
+        )
+        sp.add_argument("--scale", type=_positive, default=1.0, help="scale of the object (default 1)")
+        sp.add_argument(
+            "--convex-hull", action="store_true", help="plan on a non-convex mesh's convex hull instead of refusing it"
+        )
+
+    pl = sub.add_parser("plan", help="plan one rotation and write the plan")
+    pl.add_argument(
+        "--planner",
+        choices=sorted(PLANNERS),
+        default="decomposed",
+        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
+        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
+    )
+    pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
+    pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
+    pl.add_argument(
+        "--play", action="store_true", help="the playback page starts playing when opened (default: paused)"
+    )
+    pl.add_argument(
+        "--speed", type=_positive, default=2.0, help="playback speed relative to the plan's time (default 2)"
+    )
+    pl.add_argument("--json", action="store_true", help="print the summary as JSON")
+    task_args(pl)
+    goal_args(pl)
+    object_args(pl)
+
+    v = sub.add_parser("verify", help="re-verify an exported JSON plan")
+    v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+
+    si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
+    si.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
+    si.add_argument("--out", type=Path, required=True, help="folder: simulation.json, simulation.png, model.xml (MJCF)")
+    si.add_argument(
+        "--html", action="store_true", help="also write playback.html: the simulated object beside the plan"
+    )
+    si.add_argument("--rate", type=_positive, default=500.0, help="servo update rate [Hz] (default 500)")
+    si.add_argument(
+        "--tracking-error",
+        type=_positive,
+        default=0.1,
+        help="joint error [rad] at which a servo reaches its effort limit: its stiffness (default 0.1)",
+    )
+    si.add_argument("--friction", type=_positive, default=None, help="friction coefficient (default: the plan's)")
+    si.add_argument(
+        "--tolerance", type=_positive, default=3.0, help="final orientation error [deg] that passes (default 3)"
+    )
+    si.add_argument("--json", action="store_true", help="print the report as JSON")
+
+    sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
+    source = sw.add_mutually_exclusive_group(required=True)
+    source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")
+    source.add_argument("--random", type=int, metavar="N", help="N random rotation axes (each planner and rule)")
+    sw.add_argument("--out", type=Path, required=True, help="sweep folder: results/, plans/, summary.csv/.png")
+    sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
+    sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
+    sw.add_argument(
+        "--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw (default 15 30 45)"
+    )
+    sw.add_argument(
+        "--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"], help="planners (default decomposed)"
+    )
+    sw.add_argument(
+        "--rules", nargs="+", choices=sorted(CONTACT_RULES), default=["thesis"], help="contact rules (default thesis)"
+    )
+    sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
+    sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
+
+    w = sub.add_parser("view", help="plan and play back live in meshcat")
+    w.add_argument(
+        "--planner",
+        choices=sorted(PLANNERS),
+        default="decomposed",
+        help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
+        "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
+    )
+    w.add_argument("--seconds", type=_positive, default=None, help="keep the server this long (default: until Ctrl-C)")
+    task_args(w)
+    goal_args(w)
+    object_args(w)
+    return p
