@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import fingerplan as fp
-from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import load_plan
 from fingerplan.manipulation.limits import SINGULAR_THRESHOLD, Limits
 from fingerplan.manipulation.replay import Replay

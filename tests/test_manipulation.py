@@ -228,8 +228,9 @@ def test_stratified_plan_has_one_input_at_a_time(small_plans):
     assert kinds[3:] == ["lift", "move", "move", "land"] * 4
 
 
-def _independent_strata_costs(setup, task, f0, f1, weights=np.ones(18)):
+def _independent_strata_costs(setup, task, f0, f1, weights=None):
     """Eq. (4.30)-(4.32) by hand: group displacements of the fitted state, times at unit input, straight x_d."""
+    weights = np.ones(18) if weights is None else weights
     r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
     uv0 = thesis_contacts(setup, r0, task.position_at(f0)).fitted[:, :2]
     uv1 = thesis_contacts(setup, r1, task.position_at(f1)).fitted[:, :2]

@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 
 from fingerplan.errors import GraspUnreachableError
-from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.contact_rules import ThesisContacts, thesis_contacts
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.semi_stratified import SemiStratifiedPlanner, holdable, snapshot_fraction, snapshot_limits
 from fingerplan.manipulation.settings import PlannerSettings, SemiStratifiedOptions
 from fingerplan.manipulation.setup import ManipulationSetup

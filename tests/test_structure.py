@@ -84,7 +84,14 @@ def test_no_import_cycle():
 
 
 #: What each layer may not import: core knows no robot, model no planner, the planners no front end.
-FRONT = ("fingerplan.sim", "fingerplan.viz", "fingerplan.batch", "fingerplan.cli", "fingerplan.demo", "fingerplan.plots")
+FRONT = (
+    "fingerplan.sim",
+    "fingerplan.viz",
+    "fingerplan.batch",
+    "fingerplan.cli",
+    "fingerplan.demo",
+    "fingerplan.plots",
+)
 FORBIDDEN = {
     "fingerplan.core": ("fingerplan.model", "fingerplan.manipulation", *FRONT),
     "fingerplan.model": ("fingerplan.manipulation", *FRONT),
