@@ -67,7 +67,7 @@ def main() -> None:
         "samples": len(plan.trajectory),
         "subsegments": plan.subsegments,
         "verified": rep.ok,
-        "max_contact_drift_m": rep.max_contact_drift,
+        "max_contact_slip_m": rep.max_contact_slip,
         "min_stability_margin": rep.min_stability_margin,
         "max_contact_force_n": rep.max_contact_force,
         "min_link_object_m": rep.min_link_object,

@@ -27,7 +27,9 @@ samples = plan.resample(args.rate)  # uniform: t, q, qd, qdd
 vmax = setup.hand.model.velocityLimit
 print(f"{len(samples.t)} samples at {args.rate:g} Hz over {samples.t[-1]:.2f} s")
 print(f"largest joint speed {np.max(np.abs(samples.qd)):.3f} rad/s (limit {np.min(vmax):g})")
-print(f"largest joint acceleration {np.max(np.abs(samples.qdd)):.3f} rad/s^2 (limit {plan.settings.max_acceleration:g})")
+print(
+    f"largest joint acceleration {np.max(np.abs(samples.qdd)):.3f} rad/s^2 (limit {plan.settings.max_acceleration:g})"
+)
 args.out.mkdir(parents=True, exist_ok=True)
 np.savetxt(
     args.out / "joints_200hz.csv",

@@ -46,7 +46,7 @@ if __name__ == "__main__":  # the local cluster's workers import this file again
         about = [round(a, 3) for a in t["axis"]]
         if r.verified:
             wins[rule] += 1
-            outcome = f"verified, drift {r.figures['max_contact_drift_m']:.1e} m"
+            outcome = f"verified, slip {r.figures.get('max_contact_slip_m', float('nan')):.1e} m"
         else:
             reasons[rule][r.status] += 1
             outcome = f"{r.status}: {r.message[:150]}"

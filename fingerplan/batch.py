@@ -192,7 +192,7 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
             "max_contact_force_n": rep.max_contact_force,
             "max_torque_over_effort": rep.max_torque_ratio,
             "max_speed_over_limit": rep.motion.max_speed_ratio,
-            "max_contact_drift_m": rep.max_contact_drift,
+            "max_contact_slip_m": rep.max_contact_slip,
         }
     except FingerplanError as exc:
         status, message = type(exc).__name__, str(exc)

@@ -167,7 +167,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     for name, s in summary["plans"].items():
         print(
             f"{name:10s} {s['planner']}: {s['subsegments']} subsegments, {s['samples']} samples, "
-            f"drift {s['max_contact_drift_m']:.1e} m, orientation error {s['final_orientation_error_rad']:.1e} rad, "
+            f"slip {s['max_contact_slip_m']:.1e} m, orientation error {s['final_orientation_error_rad']:.1e} rad, "
             f"min link clearance {s['min_link_object_m']:.4f} m, force-closure margin "
             f"{s['min_force_closure_margin']:.3f}, {s['planning_time_s']:.1f} s -> verified"
         )

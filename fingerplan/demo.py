@@ -59,7 +59,7 @@ def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[s
         "samples": len(plan.trajectory),
         "duration_s": float(plan.trajectory.t[-1]),
         "verified": rep.ok,
-        "max_contact_drift_m": rep.max_contact_drift,
+        "max_contact_slip_m": rep.max_contact_slip,
         "min_fingertip_distance_m": rep.min_fingertip_distance,
         "min_free_clearance_m": rep.min_free_clearance,
         "min_link_object_m": rep.min_link_object,

@@ -39,7 +39,7 @@ def test_other_hands_plan_and_verify_the_egg_task(plans, name):
     setup, plan = plans[name]
     rep = plan.report
     assert rep.ok and rep.final_rotation_error <= 1e-12
-    assert rep.max_contact_drift <= 1e-12 and plan.joints.residual <= 1e-12
+    assert rep.max_contact_slip <= 1e-12 and plan.joints.residual <= 1e-12
     assert rep.min_link_object > 0 and rep.min_joint_margin > 0
     # The fingers really are the hand's: FK of the plan's joints puts the tips on the targets.
     tips = np.array([setup.hand.fingertip_positions(q) for q in plan.joints.q])
@@ -86,7 +86,7 @@ def test_a_swapped_hand_fails_verification(plans, tmp_path, capsys):
     path.write_text(json.dumps(data))
     assert main(["verify", str(path)]) == EXIT_FAILED
     out = capsys.readouterr().out
-    assert "FAIL" in out and "slides" in out
+    assert "FAIL" in out and "slips" in out
 
 
 def test_unknown_plan_formats_are_refused(plans, tmp_path):

@@ -22,7 +22,7 @@ def plan_file(tmp_path_factory):
 def test_plan_and_verify(plan_file, capsys):
     assert main(["verify", str(plan_file), "--json"]) == EXIT_OK
     report = json.loads(capsys.readouterr().out)
-    assert report["ok"] and report["max_contact_drift"] <= 1e-9
+    assert report["ok"] and report["max_contact_slip"] <= 1e-9
 
 
 def test_an_edited_plan_fails_verification(plan_file, tmp_path, capsys):
@@ -31,7 +31,7 @@ def test_an_edited_plan_fails_verification(plan_file, tmp_path, capsys):
     edited = tmp_path / "edited.json"
     edited.write_text(json.dumps(data))
     assert main(["verify", str(edited)]) == EXIT_FAILED
-    assert "slides" in capsys.readouterr().out
+    assert "slips" in capsys.readouterr().out
 
 
 def test_bad_input_gives_one_line_errors(tmp_path, capsys):

@@ -203,7 +203,7 @@ def test_planners_return_verified_plans(setup, small_plans, name):
     plan = small_plans[name]
     rep = plan.report
     assert rep.ok, rep.summary()
-    assert rep.max_contact_drift <= 1e-9
+    assert rep.max_contact_slip <= 1e-9
     assert rep.min_fingertip_distance >= -1e-9
     assert rep.final_rotation_error <= 1e-12
     assert rep.quadrant_violations == 0 and rep.stratum_mismatches == 0
@@ -228,11 +228,15 @@ def test_stratified_plan_has_one_input_at_a_time(small_plans):
     assert kinds[3:] == ["lift", "move", "move", "land"] * 4
 
 
-def _independent_strata_costs(setup, task, f0, f1, weights=None):
-    """Eq. (4.30)-(4.32) by hand: group displacements of the fitted state, times at unit input, straight x_d."""
+def _independent_strata_costs(setup, task, f0, f1, weights=None, uv0=None):
+    """Eq. (4.30)-(4.32) by hand: group displacements of the fitted state, times at unit input, straight x_d.
+
+    ``uv0``: the contacts held at the start (default: the thesis rule's there).
+    """
     weights = np.ones(18) if weights is None else weights
     r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
-    uv0 = thesis_contacts(setup, r0, task.position_at(f0)).fitted[:, :2]
+    if uv0 is None:
+        uv0 = thesis_contacts(setup, r0, task.position_at(f0)).fitted[:, :2]
     uv1 = thesis_contacts(setup, r1, task.position_at(f1)).fitted[:, :2]
     uv1[:, 1] = uv0[:, 1] + np.mod(uv1[:, 1] - uv0[:, 1] + np.pi, 2 * np.pi) - np.pi
     moves = {0: np.concatenate([np.zeros(3), rotation_angles(r1 @ r0.T), np.zeros(12)])}
@@ -267,13 +271,14 @@ def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
     orders, reported = plan.extra["strata_orders"], plan.extra["strata_costs"]
     assert len(orders) == 2
     for j, (f0, f1) in enumerate([(0.0, 0.5), (0.5, 1.0)]):
-        costs = _independent_strata_costs(setup, task, f0, f1)
-        # The chosen order is an argmin (symmetric fingers can tie), the orders really cost
+        costs = _independent_strata_costs(setup, task, f0, f1, uv0=_rolled_contacts(plan, j + 1))
+        # The chosen order is an argmin (symmetric fingers can tie) among the orders that move
+        # the object first (the fingertips roll), the orders really cost
         # differently, and the planner's figures are these.
-        least = min(costs.values())
+        least = min(c for o, c in costs.items() if o[0] == 0)
         assert costs[tuple(orders[j])] == pytest.approx(least, rel=1e-12)
-        assert max(costs.values()) > 1.15 * least
-        assert sum(c < least + 1e-9 for c in costs.values()) < 10
+        assert max(costs.values()) > 1.15 * min(costs.values())
+        assert sum(c < min(costs.values()) + 1e-9 for c in costs.values()) < 10
         assert len(reported[j]) == 120
         for order, cost in costs.items():
             name = " -> ".join("S" + "".join(str(k) for k in range(1, 5) if k != g) for g in order)
@@ -282,6 +287,13 @@ def test_decomposed_plan_takes_the_strata_order_of_least_cost(setup):
         k = next(p for p in plan.phases if p.subsegment == j + 1 and p.kind == "object")
         angles = rotation_angles(task.rotation_at(f1) @ task.rotation_at(f0).T)
         assert k.flow_time == pytest.approx(float(np.sum(np.abs(angles))), rel=1e-12)
+
+
+def _rolled_contacts(plan, sub):
+    """Where the contacts rolled to in subsegment ``sub``'s object phase: where its fingers relocate from."""
+    traj = plan.trajectory
+    obj = [n for n in range(len(traj)) if traj.subsegment_at(n) == sub and traj.phases[traj.phase[n]].kind == "object"]
+    return np.array([plan.fitted_coordinates(f)[obj[-1], :2] for f in (1, 2, 3, 4)])
 
 
 def test_decomposed_cost_weights_reach_the_planner(setup):
@@ -295,8 +307,9 @@ def test_decomposed_cost_weights_reach_the_planner(setup):
     settings = PlannerSettings(dt=0.05, relocation_order=RelocationOrder.THESIS)
     plan = planner.plan(task, setup, settings)
     reported = plan.extra["strata_costs"][0]
-    costs = _independent_strata_costs(setup, task, 0.0, 1.0, weights.diagonal(4))
-    plain = _independent_strata_costs(setup, task, 0.0, 1.0)
+    uv0 = _rolled_contacts(plan, 1)
+    costs = _independent_strata_costs(setup, task, 0.0, 1.0, weights.diagonal(4), uv0)
+    plain = _independent_strata_costs(setup, task, 0.0, 1.0, uv0=uv0)
     for order, cost in costs.items():
         name = " -> ".join("S" + "".join(str(k) for k in range(1, 5) if k != g) for g in order)
         assert reported[name] == pytest.approx(cost, rel=1e-9, abs=1e-12)
@@ -362,7 +375,7 @@ def test_verifier_catches_a_slipping_finger(setup, small_plans):
     bad = type(plan.joints)(plan.joints.t, q, 0.0, 0.0, 1.0)
     rep = verify_plan(setup, plan.trajectory, bad, plan.task.goal_rotation, plan.task.goal_position, plan.limits)
     assert not rep.ok
-    assert any("finger 1 slides" in f for f in rep.failures)
+    assert any("finger 1 slips" in f for f in rep.failures)
     with pytest.raises(VerificationError):
         rep.raise_if_failed()
 
@@ -444,7 +457,7 @@ def test_bad_tasks_are_refused(setup):
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
 def test_thirty_degrees_about_111(setup, fn):
     plan = fn.plan(rotation_task([1, 1, 1], np.radians(30.0)), setup)
-    assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
+    assert plan.report.ok and plan.report.max_contact_slip <= 1e-9
     assert plan.report.final_rotation_error <= 1e-12
 
 
@@ -582,7 +595,7 @@ def test_a_third_of_a_turn_about_111_with_the_egg_raised():
     task = rotation_task([1, 1, 1], np.radians(120.0), position=[0, 0, 0.7])
     plan = SEMI.plan(task, setup, settings)
     rep = plan.report
-    assert rep.ok and rep.max_contact_drift <= 1e-9 and rep.min_fingertip_distance >= -1e-9
+    assert rep.ok and rep.max_contact_slip <= 1e-9 and rep.min_fingertip_distance >= -1e-9
     assert rep.final_rotation_error <= 1e-12 and rep.final_position_error <= 1e-12
     three = [s for s in rep.stability if len(s.fingers) == 3]
     assert len(three) >= 4 * 60 and all(s.holds for s in three)
@@ -704,7 +717,7 @@ def test_sixty_degrees_about_111_with_selected_contacts(setup, fn):
     # take the egg to 60 with all three planners.
     settings = PlannerSettings(contacts=SelectedContacts())
     plan = fn.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup, settings)
-    assert plan.report.ok and plan.report.max_contact_drift <= 1e-9
+    assert plan.report.ok and plan.report.max_contact_slip <= 1e-9
     assert plan.report.final_rotation_error <= 1e-12
     assert all(s.holds for s in plan.report.stability)
 
@@ -771,7 +784,7 @@ def test_jacobian_transform_agrees_with_the_closed_form(setup, small_plans):
         # The joints reach their targets to round-off at every sample: no drift.
         tips = np.array([hand.fingertip_positions(qn) for qn in q])
         assert np.max(np.linalg.norm(tips - targets, axis=2)) <= 1e-12
-        assert plan.joints.residual <= 1e-12 and plan.report.max_contact_drift <= 1e-12
+        assert plan.joints.residual <= 1e-12 and plan.report.max_contact_slip <= 1e-12
 
 
 def test_plain_python_errors_of_bad_input_are_named_errors():
@@ -818,7 +831,7 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
 def test_a_time_budget_ends_the_search_with_a_named_error():
     from fingerplan.errors import PlanningTimeoutError
 
-    with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent at subsegment \d+") as info:
+    with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent (at|while \w+ \()") as info:
         DECOMPOSED.plan(rotation_task([1, 1, 1], np.radians(30.0)), None, None, PlanningContext(time_budget=0.5))
     assert info.value.budget == 0.5 and info.value.subsegment >= 1
 
@@ -828,12 +841,13 @@ def test_plans_report_their_progress(setup):
     plan = DECOMPOSED.plan(
         rotation_task([1, 1, 1], np.radians(6.0)), setup, None, PlanningContext(None, lambda *a: seen.append(a))
     )
-    # 6 degrees in steps of at most 2: three subsegment ends, then the sampling, the joint
-    # transform and the verification, each from its first item, the verification to its last.
-    assert seen[:3] == [("subsegments", 1, 3), ("subsegments", 2, 3), ("subsegments", 3, 3)]
-    stages = [s for s, _, _ in seen[3:]]
-    assert stages == sorted(stages, key=["sampling", "transform", "verifying"].index)
-    assert {"sampling", "transform", "verifying"} <= set(stages)
+    # 6 degrees in steps of at most 2: three subsegment ends, each followed by the sampling
+    # and the joints of its phases as they are planned; then the verification to its last sample.
+    ends = [x for x in seen if x[0] == "subsegments"]
+    assert ends == [("subsegments", 1, 3), ("subsegments", 2, 3), ("subsegments", 3, 3)]
+    assert {"sampling", "transform", "verifying"} <= {x[0] for x in seen}
+    first_verifying = next(k for k, x in enumerate(seen) if x[0] == "verifying")
+    assert all(x[0] == "verifying" for x in seen[first_verifying:])
     assert seen[-1] == ("verifying", len(plan.trajectory), len(plan.trajectory))
     seen.clear()
     DECOMPOSED.plan(rotation_task([1, 1, 1], np.radians(2.0)), setup)

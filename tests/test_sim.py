@@ -135,8 +135,11 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     plan = fp.plan(task, setup, "decomposed", fp.PlannerSettings(dt=0.05))
     rep = simulate_plan(plan, setup)
     assert not rep.dropped
-    assert rep.final_orientation_error_deg < 3.0, rep.summary()
-    assert rep.departure is None or rep.phase_names[int(rep.phase[rep.departure])]
+    # A rolling plan: MuJoCo's object follows it within half a degree, its contacts slip
+    # less than a millimetre, its forces stay within the plan's bound.
+    assert rep.max_orientation_error_deg < 0.5, rep.summary()
+    assert float(np.max(rep.max_slip)) < 1e-3 and rep.max_force_ratio < 1.2
+    assert rep.departure is None
     path = tmp_path / "plan.json"
     fp.export_plan(plan, path)
     code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json", "--html"])
@@ -148,6 +151,39 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     # A tolerance the replay does not meet: exit code 1, the report still written.
     assert main(["simulate", str(path), "--out", str(tmp_path / "strict"), "--tolerance", "1e-6"]) == 1
     assert not json.loads((tmp_path / "strict" / "simulation.json").read_text())["ok"]
+
+
+@pytest.mark.slow
+def test_the_centre_fixed_model_slides_in_mujoco_where_the_rolling_plan_holds():
+    # The same turn planned with the fingertip centres fixed on the object (the thesis'
+    # model read literally, refused by the verifier) and with rolling contacts, both
+    # replayed: the fixed-centre joints make the fingertips slide and the object lag.
+    from fingerplan.manipulation.rollout import Rollout
+    from fingerplan.manipulation.timing import time_parametrise
+    from fingerplan.sim import simulate
+
+    setup = fp.ManipulationSetup()
+    task = fp.rotation_task((1, 1, 1), math.radians(6.0))
+    rolling = fp.plan(task, setup, "semi", fp.PlannerSettings(dt=0.05))
+    settings = fp.PlannerSettings(dt=0.05, rolling=False).resolve(setup.length_scale)
+    context = fp.PlanningContext().start(1)
+    rollout = Rollout(setup, settings, _start_of(rolling), context)
+    rollout.run(rolling.phases)
+    traj, joints = time_parametrise(setup.hand, *rollout.result(), settings.time_law)
+    fixed = simulate(setup, joints, traj.rotation, traj.position, traj.label, traj.phase)
+    held = simulate_plan(rolling, setup)
+    assert held.max_orientation_error_deg < 0.5 and held.final_orientation_error_deg < 0.1
+    assert fixed.final_orientation_error_deg > 10 * held.final_orientation_error_deg
+    assert float(np.max(fixed.max_slip)) > 2 * float(np.max(held.max_slip))
+
+
+def _start_of(plan):
+    from fingerplan.manipulation.state import GraspState
+
+    traj, first = plan.trajectory, plan.trajectory.tips[0]
+    fitted = plan.surface.points_to_fitted(first)
+    fitted[:, 2] = 0.0
+    return GraspState(traj.rotation[0], traj.position[0], fitted, plan.joints.q[0])
 
 
 def test_the_replay_pauses_at_every_stratum_switch():

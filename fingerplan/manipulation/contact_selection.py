@@ -237,13 +237,18 @@ class _Search:
     def follows(self, finger: int, points: FloatArray, pose: pin.SE3) -> bool:
         """Can the fingertip follow ``points`` (palm frame) at ``pose``, continuously, keeping the limits along the way?
 
+        The first point, the contact held now, keeps the set-up's limits; the others the
+        margins along the way.
+
         A jump of more than `MAX_BRANCH_STEP` between neighbours is another IK branch,
         which the transform would refuse. The IK of all points after the first is solved at
         once from the first's joints where the batched kinematics cover the hand and its
         result is continuous (then it is the continuation); otherwise point by point.
         """
         hand = self.setup.hand
-        qi = self.reach_clear(finger, points[0], pose, None, self.along)
+        # The first point is the contact the finger holds: it is there already, so only the
+        # set-up's own limits apply (its rolling may have left less than the margins).
+        qi = self.reach_clear(finger, points[0], pose, None, self.limits)
         if qi is None:
             return False
         at_once = hand.inverse_kinematics_many(finger, points[1:], qi)

@@ -13,7 +13,10 @@ For every subsegment, as the thesis' steps say:
    desired trajectory, the straight line in fitted coordinates from start to goal, at the
    time the flows reach it. With ``relocation_order`` STABLE, orders whose grasps would not
    hold (fingers before the object group relocate at the start pose, the others at the
-   end pose) are never chosen;
+   end pose) are never chosen. With rolling fingertips (the default) the object's group
+   comes first, the fingers relocating after it from where their contacts rolled to: a
+   finger that landed before it would roll away from the contact the rule chose and checked
+   (the fixed-centre model, ``rolling`` False, keeps the thesis' freedom of any order);
 4. a path inside each stratum between its basis points: the object follows the task's own
    path (the prescribed motion itself), each free fingertip a relocation path of the
    options' choice above the surface, each group lasting as long as its flows do;
@@ -34,11 +37,13 @@ from fingerplan.core.decomposed import Decomposition, best_strata_order
 from fingerplan.core.flows import FlowSequence
 from fingerplan.errors import GraspUnreachableError, InvalidInputError, PlanningError
 from fingerplan.manipulation.context import PlanningContext
+from fingerplan.manipulation.fitted import rotation_angles
 from fingerplan.manipulation.fitted_flows import fitted_flows
 from fingerplan.manipulation.holding import relocations_hold
 from fingerplan.manipulation.pipeline import contact_targets, finish, initial_state, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import finger_phases
+from fingerplan.manipulation.rollout import Rollout
 from fingerplan.manipulation.settings import DecomposedOptions, PlannerSettings, ResolvedSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState, Subsegment
@@ -74,61 +79,45 @@ class DecomposedPlanner:
         setup: ManipulationSetup,
         task: ObjectTask,
         settings: ResolvedSettings,
-        state: GraspState,
+        rollout: Rollout,
         ends: tuple[float, float],
         j: int,
         context: PlanningContext,
     ) -> Subsegment:
-        """Steps 1-5 for subsegment ``j`` between the path parameters ``ends``, from ``state``."""
+        """Steps 1-5 for subsegment ``j`` between the path parameters ``ends``, from where ``rollout`` stands.
+
+        The held contacts roll while the object moves; where they roll to (a preview of the
+        object's path) is where the contact rule is asked from and where the fingers start,
+        all of them after the object's group (with the fixed-centre model, ``rolling``
+        False, any order, as the thesis has it).
+        """
+        state = rollout.state
         f0, f1 = ends
-        r0, r1 = task.rotation_at(f0), task.rotation_at(f1)
-        p0, p1 = task.position_at(f0), task.position_at(f1)
-        bottom, everyone = setup.bottom, set(setup.finger_indices)
-        path = self.options.relocation
+        r0, p0 = task.rotation_at(f0), task.position_at(f0)
+        r1, p1 = task.rotation_at(f1), task.position_at(f1)
+        sweep = float(np.sum(np.abs(rotation_angles(r1 @ r0.T))) + np.sum(np.abs(p1 - p0)))
+        turn = self._object_phase(task, sweep, ("path",), setup.bottom, ends, j)
+        rolled = rollout.preview(turn) if turn else state
         # Fingers may relocate before the object moves (at the start pose) or after it.
         target = contact_targets(
             setup,
             task,
             settings,
-            state,
+            rolled,
             end=f1,
             subsegment=j,
-            relocation=path,
+            relocation=self.options.relocation,
             context=context,
-            relocation_poses=[(r0, p0)],
+            relocation_poses=[] if settings.rolling else [(r0, p0)],
         )
-        x0, plan = fitted_flows(setup, state, r1, p1, target, settings)
+        # The fingers' flows run from where their contacts will have rolled to (rolling
+        # fingertips relocate after the object's group), the object's from its pose now.
+        moved_from = GraspState(state.rotation, state.position, rolled.contacts, state.q) if settings.rolling else state
+        x0, plan = fitted_flows(setup, moved_from, r1, p1, target, settings)
         on = FlowSequence(tuple(f for f in plan.flows if not f.moving_off and f.time > 0.0))
-        x1, total = on.simulate(x0), on.total_time
-
-        def desired(t: float) -> np.ndarray:
-            return x0 + min(t / total, 1.0) * (x1 - x0) if total > 0 else x1
-
-        def lifted(stratum: str) -> int:
-            (finger,) = everyone - set(stratum_fingers(stratum))
-            return finger
-
-        known: dict[bytes, bool] = {}  # the grasps the orders share, each checked once
-
-        def holds(order: tuple[str, ...]) -> bool:
-            k = order.index(bottom) if bottom in order else len(order)
-            before = [lifted(s) for s in order[:k]]
-            after = [lifted(s) for s in order[k + 1 :]]
-            return relocations_hold(setup, [(r0, p0, before), (r1, p1, after)], state.contacts, target, known=known)
-
-        weights = self.options.cost_weights.diagonal(setup.hand.num_fingers)
-        try:
-            best, _, tried = best_strata_order(
-                on, x0, desired, weights=weights, admissible=holds if settings.stable else None
-            )
-        except PlanningError as exc:
-            raise GraspUnreachableError(
-                None, j, f"no order of the strata keeps a stable three-finger grasp ({exc})"
-            ) from exc
-        phases, uvz = self._phases(setup, task, settings, state, best, target, ends, j)
-        order = tuple(0 if s == bottom else lifted(s) for s in best.groups)
-        costs = {" -> ".join(o): c for o, c in tried.items()}
-        after = GraspState(r1, p1, uvz, state.q, state.touching)
+        best, tried = self._best_order(setup, settings, on, x0, (state, rolled), target, ends, j)
+        phases, after = self._phases(setup, task, settings, rollout, best, target, ends, j)
+        order = tuple(0 if g == setup.bottom else self._lifted(setup, g) for g in best.groups)
         return Subsegment(
             index=j,
             start=f0,
@@ -137,57 +126,130 @@ class DecomposedPlanner:
             before=state,
             after=after,
             order=order,
-            facts={"strata_costs": costs},
+            facts={"strata_costs": {" -> ".join(o): c for o, c in tried.items()}},
         )
+
+    @staticmethod
+    def _lifted(setup: ManipulationSetup, stratum: str) -> int:
+        """The finger that is off the object in ``stratum``."""
+        (finger,) = set(setup.finger_indices) - set(stratum_fingers(stratum))
+        return finger
+
+    def _best_order(
+        self,
+        setup: ManipulationSetup,
+        settings: ResolvedSettings,
+        on: FlowSequence,
+        x0: FloatArray,
+        states: tuple[GraspState, GraspState],
+        target: FloatArray,
+        ends: tuple[float, float],
+        j: int,
+    ) -> tuple[Decomposition, dict[tuple[str, ...], float]]:
+        """Steps 2 and 3: the strata order of least cost among those whose grasps hold (``states``: now, rolled).
+
+        Raises:
+            GraspUnreachableError: no admissible order.
+        """
+        state, rolled = states
+        bottom = setup.bottom
+        x1, total = on.simulate(x0), on.total_time
+        r0, r1 = np.asarray(state.rotation), np.asarray(rolled.rotation)
+        p0, p1 = np.asarray(state.position), np.asarray(rolled.position)
+        known: dict[bytes, bool] = {}  # the grasps the orders share, each checked once
+        # Rolling fingertips: the object's group comes first, since a finger that landed
+        # before it would roll away from the contact the rule chose and checked (and, in the
+        # task's last subsegment, from where the task ends).
+        first = settings.rolling
+
+        def desired(t: float) -> np.ndarray:
+            return x0 + min(t / total, 1.0) * (x1 - x0) if total > 0 else x1
+
+        def admissible(order: tuple[str, ...]) -> bool:
+            k = order.index(bottom) if bottom in order else len(order)
+            if first and k > 0 and bottom in order:
+                return False
+            if not settings.stable:
+                return True
+            before = [self._lifted(setup, g) for g in order[:k]]
+            after = [self._lifted(setup, g) for g in order[k + 1 :]]
+            if not relocations_hold(setup, [(r0, p0, before)], state.contacts, target, known=known):
+                return False
+            mid = np.array(rolled.contacts)
+            mid[[i - 1 for i in before]] = target[[i - 1 for i in before]]
+            return relocations_hold(setup, [(r1, p1, after)], mid, target, known=known)
+
+        weights = self.options.cost_weights.diagonal(setup.hand.num_fingers)
+        try:
+            best, _, tried = best_strata_order(on, x0, desired, weights=weights, admissible=admissible)
+        except PlanningError as exc:
+            raise GraspUnreachableError(
+                None, j, f"no order of the strata keeps a stable three-finger grasp ({exc})"
+            ) from exc
+        return best, tried
+
+    @staticmethod
+    def _object_phase(
+        task: ObjectTask, duration: float, inputs: tuple[str, ...], bottom: str, ends: tuple[float, float], j: int
+    ) -> list[Phase]:
+        """The object's group of subsegment ``j``: the task's own path between ``ends``, lasting ``duration``."""
+        if duration <= 0.0:
+            return []
+        f0, f1 = ends
+        return [
+            Phase(
+                PhaseKind.OBJECT,
+                bottom,
+                duration,
+                inputs,
+                j,
+                rotation=along(task.rotation_at, f0, f1),
+                position=along(task.position_at, f0, f1),
+            )
+        ]
 
     def _phases(
         self,
         setup: ManipulationSetup,
         task: ObjectTask,
         settings: ResolvedSettings,
-        state: GraspState,
+        rollout: Rollout,
         best: Decomposition,
         target: FloatArray,
         ends: tuple[float, float],
         j: int,
-    ) -> tuple[list[Phase], FloatArray]:
-        """Steps 4 and 5: the phases of each stratum group in ``best``'s order, and the contacts at their end."""
-        f0, f1 = ends
-        bottom, everyone = setup.bottom, set(setup.finger_indices)
+    ) -> tuple[list[Phase], GraspState]:
+        """Steps 4 and 5: each stratum group in ``best``'s order, rolled out; its phases and the state at the end.
+
+        A finger relocating after the object's group starts where its contact rolled to.
+        """
+        bottom = setup.bottom
         path = self.options.relocation
         phases: list[Phase] = []
-        uvz = np.array(state.contacts)
+        state = rollout.state
         for stratum, flows in zip(best.groups, best.flows):
             if stratum == bottom:
-                phases.append(
-                    Phase(
-                        PhaseKind.OBJECT,
-                        bottom,
-                        flows.total_time,
-                        tuple(f.field.name for f in flows),
-                        j,
-                        rotation=along(task.rotation_at, f0, f1),
-                        position=along(task.position_at, f0, f1),
-                    )
-                )
+                inputs = tuple(f.field.name for f in flows)
+                group = self._object_phase(task, flows.total_time, inputs, bottom, ends, j)
+                state = rollout.run(group)
+                phases.extend(group)
                 continue
-            (i,) = everyone - set(stratum_fingers(stratum))
+            i = self._lifted(setup, stratum)
             duration = flows.total_time + 2.0 * settings.lift_time
-            phases.extend(
-                finger_phases(
-                    i,
-                    uvz[i - 1, :2],
-                    target[i - 1, :2],
-                    setup.surface,
-                    settings.path_params,
-                    j,
-                    stratum,
-                    path,
-                    duration,
-                )
+            group = finger_phases(
+                i,
+                np.asarray(state.contacts)[i - 1, :2],
+                target[i - 1, :2],
+                setup.surface,
+                settings.path_params,
+                j,
+                stratum,
+                path,
+                duration,
             )
-            uvz[i - 1] = target[i - 1]
-        return phases, uvz
+            state = rollout.run(group)
+            phases.extend(group)
+        return phases, state
 
     def plan(
         self,
@@ -208,12 +270,8 @@ class DecomposedPlanner:
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
         start = initial_state(setup, task, resolved, self.options.relocation)
+        rollout = Rollout(setup, resolved, start, ctx)
         fr = subsegment_ends(task, resolved)
-        done: list[Subsegment] = []
-        state = start
-        for j in range(1, len(fr)):
-            sub = self._subsegment(setup, task, resolved, state, (fr[j - 1], fr[j]), j, ctx)
-            done.append(sub)
-            state = sub.after
+        done = [self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))]
         extra = {"strata_orders": [s.order for s in done], "strata_costs": [s.facts["strata_costs"] for s in done]}
-        return finish(self.title, setup, task, resolved, done, start, ctx, self.options_dict(), extra)
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), extra)

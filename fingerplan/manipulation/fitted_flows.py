@@ -45,6 +45,8 @@ __all__ = ["ALGORITHM7_PATH", "fitted_flows", "flows_to_phases", "stratified_pha
 #: The path Algorithm 6's finger flows trace (lift, u, v, land): what contact selection checks for them.
 ALGORITHM7_PATH = AxisAligned()
 _LINEAR, _ANGULAR = ("vx", "vy", "vz"), ("wx", "wy", "wz")
+#: A flow this short [s at unit input: rad, m] is round-off (e.g. an object already at its pose): no phase.
+_ZERO_FLOW = 1e-12
 
 
 def fitted_flows(
@@ -112,7 +114,7 @@ def flows_to_phases(
     phases: list[Phase] = []
     r, p, uvz = np.array(state.rotation), np.array(state.position), np.array(state.contacts)
     for f in flows:
-        if f.time == 0.0:
+        if abs(f.time) <= _ZERO_FLOW:
             continue
         name, par = f.field.name, f.parameter
         if name in _LINEAR or name in _ANGULAR:

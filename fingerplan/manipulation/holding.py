@@ -84,7 +84,7 @@ def _grasp_problem(
     if q is not None:
         who = list(fingers) if fingers is not None else list(range(1, len(points) + 1))
         torques = setup.torque_bounds(q, who, points)
-    return points, normals, spec, pose.translation, tangents, torques
+    return points, normals, spec, setup.obj.center_of_mass_at(pose), tangents, torques
 
 
 def relocations_hold(

@@ -2,10 +2,11 @@
 
 Every planner cuts its task into subsegments (`subsegment_ends()`), asks the contact
 rule for the contacts at each subsegment end (`contact_targets()`, or the task's own
-final contacts at the last one) and turns its phases into a verified plan with one
-pipeline (`finish()`): sample the phases, transform them to joints
-([`joint_trajectory()`][fingerplan.manipulation.transform.joint_trajectory]), time them
-([`time_parametrise()`][fingerplan.manipulation.timing.time_parametrise]) and verify
+final contacts at the last one), solves its phases as it makes them
+([`Rollout`][fingerplan.manipulation.rollout.Rollout]: sampled, rolled or transformed to
+joints, so that each relocation starts where the contacts rolled to) and turns the
+result into a verified plan with one pipeline (`finish()`): time it
+([`time_parametrise()`][fingerplan.manipulation.timing.time_parametrise]) and verify it
 ([`verify_plan()`][fingerplan.manipulation.verify.verify_plan]) against the set-up's limits
 ([`ManipulationSetup.limits()`][fingerplan.manipulation.setup.ManipulationSetup.limits]), the
 planning context checked at every stage. A plan that fails verification is never returned.
@@ -35,13 +36,13 @@ from fingerplan.manipulation.fitted import rotation_angles
 from fingerplan.manipulation.grasp_request import GraspRequest
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import FingerPath
+from fingerplan.manipulation.rollout import Rollout
 from fingerplan.manipulation.settings import PlannerSettings, ResolvedSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState, Subsegment
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import time_parametrise
-from fingerplan.manipulation.trajectory import axis_rotation, sample_phases
-from fingerplan.manipulation.transform import joint_trajectory
+from fingerplan.manipulation.trajectory import axis_rotation
 from fingerplan.manipulation.verify import verify_plan
 
 __all__ = ["check_size", "contact_targets", "finish", "initial_state", "lookahead", "prepare", "subsegment_ends"]
@@ -234,39 +235,24 @@ def finish(
     task: ObjectTask,
     settings: ResolvedSettings,
     subsegments: Sequence[Subsegment],
-    start: GraspState,
+    rollout: Rollout,
     context: PlanningContext,
     options: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> ManipulationPlan:
-    """Sample the subsegments' phases, transform them to joints, time and verify them: the verified plan.
+    """Time and verify the rolled-out plan: the verified plan.
 
     Raises:
-        TransformError: the joints cannot follow (reach, singularity, limits, a branch jump).
         VerificationError: the replay fails a check.
         PlanningTimeoutError: the context's time budget is spent.
     """
-    surf = setup.surface
     limits = setup.limits(settings)
-    tips0 = np.array([surf.fitted_to_point(c) for c in start.contacts])
-    phases = Subsegment.phases_of(subsegments)
     t0 = time.perf_counter()
-    traj = sample_phases(
-        phases, start.rotation, start.position, tips0, setup.bottom, settings.dt, setup.sample_resolution, context
-    )
-    t1 = time.perf_counter()
-    joints = joint_trajectory(
-        setup.hand,
-        traj,
-        start.joints(),
-        singular_threshold=limits.singularity.threshold,
-        max_joint_step=limits.branch_jump.max_joint_step,
-        context=context,
-    )
+    traj, joints = rollout.result()
     traj, joints = time_parametrise(setup.hand, traj, joints, settings.time_law)
-    t2 = time.perf_counter()
+    t1 = time.perf_counter()
     report = verify_plan(setup, traj, joints, task.goal_rotation, task.goal_position, limits, context=context)
-    t3 = time.perf_counter()
+    t2 = time.perf_counter()
     report.raise_if_failed()
     context.report("verifying", len(traj), len(traj))
     return ManipulationPlan(
@@ -277,11 +263,11 @@ def finish(
         joints=joints,
         report=report,
         subsegments=len(subsegments),
-        surface=surf,
+        surface=setup.surface,
         joint_names=tuple(f.joint_names for f in setup.hand.fingers),
         setup_spec=setup.spec(),
         limits=limits,
         options=dict(options or {}),
         extra=dict(extra or {}),
-        timing={"sample": t1 - t0, "transform": t2 - t1, "verify": t3 - t2},
+        timing={**rollout.seconds, "time_law": t1 - t0, "verify": t2 - t1},
     )

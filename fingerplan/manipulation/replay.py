@@ -152,16 +152,18 @@ class Replay:
 
     # -- forward kinematics ---------------------------------------------------------------
     @cached_property
-    def _kinematics(self) -> tuple[FloatArray, list[FloatArray]]:
-        """Fingertips ``(N, F, 3)`` and each finger's Jacobians ``(N, 3, n)``: Pinocchio, sample by sample.
+    def _kinematics(self) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
+        """Fingertips ``(N, F, 3)``, tip frame rotations ``(N, F, 3, 3)`` and each finger's linear Jacobians.
 
-        Pinocchio's own forward kinematics, not the batched chains the joint transform
-        solves with, so that the checks do not share the planner's kinematics.
+        Pinocchio's own forward kinematics, sample by sample, not the batched chains the
+        joint transform solves with, so that the checks do not share the planner's kinematics.
         """
-        kin = [self.hand.fingertips_and_jacobians(qn) for qn in self.q]
-        tips = np.array([k[0] for k in kin]).reshape(len(self), self.hand.num_fingers, 3)
-        jacs = [np.array([k[1][i] for k in kin]) for i in range(self.hand.num_fingers)]
-        return tips, jacs
+        kin = [self.hand.tip_frame_kinematics(qn) for qn in self.q]
+        n, nf = len(self), self.hand.num_fingers
+        tips = np.array([k[0] for k in kin]).reshape(n, nf, 3)
+        rotations = np.array([k[1] for k in kin]).reshape(n, nf, 3, 3)
+        jacs = [np.array([k[2][i][:3] for k in kin]) for i in range(nf)]
+        return tips, rotations, jacs
 
     @property
     def tips(self) -> FloatArray:
@@ -169,9 +171,14 @@ class Replay:
         return self._kinematics[0]
 
     @property
+    def tip_rotations(self) -> FloatArray:
+        """The fingertip frames' rotations (the distal links') in the palm frame, ``(N, F, 3, 3)``."""
+        return self._kinematics[1]
+
+    @property
     def jacobians(self) -> list[FloatArray]:
         """Each finger's 3 x n linear Jacobian at every sample, ``(N, 3, n)`` per finger."""
-        return self._kinematics[1]
+        return self._kinematics[2]
 
     @cached_property
     def sigma(self) -> FloatArray:
@@ -184,6 +191,22 @@ class Replay:
         local = np.einsum("nji,nfj->nfi", self.rotation, self.tips - self.position[:, None, :])
         nf = self.hand.num_fingers
         return self.model.obj.local_points_to_fitted(local.reshape(-1, 3)).reshape(len(self), nf, 3)
+
+    @cached_property
+    def normals(self) -> FloatArray:
+        """The object's outward unit normal at every fingertip's projection, palm frame, ``(N, F, 3)``."""
+        n, nf = len(self), self.hand.num_fingers
+        uv = self.fitted[:, :, :2].reshape(-1, 2)
+        ok = np.all(np.isfinite(uv), axis=1)
+        out = np.full((n * nf, 3), np.nan)
+        if ok.any():
+            out[ok] = self.model.obj.surface.frames_many(uv[ok])[2]
+        return np.einsum("nij,nfj->nfi", self.rotation, out.reshape(n, nf, 3))
+
+    @property
+    def contact_points(self) -> FloatArray:
+        """Where each fingertip sphere would touch the object: its centre less its radius along the normal."""
+        return self.tips - self.model.obj.tip_radius * self.normals
 
     @property
     def heights(self) -> FloatArray:

@@ -20,7 +20,10 @@ class VerificationReport:
 
     Attributes:
         samples: Number of samples checked.
-        max_contact_drift: Largest distance of a glued fingertip from its object point.
+        max_contact_slip: Largest slip [m] of a held contact's material points, summed over
+            a hold (a point fingertip: its drift from its object point; a sphere: the
+            tangential separation of the tip's and the object's material points that touched,
+            step by step).
         max_contact_gap: Largest exact distance of a touching fingertip from the surface.
         min_fingertip_distance: Smallest signed fingertip-surface distance (< 0 inside).
         min_free_clearance: Smallest distance of a free fingertip between lift-off and
@@ -43,12 +46,15 @@ class VerificationReport:
         failures: One message per failed check (empty: the plan passes).
         limits: The parameters of the limits it checked against
             ([`Limits.to_dict()`][fingerplan.manipulation.limits.Limits.to_dict]).
+        max_contact_roll: Farthest a held contact rolled over the object in one hold [m].
+        max_contact_spin: Largest rotation of a held fingertip about its contact normal,
+            relative to the object, in one hold [rad] (free for a point contact with friction).
         series: Per-sample measurements for plots: ``t``, ``fingertip_distance``
             ``(N, F)``, ``min_link_object`` and ``min_link_link`` (NaN where not checked).
     """
 
     samples: int
-    max_contact_drift: float
+    max_contact_slip: float
     max_contact_gap: float
     min_fingertip_distance: float
     min_free_clearance: float
@@ -68,6 +74,8 @@ class VerificationReport:
     motion: MotionFigures = field(default_factory=MotionFigures)
     failures: tuple[str, ...] = ()
     limits: dict[str, dict[str, float]] = field(default_factory=dict)
+    max_contact_roll: float = 0.0
+    max_contact_spin: float = 0.0
     series: dict[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -94,7 +102,8 @@ class VerificationReport:
         """A short multi-line account."""
         lines = [
             f"samples checked          {self.samples}",
-            f"max contact drift        {self.max_contact_drift:.3e} m",
+            f"max contact slip         {self.max_contact_slip:.3e} m",
+            f"max contact roll / spin  {self.max_contact_roll:.4f} m, {self.max_contact_spin:.4f} rad",
             f"max contact gap          {self.max_contact_gap:.3e} m",
             f"min fingertip distance   {self.min_fingertip_distance:.3e} m",
             f"min free clearance       {self.min_free_clearance:.4f} m",

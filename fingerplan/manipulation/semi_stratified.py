@@ -35,6 +35,7 @@ from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.pipeline import contact_targets, finish, initial_state, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import finger_phases
+from fingerplan.manipulation.rollout import Rollout
 from fingerplan.manipulation.settings import PlannerSettings, ResolvedSettings, SemiStratifiedOptions
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState, Subsegment
@@ -154,17 +155,18 @@ class SemiStratifiedPlanner:
         setup: ManipulationSetup,
         task: ObjectTask,
         settings: ResolvedSettings,
-        state: GraspState,
+        rollout: Rollout,
         start: float,
         snapshot: float,
         sub: int,
         context: PlanningContext,
-    ) -> tuple[float, FloatArray]:
-        """The snapshot's path parameter and the contact rule's contacts there, backing off toward ``start``.
+    ) -> tuple[float, FloatArray, list[Phase]]:
+        """The snapshot's path parameter, the contact rule's contacts there and the object flows to it.
 
-        Held to the last degree, a finger may be unable to lift off (a joint at its limit):
-        the snapshot is then moved back by halves, down to one ``max_step`` of rotation from
-        ``start``, and the rule asked again.
+        The rule is asked from where the held contacts roll to on the way (a preview of the
+        object flows). Held to the last degree, a finger may be unable to lift off (a joint
+        at its limit): the snapshot is then moved back by halves, down to one ``max_step`` of
+        rotation from ``start``, and the rule asked again.
 
         Raises:
             GraspUnreachableError: the rule has no contacts even there (the last refusal).
@@ -172,13 +174,16 @@ class SemiStratifiedPlanner:
         smallest = start + min(snapshot - start, subsegment_ends(task, settings)[1])
         frac = 1.0 if snapshot > 1.0 - 1e-12 else snapshot
         orders = None if settings.stable else [setup.finger_indices]
+        state = rollout.state
         while True:
+            r1, p1 = task.rotation_at(frac), task.position_at(frac)
+            moved, _ = stratified_phases(setup, state, r1, p1, np.asarray(state.contacts), settings, sub)
             try:
                 target = contact_targets(
                     setup,
                     task,
                     settings,
-                    state,
+                    rollout.preview(moved),
                     end=frac,
                     subsegment=sub,
                     relocation=self.options.relocation,
@@ -186,7 +191,7 @@ class SemiStratifiedPlanner:
                     orders=orders,
                     axis_flows=True,
                 )
-                return frac, target
+                return frac, target, moved
             except GraspUnreachableError:
                 if frac <= smallest + 1e-12:
                     raise
@@ -194,8 +199,8 @@ class SemiStratifiedPlanner:
 
     def _relocations(
         self, setup: ManipulationSetup, settings: ResolvedSettings, state: GraspState, target: FloatArray, sub: int
-    ) -> tuple[list[Phase], tuple[int, ...], GraspState]:
-        """The fingers' relocations to ``target`` at the state's pose, in a stable order; the state after them."""
+    ) -> tuple[list[Phase], tuple[int, ...]]:
+        """The fingers' relocations from the state's contacts to ``target`` at its pose, in a stable order."""
         fingers = setup.finger_indices
         rotation, position = np.asarray(state.rotation), np.asarray(state.position)
         order = (
@@ -220,12 +225,7 @@ class SemiStratifiedPlanner:
                 )
             )
             uvz[i - 1] = target[i - 1]
-        pose = pin.SE3(rotation, position)
-        q = state.joints()
-        for f in setup.hand.fingers:
-            point = pose.act(setup.surface.fitted_to_point(uvz[f.index - 1]))
-            q[list(f.q_indices)] = setup.hand.inverse_kinematics(f.index, point).q
-        return phases, tuple(order), state.with_contacts(uvz, q)
+        return phases, tuple(order)
 
     def plan(
         self,
@@ -247,6 +247,7 @@ class SemiStratifiedPlanner:
         setup, resolved, ctx = prepare(task, setup, settings, context)
         limits = snapshot_limits(setup, setup.limits(resolved), self.options)
         start = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True)
+        rollout = Rollout(setup, resolved, start, ctx)
         done: list[Subsegment] = []
         state, frac, sub = start, 0.0, 0
         while frac < 1.0 - 1e-12:
@@ -256,16 +257,16 @@ class SemiStratifiedPlanner:
                 raise GraspUnreachableError(
                     finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
                 )
-            nxt, target = self._snapshot_contacts(setup, task, resolved, state, frac, nxt, sub, ctx)
-            r1, p1 = task.rotation_at(nxt), task.position_at(nxt)
-            moved, held = stratified_phases(setup, state, r1, p1, state.contacts, resolved, sub)
-            relocations, order, after = self._relocations(setup, resolved, held, target, sub)
+            nxt, target, moved = self._snapshot_contacts(setup, task, resolved, rollout, frac, nxt, sub, ctx)
+            held = rollout.run(moved)  # the contacts roll while the object turns
+            relocations, order = self._relocations(setup, resolved, held, target, sub)
+            after = rollout.run(relocations)
             phases = tuple(moved + relocations)
             done.append(
                 Subsegment(index=sub, start=frac, end=nxt, phases=phases, before=state, after=after, order=order)
             )
             state, frac = after, nxt
-        return finish(self.title, setup, task, resolved, done, start, ctx, self.options_dict())
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict())
 
     def options_dict(self) -> dict[str, Any]:
         """The planner's options as plain data."""

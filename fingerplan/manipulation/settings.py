@@ -188,6 +188,11 @@ class PlannerSettings:
             checked before planning).
         max_samples: The most samples a plan may need, estimated before planning from
             the subsegments, the relocations and ``dt`` (a bound on time and memory).
+        rolling: Sphere fingertips roll on the object without slipping while it moves
+            ([`fingerplan.manipulation.rolling`][fingerplan.manipulation.rolling]); False: the
+            thesis' fitted model read literally, each fingertip centre fixed on the object,
+            which a rigid sphere can only follow by sliding (the verifier refuses such plans
+            with sphere tips; kept for comparisons). Point fingertips are the same either way.
     """
 
     max_step: float = math.radians(2.0)
@@ -201,6 +206,7 @@ class PlannerSettings:
     time_law: TimeLaw = field(default_factory=TimeLaw)
     max_subsegments: int = 100_000
     max_samples: int = 5_000_000
+    rolling: bool = True
 
     def __post_init__(self) -> None:
         for name in ("max_step", "max_translation", "dt", "lift_height", "lift_time", "finger_speed"):
@@ -219,6 +225,8 @@ class PlannerSettings:
             raise InvalidInputError(f"time_law must be a TimeLaw, got {self.time_law!r}", self.time_law)
         for name in ("max_subsegments", "max_samples"):
             as_positive_int(name, getattr(self, name))
+        if not isinstance(self.rolling, bool):
+            raise InvalidInputError(f"rolling must be True or False, got {self.rolling!r}", self.rolling)
 
     def resolve(self, length_scale: float) -> ResolvedSettings:
         """These settings for a hand ``length_scale`` times the thesis hand's size: every length set.
@@ -255,6 +263,7 @@ class ResolvedSettings:
     time_law: TimeLaw
     max_subsegments: int
     max_samples: int
+    rolling: bool
 
     @property
     def path_params(self) -> PathParams:

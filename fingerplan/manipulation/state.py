@@ -11,7 +11,6 @@ phases that run it, the states at both ends and the order in which its fingers r
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -82,20 +81,6 @@ class GraspState:
             raise InvalidInputError("this grasp state has no joint angles yet", None)
         return np.array(self.q)
 
-    def with_pose(self, rotation: Any, position: Any) -> GraspState:
-        """The same contacts and joints with the object at another pose."""
-        return replace(self, rotation=rotation, position=position)
-
-    def with_contacts(self, contacts: Any, q: Any | None = None) -> GraspState:
-        """The same pose with other contacts (and joints, if given; else the old ones)."""
-        return replace(self, contacts=contacts, q=self.q if q is None else q)
-
-    def with_contact(self, finger: int, contact: Any) -> GraspState:
-        """The same state with one finger's fitted coordinates replaced."""
-        contacts = np.array(self.contacts)
-        contacts[finger - 1] = as_vector("contact", contact, 3)
-        return replace(self, contacts=contacts)
-
     def with_joints(self, q: Any) -> GraspState:
         """The same state with other joint angles."""
         return replace(self, q=q)
@@ -125,8 +110,3 @@ class Subsegment:
     after: GraspState
     order: tuple[int, ...] = ()
     facts: dict[str, Any] = field(default_factory=dict)
-
-    @staticmethod
-    def phases_of(subsegments: Sequence[Subsegment]) -> list[Phase]:
-        """All phases of ``subsegments``, in order."""
-        return [ph for s in subsegments for ph in s.phases]

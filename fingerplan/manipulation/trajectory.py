@@ -32,6 +32,7 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.model.surfaces import Surface
 
 __all__ = [
+    "MIN_PHASE_SAMPLES",
     "FittedTrajectory",
     "Phase",
     "PhaseKind",
@@ -45,6 +46,10 @@ __all__ = [
     "sample_phases",
     "segment",
 ]
+
+
+#: The fewest sample intervals a phase gets (a phase of one sample would be checked only at its ends).
+MIN_PHASE_SAMPLES = 8
 
 
 class PhaseKind(str, Enum):
@@ -276,6 +281,7 @@ def sample_phases(
     dt: float = 0.02,
     resolution: float | None = None,
     context: PlanningContext | None = None,
+    min_samples: int = MIN_PHASE_SAMPLES,
 ) -> FittedTrajectory:
     """Sample phases at (at most) ``dt`` apart in flow time, phase boundaries included once.
 
@@ -290,6 +296,8 @@ def sample_phases(
             more than this [m] between two (its path is measured at 17 points).
         context: A [`PlanningContext`][fingerplan.manipulation.context.PlanningContext]
             checked (progress, time budget) at every 64th phase, or None.
+        min_samples: Every phase gets at least this many sample intervals (so that the
+            motion inside it is checked).
     """
     dt = as_positive("dt", dt)
     res = None if resolution is None else as_positive("resolution", resolution)
@@ -304,7 +312,7 @@ def sample_phases(
         flow = float(ph.flow_time if ph.flow_time is not None else ph.duration)
         if flow <= 0.0:
             continue
-        n = max(1, int(np.ceil(flow / dt - 1e-9)))
+        n = max(int(min_samples), int(np.ceil(flow / dt - 1e-9)))
         if ph.kind is PhaseKind.OBJECT and (ph.rotation is None or ph.position is None):
             raise InvalidInputError(f"object phase {k} needs a rotation and a position path", ph)
         if ph.kind is not PhaseKind.OBJECT and (ph.path is None or ph.finger is None):

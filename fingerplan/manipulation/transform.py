@@ -11,7 +11,9 @@ Pinocchio's forward kinematics toward its fingertip target:
 * for a finger with more than three joints the step is a small QP (osqp): the least joint
   motion with a gentle pull toward the middle of the limits (joint centring), subject to
   $J \Delta q = r$, the joint limits as bounds and at most ``max_joint_step`` from
-  the previous sample: the spare motion is spent away from the limits, not walking into one;
+  the previous sample: the spare motion is spent away from the limits, not walking into one
+  (a finger already on its target, e.g. one holding the object while another relocates,
+  keeps its joints: spare motion there would spin its fingertip about the contact);
 * near a singularity (smallest singular value below ``singular_threshold``) the step is
   damped least squares;
 * further steps (minimum-norm Newton, tiny) refine the position until the fingertip is
@@ -52,7 +54,7 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.model.hand import Finger, Hand
 
-__all__ = ["JointTrajectory", "joint_trajectory"]
+__all__ = ["JointTrajectory", "RedundantStep", "joint_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +83,7 @@ class JointTrajectory:
     qdd: FloatArray | None = None
 
 
-class _RedundantStep:
+class RedundantStep:
     r"""The step QP of one finger with more than three joints (set up once, updated per step).
 
     $\min \tfrac12 \Delta q^T (W_c + I) \Delta q + (W_c (q - \bar q))^T \Delta q$
@@ -192,7 +194,7 @@ def _solve_in_turn(
     cols = [list(f.q_indices) for f in fingers]
     square = [k for k, f in enumerate(fingers) if f.num_joints == 3]
     square_cols = [c for k in square for c in cols[k]]
-    qps = {k: _RedundantStep(f) for k, f in enumerate(fingers) if f.num_joints > 3}
+    qps = {k: RedundantStep(f) for k, f in enumerate(fingers) if f.num_joints > 3}
     kinematics = hand.fingertips_and_jacobians  # one FK pass: every fingertip and Jacobian
     n_samples = len(traj)
     out = np.empty((n_samples, hand.nq))
@@ -219,6 +221,8 @@ def _solve_in_turn(
             if square:
                 q[square_cols] += _square_steps(np.array([jacs[k] for k in square]), r[square], max_joint_step)
             for k, qp in qps.items():
+                if err[k] <= tol:
+                    continue  # on its target: a held finger keeps its joints (no spin about its contact)
                 step = _step(jacs[k], r[k], q[cols[k]], qp if it == 0 else None, lower[cols[k]], upper[cols[k]])
                 if step is None:
                     reason = "no joint step within the limits reaches the fingertip target"
@@ -336,7 +340,7 @@ def _step(
     jac: FloatArray,
     r: FloatArray,
     q: FloatArray,
-    redundant: _RedundantStep | None,
+    redundant: RedundantStep | None,
     lower: FloatArray,
     upper: FloatArray,
 ) -> FloatArray | None:

@@ -10,10 +10,13 @@ over checks that each return a row of figures and failures:
 
 * the samples as data ([`fingerplan.manipulation.integrity`][fingerplan.manipulation.integrity]:
   times, phase indices and labels); a plan that fails here is not checked further;
-* contacts: glued fingertips stay on their object points (a finger that touches over a
-  run of samples keeps the object-frame point it had at the run's first sample: drift),
-  on the surface (gap), no fingertip inside the object (penetration), and the stratum that
-  the exact distances give equals the plan's label;
+* contacts: held fingertips on the surface (gap), no fingertip inside the object
+  (penetration), and the stratum that the exact distances give equals the plan's label;
+* no slip at the contacts' material points (`slip_steps()`): from sample to sample the
+  fingertip's and the object's material points that touched are carried by their own
+  bodies' motions; their tangential separation, per interval and summed over a hold, must
+  stay within `SLIP_TOLERANCE` plus what exact rolling parts them by (roll^3 / radius^2 an
+  interval): a sphere may roll, not slide, and a point fingertip may not move on the object;
 * identification: the stratum that coal finds equals the plan's label: every finger the
   plan has touching is within [`identification_band`][fingerplan.model.contacts.ContactModel.identification_band]
   of the object's collision mesh, every lifted one farther, except lifted fingers whose
@@ -49,10 +52,11 @@ from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.model.contacts import stratum_name
 
-__all__ = ["DRIFT_TOLERANCE", "POSE_TOLERANCE", "VerifiablePlan", "verify", "verify_plan"]
+__all__ = ["POSE_TOLERANCE", "SLIP_TOLERANCE", "VerifiablePlan", "slip_steps", "verify", "verify_plan"]
 
-#: Largest admissible drift [m] of a glued fingertip from its object point.
-DRIFT_TOLERANCE = 1e-9
+#: Largest admissible slip [m] of a held contact, between two samples and over a hold, on
+#: top of what exact rolling parts the material points by (`_check_slip()`).
+SLIP_TOLERANCE = 1e-9
 #: Largest admissible final pose error [rad, m].
 POSE_TOLERANCE = 1e-9
 #: The verifier reports its progress (and checks the time budget) every this many samples.
@@ -68,48 +72,119 @@ class _Row:
 
 
 def _check_contacts(replay: Replay, context: PlanningContext | None) -> _Row:
-    """Drift, gap, penetration and the measured stratum against the labels."""
+    """Gap, penetration and the measured stratum against the labels."""
     model, traj = replay.model, replay.trajectory
     tol = model.contact_tolerance
     nf = model.hand.num_fingers
     dist = replay.heights
-    anchor: list[FloatArray | None] = [None] * nf
-    drift = gap = 0.0
+    gap = 0.0
     strata: dict[str, int] = {}
     mismatches = 0
     failures: dict[str, str] = {}
     for n in range(len(replay)):
         if context is not None and n % _BLOCK == 0:
             context.check("verifying", n, len(replay))
-        pose = replay.pose(n)
         measured = stratum_name([i + 1 for i in range(nf) if abs(dist[n, i]) <= tol])
         strata[measured] = strata.get(measured, 0) + 1
         label = traj.label[n] if traj is not None else stratum_name(replay.touching_fingers(n))
         if measured != label:
             mismatches += 1
             failures.setdefault("stratum", f"measured stratum {measured} but the plan says {label} {replay.where(n)}")
-        for i in range(nf):
-            if not replay.touching[n, i]:
-                anchor[i] = None
-                continue
-            gap = max(gap, abs(float(dist[n, i])))
-            if anchor[i] is None:
-                anchor[i] = pose.actInv(replay.tips[n, i])
-            d = float(np.linalg.norm(pose.act(anchor[i]) - replay.tips[n, i]))
-            drift = max(drift, d)
-            if d > DRIFT_TOLERANCE:
-                failures.setdefault(f"drift{i}", f"finger {i + 1} slides {d:.2e} m on the object {replay.where(n)}")
+        held = replay.touching[n]
+        if held.any():
+            gap = max(gap, float(np.max(np.abs(dist[n, held]))))
     min_tip = float(dist.min())
     if gap > tol:
         failures["gap"] = f"a glued fingertip is {gap:.2e} m off the surface"
     if min_tip < -tol:
         failures["penetration"] = f"a fingertip is {-min_tip:.2e} m inside the object"
     figures = {
-        "max_contact_drift": drift,
         "max_contact_gap": gap,
         "min_fingertip_distance": min_tip,
         "stratum_mismatches": mismatches,
         "strata": strata,
+    }
+    return _Row(figures, list(failures.values()))
+
+
+def slip_steps(replay: Replay) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
+    r"""Per interval and finger held at both ends: the slip [m], the contact's roll [m] and spin [rad].
+
+    The tip's and the object's material points that coincide at the contact $c_n$ are
+    carried to sample $n + 1$ by their own bodies' motions,
+
+    $$
+    d = [p_{n+1} + R_{f,n+1} R_{f,n}^T (c_n - p_n)] - [o_{n+1} + R_{n+1} R_n^T (c_n - o_n)],
+    $$
+
+    and the slip is $d$'s part in the tangent plane at the new contact; the roll is how
+    far the contact moved on the object, the spin the relative rotation about the normal.
+    Returns ``(N - 1, F)`` arrays (NaN where the finger is not held at both samples) and the
+    mask of held intervals.
+    """
+    r, o = replay.rotation, replay.position
+    p, rf, c, nrm = replay.tips, replay.tip_rotations, replay.contact_points, replay.normals
+    held = replay.touching[:-1] & replay.touching[1:]
+    rel_f = np.einsum("nfij,nfkj->nfik", rf[1:], rf[:-1])  # R_f,n+1 R_f,n^T
+    rel_o = np.einsum("nij,nkj->nik", r[1:], r[:-1])  # R_n+1 R_n^T
+    tip_point = p[1:] + np.einsum("nfij,nfj->nfi", rel_f, c[:-1] - p[:-1])
+    obj_point = o[1:, None, :] + np.einsum("nij,nfj->nfi", rel_o, c[:-1] - o[:-1, None, :])
+    d = tip_point - obj_point
+    normal = nrm[1:]
+    tangential = d - np.sum(d * normal, axis=2, keepdims=True) * normal
+    slip = np.linalg.norm(tangential, axis=2)
+    local_c = np.einsum("nji,nfj->nfi", r, c - o[:, None, :])
+    roll = np.linalg.norm(np.diff(local_c, axis=0), axis=2)
+    relative = np.einsum("nji,nfjk->nfik", rel_o, rel_f)  # the link's turn seen from the object
+    spin = np.zeros_like(slip)
+    for idx in np.argwhere(held):
+        n, f = (int(i) for i in idx)
+        spin[n, f] = float(pin.log3(relative[n, f]) @ (rel_o[n].T @ normal[n, f]))
+    nan = np.where(held, 1.0, np.nan)
+    return slip * nan, roll * nan, spin * nan, held
+
+
+def _check_slip(replay: Replay) -> _Row:
+    """No slip at the contacts' material points: each interval, and each hold summed (module documentation).
+
+    An interval may slip `SLIP_TOLERANCE` + roll^3 / radius^2 (exact rolling parts the two
+    points by about roll^3 / (6 radius^2)); a whole hold `SLIP_TOLERANCE` + the sum of
+    those terms over it, so that a slow creep cannot pass either.
+    """
+    slip, roll, spin, held = slip_steps(replay)
+    radius = replay.model.obj.tip_radius
+    rolling = roll**3 / radius**2 if radius > 0 else np.zeros_like(roll)
+    failures: dict[int, str] = {}
+    worst = {"slip": 0.0, "roll": 0.0, "spin": 0.0}
+    for f in range(held.shape[1]):
+        total = {"slip": 0.0, "roll": 0.0, "spin": 0.0, "allowed": SLIP_TOLERANCE, "from": 0}
+        for n in range(held.shape[0]):
+            if not held[n, f]:
+                total = {"slip": 0.0, "roll": 0.0, "spin": 0.0, "allowed": SLIP_TOLERANCE, "from": n + 1}
+                continue
+            total["slip"] += slip[n, f]
+            total["roll"] += roll[n, f]
+            total["spin"] += abs(spin[n, f])
+            total["allowed"] += rolling[n, f]
+            for key in worst:
+                worst[key] = max(worst[key], total[key])
+            step = SLIP_TOLERANCE + rolling[n, f]
+            if f in failures:
+                continue
+            if slip[n, f] > step:
+                failures[f] = (
+                    f"finger {f + 1} slips {slip[n, f]:.2e} m at its contact between samples {n} and {n + 1} "
+                    f"(at most {step:.1e} m for a contact that rolls {roll[n, f]:.1e} m) {replay.where(n + 1)}"
+                )
+            elif total["slip"] > total["allowed"]:
+                failures[f] = (
+                    f"finger {f + 1} slips {total['slip']:.2e} m at its contact over samples {total['from']} to "
+                    f"{n + 1} (at most {total['allowed']:.1e} m over the hold) {replay.where(n + 1)}"
+                )
+    figures = {
+        "max_contact_slip": worst["slip"],
+        "max_contact_roll": worst["roll"],
+        "max_contact_spin": worst["spin"],
     }
     return _Row(figures, list(failures.values()))
 
@@ -224,6 +299,7 @@ def verify_plan(
         return VerificationReport.broken(len(traj), broken)
     replay = Replay.of_plan(model, traj, joints, stride)
     contacts = _check_contacts(replay, context)
+    slip = _check_slip(replay)
     ident = _check_identification(replay)
     limit_row = _check_limits(replay, limits)
     accel = limits.joint_acceleration
@@ -235,11 +311,11 @@ def verify_plan(
         traj.t, np.asarray(traj.phase), q, joints.qd, accel.max_acceleration, accel.slack, where
     )
     goal = _check_goal(traj, goal_rotation, goal_position)
-    figures = {**contacts.figures, **ident.figures, **limit_row.figures, **goal.figures}
+    figures = {**contacts.figures, **slip.figures, **ident.figures, **limit_row.figures, **goal.figures}
     motion = MotionFigures(**figures.pop("_motion"), max_boundary_speed=boundary, max_continuity_ratio=continuity)
     series = {"t": traj.t.copy(), "fingertip_distance": replay.heights.copy(), **figures.pop("series")}
     stability = _phase_rows(replay, limits, motion.speed_ratio)
-    failures = contacts.failures + ident.failures + limit_row.failures + law_failures + goal.failures
+    failures = contacts.failures + slip.failures + ident.failures + limit_row.failures + law_failures + goal.failures
     return VerificationReport(
         samples=len(traj),
         stability=stability,
@@ -292,7 +368,8 @@ def verify(
     ``limits`` default to the set-up's at the plan's settings
     ([`ManipulationSetup.limits()`][fingerplan.manipulation.setup.ManipulationSetup.limits]), the
     same limits as when it was planned: a loaded plan's stored limits are not used (a file
-    whose limits differ from the set-up's fails, saying which).
+    whose limits differ from the set-up's fails, saying which; with ``limits`` given, the
+    file's are not compared).
 
     Raises:
         InvalidInputError: the plan's joints do not fit the set-up's hand.
@@ -301,12 +378,13 @@ def verify(
     nq = plan.joints.q.shape[1] if plan.joints.q.ndim == 2 else -1
     if nq != setup.hand.nq:
         raise InvalidInputError(f"the plan has {nq} joints, the hand {setup.hand.nq}", nq)
+    given = limits is not None
     limits = limits if limits is not None else setup.limits(plan.limit_settings)
     report = verify_plan(
         setup, plan.trajectory, plan.joints, plan.goal_rotation, plan.goal_position, limits, 1, context
     )
     stored = getattr(plan, "stored_limits", None)
-    if stored is None:
+    if stored is None or given:
         return report
     differ = limits.differences(stored)
     if not differ:

@@ -87,9 +87,19 @@ class GraspedObject:
         n_u: Latitude bands of the tessellation.
         n_v: Longitude sectors of the tessellation.
         tip_radius: Radius [m] of the fingertip spheres (0: point fingertips).
+        center_of_mass: The centre of mass [m] in the object frame, where gravity acts
+            (default: a uniform solid's, from the tessellation by trimesh's polyhedral
+            integrals; the solid egg of eq. 4.1 has it 0.206 m above its origin).
     """
 
-    def __init__(self, surface: Surface, n_u: int = 96, n_v: int = 192, tip_radius: float = 0.0) -> None:
+    def __init__(
+        self,
+        surface: Surface,
+        n_u: int = 96,
+        n_v: int = 192,
+        tip_radius: float = 0.0,
+        center_of_mass: Any | None = None,
+    ) -> None:
         self.object_surface = surface
         self.tip_radius = float(tip_radius)
         if not self.tip_radius >= 0.0:
@@ -106,13 +116,24 @@ class GraspedObject:
         self._request = coal.DistanceRequest()
         self._request.epa_max_iterations = 1000
         self._result = coal.DistanceResult()
+        given = None if center_of_mass is None else as_vector("center_of_mass", center_of_mass, 3)
+        self.center_of_mass: FloatArray = given if given is not None else self.mass_properties(1.0)[1]
+
+    def center_of_mass_at(self, pose: pin.SE3) -> FloatArray:
+        """The centre of mass [m] in the palm frame, with the object at ``pose``."""
+        return np.asarray(pose.act(self.center_of_mass), dtype=float)
 
     def spec(self) -> dict[str, Any] | None:
         """Plain data that rebuilds this object (`from_spec()`), or None if its surface has none."""
         surface = getattr(self.object_surface, "spec", None)
         if surface is None:
             return None
-        return {"surface": surface, "tessellation": list(self.resolution), "tip_radius": self.tip_radius}
+        return {
+            "surface": surface,
+            "tessellation": list(self.resolution),
+            "tip_radius": self.tip_radius,
+            "center_of_mass": self.center_of_mass.tolist(),
+        }
 
     @classmethod
     def from_spec(cls, spec: Any) -> GraspedObject:
@@ -124,13 +145,21 @@ class GraspedObject:
         if not isinstance(spec, dict) or "surface" not in spec:
             raise InvalidInputError(f"not an object spec: {spec!r}", spec)
         n_u, n_v = spec.get("tessellation", (96, 192))
-        return cls(surface_from_spec(spec["surface"]), int(n_u), int(n_v), float(spec.get("tip_radius", 0.0)))
+        return cls(
+            surface_from_spec(spec["surface"]),
+            int(n_u),
+            int(n_v),
+            float(spec.get("tip_radius", 0.0)),
+            spec.get("center_of_mass"),
+        )
 
     def with_tip_radius(self, tip_radius: float) -> GraspedObject:
         """The same object for fingertips of another radius [m]."""
         if tip_radius == self.tip_radius:
             return self
-        return GraspedObject(self.object_surface, *self.resolution, tip_radius=tip_radius)
+        return GraspedObject(
+            self.object_surface, *self.resolution, tip_radius=tip_radius, center_of_mass=self.center_of_mass
+        )
 
     @property
     def bounding_radius(self) -> float:

@@ -319,6 +319,24 @@ class Hand:
         ]
         return tips, jacs
 
+    def tip_frame_kinematics(self, q: Any) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
+        """Every fingertip frame at ``q``: origins ``(F, 3)``, rotations ``(F, 3, 3)`` and 6 x n Jacobians.
+
+        The Jacobians are Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobians of each tip
+        frame with respect to its finger's joints: linear rows (the origin's velocity) over
+        angular rows (the distal link's angular velocity), palm axes. From one FK pass.
+        """
+        qv = self.check_q(q)
+        pin.computeJointJacobians(self.model, self.data, qv)
+        pin.updateFramePlacements(self.model, self.data)
+        tips = np.array([self.data.oMf[f].translation for f in self._tip_ids])
+        rotations = np.array([self.data.oMf[f].rotation for f in self._tip_ids])
+        jacs = [
+            pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)[:, cols].copy()
+            for fid, cols in zip(self._tip_ids, self._cols)
+        ]
+        return tips, rotations, jacs
+
     def fingertips_and_jacobians_many(self, q: FloatArray) -> tuple[FloatArray, list[FloatArray]] | None:
         """`fingertips_and_jacobians()` at many configurations ``(N, nq)``: ``(N, F, 3)`` and ``(N, 3, n)`` each.
 

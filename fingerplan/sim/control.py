@@ -154,6 +154,7 @@ class Controller:
         substeps: Simulation steps per control tick.
         regulation_step: How far [m] the regulation moves a target along its normal per tick at most.
         regulation_max: How far [m] it moves a target from the planned contact at most, either way.
+        tip_radius: The fingertip spheres' radius [m] (for the contact points of the slip measure).
     """
 
     def __init__(
@@ -169,10 +170,12 @@ class Controller:
         substeps: int,
         regulation_step: float,
         regulation_max: float,
+        tip_radius: float = 0.0,
     ) -> None:
         self.mujoco, self.sm, self.data, self.hand, self.plan = mujoco, sm, data, hand, plan
         self.kp, self.kv, self.effort, self.substeps = kp, kv, effort, substeps
         self.regulation_step, self.regulation_max = regulation_step, regulation_max
+        self.tip_radius = float(tip_radius)
         self.nf = hand.num_fingers
         self.depth = np.zeros(self.nf)
         self.offset = np.zeros(hand.model.nq)
@@ -205,19 +208,29 @@ class Controller:
         return touch, force, len(links_now)
 
     def regulate(self, k: int, force_now: FloatArray) -> None:
-        """Press each finger the plan has touching along its normal until its force is the asked one."""
+        """Each finger the plan has touching: force control along its contact normal, position control across.
+
+        Its servo target follows the fingertip along the normal (so the servo does not fight
+        the contact's compliance there: the feed-forward force is what presses), moved on
+        by the force error (toward the asked normal force, at most `regulation_step` a tick
+        and `regulation_max` from the planned contact); across the normal it tracks the plan.
+        A finger that does not touch yet presses on until it does (a guarded touch-down).
+        """
         plan, depth, offset = self.plan, self.depth, self.offset
         s = plan.sample[k]
+        planned_tips = self.hand.fingertip_positions(plan.q[k])
         for i in range(self.nf):
             idx = list(self.hand.finger(i + 1).q_indices)
             if not plan.touching[k, i]:
                 depth[i] = 0.0
                 offset[idx] = 0.0
                 continue
+            inward = plan.rotation[k] @ plan.normals[s, i]
+            if force_now[i] > 0:  # touching: the target's normal part where the fingertip is
+                depth[i] = float(inward @ (self.data.geom_xpos[self.sm.tip_geoms[i + 1][0]] - planned_tips[i]))
             want = max(float(plan.asked[s, i]), 1e-9)
             step = self.regulation_step * np.clip((want - force_now[i]) / want, -1.0, 1.0)
             depth[i] = float(np.clip(depth[i] + step, -self.regulation_max, self.regulation_max))
-            inward = plan.rotation[k] @ plan.normals[s, i]
             jac = self.hand.fingertip_jacobian(plan.q[k], i + 1)
             offset[idx] = np.linalg.lstsq(jac, depth[i] * inward, rcond=None)[0]
 
@@ -240,7 +253,7 @@ class Controller:
         plan, data, sm = self.plan, self.data, self.sm
         nt = len(plan.t)
         trace = Trace.empty(nt, self.nf)
-        anchor: dict[int, FloatArray] = {}
+        anchor: dict[int, Any] = {}
         for k in range(nt):
             self.regulate(k, trace.normal[k - 1] if k > 0 else self.measure()[1])
             self.command(k)
@@ -259,14 +272,20 @@ class Controller:
                 break
         return trace
 
-    def _slip(self, k: int, trace: Trace, anchor: dict[int, FloatArray], gap: float) -> None:
+    def _slip(self, k: int, trace: Trace, anchor: dict[int, Any], gap: float) -> None:
         """Tick ``k``'s slip and separation of each fingertip the plan has touching.
 
-        Slip: how far the fingertip has moved over the simulated object (its frame,
-        tangentially) since the plan put it down (``anchor``: where that was).
+        Slip at the contact's material points, as the verifier measures it
+        ([`slip_steps()`][fingerplan.manipulation.verify.slip_steps]): from tick to tick, the
+        fingertip's and the object's material points that touched are carried by their own
+        bodies' simulated motions, and their tangential separations are added up (as vectors in
+        the object's frame, so that the contact's tick-to-tick jitter cancels and a steady slide
+        does not) since the plan put the finger down (``anchor``: the last tick's bodies and
+        contact point, and the sum). Rolling does not count; sliding does.
         """
         plan, data, sm = self.plan, self.data, self.sm
         s = plan.sample[k]
+        rot, pos = trace.rotation[k], trace.position[k]
         for i in range(self.nf):
             if not plan.touching[k, i]:
                 anchor.pop(i, None)
@@ -277,10 +296,17 @@ class Controller:
                 if trace.touching[k, i]
                 else self.mujoco.mj_geomDistance(sm.model, data, tip, sm.object_geom, 2 * gap, None)
             )
-            local = trace.rotation[k].T @ (data.geom_xpos[tip] - trace.position[k])
-            moved = local - anchor.setdefault(i, local)
-            nrm = plan.normals[s, i]
-            trace.slip[k, i] = float(np.linalg.norm(moved - np.dot(moved, nrm) * nrm))
+            p = data.geom_xpos[tip].copy()
+            rf = data.geom_xmat[tip].reshape(3, 3).copy()
+            outward = -(rot @ plan.normals[s, i])
+            c = p - self.tip_radius * outward
+            total = np.zeros(3)
+            if i in anchor:
+                p0, rf0, c0, rot0, pos0, total = anchor[i]
+                d = (p + rf @ rf0.T @ (c0 - p0)) - (pos + rot @ rot0.T @ (c0 - pos0))
+                total = total + rot.T @ (d - np.dot(d, outward) * outward)
+            anchor[i] = (p, rf, c, rot.copy(), pos.copy(), total)
+            trace.slip[k, i] = float(np.linalg.norm(total))
 
 
 def _mass_matrix(mujoco: Any, m: Any, data: Any) -> FloatArray:

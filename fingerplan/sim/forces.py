@@ -80,8 +80,9 @@ def planned_forces(
         key = (labels[k], *np.round(points, 9).ravel(), *np.round(position[k], 9), *np.round(rotation[k], 9).ravel())
         bounds = setup.torque_bounds(q[k], fingers, points)
         if key not in cache:
+            center = obj.center_of_mass_at(pose)
             cache[key] = _forces(
-                points, inward, tangents, pose, weight, spec, cone_fraction, (min_force, max_force), bounds
+                points, inward, tangents, center, weight, spec, cone_fraction, (min_force, max_force), bounds
             )
         f, squeeze = cache[key]
         if squeeze:
@@ -98,20 +99,23 @@ def _forces(
     points: FloatArray,
     inward: FloatArray,
     tangents: FloatArray,
-    pose: pin.SE3,
+    center: FloatArray,
     weight: FloatArray,
     spec: Any,
     cone_fraction: float,
     force_range: tuple[float, float],
     bounds: Any,
 ) -> tuple[FloatArray, bool]:
-    """Least-effort forces: narrowed cone and squeeze, full cone and squeeze, narrowed, full; else the bound."""
+    """Least-effort forces: narrowed cone and squeeze, full cone and squeeze, narrowed, full; else the bound.
+
+    The weight acts at ``center`` (the centre of mass, palm frame).
+    """
     min_force, max_force = force_range
     if len(points) >= 3:
         narrow = cone_fraction * spec.mu
         for mu, floor in ((narrow, min_force), (spec.mu, min_force), (narrow, 0.0), (spec.mu, 0.0)):
             qp = shared_qp(len(points), mu, spec.facets, bounds.joints)
-            sol = qp.solve(points, inward, weight, pose.translation, tangents, max_force, bounds, min_force=floor)
+            sol = qp.solve(points, inward, weight, center, tangents, max_force, bounds, min_force=floor)
             if sol.feasible:
                 return sol.forces, False
     bound = max_force if np.isfinite(max_force) else float(np.linalg.norm(weight))

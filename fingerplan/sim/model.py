@@ -296,9 +296,14 @@ def _joint_body(m: pin.Model, j: int, parent: ET.Element, actuator: ET.Element) 
 
 
 def _add_object(setup: ManipulationSetup, world: ET.Element, assets: ET.Element, mass: float) -> None:
-    """The object as a free body of ``mass`` [kg]: its tessellation as a convex mesh, a uniform solid's inertia."""
+    """The object as a free body of ``mass`` [kg]: its tessellation as a convex mesh, a uniform solid's inertia.
+
+    Its centre of mass is the plan's (`GraspedObject.center_of_mass`: the solid's, or a stated
+    one); the inertia about it is the uniform solid's about its own centre.
+    """
     tess = setup.obj.tessellation
-    m0, com, inertia0 = setup.obj.mass_properties(1.0)
+    m0, _, inertia0 = setup.obj.mass_properties(1.0)
+    com = setup.obj.center_of_mass
     ET.SubElement(assets, "mesh", name="object_mesh", vertex=_fmt(tess.vertices), face=_fmt(tess.triangles))
     obj = ET.SubElement(world, "body", name="object", pos="0 0 0")
     ET.SubElement(obj, "freejoint", name="object_free")

@@ -13,11 +13,13 @@ dropped where no such forces exist; see `fingerplan.sim.forces`). A servo alone 
 planned *on* the surface, so a position target presses only as deep as it is missed.
 Feed-forward torques are sound where the servo tracks well (the fingertips stay where
 planned, so the Jacobians are right); they are interpolated linearly between samples.
-Two controller habits make them stick: each finger the plan has touching regulates its
-normal force to the asked one by moving its servo target along the contact normal (an
-integral loop; a finger that landed short presses on until it touches), and the replay
-pauses `SimSettings.dwell` seconds at every stratum switch, after a touch-down and
-before a lift-off, so that the load moves between fingers while the plan is at rest
+Two controller habits make them stick: each finger the plan has touching is
+force-controlled along its contact normal and position-controlled across it (its servo
+target follows the fingertip along the normal, so the servo does not fight the contact's
+compliance, and moves on by the force error toward the asked force; a finger that landed
+short presses on until it touches), and the replay pauses `SimSettings.dwell` seconds at
+every stratum switch, after a touch-down and before a lift-off, so that the load moves
+between fingers while the plan is at rest
 (the controller and its measurements: [`fingerplan.sim.control`][fingerplan.sim.control]).
 
 The object starts at its planned pose, held there for `SimSettings.settle` seconds
@@ -25,9 +27,11 @@ while the fingers press, then released under gravity. The hand's own weight is
 compensated (see [`fingerplan.sim.model`][fingerplan.sim.model]). What is measured, against the plan:
 
 * the object's orientation and position error over time;
-* slip: how far each touching fingertip has moved over the object (in the simulated
-  object's frame, tangentially) since the plan put it down: the plan's contacts do not
-  slide, so any motion is slip;
+* slip at the contacts' material points: from tick to tick, the fingertip's and the
+  object's material points that touched are carried by the simulated bodies' motions and
+  their tangential separations added up since the plan put the finger down (rolling does
+  not count; the plan's contacts roll, they do not slide);
+* the largest simulated normal force against the plan's force bound;
 * contact events: a finger that lost a contact the plan keeps, or gained one the plan does
   not have (its planned fingertip more than `SimSettings.event_gap` away), per phase;
 * a link (not a fingertip) touching the object; actuator saturation;
@@ -37,7 +41,7 @@ compensated (see [`fingerplan.sim.model`][fingerplan.sim.model]). What is measur
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -192,19 +196,28 @@ def simulate(
     clearance: dict[int, FloatArray] = {}
 
     def planned_clearance(k: int) -> FloatArray:
-        """The plan's exact fingertip distances at the sample of tick ``k`` (computed when asked)."""
-        n = int(plan.sample[k])
-        if n not in clearance:
-            clearance[n] = setup.model.fingertip_distances(joints.q[n], pin.SE3(rotation[n], position[n]))
-        return clearance[n]
+        """The planned fingertips' exact distances at tick ``k`` from the object where it is (when asked)."""
+        if k not in clearance:
+            where = pin.SE3(trace.rotation[k], trace.position[k])
+            clearance[k] = setup.model.fingertip_distances(plan.q[k], where)
+        return clearance[k]
 
     last = slice(0, trace.ticks)
-    events = contact_events(
-        plan.t[last], tick_phase, names, trace.touching[last], trace.separation[last], planned_clearance, gap, st.grace
-    )
     plan_t = np.interp(plan.t, joints.t, plan_time) - plan_time[0]
+    events = contact_events(
+        plan.t[last],
+        tick_phase,
+        names,
+        trace.touching[last],
+        trace.separation[last],
+        planned_clearance,
+        gap,
+        st.grace,
+        plan_t[last],
+    )
     settings_used = _settings_dict(st, controller.kp, controller.kv, sm)
-    return _report(plan, trace, planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
+    report = _report(plan, trace, planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
+    return replace(report, force_bound=float(setup.stability.max_force or np.inf))
 
 
 def _controller(
@@ -239,6 +252,7 @@ def _controller(
         substeps=max(1, round(1.0 / (st.control_rate * sm.model.opt.timestep))),
         regulation_step=(st.regulation_speed if st.regulation_speed is not None else 0.1 * length) / st.control_rate,
         regulation_max=st.regulation_depth if st.regulation_depth is not None else 5e-3 * length,
+        tip_radius=setup.obj.tip_radius,
     )
 
 

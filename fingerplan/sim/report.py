@@ -40,6 +40,7 @@ class SimulationReport:
         tolerance_deg: The verdict's orientation tolerance [deg].
         phase_names: Each phase's description (kind, finger, subsegment).
         settings: The settings of the replay (plain data).
+        force_bound: The plan's contact force bound [N] (its stability spec's ``max_force``).
     """
 
     t: FloatArray
@@ -63,6 +64,7 @@ class SimulationReport:
     tolerance_deg: float
     phase_names: tuple[str, ...]
     settings: dict[str, Any]
+    force_bound: float = float("inf")
 
     @property
     def final_orientation_error_deg(self) -> float:
@@ -78,6 +80,11 @@ class SimulationReport:
     def max_slip(self) -> FloatArray:
         """Largest slip [m] of each finger (0 for a finger that never touches)."""
         return np.nan_to_num(np.nanmax(np.where(np.isnan(self.slip), -np.inf, self.slip), axis=0), neginf=0.0)
+
+    @property
+    def max_force_ratio(self) -> float:
+        """The largest simulated normal force over the plan's force bound."""
+        return float(np.max(self.normal_force, initial=0.0) / self.force_bound)
 
     @property
     def ok(self) -> bool:
@@ -102,6 +109,8 @@ class SimulationReport:
             "max_position_error_m": float(np.max(self.position_error)),
             "max_slip_m": [float(s) for s in self.max_slip],
             "max_normal_force_n": [float(f) for f in np.max(self.normal_force, axis=0)],
+            "force_bound_n": self.force_bound,
+            "max_force_over_bound": self.max_force_ratio,
             "max_link_contacts": int(np.max(self.link_contacts)),
             "max_saturation": float(np.max(self.saturation)),
             "departure": self.departure_text(),
@@ -122,6 +131,11 @@ class SimulationReport:
             ("max orientation error", f"{self.max_orientation_error_deg:.3f} deg"),
             ("max position error", f"{float(np.max(self.position_error)):.2e} m"),
             ("max slip per finger", " ".join(f"{s:.2e}" for s in self.max_slip) + " m"),
+            (
+                "max normal force",
+                f"{float(np.max(self.normal_force, initial=0.0)):.3g} N ({self.max_force_ratio:.2f} x the plan's "
+                f"bound {self.force_bound:.3g} N)",
+            ),
             ("contact events", f"{lost} lost, {gained} gained"),
             ("max actuator saturation", f"{float(np.max(self.saturation)):.2f}"),
             ("departs from the plan", self.departure_text()),
@@ -139,21 +153,28 @@ def contact_events(
     planned_clearance: Any,
     gap: float,
     grace: float,
+    plan_time: FloatArray | None = None,
 ) -> tuple[dict[str, Any], ...]:
     """The first contact lost and gained per phase and finger (the module documentation says which count).
 
     Lost: the plan has the finger touching and the simulated fingertip is more than
     ``gap`` from the object. Gained: it touches in simulation while the planned fingertip
-    is more than ``gap`` away. Ticks within ``grace`` of a phase's start are not counted.
+    (the plan's joints at the tick) is more than ``gap`` from the object where the replay
+    has it (an object that drifted toward a landing finger is the orientation and position
+    error's to report, not a contact event's).
+    Ticks within ``grace`` of a phase's start are not counted, the phase's start being
+    where the plan starts to move in it (``plan_time``: the plan's own time at each tick,
+    which stands still while the replay dwells at a stratum switch; default ``t``).
     """
     out: list[dict[str, Any]] = []
     seen: set[tuple[int, int, str]] = set()
+    clock = t if plan_time is None else plan_time
     starts: dict[int, float] = {}
     for k, p in enumerate(phase):
-        starts.setdefault(int(p), float(t[k]))
+        starts.setdefault(int(p), float(clock[k]))
     for k in range(len(t)):
         p = int(phase[k])
-        if t[k] - starts[p] < grace:
+        if clock[k] - starts[p] < grace:
             continue
         for i in range(touching.shape[1]):
             if separation[k, i] > gap:

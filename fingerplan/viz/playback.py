@@ -355,7 +355,7 @@ class PlaybackScene:
             '<div id="fingerplan-caption" style="position:absolute;top:8px;left:8px;z-index:10;'
             'font:13px sans-serif;background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px">'
             f"<b>{planner}</b><br>{description}; {subsegments} subsegments<br>"
-            f"verifier: {'PASS' if ok else 'FAIL'}, contact drift {drift:.1e} m, "
+            f"verifier: {'PASS' if ok else 'FAIL'}, contact slip {drift:.1e} m, "
             f"final orientation error {final:.1e} rad<br>{sim_line}"
             f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
             f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
@@ -396,7 +396,7 @@ def _caption_facts(plan: Any) -> tuple[str, str, int, bool, float, float]:
             str(d.get("task", {}).get("description", "")),
             int(d.get("subsegments", 0)),
             not rep.get("failures"),
-            float(rep.get("max_contact_drift", np.nan)),
+            float(rep.get("max_contact_slip", np.nan)),
             float(rep.get("final_rotation_error", np.nan)),
         )
     rep = plan.report
@@ -405,7 +405,7 @@ def _caption_facts(plan: Any) -> tuple[str, str, int, bool, float, float]:
         plan.task.description,
         plan.subsegments,
         rep.ok,
-        rep.max_contact_drift,
+        rep.max_contact_slip,
         rep.final_rotation_error,
     )
 

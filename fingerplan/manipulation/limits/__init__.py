@@ -157,16 +157,20 @@ class Limits:
         return {f.name: getattr(self, f.name).parameters() for f in fields(self)}
 
     def differences(self, stored: Any) -> list[str]:
-        """How ``stored`` (a plan file's `to_dict()`) differs from these limits, one line per parameter."""
+        """How ``stored`` (a plan file's `to_dict()`) differs from these limits, one line per parameter.
+
+        A parameter either side lacks counts as a difference.
+        """
         mine = self.to_dict()
         if not isinstance(stored, dict):
             return [f"the file records no limits (found {type(stored).__name__})"]
         out = []
-        for name, params in mine.items():
-            theirs = stored.get(name)
-            for key, value in params.items():
-                other = theirs.get(key) if isinstance(theirs, dict) else None
-                if not isinstance(other, (int, float)) or not _same(float(other), value):
+        for name in sorted(set(mine) | set(stored)):
+            ours, theirs = mine.get(name, {}), stored.get(name)
+            theirs = theirs if isinstance(theirs, dict) else {}
+            for key in sorted(set(ours) | set(theirs)):
+                value, other = ours.get(key), theirs.get(key)
+                if not isinstance(other, (int, float)) or value is None or not _same(float(other), value):
                     out.append(f"{name}.{key}: the file says {other!r}, the set-up {value!r}")
         return out
 

@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -25,6 +25,34 @@ from fingerplan.manipulation.replay import Replay
 from fingerplan.model.contacts import ContactModel
 
 __all__ = ["FreeFingertipClearance", "LinkLinkClearance", "LinkObjectClearance", "PoleMargin", "QuadrantLimit"]
+
+
+def _distance_row(
+    limit: LinkObjectClearance | LinkLinkClearance,
+    replay: Replay,
+    d: FloatArray,
+    names: list[Any],
+    message: Any,
+    finger_of: Any,
+) -> LimitRow:
+    """The row of a distance limit over the replay's checked samples (``d``: the distance at each).
+
+    ``message(value, name, where)`` and ``finger_of(name)`` say what a violation is and whose.
+    """
+    links = replay.links
+    bound = float(limit.min_distance)
+    found, count = first_violations(
+        limit.kind,
+        d < bound,
+        d,
+        bound,
+        lambda i: message(float(d[i]), names[i[0]], replay.where(int(links.checked[i[0]]))),
+        lambda i: finger_of(names[i[0]]),
+    )
+    series = np.full(len(replay), np.nan)
+    series[links.checked] = d
+    worst = finite_or(float(d.min(initial=np.inf)), np.inf)
+    return LimitRow(limit.kind, worst, bound, tuple(_at_sample(v, links.checked) for v in found), count, series)
 
 
 @dataclass(frozen=True)
@@ -38,31 +66,14 @@ class LinkObjectClearance(Limit):
 
     def check_many(self, replay: Replay) -> LimitRow:
         """The smallest link-object distance over the checked samples."""
+
+        def message(d: float, name: str, where: str) -> str:
+            what = "hits the object" if d <= 0 else f"is {d:.4f} m from the object (at least {self.min_distance:g})"
+            return f"link {name} {what} ({d:.4f} m) {where}"
+
         links = replay.links
-        d = links.link_object
-        bad = d < self.min_distance
-
-        def message(i: tuple[int, ...]) -> str:
-            n = int(links.checked[i[0]])
-            name = links.link_object_name[i[0]]
-            what = (
-                "hits the object" if d[i] <= 0 else f"is {d[i]:.4f} m from the object (at least {self.min_distance:g})"
-            )
-            return f"link {name} {what} ({d[i]:.4f} m) {replay.where(n)}"
-
-        found, count = first_violations(
-            self.kind,
-            bad,
-            d,
-            self.min_distance,
-            message,
-            lambda i: self.model.finger_of_geometry(links.link_object_name[i[0]]),
-        )
-        found = tuple(_at_sample(v, links.checked) for v in found)
-        series = np.full(len(replay), np.nan)
-        series[links.checked] = d
-        return LimitRow(
-            self.kind, finite_or(float(d.min(initial=np.inf)), np.inf), self.min_distance, found, count, series
+        return _distance_row(
+            self, replay, links.link_object, links.link_object_name, message, self.model.finger_of_geometry
         )
 
 
@@ -77,31 +88,15 @@ class LinkLinkClearance(Limit):
 
     def check_many(self, replay: Replay) -> LimitRow:
         """The smallest link-link distance over the checked samples."""
+
+        def message(d: float, pair: tuple[str, str], where: str) -> str:
+            return f"links {pair[0]} and {pair[1]} collide ({d:.4f} m) {where}"
+
+        def finger_of(pair: tuple[str, str]) -> int | None:
+            return self.model.finger_of_geometry(pair[0]) or self.model.finger_of_geometry(pair[1])
+
         links = replay.links
-        d = links.link_link
-        bad = d < self.min_distance
-
-        def message(i: tuple[int, ...]) -> str:
-            a, b = links.link_link_pair[i[0]]
-            return f"links {a} and {b} collide ({d[i]:.4f} m) {replay.where(int(links.checked[i[0]]))}"
-
-        found, count = first_violations(
-            self.kind,
-            bad,
-            d,
-            self.min_distance,
-            message,
-            lambda i: (
-                self.model.finger_of_geometry(links.link_link_pair[i[0]][0])
-                or self.model.finger_of_geometry(links.link_link_pair[i[0]][1])
-            ),
-        )
-        found = tuple(_at_sample(v, links.checked) for v in found)
-        series = np.full(len(replay), np.nan)
-        series[links.checked] = d
-        return LimitRow(
-            self.kind, finite_or(float(d.min(initial=np.inf)), np.inf), self.min_distance, found, count, series
-        )
+        return _distance_row(self, replay, links.link_link, links.link_link_pair, message, finger_of)
 
 
 def _at_sample(v: Violation, checked: np.ndarray) -> Violation:

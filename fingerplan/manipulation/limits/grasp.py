@@ -72,7 +72,7 @@ def _check_sample(
         pose = pin.SE3(replay.rotation[n], replay.position[n])
         points, normals, tangents = model.obj.contact_frames(replay.fitted[n][cols, :2], pose)
         torques = TorqueBounds.of_hand(model.hand, replay.q[n], fingers, points, spec.gravity)
-        check = check_grasp(points, normals, spec, pose.translation, tangents, torques)
+        check = check_grasp(points, normals, spec, model.obj.center_of_mass_at(pose), tangents, torques)
         cache[key] = check
     return check
 
