@@ -42,7 +42,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState, Subsegment
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import time_parametrise
-from fingerplan.manipulation.trajectory import axis_rotation
+from fingerplan.manipulation.trajectory import MIN_PHASE_SAMPLES, axis_rotation
 from fingerplan.manipulation.verify import verify_plan
 
 __all__ = ["check_size", "contact_targets", "finish", "initial_state", "lookahead", "prepare", "subsegment_ends"]
@@ -204,7 +204,8 @@ def check_size(task: ObjectTask, settings: ResolvedSettings, fingers: int) -> in
     Returns the number of subsegments it needs (about).
 
     The samples are estimated from below: every subsegment relocates each finger once,
-    with a lift and a landing of ``lift_time`` each, sampled ``dt`` apart.
+    with a lift and a landing of ``lift_time`` each, sampled ``dt`` apart (and at least
+    `MIN_PHASE_SAMPLES` times each).
 
     Raises:
         DomainError: over ``settings.max_subsegments`` or ``settings.max_samples`` (the
@@ -217,7 +218,7 @@ def check_size(task: ObjectTask, settings: ResolvedSettings, fingers: int) -> in
             f"the limit is {settings.max_subsegments:,} (PlannerSettings.max_subsegments)",
             steps,
         )
-    per_relocation = 2 * math.ceil(settings.lift_time / settings.dt)
+    per_relocation = 2 * max(math.ceil(settings.lift_time / settings.dt), MIN_PHASE_SAMPLES)
     samples = math.ceil(steps) * fingers * per_relocation
     if samples > settings.max_samples:
         raise DomainError(

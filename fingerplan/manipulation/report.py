@@ -140,7 +140,24 @@ class VerificationReport:
     def broken(cls, samples: int, failures: list[str]) -> VerificationReport:
         """The report of samples that are not sound as data (nothing else was measured)."""
         nan = float("nan")
-        return cls(samples, nan, nan, nan, nan, nan, nan, nan, nan, 0, 0, nan, nan, failures=tuple(failures))
+        return cls(
+            samples,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            0,
+            0,
+            nan,
+            nan,
+            failures=tuple(failures),
+            max_contact_roll=nan,
+            max_contact_spin=nan,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The report as plain data (JSON-ready): every figure, ``ok``, without the per-sample series."""
