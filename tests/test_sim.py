@@ -93,6 +93,68 @@ def test_a_grasp_the_force_qp_rejects_drops_and_one_it_accepts_holds():
     assert np.all(held.touching[-1, rows]) and not held.touching[-1, 0]
 
 
+def _friction_use(setup: fp.ManipulationSetup, forces: np.ndarray, fitted: np.ndarray) -> np.ndarray:
+    """Each contact's tangential over normal force, as a share of the friction coefficient."""
+    _, inward, _ = setup.obj.contact_frames(fitted, pin.SE3.Identity())
+    normal = np.einsum("ij,ij->i", forces, inward)
+    tangential = np.linalg.norm(forces - normal[:, None] * inward, axis=1)
+    return tangential / (setup.stability.mu * normal)
+
+
+def test_the_asked_forces_keep_friction_in_reserve():
+    # Fingers 2, 3 and 4 at the egg's equator: their normals are level, so friction carries
+    # the whole weight (9.81 N). With forces of at most 8 N, half the cone (0.4) cannot:
+    # three forces carry at most 3 x 8 x 0.4 / sqrt(1 + 0.4^2) = 8.9 N tangentially. The
+    # least-effort forces of the full cone lean to its edge; the replay's forces take the
+    # narrowest cone that holds, between the two.
+    label = fp.model.contacts.stratum_name(HOLDERS)
+    rows = [f - 1 for f in HOLDERS]
+    for max_force, low, high in ((8.0, 0.5, 0.95), (None, 0.0, 0.5 + 1e-9)):
+        setup = fp.ManipulationSetup(stability=StabilitySpec(mu=0.8, max_force=max_force))
+        q, fitted = _grasp(setup)
+        q = _lifted(setup, q)
+        asked = planned_forces(setup, q[None], np.eye(3)[None], np.zeros((1, 3)), [label])
+        assert asked.squeezed == ()
+        forces = asked.forces[0, rows]
+        use = _friction_use(setup, forces, fitted[rows])
+        assert low < float(np.max(use)) <= high, use
+        # They hold the weight: no net force, no net torque about the centre of mass.
+        weight = setup.stability.mass * np.asarray(setup.stability.gravity)
+        points = setup.obj.contact_frames(fitted[rows], pin.SE3.Identity())[0]
+        com = setup.obj.center_of_mass_at(pin.SE3.Identity())
+        assert np.allclose(forces.sum(axis=0) + weight, 0.0, atol=1e-6)
+        assert np.allclose(np.cross(points - com, forces).sum(axis=0), 0.0, atol=1e-6)
+        assert np.all(np.linalg.norm(forces, axis=1) <= (max_force or np.inf) + 1e-6)
+
+
+def test_the_feed_forward_adds_the_hands_inertial_torques():
+    from fingerplan.sim.control import Controller, TickPlan
+
+    setup = _setup(0.8)
+    sm = build_model(setup)
+    data = mujoco.MjData(sm.model)
+    hand = setup.hand
+    rng = np.random.default_rng(7)
+    q = 0.5 * (hand.model.lowerPositionLimit + hand.model.upperPositionLimit)
+    data.qpos[sm.qpos_of] = q
+    mujoco.mj_forward(sm.model, data)
+    nv, nf = hand.model.nv, hand.num_fingers
+    qdd, ff = rng.normal(size=(1, nv)), rng.normal(size=(1, nv))
+    plan = TickPlan(
+        np.zeros(1), q[None], np.zeros((1, nv)), qdd, ff, np.eye(3)[None], np.zeros((1, 3)),
+        np.zeros(1, dtype=int), np.zeros((1, nf), dtype=bool), np.full((1, nf, 3), np.nan), np.zeros((1, nf)),
+    )  # fmt: skip
+    ones = np.ones(nv)
+    Controller(mujoco, sm, data, hand, plan, ones, ones, np.full(nv, np.inf), 1, 0.0, 0.0).command(0)
+    from fingerplan.sim.control import _mass_matrix
+
+    mass = _mass_matrix(mujoco, sm.model, data)
+    acc = np.zeros(sm.model.nv)
+    acc[sm.dof_of] = qdd[0]
+    assert np.allclose(data.ctrl[sm.motor], ff[0] + (mass @ acc)[sm.dof_of], atol=1e-12)
+    assert np.max(np.abs((mass @ acc)[sm.dof_of])) > 1e-3  # the links have inertia: the term is there
+
+
 def test_reports_and_files_are_written_together(tmp_path):
     setup = _setup(0.8)
     q, _ = _grasp(setup)
@@ -140,6 +202,8 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     assert rep.max_orientation_error_deg < 0.5, rep.summary()
     assert float(np.max(rep.max_slip)) < 1e-3 and rep.max_force_ratio < 1.2
     assert rep.departure is None
+    # Every fingertip leaves and meets the surface when the plan has it do so.
+    assert rep.events == (), rep.events
     path = tmp_path / "plan.json"
     fp.export_plan(plan, path)
     code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json", "--html"])
@@ -154,10 +218,10 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_centre_fixed_model_slides_in_mujoco_where_the_rolling_plan_holds():
+def test_the_centre_fixed_model_leaves_the_object_off_its_path_where_the_rolling_plan_holds():
     # The same turn planned with the fingertip centres fixed on the object (the thesis'
     # model read literally, refused by the verifier) and with rolling contacts, both
-    # replayed: the fixed-centre joints make the fingertips slide and the object lag.
+    # replayed: the fixed-centre joints leave the object off its path.
     from fingerplan.manipulation.rollout import Rollout
     from fingerplan.manipulation.timing import time_parametrise
     from fingerplan.sim import simulate
@@ -174,7 +238,9 @@ def test_the_centre_fixed_model_slides_in_mujoco_where_the_rolling_plan_holds():
     held = simulate_plan(rolling, setup)
     assert held.max_orientation_error_deg < 0.5 and held.final_orientation_error_deg < 0.1
     assert fixed.final_orientation_error_deg > 10 * held.final_orientation_error_deg
-    assert float(np.max(fixed.max_slip)) > 2 * float(np.max(held.max_slip))
+    # A rigid fingertip cannot follow the fixed-centre joints: it slides or drags the
+    # object with it (MuJoCo's friction holds here, so the object is dragged off its path).
+    assert fixed.max_orientation_error_deg > 3 * held.max_orientation_error_deg
 
 
 def _start_of(plan):

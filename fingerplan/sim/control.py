@@ -35,6 +35,7 @@ class TickPlan:
         t: The ticks' times [s] (the plan's clock, dwells included).
         q: Servo targets [rad] at the ticks, ``(T, nq)``.
         qd: Joint velocities [rad/s] at the ticks, ``(T, nv)``.
+        qdd: Joint accelerations [rad/s^2] at the ticks, ``(T, nv)``.
         feedforward: Feed-forward torques [N m] at the ticks, ``(T, nv)``.
         rotation: Planned object orientations at the ticks, ``(T, 3, 3)``.
         position: Planned object positions [m] at the ticks, ``(T, 3)``.
@@ -47,6 +48,7 @@ class TickPlan:
     t: FloatArray
     q: FloatArray
     qd: FloatArray
+    qdd: FloatArray
     feedforward: FloatArray
     rotation: FloatArray
     position: FloatArray
@@ -181,12 +183,22 @@ class Controller:
         self.offset = np.zeros(hand.model.nq)
         self._tip_finger = {g: f for f, gs in sm.tip_geoms.items() for g in gs}
         self._force6 = np.zeros(6)
+        self._acc = np.zeros(sm.model.nv)
+        self._inertial = np.zeros(sm.model.nv)
 
     def command(self, k: int) -> None:
-        """Set the servo targets and the feed-forward torques of tick ``k``."""
-        plan, data = self.plan, self.data
-        data.ctrl[self.sm.servo] = plan.q[k] + self.offset + self.kv / self.kp * plan.qd[k]
-        data.ctrl[self.sm.motor] = plan.feedforward[k]
+        """Set the servo targets and the feed-forward torques of tick ``k``.
+
+        The feed-forward is the planned contact forces' torques plus the hand's inertial
+        torques ``M(q) qdd`` along the plan (MuJoCo's own mass matrix at the current state),
+        so that a moving finger tracks its path, and a landing finger meets the surface
+        when the plan does rather than overshooting it.
+        """
+        plan, data, sm = self.plan, self.data, self.sm
+        self._acc[sm.dof_of] = plan.qdd[k]
+        self.mujoco.mj_mulM(sm.model, data, self._inertial, self._acc)
+        data.ctrl[sm.servo] = plan.q[k] + self.offset + self.kv / self.kp * plan.qd[k]
+        data.ctrl[sm.motor] = plan.feedforward[k] + self._inertial[sm.dof_of]
 
     def measure(self) -> tuple[np.ndarray, FloatArray, int]:
         """Which fingertips touch the object, their normal forces [N], and how many links touch it."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -106,15 +107,20 @@ def _forces(
     force_range: tuple[float, float],
     bounds: Any,
 ) -> tuple[FloatArray, bool]:
-    """Least-effort forces: narrowed cone and squeeze, full cone and squeeze, narrowed, full; else the bound.
+    """Least-effort forces in the narrowest friction cone that holds; else the bound.
 
-    The weight acts at ``center`` (the centre of mass, palm frame).
+    The cones tried widen from ``cone_fraction`` of the friction coefficient to all of it
+    in steps of an eighth of the difference, first every cone with the squeeze, then every
+    cone without it: the forces keep as much friction in reserve as the grasp allows, since
+    a contact whose force leans to the cone's edge slides at the smallest error (and a
+    finger left unloaded slides at once). The weight acts at ``center`` (the centre of
+    mass, palm frame).
     """
     min_force, max_force = force_range
     if len(points) >= 3:
-        narrow = cone_fraction * spec.mu
-        for mu, floor in ((narrow, min_force), (spec.mu, min_force), (narrow, 0.0), (spec.mu, 0.0)):
-            qp = shared_qp(len(points), mu, spec.facets, bounds.joints)
+        fractions = np.unique(np.linspace(min(cone_fraction, 1.0), 1.0, 9))
+        for floor, fraction in itertools.product((min_force, 0.0), fractions):
+            qp = shared_qp(len(points), float(fraction) * spec.mu, spec.facets, bounds.joints)
             sol = qp.solve(points, inward, weight, center, tangents, max_force, bounds, min_force=floor)
             if sol.feasible:
                 return sol.forces, False

@@ -3,13 +3,14 @@ r"""Replay a plan in MuJoCo: does a hand that follows the joints really turn the
 The plan's joint trajectory (its time law, resampled at `SimSettings.control_rate`)
 drives joint servos, $\tau = k_p (q^* - q) + k_v (\dot q^* - \dot q) + \tau_{ff}$,
 clamped at the URDF's effort limits. The planned contact forces are realised by the
-feed-forward torques $\tau_{ff} = \sum_i J_{c,i}^T f_i$: at every sample the
+feed-forward torques $\tau_{ff} = \sum_i J_{c,i}^T f_i + M(q)\,\ddot q^*$ (the second
+term, the hand's own inertia along the plan, from MuJoCo's mass matrix): at every sample the
 fingers the plan has touching press with the least-effort forces that hold the object's
 weight (the planner's force QP, [`ContactForceQP`][fingerplan.model.stability.ContactForceQP], with
-the contact force and joint torque bounds) inside a friction cone narrowed to
-`SimSettings.cone_fraction` of the plan's (a margin against slip), every touching finger
-pressing at least `SimSettings.squeeze` times the weight (the floor, then the narrowing,
-dropped where no such forces exist; see `fingerplan.sim.forces`). A servo alone would not squeeze: the fingertips are
+the contact force and joint torque bounds) inside the narrowest friction cone that
+holds, from `SimSettings.cone_fraction` of the plan's up to all of it (a margin against
+slip), every touching finger pressing at least `SimSettings.squeeze` times the weight
+where such forces exist (see `fingerplan.sim.forces`). A servo alone would not squeeze: the fingertips are
 planned *on* the surface, so a position target presses only as deep as it is missed.
 Feed-forward torques are sound where the servo tracks well (the fingertips stay where
 planned, so the Jacobians are right); they are interpolated linearly between samples.
@@ -76,7 +77,8 @@ class SimSettings:
             effort limit.
         damping_ratio: Servo damping $k_v = 2\zeta\sqrt{k_p M_{jj}}$ (``M_jj`` the
             joint's inertia at the start).
-        cone_fraction: Share of the friction coefficient the feed-forward forces may use.
+        cone_fraction: Share of the friction coefficient the feed-forward forces use where
+            they can hold the object so (else the narrowest wider cone that holds).
         squeeze: Smallest normal force of every touching finger, as a share of the
             object's weight (so that no finger the plan has touching is left unloaded).
         settle: Seconds the object is held at its start pose while the fingers press.
@@ -303,7 +305,9 @@ def _tick_plan(
     touch_tick = plan_touch[before] & plan_touch[sample_of]
     # The normal force asked of each finger at the samples.
     asked = np.einsum("nfi,nij,nfj->nf", planned.forces, rotation, np.nan_to_num(planned.normals))
-    return TickPlan(ticks, samples.q, samples.qd, ff, plan_rot, plan_pos, sample_of, touch_tick, planned.normals, asked)
+    return TickPlan(
+        ticks, samples.q, samples.qd, samples.qdd, ff, plan_rot, plan_pos, sample_of, touch_tick, planned.normals, asked
+    )
 
 
 def _report(
