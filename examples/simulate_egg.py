@@ -8,7 +8,7 @@ from the plan. Writes each report, figure, MJCF model and the playback with the 
 object into ``--out``.
 
 ``--tip-radius R`` plans and replays with the thesis hand's fingertip spheres of radius R
-(and link capsules of 0.8 R) instead of 30 mm and 20 mm: the fingertips' rolling,
+(and link capsules of at most 0.8 R) instead of 30 mm and 20 mm: the fingertips' rolling,
 which the plan's point-contact model does not have, shrinks with R (docs/simulation.md).
 
 Needs the ``sim`` extra: ``pip install "fingerplan[sim]"``.
@@ -18,12 +18,11 @@ Run: python examples/simulate_egg.py [--out out/sim] [--quick] [--tip-radius 0.0
 
 import argparse
 import math
-import re
 import time
 from pathlib import Path
 
 import fingerplan as fp
-from fingerplan.model.hand import load_thesis_hand, thesis_hand_urdf
+from fingerplan.model.hand import load_thesis_hand
 from fingerplan.sim import build_model, simulate_plan
 from fingerplan.sim.outputs import write_simulation
 
@@ -34,16 +33,9 @@ parser.add_argument("--tip-radius", type=float, default=None, help="fingertip sp
 args = parser.parse_args()
 
 
-def thesis_hand_with_tips(radius: float) -> fp.Hand:
-    """The thesis hand with fingertip spheres of ``radius`` and link capsules of 0.8 times it."""
-    urdf = re.sub(r'<sphere radius="[0-9.]+"/>', f'<sphere radius="{radius}"/>', thesis_hand_urdf())
-    urdf = re.sub(r'cylinder radius="[0-9.]+"', f'cylinder radius="{0.8 * radius}"', urdf)
-    return load_thesis_hand(urdf=urdf)
-
-
 angle = 10.0 if args.quick else 30.0
 planners = ["decomposed"] if args.quick else ["stratified", "semi", "decomposed"]
-setup = fp.ManipulationSetup(None if args.tip_radius is None else thesis_hand_with_tips(args.tip_radius))
+setup = fp.ManipulationSetup(load_thesis_hand(tip_radius=args.tip_radius))
 task = fp.rotation_task((1, 1, 1), math.radians(angle))
 model = build_model(setup)
 rows = []

@@ -24,7 +24,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,7 @@ from fingerplan._io import atomic_write, check_writable
 from fingerplan.errors import FingerplanError, InvalidInputError
 from fingerplan.manipulation.contact_rules import contact_rule
 from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -69,6 +70,9 @@ class TaskSpec:
         step_deg: Largest rotation per subsegment [deg].
         setup: JSON text of a set-up's spec (`ManipulationSetup.spec()`); None: the
             thesis hand and the egg.
+        physics: Physical settings on top of the set-up's (`PhysicalSettings`; its
+            fields stand beside the others in `to_dict()`: ``mu``, ``mass``,
+            ``max_force``, ``disturbance``, ``tip_radius``).
     """
 
     name: str
@@ -80,6 +84,7 @@ class TaskSpec:
     rate_hz: float = 20.0
     step_deg: float = 2.0
     setup: str | None = None
+    physics: PhysicalSettings = field(default_factory=PhysicalSettings)
 
     def __post_init__(self) -> None:
         if not self.name or not set(self.name) <= _NAME_CHARS or self.name.startswith("."):
@@ -95,10 +100,18 @@ class TaskSpec:
             raise InvalidInputError(f"task {self.name}: axis and position need 3 finite numbers each", self)
         if self.rate_hz <= 0 or self.step_deg <= 0:
             raise InvalidInputError(f"task {self.name}: rate_hz and step_deg must be > 0", self)
+        if not isinstance(self.physics, PhysicalSettings):
+            raise InvalidInputError(f"task {self.name}: physics must be a PhysicalSettings", self)
+        if self.physics.tip_radius is not None and self.setup is not None:
+            raise InvalidInputError(
+                f"task {self.name}: tip_radius sets the thesis hand's fingertips; this task has its own set-up", self
+            )
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as a JSON-ready dict."""
-        return dataclasses.asdict(self)
+        """The spec as a JSON-ready dict (the physical settings' fields beside the others)."""
+        out = dataclasses.asdict(self)
+        out.pop("physics")
+        return out | {k: getattr(self.physics, k) for k in PHYSICAL_FIELDS}
 
     @classmethod
     def from_dict(cls, data: Any) -> TaskSpec:
@@ -109,7 +122,7 @@ class TaskSpec:
         """
         if not isinstance(data, dict):
             raise InvalidInputError(f"a task is a JSON object, got {str(data)[:100]!r}", data)
-        fields = {f.name for f in dataclasses.fields(cls)}
+        fields = {f.name for f in dataclasses.fields(cls)} - {"physics"} | set(PHYSICAL_FIELDS)
         unknown = set(data) - fields
         if unknown or "name" not in data or "axis" not in data or "angle_deg" not in data:
             raise InvalidInputError(
@@ -124,9 +137,10 @@ class TaskSpec:
             for key in ("angle_deg", "rate_hz", "step_deg"):
                 if key in d:
                     d[key] = float(d[key])
+            d["physics"] = PhysicalSettings.from_dict({k: d.pop(k) for k in PHYSICAL_FIELDS if k in d})
             return cls(**d)
         except (TypeError, ValueError) as exc:
-            if isinstance(exc, InvalidInputError):
+            if isinstance(exc, InvalidInputError) and str(exc).startswith("task "):
                 raise
             raise InvalidInputError(f"task {data.get('name')!r}: {exc}", data) from exc
 
@@ -168,9 +182,10 @@ class TaskResult:
 
 
 @lru_cache(maxsize=8)
-def _setup(spec_json: str | None) -> ManipulationSetup:
-    """The set-up of a spec, built once per worker process."""
-    return ManipulationSetup() if spec_json is None else ManipulationSetup.from_spec(json.loads(spec_json))
+def _setup(spec_json: str | None, physics: PhysicalSettings) -> ManipulationSetup:
+    """The set-up of a spec with physical settings, built once per worker process."""
+    base = None if spec_json is None else ManipulationSetup.from_spec(json.loads(spec_json))
+    return physics.setup(base=base)
 
 
 def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
@@ -179,7 +194,7 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
     t0 = time.perf_counter()
     plan_file, figures, status, message = "", {}, "verified", ""
     try:
-        setup = _setup(spec.setup)
+        setup = _setup(spec.setup, spec.physics)
         task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=spec.position)
         plan = get_planner(spec.planner).plan(task, setup, spec.settings())
         plan_file = f"plans/{spec.name}.json"
@@ -386,8 +401,12 @@ def random_tasks(
     position: Sequence[float] = (0.0, 0.0, 0.0),
     rate_hz: float = 20.0,
     setup: str | None = None,
+    physics: PhysicalSettings | None = None,
 ) -> list[TaskSpec]:
-    """``count`` random axes (seeded), each with an angle drawn from ``angles``, for every planner and contact rule."""
+    """``count`` random axes (seeded), each with an angle drawn from ``angles``, for every planner and contact rule.
+
+    ``physics`` sets every task's physical settings (default: the set-up's own).
+    """
     rng = np.random.default_rng(int(seed))
     specs = []
     for k in range(int(count)):
@@ -406,6 +425,7 @@ def random_tasks(
                         rule,
                         rate_hz,
                         setup=setup,
+                        physics=physics or PhysicalSettings(),
                     )
                 )
     return specs

@@ -56,6 +56,7 @@ from fingerplan.errors import FingerplanError, InvalidInputError, OutOfReachErro
 from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import load_plan, plan_bytes
+from fingerplan.manipulation.physical import PhysicalSettings
 from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
 from fingerplan.manipulation.relocation import RELOCATIONS
 from fingerplan.manipulation.settings import PlannerSettings
@@ -117,9 +118,16 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
     return rotation_task(args.axis, math.radians(args.angle), position=position)
 
 
+def _physics(args: argparse.Namespace) -> PhysicalSettings:
+    """The physical settings of ``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``."""
+    return PhysicalSettings(
+        mu=args.mu, mass=args.mass, max_force=args.max_force, disturbance=args.disturbance, tip_radius=args.tip_radius
+    )
+
+
 def _setup(args: argparse.Namespace) -> ManipulationSetup:
-    """The thesis hand and the object of ``--object``, ``--scale``, ``--convex-hull``."""
-    return ManipulationSetup(obj=GraspedObject(named_surface(args.object, args.scale, args.convex_hull)))
+    """The thesis hand and the object of ``--object``, ``--scale``, ``--convex-hull``, with the physical settings."""
+    return _physics(args).setup(GraspedObject(named_surface(args.object, args.scale, args.convex_hull)))
 
 
 @contextlib.contextmanager
@@ -163,6 +171,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             progress,
             _position(args),
             context,
+            _physics(args).setup(),
         )
     for name, s in summary["plans"].items():
         print(
@@ -274,10 +283,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.random is not None and args.random < 1:
         raise InvalidInputError(f"--random must be >= 1, got {args.random}", args.random)
     if args.tasks is not None:
+        if _physics(args) != PhysicalSettings():
+            raise InvalidInputError(
+                "--mu, --mass, --max-force, --disturbance and --tip-radius set --random tasks; a task file "
+                "states them per task (fields mu, mass, max_force, disturbance, tip_radius)",
+                str(args.tasks),
+            )
         specs = load_tasks(args.tasks)
     else:
         position = (0.0, 0.0, args.height)
-        specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, position, args.rate)
+        specs = random_tasks(
+            args.random, args.seed, args.angles, args.planners, args.rules, position, args.rate, physics=_physics(args)
+        )
     results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=sys.stderr.isatty())
     verified = sum(r.verified for r in results)
     kinds: dict[str, int] = {}

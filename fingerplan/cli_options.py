@@ -30,22 +30,54 @@ def _axis(text: str) -> list[float]:
     return values
 
 
-def _number(text: str, positive: bool) -> float:
+def _number(text: str, smallest: float | None = None, strict: bool = True) -> float:
+    """A finite number, above ``smallest`` (``strict``) or at least it."""
     try:
         v = float(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
-    if not math.isfinite(v) or (positive and v <= 0):
-        raise argparse.ArgumentTypeError(f"expected a {'positive' if positive else 'finite'} number, got {text!r}")
+    low = smallest is not None and (v <= smallest if strict else v < smallest)
+    if not math.isfinite(v) or low:
+        kind = "finite" if smallest is None else ("positive" if strict else "non-negative")
+        raise argparse.ArgumentTypeError(f"expected a {kind} number, got {text!r}")
     return v
 
 
 def _positive(text: str) -> float:
-    return _number(text, True)
+    return _number(text, 0.0)
+
+
+def _non_negative(text: str) -> float:
+    return _number(text, 0.0, strict=False)
 
 
 def _finite(text: str) -> float:
-    return _number(text, False)
+    return _number(text)
+
+
+def _physics_args(sp: argparse.ArgumentParser) -> None:
+    """``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``: a `PhysicalSettings`."""
+    g = sp.add_argument_group("physical settings (fingerplan.manipulation.physical.PhysicalSettings)")
+    g.add_argument(
+        "--mu", type=_non_negative, default=None, help="friction coefficient at the fingertips (default 0.5)"
+    )
+    g.add_argument("--mass", type=_positive, default=None, help="the object's mass [kg] (default 1)")
+    g.add_argument(
+        "--max-force", type=_positive, default=None, help="largest contact force [N] (default 5 x the weight)"
+    )
+    g.add_argument(
+        "--disturbance",
+        type=_non_negative,
+        default=None,
+        help="force [N] every grasp must resist along each palm axis on top of the weight, and that force x the "
+        "object's radius as a torque (default 0.1 x the weight)",
+    )
+    g.add_argument(
+        "--tip-radius",
+        type=_positive,
+        default=None,
+        help="the thesis hand's fingertip sphere radius [m]; its link capsules get at most 0.8 of it (default 0.03)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
     task_args(d)
+    _physics_args(d)
 
     def object_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument(
@@ -158,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     task_args(pl)
     goal_args(pl)
     object_args(pl)
+    _physics_args(pl)
 
     v = sub.add_parser("verify", help="re-verify an exported JSON plan")
     v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
@@ -201,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
     sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
+    _physics_args(sw)
 
     w = sub.add_parser("view", help="plan and play back live in meshcat")
     w.add_argument(
@@ -214,4 +249,5 @@ def build_parser() -> argparse.ArgumentParser:
     task_args(w)
     goal_args(w)
     object_args(w)
+    _physics_args(w)
     return p

@@ -147,6 +147,7 @@ def run_demo(
     progress: Callable[[str], None] | None = None,
     position: Sequence[float] = (0.0, 0.0, 0.0),
     context: PlanningContext | None = None,
+    setup: ManipulationSetup | None = None,
 ) -> dict[str, Any]:
     """Plan the egg rotation with each planner and write everything into ``out``.
 
@@ -154,7 +155,8 @@ def run_demo(
     about (1, 1, 1) needs it raised (e.g. 0.7 above the palm) with
     ``PlannerSettings(contacts=SelectedContacts())``: at the origin the egg reaches finger 1's
     base. ``progress(name)`` is told which planner runs; ``context`` (progress callback, time
-    budget) goes to every planner.
+    budget) goes to every planner. ``setup`` is the hand, the egg and the physical settings
+    (default: the thesis hand and the egg at the defaults).
 
     Returns:
         The summary (also written as ``summary.json``).
@@ -170,7 +172,7 @@ def run_demo(
     target.parent.mkdir(parents=True, exist_ok=True)
     task = rotation_task(axis, math.radians(angle_deg), position=position)
     settings = settings or PlannerSettings()
-    setup = ManipulationSetup()
+    setup = setup if setup is not None else ManipulationSetup()
     summary: dict[str, Any] = {"task": task.description, "plans": {}}
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:

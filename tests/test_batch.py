@@ -13,6 +13,7 @@ import pytest
 from fingerplan.batch import TaskSpec, load_tasks, plan_many, random_tasks, write_tasks
 from fingerplan.cli import EXIT_INPUT, EXIT_OK, main
 from fingerplan.errors import InvalidInputError
+from fingerplan.manipulation.physical import PhysicalSettings
 
 SMALL = {"angles": (2.0, 3.0), "rate_hz": 10.0}
 
@@ -43,6 +44,32 @@ def test_bad_tasks_are_refused_with_their_line(tmp_path):
     spec = TaskSpec("a", (1.0, 0.0, 0.0), 10.0)
     with pytest.raises(InvalidInputError, match="unique"):
         plan_many([spec, spec], tmp_path / "out", workers=1, progress=False)
+
+
+def test_task_specs_carry_physical_settings(tmp_path):
+    from fingerplan.batch import _setup
+    from fingerplan.manipulation.setup import ManipulationSetup
+
+    specs = random_tasks(2, seed=1, physics=PhysicalSettings(mu=0.7, mass=0.5, tip_radius=0.025), **SMALL)
+    write_tasks(specs, tmp_path / "tasks.jsonl")
+    assert load_tasks(tmp_path / "tasks.jsonl") == specs
+    setup = _setup(specs[0].setup, specs[0].physics)
+    assert (setup.stability.mu, setup.stability.mass, setup.hand.tip_radius(1)) == (0.7, 0.5, 0.025)
+    assert setup.stability.max_force == pytest.approx(5 * 0.5 * 9.81)  # the default bound, for this mass
+    # On a stated set-up: its hand stays, its friction changes.
+    own = json.dumps(ManipulationSetup().spec())
+    task = TaskSpec("own", (1.0, 0.0, 0.0), 5.0, setup=own, physics=PhysicalSettings(mu=0.9))
+    assert _setup(task.setup, task.physics).stability.mu == 0.9
+    assert TaskSpec.from_dict(task.to_dict()) == task and task.to_dict()["mu"] == 0.9
+    for bad, why in [
+        ({"mu": -1.0}, "mu"),
+        ({"mass": "heavy"}, "mass must be a number"),
+        ({"tip_radius": 0.0}, "tip_radius"),
+        ({"tip_radius": 0.02, "setup": own}, "its own set-up"),
+    ]:
+        with pytest.raises(InvalidInputError, match=why) as err:
+            TaskSpec.from_dict({"name": "b", "axis": [1, 0, 0], "angle_deg": 5, **bad})
+        assert "task 'b'" in str(err.value) or "task b" in str(err.value)
 
 
 def test_an_interrupted_sweep_resumes_with_only_the_rest(tmp_path):
@@ -107,3 +134,11 @@ def test_sweep_from_the_command_line(tmp_path, capsys):
     assert main(["sweep", "--random", "2", "--workers", "0", "--out", str(out)]) == EXIT_INPUT
     assert main(["sweep", "--tasks", str(tmp_path / "none.jsonl"), "--out", str(out)]) == EXIT_INPUT
     assert capsys.readouterr().err.count("\n") == 2
+    # The physical flags: on random tasks, and refused beside a task file (which states its own).
+    lean = tmp_path / "lean"
+    args = ["sweep", "--random", "1", "--angles", "2", "--rate", "10", "--workers", "1", "--mu", "0.9", "--out"]
+    assert main([*args, str(lean)]) == EXIT_OK
+    (result,) = [json.loads(p.read_text()) for p in (lean / "results").glob("*.json")]
+    assert result["task"]["mu"] == 0.9
+    assert main(["sweep", "--tasks", str(tmp_path / "none.jsonl"), "--mu", "0.9", "--out", str(out)]) == EXIT_INPUT
+    assert "per task" in capsys.readouterr().err

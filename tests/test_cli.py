@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+import fingerplan as fp
 from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, EXIT_PLANNING, main
 
 FAST = ["--angle", "2", "--rate", "20"]
@@ -65,7 +67,8 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
 
 def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--planner", "semi", "--no-html", *FAST]) == EXIT_OK
+    assert main(["demo", "--out", str(out), "--planner", "semi", "--no-html", "--mu", "0.7", *FAST]) == EXIT_OK
+    assert fp.load_plan(out / "plan_semi.json").setup().stability.mu == 0.7
     summary = json.loads((out / "summary.json").read_text())
     semi = summary["plans"]["semi"]
     assert semi["verified"] is True
@@ -334,3 +337,34 @@ def test_plan_a_target_pose_and_a_regrasp_from_json_files(tmp_path, capsys):
     assert not (tmp_path / "x.json").exists()
     with pytest.raises(SystemExit):  # argparse: one goal at a time
         main(["plan", "--pose", str(pose), "--regrasp", str(regrasp), "--out", str(tmp_path / "x.json")])
+
+
+def test_physical_settings_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    physics = ["--mu", "0.8", "--mass", "2", "--max-force", "60", "--disturbance", "1.5", "--tip-radius", "0.02"]
+    assert main(["plan", "--out", str(out), "--json", *physics, *FAST]) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    loaded = fp.load_plan(out)
+    setup = loaded.setup()
+    spec = setup.stability
+    assert (spec.mu, spec.mass, spec.max_force, spec.disturbance_force) == (0.8, 2.0, 60.0, 1.5)
+    assert spec.disturbance_torque == pytest.approx(1.5 * setup.object_radius)
+    assert spec.weight_norm == pytest.approx(2.0 * 9.81)
+    assert setup.hand.tip_radius(1) == 0.02
+    assert summary["max_contact_force_N"] <= 60.0
+    # The touching fingertip centres ride the egg 20 mm out: 10 mm inside the surface that
+    # 30 mm tips would ride.
+    pose = pin.SE3(loaded.trajectory.rotation[0], loaded.trajectory.position[0])
+    thirty = fp.ManipulationSetup().model
+    assert np.allclose(setup.model.fingertip_distances(loaded.joints.q[0], pose), 0.0, atol=1e-9)
+    assert np.allclose(thirty.fingertip_distances(loaded.joints.q[0], pose), -0.01, atol=1e-9)
+    assert main(["verify", str(out)]) == EXIT_OK
+    capsys.readouterr()
+    # Friction no grasp of the egg can hold with: a named planning error, no file.
+    assert main(["plan", "--out", str(tmp_path / "low.json"), "--mu", "0.05", *FAST]) == EXIT_PLANNING
+    assert "stable three-finger grasp" in capsys.readouterr().err
+    assert not (tmp_path / "low.json").exists()
+    for bad in (["--mu", "-1"], ["--mass", "0"], ["--tip-radius", "0"], ["--disturbance", "nan"]):
+        with pytest.raises(SystemExit) as info:
+            main(["plan", "--out", str(tmp_path / "bad.json"), *bad])
+        assert info.value.code == 2

@@ -11,6 +11,8 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from fingerplan.manipulation.physical import PhysicalSettings
+from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.hand import Hand, load_thesis_hand, thesis_hand_urdf
 from fingerplan.model.thesis_finger import thesis_finger_ik, thesis_finger_tip
 
@@ -292,3 +294,25 @@ def test_batched_ik_round_trips_and_flags_what_it_cannot_reach(hand):
         )
         np.testing.assert_allclose(q[n], hand.inverse_kinematics(2, targets[n], q_init=start).q, atol=1e-9)
         assert sigma[n] == pytest.approx(hand.sigma_min(hand.set_finger_q(hand.neutral(), 2, q[n]), 2), rel=1e-9)
+
+
+def test_the_thesis_hand_with_other_fingertips():
+    def radii(hand):
+        shapes = {g.name: g.geometry for g in hand.collision_model.geometryObjects}
+        return shapes["f1_tip_0"].radius, shapes["f1_link2_0"].radius
+
+    assert radii(load_thesis_hand()) == (0.03, 0.02)
+    assert radii(load_thesis_hand(tip_radius=0.01)) == (0.01, pytest.approx(0.008))
+    assert radii(load_thesis_hand(tip_radius=0.05)) == (0.05, 0.02)  # links no thicker than the shipped ones
+    # The kinematics are the shipped hand's.
+    q = load_thesis_hand().neutral()
+    assert np.array_equal(
+        load_thesis_hand(tip_radius=0.01).fingertip_positions(q), load_thesis_hand().fingertip_positions(q)
+    )
+    for bad in (0.0, -0.01, float("nan"), "0.01", True):
+        with pytest.raises(InvalidInputError, match="tip_radius"):
+            load_thesis_hand(tip_radius=bad)
+    with pytest.raises(InvalidInputError, match="not both"):
+        load_thesis_hand(urdf=thesis_hand_urdf(), tip_radius=0.01)
+    with pytest.raises(InvalidInputError, match="its radius in its URDF"):
+        PhysicalSettings(tip_radius=0.01).setup(base=ManipulationSetup())

@@ -484,13 +484,35 @@ def _thesis_seed(f: Finger, target: FloatArray) -> FloatArray | None:
     return thesis_finger_ik(f.base, target, f.lower, f.upper, "down")
 
 
-def load_thesis_hand(singular_threshold: float = 1e-6, urdf: str | None = None) -> Hand:
+#: The thesis hand's fingertip sphere and link capsule radii [m] in the shipped URDF.
+THESIS_TIP_RADIUS, THESIS_LINK_RADIUS = 0.03, 0.02
+
+
+def load_thesis_hand(
+    singular_threshold: float = 1e-6, urdf: str | None = None, tip_radius: float | None = None
+) -> Hand:
     """The thesis' four-finger hand from the shipped URDF (elbow-down joint limits).
 
     Its inverse kinematics starts from the thesis finger's closed form
     ([`fingerplan.model.thesis_finger`][fingerplan.model.thesis_finger]). ``urdf`` is a variant of the shipped text
     (`thesis_hand_urdf()`) with the same joints and frames, e.g. other collision
-    shapes; the closed form assumes the thesis' kinematics.
+    shapes; the closed form assumes the thesis' kinematics. ``tip_radius`` [m] replaces
+    the fingertip spheres' 0.03 m; the link capsules then get at most 0.8 of it (their
+    0.02 m otherwise), so that each distal capsule still ends inside its fingertip sphere.
+
+    Raises:
+        InvalidInputError: a ``tip_radius`` that is not a positive number, or one given
+            with a ``urdf`` of its own.
     """
     text = thesis_hand_urdf() if urdf is None else urdf
+    if tip_radius is not None:
+        if urdf is not None:
+            raise InvalidInputError("give tip_radius or a URDF of your own, not both", tip_radius)
+        number = isinstance(tip_radius, (int, float)) and not isinstance(tip_radius, bool)
+        radius = float(tip_radius) if number else float("nan")
+        if not (np.isfinite(radius) and radius > 0):
+            raise InvalidInputError(f"tip_radius must be a positive number [m], got {tip_radius!r}", tip_radius)
+        link = min(THESIS_LINK_RADIUS, 0.8 * radius)
+        text = text.replace(f'<sphere radius="{THESIS_TIP_RADIUS}"/>', f'<sphere radius="{radius!r}"/>')
+        text = text.replace(f'<cylinder radius="{THESIS_LINK_RADIUS}"', f'<cylinder radius="{link!r}"')
     return Hand(text, THESIS_TIP_FRAMES, THESIS_QUADRANTS, singular_threshold, ik_seed=_thesis_seed)
