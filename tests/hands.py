@@ -70,3 +70,60 @@ def hand_urdf(link: float = 1.0, bases=THESIS_BASES, four_joints: bool = False) 
         )
     parts.append("</robot>")
     return "\n".join(parts)
+
+
+def small_hand_urdf(
+    links: tuple[float, float, float] = (0.05, 0.04, 0.03),
+    base: float = 0.04,
+    tip_radius: float = 0.008,
+    mass: float = 0.02,
+) -> str:
+    """A hand of a few centimetres as a lab might have: four fingers of four revolute joints, no quadrants.
+
+    Each finger stands on the palm at ``(+-base, +-base, 0)`` [m], turned toward the palm's
+    centre: a yaw (about z), then three pitch joints, links of ``links`` [m] (capsules of
+    0.75 x ``tip_radius`` up to 2 mm before the tip), a fingertip sphere of ``tip_radius``
+    and links of ``mass`` [kg]. Efforts 0.7 N m, speeds 3 rad/s.
+    """
+    capsule = 0.75 * tip_radius
+    parts = ['<?xml version="1.0"?>', '<robot name="small_hand">', '<link name="palm"/>']
+    corners = ((base, base), (base, -base), (-base, base), (-base, -base))
+    limit = 'effort="0.7" velocity="3"'
+
+    def link(name: str, length: float, end: float) -> str:
+        inertia = f'<inertial><origin xyz="0 0 {length / 2}"/><mass value="{mass}"/>' + (
+            '<inertia ixx="1e-6" iyy="1e-6" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
+        )
+        return (
+            f'<link name="{name}">{inertia}<collision><origin xyz="0 0 {end / 2}"/>'
+            f'<geometry><cylinder radius="{capsule}" length="{end}"/></geometry></collision></link>'
+        )
+
+    for i, (x, y) in enumerate(corners, start=1):
+        f = f"f{i}"
+        yaw = math.atan2(-y, -x)  # the finger's pitch plane through the palm's centre
+        parts.append(
+            f'<joint name="{f}_base" type="fixed"><parent link="palm"/><child link="{f}_root"/>'
+            f'<origin xyz="{x} {y} 0" rpy="0 0 {yaw}"/></joint><link name="{f}_root"/>'
+            f'<joint name="{f}_yaw" type="revolute"><parent link="{f}_root"/><child link="{f}_l0"/>'
+            f'<axis xyz="0 0 1"/><limit lower="-0.6" upper="0.6" {limit}/></joint><link name="{f}_l0"/>'
+        )
+        parent = f"{f}_l0"
+        offset = 0.0
+        for k, length in enumerate(links, start=1):
+            lower, upper = (-0.5, 1.6) if k == 1 else (0.0, 1.6)
+            end = length - (0.002 if k == len(links) else 0.0)
+            parts.append(
+                f'<joint name="{f}_pitch{k}" type="revolute"><parent link="{parent}"/><child link="{f}_l{k}"/>'
+                f'<origin xyz="0 0 {offset}"/><axis xyz="0 1 0"/>'
+                f'<limit lower="{lower}" upper="{upper}" {limit}/></joint>'
+                + link(f"{f}_l{k}", length, end)
+            )
+            parent, offset = f"{f}_l{k}", length
+        parts.append(
+            f'<joint name="{f}_tip_joint" type="fixed"><parent link="{parent}"/><child link="{f}_tip"/>'
+            f'<origin xyz="0 0 {offset}"/></joint><link name="{f}_tip">'
+            f'<collision><geometry><sphere radius="{tip_radius}"/></geometry></collision></link>'
+        )
+    parts.append("</robot>")
+    return "\n".join(parts)

@@ -19,7 +19,6 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,6 +27,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
+from fingerplan.model._urdf import urdf_text
 from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
@@ -110,7 +110,7 @@ class Hand:
         package_dirs: Sequence[str | os.PathLike[str]] | None = None,
         ik_seed: IKSeed | None = None,
     ) -> None:
-        text, path = _urdf_text(urdf)
+        text, path = urdf_text(urdf)
         dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
         if path is not None and package_dirs is None:
             dirs = [str(parent) for parent in path.resolve().parents]
@@ -457,26 +457,6 @@ class Hand:
         values; None for a hand the batched kinematics do not cover.
         """
         return ik.inverse_kinematics_many(self, i, targets, q_init, tol, max_iter)
-
-
-def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
-    """The URDF's text and, if it was given as a path, the path."""
-    if isinstance(urdf, str) and "<robot" in urdf:
-        return urdf, None
-    if not isinstance(urdf, (str, os.PathLike)):
-        raise ModelError(f"urdf must be the text of a URDF file or its path, got {type(urdf).__name__}")
-    path = Path(urdf)
-    if not path.is_file():
-        raise ModelError(
-            f"urdf must be the text of a URDF file (with a <robot> element) or its path; {str(urdf)[:80]!r} is neither"
-        )
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(f"cannot read the URDF file {str(path)!r}: {exc}") from exc
-    if "<robot" not in text:
-        raise ModelError(f"{str(path)!r} is not a URDF file (no <robot> element)")
-    return text, path
 
 
 def _thesis_seed(f: Finger, target: FloatArray) -> FloatArray | None:
