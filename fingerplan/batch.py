@@ -33,7 +33,7 @@ import numpy as np
 
 from fingerplan._io import atomic_write, check_writable
 from fingerplan.errors import FingerplanError, InvalidInputError
-from fingerplan.manipulation.contact_rules import contact_rule
+from fingerplan.manipulation.contact_rules import CONTACT_RULES, contact_rule
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings
 from fingerplan.manipulation.planners import PLANNERS, get_planner
@@ -65,7 +65,7 @@ class TaskSpec:
         angle_deg: Rotation angle [deg].
         position: The object's position [m] (palm frame).
         planner: ``stratified``, ``semi`` or ``decomposed``.
-        contacts: ``thesis`` or ``selected``.
+        contacts: A contact rule's name (`CONTACT_RULES`: ``auto``, ``selected``, ``thesis``).
         rate_hz: Samples per second of unit-input flow time.
         step_deg: Largest rotation per subsegment [deg].
         setup: JSON text of a set-up's spec (`ManipulationSetup.spec()`); None: the
@@ -80,7 +80,7 @@ class TaskSpec:
     angle_deg: float
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     planner: str = "decomposed"
-    contacts: str = "thesis"
+    contacts: str = "auto"
     rate_hz: float = 20.0
     step_deg: float = 2.0
     setup: str | None = None
@@ -91,9 +91,9 @@ class TaskSpec:
             raise InvalidInputError(f"task name {self.name!r}: use letters, digits and _-. only", self.name)
         if self.planner not in PLANNERS:
             raise InvalidInputError(f"task {self.name}: unknown planner {self.planner!r}; {sorted(PLANNERS)}", self)
-        if self.contacts not in ("thesis", "selected"):
+        if self.contacts not in CONTACT_RULES:
             raise InvalidInputError(
-                f"task {self.name}: contacts must be thesis or selected, got {self.contacts!r}", self
+                f"task {self.name}: contacts must be one of {sorted(CONTACT_RULES)}, got {self.contacts!r}", self
             )
         values = [*self.axis, self.angle_deg, *self.position, self.rate_hz, self.step_deg]
         if len(self.axis) != 3 or len(self.position) != 3 or not all(math.isfinite(float(v)) for v in values):
@@ -397,7 +397,7 @@ def random_tasks(
     seed: int = 0,
     angles: Sequence[float] = (15.0, 30.0, 45.0),
     planners: Sequence[str] = ("decomposed",),
-    contacts: Sequence[str] = ("thesis",),
+    contacts: Sequence[str] = ("auto",),
     position: Sequence[float] = (0.0, 0.0, 0.0),
     rate_hz: float = 20.0,
     setup: str | None = None,

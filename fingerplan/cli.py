@@ -206,6 +206,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(plan.report.summary())
+        chosen = ", ".join(f"{n} by {rule}" for rule, n in summary["contacts_by"].items())
+        print(f"contacts chosen: {chosen}")
         print(f"wrote {args.out}" + (f" and {args.html}" if args.html else ""))
     return EXIT_OK
 
@@ -328,7 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Contact selection can help where the thesis rule found no grasp, not where the
         # object is out of reach (or its message already says so).
         thesis = getattr(args, "contacts", None) == "thesis" and not isinstance(exc, OutOfReachError)
-        hint = "; try --contacts selected" if thesis and "--contacts selected" not in str(exc) else ""
+        hint = "; try --contacts auto" if thesis and "--contacts" not in str(exc) else ""
         print(f"fingerplan: no verified plan: {exc}{hint}", file=sys.stderr)
         return EXIT_PLANNING
     except (FingerplanError, OSError) as exc:  # bad input (InvalidInputError) and unusable files

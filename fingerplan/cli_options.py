@@ -128,9 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument(
             "--contacts",
             choices=sorted(CONTACT_RULES),
-            default="thesis",
-            help="contacts at the subsegment ends: the thesis rule (x = +-y in the palm plane) or contact selection "
-            "(reach, clearance and a stable grasp along the path; try it when the thesis rule fails) (default thesis)",
+            default="auto",
+            help="contacts at the subsegment ends: the thesis rule (x = +-y in the palm plane), contact selection "
+            "(reach, clearance and a stable grasp along the path), or auto: the thesis rule's contacts where they "
+            "keep selection's checks, selection's elsewhere (default auto)",
         )
 
     def goal_args(sp: argparse.ArgumentParser) -> None:
@@ -231,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--planners", nargs="+", choices=sorted(PLANNERS), default=["decomposed"], help="planners (default decomposed)"
     )
     sw.add_argument(
-        "--rules", nargs="+", choices=sorted(CONTACT_RULES), default=["thesis"], help="contact rules (default thesis)"
+        "--rules", nargs="+", choices=sorted(CONTACT_RULES), default=["auto"], help="contact rules (default auto)"
     )
     sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
     sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")

@@ -40,12 +40,21 @@ from fingerplan.plots import (
 )
 from fingerplan.viz.playback import save_html
 
-__all__ = ["plan_summary", "run_demo", "write_plan_outputs"]
+__all__ = ["contacts_chosen_by", "plan_summary", "run_demo", "write_plan_outputs"]
 
 #: Largest number of frames in a playback page (60 s at 30 frames per second).
 MAX_FRAMES = 1800
 
 ANGLES_FIGURE = {"stratified": "figure_4_10", "semi": "figure_4_10", "decomposed": "figure_4_18"}
+
+
+def contacts_chosen_by(plan: ManipulationPlan) -> dict[str, int]:
+    """How many of the plan's contacts (the start's and every subsegment end's) each rule chose."""
+    counts: dict[str, int] = {}
+    for end in plan.extra.get("contacts_by", ()):
+        for name in end:
+            counts[name] = counts.get(name, 0) + 1
+    return counts
 
 
 def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[str, Any]:
@@ -72,6 +81,7 @@ def plan_summary(plan: ManipulationPlan, seconds: float | None = None) -> dict[s
         "max_speed_over_limit": rep.motion.max_speed_ratio,
         "max_acceleration_over_limit": rep.motion.max_acceleration_ratio,
         "max_speed_at_phase_boundaries_rad_s": rep.motion.max_boundary_speed,
+        "contacts_by": contacts_chosen_by(plan),
         "stability": [
             {
                 "phase": st.phase,

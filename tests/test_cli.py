@@ -89,10 +89,12 @@ def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     ]
     failed = tmp_path / "failed"
     assert (
-        main(["demo", "--out", str(failed), "--planner", "stratified", "--angle", "60", "--no-html"]) == EXIT_PLANNING
-    )
+        main(["demo", "--out", str(failed), "--planner", "stratified", "--angle", "60", "--contacts", "thesis",
+              "--no-html"])
+        == EXIT_PLANNING
+    )  # fmt: skip
     err = capsys.readouterr().err
-    assert "finger 3" in err and err.rstrip().endswith("try --contacts selected")  # the thesis rule failed
+    assert "finger 3" in err and err.rstrip().endswith("try --contacts auto")  # the thesis rule failed
     assert not failed.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
@@ -362,7 +364,7 @@ def test_physical_settings_from_the_command_line(tmp_path, capsys):
     capsys.readouterr()
     # Friction no grasp of the egg can hold with: a named planning error, no file.
     assert main(["plan", "--out", str(tmp_path / "low.json"), "--mu", "0.05", *FAST]) == EXIT_PLANNING
-    assert "stable three-finger grasp" in capsys.readouterr().err
+    assert "cannot hold the object" in capsys.readouterr().err
     assert not (tmp_path / "low.json").exists()
     for bad in (["--mu", "-1"], ["--mass", "0"], ["--tip-radius", "0"], ["--disturbance", "nan"]):
         with pytest.raises(SystemExit) as info:

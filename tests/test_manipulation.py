@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -24,7 +25,7 @@ from fingerplan.errors import (
     TransformError,
     VerificationError,
 )
-from fingerplan.manipulation.contact_rules import thesis_contacts
+from fingerplan.manipulation.contact_rules import ThesisContacts, thesis_contacts
 from fingerplan.manipulation.contact_selection import SelectedContacts
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.decomposed_planner import DecomposedPlanner
@@ -463,7 +464,7 @@ def test_thirty_degrees_about_111(setup, fn):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fn", PLANNERS, ids=[fn.name for fn in PLANNERS])
-def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
+def test_sixty_degrees_about_111_fails_with_a_named_error_under_the_thesis_rule(setup, fn):
     # With the thesis contact rule and elbow-down fingers, finger 3's last link (a 0.02 m
     # capsule) meets the egg at the diagonal contact from about 56 degrees on (its coal
     # distance less the tessellation's 1.5 x 0.3 mm inset, as every link check reads
@@ -473,8 +474,18 @@ def test_sixty_degrees_about_111_fails_with_a_named_error(setup, fn):
     # differently; it too stops at finger 3's last link.
     where = r"subsegment \d+" if fn is SEMI else "subsegment 2[7-9]"
     with pytest.raises(GraspUnreachableError, match=f"finger 3 at the end of {where}") as info:
-        fn.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup)
+        fn.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup, PlannerSettings(contacts=ThesisContacts()))
     assert info.value.finger == 3 and "link f3_link2_0" in info.value.reason
+
+
+@pytest.mark.slow
+def test_sixty_degrees_about_111_verifies_with_the_default_rule(setup):
+    # The auto rule keeps the thesis contacts while they hold and selects where finger 3's
+    # link would meet the egg (measured: all three planners verify, 17-22 s each).
+    plan = SEMI.plan(rotation_task([1, 1, 1], np.radians(60.0)), setup)
+    assert plan.report.ok and plan.report.final_rotation_error <= 1e-12
+    chosen = [rule for subsegment in plan.extra["contacts_by"] for rule in subsegment]
+    assert chosen[:4] == ["thesis"] * 4 and "selected" in chosen
 
 
 # -- the task API ----------------------------------------------------------------------------
@@ -519,7 +530,7 @@ def test_bad_contacts_and_paths_are_refused(setup):
 
     with pytest.raises(PathError, match=r"finger \d's path in subsegment 1") as info:
         planner = DecomposedPlanner(DecomposedOptions(relocation=through_the_egg))
-        planner.plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST)
+        planner.plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, replace(FAST, contacts=ThesisContacts()))
     assert "comes within" in info.value.reason
 
 
@@ -707,6 +718,41 @@ def test_selected_contacts_where_the_thesis_rule_fails(setup):
         assert sol.feasible and np.max(np.linalg.norm(sol.forces, axis=1)) <= spec.max_force * (1 + 1e-6)
         check = grasp_check(setup, pose, grasp.fitted[keep], q=grasp.q, fingers=[i + 1 for i in keep])
         assert check.holds and check.margin >= 1.0
+
+
+def test_the_auto_rule_is_the_thesis_rule_where_that_one_is_good(setup):
+    from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, ThesisContacts
+
+    assert PlannerSettings().contacts is AUTO_CONTACTS
+    task = rotation_task([1, 1, 1], np.radians(4.0))
+    thesis = SEMI.plan(task, setup, PlannerSettings(contacts=ThesisContacts(), dt=0.05))
+    auto = SEMI.plan(task, setup, PlannerSettings(dt=0.05))
+    np.testing.assert_array_equal(auto.joints.q, thesis.joints.q)
+    assert auto.extra["contacts_by"] == [["thesis"] * 4] * (auto.subsegments + 1)
+    assert thesis.extra["contacts_by"] == auto.extra["contacts_by"]
+
+
+@pytest.mark.slow
+def test_the_auto_rule_selects_where_the_thesis_rule_fails(setup):
+    # The egg raised 0.3 and turned 25 degrees about an oblique axis: the thesis contacts
+    # (in the palm plane, low on the egg) leave no stable three-finger grasp at
+    # subsegment 6; the auto rule keeps the thesis contacts where they pass selection's
+    # checks and selects the others, and the plan verifies.
+    from fingerplan.manipulation.contact_rules import ThesisContacts
+
+    task = rotation_task([1.0, -0.5, 0.3], np.radians(25.0), position=[0.0, 0.0, 0.3])
+    with pytest.raises(GraspUnreachableError, match="subsegment 6"):
+        DECOMPOSED.plan(task, setup, PlannerSettings(contacts=ThesisContacts()))
+    plan = DECOMPOSED.plan(task, setup, PlannerSettings())
+    assert plan.report.ok and all(s.holds for s in plan.report.stability)
+    chosen = plan.extra["contacts_by"]
+    assert len(chosen) == plan.subsegments + 1
+    # The thesis contacts hold at the start, as the thesis rule's own; by subsegment 6 some
+    # finger's contact is selected.
+    assert chosen[0] == ["thesis"] * 4 and "selected" in chosen[6]
+    first = thesis_contacts(setup, np.eye(3), [0.0, 0.0, 0.3], 0)
+    for finger in range(1, 5):
+        np.testing.assert_allclose(plan.fitted_coordinates(finger)[0, :2], first.fitted[finger - 1, :2], atol=1e-9)
 
 
 @pytest.mark.slow

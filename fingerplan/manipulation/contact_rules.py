@@ -15,7 +15,7 @@ line, sweep task files) into rules.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from fingerplan.errors import (
@@ -35,7 +35,7 @@ from fingerplan.manipulation.state import GraspState
 from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp, thesis_grasp
 
-__all__ = ["CONTACT_RULES", "ThesisContacts", "contact_rule", "regrasp_targets", "thesis_contacts"]
+__all__ = ["AUTO_CONTACTS", "CONTACT_RULES", "ThesisContacts", "contact_rule", "regrasp_targets", "thesis_contacts"]
 
 
 def thesis_contacts(
@@ -64,7 +64,7 @@ def thesis_contacts(
     found = limits.check(state, kinds=("link_object",))
     if found:
         raise GraspUnreachableError(found[0].finger, subsegment, f"at its contact: {found[0].message}")
-    return grasp
+    return replace(grasp, chosen_by=("thesis",) * setup.hand.num_fingers)
 
 
 @dataclass(frozen=True)
@@ -78,8 +78,15 @@ class ThesisContacts:
         return thesis_contacts(setup, request.rotation, request.position, request.subsegment, request.limits)
 
 
+#: The thesis rule where its contacts keep contact selection's checks, contact selection elsewhere.
+AUTO_CONTACTS = SelectedContacts(name="auto", prefer=ThesisContacts())
+
 #: The contact rules by their command-line names.
-CONTACT_RULES: dict[str, ContactRule] = {"selected": SelectedContacts(), "thesis": ThesisContacts()}
+CONTACT_RULES: dict[str, ContactRule] = {
+    "auto": AUTO_CONTACTS,
+    "selected": SelectedContacts(),
+    "thesis": ThesisContacts(),
+}
 
 
 def contact_rule(name: str) -> ContactRule:

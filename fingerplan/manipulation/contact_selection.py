@@ -36,8 +36,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterator
-from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -52,7 +51,8 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation.grasp_request import GraspRequest
+from fingerplan.manipulation._candidates import Candidates, Rejections, candidate_grid
+from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
 from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.relocation import PathParams
@@ -60,7 +60,7 @@ from fingerplan.manipulation.replay import Replay
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState
 from fingerplan.manipulation.trajectory import curve_points
-from fingerplan.model.contacts import GraspedObject, pose_from
+from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp
 
 __all__ = ["MAX_BRANCH_STEP", "SCALED_KNOBS", "SelectedContacts", "regrasp_contacts", "select_contacts"]
@@ -92,6 +92,9 @@ class SelectedContacts:
         spread: Smallest distance [m] between two candidates of one finger.
         grid: Latitude and longitude counts of the grid of candidate points.
         max_tries: Grid points tried per finger (nearest to its preferred point first).
+        prefer: A contact rule whose contacts are each finger's first candidate (the
+            ``"auto"`` rule: the thesis rule's), taken where they keep every check above;
+            None: the grid's points only.
     """
 
     name: str = "selected"
@@ -104,6 +107,7 @@ class SelectedContacts:
     spread: float | None = None
     grid: tuple[int, int] = (25, 72)
     max_tries: int = 400
+    prefer: ContactRule | None = None
 
     def __post_init__(self) -> None:
         for knob in ("quadrant_margin", "clearance", "joint_margin", "sigma_min", "pole_margin", "spread"):
@@ -118,6 +122,11 @@ class SelectedContacts:
                 raise InvalidInputError(f"SelectedContacts.{knob} must be an integer >= 1, got {value!r}", value)
         if len(self.grid) != 2 or any(not isinstance(n, int) or n < 2 for n in self.grid):
             raise InvalidInputError(f"SelectedContacts.grid must be two integers >= 2, got {self.grid!r}", self.grid)
+        if self.prefer is not None and (not isinstance(self.prefer, ContactRule) or self.prefer.name == self.name):
+            raise InvalidInputError(
+                f"SelectedContacts.prefer must be another contact rule (e.g. ThesisContacts()), got {self.prefer!r}",
+                self.prefer,
+            )
 
     def knob(self, name: str, length_scale: float) -> float:
         """A knob's value [m or rad] for a hand of ``length_scale`` (scaled defaults filled in)."""
@@ -127,28 +136,6 @@ class SelectedContacts:
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
         """The selected grasp for the request (see the module documentation)."""
         return _Search(setup, request, self).select()
-
-
-@lru_cache(maxsize=8)
-def _grid(obj: GraspedObject, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
-    """The candidate grid of an object's fingertip surface: fitted ``(u, v)`` and the points (object frame)."""
-    us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
-    vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
-    uv = np.array([(u, v) for u in us for v in vs])
-    return uv, obj.surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
-
-
-@dataclass
-class _Rejections:
-    """Why a finger's grid points were not taken, counted by check."""
-
-    counts: dict[str, int] = field(default_factory=dict)
-
-    def add(self, why: str) -> None:
-        self.counts[why] = self.counts.get(why, 0) + 1
-
-    def __str__(self) -> str:
-        return ", ".join(f"{n} {why}" for why, n in sorted(self.counts.items(), key=lambda kv: -kv[1])) or "none"
 
 
 class _Search:
@@ -180,9 +167,30 @@ class _Search:
         self.later = [pose_from(r, p) for r, p in request.lookahead]
         self.moving = [self.pose] + [pose_from(r, p) for r, p in request.relocation_poses]
         self.previous = None if request.previous is None else np.asarray(request.previous, dtype=float)
-        self.uv, pts_obj = _grid(setup.obj, rule.pole_margin, *rule.grid)
+        self.uv, pts_obj = candidate_grid(setup.obj, rule.pole_margin, *rule.grid)
         self.points = pts_obj @ self.pose.rotation.T + self.pose.translation
-        self.rejected = {f.index: _Rejections() for f in setup.hand.fingers}
+        self.rejected = {f.index: Rejections() for f in setup.hand.fingers}
+        #: Finger -> index of its preferred rule's contact (appended to the grid's points).
+        self.first: dict[int, int] = {}
+        if rule.prefer is not None:
+            self._append_preferred(rule.prefer)
+
+    def _append_preferred(self, prefer: ContactRule) -> None:
+        """The ``prefer`` rule's contacts at the request, appended to the candidates (none if it has no grasp)."""
+        try:
+            grasp = prefer.grasp(self.setup, self.request)
+        except GraspUnreachableError:
+            return
+        n = len(self.uv)
+        self.uv = np.vstack([self.uv, grasp.fitted[:, :2]])
+        self.points = np.vstack([self.points, grasp.points])
+        self.first = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers)}
+
+    def chosen_by(self, k: int) -> str:
+        """Who chose candidate ``k``: the preferred rule (its name), or contact selection (``"selected"``)."""
+        if k in self.first.values() and self.rule.prefer is not None:
+            return self.rule.prefer.name
+        return "selected"
 
     # -- one finger ---------------------------------------------------------------------
     def _state(self, finger: int, q_finger: FloatArray, pose: pin.SE3) -> GraspState:
@@ -286,6 +294,8 @@ class _Search:
         inside, preferred = self.preferred(finger)
         pts = self.points
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
+        for other, k in self.first.items():  # another finger's preferred contact is not this one's
+            dist[k] = -1.0 if other == finger else np.inf
         spread = self.rule.knob("spread", self.setup.length_scale)
         taken: list[FloatArray] = []
         why = self.rejected[finger]
@@ -323,7 +333,7 @@ class _Search:
                 its candidates failed), or no three-finger subset can hold the weight.
         """
         hand = self.setup.hand
-        options = [_Candidates(self.admissible(f.index)) for f in hand.fingers]
+        options = [Candidates(self.admissible(f.index)) for f in hand.fingers]
         for f, found in zip(hand.fingers, options):
             if found.get(0) is None:
                 where = "in its quadrant " if f.quadrant is not None else ""
@@ -352,7 +362,7 @@ class _Search:
         )
 
     def _best_combination(
-        self, options: list[_Candidates], count: int, tried: int, holds: dict[tuple[int, ...], bool]
+        self, options: list[Candidates], count: int, tried: int, holds: dict[tuple[int, ...], bool]
     ) -> Grasp | str:
         """The combination of candidates of smallest summed rank that holds, or why none does.
 
@@ -400,7 +410,8 @@ class _Search:
                 except GraspUnreachableError:
                     reason = "no relocation order from the current contacts keeps a stable grasp"
                     continue
-            return Grasp(np.array([setup.obj.fitted_to_point(c, pose) for c in fitted]), fitted, q)
+            points = np.array([setup.obj.fitted_to_point(c, pose) for c in fitted])
+            return Grasp(points, fitted, q, tuple(self.chosen_by(k) for k in ks))
         return reason
 
     def _weak_subset(self, ks: list[int], q: FloatArray, holds: dict[tuple[int, ...], bool]) -> tuple[int, ...] | None:
@@ -417,23 +428,6 @@ class _Search:
             if not holds[key]:
                 return tuple(i + 1 for i in idx)
         return None
-
-
-class _Candidates:
-    """A finger's admissible candidates ``(grid index, joints)``, drawn from its source only as deep as asked."""
-
-    def __init__(self, source: Iterator[tuple[int, FloatArray]]) -> None:
-        self._source = source
-        self.found: list[tuple[int, FloatArray]] = []
-
-    def get(self, rank: int) -> tuple[int, FloatArray] | None:
-        """The candidate of this rank (0: the preferred one), or None if the finger has fewer."""
-        while len(self.found) <= rank:
-            nxt = next(self._source, None)
-            if nxt is None:
-                return None
-            self.found.append(nxt)
-        return self.found[rank]
 
 
 def select_contacts(

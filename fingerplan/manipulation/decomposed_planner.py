@@ -99,7 +99,7 @@ class DecomposedPlanner:
         turn = self._object_phase(task, sweep, ("path",), setup.bottom, ends, j)
         rolled = rollout.preview(turn) if turn else state
         # Fingers may relocate before the object moves (at the start pose) or after it.
-        target = contact_targets(
+        target, chosen_by = contact_targets(
             setup,
             task,
             settings,
@@ -126,7 +126,7 @@ class DecomposedPlanner:
             before=state,
             after=after,
             order=order,
-            facts={"strata_costs": {" -> ".join(o): c for o, c in tried.items()}},
+            facts={"strata_costs": {" -> ".join(o): c for o, c in tried.items()}, "contacts_by": chosen_by},
         )
 
     @staticmethod
@@ -269,9 +269,9 @@ class DecomposedPlanner:
                 [`StratifiedPlanner.plan()`][fingerplan.manipulation.stratified_planner.StratifiedPlanner.plan].
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
-        start = initial_state(setup, task, resolved, self.options.relocation)
+        start, start_by = initial_state(setup, task, resolved, self.options.relocation)
         rollout = Rollout(setup, resolved, start, ctx)
         fr = subsegment_ends(task, resolved)
         done = [self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))]
         extra = {"strata_orders": [s.order for s in done], "strata_costs": [s.facts["strata_costs"] for s in done]}
-        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), extra)
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), extra, start_by)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -44,8 +44,18 @@ from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.timing import time_parametrise
 from fingerplan.manipulation.trajectory import MIN_PHASE_SAMPLES, axis_rotation
 from fingerplan.manipulation.verify import verify_plan
+from fingerplan.model.grasp import Grasp
 
-__all__ = ["check_size", "contact_targets", "finish", "initial_state", "lookahead", "prepare", "subsegment_ends"]
+__all__ = [
+    "Targets",
+    "check_size",
+    "contact_targets",
+    "finish",
+    "initial_state",
+    "lookahead",
+    "prepare",
+    "subsegment_ends",
+]
 
 Pose = tuple[FloatArray, FloatArray]
 
@@ -112,6 +122,18 @@ def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub
     return out
 
 
+class Targets(NamedTuple):
+    """The contacts a subsegment ends at and the name of the rule that chose each finger's contact."""
+
+    fitted: FloatArray
+    chosen_by: tuple[str, ...]
+
+    @classmethod
+    def of(cls, grasp: Grasp, settings: ResolvedSettings) -> Targets:
+        """A rule's grasp: its fitted contacts, each named by the rule that chose it (default the settings' rule)."""
+        return cls(grasp.fitted, grasp.chosen_by or (settings.contacts.name,) * len(grasp.fitted))
+
+
 def contact_targets(
     setup: ManipulationSetup,
     task: ObjectTask,
@@ -125,8 +147,8 @@ def contact_targets(
     orders: Sequence[Sequence[int]] | None = None,
     relocation_poses: Sequence[Pose] = (),
     axis_flows: bool = False,
-) -> FloatArray:
-    """Fitted contacts ``(F, 3)`` at the end of ``subsegment`` (path parameter ``end``), from ``state``.
+) -> Targets:
+    """The contacts at the end of ``subsegment`` (path parameter ``end``), from ``state``.
 
     The task's final contacts at the end of the task, else the contact rule's, asked with
     the relocation path the planner will run, the lift height of ``settings`` and the
@@ -134,7 +156,7 @@ def contact_targets(
     """
     context.check("subsegments", subsegment)
     if end >= 1.0 - 1e-12 and task.final_contacts is not None:
-        return _final_contacts(setup, task, end, subsegment)
+        return Targets(_final_contacts(setup, task, end, subsegment), ("task",) * setup.hand.num_fingers)
     request = GraspRequest(
         rotation=task.rotation_at(end),
         position=task.position_at(end),
@@ -147,7 +169,7 @@ def contact_targets(
         params=settings.path_params,
         limits=setup.limits(settings),
     )
-    return settings.contacts.grasp(setup, request).fitted
+    return Targets.of(settings.contacts.grasp(setup, request), settings)
 
 
 def initial_state(
@@ -156,9 +178,10 @@ def initial_state(
     settings: ResolvedSettings,
     relocation: FingerPath,
     axis_flows: bool = False,
-) -> GraspState:
+) -> tuple[GraspState, tuple[str, ...]]:
     """The grasp at the start (contacts and joints), after refusing tasks that reach a finger's base.
 
+    Returns the state and the name of the rule that chose each finger's contact;
     ``axis_flows`` as for `lookahead()`.
     """
     setup.check_bases_clear(task, subsegment_ends(task, settings))
@@ -172,7 +195,7 @@ def initial_state(
         limits=setup.limits(settings),
     )
     grasp = settings.contacts.grasp(setup, request)
-    return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q)
+    return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q), Targets.of(grasp, settings).chosen_by
 
 
 def prepare(
@@ -240,8 +263,12 @@ def finish(
     context: PlanningContext,
     options: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
+    start_by: Sequence[str] = (),
 ) -> ManipulationPlan:
     """Time and verify the rolled-out plan: the verified plan.
+
+    ``start_by`` names the rule that chose each finger's first contact; the plan's
+    ``extra["contacts_by"]`` lists them, then each subsegment's (its ``facts``).
 
     Raises:
         VerificationError: the replay fails a check.
@@ -269,6 +296,11 @@ def finish(
         setup_spec=setup.spec(),
         limits=limits,
         options=dict(options or {}),
-        extra=dict(extra or {}),
+        extra=dict(extra or {}) | {"contacts_by": _contacts_by(start_by, subsegments)},
         timing={**rollout.seconds, "time_law": t1 - t0, "verify": t2 - t1},
     )
+
+
+def _contacts_by(start_by: Sequence[str], subsegments: Sequence[Subsegment]) -> list[list[str]]:
+    """Which rule chose each finger's contact: at the start, then at each subsegment's end."""
+    return [list(start_by)] + [list(s.facts.get("contacts_by", ())) for s in subsegments]

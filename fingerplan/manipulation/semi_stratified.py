@@ -32,7 +32,7 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.fitted_flows import stratified_phases
 from fingerplan.manipulation.holding import stable_relocation_order
 from fingerplan.manipulation.limits import Limits
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_state, prepare, subsegment_ends
+from fingerplan.manipulation.pipeline import Targets, contact_targets, finish, initial_state, prepare, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import finger_phases
 from fingerplan.manipulation.rollout import Rollout
@@ -160,7 +160,7 @@ class SemiStratifiedPlanner:
         snapshot: float,
         sub: int,
         context: PlanningContext,
-    ) -> tuple[float, FloatArray, list[Phase]]:
+    ) -> tuple[float, Targets, list[Phase]]:
         """The snapshot's path parameter, the contact rule's contacts there and the object flows to it.
 
         The rule is asked from where the held contacts roll to on the way (a preview of the
@@ -246,7 +246,7 @@ class SemiStratifiedPlanner:
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
         limits = snapshot_limits(setup, setup.limits(resolved), self.options)
-        start = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True)
+        start, start_by = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True)
         rollout = Rollout(setup, resolved, start, ctx)
         done: list[Subsegment] = []
         state, frac, sub = start, 0.0, 0
@@ -259,14 +259,23 @@ class SemiStratifiedPlanner:
                 )
             nxt, target, moved = self._snapshot_contacts(setup, task, resolved, rollout, frac, nxt, sub, ctx)
             held = rollout.run(moved)  # the contacts roll while the object turns
-            relocations, order = self._relocations(setup, resolved, held, target, sub)
+            relocations, order = self._relocations(setup, resolved, held, target.fitted, sub)
             after = rollout.run(relocations)
             phases = tuple(moved + relocations)
             done.append(
-                Subsegment(index=sub, start=frac, end=nxt, phases=phases, before=state, after=after, order=order)
+                Subsegment(
+                    index=sub,
+                    start=frac,
+                    end=nxt,
+                    phases=phases,
+                    before=state,
+                    after=after,
+                    order=order,
+                    facts={"contacts_by": target.chosen_by},
+                )
             )
             state, frac = after, nxt
-        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict())
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), start_by=start_by)
 
     def options_dict(self) -> dict[str, Any]:
         """The planner's options as plain data."""

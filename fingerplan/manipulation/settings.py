@@ -25,7 +25,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray, as_nonnegative, as_positive, as_positive_int
 from fingerplan.errors import InvalidInputError
-from fingerplan.manipulation.contact_rules import ContactRule, ThesisContacts
+from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, ContactRule
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams, free_clearance
 from fingerplan.manipulation.timing import TimeLaw
 
@@ -178,7 +178,9 @@ class PlannerSettings:
             times the hand's length scale).
         contacts: The contacts at the subsegment ends: a
             [`ContactRule`][fingerplan.manipulation.contact_rules.ContactRule]
-            (``ThesisContacts()``: x = +-y, z = 0; ``SelectedContacts()``: contact selection).
+            (default ``AUTO_CONTACTS``, the ``"auto"`` rule: the thesis rule's contacts where they
+            keep contact selection's checks, selection's elsewhere; ``ThesisContacts()``:
+            x = +-y, z = 0 always; ``SelectedContacts()``: contact selection).
         relocation_order: `RelocationOrder`. In Algorithm 7 the order is that of the finger
             fields in the fitted system's BSS
             ([`fitted_for()`][fingerplan.manipulation.setup.ManipulationSetup.fitted_for]).
@@ -201,7 +203,7 @@ class PlannerSettings:
     lift_height: float | None = None
     lift_time: float = _PATH.lift_time
     finger_speed: float | None = None
-    contacts: ContactRule = field(default_factory=ThesisContacts)
+    contacts: ContactRule = AUTO_CONTACTS
     relocation_order: RelocationOrder = RelocationOrder.STABLE
     time_law: TimeLaw = field(default_factory=TimeLaw)
     max_subsegments: int = 100_000

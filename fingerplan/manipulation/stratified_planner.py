@@ -61,7 +61,7 @@ class StratifiedPlanner:
             PlanningTimeoutError: the context's time budget is spent.
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
-        start = initial_state(setup, task, resolved, ALGORITHM7_PATH, axis_flows=True)
+        start, start_by = initial_state(setup, task, resolved, ALGORITHM7_PATH, axis_flows=True)
         rollout = Rollout(setup, resolved, start, ctx)
         fr = subsegment_ends(task, resolved)
         default = setup.finger_indices
@@ -77,7 +77,7 @@ class StratifiedPlanner:
             moving, _ = stratified_phases(setup, state, r1, p1, np.asarray(state.contacts), resolved, j)
             turn = [ph for ph in moving if ph.kind is PhaseKind.OBJECT]
             turned = rollout.run(turn)
-            target = contact_targets(
+            target, chosen_by = contact_targets(
                 setup,
                 task,
                 resolved,
@@ -94,7 +94,16 @@ class StratifiedPlanner:
             after = rollout.run(relocations)
             phases = tuple(turn) + tuple(relocations)
             done.append(
-                Subsegment(index=j, start=fr[j - 1], end=fr[j], phases=phases, before=state, after=after, order=order)
+                Subsegment(
+                    index=j,
+                    start=fr[j - 1],
+                    end=fr[j],
+                    phases=phases,
+                    before=state,
+                    after=after,
+                    order=order,
+                    facts={"contacts_by": chosen_by},
+                )
             )
             state = after
-        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict())
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), start_by=start_by)

@@ -31,11 +31,14 @@ class Grasp:
             point fingertips; with spheres, the contact points offset along the normal).
         fitted: Fitted coordinates ``(u, v, 0)`` of the contacts, ``(F, 3)``.
         q: The hand configuration that reaches them [rad].
+        chosen_by: The name of the contact rule that chose each finger's contact (empty:
+            not recorded).
     """
 
     points: FloatArray
     fitted: FloatArray
     q: FloatArray
+    chosen_by: tuple[str, ...] = ()
 
 
 def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s_max: float = 10.0) -> FloatArray:

@@ -1,0 +1,53 @@
+"""Parts of contact selection: the candidate grid, each finger's candidates drawn lazily, and the rejection counts."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from fingerplan._validation import FloatArray
+from fingerplan.model.contacts import GraspedObject
+
+__all__ = ["Candidates", "Rejections", "candidate_grid"]
+
+
+@lru_cache(maxsize=8)
+def candidate_grid(obj: GraspedObject, pole_margin: float, n_u: int, n_v: int) -> tuple[FloatArray, FloatArray]:
+    """The candidate grid of an object's fingertip surface: fitted ``(u, v)`` and the points (object frame)."""
+    us = np.linspace(-(np.pi / 2 - pole_margin), np.pi / 2 - pole_margin, n_u)
+    vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
+    uv = np.array([(u, v) for u in us for v in vs])
+    return uv, obj.surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
+
+
+@dataclass
+class Rejections:
+    """Why a finger's grid points were not taken, counted by check."""
+
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def add(self, why: str) -> None:
+        self.counts[why] = self.counts.get(why, 0) + 1
+
+    def __str__(self) -> str:
+        return ", ".join(f"{n} {why}" for why, n in sorted(self.counts.items(), key=lambda kv: -kv[1])) or "none"
+
+
+class Candidates:
+    """A finger's admissible candidates ``(grid index, joints)``, drawn from its source only as deep as asked."""
+
+    def __init__(self, source: Iterator[tuple[int, FloatArray]]) -> None:
+        self._source = source
+        self.found: list[tuple[int, FloatArray]] = []
+
+    def get(self, rank: int) -> tuple[int, FloatArray] | None:
+        """The candidate of this rank (0: the preferred one), or None if the finger has fewer."""
+        while len(self.found) <= rank:
+            nxt = next(self._source, None)
+            if nxt is None:
+                return None
+            self.found.append(nxt)
+        return self.found[rank]
