@@ -11,6 +11,7 @@ nav:
   - How-to guides: howto.md
   - Concepts: concepts.md
   - The physical model: physical_model.md
+  - Hands (named, URDF, MJCF): hands.md
   - Objects and meshes: objects.md
   - Sweeps on a cluster: sweeps.md
   - Physics replay in MuJoCo: simulation.md

@@ -35,11 +35,12 @@ from fingerplan._io import atomic_write, check_writable
 from fingerplan.errors import FingerplanError, InvalidInputError
 from fingerplan.manipulation.contact_rules import CONTACT_RULES, contact_rule
 from fingerplan.manipulation.export import export_plan
-from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings
+from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.model.named_hands import NAMED_HANDS
 
 __all__ = [
     "TaskResult",
@@ -63,12 +64,16 @@ class TaskSpec:
         name: Unique within the sweep; names its files (letters, digits, ``_-.``).
         axis: Rotation axis (palm frame).
         angle_deg: Rotation angle [deg].
-        position: The object's position [m] (palm frame).
+        position: The object's position [m] (palm frame); None: the hand's (the thesis
+            hand's: the palm origin).
         planner: ``stratified``, ``semi`` or ``decomposed``.
         contacts: A contact rule's name (`CONTACT_RULES`: ``auto``, ``selected``, ``thesis``).
         rate_hz: Samples per second of unit-input flow time.
         step_deg: Largest rotation per subsegment [deg].
         setup: JSON text of a set-up's spec (`ManipulationSetup.spec()`); None: the
+            hand of ``hand``.
+        hand: A named hand or a URDF or MJCF file, with its default object
+            ([`hand_scene()`][fingerplan.manipulation.physical.hand_scene]); None: the
             thesis hand and the egg.
         physics: Physical settings on top of the set-up's (`PhysicalSettings`; its
             fields stand beside the others in `to_dict()`: ``mu``, ``mass``,
@@ -78,13 +83,14 @@ class TaskSpec:
     name: str
     axis: tuple[float, float, float]
     angle_deg: float
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position: tuple[float, float, float] | None = None
     planner: str = "decomposed"
     contacts: str = "auto"
     rate_hz: float = 20.0
     step_deg: float = 2.0
     setup: str | None = None
     physics: PhysicalSettings = field(default_factory=PhysicalSettings)
+    hand: str | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not set(self.name) <= _NAME_CHARS or self.name.startswith("."):
@@ -95,16 +101,25 @@ class TaskSpec:
             raise InvalidInputError(
                 f"task {self.name}: contacts must be one of {sorted(CONTACT_RULES)}, got {self.contacts!r}", self
             )
-        values = [*self.axis, self.angle_deg, *self.position, self.rate_hz, self.step_deg]
-        if len(self.axis) != 3 or len(self.position) != 3 or not all(math.isfinite(float(v)) for v in values):
+        position = self.position if self.position is not None else (0.0, 0.0, 0.0)
+        values = [*self.axis, self.angle_deg, *position, self.rate_hz, self.step_deg]
+        if len(self.axis) != 3 or len(position) != 3 or not all(math.isfinite(float(v)) for v in values):
             raise InvalidInputError(f"task {self.name}: axis and position need 3 finite numbers each", self)
         if self.rate_hz <= 0 or self.step_deg <= 0:
             raise InvalidInputError(f"task {self.name}: rate_hz and step_deg must be > 0", self)
         if not isinstance(self.physics, PhysicalSettings):
             raise InvalidInputError(f"task {self.name}: physics must be a PhysicalSettings", self)
-        if self.physics.tip_radius is not None and self.setup is not None:
+        if self.hand is not None and self.setup is not None:
+            raise InvalidInputError(f"task {self.name}: give a hand or a set-up, not both", self)
+        if self.hand is not None and self.hand not in NAMED_HANDS and not Path(self.hand).is_file():
             raise InvalidInputError(
-                f"task {self.name}: tip_radius sets the thesis hand's fingertips; this task has its own set-up", self
+                f"task {self.name}: unknown hand {self.hand!r}: one of {sorted(NAMED_HANDS)}, or a URDF or MJCF file",
+                self,
+            )
+        own = self.setup is not None or self.hand not in (None, "thesis")
+        if self.physics.tip_radius is not None and own:
+            raise InvalidInputError(
+                f"task {self.name}: tip_radius sets the thesis hand's fingertips; this task has its own hand", self
             )
 
     def to_dict(self) -> dict[str, Any]:
@@ -133,7 +148,8 @@ class TaskSpec:
         try:
             d = dict(data)
             d["axis"] = tuple(float(x) for x in d["axis"])
-            d["position"] = tuple(float(x) for x in d.get("position", (0.0, 0.0, 0.0)))
+            if d.get("position") is not None:
+                d["position"] = tuple(float(x) for x in d["position"])
             for key in ("angle_deg", "rate_hz", "step_deg"):
                 if key in d:
                     d[key] = float(d[key])
@@ -182,10 +198,13 @@ class TaskResult:
 
 
 @lru_cache(maxsize=8)
-def _setup(spec_json: str | None, physics: PhysicalSettings) -> ManipulationSetup:
-    """The set-up of a spec with physical settings, built once per worker process."""
-    base = None if spec_json is None else ManipulationSetup.from_spec(json.loads(spec_json))
-    return physics.setup(base=base)
+def _setup(
+    spec_json: str | None, physics: PhysicalSettings, hand: str | None
+) -> tuple[ManipulationSetup, tuple[float, float, float]]:
+    """The set-up of a spec or a hand with physical settings and its object's default centre, once per worker."""
+    if spec_json is None:
+        return hand_scene(hand or "thesis", physics)
+    return physics.setup(base=ManipulationSetup.from_spec(json.loads(spec_json))), (0.0, 0.0, 0.0)
 
 
 def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
@@ -194,8 +213,9 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
     t0 = time.perf_counter()
     plan_file, figures, status, message = "", {}, "verified", ""
     try:
-        setup = _setup(spec.setup, spec.physics)
-        task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=spec.position)
+        setup, centre = _setup(spec.setup, spec.physics, spec.hand)
+        position = spec.position if spec.position is not None else centre
+        task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=position)
         plan = get_planner(spec.planner).plan(task, setup, spec.settings())
         plan_file = f"plans/{spec.name}.json"
         export_plan(plan, out / plan_file)

@@ -19,6 +19,8 @@ Subcommands:
     Re-verify an exported JSON plan from its joint angles and object poses.
 ``view``
     Plan and play back live in a local meshcat server (opens in a browser).
+``hands``
+    The named hands (``--hand NAME``): fingers, joints, fingertip radius, default object.
 ``simulate``
     Replay an exported JSON plan in MuJoCo (the ``[sim]`` extra) and report what the
     object did: orientation and position error, slip, contact events, a drop
@@ -52,19 +54,25 @@ from tqdm import tqdm
 from fingerplan._io import atomic_write_all, check_writable
 from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
-from fingerplan.errors import FingerplanError, InvalidInputError, OutOfReachError, PlanFileError, PlanningError
+from fingerplan.errors import (
+    FingerplanError,
+    InvalidInputError,
+    ModelError,
+    OutOfReachError,
+    PlanFileError,
+    PlanningError,
+)
 from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import load_plan, plan_bytes
-from fingerplan.manipulation.physical import PhysicalSettings
+from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
 from fingerplan.manipulation.relocation import RELOCATIONS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.verify import verify
-from fingerplan.model.contacts import GraspedObject
-from fingerplan.model.objects import named_surface
+from fingerplan.model.named_hands import NAMED_HANDS
 from fingerplan.viz.playback import PlaybackScene, playback_html
 
 __all__ = ["main"]
@@ -82,10 +90,6 @@ def _planner(args: argparse.Namespace, name: str | None = None) -> Planner:
     return planner_named(name or args.planner, path)
 
 
-def _position(args: argparse.Namespace) -> list[float]:
-    return list(args.position) if args.position is not None else [0.0, 0.0, args.height]
-
-
 def _json_file(path: Path, option: str) -> dict[str, Any]:
     """A JSON object from ``path``, or the named error that says what is wrong with it."""
     try:
@@ -97,9 +101,8 @@ def _json_file(path: Path, option: str) -> dict[str, Any]:
     return data
 
 
-def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
+def _task(args: argparse.Namespace, setup: ManipulationSetup, position: list[float]) -> Any:
     """The task: a rotation (``--angle``, ``--axis``), a pose (``--pose``) or a regrasp (``--regrasp``)."""
-    position = _position(args)
     if getattr(args, "pose", None) is not None:
         data = _json_file(args.pose, "--pose")
         if "rotation" not in data:
@@ -119,15 +122,34 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup) -> Any:
 
 
 def _physics(args: argparse.Namespace) -> PhysicalSettings:
-    """The physical settings of ``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``."""
+    """The physical settings of ``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``, ..."""
     return PhysicalSettings(
-        mu=args.mu, mass=args.mass, max_force=args.max_force, disturbance=args.disturbance, tip_radius=args.tip_radius
+        mu=args.mu,
+        mass=args.mass,
+        max_force=args.max_force,
+        disturbance=args.disturbance,
+        tip_radius=args.tip_radius,
+        gravity=args.gravity,
     )
 
 
-def _setup(args: argparse.Namespace) -> ManipulationSetup:
-    """The thesis hand and the object of ``--object``, ``--scale``, ``--convex-hull``, with the physical settings."""
-    return _physics(args).setup(GraspedObject(named_surface(args.object, args.scale, args.convex_hull)))
+def _scene(args: argparse.Namespace) -> tuple[ManipulationSetup, list[float]]:
+    """The set-up of ``--hand``, the object and the physical settings; the centre (``--position``, ``--height``).
+
+    What is not given comes from the hand (`hand_scene()`).
+    """
+    setup, centre = hand_scene(
+        args.hand,
+        _physics(args),
+        getattr(args, "object", None),
+        getattr(args, "scale", 1.0),
+        getattr(args, "convex_hull", False),
+        args.tips,
+        args.package_dir,
+    )
+    if getattr(args, "position", None) is not None:
+        return setup, list(args.position)
+    return setup, [centre[0], centre[1], centre[2] if args.height is None else args.height]
 
 
 @contextlib.contextmanager
@@ -160,6 +182,7 @@ def _progress_bar(label: str, time_budget: float | None) -> Iterator[tuple[Calla
 def _cmd_demo(args: argparse.Namespace) -> int:
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
     planners = [_planner(args, name) for name in names]
+    setup, position = _scene(args)
     with _progress_bar("planning", args.time_budget) as (progress, context):
         summary = run_demo(
             args.out,
@@ -169,9 +192,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             _settings(args),
             not args.no_html,
             progress,
-            _position(args),
+            position,
             context,
-            _physics(args).setup(),
+            setup,
         )
     for name, s in summary["plans"].items():
         print(
@@ -191,11 +214,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     check_writable(args.out, "plan file (--out)")
     if args.html is not None:
         check_writable(args.html, "playback page (--html)")
-    setup = _setup(args)
+    setup, position = _scene(args)
     planner = _planner(args)
     t0 = time.perf_counter()
     with _progress_bar(args.planner, args.time_budget) as (_, context):
-        plan = planner.plan(_task(args, setup), setup, _settings(args), context)
+        plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
     files = {args.out: plan_bytes(plan, args.out.suffix)}
@@ -254,10 +277,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    setup = _setup(args)
+    setup, position = _scene(args)
     planner = _planner(args)
     with _progress_bar(args.planner, args.time_budget) as (_, context):
-        plan = planner.plan(_task(args, setup), setup, _settings(args), context)
+        plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
@@ -291,12 +314,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 "states them per task (fields mu, mass, max_force, disturbance, tip_radius)",
                 str(args.tasks),
             )
+        if args.hand != "thesis" or args.tips or args.package_dir:
+            raise InvalidInputError(
+                "--hand, --tips and --package-dir set --random tasks; a task file names its hand (field hand)",
+                str(args.tasks),
+            )
         specs = load_tasks(args.tasks)
-    else:
-        position = (0.0, 0.0, args.height)
+    elif args.hand == "thesis" and not args.tips and not args.package_dir:
+        position = (0.0, 0.0, 0.0 if args.height is None else args.height)
         specs = random_tasks(
             args.random, args.seed, args.angles, args.planners, args.rules, position, args.rate, physics=_physics(args)
         )
+    else:  # another hand: its set-up (with the physical settings) travels in every task
+        setup, centre = _scene(args)
+        spec = json.dumps(setup.spec())
+        specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, centre, args.rate, spec)
     results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=sys.stderr.isatty())
     verified = sum(r.verified for r in results)
     kinds: dict[str, int] = {}
@@ -305,6 +337,39 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             kinds[r.status] = kinds.get(r.status, 0) + 1
     print(f"{verified} of {len(results)} tasks verified; not verified: {kinds or 'none'}")
     print(f"wrote {args.out}/ (results/, plans/, summary.csv, summary.png)")
+    return EXIT_OK
+
+
+def _cmd_hands(args: argparse.Namespace) -> int:
+    rows = []
+    for entry in NAMED_HANDS.values():
+        row: dict[str, Any] = {"name": entry.name, "summary": entry.summary, "source": entry.source}
+        try:
+            hand = entry.load()
+        except ModelError as exc:  # its package is not installed
+            row["missing"] = str(exc)
+        else:
+            row |= {
+                "fingers": hand.num_fingers,
+                "joints": hand.nq,
+                "tip_radius_m": hand.tip_radius(1),
+                "object": entry.defaults.object,
+                "position_m": list(entry.defaults.position),
+            }
+        rows.append(row)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    for row in rows:
+        if "missing" in row:
+            print(f"{row['name']:14s} not available: {row['missing']}")
+            continue
+        where = ", ".join(f"{c:g}" for c in row["position_m"])
+        print(
+            f"{row['name']:14s} {row['fingers']} fingers, {row['joints']} joints, "
+            f"fingertips {row['tip_radius_m']:g} m; object {row['object']} at ({where}) m; "
+            f"{row['summary']} [{row['source']}]"
+        )
     return EXIT_OK
 
 
@@ -318,6 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     commands = {
         "demo": _cmd_demo,
+        "hands": _cmd_hands,
         "plan": _cmd_plan,
         "simulate": _cmd_simulate,
         "sweep": _cmd_sweep,

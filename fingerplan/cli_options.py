@@ -16,18 +16,28 @@ from pathlib import Path
 from fingerplan.manipulation.contact_rules import CONTACT_RULES
 from fingerplan.manipulation.planners import PLANNERS
 from fingerplan.manipulation.relocation import RELOCATIONS
+from fingerplan.model.named_hands import NAMED_HANDS
 
 __all__ = ["build_parser"]
 
 
-def _axis(text: str) -> list[float]:
+def _three(text: str, what: str, example: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}") from exc
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"axis must be three numbers like 1,1,1, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{what} must be three numbers like {example}, got {text!r}") from exc
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{what} must be three finite numbers like {example}, got {text!r}")
     return values
+
+
+def _axis(text: str) -> list[float]:
+    return _three(text, "axis", "1,1,1")
+
+
+def _gravity(text: str) -> tuple[float, float, float]:
+    x, y, z = _three(text, "gravity", "0,0,-9.81")
+    return (x, y, z)
 
 
 def _number(text: str, smallest: float | None = None, strict: bool = True) -> float:
@@ -56,7 +66,7 @@ def _finite(text: str) -> float:
 
 
 def _physics_args(sp: argparse.ArgumentParser) -> None:
-    """``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``: a `PhysicalSettings`."""
+    """``--mu``, ``--mass``, ``--max-force``, ``--disturbance``, ``--tip-radius``, ``--gravity``: physics."""
     g = sp.add_argument_group("physical settings (fingerplan.manipulation.physical.PhysicalSettings)")
     g.add_argument(
         "--mu", type=_non_negative, default=None, help="friction coefficient at the fingertips (default 0.5)"
@@ -77,6 +87,40 @@ def _physics_args(sp: argparse.ArgumentParser) -> None:
         type=_positive,
         default=None,
         help="the thesis hand's fingertip sphere radius [m]; its link capsules get at most 0.8 of it (default 0.03)",
+    )
+    g.add_argument(
+        "--gravity",
+        type=_gravity,
+        default=None,
+        metavar="X,Y,Z",
+        help="gravity in the palm frame [m/s^2], i.e. how the hand is turned (default: the hand's; the thesis "
+        "hand and a hand file: 0,0,-9.81)",
+    )
+
+
+def _hand_args(sp: argparse.ArgumentParser) -> None:
+    """``--hand``, ``--tips``, ``--package-dir``: the hand (`fingerplan.model.named_hands`)."""
+    g = sp.add_argument_group("the hand (fingerplan.model.named_hands; 'fingerplan hands' lists the named ones)")
+    g.add_argument(
+        "--hand",
+        default="thesis",
+        help=f"a named hand ({', '.join(NAMED_HANDS)}) or a URDF (.urdf) or MJCF (.xml) file; it sets the default "
+        "object and where it is held (default thesis: the egg at the palm origin)",
+    )
+    g.add_argument(
+        "--tips",
+        nargs="+",
+        metavar="FRAME",
+        default=None,
+        help="a hand file's fingertip frames, one per finger (default: found: each leaf link that ends a chain of "
+        "three or more revolute joints)",
+    )
+    g.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="where a URDF's package:// meshes are, repeatable (default: the file's folder and its parents)",
     )
 
 
@@ -109,7 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
         )
         where = sp.add_mutually_exclusive_group()
         where.add_argument(
-            "--height", type=_finite, default=0.0, help="height of the object's centre above the palm [m] (default 0)"
+            "--height",
+            type=_finite,
+            default=None,
+            help="height of the object's centre above the palm [m] (default: the hand's; the thesis hand: 0)",
         )
         where.add_argument(
             "--position",
@@ -117,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
             nargs=3,
             metavar=("X", "Y", "Z"),
             default=None,
-            help="the object's initial position in the palm frame [m] (default 0 0 HEIGHT)",
+            help="the object's initial position in the palm frame [m] (default: the hand's; the thesis hand: 0 0 0)",
         )
         sp.add_argument(
             "--time-budget",
@@ -158,14 +205,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
     task_args(d)
+    _hand_args(d)
     _physics_args(d)
 
     def object_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument(
             "--object",
-            default="egg",
+            default=None,
             help="egg, sphere, ellipsoid, superquadric (parameters after ':', e.g. ellipsoid:1.2,0.9,0.8) "
-            "or a closed convex mesh file (.stl, .obj, .ply) (default egg)",
+            "or a closed convex mesh file (.stl, .obj, .ply) (default: the hand's; the thesis hand: egg)",
         )
         sp.add_argument("--scale", type=_positive, default=1.0, help="scale of the object (default 1)")
         sp.add_argument(
@@ -192,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     task_args(pl)
     goal_args(pl)
     object_args(pl)
+    _hand_args(pl)
     _physics_args(pl)
 
     v = sub.add_parser("verify", help="re-verify an exported JSON plan")
@@ -235,7 +284,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--rules", nargs="+", choices=sorted(CONTACT_RULES), default=["auto"], help="contact rules (default auto)"
     )
     sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
-    sw.add_argument("--height", type=_finite, default=0.0, help="height of the egg's centre [m] (default 0)")
+    sw.add_argument(
+        "--height",
+        type=_finite,
+        default=None,
+        help="height of the object's centre [m] (default: the hand's; the thesis hand: 0)",
+    )
+    _hand_args(sw)
     _physics_args(sw)
 
     w = sub.add_parser("view", help="plan and play back live in meshcat")
@@ -250,5 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     task_args(w)
     goal_args(w)
     object_args(w)
+    _hand_args(w)
     _physics_args(w)
+
+    h = sub.add_parser("hands", help="list the named hands (--hand NAME): fingers, joints, fingertip radius")
+    h.add_argument("--json", action="store_true", help="print the list as JSON")
     return p

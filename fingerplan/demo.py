@@ -127,7 +127,9 @@ def write_plan_outputs(
     written.append(save_figure(fig, folder / f"{figure}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
     shade_phases(ax, traj.t, *shading)
-    plot_joints(ax, traj.t, plan.joints.q[:, :3], plan.joint_names[0], f"Figure 4.11: finger 1, {name}")
+    cols = list(setup.hand.finger(1).q_indices)
+    names = [plan.joint_names[k] for k in cols]
+    plot_joints(ax, traj.t, plan.joints.q[:, cols], names, f"Figure 4.11: finger 1, {name}")
     written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
     rep = plan.report
     mids = [float(np.mean(traj.t[traj.phase == s.phase])) for s in rep.stability]

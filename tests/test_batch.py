@@ -53,19 +53,29 @@ def test_task_specs_carry_physical_settings(tmp_path):
     specs = random_tasks(2, seed=1, physics=PhysicalSettings(mu=0.7, mass=0.5, tip_radius=0.025), **SMALL)
     write_tasks(specs, tmp_path / "tasks.jsonl")
     assert load_tasks(tmp_path / "tasks.jsonl") == specs
-    setup = _setup(specs[0].setup, specs[0].physics)
+    setup, _ = _setup(specs[0].setup, specs[0].physics, None)
     assert (setup.stability.mu, setup.stability.mass, setup.hand.tip_radius(1)) == (0.7, 0.5, 0.025)
     assert setup.stability.max_force == pytest.approx(5 * 0.5 * 9.81)  # the default bound, for this mass
     # On a stated set-up: its hand stays, its friction changes.
     own = json.dumps(ManipulationSetup().spec())
     task = TaskSpec("own", (1.0, 0.0, 0.0), 5.0, setup=own, physics=PhysicalSettings(mu=0.9))
-    assert _setup(task.setup, task.physics).stability.mu == 0.9
+    assert _setup(task.setup, task.physics, None)[0].stability.mu == 0.9
     assert TaskSpec.from_dict(task.to_dict()) == task and task.to_dict()["mu"] == 0.9
+    # A named hand: its own object, centre and gravity, the stated gravity on top of them.
+    g = (0.0, -9.81, 0.0)
+    task = TaskSpec("hand", (0.0, 0.0, 1.0), 5.0, hand="thesis", physics=PhysicalSettings(gravity=g))
+    assert TaskSpec.from_dict(json.loads(json.dumps(task.to_dict()))) == task
+    setup, centre = _setup(task.setup, task.physics, task.hand)
+    assert setup.stability.gravity == g and centre == (0.0, 0.0, 0.0) and setup.stability.mass == 1.0
     for bad, why in [
         ({"mu": -1.0}, "mu"),
         ({"mass": "heavy"}, "mass must be a number"),
         ({"tip_radius": 0.0}, "tip_radius"),
-        ({"tip_radius": 0.02, "setup": own}, "its own set-up"),
+        ({"tip_radius": 0.02, "setup": own}, "its own hand"),
+        ({"tip_radius": 0.02, "hand": "allegro-right"}, "its own hand"),
+        ({"hand": "shadow"}, "unknown hand 'shadow'"),
+        ({"hand": "thesis", "setup": own}, "a hand or a set-up, not both"),
+        ({"gravity": [0.0, -9.81]}, "gravity must be 3 numbers"),
     ]:
         with pytest.raises(InvalidInputError, match=why) as err:
             TaskSpec.from_dict({"name": "b", "axis": [1, 0, 0], "angle_deg": 5, **bad})

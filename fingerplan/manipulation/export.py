@@ -1,17 +1,22 @@
 """Export a manipulation plan to JSON, NPZ or CSV (atomically: all or nothing).
 
 * JSON: the format and its version, the set-up the plan was made for (the hand's URDF
-  text with its SHA-256, tip frames and quadrants; the object's kind and parameters; the
+  or MJCF text with its SHA-256, tip frames and quadrants; the object's kind and parameters; the
   contact tolerance, the stability spec), the task, settings (the time law among them),
   phases, verifier report and every sample (times, joint angles, velocities and
-  accelerations, object pose, fingertips in the palm frame, stratum labels).
+  accelerations, object pose, fingertips in the palm frame, stratum labels), and
+  ``joint_names``: the joint each column of ``q``, ``qd`` and ``qdd`` holds.
   `load_plan()` refuses another format or version and rebuilds the set-up from the
   file (`LoadedPlan.setup()`), checking the URDF against its hash.
-* NPZ: the same samples as arrays (for numpy users), with the format, version and set-up
-  as a JSON string in ``meta``.
+* NPZ: the same samples as arrays (for numpy users), ``joint_names`` naming the columns,
+  with the format, version and set-up as a JSON string in ``meta``.
 * CSV: one row per sample: time, stratum, phase, subsegment, object position and
   quaternion ``(x, y, z, w)``, the joint angles, then their velocities (``qd_<joint>``)
-  and accelerations (``qdd_<joint>``), in the hand's order.
+  and accelerations (``qdd_<joint>``), each column named by the joint it holds.
+
+Columns follow the hand's configuration vector (Pinocchio's joint-tree order, which for
+the Allegro is not finger by finger): read them by name. Format version 4 (version 3
+listed the names finger by finger whatever the columns held).
 """
 
 from __future__ import annotations
@@ -48,7 +53,7 @@ __all__ = [
 ]
 
 #: What a plan file says it is, and the version of its layout.
-FORMAT, FORMAT_VERSION = "fingerplan-plan", 3
+FORMAT, FORMAT_VERSION = "fingerplan-plan", 4
 #: The largest plan file `load_plan()` reads (2 GB).
 MAX_PLAN_BYTES = 2_000_000_000
 
@@ -226,7 +231,7 @@ def plan_to_dict(plan: ManipulationPlan) -> dict[str, Any]:
         "phases": [p.describe() for p in plan.phases],
         "report": rep,
         "extra": json.loads(json.dumps(plan.extra, default=lambda o: list(o))),
-        "joint_names": [name for f in plan.joint_names for name in f],
+        "joint_names": list(plan.joint_names),
         "samples": {
             "t": traj.t.tolist(),
             "q": plan.joints.q.tolist(),
@@ -251,6 +256,7 @@ def _npz_bytes(plan: ManipulationPlan) -> bytes:
     np.savez_compressed(
         buffer,
         t=traj.t,
+        joint_names=np.array(plan.joint_names),
         q=plan.joints.q,
         qd=_timed(plan.joints.qd, plan.joints.q),
         qdd=_timed(plan.joints.qdd, plan.joints.q),
@@ -268,7 +274,7 @@ def _npz_bytes(plan: ManipulationPlan) -> bytes:
 def _csv_bytes(plan: ManipulationPlan) -> bytes:
     traj = plan.trajectory
     quats = _quaternions(traj.rotation)
-    names = [name for f in plan.joint_names for name in f]
+    names = list(plan.joint_names)
     qd, qdd = _timed(plan.joints.qd, plan.joints.q), _timed(plan.joints.qdd, plan.joints.q)
     text = io.StringIO(newline="")
     w = csv.writer(text)

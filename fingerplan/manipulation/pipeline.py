@@ -292,7 +292,7 @@ def finish(
         report=report,
         subsegments=len(subsegments),
         surface=setup.surface,
-        joint_names=tuple(f.joint_names for f in setup.hand.fingers),
+        joint_names=setup.hand.joint_names,
         setup_spec=setup.spec(),
         limits=limits,
         options=dict(options or {}),

@@ -33,7 +33,8 @@ class ManipulationPlan:
         report: The verifier's report (it passed).
         subsegments: Number of subsegments.
         surface: The object's surface (for fitted coordinates of the samples).
-        joint_names: Joint names per finger, in the order of the configuration vector.
+        joint_names: The joint each column of ``joints.q`` holds (the configuration
+            vector's order, [`Hand.joint_names`][fingerplan.model.hand.Hand.joint_names]).
         setup_spec: The hand and object the plan was made for, as plain data
             ([`spec()`][fingerplan.manipulation.setup.ManipulationSetup.spec]): exports carry
             it, so that a plan file is verified against its own hand and object.
@@ -52,7 +53,7 @@ class ManipulationPlan:
     report: VerificationReport
     subsegments: int
     surface: Surface
-    joint_names: tuple[tuple[str, ...], ...] = ()
+    joint_names: tuple[str, ...] = ()
     setup_spec: dict[str, Any] = field(default_factory=dict, repr=False)
     limits: Limits | None = field(default=None, repr=False, compare=False)
     options: dict[str, Any] = field(default_factory=dict)

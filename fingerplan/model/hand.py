@@ -27,7 +27,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
-from fingerplan.model._urdf import urdf_text
+from fingerplan.model._description import read_description
 from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
@@ -86,7 +86,8 @@ class Hand:
     """A hand of serial fingers (three or more revolute joints each) on a fixed palm, modelled by Pinocchio.
 
     Args:
-        urdf: The URDF: its text, or the path of a ``.urdf`` file.
+        urdf: The hand's description, URDF or MJCF: its text, or a ``.urdf`` or ``.xml`` file's
+            path (an MJCF's collision geoms, joint ranges and actuator force ranges count).
         tip_frames: Names of the fingertip frames, one per finger, in finger order.
         quadrants: Optional palm quadrant signs per finger (the thesis hand's rule).
         singular_threshold: Smallest singular value below which a Jacobian counts as
@@ -97,7 +98,7 @@ class Hand:
             form); the numerical solver refines it and falls back to its own seeds.
 
     Raises:
-        ModelError: the URDF cannot be read or parsed, lacks a fingertip frame, or a
+        ModelError: the description cannot be read or parsed, lacks a fingertip frame, or a
             finger is not a chain of three or more revolute joints of its own.
     """
 
@@ -110,22 +111,10 @@ class Hand:
         package_dirs: Sequence[str | os.PathLike[str]] | None = None,
         ik_seed: IKSeed | None = None,
     ) -> None:
-        text, path = urdf_text(urdf)
-        dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
-        if path is not None and package_dirs is None:
-            dirs = [str(parent) for parent in path.resolve().parents]
-        try:
-            self.model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Pinocchio could not parse the URDF: {exc}") from exc
-        try:
-            self.collision_model = pin.buildGeomFromUrdfString(self.model, text, pin.GeometryType.COLLISION, None, dirs)
-            self.visual_model = pin.buildGeomFromUrdfString(self.model, text, pin.GeometryType.VISUAL, None, dirs)
-        except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}") from exc
-        self.urdf = text
-        self.urdf_path = path
-        self.package_dirs = tuple(dirs)
+        described = read_description(urdf, package_dirs)
+        self.model, self.collision_model, self.visual_model = described.model, described.collision, described.visual
+        self.urdf, self.format, self.urdf_path = described.text, described.format, described.path
+        self.package_dirs = described.package_dirs
         self.tip_frames = tuple(str(t) for t in tip_frames)
         self.quadrants = None if quadrants is None else tuple(tuple(int(c) for c in qd) for qd in quadrants)
         self.data = self.model.createData()
@@ -204,12 +193,23 @@ class Hand:
 
     @property
     def urdf_sha256(self) -> str:
-        """SHA-256 of the URDF text (what a plan file checks its stored hand against)."""
+        """SHA-256 of the description's text (what a plan file checks its stored hand against)."""
         return hashlib.sha256(self.urdf.encode("utf-8")).hexdigest()
 
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The joint each entry of the configuration holds: Pinocchio's tree order, not always per finger."""
+        names = [""] * self.nq
+        for j in range(1, self.model.njoints):
+            joint = self.model.joints[j]
+            for k in range(joint.nq):
+                names[joint.idx_q + k] = self.model.names[j] if joint.nq == 1 else f"{self.model.names[j]}[{k}]"
+        return tuple(names)
+
     def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this hand (`from_spec()`): the URDF text and its hash, tips, quadrants."""
+        """Plain data that rebuilds this hand (`from_spec()`): the description (URDF or MJCF), its hash, tips."""
         return {
+            "format": self.format,
             "urdf": self.urdf,
             "urdf_sha256": self.urdf_sha256,
             "urdf_path": None if self.urdf_path is None else str(self.urdf_path),
@@ -231,7 +231,7 @@ class Hand:
         except (KeyError, TypeError) as exc:
             raise ModelError(f"not a hand spec (needs urdf, urdf_sha256, tip_frames): {exc!r}") from exc
         if not isinstance(text, str) or hashlib.sha256(text.encode("utf-8")).hexdigest() != digest:
-            raise ModelError("the stored hand's URDF does not match its SHA-256: the hand was changed after export")
+            raise ModelError("the stored hand's description does not match its SHA-256: it was changed after export")
         quadrants = spec.get("quadrants")
         options: dict[str, Any] = {"singular_threshold": float(spec.get("singular_threshold", 1e-6))}
         if spec.get("package_dirs"):

@@ -7,7 +7,8 @@ URDF a second time, so that the simulated hand is the planned one joint for join
   and the URDF's position limits;
 * the collision geometry of Pinocchio's ``GeometryModel`` (spheres, capsules, cylinders,
   boxes, convex meshes), at its placement on its joint;
-* the link inertias of the URDF; a link with none (the thesis hand models no link weight)
+* the link inertias of the hand's description (MuJoCo's ``balanceinertia`` mends one that breaks
+  the triangle inequality, as MJCF parsed by Pinocchio may); a link with none (the thesis hand models no link weight)
   gets the inertia of its collision shapes at `SimOptions.link_density`. The hand's own
   weight is compensated (MuJoCo's ``gravcomp``): the plan's torque bounds hold the
   object's load, and the controller is assumed to cancel the links' weight;
@@ -209,7 +210,15 @@ def build_model(setup: ManipulationSetup, options: SimOptions | None = None) -> 
 def _mjcf_root(opt: SimOptions, gravity: Any, mu: float) -> ET.Element:
     """The MJCF's ``mujoco`` element with its compiler, physics options and geom defaults."""
     root = ET.Element("mujoco", model="fingerplan")
-    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="auto", boundmass="1e-6", boundinertia="1e-10")
+    ET.SubElement(
+        root,
+        "compiler",
+        angle="radian",
+        inertiafromgeom="auto",
+        boundmass="1e-6",
+        boundinertia="1e-10",
+        balanceinertia="true",
+    )
     option = ET.SubElement(
         root,
         "option",

@@ -1,0 +1,94 @@
+"""Reading a hand's description, URDF or MJCF: its text given as such or as a file's path, and Pinocchio's models.
+
+A URDF's ``package://`` meshes are resolved in the package directories (by default the
+file's folder and its parents); an MJCF's mesh paths are made absolute
+([`fingerplan.model._mjcf`][fingerplan.model._mjcf]). Either way the text alone rebuilds
+the hand, which is what a plan file stores.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+
+from fingerplan.errors import ModelError
+from fingerplan.model._mjcf import is_mjcf, mjcf_models, mjcf_text
+
+__all__ = ["Description", "read_description"]
+
+_NEITHER = "the text of a URDF (<robot>) or MJCF (<mujoco>) file, or its path"
+
+
+@dataclass(frozen=True)
+class Description:
+    """A hand's description and Pinocchio's models of it.
+
+    Attributes:
+        text: The URDF or MJCF text (an MJCF's mesh paths made absolute).
+        format: ``"urdf"`` or ``"mjcf"``.
+        path: The file it was read from, or None for text.
+        package_dirs: Where a URDF's ``package://`` meshes were looked for.
+        model: Pinocchio's kinematic model.
+        collision: Its collision geometry.
+        visual: Its visual geometry.
+    """
+
+    text: str
+    format: str
+    path: Path | None
+    package_dirs: tuple[str, ...]
+    model: Any
+    collision: Any
+    visual: Any
+
+
+def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, str]:
+    if isinstance(source, str) and ("<robot" in source or source.lstrip().startswith("<")):
+        return source, None, "mjcf" if is_mjcf(source) else "urdf"
+    if not isinstance(source, (str, os.PathLike)):
+        raise ModelError(f"a hand is {_NEITHER}, got {type(source).__name__}")
+    path = Path(source)
+    if not path.is_file():
+        raise ModelError(f"a hand is {_NEITHER}; {str(source)[:80]!r} is neither")
+    if path.suffix.lower() == ".xml":
+        return mjcf_text(path), path, "mjcf"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"cannot read the URDF file {str(path)!r}: {exc}") from exc
+    if is_mjcf(text):
+        return mjcf_text(path), path, "mjcf"
+    if "<robot" not in text:
+        raise ModelError(f"{str(path)!r} is not a URDF file (no <robot> element) nor an MJCF one (no <mujoco>)")
+    return text, path, "urdf"
+
+
+def read_description(
+    source: str | os.PathLike[str], package_dirs: Sequence[str | os.PathLike[str]] | None = None
+) -> Description:
+    """The hand described by ``source``: URDF or MJCF text, or a ``.urdf`` or ``.xml`` file's path.
+
+    Raises:
+        ModelError: it cannot be read, is neither format, or Pinocchio cannot parse it.
+    """
+    text, path, fmt = _text_and_path(source)
+    dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
+    if path is not None and package_dirs is None:
+        dirs = [str(parent) for parent in path.resolve().parents]
+    if fmt == "mjcf":
+        return Description(text, fmt, path, tuple(dirs), *mjcf_models(text))
+    try:
+        model = pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"Pinocchio could not parse the URDF: {exc}") from exc
+    try:
+        collision = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.COLLISION, None, dirs)
+        visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, None, dirs)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}") from exc
+    return Description(text, fmt, path, tuple(dirs), model, collision, visual)

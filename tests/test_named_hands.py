@@ -1,0 +1,209 @@
+"""Hands as users have them: named hands, URDF and MJCF files, fingertips found, columns named by their joints."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from fingerplan.cli import EXIT_INPUT, EXIT_OK, main
+from fingerplan.errors import InvalidInputError, ModelError
+from fingerplan.manipulation.export import plan_bytes
+from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
+from fingerplan.manipulation.planners import planner_named
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.model._description import read_description
+from fingerplan.model.hand import THESIS_QUADRANTS, THESIS_TIP_FRAMES, Hand, thesis_hand_urdf
+from fingerplan.model.named_hands import NAMED_HANDS, auto_defaults, find_tip_frames, load_hand
+
+ALLEGRO = ("allegro-right", "allegro-left")
+_INERTIAL = (
+    '<inertial><mass value="0.01"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+)
+
+
+def _allegro_installed() -> bool:
+    try:
+        NAMED_HANDS["allegro-right"].load()
+    except ModelError:
+        return False
+    return True
+
+
+needs_allegro = pytest.mark.skipif(not _allegro_installed(), reason="needs the [hands] extra (example-robot-data)")
+
+
+def _tips(text: str) -> tuple[str, ...]:
+    described = read_description(text)
+    return find_tip_frames(described.model, described.collision)
+
+
+def test_the_fingertips_are_found_at_the_leaves_of_the_revolute_chains():
+    assert _tips(thesis_hand_urdf()) == THESIS_TIP_FRAMES
+    # A leaf without a sphere beside the fingertip: the sphere decides.
+    pad = '<joint name="f1_pad_fixed" type="fixed"><parent link="f1_link2"/><child link="f1_pad"/></joint>'
+    text = thesis_hand_urdf().replace("</robot>", pad + '<link name="f1_pad"/></robot>')
+    assert _tips(text) == THESIS_TIP_FRAMES
+    # Two spheres on one distal joint: ambiguous, and the error names both and the way out.
+    sphere = '<collision><geometry><sphere radius="0.03"/></geometry></collision>'
+    text = thesis_hand_urdf().replace("</robot>", pad + f'<link name="f1_pad">{sphere}</link></robot>')
+    with pytest.raises(ModelError, match=r"'f1_j3' ends in several leaf links \['f1_pad', 'f1_tip'\].*--tips"):
+        _tips(text)
+
+
+@needs_allegro
+@pytest.mark.parametrize("name", ALLEGRO)
+def test_the_allegro_fingertips_are_found_in_its_urdf(name):
+    hand = NAMED_HANDS[name].load()
+    assert set(_tips(hand.urdf.replace("package://", f"{hand.package_dirs[0]}/"))) == set(hand.tip_frames)
+
+
+def test_unknown_hands_and_misplaced_options_are_refused(tmp_path):
+    with pytest.raises(InvalidInputError, match=r"unknown hand 'shadow': one of \['allegro-left', 'allegro-right'"):
+        load_hand("shadow")
+    with pytest.raises(InvalidInputError, match="'thesis' has its own fingertips"):
+        load_hand("thesis", tips=["f1_tip"])
+    not_a_hand = tmp_path / "hand.urdf"
+    not_a_hand.write_text("<html/>")
+    with pytest.raises(ModelError, match="not a URDF file"):
+        load_hand(not_a_hand)
+    assert main(["plan", "--hand", "shadow", "--out", str(tmp_path / "p.json")]) == EXIT_INPUT
+    hand_file = tmp_path / "thesis.urdf"
+    hand_file.write_text(thesis_hand_urdf())
+    with pytest.raises(InvalidInputError, match="tip_radius sets the thesis hand's fingertips"):
+        hand_scene(hand_file, PhysicalSettings(tip_radius=0.02))
+
+
+def test_a_hand_file_gets_a_sphere_where_its_fingertips_meet(tmp_path):
+    path = tmp_path / "thesis.urdf"
+    path.write_text(thesis_hand_urdf())
+    hand = load_hand(path)
+    assert hand.tip_frames == THESIS_TIP_FRAMES and hand.quadrants is None
+    defaults = auto_defaults(hand)
+    tips = hand.fingertip_positions(hand.neutral())
+    np.testing.assert_allclose(defaults.position, tips.mean(axis=0), atol=1e-12)
+    radius = float(defaults.object.split(":")[1])
+    assert radius == pytest.approx(np.mean(np.linalg.norm(tips - tips.mean(axis=0), axis=1)) - 0.03, rel=1e-3)
+    setup, centre = hand_scene(path)
+    # 500 kg/m^3 times the sphere's volume (its tessellation's, within 1 %).
+    assert setup.stability.mass == pytest.approx(500 * 4 / 3 * math.pi * radius**3, rel=1e-2)
+    assert centre == defaults.position
+
+
+def _thesis_with_inertias() -> str:
+    """The thesis hand with a small inertia on every link (MuJoCo refuses massless moving bodies)."""
+    text = re.sub(r'<link name="([^"]+)"\s*/>', r'<link name="\1"></link>', thesis_hand_urdf())
+    return re.sub(r'(<link name="[^"]+">)', r"\1" + _INERTIAL, text)
+
+
+def test_an_mjcf_made_by_mujoco_from_the_urdf_plans_the_same_task(tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    urdf = _thesis_with_inertias()
+    keep = '<mujoco><compiler fusestatic="false" discardvisual="false"/></mujoco>'
+    (tmp_path / "hand.urdf").write_text(re.sub(r"(<robot[^>]*>)", r"\1" + keep, urdf, count=1))
+    mujoco.mj_saveLastXML(str(tmp_path / "hand.xml"), mujoco.MjModel.from_xml_path(str(tmp_path / "hand.urdf")))
+    from_urdf = Hand(urdf, THESIS_TIP_FRAMES, THESIS_QUADRANTS)
+    from_mjcf = Hand(tmp_path / "hand.xml", THESIS_TIP_FRAMES, THESIS_QUADRANTS)
+    assert from_mjcf.format == "mjcf" and from_urdf.format == "urdf"
+    assert load_hand(tmp_path / "hand.xml").tip_frames == THESIS_TIP_FRAMES
+    assert from_mjcf.joint_names == from_urdf.joint_names
+    # MuJoCo writes six significant digits (-0.785398 for -0.7853981634).
+    np.testing.assert_allclose(from_mjcf.model.lowerPositionLimit, from_urdf.model.lowerPositionLimit, atol=1e-6)
+    np.testing.assert_array_equal(from_mjcf.model.effortLimit, from_urdf.model.effortLimit)
+    assert [from_mjcf.tip_radius(i) for i in (1, 2, 3, 4)] == [0.03] * 4
+    plans = [
+        planner_named("decomposed").plan(rotation_task([1, 1, 1], np.radians(4.0)), ManipulationSetup(h))
+        for h in (from_urdf, from_mjcf)
+    ]
+    a, b = plans
+    assert a.joints.q.shape == b.joints.q.shape
+    np.testing.assert_allclose(b.joints.q, a.joints.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.trajectory.tips_palm(), a.trajectory.tips_palm(), rtol=0, atol=1e-9)
+    # The MJCF text is self-contained: the plan's set-up rebuilds the hand from it.
+    rebuilt = ManipulationSetup.from_spec(json.loads(json.dumps(b.setup_spec)))
+    assert rebuilt.hand.format == "mjcf" and rebuilt.hand.joint_names == from_mjcf.joint_names
+
+
+def _plan_of(name: str):
+    setup, centre = hand_scene(name, PhysicalSettings(mu=0.8))
+    task = rotation_task([0, 0, 1], math.radians(2.0), position=centre)
+    return planner_named("decomposed").plan(task, setup, PlannerSettings(dt=0.1)), setup
+
+
+def _check_columns_by_name(plan, hand: Hand) -> None:
+    """Every export's columns, read by joint name, give the exported fingertips by forward kinematics."""
+    data = json.loads(plan_bytes(plan, ".json"))
+    by_name = {n: k for k, n in enumerate(data["joint_names"])}
+    q = np.array(data["samples"]["q"])
+    tips = np.array(data["samples"]["fingertips_palm"])
+    rows = list(csv.reader(io.StringIO(plan_bytes(plan, ".csv").decode())))
+    header, body = rows[0], np.array([[float(v) for v in r[4:]] for r in rows[1:]])
+    npz = np.load(io.BytesIO(plan_bytes(plan, ".npz")))
+    assert list(npz["joint_names"]) == data["joint_names"]
+    worst = 0.0
+    for n in range(0, len(q), 7):
+        config = pin.neutral(hand.model)
+        for j in range(1, hand.model.njoints):
+            name = hand.model.names[j]
+            config[hand.model.joints[j].idx_q] = q[n, by_name[name]]
+            assert body[n, header.index(name) - 4] == q[n, by_name[name]]
+            assert npz["q"][n, list(npz["joint_names"]).index(name)] == q[n, by_name[name]]
+        worst = max(worst, float(np.abs(hand.fingertip_positions(config) - tips[n]).max()))
+    assert worst <= 1e-12
+
+
+def test_the_thesis_plans_columns_are_named_by_their_joints():
+    plan, setup = _plan_of("thesis")
+    _check_columns_by_name(plan, setup.hand)
+
+
+@needs_allegro
+@pytest.mark.parametrize("name", ALLEGRO)
+def test_the_allegro_plans_columns_are_named_by_their_joints(name):
+    plan, setup = _plan_of(name)
+    # Pinocchio orders the Allegro's configuration 0-3, 12-15, 4-7, 8-11: not finger by finger.
+    assert setup.hand.joint_names[4] == "joint_12.0"
+    _check_columns_by_name(plan, setup.hand)
+
+
+@needs_allegro
+def test_the_allegro_plans_from_the_command_line_and_verifies_from_its_file(tmp_path, capsys):
+    out = tmp_path / "allegro.json"
+    args = ["plan", "--hand", "allegro-right", "--angle", "2", "--axis", "0,0,1", "--mu", "0.8", "--rate", "10"]
+    assert main([*args, "--out", str(out)]) == EXIT_OK
+    assert "verdict                  PASS" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["setup"]["hand"]["tip_frames"] == list(NAMED_HANDS["allegro-right"].load().tip_frames)
+    assert data["setup"]["stability"]["mu"] == 0.8
+    assert main(["verify", str(out)]) == EXIT_OK
+
+
+def test_the_hands_command_lists_the_named_hands(capsys):
+    assert main(["hands", "--json"]) == EXIT_OK
+    rows = {row["name"]: row for row in json.loads(capsys.readouterr().out)}
+    assert set(rows) == set(NAMED_HANDS)
+    assert rows["thesis"]["fingers"] == 4 and rows["thesis"]["joints"] == 12 and rows["thesis"]["tip_radius_m"] == 0.03
+
+
+@needs_allegro
+def test_a_sweep_takes_the_hand_into_every_task(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", "--random", "1", "--angles", "2", "--rate", "10", "--workers", "1", "--hand", "allegro-right"]
+    assert main([*args, "--mu", "0.8", "--out", str(out)]) == EXIT_OK
+    assert "of 1 tasks verified" in capsys.readouterr().out
+    (result,) = [json.loads(p.read_text()) for p in (out / "results").glob("*.json")]
+    spec = json.loads(result["task"]["setup"])
+    assert spec["hand"]["tip_frames"] == list(NAMED_HANDS["allegro-right"].load().tip_frames)
+    assert spec["stability"]["mu"] == 0.8 and result["task"]["position"] == [0.10, 0.0, 0.03]
+    tasks = tmp_path / "tasks.jsonl"
+    tasks.write_text("")
+    assert main(["sweep", "--tasks", str(tasks), "--hand", "allegro-right", "--out", str(out)]) == EXIT_INPUT
+    assert "names its hand (field hand)" in capsys.readouterr().err
