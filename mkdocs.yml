@@ -1,6 +1,5 @@
 site_name: fingerplan
 site_description: Stratified motion and manipulation planning for multi-fingered hands
-repo_url: https://example.invalid/fingerplan
 strict: true
 theme:
   name: material

@@ -2,8 +2,9 @@
 
 A plan's joints carry their time law (each phase from rest to rest within the URDF's speed
 limits and a stated acceleration limit). ``plan.resample(rate)`` gives uniform samples of
-angles, velocities and accelerations; ``export_plan`` writes JSON (re-verifiable), NPZ or
-CSV (for controllers and analysis).
+angles, velocities and accelerations; ``export_plan`` writes JSON (re-verifiable), NPZ,
+CSV (for controllers and analysis) or YAML (a ROS 2 ``trajectory_msgs/JointTrajectory``
+message). Every column is named by the joint it holds (``plan.joint_names``).
 
 Run: python examples/howto_export_trajectory.py [--out out/howto] [--rate 200]
 """
@@ -31,16 +32,14 @@ print(
     f"largest joint acceleration {np.max(np.abs(samples.qdd)):.3f} rad/s^2 (limit {plan.settings.max_acceleration:g})"
 )
 args.out.mkdir(parents=True, exist_ok=True)
+uniform = args.out / f"joints_{args.rate:g}hz.csv"
 np.savetxt(
-    args.out / "joints_200hz.csv",
+    uniform,
     np.column_stack([samples.t, samples.q, samples.qd]),
     delimiter=",",
-    header="t,"
-    + ",".join(f"q{j}" for j in range(samples.q.shape[1]))
-    + ","
-    + ",".join(f"qd{j}" for j in range(samples.q.shape[1])),
+    header=",".join(["t", *plan.joint_names, *(f"qd_{name}" for name in plan.joint_names)]),
     comments="",
 )
-for suffix in ("json", "npz", "csv"):  # the plan's own samples, with object poses and strata
+for suffix in ("json", "npz", "csv", "yaml"):  # the plan's own samples (JSON: with object poses and strata)
     fp.export_plan(plan, args.out / f"plan.{suffix}")
-print(f"wrote {args.out}/joints_200hz.csv and plan.json, .npz, .csv")
+print(f"wrote {uniform} and plan.json, .npz, .csv, .yaml")

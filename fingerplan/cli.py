@@ -184,6 +184,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     planners = [_planner(args, name) for name in names]
     setup, position = _scene(args)
     with _progress_bar("planning", args.time_budget) as (progress, context):
+        real_size = not args.no_real_size and args.hand == "thesis"
         summary = run_demo(
             args.out,
             args.angle,
@@ -195,6 +196,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             position,
             context,
             setup,
+            real_size,
         )
     for name, s in summary["plans"].items():
         print(
@@ -203,13 +205,22 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             f"min link clearance {s['min_link_object_m']:.4f} m, force-closure margin "
             f"{s['min_force_closure_margin']:.3f}, {s['planning_time_s']:.1f} s -> verified"
         )
-    print(f"wrote {args.out}/ (summary.json, figures, playback HTML, plans)")
+    real = summary.get("real_size")
+    if real is not None and "skipped" in real:
+        print(f"real-size turn skipped: {real['skipped']}")
+    elif real is not None:
+        print(
+            f"real size  {real['hand']}, 35 mm ball, 20 deg about z at mu {real['mu']}: {real['subsegments']} "
+            f"subsegments, slip {real['max_contact_slip_m']:.1e} m, {real['planning_time_s']:.1f} s -> verified"
+        )
+    pages = "" if args.no_html else ", playback HTML"
+    print(f"wrote {args.out}/ (summary.json, figures{pages}, plans)")
     return EXIT_OK
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    if args.out.suffix.lower() not in (".json", ".npz", ".csv"):
-        raise InvalidInputError(f"--out must end in .json, .npz or .csv, got {str(args.out)!r}", str(args.out))
+    if args.out.suffix.lower() not in (".json", ".npz", ".csv", ".yaml"):
+        raise InvalidInputError(f"--out must end in .json, .npz, .csv or .yaml, got {str(args.out)!r}", str(args.out))
     # Both outputs are checked before the planning starts: a bad path costs nothing.
     check_writable(args.out, "plan file (--out)")
     if args.html is not None:

@@ -204,6 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--planner", choices=[*sorted(PLANNERS), "all"], default="all", help="one planner, or all three (default all)"
     )
     d.add_argument("--no-html", action="store_true", help="skip the HTML playback")
+    d.add_argument(
+        "--no-real-size",
+        action="store_true",
+        help="skip the real-size turn: the right Allegro hand turning a 35 mm ball 20 deg about z at mu 0.8 "
+        "(written as *_allegro.*; needs the [hands] extra, skipped without it; only with the thesis hand)",
+    )
     task_args(d)
     _hand_args(d)
     _physics_args(d)
@@ -228,7 +234,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="stratified (Algorithm 7), semi (Algorithm 8: contacts held through longer steps) or decomposed "
         "(Algorithm 9: the cheapest order of the strata) (default decomposed)",
     )
-    pl.add_argument("--out", type=Path, required=True, help="plan file: .json, .npz or .csv")
+    pl.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="plan file: .json, .npz or .csv, or .yaml: a ROS 2 trajectory_msgs/JointTrajectory message",
+    )
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
     pl.add_argument(
         "--play", action="store_true", help="the playback page starts playing when opened (default: paused)"

@@ -1,10 +1,12 @@
-"""The egg rotation demo (the README's main job): plan, verify, plot, play back, export.
+"""The demo (the README's main job): the egg rotation and a real-size hand's turn, planned, verified, plotted, exported.
 
 `run_demo()` plans the thesis task with the chosen planners, and writes into one
 output folder, per planner: Figures 4.7, 4.10 (or 4.18) and 4.11 as PNG, the meshcat
-playback as a self-contained HTML page, the plan as JSON, and one ``summary.json``. All
-files are written into a temporary folder first and moved into place only when every
-plan has passed the verifier, so a failed run leaves no partial output.
+playback as a self-contained HTML page, the plan as JSON, and one ``summary.json``.
+With ``real_size`` it also turns a ball in a real-size hand (`REAL_SIZE`: the right
+Allegro hand, 20 degrees about the palm's z), written the same way under the name
+``allegro``. All files are written into a temporary folder first and moved into place
+only when every plan has passed the verifier, so a failed run leaves no partial output.
 """
 
 from __future__ import annotations
@@ -21,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan.errors import ModelError
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.planners import Planner, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
@@ -40,12 +44,18 @@ from fingerplan.plots import (
 )
 from fingerplan.viz.playback import save_html
 
-__all__ = ["contacts_chosen_by", "plan_summary", "run_demo", "write_plan_outputs"]
+__all__ = ["REAL_SIZE", "contacts_chosen_by", "plan_summary", "run_demo", "write_plan_outputs"]
 
 #: Largest number of frames in a playback page (60 s at 30 frames per second).
 MAX_FRAMES = 1800
 
 ANGLES_FIGURE = {"stratified": "figure_4_10", "semi": "figure_4_10", "decomposed": "figure_4_18"}
+
+#: The demo's real-size turn: the right Allegro hand (example-robot-data, the ``[hands]``
+#: extra) turns its default 35 mm ball 20 degrees about the palm's z with the decomposed
+#: planner. Friction 0.8, rubber fingertips on a ball: at the default 0.5 no three of its
+#: fingertips hold the ball while the thumb moves (docs/hands.md).
+REAL_SIZE: dict[str, Any] = {"hand": "allegro-right", "mu": 0.8, "angle_deg": 20.0, "axis": (0.0, 0.0, 1.0)}
 
 
 def contacts_chosen_by(plan: ManipulationPlan) -> dict[str, int]:
@@ -115,9 +125,8 @@ def write_plan_outputs(
     fitted = np.stack([plan.fitted_coordinates(f.index)[:, :2] for f in setup.hand.fingers], axis=1)
     fig = new_figure(12, 5.5)[0]
     fig.clf()
-    plot_contact_evolution(
-        fig, setup.obj.tessellation.vertices, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7: {name}", fitted
-    )
+    start = setup.obj.tessellation.vertices @ traj.rotation[0].T + traj.position[0]  # at the initial pose
+    plot_contact_evolution(fig, start, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7: {name}", fitted)
     written.append(save_figure(fig, folder / f"figure_4_7_{name}.png"))
     fig = new_figure(8, 7)[0]
     fig.clf()
@@ -160,15 +169,17 @@ def run_demo(
     position: Sequence[float] = (0.0, 0.0, 0.0),
     context: PlanningContext | None = None,
     setup: ManipulationSetup | None = None,
+    real_size: bool = False,
 ) -> dict[str, Any]:
-    """Plan the egg rotation with each planner and write everything into ``out``.
+    """Plan the egg rotation with each planner (and with ``real_size`` the `REAL_SIZE` turn) into ``out``.
 
     ``position`` is the object's centre [m] (the thesis: the palm origin). A full turn
     about (1, 1, 1) needs it raised (e.g. 0.7 above the palm) with
     ``PlannerSettings(contacts=SelectedContacts())``: at the origin the egg reaches finger 1's
     base. ``progress(name)`` is told which planner runs; ``context`` (progress callback, time
     budget) goes to every planner. ``setup`` is the hand, the egg and the physical settings
-    (default: the thesis hand and the egg at the defaults).
+    (default: the thesis hand and the egg at the defaults). The summary's ``real_size``
+    entry is that plan's summary, or why it was skipped (the ``[hands]`` extra missing).
 
     Returns:
         The summary (also written as ``summary.json``).
@@ -199,6 +210,10 @@ def run_demo(
                 "files": [f.name for f in files],
                 "report": plan.report.summary(),
             }
+        if real_size:
+            if progress:
+                progress(REAL_SIZE["hand"])
+            summary["real_size"] = _real_size_turn(tmp, html, context)
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
         target.mkdir(parents=True, exist_ok=True)
         for f in sorted(tmp.iterdir()):
@@ -206,3 +221,23 @@ def run_demo(
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return summary
+
+
+def _real_size_turn(folder: Path, html: bool, context: PlanningContext) -> dict[str, Any]:
+    """The `REAL_SIZE` turn, planned and written into ``folder`` as ``allegro``; skipped without its hand."""
+    try:
+        setup, centre = hand_scene(REAL_SIZE["hand"], PhysicalSettings(mu=REAL_SIZE["mu"]))
+    except ModelError as exc:  # example-robot-data is not installed
+        return {"skipped": str(exc)}
+    task = rotation_task(REAL_SIZE["axis"], math.radians(REAL_SIZE["angle_deg"]), position=centre)
+    t0 = time.perf_counter()
+    plan = get_planner("decomposed").plan(task, setup, PlannerSettings(), context)
+    seconds = time.perf_counter() - t0
+    files = write_plan_outputs(plan, setup, "allegro", folder, html)
+    return plan_summary(plan, seconds) | {
+        "hand": REAL_SIZE["hand"],
+        "object": setup.obj.spec(),
+        "mu": REAL_SIZE["mu"],
+        "files": [f.name for f in files],
+        "report": plan.report.summary(),
+    }

@@ -59,6 +59,9 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     assert main(args) == EXIT_PLANNING
     assert "finger 1" in capsys.readouterr().err
     assert main(["plan", "--out", str(tmp_path / "p.xml"), *FAST]) == EXIT_INPUT
+    # A 60 mm ball on the thesis' 1 m hand: refused before planning, saying by how much.
+    assert main(["plan", "--object", "sphere:0.03", "--out", str(tmp_path / "p.json"), *FAST]) == EXIT_INPUT
+    assert "is 33 times smaller than this hand" in capsys.readouterr().err
     blocked = tmp_path / "file"
     blocked.write_text("")
     assert main(["plan", "--out", str(blocked / "p.json"), *FAST]) == EXIT_INPUT
@@ -67,7 +70,9 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
 
 def test_demo_writes_everything_or_nothing(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--planner", "semi", "--no-html", "--mu", "0.7", *FAST]) == EXIT_OK
+    args = ["demo", "--out", str(out), "--planner", "semi", "--no-html", "--no-real-size", "--mu", "0.7", *FAST]
+    assert main(args) == EXIT_OK
+    assert "(summary.json, figures, plans)" in capsys.readouterr().out
     assert fp.load_plan(out / "plan_semi.json").setup().stability.mu == 0.7
     summary = json.loads((out / "summary.json").read_text())
     semi = summary["plans"]["semi"]
@@ -364,7 +369,8 @@ def test_physical_settings_from_the_command_line(tmp_path, capsys):
     capsys.readouterr()
     # Friction no grasp of the egg can hold with: a named planning error, no file.
     assert main(["plan", "--out", str(tmp_path / "low.json"), "--mu", "0.05", *FAST]) == EXIT_PLANNING
-    assert "cannot hold the object" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "cannot hold the object" in err and "these contacts hold from mu" in err and "(--mu)" in err
     assert not (tmp_path / "low.json").exists()
     for bad in (["--mu", "-1"], ["--mass", "0"], ["--tip-radius", "0"], ["--disturbance", "nan"]):
         with pytest.raises(SystemExit) as info:

@@ -720,6 +720,29 @@ def test_selected_contacts_where_the_thesis_rule_fails(setup):
         assert check.holds and check.margin >= 1.0
 
 
+def test_a_grasp_that_does_not_hold_says_the_friction_it_needs():
+    from dataclasses import replace as changed
+
+    from fingerplan.manipulation.holding import grasp_holds, why_not_held
+    from fingerplan.manipulation.physical import PhysicalSettings
+
+    slippery = PhysicalSettings(mu=0.1).setup()
+    grasp = thesis_contacts(slippery, np.eye(3), np.zeros(3), 0)
+    three, fingers = grasp.fitted[:3], [1, 2, 3]
+    text = why_not_held(slippery, pin.SE3.Identity(), three, grasp.q, fingers)
+    needed = float(text.split("hold from mu ")[1].split(" ")[0])
+    assert "of the 1 needed" in text and 0.1 < needed < 2.0
+
+    def holds(mu):
+        spec = changed(slippery.stability, mu=mu)
+        return grasp_holds(slippery, np.eye(3), np.zeros(3), three, spec, grasp.q, fingers)
+
+    # The bisection's answer, checked by the decision itself on both sides of it.
+    assert holds(needed) and not holds(needed - 0.01)
+    assert text.startswith("its force-closure margin is")
+    assert why_not_held(PhysicalSettings(mu=needed + 0.05).setup(), pin.SE3.Identity(), three, grasp.q) == "it holds"
+
+
 def test_the_auto_rule_is_the_thesis_rule_where_that_one_is_good(setup):
     from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, ThesisContacts
 
@@ -900,16 +923,21 @@ def test_plans_report_their_progress(setup):
     assert seen == []  # another plan's context: nobody is told
 
 
-def test_the_time_budget_holds_during_sampling_transform_and_verification(setup):
-    import time
+def test_the_time_budget_holds_during_sampling_transform_and_verification(setup, monkeypatch):
+    import types
 
+    import fingerplan.manipulation.context as context_module
     from fingerplan.errors import PlanningTimeoutError
 
+    # The context's clock stands still but for the 0.6 s the chosen stage "takes": the test
+    # does not depend on how fast this machine plans.
+    now = [0.0]
+    monkeypatch.setattr(context_module, "time", types.SimpleNamespace(monotonic=lambda: now[0]))
     for stage in ("sampling", "transform", "verifying"):
 
         def slow(name, done, total, stage=stage):
             if name == stage:
-                time.sleep(0.6)
+                now[0] += 0.6
 
         with pytest.raises(PlanningTimeoutError, match=f"while {stage}") as info:
             STRATIFIED.plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, FAST, PlanningContext(0.5, slow))

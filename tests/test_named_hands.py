@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 
 from fingerplan.cli import EXIT_INPUT, EXIT_OK, main
 from fingerplan.errors import InvalidInputError, ModelError
@@ -148,6 +149,13 @@ def _check_columns_by_name(plan, hand: Hand) -> None:
     header, body = rows[0], np.array([[float(v) for v in r[4:]] for r in rows[1:]])
     npz = np.load(io.BytesIO(plan_bytes(plan, ".npz")))
     assert list(npz["joint_names"]) == data["joint_names"]
+    # The ROS 2 JointTrajectory message: the same names, columns and times.
+    ros = yaml.safe_load(plan_bytes(plan, ".yaml"))
+    assert ros["joint_names"] == data["joint_names"] and len(ros["points"]) == len(q)
+    np.testing.assert_array_equal([p["positions"] for p in ros["points"]], q)
+    np.testing.assert_array_equal([p["velocities"] for p in ros["points"]], np.array(data["samples"]["qd"]))
+    stamps = [p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in ros["points"]]
+    np.testing.assert_allclose(stamps, np.array(data["samples"]["t"]) - data["samples"]["t"][0], rtol=0, atol=1e-9)
     worst = 0.0
     for n in range(0, len(q), 7):
         config = pin.neutral(hand.model)
@@ -207,3 +215,20 @@ def test_a_sweep_takes_the_hand_into_every_task(tmp_path, capsys):
     tasks.write_text("")
     assert main(["sweep", "--tasks", str(tasks), "--hand", "allegro-right", "--out", str(out)]) == EXIT_INPUT
     assert "names its hand (field hand)" in capsys.readouterr().err
+
+
+@needs_allegro
+@pytest.mark.slow
+def test_the_demo_turns_a_ball_in_a_real_size_hand(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert (
+        main(["demo", "--out", str(out), "--planner", "semi", "--angle", "2", "--no-html", "--rate", "10"]) == EXIT_OK
+    )
+    assert "real size  allegro-right" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    real = summary["real_size"]
+    assert real["verified"] is True and real["hand"] == "allegro-right" and real["mu"] == 0.8
+    plan = json.loads((out / "plan_allegro.json").read_text())
+    assert plan["setup"]["hand"]["tip_frames"] == list(NAMED_HANDS["allegro-right"].load().tip_frames)
+    assert plan["setup"]["stability"]["mu"] == 0.8
+    assert main(["verify", str(out / "plan_allegro.json")]) == EXIT_OK

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import itertools
 import pathlib
 
 import fingerplan
@@ -156,6 +157,17 @@ def test_modules_and_functions_are_of_a_readable_size():
                 long_functions.append(f"{path.name}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
     assert long_modules == [], long_modules
     assert long_functions == [], long_functions
+
+
+def test_every_display_equation_has_its_formula_between_the_dollars():
+    # "$$" over "$$" with the formula indented below renders an empty display and a code
+    # block (six such docstrings did); the formula goes between the two lines.
+    empty = []
+    for path in PACKAGE.rglob("*.py"):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        pairs = itertools.pairwise(lines)
+        empty += [f"{path.name}:{k + 1}" for k, (a, b) in enumerate(pairs) if a.strip() == b.strip() == "$$"]
+    assert empty == []
 
 
 def test_the_top_level_api_is_small():

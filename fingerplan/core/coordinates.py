@@ -21,10 +21,9 @@ gives $v_5 - v_2 h_3$.
 algebra of step ``k``: differentiating the product gives
 
 $$
+\sum_i \dot h_i \, \mathrm{Ad}_{\exp(-h_z B_z)} \cdots \mathrm{Ad}_{\exp(-h_{i+1} B_{i+1})} B_i
+= \sum_i v_i B_i,
 $$
-
-    \sum_i \dot h_i \, \mathrm{Ad}_{\exp(-h_z B_z)} \cdots \mathrm{Ad}_{\exp(-h_{i+1} B_{i+1})} B_i
-    = \sum_i v_i B_i,
 
 a unit lower-triangular linear system for $\dot h$ built from the structure
 constants of [`HallBasis`][fingerplan.core.hall.HallBasis].

@@ -9,9 +9,8 @@ is a straight line).
 The bracket convention is the thesis' (Appendix, and eq. 2.23):
 
 $$
+[f, g](x) = \frac{\partial g}{\partial x} f(x) - \frac{\partial f}{\partial x} g(x),
 $$
-
-    [f, g](x) = \frac{\partial g}{\partial x} f(x) - \frac{\partial f}{\partial x} g(x),
 
 for which the flow sequence $\Phi(-g, \varepsilon) \circ \Phi(-f, \varepsilon)
 \circ \Phi(g, \varepsilon) \circ \Phi(f, \varepsilon)$ moves by

@@ -109,8 +109,10 @@ def regrasp_targets(
     ``shift`` [m] or more away ([`regrasp_contacts()`][fingerplan.manipulation.contact_selection.regrasp_contacts]).
 
     Raises:
+        InvalidInputError: an object far too small for the hand (`ManipulationSetup.check_size()`).
         GraspUnreachableError: the rule has no grasp there, or there are no such new contacts.
     """
+    setup.check_size()
     pose = pose_from(rotation, position)
     current = rule.grasp(setup, GraspRequest(rotation=pose.rotation, position=pose.translation))
     return regrasp_contacts(setup, pose.rotation, pose.translation, current.fitted, shift)

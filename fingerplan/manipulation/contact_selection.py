@@ -53,7 +53,7 @@ from fingerplan.errors import (
 )
 from fingerplan.manipulation._candidates import Candidates, Rejections, candidate_grid
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
-from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
+from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
 from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.relocation import PathParams
 from fingerplan.manipulation.replay import Replay
@@ -170,6 +170,8 @@ class _Search:
         self.uv, pts_obj = candidate_grid(setup.obj, rule.pole_margin, *rule.grid)
         self.points = pts_obj @ self.pose.rotation.T + self.pose.translation
         self.rejected = {f.index: Rejections() for f in setup.hand.fingers}
+        # The first three-finger grasp that did not hold (its grid indices, joints, fingers).
+        self.weakest: tuple[tuple[int, ...], FloatArray, list[int]] | None = None
         #: Finger -> index of its preferred rule's contact (appended to the grid's points).
         self.first: dict[int, int] = {}
         if rule.prefer is not None:
@@ -355,6 +357,10 @@ class _Search:
             if isinstance(chosen, Grasp):
                 return chosen
             reason, tried = chosen or reason, count
+        if self.weakest is not None:  # the lowest-ranked combination that did not hold: why not
+            key, q, fingers = self.weakest
+            fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
+            reason += f"; the first one tried: {why_not_held(self.setup, self.pose, fitted, q, fingers)}"
         raise GraspUnreachableError(
             None,
             self.request.subsegment,
@@ -426,6 +432,8 @@ class _Search:
                 fingers = [i + 1 for i in idx]
                 holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
             if not holds[key]:
+                if self.weakest is None:
+                    self.weakest = (key, q, [i + 1 for i in idx])
                 return tuple(i + 1 for i in idx)
         return None
 

@@ -14,6 +14,10 @@
   quaternion ``(x, y, z, w)``, the joint angles, then their velocities (``qd_<joint>``)
   and accelerations (``qdd_<joint>``), each column named by the joint it holds.
 
+* YAML: a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message (``joint_names``, and per
+  sample ``positions``, ``velocities``, ``accelerations`` and ``time_from_start``), for a
+  ``joint_trajectory_controller`` or ``ros2 topic pub``; no ROS install is needed to write it.
+
 Columns follow the hand's configuration vector (Pinocchio's joint-tree order, which for
 the Allegro is not finger by finger): read them by name. Format version 4 (version 3
 listed the names finger by finger whatever the columns held).
@@ -293,11 +297,40 @@ def _csv_bytes(plan: ManipulationPlan) -> bytes:
     return text.getvalue().encode("utf-8")
 
 
-_WRITERS = {".json": _json_bytes, ".npz": _npz_bytes, ".csv": _csv_bytes}
+def _ros_yaml_bytes(plan: ManipulationPlan) -> bytes:
+    """A ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message as YAML: names, and per sample q, qd, qdd, time."""
+    t, q = plan.joints.t, plan.joints.q
+    qd, qdd = _timed(plan.joints.qd, q), _timed(plan.joints.qdd, q)
+
+    def row(values: np.ndarray) -> str:
+        return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+
+    lines = [
+        f"# trajectory_msgs/msg/JointTrajectory: a {FORMAT} version {FORMAT_VERSION} plan's joints ({plan.planner});",
+        "# the object's poses and the contacts are in the plan's JSON export.",
+        "header:",
+        "  stamp: {sec: 0, nanosec: 0}",
+        '  frame_id: ""',
+        "joint_names: [" + ", ".join(json.dumps(n) for n in plan.joint_names) + "]",
+        "points:",
+    ]
+    for n in range(len(t)):
+        nanoseconds = round(float(t[n] - t[0]) * 1e9)
+        lines += [
+            f"- positions: {row(q[n])}",
+            f"  velocities: {row(qd[n])}",
+            f"  accelerations: {row(qdd[n])}",
+            "  effort: []",
+            f"  time_from_start: {{sec: {nanoseconds // 10**9}, nanosec: {nanoseconds % 10**9}}}",
+        ]
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+_WRITERS = {".json": _json_bytes, ".npz": _npz_bytes, ".csv": _csv_bytes, ".yaml": _ros_yaml_bytes}
 
 
 def plan_bytes(plan: ManipulationPlan, suffix: str) -> bytes:
-    """The export of ``plan`` in the format of ``suffix`` (``.json``, ``.npz``, ``.csv``), as bytes.
+    """The export of ``plan`` in the format of ``suffix`` (``.json``, ``.npz``, ``.csv``, ``.yaml``), as bytes.
 
     Raises:
         InvalidInputError: an unknown suffix.
@@ -309,7 +342,7 @@ def plan_bytes(plan: ManipulationPlan, suffix: str) -> bytes:
 
 
 def export_plan(plan: ManipulationPlan, path: str | os.PathLike[str]) -> Path:
-    """Write ``plan`` to ``path``; the format follows the suffix (``.json``, ``.npz``, ``.csv``).
+    """Write ``plan`` to ``path``; the format follows the suffix (``.json``, ``.npz``, ``.csv``, ``.yaml``).
 
     Raises:
         InvalidInputError: an unknown suffix (nothing is written).

@@ -9,13 +9,15 @@ and, where the fingers' joints are known, every joint torque within its effort l
 * `grasp_check()` and `grasp_holds()`: one grasp at one pose;
 * `relocations_hold()`: every grasp while fingers move from old to new contacts in a
   given order, at given poses;
-* `stable_relocation_order()`: the first order of the fingers for which they all hold.
+* `stable_relocation_order()`: the first order of the fingers for which they all hold;
+* `why_not_held()`: what a grasp that does not hold lacks, and the friction it would need.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -27,7 +29,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.closure import GraspCheck, check_grasp, grasp_resists
 from fingerplan.model.stability import StabilitySpec
 
-__all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order"]
+__all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order", "why_not_held"]
 
 
 def grasp_check(
@@ -155,3 +157,28 @@ def stable_relocation_order(
     raise GraspUnreachableError(
         None, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"
     )
+
+
+def why_not_held(
+    setup: ManipulationSetup, pose: pin.SE3, fitted: Any, q: Any | None = None, fingers: Sequence[int] | None = None
+) -> str:
+    """What the grasp lacks (its margin against the 1 needed, the check's reason) and the friction it would need.
+
+    The friction is the smallest ``mu`` (to 0.01, up to 2) at which these contacts hold,
+    the rest of the set-up's stability spec kept; past 2, the force and torque bounds are
+    named instead.
+    """
+    check = grasp_check(setup, pose, fitted, None, q, fingers)
+    if check.holds:
+        return "it holds"
+    margin = f"{check.margin:.2f}".replace("-0.00", "0.00")
+    text = f"its force-closure margin is {margin} of the 1 needed ({check.reason})"
+    spec = setup.stability
+    if not grasp_holds(setup, pose.rotation, pose.translation, fitted, replace(spec, mu=2.0), q, fingers):
+        return text + "; not even mu 2 holds it: the force bound or the joint torques stop it (--max-force)"
+    low, high = spec.mu, 2.0
+    while high - low > 0.005:
+        mid = 0.5 * (low + high)
+        holds = grasp_holds(setup, pose.rotation, pose.translation, fitted, replace(spec, mu=mid), q, fingers)
+        low, high = (low, mid) if holds else (mid, high)
+    return text + f"; these contacts hold from mu {high:.2f} (--mu)"

@@ -179,11 +179,12 @@ def initial_state(
     relocation: FingerPath,
     axis_flows: bool = False,
 ) -> tuple[GraspState, tuple[str, ...]]:
-    """The grasp at the start (contacts and joints), after refusing tasks that reach a finger's base.
+    """The grasp at the start (contacts and joints), after refusing objects far too small and tasks that reach a base.
 
     Returns the state and the name of the rule that chose each finger's contact;
     ``axis_flows`` as for `lookahead()`.
     """
+    setup.check_size()
     setup.check_bases_clear(task, subsegment_ends(task, settings))
     request = GraspRequest(
         rotation=task.rotation0,

@@ -179,6 +179,26 @@ class ManipulationSetup:
         """Name of the bottom stratum (every finger in contact)."""
         return self.fitted.bottom.name
 
+    #: The smallest object a hand is asked to hold: its bounding radius against the hand's
+    #: length scale (the thesis hand: 1 m; its egg: 1.5).
+    MIN_OBJECT_SCALE = 0.05
+
+    def check_size(self) -> None:
+        """Refuse an object far too small for the hand (e.g. a 60 mm part on the thesis' 1 m hand).
+
+        Raises:
+            InvalidInputError: the object's bounding radius is below `MIN_OBJECT_SCALE` times
+                the hand's length scale; the message says how many times smaller and what to do.
+        """
+        radius, scale = self.object_radius, self.length_scale
+        if radius < self.MIN_OBJECT_SCALE * scale:
+            raise InvalidInputError(
+                f"the object (bounding radius {radius:.3g} m) is {scale / radius:.0f} times smaller than this hand "
+                f"(fingers of {2 * scale:.3g} m reach; objects from {self.MIN_OBJECT_SCALE * scale:.3g} m radius): "
+                "scale the object (--scale) or use a hand of its size (--hand, e.g. allegro-right)",
+                radius,
+            )
+
     def check_bases_clear(self, task: ObjectTask, ends: Sequence[float]) -> None:
         """Refuse a task whose object comes nearer a finger's base than its link radius, or beyond its reach.
 

@@ -126,9 +126,8 @@ def egg(scale: float = 1.0) -> ParametricSurface:
     r"""The egg of eq. (4.1): blunt end up, radius 1 at the equator, height 3 (times ``scale``).
 
     $$
+    c(u, v) = ((1 + u/\pi) \cos u \cos v,\ (1 + u/\pi) \cos u \sin v,\ 1.5 \sin u).
     $$
-
-        c(u, v) = ((1 + u/\pi) \cos u \cos v,\ (1 + u/\pi) \cos u \sin v,\ 1.5 \sin u).
     """
     u, v = sp.symbols("u v", real=True)
     a = 1 + u / sp.pi

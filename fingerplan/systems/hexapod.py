@@ -5,11 +5,10 @@ the angles of leg groups 1 (legs 1, 3, 5) and 2 (legs 2, 4, 6), and their height
 length ``l = 1``. With $\sigma(h) = 1$ if ``h = 0`` else 0 (eq. 2.38):
 
 $$
+\dot x = (\sigma_1 \cos\theta, \sigma_1 \sin\theta, l\sigma_1, 1, 0, 0, 0) u_1
+       + (\sigma_2 \cos\theta, \sigma_2 \sin\theta, -l\sigma_2, 0, 1, 0, 0) u_2
+       + e_{h_1} u_3 + e_{h_2} u_4 .
 $$
-
-    \dot x = (\sigma_1 \cos\theta, \sigma_1 \sin\theta, l\sigma_1, 1, 0, 0, 0) u_1
-           + (\sigma_2 \cos\theta, \sigma_2 \sin\theta, -l\sigma_2, 0, 1, 0, 0) u_2
-           + e_{h_1} u_3 + e_{h_2} u_4 .
 
 Strata: S12 (both groups down, the bottom, dimension 5), S1 (group 1 down), S2 (group 2
 down), S0 (both up). The thesis names the fields differently in each chapter; this
@@ -158,10 +157,9 @@ def slice_coordinates_5_47(taylor: bool = False) -> tuple[sp.Expr, ...]:
     On the bottom coordinates $(x, y, \theta, \alpha_1, \alpha_2)$:
 
     $$
+    \Psi_2 = \bigl(x,\ \alpha_2,\ x - \tfrac25 - (\sin\theta - \sin(\theta - \alpha_1)),\
+    y - \tfrac25 + (\cos\theta - \cos(\theta - \alpha_1)),\ \theta - \alpha_1\bigr).
     $$
-
-        \Psi_2 = \bigl(x,\ \alpha_2,\ x - \tfrac25 - (\sin\theta - \sin(\theta - \alpha_1)),\
-        y - \tfrac25 + (\cos\theta - \cos(\theta - \alpha_1)),\ \theta - \alpha_1\bigr).
 
     The printed (5.47) is garbled: it shows the third-order Taylor series of the two
     brackets in $\alpha_1$ about $\theta - \alpha_1$ (the thesis expands the

@@ -15,9 +15,8 @@ def thesis_example3() -> DriftlessSystem:
     r"""Thesis Example 3 (eq. 2.22): a smooth nonlinear system that is not nilpotent.
 
     $$
+    g_1 = (\cos x_1, \sin(x_1 + x_3), \sin^2 x_2), \quad g_2 = (1, \cos x_3, \cos x_1).
     $$
-
-        g_1 = (\cos x_1, \sin(x_1 + x_3), \sin^2 x_2), \quad g_2 = (1, \cos x_3, \cos x_1).
     """
     x = state_symbols(3)
     x1, x2, x3 = x
