@@ -171,8 +171,10 @@ def why_not_held(
     check = grasp_check(setup, pose, fitted, None, q, fingers)
     if check.holds:
         return "it holds"
-    margin = f"{check.margin:.2f}".replace("-0.00", "0.00")
-    text = f"its force-closure margin is {margin} of the 1 needed ({check.reason})"
+    if check.margin <= -0.5:  # the sentinel -1: not even the weight, no margin to speak of
+        text = check.reason
+    else:
+        text = f"its force-closure margin is {max(check.margin, 0.0):.2f} of the 1 needed ({check.reason})"
     spec = setup.stability
     if not grasp_holds(setup, pose.rotation, pose.translation, fitted, replace(spec, mu=2.0), q, fingers):
         return text + "; not even mu 2 holds it: the force bound or the joint torques stop it (--max-force)"

@@ -144,7 +144,7 @@ def check_grasp(
         ""
         if holds
         else (
-            f"it resists only {margin:.2f} x the stated disturbance ({spec.disturbance_force:.3g} N, "
+            f"it resists only {max(margin, 0.0):.2f} x the stated disturbance ({spec.disturbance_force:.3g} N, "
             f"{spec.disturbance_torque:.3g} N m) within the bounds"
         )
     )
