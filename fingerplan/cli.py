@@ -16,13 +16,17 @@ Subcommands:
     result written as it finishes, a summary at the end, resumed when run again
     ([`fingerplan.batch`][fingerplan.batch]). Exits 0 when every task has a result, verified or not.
 ``verify``
-    Re-verify an exported JSON plan from its joint angles and object poses.
+    Re-verify an exported JSON plan from its joint angles and object poses: against the
+    world stored in the file, or against one the user names (``--hand``, ``--object``,
+    ``--mu``, ``--mass``, ``--gravity``, ...; each difference from the file's is printed
+    first, and the named world's own limits apply).
 ``view``
     Plan and play back live in a local meshcat server (opens in a browser).
 ``hands``
     The named hands (``--hand NAME``): fingers, joints, fingertip radius, default object.
 ``simulate``
-    Replay an exported JSON plan in MuJoCo (the ``[sim]`` extra) and report what the
+    Replay an exported JSON plan in MuJoCo (the ``[sim]`` extra), after verifying it (a
+    plan that fails its verification is not replayed: exit 1), and report what the
     object did: orientation and position error, slip, contact events, a drop
     (`fingerplan.sim`); writes the report, its figure, the MJCF model and, with
     ``--html``, the playback with the simulated object. Exits 1 when the object is
@@ -72,7 +76,10 @@ from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.verify import verify
+from fingerplan.model.contacts import GraspedObject
 from fingerplan.model.named_hands import NAMED_HANDS
+from fingerplan.model.objects import named_surface
+from fingerplan.model.stability import StabilitySpec
 from fingerplan.viz.playback import PlaybackScene, playback_html
 
 __all__ = ["main"]
@@ -246,18 +253,55 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _cmd_verify(args: argparse.Namespace) -> int:
+def _world(args: argparse.Namespace, made_for: ManipulationSetup) -> ManipulationSetup | None:
+    """The world ``verify`` is asked to check against (``--hand``, ``--object``, physics), or None: the file's."""
+    physics = _physics(args)
+    if args.hand is not None:
+        return hand_scene(args.hand, physics, args.object, args.scale, args.convex_hull, args.tips, args.package_dir)[0]
+    if args.object is not None:
+        stated = StabilitySpec.from_dict(made_for.stability.to_dict())
+        obj = GraspedObject(named_surface(args.object, args.scale, args.convex_hull))
+        return ManipulationSetup(made_for.hand, obj, made_for.model.contact_tolerance, physics.stability(stated))
+    return None if physics == PhysicalSettings() else physics.setup(base=made_for)
 
+
+def _assumptions(made_for: ManipulationSetup, world: ManipulationSetup) -> list[str]:
+    """What differs between the world a plan was made for and the one it is checked in, a line each."""
+    a, b = made_for.stability, world.stability
+
+    def thing(setup: ManipulationSetup) -> str:
+        return f"{getattr(setup.obj.surface, 'name', 'an object')}, radius {setup.object_radius:.4g} m"
+
+    same_object = json.dumps(made_for.obj.spec(), sort_keys=True) == json.dumps(world.obj.spec(), sort_keys=True)
+    rows = [
+        ("hand", f"SHA-256 {made_for.hand.urdf_sha256[:12]}", f"SHA-256 {world.hand.urdf_sha256[:12]}"),
+        ("object", thing(made_for), thing(world) if not same_object else thing(made_for)),
+        ("mu", f"{a.mu:g}", f"{b.mu:g}"),
+        ("mass", f"{a.mass:g} kg", f"{b.mass:g} kg"),
+        ("gravity", ", ".join(f"{g:g}" for g in a.gravity), ", ".join(f"{g:g}" for g in b.gravity)),
+        ("force bound", f"{a.max_force:g} N", f"{b.max_force:g} N"),
+        ("disturbance", f"{a.disturbance_force:g} N", f"{b.disturbance_force:g} N"),
+    ]
+    return [f"{name:24s} made for {mine}, checked at {theirs}" for name, mine, theirs in rows if mine != theirs]
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
     loaded = load_plan(args.plan)
     try:
         setup = loaded.setup()
     except PlanFileError as exc:
         print(f"verdict                  FAIL: {exc}")
         return EXIT_FAILED
-    rep = verify(loaded, setup)
+    world = _world(args, setup)
+    if world is None:
+        rep = verify(loaded, setup)
+    else:  # the named world's own limits: the file's are what is being questioned
+        rep = verify(loaded, world, world.limits(loaded.limit_settings))
     if args.json:
         print(json.dumps(rep.to_dict(), default=str, indent=2))
     else:
+        for line in _assumptions(setup, world) if world is not None else []:
+            print(line)
         print(rep.summary())
     return EXIT_OK if rep.ok else EXIT_FAILED
 
@@ -270,6 +314,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         check_writable(args.out / name, "simulation output (--out)")
     loaded = load_plan(args.plan)
     setup = loaded.setup()
+    checked = verify(loaded, setup)  # a plan that fails its own verification is not replayed
+    if not checked.ok:
+        print(checked.summary())
+        print("fingerplan: not replayed: the plan fails verification (above)", file=sys.stderr)
+        return EXIT_FAILED
     settings = SimSettings(
         control_rate=args.rate,
         tracking_error=args.tracking_error,

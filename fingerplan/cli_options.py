@@ -98,14 +98,15 @@ def _physics_args(sp: argparse.ArgumentParser) -> None:
     )
 
 
-def _hand_args(sp: argparse.ArgumentParser) -> None:
+def _hand_args(sp: argparse.ArgumentParser, default: str | None = "thesis") -> None:
     """``--hand``, ``--tips``, ``--package-dir``: the hand (`fingerplan.model.named_hands`)."""
     g = sp.add_argument_group("the hand (fingerplan.model.named_hands; 'fingerplan hands' lists the named ones)")
+    what = "default thesis: the egg at the palm origin" if default else "default: the plan's"
     g.add_argument(
         "--hand",
-        default="thesis",
+        default=default,
         help=f"a named hand ({', '.join(NAMED_HANDS)}) or a URDF (.urdf) or MJCF (.xml) file; it sets the default "
-        "object and where it is held (default thesis: the egg at the palm origin)",
+        f"object and where it is held ({what})",
     )
     g.add_argument(
         "--tips",
@@ -254,9 +255,16 @@ def build_parser() -> argparse.ArgumentParser:
     _hand_args(pl)
     _physics_args(pl)
 
-    v = sub.add_parser("verify", help="re-verify an exported JSON plan")
+    v = sub.add_parser(
+        "verify",
+        help="re-verify an exported JSON plan: against the world it was made for, or one named by "
+        "--hand, --object and the physical settings",
+    )
     v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
+    object_args(v)
+    _hand_args(v, default=None)
+    _physics_args(v)
 
     si = sub.add_parser("simulate", help="replay an exported JSON plan in MuJoCo (the [sim] extra)")
     si.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")

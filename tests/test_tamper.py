@@ -145,3 +145,35 @@ def test_the_plan_records_its_time_law(plan_data):
     ends = np.flatnonzero(np.diff(phase) != 0)
     assert np.all(qd[ends] == 0.0) and np.all(qd[0] == 0.0) and np.all(qd[-1] == 0.0)
     assert np.abs(qd).max() > 0.0
+
+
+def test_a_plan_is_checked_in_the_world_the_user_names(plan_data, tmp_path, capsys):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan_data))
+    # The world it was made for, named: nothing differs, it passes.
+    assert main(["verify", str(path), "--hand", "thesis", "--object", "egg"]) == EXIT_OK
+    assert "made for" not in capsys.readouterr().out
+    # More friction than it was made for: it still holds, and the difference is said first.
+    assert main(["verify", str(path), "--mu", "0.9"]) == EXIT_OK
+    assert capsys.readouterr().out.startswith("mu                       made for 0.5, checked at 0.9\n")
+    # Far less friction, or gravity the other way at three times the mass: it fails there.
+    assert main(["verify", str(path), "--mu", "0.05"]) == EXIT_FAILED
+    assert "cannot hold the object" in capsys.readouterr().out
+    assert main(["verify", str(path), "--gravity", "0,0,9.81", "--mass", "3"]) == EXIT_FAILED
+    out = capsys.readouterr().out
+    assert "gravity                  made for 0, 0, -9.81, checked at 0, 0, 9.81" in out and "FAIL" in out
+    # Another object than the plan's: its fingertips are off that surface.
+    assert main(["verify", str(path), "--hand", "thesis", "--object", "sphere"]) == EXIT_FAILED
+    out = capsys.readouterr().out
+    assert "object                   made for egg" in out and "off the surface" in out
+
+
+def test_a_plan_that_fails_its_verification_is_not_replayed(plan_data, tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    data, _, _ = _edit_mid_move(plan_data, "q", 1, 0.2)
+    path = tmp_path / "tampered.json"
+    path.write_text(json.dumps(data))
+    assert main(["simulate", str(path), "--out", str(tmp_path / "sim")]) == EXIT_FAILED
+    captured = capsys.readouterr()
+    assert "not replayed: the plan fails verification" in captured.err and "FAIL" in captured.out
+    assert not (tmp_path / "sim").exists()
