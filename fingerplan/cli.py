@@ -285,6 +285,31 @@ def _assumptions(made_for: ManipulationSetup, world: ManipulationSetup) -> list[
     return [f"{name:24s} made for {mine}, checked at {theirs}" for name, mine, theirs in rows if mine != theirs]
 
 
+def _file_assumptions(setup: ManipulationSetup) -> tuple[str, list[str]]:
+    """The physics a plan file assumes (one line), and its doubts: implausible values, values not the defaults."""
+    st = setup.stability
+    default = StabilitySpec(mass=st.mass, gravity=st.gravity).resolved(setup.object_radius)
+    g = float(np.linalg.norm(st.gravity))
+    line = (
+        f"assumed (from the file)  mu {st.mu:g}, mass {st.mass:g} kg, gravity {g:.3g} m/s^2, force bound "
+        f"{st.max_force:.3g} N, disturbance {st.disturbance_force:.3g} N, closure required: {st.require_closure}"
+    )
+    keys = ("mu", "max_force", "disturbance_force", "disturbance_torque", "require_closure", "facets")
+    differ = [
+        f"{k} {float(getattr(st, k)):.4g} (default {float(getattr(default, k)):.4g})"
+        for k in keys
+        if not np.isclose(float(getattr(st, k)), float(getattr(default, k)), rtol=1e-9)
+    ]
+    doubts = []
+    if abs(g - 9.81) > 0.1:
+        doubts.append(f"warning: gravity {g:.3g} m/s^2 is not the Earth's (9.81)")
+    if st.mu > 2.0:
+        doubts.append(f"warning: mu {st.mu:g} is above 2, more than rubber on rubber")
+    if differ:
+        doubts.append(f"not the defaults: {', '.join(differ)}")
+    return line + ("; as the defaults" if not differ else "; not the defaults: " + ", ".join(differ)), doubts
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     loaded = load_plan(args.plan)
     try:
@@ -295,14 +320,18 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     world = _world(args, setup)
     if world is None:
         rep = verify(loaded, setup)
+        assumed, doubts = _file_assumptions(setup)
+        lines = [assumed, *(d for d in doubts if d.startswith("warning"))]
     else:  # the named world's own limits: the file's are what is being questioned
         rep = verify(loaded, world, world.limits(loaded.limit_settings))
+        lines, doubts = _assumptions(setup, world), []
     if args.json:
         print(json.dumps(rep.to_dict(), default=str, indent=2))
     else:
-        for line in _assumptions(setup, world) if world is not None else []:
-            print(line)
-        print(rep.summary())
+        print("\n".join([*lines, rep.summary()]))
+    if args.strict and doubts:
+        print(f"verdict (--strict)       FAIL: {'; '.join(d.removeprefix('warning: ') for d in doubts)}")
+        return EXIT_FAILED
     return EXIT_OK if rep.ok else EXIT_FAILED
 
 

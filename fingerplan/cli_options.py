@@ -262,6 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("plan", type=Path, help="an exported JSON plan (fingerplan plan --out plan.json)")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
+    v.add_argument(
+        "--strict",
+        action="store_true",
+        help="also fail a plan whose file assumes physics other than the defaults (friction, force bound, "
+        "disturbance, closure) or implausible physics (gravity not 9.81 m/s^2, mu above 2)",
+    )
     object_args(v)
     _hand_args(v, default=None)
     _physics_args(v)

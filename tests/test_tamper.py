@@ -177,3 +177,22 @@ def test_a_plan_that_fails_its_verification_is_not_replayed(plan_data, tmp_path,
     captured = capsys.readouterr()
     assert "not replayed: the plan fails verification" in captured.err and "FAIL" in captured.out
     assert not (tmp_path / "sim").exists()
+
+
+def test_verify_says_what_the_file_assumes_and_strict_refuses_what_is_implausible(plan_data, tmp_path, capsys):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan_data))
+    assert main(["verify", str(path), "--strict"]) == EXIT_OK
+    assert "mu 0.5, mass 1 kg, gravity 9.81 m/s^2" in capsys.readouterr().out
+    # Self-consistent edits: friction 5 and doubled gravity pass against the file alone ...
+    data = json.loads(json.dumps(plan_data))
+    data["setup"]["stability"] |= {"mu": 5.0, "gravity": [0.0, 0.0, -19.62]}
+    path.write_text(json.dumps(data))
+    assert main(["verify", str(path)]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "warning: gravity 19.6 m/s^2 is not the Earth's" in out and "warning: mu 5 is above 2" in out
+    # ... and fail with --strict, or in the user's world.
+    assert main(["verify", str(path), "--strict"]) == EXIT_FAILED
+    assert "verdict (--strict)       FAIL" in capsys.readouterr().out
+    assert main(["verify", str(path), "--mu", "0.5", "--gravity", "0,0,-9.81"]) == EXIT_OK  # it holds at 0.5 too
+    assert "mu                       made for 5, checked at 0.5" in capsys.readouterr().out
