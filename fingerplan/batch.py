@@ -22,6 +22,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -277,7 +278,8 @@ def plan_many(
         back from their files).
 
     Raises:
-        InvalidInputError: duplicate names, or ``workers < 1``.
+        InvalidInputError: duplicate names, ``workers`` outside 1..4 x the cores, or a
+            scheduler address that is not one (``tcp://host:port``).
         OSError: the folder cannot be written (before any task runs).
     """
     out = Path(out_dir)
@@ -285,8 +287,11 @@ def plan_many(
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise InvalidInputError(f"task names must be unique; repeated: {dup[:5]}", dup)
-    if workers is not None and int(workers) < 1:
-        raise InvalidInputError(f"workers must be >= 1, got {workers}", workers)
+    most = 4 * (os.cpu_count() or 1)
+    if workers is not None and not 1 <= int(workers) <= most:
+        raise InvalidInputError(f"workers must be 1..{most} (4 x this machine's cores), got {workers}", workers)
+    if isinstance(client, str) and not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", client):
+        raise InvalidInputError(f"a scheduler address is like tcp://host:8786, got {client!r}", client)
     check_writable(out / "summary.csv", "sweep folder")
     (out / "results").mkdir(parents=True, exist_ok=True)
     done: dict[str, TaskResult] = {}
@@ -320,7 +325,8 @@ def _run_on_dask(todo: list[TaskSpec], out: Path, client: Any, workers: int | No
     own = None
     if client is None:
         n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
-        own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+        # No dashboard: it would listen, unauthenticated, on every interface for the sweep's length.
+        own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(own)
     elif isinstance(client, str):
         client = Client(client)

@@ -59,6 +59,16 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     assert main(args) == EXIT_PLANNING
     assert "finger 1" in capsys.readouterr().err
     assert main(["plan", "--out", str(tmp_path / "p.xml"), *FAST]) == EXIT_INPUT
+    # Inputs that would hang or crash deep inside: refused at once, named.
+    for args, why in [
+        (["plan", "--object", "superquadric:1,1,1,1e9"], "exponent must be an even integer in 2..100"),
+        (["plan", "--rate", "1e-300"], "dt must be at most 1"),
+        (["sweep", "--random", "1", "--workers", "1000"], "workers must be 1.."),
+        (["sweep", "--random", "1", "--scheduler", "not a url"], "a scheduler address is like tcp://host:8786"),
+        (["sweep", "--random", "1", "--scheduler", "http://host:8786"], "a scheduler address is like"),
+    ]:
+        assert main([*args, "--out", str(tmp_path / ("p.json" if args[0] == "plan" else "sweep"))]) == EXIT_INPUT
+        assert why in capsys.readouterr().err
     # A 60 mm ball on the thesis' 1 m hand: refused before planning, saying by how much.
     assert main(["plan", "--object", "sphere:0.03", "--out", str(tmp_path / "p.json"), *FAST]) == EXIT_INPUT
     assert "is 33 times smaller than this hand" in capsys.readouterr().err

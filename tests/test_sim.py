@@ -180,6 +180,7 @@ def test_reports_and_files_are_written_together(tmp_path):
     [
         lambda: SimSettings(cone_fraction=0.0),
         lambda: SimSettings(control_rate=5000.0),
+        lambda: SimSettings(control_rate=1e-9),  # 1e12 physics steps a sample: refused, not run
         lambda: SimSettings(settle=-1.0),
         lambda: SimOptions(solref=(0.001, 1.0)),
         lambda: SimOptions(friction=float("nan")),

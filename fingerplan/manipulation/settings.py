@@ -214,6 +214,8 @@ class PlannerSettings:
         for name in ("max_step", "max_translation", "dt", "lift_height", "lift_time", "finger_speed"):
             if getattr(self, name) is not None or name not in _SCALED:
                 as_positive(name, getattr(self, name))
+        if self.dt > 1.0:
+            raise InvalidInputError(f"dt must be at most 1 (a sample a unit of flow time), got {self.dt!r}", self.dt)
         if not isinstance(self.contacts, ContactRule):
             raise InvalidInputError(
                 f"contacts must be a ContactRule (e.g. ThesisContacts() or SelectedContacts()), got {self.contacts!r}",

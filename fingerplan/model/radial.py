@@ -21,6 +21,7 @@ from fingerplan.errors import InvalidInputError
 from fingerplan.model.surfaces import ChartSurface
 
 __all__ = [
+    "MAX_EXPONENT",
     "PolynomialRadius",
     "RadialSurface",
     "Radius",
@@ -225,6 +226,11 @@ def _inverse_root(f: FloatArray, p: float) -> FloatArray:
     return jet_function(f, derivs)
 
 
+#: The largest superquadric exponent (its radius takes exponent - 1 products a point; 100 is
+#: already a box with edges rounded to 1 % of its size).
+MAX_EXPONENT = 100
+
+
 class SuperquadricRadius:
     r"""The radius of the superellipsoid $|x/a|^n + |y/b|^n + |z/c|^n = 1$, ``n`` even.
 
@@ -234,9 +240,9 @@ class SuperquadricRadius:
     def __init__(self, a: float, b: float, c: float, exponent: int = 4) -> None:
         self.semi_axes = np.array([as_positive("a", a), as_positive("b", b), as_positive("c", c)])
         n = int(exponent) if float(exponent) == int(exponent) else -1
-        if n < 2 or n % 2:
+        if n < 2 or n % 2 or n > MAX_EXPONENT:
             raise InvalidInputError(
-                f"the superquadric exponent must be an even integer >= 2, got {exponent!r}", exponent
+                f"the superquadric exponent must be an even integer in 2..{MAX_EXPONENT}, got {exponent!r}", exponent
             )
         self.exponent = n
 

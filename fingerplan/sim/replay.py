@@ -132,6 +132,11 @@ class SimSettings:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}", value)
+        if self.control_rate < 10.0:
+            raise InvalidInputError(
+                f"control_rate must be at least 10 Hz (a servo update every 0.1 s), got {self.control_rate!r}",
+                self.control_rate,
+            )
         if self.control_rate * self.model.timestep > 1.0 + 1e-9:
             raise InvalidInputError(
                 f"control_rate {self.control_rate!r} Hz is faster than the simulation's timestep "
