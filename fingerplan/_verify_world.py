@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 
+from fingerplan.errors import DomainError, InvalidInputError
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import GraspedObject
@@ -19,11 +21,27 @@ __all__ = ["differences", "file_assumptions", "world_of"]
 def world_of(
     args: argparse.Namespace, made_for: ManipulationSetup, physics: PhysicalSettings
 ) -> ManipulationSetup | None:
-    """The world ``verify`` is asked to check against (``--hand``, ``--object``, physics), or None: the file's."""
+    """The world ``verify`` is asked to check against (``--hand``, ``--object``, physics), or None: the file's.
+
+    Another object gets the force bound and disturbance of its own weight and size (the
+    file's were resolved for the plan's object) unless they are stated.
+
+    Raises:
+        InvalidInputError: a flag that has no meaning here or without its companion
+            (``--tip-radius``; ``--scale`` or ``--convex-hull`` without ``--object``;
+            ``--tips`` or ``--package-dir`` without ``--hand``).
+    """
+    if physics.tip_radius is not None:
+        raise InvalidInputError("--tip-radius sets a hand to plan with; verify takes the plan's hand or --hand", None)
+    if args.object is None and (args.scale != 1.0 or args.convex_hull):
+        raise InvalidInputError("--scale and --convex-hull size the object of --object; give it", None)
+    if args.hand is None and (args.tips or args.package_dir):
+        raise InvalidInputError("--tips and --package-dir belong to the hand file of --hand; give it", None)
     if args.hand is not None:
         return hand_scene(args.hand, physics, args.object, args.scale, args.convex_hull, args.tips, args.package_dir)[0]
     if args.object is not None:
-        stated = StabilitySpec.from_dict(made_for.stability.to_dict())
+        own = StabilitySpec.from_dict(made_for.stability.to_dict())
+        stated = replace(own, max_force=None, disturbance_force=None, disturbance_torque=None)
         obj = GraspedObject(named_surface(args.object, args.scale, args.convex_hull))
         return ManipulationSetup(made_for.hand, obj, made_for.model.contact_tolerance, physics.stability(stated))
     return None if physics == PhysicalSettings() else physics.setup(base=made_for)
@@ -52,7 +70,10 @@ def differences(made_for: ManipulationSetup, world: ManipulationSetup) -> list[s
 def file_assumptions(setup: ManipulationSetup) -> tuple[str, list[str]]:
     """The physics a plan file assumes (one line), and its doubts: implausible values, values not the defaults."""
     st = setup.stability
-    default = StabilitySpec(mass=st.mass, gravity=st.gravity).resolved(setup.object_radius)
+    try:
+        default = StabilitySpec(mass=st.mass, gravity=st.gravity).resolved(setup.object_radius)
+    except DomainError:  # weightless: the defaults state no disturbance to compare with
+        default = st
     g = float(np.linalg.norm(st.gravity))
     line = (
         f"assumed (from the file)  mu {st.mu:g}, mass {st.mass:g} kg, gravity {g:.3g} m/s^2, force bound "

@@ -106,8 +106,8 @@ class TaskSpec:
         values = [*self.axis, self.angle_deg, *position, self.rate_hz, self.step_deg]
         if len(self.axis) != 3 or len(position) != 3 or not all(math.isfinite(float(v)) for v in values):
             raise InvalidInputError(f"task {self.name}: axis and position need 3 finite numbers each", self)
-        if self.rate_hz <= 0 or self.step_deg <= 0:
-            raise InvalidInputError(f"task {self.name}: rate_hz and step_deg must be > 0", self)
+        if self.rate_hz < 1 or self.step_deg <= 0:
+            raise InvalidInputError(f"task {self.name}: rate_hz must be >= 1 and step_deg > 0", self)
         if not isinstance(self.physics, PhysicalSettings):
             raise InvalidInputError(f"task {self.name}: physics must be a PhysicalSettings", self)
         if self.hand is not None and self.setup is not None:

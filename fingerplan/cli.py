@@ -266,12 +266,14 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     else:  # the named world's own limits: the file's are what is being questioned
         rep = verify(loaded, world, world.limits(loaded.limit_settings))
         lines, doubts = differences(setup, world), []
+    strict = [d.removeprefix("warning: ") for d in doubts] if args.strict else []
     if args.json:
-        print(json.dumps(rep.to_dict(), default=str, indent=2))
+        print(json.dumps(rep.to_dict() | {"assumptions": lines, "strict_failures": strict}, default=str, indent=2))
     else:
         print("\n".join([*lines, rep.summary()]))
-    if args.strict and doubts:
-        print(f"verdict (--strict)       FAIL: {'; '.join(d.removeprefix('warning: ') for d in doubts)}")
+        if strict:
+            print(f"verdict (--strict)       FAIL: {'; '.join(strict)}")
+    if strict:
         return EXIT_FAILED
     return EXIT_OK if rep.ok else EXIT_FAILED
 
@@ -286,7 +288,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     setup = loaded.setup()
     checked = verify(loaded, setup)  # a plan that fails its own verification is not replayed
     if not checked.ok:
-        print(checked.summary())
+        print(json.dumps(checked.to_dict(), default=str, indent=2) if args.json else checked.summary())
         print("fingerplan: not replayed: the plan fails verification (above)", file=sys.stderr)
         return EXIT_FAILED
     settings = SimSettings(
@@ -340,8 +342,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.tasks is not None:
         if _physics(args) != PhysicalSettings():
             raise InvalidInputError(
-                "--mu, --mass, --max-force, --disturbance and --tip-radius set --random tasks; a task file "
-                "states them per task (fields mu, mass, max_force, disturbance, tip_radius)",
+                "--mu, --mass, --max-force, --disturbance, --tip-radius and --gravity set --random tasks; a task "
+                "file states them per task (fields mu, mass, max_force, disturbance, tip_radius, gravity)",
                 str(args.tasks),
             )
         if args.hand != "thesis" or args.tips or args.package_dir:

@@ -57,6 +57,11 @@ def _positive(text: str) -> float:
     return _number(text, 0.0)
 
 
+def _rate(text: str) -> float:
+    """A sampling rate: at least 1 sample a unit of flow time."""
+    return _number(text, 1.0, strict=False)
+
+
 def _non_negative(text: str) -> float:
     return _number(text, 0.0, strict=False)
 
@@ -139,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--step", type=_positive, default=2.0, help="largest rotation per subsegment [deg] (default 2)")
         sp.add_argument(
             "--rate",
-            type=_positive,
+            type=_rate,
             default=50.0,
             help="samples per second of unit-input flow time (the sampling density; the time law then sets "
             "the times within the joint limits) (default 50)",
@@ -308,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--rules", nargs="+", choices=sorted(CONTACT_RULES), default=["auto"], help="contact rules (default auto)"
     )
-    sw.add_argument("--rate", type=_positive, default=20.0, help="samples per second of flow time (default 20)")
+    sw.add_argument("--rate", type=_rate, default=20.0, help="samples per second of flow time, at least 1 (default 20)")
     sw.add_argument(
         "--height",
         type=_finite,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from fingerplan.errors import ModelError
+from fingerplan.errors import ModelError, PlanningError
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import export_plan
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
@@ -224,14 +224,21 @@ def run_demo(
 
 
 def _real_size_turn(folder: Path, html: bool, context: PlanningContext) -> dict[str, Any]:
-    """The `REAL_SIZE` turn, planned and written into ``folder`` as ``allegro``; skipped without its hand."""
+    """The `REAL_SIZE` turn, planned and written into ``folder`` as ``allegro``, or why it was skipped.
+
+    Skipped without its hand (the ``[hands]`` extra) or when it finds no verified plan (e.g.
+    within the time budget): the egg's plans are written either way.
+    """
     try:
         setup, centre = hand_scene(REAL_SIZE["hand"], PhysicalSettings(mu=REAL_SIZE["mu"]))
     except ModelError as exc:  # example-robot-data is not installed
         return {"skipped": str(exc)}
     task = rotation_task(REAL_SIZE["axis"], math.radians(REAL_SIZE["angle_deg"]), position=centre)
     t0 = time.perf_counter()
-    plan = get_planner("decomposed").plan(task, setup, PlannerSettings(), context)
+    try:
+        plan = get_planner("decomposed").plan(task, setup, PlannerSettings(), context)
+    except PlanningError as exc:  # e.g. the time budget: the egg's verified plans are still written
+        return {"skipped": f"no verified plan: {exc}"}
     seconds = time.perf_counter() - t0
     files = write_plan_outputs(plan, setup, "allegro", folder, html)
     return plan_summary(plan, seconds) | {

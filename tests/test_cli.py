@@ -54,6 +54,8 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
         main(["plan", "--height", "inf", "--out", "p.json"])
     with pytest.raises(SystemExit):
         main(["plan", "--contacts", "magic", "--out", "p.json"])
+    with pytest.raises(SystemExit):  # fewer than one sample a unit of flow time
+        main(["plan", "--rate", "0.5", "--out", "p.json"])
     # A half turn about (1, 1, 1) with the egg at the palm origin: it reaches finger 1's base.
     args = ["plan", "--angle", "180", "--contacts", "selected", "--out", str(tmp_path / "p.json")]
     assert main(args) == EXIT_PLANNING
@@ -62,7 +64,6 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     # Inputs that would hang or crash deep inside: refused at once, named.
     for args, why in [
         (["plan", "--object", "superquadric:1,1,1,1e9"], "exponent must be an even integer in 2..100"),
-        (["plan", "--rate", "1e-300"], "dt must be at most 1"),
         (["sweep", "--random", "1", "--workers", "1000"], "workers must be 1.."),
         (["sweep", "--random", "1", "--scheduler", "not a url"], "a scheduler address is like tcp://host:8786"),
         (["sweep", "--random", "1", "--scheduler", "http://host:8786"], "a scheduler address is like"),

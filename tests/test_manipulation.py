@@ -894,6 +894,9 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
     # The limit is a setting: lowered, a small task is refused too.
     with pytest.raises(DomainError, match="max_samples"):
         STRATIFIED.plan(rotation_task([0, 0, 1], 0.02), None, PlannerSettings(dt=1e-4, max_samples=100))
+    # Too sparse a sampling is refused when the settings are made (scipy failed on dt = 1e300).
+    with pytest.raises(InvalidInputError, match="dt must be at most 1"):
+        PlannerSettings(dt=1e300)
 
 
 def test_a_time_budget_ends_the_search_with_a_named_error():

@@ -15,7 +15,7 @@ import yaml
 
 from fingerplan.cli import EXIT_INPUT, EXIT_OK, main
 from fingerplan.errors import InvalidInputError, ModelError
-from fingerplan.manipulation.export import plan_bytes
+from fingerplan.manipulation.export import plan_bytes, yaml_number
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import planner_named
 from fingerplan.manipulation.settings import PlannerSettings
@@ -115,6 +115,13 @@ def test_an_mjcf_made_by_mujoco_from_the_urdf_plans_the_same_task(tmp_path):
     from_mjcf = Hand(tmp_path / "hand.xml", THESIS_TIP_FRAMES, THESIS_QUADRANTS)
     assert from_mjcf.format == "mjcf" and from_urdf.format == "urdf"
     assert load_hand(tmp_path / "hand.xml").tip_frames == THESIS_TIP_FRAMES
+    # A site on a fingertip body (as MuJoCo Menagerie hands have) leaves it a leaf link.
+    text = (tmp_path / "hand.xml").read_text()
+    assert '<body name="f1_tip" pos="0 0 1">' in text
+    (tmp_path / "sited.xml").write_text(
+        text.replace('<body name="f1_tip" pos="0 0 1">', '<body name="f1_tip" pos="0 0 1"><site name="f1_pad"/>')
+    )
+    assert load_hand(tmp_path / "sited.xml").tip_frames == THESIS_TIP_FRAMES
     assert from_mjcf.joint_names == from_urdf.joint_names
     # MuJoCo writes six significant digits (-0.785398 for -0.7853981634).
     np.testing.assert_allclose(from_mjcf.model.lowerPositionLimit, from_urdf.model.lowerPositionLimit, atol=1e-6)
@@ -166,6 +173,11 @@ def _check_columns_by_name(plan, hand: Hand) -> None:
             assert npz["q"][n, list(npz["joint_names"]).index(name)] == q[n, by_name[name]]
         worst = max(worst, float(np.abs(hand.fingertip_positions(config) - tips[n]).max()))
     assert worst <= 1e-12
+
+
+def test_yaml_numbers_read_back_as_the_same_floats():
+    for value in (1e-05, -3e-300, 2.0, 0.1, 1e16, -0.0, 5e-324, 123456.789):
+        assert yaml.safe_load(yaml_number(value)) == value and isinstance(yaml.safe_load(yaml_number(value)), float)
 
 
 def test_the_thesis_plans_columns_are_named_by_their_joints():

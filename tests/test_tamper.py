@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from fingerplan.cli import EXIT_FAILED, EXIT_OK, main
+from fingerplan.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
 
 # Arrays of the samples that deleting a sample must cut together.
 SAMPLE_KEYS = (
@@ -166,6 +166,14 @@ def test_a_plan_is_checked_in_the_world_the_user_names(plan_data, tmp_path, caps
     assert main(["verify", str(path), "--hand", "thesis", "--object", "sphere"]) == EXIT_FAILED
     out = capsys.readouterr().out
     assert "object                   made for egg" in out and "off the surface" in out
+    # Flags that mean nothing here, or nothing without their companion: refused, named.
+    for flags, why in [
+        (["--tip-radius", "0.02"], "--tip-radius sets a hand to plan with"),
+        (["--scale", "2"], "--scale and --convex-hull size the object of --object"),
+        (["--tips", "f1_tip"], "--tips and --package-dir belong to the hand file of --hand"),
+    ]:
+        assert main(["verify", str(path), *flags]) == EXIT_INPUT
+        assert why in capsys.readouterr().err
 
 
 def test_a_plan_that_fails_its_verification_is_not_replayed(plan_data, tmp_path, capsys):
@@ -194,5 +202,7 @@ def test_verify_says_what_the_file_assumes_and_strict_refuses_what_is_implausibl
     # ... and fail with --strict, or in the user's world.
     assert main(["verify", str(path), "--strict"]) == EXIT_FAILED
     assert "verdict (--strict)       FAIL" in capsys.readouterr().out
+    assert main(["verify", str(path), "--strict", "--json"]) == EXIT_FAILED  # still one JSON document
+    assert "mu 5 is above 2" in " ".join(json.loads(capsys.readouterr().out)["strict_failures"])
     assert main(["verify", str(path), "--mu", "0.5", "--gravity", "0,0,-9.81"]) == EXIT_OK  # it holds at 0.5 too
     assert "mu                       made for 5, checked at 0.5" in capsys.readouterr().out

@@ -54,6 +54,7 @@ __all__ = [
     "load_plan",
     "plan_bytes",
     "plan_to_dict",
+    "yaml_number",
 ]
 
 #: What a plan file says it is, and the version of its layout.
@@ -120,11 +121,11 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
 
     Raises:
         InvalidInputError: the file is not JSON or not a fingerplan plan (a key is
-            missing or an array has the wrong shape), or an NPZ or CSV export (they
+            missing or an array has the wrong shape), or an NPZ, CSV or YAML export (they
             carry the samples only).
     """
     suffix = Path(path).suffix.lower()
-    if suffix in (".npz", ".csv"):
+    if suffix in (".npz", ".csv", ".yaml"):
         raise InvalidInputError(
             f"{str(path)!r} is a {suffix[1:].upper()} export, for controllers and analysis: it holds the samples, "
             "not the goal and phases a re-verification needs; verify the plan's JSON export (--out plan.json)",
@@ -297,13 +298,20 @@ def _csv_bytes(plan: ManipulationPlan) -> bytes:
     return text.getvalue().encode("utf-8")
 
 
+def yaml_number(value: float) -> str:
+    """A float as YAML 1.1 reads one back exactly: Python's shortest round trip, with a dot in ``1e-05``'s mantissa."""
+    text = repr(float(value))
+    mantissa, e, exponent = text.partition("e")
+    return f"{mantissa}.0e{exponent}" if e and "." not in mantissa else text
+
+
 def _ros_yaml_bytes(plan: ManipulationPlan) -> bytes:
     """A ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message as YAML: names, and per sample q, qd, qdd, time."""
     t, q = plan.joints.t, plan.joints.q
     qd, qdd = _timed(plan.joints.qd, q), _timed(plan.joints.qdd, q)
 
     def row(values: np.ndarray) -> str:
-        return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+        return "[" + ", ".join(yaml_number(v) for v in values) + "]"
 
     lines = [
         f"# trajectory_msgs/msg/JointTrajectory: a {FORMAT} version {FORMAT_VERSION} plan's joints ({plan.planner});",

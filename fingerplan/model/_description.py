@@ -55,8 +55,6 @@ def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, st
     path = Path(source)
     if not path.is_file():
         raise ModelError(f"a hand is {_NEITHER}; {str(source)[:80]!r} is neither")
-    if path.suffix.lower() == ".xml":
-        return mjcf_text(path), path, "mjcf"
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -155,7 +155,9 @@ def find_tip_frames(model: pin.Model, collision: pin.GeometryModel) -> tuple[str
         ModelError: no such leaf, or a distal joint with several candidates (named, with
             the way to choose: ``tips`` / ``--tips``).
     """
-    parents = {int(f.parentFrame) for f in model.frames}
+    # A body is a leaf if no body or joint hangs below it (an MJCF site or a sensor frame may).
+    links = (pin.FrameType.BODY, pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT)
+    parents = {int(f.parentFrame) for f in model.frames if f.type in links}
     spheres = {int(g.parentFrame) for g in collision.geometryObjects if type(g.geometry).__name__ == "Sphere"}
     by_joint: dict[int, list[int]] = {}
     for k, frame in enumerate(model.frames):
