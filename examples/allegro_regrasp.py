@@ -23,7 +23,6 @@ Run: python examples/allegro_regrasp.py [--out out/allegro] [--html] [--planner 
 """
 
 import argparse
-import importlib.metadata
 import math
 import time
 from pathlib import Path
@@ -35,6 +34,7 @@ import fingerplan as fp
 from fingerplan.manipulation.contact_selection import select_contacts
 from fingerplan.manipulation.replay import Replay
 from fingerplan.manipulation.state import GraspState
+from fingerplan.model.named_hands import load_hand
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.viz.playback import save_html
 
@@ -46,11 +46,9 @@ parser.add_argument("--quick", action="store_true", help="CI's short mode: the r
 args = parser.parse_args()
 
 try:
-    share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
-except importlib.metadata.PackageNotFoundError:
-    raise SystemExit('the Allegro hand comes from example-robot-data: pip install "fingerplan[hands]"') from None
-urdf = Path(share) / "example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
-hand = fp.Hand(urdf, ["link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"], package_dirs=[str(share)])
+    hand = load_hand("allegro-right")  # example-robot-data's URDF and meshes, fingers named by their tip frames
+except fp.FingerplanError as exc:
+    raise SystemExit(str(exc)) from None
 gravity = 9.81 * np.array([-0.49, 0.0, 0.87]) / np.linalg.norm([-0.49, 0.0, 0.87])
 setup = fp.ManipulationSetup(
     hand, fp.GraspedObject(fp.sphere(0.035)), stability=StabilitySpec(mu=0.8, mass=0.05, gravity=tuple(gravity))

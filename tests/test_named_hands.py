@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import math
+import os
 import re
 
 import numpy as np
@@ -39,7 +40,10 @@ def _allegro_installed() -> bool:
     return True
 
 
-needs_allegro = pytest.mark.skipif(not _allegro_installed(), reason="needs the [hands] extra (example-robot-data)")
+# Skipped only outside CI: the test extra installs [hands], and CI must run these.
+needs_allegro = pytest.mark.skipif(
+    not _allegro_installed() and not os.environ.get("CI"), reason="needs the [hands] extra (example-robot-data)"
+)
 
 
 def _tips(text: str) -> tuple[str, ...]:

@@ -31,10 +31,15 @@ def _grasp(setup: fp.ManipulationSetup):
     return grasp.q, grasp.fitted
 
 
-def test_the_mujoco_hand_is_the_pinocchio_hand():
-    setup = _setup(0.5)
+def _simulated(mu: float):
+    """The thesis set-up at friction ``mu``, its MuJoCo model and a fresh MjData."""
+    setup = _setup(mu)
     sm = build_model(setup)
-    data = mujoco.MjData(sm.model)
+    return setup, sm, mujoco.MjData(sm.model)
+
+
+def test_the_mujoco_hand_is_the_pinocchio_hand():
+    setup, sm, data = _simulated(0.5)
     hand = setup.hand
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -130,9 +135,7 @@ def test_the_asked_forces_keep_friction_in_reserve():
 def test_the_feed_forward_adds_the_hands_inertial_torques():
     from fingerplan.sim.control import Controller, TickPlan
 
-    setup = _setup(0.8)
-    sm = build_model(setup)
-    data = mujoco.MjData(sm.model)
+    setup, sm, data = _simulated(0.8)
     hand = setup.hand
     rng = np.random.default_rng(7)
     q = 0.5 * (hand.model.lowerPositionLimit + hand.model.upperPositionLimit)

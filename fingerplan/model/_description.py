@@ -19,7 +19,7 @@ import pinocchio as pin
 from fingerplan.errors import ModelError
 from fingerplan.model._mjcf import is_mjcf, mjcf_models, mjcf_text
 
-__all__ = ["Description", "read_description"]
+__all__ = ["Description", "is_revolute", "read_description"]
 
 _NEITHER = "the text of a URDF (<robot>) or MJCF (<mujoco>) file, or its path"
 
@@ -47,6 +47,11 @@ class Description:
     visual: Any
 
 
+def is_revolute(model: Any, joint: int) -> bool:
+    """Whether joint ``joint`` of the Pinocchio ``model`` is a one-variable revolute joint (any axis)."""
+    return bool(model.joints[joint].nq == 1 and model.joints[joint].shortname().startswith("JointModelR"))
+
+
 def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, str]:
     if isinstance(source, str) and ("<robot" in source or source.lstrip().startswith("<")):
         return source, None, "mjcf" if is_mjcf(source) else "urdf"
@@ -67,13 +72,17 @@ def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, st
 
 
 def read_description(
-    source: str | os.PathLike[str], package_dirs: Sequence[str | os.PathLike[str]] | None = None
+    source: str | os.PathLike[str] | Description, package_dirs: Sequence[str | os.PathLike[str]] | None = None
 ) -> Description:
     """The hand described by ``source``: URDF or MJCF text, or a ``.urdf`` or ``.xml`` file's path.
+
+    A `Description` already read is returned as it is (``package_dirs`` are its own).
 
     Raises:
         ModelError: it cannot be read, is neither format, or Pinocchio cannot parse it.
     """
+    if isinstance(source, Description):
+        return source
     text, path, fmt = _text_and_path(source)
     dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
     if path is not None and package_dirs is None:

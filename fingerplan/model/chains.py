@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from fingerplan._batched import cross
 from fingerplan._validation import FloatArray
+from fingerplan.model._description import is_revolute
 
 __all__ = ["FingerChains"]
 
@@ -42,9 +43,9 @@ class _Joint:
 
 def _revolute_axis(model: pin.Model, j: int) -> FloatArray | None:
     """The unit axis of joint ``j``, or None if it is not a one-variable revolute joint."""
-    name = model.joints[j].shortname()
-    if model.joints[j].nq != 1 or not name.startswith("JointModelR"):
+    if not is_revolute(model, j):
         return None
+    name = model.joints[j].shortname()
     rest = name[len("JointModelR") :]
     if rest in _AXES:
         return np.array(_AXES[rest])

@@ -27,7 +27,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
-from fingerplan.model._description import read_description
+from fingerplan.model._description import Description, is_revolute, read_description
 from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
@@ -104,7 +104,7 @@ class Hand:
 
     def __init__(
         self,
-        urdf: str | os.PathLike[str],
+        urdf: str | os.PathLike[str] | Description,
         tip_frames: Sequence[str],
         quadrants: Sequence[tuple[int, int]] | None = None,
         singular_threshold: float = 1e-6,
@@ -141,7 +141,7 @@ class Hand:
                 raise ModelError(f"finger {k + 1} ({name!r}) shares joints with another finger")
             used |= set(chain)
             for j in chain:
-                if self.model.joints[j].nq != 1 or not self.model.joints[j].shortname().startswith("JointModelR"):
+                if not is_revolute(self.model, j):
                     raise ModelError(f"joint {self.model.names[j]!r} of finger {k + 1} is not a revolute joint")
             idx = tuple(self.model.joints[j].idx_q for j in chain)
             base = self._placement_in_palm(chain[0])

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan.errors import InvalidInputError, ModelError
-from fingerplan.model._description import read_description
+from fingerplan.model._description import is_revolute, read_description
 from fingerplan.model.hand import Hand, load_thesis_hand
 
 __all__ = [
@@ -141,10 +141,6 @@ NAMED_HANDS: dict[str, NamedHand] = {
 }
 
 
-def _revolute(model: pin.Model, joint: int) -> bool:
-    return bool(model.joints[joint].nq == 1 and model.joints[joint].shortname().startswith("JointModelR"))
-
-
 def find_tip_frames(model: pin.Model, collision: pin.GeometryModel) -> tuple[str, ...]:
     """The fingertip frames of a hand: leaf links ending chains of three or more revolute joints.
 
@@ -165,7 +161,7 @@ def find_tip_frames(model: pin.Model, collision: pin.GeometryModel) -> tuple[str
             continue
         chain, jid = 0, int(frame.parentJoint)
         while jid > 0:
-            chain += _revolute(model, jid)
+            chain += is_revolute(model, jid)
             jid = int(model.parents[jid])
         if chain >= 3:
             by_joint.setdefault(int(frame.parentJoint), []).append(k)
@@ -206,10 +202,10 @@ def load_hand(
         raise InvalidInputError(
             f"unknown hand {text!r}: one of {sorted(NAMED_HANDS)}, or the path of a .urdf or .xml (MJCF) file", text
         )
+    described = read_description(path, package_dirs)  # parsed once: for the tips and for the hand
     if not tips:
-        described = read_description(path, package_dirs)
         tips = find_tip_frames(described.model, described.collision)
-    return Hand(path, list(tips), package_dirs=package_dirs)
+    return Hand(described, list(tips))
 
 
 def auto_defaults(hand: Hand) -> HandDefaults:
