@@ -258,7 +258,7 @@ def _start_of(plan):
 
 def test_the_replay_pauses_at_every_stratum_switch():
     from fingerplan.manipulation.transform import JointTrajectory
-    from fingerplan.sim.replay import _with_dwell
+    from fingerplan.sim.session import _with_dwell
 
     t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
     q = np.arange(5.0)[:, None] * np.ones((5, 2))

@@ -2,8 +2,11 @@
 
 * [`fingerplan.sim.model`][fingerplan.sim.model]: the MuJoCo model of a set-up (the plan's own hand and object);
 * [`fingerplan.sim.forces`][fingerplan.sim.forces]: the contact forces asked of the fingers (the planner's force QP);
+* [`fingerplan.sim.settings`][fingerplan.sim.settings]: how a plan is replayed (`SimSettings`);
 * [`fingerplan.sim.replay`][fingerplan.sim.replay]: a plan's joint trajectory followed by servos with those forces
   as feed-forward torques;
+* [`fingerplan.sim.session`][fingerplan.sim.session]: a live hand and object on which trajectories run one
+  after another (what the replay and the closed-loop executor share);
 * [`fingerplan.sim.control`][fingerplan.sim.control]: the replay's controller (servo gains, force regulation,
   the contact measurement, the control loop);
 * [`fingerplan.sim.report`][fingerplan.sim.report]: what the object did against the plan;
@@ -12,13 +15,17 @@
 
 from fingerplan.sim.forces import PlannedForces, planned_forces
 from fingerplan.sim.model import SimModel, SimOptions, build_model
-from fingerplan.sim.replay import SimSettings, simulate, simulate_hold, simulate_plan
+from fingerplan.sim.replay import simulate, simulate_hold, simulate_plan
+from fingerplan.sim.session import Run, SimSession
+from fingerplan.sim.settings import SimSettings
 from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 
 __all__ = [
     "PlannedForces",
     "SimModel",
     "SimOptions",
+    "Run",
+    "SimSession",
     "SimSettings",
     "SimulationReport",
     "build_model",

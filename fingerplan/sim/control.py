@@ -13,6 +13,7 @@ saturation (a `Trace`), until the plan ends or the object drops.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -185,6 +186,8 @@ class Controller:
         self._force6 = np.zeros(6)
         self._acc = np.zeros(sm.model.nv)
         self._inertial = np.zeros(sm.model.nv)
+        #: Called at every tick of `run()` before the physics steps (e.g. an external push), or None.
+        self.on_tick: Callable[[], None] | None = None
 
     def command(self, k: int) -> None:
         """Set the servo targets and the feed-forward torques of tick ``k``.
@@ -269,6 +272,8 @@ class Controller:
         for k in range(nt):
             self.regulate(k, trace.normal[k - 1] if k > 0 else self.measure()[1])
             self.command(k)
+            if self.on_tick is not None:
+                self.on_tick()
             for _ in range(self.substeps):
                 self.mujoco.mj_step(sm.model, data)
             adr = sm.object_qpos

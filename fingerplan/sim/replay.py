@@ -42,117 +42,25 @@ compensated (see [`fingerplan.sim.model`][fingerplan.sim.model]). What is measur
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation, Slerp
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.timing import resample
 from fingerplan.manipulation.transform import JointTrajectory
-from fingerplan.model.contacts import stratum_fingers, stratum_name
-from fingerplan.sim.control import Controller, TickPlan, Trace, servo_gains, set_state
-from fingerplan.sim.forces import PlannedForces, planned_forces
-from fingerplan.sim.model import SimModel, SimOptions, _mujoco, build_model
+from fingerplan.model.contacts import stratum_name
+from fingerplan.sim.control import TickPlan, Trace
+from fingerplan.sim.forces import PlannedForces
+from fingerplan.sim.model import SimModel
 from fingerplan.sim.report import SimulationReport, contact_events, phase_names
+from fingerplan.sim.session import Run, SimSession
+from fingerplan.sim.settings import SimSettings
 
-__all__ = ["SimSettings", "simulate", "simulate_hold", "simulate_plan"]
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    r"""How a plan is replayed.
-
-    Attributes:
-        control_rate: Servo update rate [Hz] (the plan is resampled at it).
-        stiffness: Servo gain $k_p$ [N m/rad]: a number for every joint, or None for
-            each joint's effort limit over ``tracking_error`` (full effort at that error),
-            capped where the servo's natural frequency $\sqrt{k_p / M_{jj}}$ would
-            exceed 0.5 / timestep (the integrator would not resolve it).
-        tracking_error: The joint error [rad] at which the default servo gain reaches the
-            effort limit.
-        damping_ratio: Servo damping $k_v = 2\zeta\sqrt{k_p M_{jj}}$ (``M_jj`` the
-            joint's inertia at the start).
-        cone_fraction: Share of the friction coefficient the feed-forward forces use where
-            they can hold the object so (else the narrowest wider cone that holds).
-        squeeze: Smallest normal force of every touching finger, as a share of the
-            object's weight (so that no finger the plan has touching is left unloaded).
-        settle: Seconds the object is held at its start pose while the fingers press.
-        tolerance_deg: Final orientation error [deg] a replay may have (the report's verdict).
-        drop_distance: Position error [m] that counts as a drop (default: half the object's
-            bounding radius).
-        event_gap: A finger that touches in simulation while its planned fingertip is
-            farther than this [m] from the object gained a contact (default: 1 mm at the
-            thesis hand's size, scaled to the hand).
-        grace: Seconds after a phase starts in which contact events are not counted.
-        regulation_speed: Force regulation: a finger the plan has touching moves its servo target
-            along the contact normal at up to this speed [m/s] (default: 10 cm/s at the
-            thesis hand's size, scaled to the hand), inward while its simulated normal force
-            is below the asked one, outward while above; a finger that does not touch
-            presses on until it does (a guarded touch-down).
-        regulation_depth: The farthest [m] the regulation moves a target from the planned
-            contact, either way (default 5 mm at the thesis hand's size, scaled).
-        dwell: Seconds the replay pauses at every stratum switch (the plan is at rest
-            there): after a touch-down, so that the landed finger takes up its load, and
-            before a lift-off, so that the fingers that stay take over the lifting one's.
-        model: How the MuJoCo model is made.
-    """
-
-    control_rate: float = 500.0
-    stiffness: float | None = None
-    tracking_error: float = 0.1
-    damping_ratio: float = 1.0
-    cone_fraction: float = 0.5
-    squeeze: float = 0.25
-    settle: float = 0.3
-    tolerance_deg: float = 3.0
-    drop_distance: float | None = None
-    event_gap: float | None = None
-    grace: float = 0.05
-    regulation_speed: float | None = None
-    regulation_depth: float | None = None
-    dwell: float = 0.2
-    model: SimOptions = field(default_factory=SimOptions)
-
-    def __post_init__(self) -> None:
-        for name in ("control_rate", "tracking_error", "damping_ratio", "tolerance_deg"):
-            as_positive(name, getattr(self, name))
-        if self.stiffness is not None:
-            as_positive("stiffness", self.stiffness)
-        for name in ("drop_distance", "event_gap", "regulation_speed", "regulation_depth"):
-            if getattr(self, name) is not None:
-                as_positive(name, getattr(self, name))
-        if not 0.0 < self.cone_fraction <= 1.0:
-            raise InvalidInputError(f"cone_fraction must be in (0, 1], got {self.cone_fraction!r}", self.cone_fraction)
-        for name in ("settle", "grace", "squeeze", "dwell"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}", value)
-        if self.control_rate < 10.0:
-            raise InvalidInputError(
-                f"control_rate must be at least 10 Hz (a servo update every 0.1 s), got {self.control_rate!r}",
-                self.control_rate,
-            )
-        if self.control_rate * self.model.timestep > 1.0 + 1e-9:
-            raise InvalidInputError(
-                f"control_rate {self.control_rate!r} Hz is faster than the simulation's timestep "
-                f"{self.model.timestep!r} s allows (at most {1.0 / self.model.timestep:g} Hz)",
-                self.control_rate,
-            )
-
-
-def _planned_poses(t: FloatArray, rotation: FloatArray, position: FloatArray, ticks: FloatArray) -> tuple[Any, Any]:
-    """The planned orientation (slerp) and position (linear) at ``ticks``."""
-    times = np.asarray(t, dtype=float)
-    keep = np.concatenate([[True], np.diff(times) > 0])  # slerp needs increasing times
-    slerp = Slerp(times[keep], Rotation.from_matrix(rotation[keep]))
-    clipped = np.clip(ticks, times[0], times[-1])
-    pos = np.column_stack([np.interp(clipped, times[keep], position[keep, c]) for c in range(3)])
-    return slerp(clipped).as_matrix(), pos
+__all__ = ["SimSettings", "run_report", "simulate", "simulate_hold", "simulate_plan"]
 
 
 def simulate(
@@ -183,23 +91,16 @@ def simulate(
         InvalidInputError: the arrays do not match or the trajectory has no time law.
         ModelError: MuJoCo is missing or refuses the model.
     """
-    mujoco = _mujoco()
     st = settings or SimSettings()
     rotation, position, phase, names = _checked(joints, rotation, position, labels, phase, phase_names)
-    joints, rotation, position, labels, phase, plan_time = _with_dwell(
-        joints, rotation, position, list(labels), phase, st.dwell
-    )
-    sm = model or build_model(setup, st.model)
-    planned = planned_forces(setup, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
-    plan = _tick_plan(joints, rotation, position, labels, planned, setup.hand.num_fingers, st.control_rate)
-    length = setup.length_scale
-    gap = st.event_gap if st.event_gap is not None else 1e-3 * length
-    drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
-    controller = _controller(mujoco, setup, sm, plan, joints.q[0], rotation[0], position[0], st)
-    # Settle: the object held at its start pose while the fingers press; then released.
-    controller.settle(round(st.settle * st.control_rate), rotation[0], position[0])
-    trace = controller.run(gap, drop)
-    tick_phase = phase[plan.sample[: trace.ticks]]
+    session = SimSession(setup, st, model)
+    return run_report(session, session.run(joints, rotation, position, labels, phase), names)
+
+
+def run_report(session: SimSession, run: Run, names: tuple[str, ...]) -> SimulationReport:
+    """The report of one run on ``session`` against its plan (``names``: its phases' descriptions)."""
+    setup, st, plan, trace = session.setup, session.settings, run.plan, run.trace
+    tick_phase = run.phase[plan.sample[: trace.ticks]]
     clearance: dict[int, FloatArray] = {}
 
     def planned_clearance(k: int) -> FloatArray:
@@ -210,7 +111,7 @@ def simulate(
         return clearance[k]
 
     last = slice(0, trace.ticks)
-    plan_t = np.interp(plan.t, joints.t, plan_time) - plan_time[0]
+    plan_t = np.interp(plan.t, run.joints.t, run.plan_time) - run.plan_time[0]
     events = contact_events(
         plan.t[last],
         tick_phase,
@@ -218,49 +119,14 @@ def simulate(
         trace.touching[last],
         trace.separation[last],
         planned_clearance,
-        gap,
+        session.gap,
         st.grace,
         plan_t[last],
     )
-    settings_used = _settings_dict(st, controller.kp, controller.kv, sm)
-    report = _report(plan, trace, planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
+    assert session.controller is not None
+    settings_used = _settings_dict(st, session.controller.kp, session.controller.kv, session.sm)
+    report = _report(plan, trace, run.planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
     return replace(report, force_bound=float(setup.stability.max_force or np.inf))
-
-
-def _controller(
-    mujoco: Any,
-    setup: ManipulationSetup,
-    sm: SimModel,
-    plan: TickPlan,
-    q: FloatArray,
-    rotation: FloatArray,
-    position: FloatArray,
-    st: SimSettings,
-) -> Controller:
-    """The replay's controller, its data at the start state (``q``, the object at its pose), its gains set.
-
-    Raises:
-        InvalidInputError: a joint has no effort limit and ``st`` no stiffness.
-    """
-    data = mujoco.MjData(sm.model)
-    set_state(data, sm, q, rotation, position)
-    mujoco.mj_forward(sm.model, data)
-    kp, kv, effort = servo_gains(mujoco, sm, data, setup.hand, st.stiffness, st.tracking_error, st.damping_ratio)
-    length = setup.length_scale
-    return Controller(
-        mujoco,
-        sm,
-        data,
-        setup.hand,
-        plan,
-        kp,
-        kv,
-        effort,
-        substeps=max(1, round(1.0 / (st.control_rate * sm.model.opt.timestep))),
-        regulation_step=(st.regulation_speed if st.regulation_speed is not None else 0.1 * length) / st.control_rate,
-        regulation_max=st.regulation_depth if st.regulation_depth is not None else 5e-3 * length,
-        tip_radius=setup.obj.tip_radius,
-    )
 
 
 def _checked(
@@ -282,37 +148,6 @@ def _checked(
     phase = np.zeros(n, dtype=int) if phase is None else np.asarray(phase, dtype=int)
     names = tuple(phase_names) or tuple(f"phase {k}" for k in range(int(phase.max()) + 1))
     return rotation, position, phase, names
-
-
-def _tick_plan(
-    joints: JointTrajectory,
-    rotation: FloatArray,
-    position: FloatArray,
-    labels: list[str],
-    planned: PlannedForces,
-    nf: int,
-    control_rate: float,
-) -> TickPlan:
-    """The plan resampled at the control rate: the controller's targets, torques, poses and touching fingers."""
-    n = len(joints.t)
-    samples = resample(joints, control_rate)
-    ticks = samples.t
-    ff = np.column_stack([np.interp(ticks, joints.t, planned.torques[:, c]) for c in range(planned.torques.shape[1])])
-    plan_rot, plan_pos = _planned_poses(joints.t, rotation, position, ticks)
-    sample_of = np.clip(np.searchsorted(joints.t, ticks, side="left"), 0, n - 1)
-    before = np.clip(np.searchsorted(joints.t, ticks, side="right") - 1, 0, n - 1)
-    plan_touch = np.zeros((n, nf), dtype=bool)
-    for k, lab in enumerate(labels):
-        for i in stratum_fingers(lab):
-            plan_touch[k, i - 1] = True
-    # A finger touches in the plan between two samples where it touches at both (not while
-    # it comes down to its touch-down sample or leaves its lift-off sample).
-    touch_tick = plan_touch[before] & plan_touch[sample_of]
-    # The normal force asked of each finger at the samples.
-    asked = np.einsum("nfi,nij,nfj->nf", planned.forces, rotation, np.nan_to_num(planned.normals))
-    return TickPlan(
-        ticks, samples.q, samples.qd, samples.qdd, ff, plan_rot, plan_pos, sample_of, touch_tick, planned.normals, asked
-    )
 
 
 def _report(
@@ -357,46 +192,6 @@ def _report(
         phase_names=names,
         settings=settings,
     )
-
-
-def _with_dwell(
-    joints: JointTrajectory,
-    rotation: FloatArray,
-    position: FloatArray,
-    labels: list[str],
-    phase: np.ndarray,
-    dwell: float,
-) -> tuple[JointTrajectory, FloatArray, FloatArray, list[str], np.ndarray, FloatArray]:
-    """The plan with a pause of ``dwell`` seconds at every stratum switch, and each sample's time in the plan.
-
-    At a touch-down the landing sample is held (the landed finger takes up its load); at a
-    lift-off the last sample before it is held with the next stratum (the load moves to
-    the fingers that stay, the lifting one still on the surface, asked for no force). The
-    plan is at rest at every switch (each phase ends at rest), so a pause changes no path.
-    """
-    t = np.asarray(joints.t, dtype=float)
-    if dwell <= 0:
-        return joints, rotation, position, labels, phase, t
-    if joints.qd is None or joints.qdd is None:
-        raise InvalidInputError("the joint trajectory has no time law (qd, qdd): time-parametrise it first", None)
-    touched = [set(stratum_fingers(lab)) for lab in labels]
-    # (sample whose pose is taken, sample whose stratum and phase are taken, pause before it)
-    rows: list[tuple[int, int, bool]] = []
-    for k in range(len(t)):
-        if k > 0 and touched[k - 1] - touched[k]:  # a lift-off: hold the pose before it with the new stratum
-            rows.append((k - 1, k, True))
-        rows.append((k, k, False))
-        if k > 0 and touched[k] - touched[k - 1]:  # a touch-down: hold it
-            rows.append((k, k, True))
-    pose = np.array([r[0] for r in rows])
-    tag = np.array([r[1] for r in rows])
-    paused = np.array([r[2] for r in rows])
-    new_t = t[pose] + np.cumsum(paused) * dwell
-    qd, qdd = joints.qd[pose].copy(), joints.qdd[pose].copy()
-    qd[paused] = 0.0
-    qdd[paused] = 0.0
-    timed = JointTrajectory(new_t, joints.q[pose], joints.residual, joints.rate_error, joints.sigma_min, qd, qdd)
-    return timed, rotation[pose], position[pose], [labels[k] for k in tag], phase[tag], t[pose]
 
 
 def _settings_dict(st: SimSettings, kp: FloatArray, kv: FloatArray, sm: SimModel) -> dict[str, Any]:

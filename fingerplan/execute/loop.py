@@ -1,0 +1,445 @@
+r"""The closed loop: plan, run the next subsegment, observe the object, re-plan the rest from what was seen.
+
+`execute()` plans the task (any of the three planners), then repeats:
+
+1. run the next subsegment of the present plan on the hand (a `Piece`: a verified plan's
+   samples of one subsegment, ending at rest with every finger down);
+2. observe the object's pose, the joints and the contacts (`Observation`);
+3. if the object is where the plan has it (within `ExecuteSettings.replan_angle` and
+   ``replan_distance``), go on with the plan (what stays valid is reused); otherwise, or when the
+   plan is used up short of the goal, **re-plan** from the observed state: the observed grasp
+   (`observed_grasp()`: each fingertip projected onto the object where it is observed, the
+   joints that put it there, warm-started from the observed ones) is the new plan's first
+   grasp, and its task turns the object from the observed pose toward the task's goal, over
+   `ExecuteSettings.horizon` subsegments (the whole rest when that is no more).
+
+When the task's last subsegment has run, the final error is measured; above
+`ExecuteSettings.tolerance_deg` / 4 a correction (a re-plan of the rest, now one short turn)
+runs, at most `ExecuteSettings.max_corrections` times. Every plan the loop runs is a verified
+plan; a re-plan that fails (a named error) is reported, and the loop goes on with what is
+left of the present plan, or stops if nothing is.
+
+The re-plan's cost is measured in CPU time against the execution time of the subsegment
+after which it ran (`Step.realtime_factor`): a hand can keep up when that factor stays below 1
+(the executor's target is 0.25).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from fingerplan._validation import FloatArray, as_positive
+from fingerplan.errors import DomainError, InvalidInputError, PlanningError
+from fingerplan.execute.hands import ExecutedHand, Observation, Piece
+from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
+from fingerplan.manipulation.pipeline import Pose, lookahead, subsegment_ends
+from fingerplan.manipulation.plan import ManipulationPlan
+from fingerplan.manipulation.planners import Planner, get_planner
+from fingerplan.manipulation.settings import PlannerSettings
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import ObjectTask, pose_task
+from fingerplan.manipulation.transform import JointTrajectory
+from fingerplan.model.grasp import Grasp
+from fingerplan.sim.report import phase_names
+
+__all__ = ["ExecuteSettings", "Execution", "ObservedStart", "Step", "execute", "observed_grasp", "plan_piece"]
+
+
+def angle_between(a: Any, b: Any) -> float:
+    """The angle [rad] of the rotation from ``a`` to ``b``."""
+    return float(np.linalg.norm(pin.log3(np.asarray(a, dtype=float).T @ np.asarray(b, dtype=float))))
+
+
+@dataclass(frozen=True)
+class ExecuteSettings:
+    """How the loop runs.
+
+    Attributes:
+        replan_angle: Re-plan when the object's observed orientation is farther than this [rad]
+            from the plan's at a subsegment's end (default 0.1 deg).
+        replan_distance: Or its position farther than this [m] (default: 1 % of the object's
+            bounding radius).
+        horizon: Subsegments a re-plan plans ahead (the last re-plan: the rest of the task).
+        tolerance_deg: The final orientation error [deg] the execution must reach (corrections
+            run above a quarter of it).
+        max_corrections: Correcting re-plans after the task's end at most.
+        max_pieces: Pieces run at most (a guard; the loop stops there and says so).
+    """
+
+    replan_angle: float = math.radians(0.1)
+    replan_distance: float | None = None
+    horizon: int = 1
+    tolerance_deg: float = 1.0
+    max_corrections: int = 3
+    max_pieces: int = 500
+
+    def __post_init__(self) -> None:
+        as_positive("replan_angle", self.replan_angle)
+        as_positive("tolerance_deg", self.tolerance_deg)
+        if self.replan_distance is not None:
+            as_positive("replan_distance", self.replan_distance)
+        for name, low in (("horizon", 1), ("max_corrections", 0), ("max_pieces", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise InvalidInputError(f"{name} must be an integer >= {low}, got {value!r}", value)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One piece run and what the loop did after it.
+
+    Attributes:
+        plan: The plan the piece came from (0: the first).
+        subsegment: Its subsegment in that plan.
+        duration: Its execution time [s] (the hand's clock: pauses included).
+        error_deg: The object's orientation error [deg] from the plan's at the piece's end (observed).
+        error_m: Its position error [m] (observed).
+        goal_error_deg: The orientation error [deg] from the task's goal then (true where known).
+        action: ``"continue"`` (the plan goes on), ``"replan"``, ``"horizon"`` (the plan ended
+            short of the goal), ``"correction"``, ``"done"``, ``"dropped"`` or
+            ``"replan failed: ..."``.
+        replan_seconds: CPU time [s] of the re-plan after it (0 without one).
+    """
+
+    plan: int
+    subsegment: int
+    duration: float
+    error_deg: float
+    error_m: float
+    goal_error_deg: float
+    action: str
+    replan_seconds: float = 0.0
+
+    @property
+    def realtime_factor(self) -> float | None:
+        """The re-plan's CPU time over the piece's execution time (None without a re-plan)."""
+        if self.replan_seconds <= 0.0 or self.duration <= 0.0:
+            return None
+        return self.replan_seconds / self.duration
+
+
+@dataclass
+class Execution:
+    """What an execution did.
+
+    Attributes:
+        task: The task.
+        plans: The first plan, then every re-plan, in order (each verified).
+        steps: Every piece run, in order.
+        observations: What the hand saw after each piece.
+        final_rotation: The object's final orientation (true where known).
+        final_position: Its final position [m].
+        dropped: Whether the object was lost.
+        stopped: Why the loop stopped short of the tolerance, or None.
+    """
+
+    task: ObjectTask
+    plans: list[ManipulationPlan] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)
+    observations: list[Observation] = field(default_factory=list)
+    final_rotation: FloatArray | None = None
+    final_position: FloatArray | None = None
+    dropped: bool = False
+    stopped: str | None = None
+    tolerance_deg: float = 1.0
+
+    @property
+    def final_error_deg(self) -> float:
+        """The final orientation error from the task's goal [deg] (infinite before any piece)."""
+        if self.final_rotation is None:
+            return math.inf
+        return math.degrees(angle_between(self.task.goal_rotation, self.final_rotation))
+
+    @property
+    def final_error_m(self) -> float:
+        """The final position error from the task's goal [m]."""
+        if self.final_position is None:
+            return math.inf
+        return float(np.linalg.norm(self.final_position - self.task.goal_position))
+
+    @property
+    def ok(self) -> bool:
+        """Whether the object ended within the tolerance, not dropped."""
+        return not self.dropped and self.final_error_deg <= self.tolerance_deg
+
+    @property
+    def replans(self) -> int:
+        """How many re-plans ran (successful ones)."""
+        return len(self.plans) - 1
+
+    def realtime_factors(self) -> list[float]:
+        """Every re-plan's real-time factor."""
+        return [f for f in (s.realtime_factor for s in self.steps) if f is not None]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: the outcome, every step, every observation (a `RecordedHand` reads them back)."""
+        rtf = self.realtime_factors()
+        return {
+            "ok": self.ok,
+            "final_error_deg": self.final_error_deg,
+            "final_error_m": self.final_error_m,
+            "tolerance_deg": self.tolerance_deg,
+            "dropped": self.dropped,
+            "stopped": self.stopped,
+            "replans": self.replans,
+            "realtime_factor": {
+                "median": float(np.median(rtf)) if rtf else None,
+                "worst": max(rtf) if rtf else None,
+            },
+            "task": self.task.to_dict(),
+            "steps": [s.__dict__ | {"realtime_factor": s.realtime_factor} for s in self.steps],
+            "observations": [o.to_dict() for o in self.observations],
+        }
+
+    def summary(self) -> str:
+        """A few lines for people."""
+        rtf = self.realtime_factors()
+        verdict = "dropped" if self.dropped else ("within" if self.ok else "NOT within")
+        lines = [
+            f"executed {len(self.steps)} pieces of {len(self.plans)} plans ({self.replans} re-plans): "
+            f"final error {self.final_error_deg:.3f} deg, {1e3 * self.final_error_m:.2f} mm; "
+            f"{verdict} {self.tolerance_deg:g} deg",
+        ]
+        if rtf:
+            lines.append(f"re-planning real-time factor: median {np.median(rtf):.3f}, worst {max(rtf):.3f}")
+        if self.stopped:
+            lines.append(f"stopped: {self.stopped}")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class ObservedStart:
+    """A re-plan's contact rule: the observed grasp first, then ``then``'s, foreseeing the task beyond the horizon.
+
+    Attributes:
+        start: The observed grasp (the re-plan's first).
+        then: The rule of every later grasp.
+        beyond: Poses past the re-plan's end where the grasp chosen at its end must still
+            hold (the next subsegment of the whole rest, as a plan of the whole task would
+            foresee them); empty when the re-plan reaches the goal.
+    """
+
+    start: Grasp
+    then: ContactRule
+    beyond: tuple[tuple[FloatArray, FloatArray], ...] = ()
+
+    @property
+    def name(self) -> str:
+        """The rule's name: the later grasps' rule's."""
+        return self.then.name
+
+    def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
+        """The observed grasp at the start (subsegment 0), ``then``'s at every later subsegment end."""
+        if request.subsegment == 0 and request.previous is None:
+            return self.start
+        if not request.lookahead and self.beyond:
+            request = replace(request, lookahead=self.beyond)
+        return self.then.grasp(setup, request)
+
+
+def observed_grasp(setup: ManipulationSetup, obs: Observation) -> Grasp:
+    """The grasp the hand is observed in: every fingertip projected onto the object, the joints that reach it.
+
+    Each fingertip centre (from the observed joints) is put in the observed object frame and
+    projected onto the fingertip-centre surface (its fitted ``(u, v)``; the soft contact's
+    small penetration or gap is dropped); the joints are inverse kinematics to those points,
+    warm-started from the observed joints.
+
+    Raises:
+        PlanningError: a fingertip cannot be projected (far from the object) or reached.
+    """
+    hand, surface = setup.hand, setup.surface
+    rot, pos = np.asarray(obs.rotation, dtype=float), np.asarray(obs.position, dtype=float)
+    q = hand.check_q(obs.q)
+    local = (hand.fingertip_positions(q) - pos) @ rot
+    fitted = np.asarray(surface.points_to_fitted(local), dtype=float).copy()
+    fitted[:, 2] = 0.0
+    points = surface.fitted_to_points(fitted) @ rot.T + pos
+    for f in hand.fingers:
+        qi = hand.finger_q(q, f.index)
+        q = hand.set_finger_q(q, f.index, hand.inverse_kinematics(f.index, points[f.index - 1], qi).q)
+    return Grasp(points, fitted, q, ("observed",) * hand.num_fingers)
+
+
+def plan_piece(plan: ManipulationPlan, subsegment: int, index: int = 0) -> Piece:
+    """Subsegment ``subsegment`` of ``plan`` as a piece (its samples, from the previous one's last).
+
+    Raises:
+        InvalidInputError: no such subsegment.
+    """
+    tr, joints = plan.trajectory, plan.joints
+    sub = np.array([tr.subsegment_at(n) for n in range(len(tr))])
+    rows = np.flatnonzero(sub == subsegment)
+    if not len(rows):
+        raise InvalidInputError(f"the plan has no subsegment {subsegment} (it has {plan.subsegments})", subsegment)
+    rows = np.arange(max(int(rows[0]) - 1, 0), int(rows[-1]) + 1)
+    assert joints.qd is not None and joints.qdd is not None
+    part = JointTrajectory(
+        joints.t[rows],
+        joints.q[rows],
+        joints.residual,
+        joints.rate_error,
+        joints.sigma_min,
+        joints.qd[rows],
+        joints.qdd[rows],
+    )
+    phases = tr.phase[rows]
+    first = int(phases.min())
+    return Piece(
+        joints=part,
+        rotation=tr.rotation[rows],
+        position=tr.position[rows],
+        labels=tuple(tr.label[n] for n in rows),
+        phase=phases - first,
+        phase_names=phase_names(tr.phases[first : int(phases.max()) + 1]),
+        plan=index,
+        subsegment=subsegment,
+    )
+
+
+def _rest(
+    task: ObjectTask, obs: Observation, settings: PlannerSettings, horizon: int | None, length: float, axis_flows: bool
+) -> tuple[ObjectTask, tuple[Pose, ...]]:
+    """The task from the observed pose toward the goal: ``horizon`` subsegments of it, or all that is left.
+
+    Returns it and, when it stops short of the goal, the poses beyond its end that its last
+    grasp must still hold (`lookahead()` of the whole rest there).
+    """
+    goal_r, goal_p = task.goal_rotation, task.goal_position
+    whole = pose_task(goal_r, goal_p, obs.rotation, obs.position, task.final_contacts)
+    resolved = settings.resolve(length)
+    left = len(subsegment_ends(whole, resolved)) - 1
+    if horizon is None or left <= horizon:
+        return whole, ()
+    s = subsegment_ends(whole, resolved)[horizon]
+    part = pose_task(whole.rotation_at(s), whole.position_at(s), obs.rotation, obs.position)
+    return part, tuple(lookahead(whole, resolved, s, axis_flows))
+
+
+def _replan(
+    planner: Planner,
+    task: ObjectTask,
+    setup: ManipulationSetup,
+    settings: PlannerSettings,
+    obs: Observation,
+    horizon: int,
+) -> ManipulationPlan:
+    """A verified plan from the observed state: over ``horizon`` subsegments, else (failing) over the whole rest.
+
+    Raises:
+        PlanningError: neither plan exists (the last one's named error).
+    """
+    start = observed_grasp(setup, obs)
+    axis_flows = planner.name in ("stratified", "semi")
+    tries: list[int | None] = [horizon, None]
+    for k, h in enumerate(tries):
+        rest, beyond = _rest(task, obs, settings, h, setup.length_scale, axis_flows)
+        rule = ObservedStart(start, settings.contacts, beyond)
+        try:
+            return planner.plan(rest, setup, replace(settings, contacts=rule))
+        except PlanningError:
+            if k == len(tries) - 1 or not beyond:  # the whole rest was tried
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def execute(
+    task: ObjectTask,
+    hand: ExecutedHand,
+    setup: ManipulationSetup | None = None,
+    planner: str | Planner = "decomposed",
+    settings: PlannerSettings | None = None,
+    options: ExecuteSettings | None = None,
+    first: ManipulationPlan | None = None,
+) -> Execution:
+    """Run ``task`` on ``hand`` in a closed loop (the module documentation): plan, run, observe, re-plan.
+
+    Args:
+        task: The task.
+        hand: Where the pieces run (`MujocoHand`, `RecordedHand`, a robot's driver).
+        setup: The planned hand and object (default: the thesis hand and egg).
+        planner: The planner (a name or a `Planner`), for the first plan and every re-plan.
+        settings: The planner's settings (the re-plans' contact rule starts from the observed grasp).
+        options: The loop's settings.
+        first: The first plan, when it is made already (it must be of ``task`` and ``setup``).
+
+    Raises:
+        InvalidInputError: bad arguments.
+        PlanningError: the first plan fails (the planner's named error).
+    """
+    if not isinstance(hand, ExecutedHand):
+        raise InvalidInputError(f"hand must be an ExecutedHand (with execute(piece)), got {hand!r}", hand)
+    chosen = get_planner(planner) if isinstance(planner, str) else planner
+    setup = setup or ManipulationSetup()
+    settings = settings or PlannerSettings()
+    opts = options or ExecuteSettings()
+    replan_distance = opts.replan_distance if opts.replan_distance is not None else 0.01 * setup.object_radius
+    out = Execution(task, tolerance_deg=opts.tolerance_deg)
+    out.plans.append(first if first is not None else chosen.plan(task, setup, settings))
+    current, sub, corrections = out.plans[0], 1, 0
+    last_time = 0.0
+    while len(out.steps) < opts.max_pieces:
+        piece = plan_piece(current, sub, len(out.plans) - 1)
+        obs = hand.execute(piece)
+        out.observations.append(obs)
+        out.final_rotation, out.final_position = (np.array(x, dtype=float) for x in obs.pose)
+        duration, last_time = obs.time - last_time, obs.time
+        error = angle_between(piece.rotation[-1], obs.rotation)
+        error_m = float(np.linalg.norm(piece.position[-1] - obs.position))
+        record = Step(
+            plan=piece.plan,
+            subsegment=sub,
+            duration=duration,
+            error_deg=math.degrees(error),
+            error_m=error_m,
+            goal_error_deg=out.final_error_deg,
+            action="",
+        )
+        if obs.dropped:
+            out.dropped, out.stopped = True, f"the object dropped in subsegment {sub} of plan {piece.plan}"
+            out.steps.append(replace(record, action="dropped"))
+            return out
+        plan_ended = sub >= current.subsegments
+        reaches_goal = angle_between(current.task.goal_rotation, task.goal_rotation) < 1e-9 and np.allclose(
+            current.task.goal_position, task.goal_position, atol=1e-12
+        )
+        if plan_ended and reaches_goal:
+            if out.final_error_deg <= opts.tolerance_deg / 4 or corrections >= opts.max_corrections:
+                out.steps.append(replace(record, action="done"))
+                if not out.ok:
+                    out.stopped = (
+                        f"{corrections} corrections did not bring the object within {opts.tolerance_deg:g} deg"
+                    )
+                return out
+            corrections += 1
+            action = "correction"
+        elif plan_ended:
+            action = "horizon"
+        elif error > opts.replan_angle or error_m > replan_distance:
+            action = "replan"
+        else:
+            out.steps.append(replace(record, action="continue"))
+            sub += 1
+            continue
+        t0 = time.process_time()
+        try:
+            new = _replan(chosen, task, setup, settings, obs, opts.horizon)
+        except (PlanningError, DomainError) as exc:
+            cpu = time.process_time() - t0
+            out.steps.append(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
+            if plan_ended:
+                out.stopped = f"no re-plan from the observed state after subsegment {sub}: {exc}"
+                return out
+            sub += 1
+            continue
+        out.steps.append(replace(record, action=action, replan_seconds=time.process_time() - t0))
+        out.plans.append(new)
+        current, sub = new, 1
+    out.stopped = f"{opts.max_pieces} pieces run (ExecuteSettings.max_pieces)"
+    return out
