@@ -14,6 +14,7 @@ nav:
   - Objects and meshes: objects.md
   - Sweeps on a cluster: sweeps.md
   - Physics replay in MuJoCo: simulation.md
+  - Closed-loop execution: execution.md
   - Performance: performance.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md
@@ -29,6 +30,7 @@ nav:
       - Manipulation: api/manipulation.md
       - Visualisation, command line and sweeps: api/viz.md
       - Physics replay: api/sim.md
+      - Closed-loop execution: api/execute.md
       - Errors: api/errors.md
 plugins:
   - search

@@ -22,6 +22,12 @@ Subcommands:
     first, and the named world's own limits apply).
 ``view``
     Plan and play back live in a local meshcat server (opens in a browser).
+``execute``
+    Run a task in a closed loop in MuJoCo (the ``[sim]`` extra): a subsegment at a time,
+    the object observed and the rest re-planned from what was seen, in a world
+    ``--perturb`` changes (friction, mass, centre of mass, a push, observation noise);
+    ``--open-loop`` runs the plan without feedback beside it (`fingerplan.execute`). Exits
+    1 when a trial ends farther than ``--tolerance`` from the goal or drops the object.
 ``hands``
     The named hands (``--hand NAME``): fingers, joints, fingertip radius, default object.
 ``simulate``
@@ -308,6 +314,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK if report.ok else EXIT_FAILED
 
 
+def _cmd_execute(args: argparse.Namespace) -> int:
+    from fingerplan.cli_execute import run
+
+    if args.horizon < 1:
+        raise InvalidInputError(f"--horizon must be >= 1, got {args.horizon}", args.horizon)
+    setup, position = _scene(args)
+    with _progress_bar(args.planner, args.time_budget) as (_, context):
+        code, text = run(args, setup, _task(args, setup, position), _planner(args), _settings(args), context)
+    print(text)
+    return code
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     setup, position = _scene(args)
     planner = _planner(args)
@@ -415,6 +433,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     commands = {
         "demo": _cmd_demo,
+        "execute": _cmd_execute,
         "hands": _cmd_hands,
         "plan": _cmd_plan,
         "simulate": _cmd_simulate,

@@ -296,6 +296,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     si.add_argument("--json", action="store_true", help="print the report as JSON")
 
+    ex = sub.add_parser(
+        "execute", help="run a task in a closed loop in MuJoCo (the [sim] extra): observe, re-plan, finish the turn"
+    )
+    ex.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed", help="planner (default decomposed)")
+    ex.add_argument(
+        "--out", type=Path, required=True, help="folder: execution.json, execution.png, plan_00.json, ... (re-plans)"
+    )
+    ex.add_argument(
+        "--perturb",
+        default=None,
+        help="what the simulated world gets wrong, e.g. friction=0.7,mass=1.3,com=0.005/0/0,push=2N@3s/0.2s,"
+        "noise=0.2deg/0.5mm (friction and mass: scales; com: metres in the object frame; push: a horizontal "
+        "force in a direction drawn from the seed; noise: on the observed pose) (default: none)",
+    )
+    ex.add_argument("--seed", type=int, default=0, help="seed of the perturbation's random parts (default 0)")
+    ex.add_argument("--trials", type=int, default=1, help="trials, seeds --seed, --seed + 1, ... (default 1)")
+    ex.add_argument("--open-loop", action="store_true", help="also run the first plan without feedback, beside")
+    ex.add_argument("--html", action="store_true", help="also write playback.html: the pieces run, MuJoCo's object")
+    ex.add_argument(
+        "--tolerance", type=_positive, default=1.0, help="final orientation error [deg] that passes (default 1)"
+    )
+    ex.add_argument(
+        "--horizon",
+        type=int,
+        default=1,
+        help="subsegments a re-plan plans ahead (default 1; it widens to the "
+        "whole rest where a short one finds no grasp)",
+    )
+    ex.add_argument("--sim-rate", type=_positive, default=500.0, help="servo update rate [Hz] (default 500)")
+    ex.add_argument("--json", action="store_true", help="print the trials as JSON")
+    task_args(ex)
+    goal_args(ex)
+    object_args(ex)
+    _hand_args(ex)
+    _physics_args(ex)
+
     sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
     source = sw.add_mutually_exclusive_group(required=True)
     source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")

@@ -48,7 +48,17 @@ from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.model.grasp import Grasp
 from fingerplan.sim.report import phase_names
 
-__all__ = ["ExecuteSettings", "Execution", "ObservedStart", "Step", "execute", "observed_grasp", "plan_piece"]
+__all__ = [
+    "ExecuteSettings",
+    "Execution",
+    "ObservedStart",
+    "Step",
+    "angle_between",
+    "execute",
+    "observed_grasp",
+    "piece_rows",
+    "plan_piece",
+]
 
 
 def angle_between(a: Any, b: Any) -> float:
@@ -66,9 +76,12 @@ class ExecuteSettings:
         replan_distance: Or its position farther than this [m] (default: 1 % of the object's
             bounding radius).
         horizon: Subsegments a re-plan plans ahead (the last re-plan: the rest of the task).
-        tolerance_deg: The final orientation error [deg] the execution must reach (corrections
-            run above a quarter of it).
-        max_corrections: Correcting re-plans after the task's end at most.
+        tolerance_deg: The final orientation error [deg] the execution must reach.
+        correct_above: A correction runs when the observed final error is above this share of
+            ``tolerance_deg`` (each correction relocates every finger again, which costs a
+            little accuracy of its own).
+        max_corrections: Correcting re-plans after the task's end at most (they stop sooner
+            when one makes the observed error larger).
         max_pieces: Pieces run at most (a guard; the loop stops there and says so).
     """
 
@@ -76,12 +89,15 @@ class ExecuteSettings:
     replan_distance: float | None = None
     horizon: int = 1
     tolerance_deg: float = 1.0
+    correct_above: float = 0.5
     max_corrections: int = 3
     max_pieces: int = 500
 
     def __post_init__(self) -> None:
         as_positive("replan_angle", self.replan_angle)
         as_positive("tolerance_deg", self.tolerance_deg)
+        if not 0.0 < self.correct_above <= 1.0:
+            raise InvalidInputError(f"correct_above must be in (0, 1], got {self.correct_above!r}", self.correct_above)
         if self.replan_distance is not None:
             as_positive("replan_distance", self.replan_distance)
         for name, low in (("horizon", 1), ("max_corrections", 0), ("max_pieces", 1)):
@@ -200,11 +216,11 @@ class Execution:
     def summary(self) -> str:
         """A few lines for people."""
         rtf = self.realtime_factors()
-        verdict = "dropped" if self.dropped else ("within" if self.ok else "NOT within")
+        verdict = "within" if self.ok else "NOT within"
         lines = [
             f"executed {len(self.steps)} pieces of {len(self.plans)} plans ({self.replans} re-plans): "
             f"final error {self.final_error_deg:.3f} deg, {1e3 * self.final_error_m:.2f} mm; "
-            f"{verdict} {self.tolerance_deg:g} deg",
+            + ("the object DROPPED" if self.dropped else f"{verdict} {self.tolerance_deg:g} deg"),
         ]
         if rtf:
             lines.append(f"re-planning real-time factor: median {np.median(rtf):.3f}, worst {max(rtf):.3f}")
@@ -267,6 +283,20 @@ def observed_grasp(setup: ManipulationSetup, obs: Observation) -> Grasp:
     return Grasp(points, fitted, q, ("observed",) * hand.num_fingers)
 
 
+def piece_rows(plan: ManipulationPlan, subsegment: int) -> np.ndarray:
+    """The samples of ``plan``'s subsegment ``subsegment``, from the previous subsegment's last (where it starts).
+
+    Raises:
+        InvalidInputError: no such subsegment.
+    """
+    tr = plan.trajectory
+    sub = np.array([tr.subsegment_at(n) for n in range(len(tr))])
+    rows = np.flatnonzero(sub == subsegment)
+    if not len(rows):
+        raise InvalidInputError(f"the plan has no subsegment {subsegment} (it has {plan.subsegments})", subsegment)
+    return np.arange(max(int(rows[0]) - 1, 0), int(rows[-1]) + 1)
+
+
 def plan_piece(plan: ManipulationPlan, subsegment: int, index: int = 0) -> Piece:
     """Subsegment ``subsegment`` of ``plan`` as a piece (its samples, from the previous one's last).
 
@@ -274,11 +304,7 @@ def plan_piece(plan: ManipulationPlan, subsegment: int, index: int = 0) -> Piece
         InvalidInputError: no such subsegment.
     """
     tr, joints = plan.trajectory, plan.joints
-    sub = np.array([tr.subsegment_at(n) for n in range(len(tr))])
-    rows = np.flatnonzero(sub == subsegment)
-    if not len(rows):
-        raise InvalidInputError(f"the plan has no subsegment {subsegment} (it has {plan.subsegments})", subsegment)
-    rows = np.arange(max(int(rows[0]) - 1, 0), int(rows[-1]) + 1)
+    rows = piece_rows(plan, subsegment)
     assert joints.qd is not None and joints.qdd is not None
     part = JointTrajectory(
         joints.t[rows],
@@ -382,7 +408,7 @@ def execute(
     replan_distance = opts.replan_distance if opts.replan_distance is not None else 0.01 * setup.object_radius
     out = Execution(task, tolerance_deg=opts.tolerance_deg)
     out.plans.append(first if first is not None else chosen.plan(task, setup, settings))
-    current, sub, corrections = out.plans[0], 1, 0
+    current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
     last_time = 0.0
     while len(out.steps) < opts.max_pieces:
         piece = plan_piece(current, sub, len(out.plans) - 1)
@@ -410,14 +436,18 @@ def execute(
             current.task.goal_position, task.goal_position, atol=1e-12
         )
         if plan_ended and reaches_goal:
-            if out.final_error_deg <= opts.tolerance_deg / 4 or corrections >= opts.max_corrections:
+            seen = math.degrees(angle_between(task.goal_rotation, obs.rotation))  # what the loop knows
+            worse = corrections > 0 and seen >= seen_before
+            if seen <= opts.correct_above * opts.tolerance_deg or corrections >= opts.max_corrections or worse:
                 out.steps.append(replace(record, action="done"))
-                if not out.ok:
+                if not out.ok and worse:
+                    out.stopped = f"a correction made the observed error larger ({seen_before:.3f} -> {seen:.3f} deg)"
+                elif not out.ok:
                     out.stopped = (
                         f"{corrections} corrections did not bring the object within {opts.tolerance_deg:g} deg"
                     )
                 return out
-            corrections += 1
+            corrections, seen_before = corrections + 1, seen
             action = "correction"
         elif plan_ended:
             action = "horizon"

@@ -14,6 +14,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fingerplan.execute.hands import Observation, Piece
 from fingerplan.execute.perturb import Perturbation
@@ -103,3 +104,30 @@ class MujocoHand:
             "position": np.concatenate(pos),
             "run": np.concatenate(run_of),
         }
+
+
+def open_loop(
+    setup: ManipulationSetup,
+    plan: Any,
+    settings: SimSettings | None = None,
+    perturbation: Perturbation | None = None,
+) -> dict[str, Any]:
+    """The whole plan run once in the same perturbed world, nothing corrected: what the closed loop is compared with.
+
+    Returns the final orientation error from the task's goal [deg], the position error [m],
+    whether the object dropped, and the error over time (``t``, ``goal_error_deg``).
+    """
+    hand = MujocoHand(setup, settings, perturbation)
+    tr = plan.trajectory
+    whole = Piece(plan.joints, tr.rotation, tr.position, tuple(tr.label), np.asarray(tr.phase), (), 0, 0)
+    last = hand.execute(whole)
+    arrays = hand.trace_arrays()
+    goal_r, goal_p = plan.task.goal_rotation, plan.task.goal_position
+    errors = np.degrees([np.linalg.norm(pin.log3(goal_r.T @ r)) for r in arrays["rotation"]])
+    return {
+        "final_error_deg": float(errors[-1]),
+        "final_error_m": float(np.linalg.norm(arrays["position"][-1] - goal_p)),
+        "dropped": last.dropped,
+        "t": arrays["t"],
+        "goal_error_deg": errors,
+    }

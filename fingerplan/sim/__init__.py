@@ -16,15 +16,15 @@
 from fingerplan.sim.forces import PlannedForces, planned_forces
 from fingerplan.sim.model import SimModel, SimOptions, build_model
 from fingerplan.sim.replay import simulate, simulate_hold, simulate_plan
+from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 from fingerplan.sim.session import Run, SimSession
 from fingerplan.sim.settings import SimSettings
-from fingerplan.sim.report import SimulationReport, contact_events, phase_names
 
 __all__ = [
     "PlannedForces",
+    "Run",
     "SimModel",
     "SimOptions",
-    "Run",
     "SimSession",
     "SimSettings",
     "SimulationReport",

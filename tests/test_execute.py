@@ -1,0 +1,233 @@
+"""The closed loop: re-plans start at the observed grasp and reach the goal; recordings replay; MuJoCo recovers."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import fingerplan as fp
+from fingerplan.errors import InvalidInputError, PlanFileError
+from fingerplan.execute import (
+    ExecuteSettings,
+    Observation,
+    Perturbation,
+    Piece,
+    RecordedHand,
+    execute,
+    observed_grasp,
+)
+from fingerplan.execute.loop import angle_between
+
+STEP = math.radians(2.0)
+TASK = fp.rotation_task([0.0, 0.0, 1.0], 3 * STEP)  # three subsegments of 2 degrees
+
+
+@pytest.fixture(scope="module")
+def setup() -> fp.ManipulationSetup:
+    return fp.ManipulationSetup()
+
+
+@pytest.fixture(scope="module")
+def first(setup):
+    return fp.plan(TASK, setup, "decomposed")
+
+
+@dataclass
+class ScriptedHand:
+    """A hand that ends every piece where its plan does, turned about palm x by ``lag[k]`` [rad] after piece ``k``.
+
+    Its joints stay the planned ones, so that a lagging object leaves the fingertips off its
+    surface (the egg is not round about x): the observed grasp must put them back on it.
+    """
+
+    lag: dict[int, float] = field(default_factory=dict)
+    drop_at: int | None = None
+    pieces: list[Piece] = field(default_factory=list)
+    clock: float = 0.0
+
+    def execute(self, piece: Piece) -> Observation:
+        k = len(self.pieces)
+        self.pieces.append(piece)
+        self.clock += piece.duration
+        turn = pin.exp3(np.array([-self.lag.get(k, 0.0), 0.0, 0.0]))
+        rotation = turn @ piece.rotation[-1]
+        return Observation(
+            self.clock, rotation, piece.position[-1].copy(), piece.joints.q[-1].copy(), (True,) * 4, k == self.drop_at
+        )
+
+
+def test_an_object_on_plan_runs_the_first_plan_to_its_end_without_a_replan(setup, first):
+    hand = ScriptedHand()
+    done = execute(TASK, hand, setup, first=first)
+    assert [s.action for s in done.steps] == ["continue", "continue", "done"]
+    assert done.replans == 0 and done.ok
+    assert done.final_error_deg < 1e-6
+    # The pieces are the plan's subsegments, in order, each starting where the last ended.
+    assert [p.subsegment for p in hand.pieces] == [1, 2, 3]
+    for a, b in zip(hand.pieces, hand.pieces[1:]):
+        assert np.array_equal(a.joints.q[-1], b.joints.q[0])
+    assert np.array_equal(hand.pieces[-1].rotation[-1], first.trajectory.rotation[-1])
+
+
+def test_a_lagging_object_is_replanned_from_the_observed_grasp_and_still_reaches_the_goal(setup, first):
+    lag = math.radians(0.5)
+    hand = ScriptedHand(lag={0: lag})
+    done = execute(TASK, hand, setup, first=first)
+    assert done.steps[0].action == "replan"
+    assert done.steps[0].error_deg == pytest.approx(0.5, abs=1e-9)
+    assert done.steps[0].replan_seconds > 0
+    seen = done.observations[0]
+    replan = done.plans[1]
+    # The re-plan starts at the observed pose, with the observed grasp: its fingertips on the object there.
+    assert np.allclose(replan.trajectory.rotation[0], seen.rotation, atol=1e-12)
+    grasp = observed_grasp(setup, seen)
+    assert np.allclose(replan.joints.q[0], grasp.q, atol=1e-9)
+    where = pin.SE3(seen.rotation, seen.position)
+    assert np.max(np.abs(setup.model.fingertip_distances(grasp.q, where))) < 1e-6
+    # The planned joints were off the lagging object: the observed grasp moved them.
+    off = setup.model.fingertip_distances(seen.q, where)
+    assert np.max(np.abs(off)) > 1e-4
+    # The next piece is the re-plan's first subsegment; the last plan ends at the task's goal.
+    assert hand.pieces[1].plan == 1 and np.array_equal(hand.pieces[1].joints.q[0], replan.joints.q[0])
+    assert angle_between(done.plans[-1].task.goal_rotation, TASK.goal_rotation) < 1e-12
+    # What remains (a little over 4 degrees) needs three subsegments; a horizon-1 re-plan plans the first.
+    left = angle_between(seen.rotation, TASK.goal_rotation)
+    assert 2 * STEP < left < 3 * STEP
+    assert replan.task.rotation_length == pytest.approx(left / 3, rel=1e-9)
+    assert done.ok and done.final_error_deg < 1e-6
+
+
+def test_a_final_error_is_corrected_and_a_correction_that_hurts_stops(setup, first):
+    over = math.radians(0.8)  # the last piece ends 0.8 deg short (above half the 1 deg tolerance)
+    done = execute(TASK, ScriptedHand(lag={2: over}), setup, first=first)
+    assert [s.action for s in done.steps][-2:] == ["correction", "done"]
+    assert done.ok
+    # A hand that ends every correction farther off: the loop stops after the first that hurt.
+    worse = ScriptedHand(lag={2: over, 3: 1.5 * over, 4: 2 * over, 5: 3 * over})
+    hurt = execute(TASK, worse, setup, first=first)
+    assert not hurt.ok
+    assert "made the observed error larger" in hurt.stopped
+    assert len(hurt.steps) == 4
+    # No corrections allowed: the loop stops at the task's end and says why it is not within.
+    far = ScriptedHand(lag={2: 2 * over})
+    none = execute(TASK, far, setup, options=ExecuteSettings(max_corrections=0), first=first)
+    assert not none.ok and "0 corrections did not bring" in none.stopped
+
+
+def test_a_drop_stops_the_loop(setup, first):
+    done = execute(TASK, ScriptedHand(drop_at=1), setup, first=first)
+    assert done.dropped and not done.ok
+    assert [s.action for s in done.steps] == ["continue", "dropped"]
+    assert "dropped in subsegment 2" in done.stopped
+
+
+def test_a_recorded_execution_replays_to_the_same_decisions(setup, first, tmp_path):
+    done = execute(TASK, ScriptedHand(lag={0: math.radians(0.5)}), setup, first=first)
+    path = tmp_path / "execution.json"
+    path.write_text(json.dumps(done.to_dict()))
+    recorded = RecordedHand.load(path)
+    again = execute(TASK, recorded, setup, first=first)
+    assert [s.action for s in again.steps] == [s.action for s in done.steps]
+    assert again.final_error_deg == pytest.approx(done.final_error_deg, abs=1e-12)
+    for a, b in zip(again.plans, done.plans):
+        assert np.allclose(a.joints.q, b.joints.q, atol=1e-9)
+    # A recording with fewer observations than pieces says so.
+    short = RecordedHand(recorded.observations[:1])
+    with pytest.raises(InvalidInputError, match="has 1 observations; piece 2 has none"):
+        execute(TASK, short, setup, first=first)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"observations": [{"time": 0}]}')
+    with pytest.raises(PlanFileError, match="lacks its field"):
+        RecordedHand.load(bad)
+
+
+def test_perturbations_parse_and_refuse_what_they_cannot_mean():
+    p = Perturbation.parse("friction=0.7, mass=1.3, com=0.01/0/-0.02, push=2N@3s/0.5s, noise=0.2deg/0.5mm", seed=4)
+    assert (p.friction, p.mass, p.com_offset) == (0.7, 1.3, (0.01, 0.0, -0.02))
+    assert np.linalg.norm(p.push) == pytest.approx(2.0) and p.push[2] == 0.0
+    assert (p.push_time, p.push_duration, p.noise_angle, p.noise_distance) == (3.0, 0.5, 0.2, 5e-4)
+    assert np.allclose(p.push_at(3.2), p.push) and not p.push_at(3.6).any() and not p.push_at(2.9).any()
+    assert Perturbation.parse("", seed=1).none
+    for text, message in [
+        ("friction", "not key=value"),
+        ("grip=2", "unknown --perturb key 'grip'"),
+        ("push=2N", "push must be like 2N@3s"),
+        ("com=1/2", "com must be X/Y/Z"),
+        ("mass=-1", r"mass must be in \[0, 1e\+06\]"),
+        ("noise=0.2rad", "noise must be like 0.2deg"),
+    ]:
+        with pytest.raises(InvalidInputError, match=message):
+            Perturbation.parse(text)
+    # Observation noise: its spread is what was asked.
+    noisy = Perturbation(noise_angle=0.5, noise_distance=1e-3)
+    rng = np.random.default_rng(0)
+    draws = [noisy.noisy(rng, np.eye(3), np.zeros(3)) for _ in range(2000)]
+    angles = np.degrees([angle_between(np.eye(3), r) for r, _ in draws])
+    assert np.sqrt(np.mean(angles**2)) == pytest.approx(0.5, rel=0.1)
+    assert np.std([p for _, p in draws]) == pytest.approx(1e-3, rel=0.1)
+
+
+def test_bad_loop_settings_are_refused():
+    for kwargs, message in [
+        ({"horizon": 0}, "horizon must be an integer >= 1"),
+        ({"max_corrections": -1}, "max_corrections must be an integer >= 0"),
+        ({"correct_above": 1.5}, r"correct_above must be in \(0, 1\]"),
+        ({"tolerance_deg": 0.0}, "tolerance_deg"),
+    ]:
+        with pytest.raises(InvalidInputError, match=message):
+            ExecuteSettings(**kwargs)
+    with pytest.raises(InvalidInputError, match="hand must be an ExecutedHand"):
+        execute(TASK, object())
+
+
+@pytest.mark.slow
+def test_in_mujoco_the_closed_loop_finishes_a_turn_the_open_loop_loses_at_six_tenths_of_the_friction(tmp_path):
+    """Gravity along the palm's -x (the hand on its side), planned at mu 0.7, simulated at 0.6 x 0.7."""
+    pytest.importorskip("mujoco")
+    from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
+    from fingerplan.manipulation.physical import PhysicalSettings
+
+    setup = PhysicalSettings(mu=0.7, gravity=(-9.81, 0.0, 0.0)).setup()
+    task = fp.rotation_task([0.0, 0.0, 1.0], math.radians(10.0))
+    plan = fp.plan(task, setup, "decomposed")
+    slippery = Perturbation(friction=0.6)
+    lost = open_loop(setup, plan, perturbation=slippery)
+    assert lost["final_error_deg"] > 1.0
+    hand = MujocoHand(setup, perturbation=slippery)
+    done = execute(task, hand, setup, first=plan)
+    assert done.ok and done.final_error_deg <= 1.0 and not done.dropped
+    assert done.replans >= 1
+    # The truth the report uses is MuJoCo's object, not the (here noiseless) observation.
+    last = hand.runs[-1].trace
+    assert np.allclose(done.final_rotation, last.rotation[last.ticks - 1])
+    # Each plan the loop ran passes the verifier from its file.
+    from fingerplan.execute.outputs import write_execution
+
+    written = write_execution(tmp_path, done, setup, hand, lost)
+    assert {p.name for p in written} >= {"execution.json", "execution.png", "plan_00.json", "plan_01.json"}
+    for p in written:
+        if p.name.startswith("plan_"):
+            assert fp.verify(fp.load_plan(p)).ok
+    report = json.loads((tmp_path / "execution.json").read_text())
+    assert report["open_loop"]["final_error_deg"] == pytest.approx(lost["final_error_deg"])
+
+
+def test_the_command_refuses_a_bad_perturbation_before_any_work(tmp_path, capsys):
+    from fingerplan.cli import main
+
+    out = tmp_path / "run"
+    for argv, message in [
+        (["--perturb", "grip=1"], "unknown --perturb key 'grip'"),
+        (["--perturb", "push=3N"], "push must be like 2N@3s"),
+        (["--trials", "0"], "--trials must be between 1 and 1000, got 0"),
+        (["--horizon", "0"], "--horizon must be >= 1, got 0"),
+    ]:
+        assert main(["execute", "--angle", "4", "--out", str(out), *argv]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err
+    assert not out.exists()
