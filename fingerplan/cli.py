@@ -303,6 +303,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         tolerance_deg=args.tolerance,
         model=SimOptions(friction=args.friction),
     )
+    if args.closed_loop:
+        from fingerplan.cli_execute import run_file
+
+        code, text = run_file(args, loaded, setup, settings)
+        print(text)
+        return code
+    if args.perturb or args.open_loop:
+        raise InvalidInputError("--perturb and --open-loop go with --closed-loop", args.perturb)
     model = build_model(setup, settings.model)
     report = simulate_plan(loaded, setup, settings, model)
     written = write_simulation(args.out, report, model, loaded if args.html else None, setup)

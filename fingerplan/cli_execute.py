@@ -26,7 +26,7 @@ from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask
 
-__all__ = ["run"]
+__all__ = ["run", "run_file"]
 
 
 def _outputs(out: Path, trials: int, html: bool) -> list[Path]:
@@ -69,7 +69,9 @@ def run(
         done = execute(task, hand, setup, planner, settings, options, first=first)
         beside = open_loop(setup, first, sim, pert) if args.open_loop else None
         folder = args.out if args.trials == 1 else args.out / f"trial_{k:03d}"
-        atomic_write_all(execution_files(folder, done, setup, hand, beside, args.html))
+        atomic_write_all(
+            execution_files(folder, done, setup, hand, beside, args.html, {"perturbation": pert.to_dict()})
+        )
         rtf = done.realtime_factors()
         row = {
             "trial": k,
@@ -101,3 +103,26 @@ def run(
     if args.json:
         return (0 if ok == len(rows) else 1), json.dumps({"first_plan_cpu_s": first_cpu, "trials": rows}, default=float)
     return (0 if ok == len(rows) else 1), "\n".join([head, *lines, tail])
+
+
+def run_file(args: argparse.Namespace, loaded: Any, setup: ManipulationSetup, sim: Any) -> tuple[int, str]:
+    """``simulate PLAN --closed-loop``: the plan file as the first plan, re-planned as its own planner would."""
+    from fingerplan.execute import ExecuteSettings, Perturbation, execute
+    from fingerplan.execute.from_file import from_file
+    from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
+    from fingerplan.execute.outputs import execution_files
+
+    for path in _outputs(args.out, 1, args.html):
+        check_writable(path, "execution output (--out)")
+    pert = Perturbation.parse(args.perturb or "", args.seed)
+    first, planner, settings = from_file(loaded, setup)
+    hand = MujocoHand(setup, sim, pert)
+    done = execute(first.task, hand, setup, planner, settings, ExecuteSettings(tolerance_deg=args.tolerance), first)
+    beside = open_loop(setup, first, sim, pert) if args.open_loop else None
+    atomic_write_all(execution_files(args.out, done, setup, hand, beside, args.html, {"perturbation": pert.to_dict()}))
+    text = done.summary()
+    if beside is not None:
+        text += f"\nopen loop: {beside['final_error_deg']:.3f} deg" + (" (dropped)" if beside["dropped"] else "")
+    if args.json:
+        text = json.dumps({k: v for k, v in done.to_dict().items() if k != "observations"}, default=float)
+    return (0 if done.ok else 1), text + ("" if args.json else f"\nwrote {args.out}/")

@@ -75,11 +75,12 @@ def test_an_object_on_plan_runs_the_first_plan_to_its_end_without_a_replan(setup
 
 
 def test_a_lagging_object_is_replanned_from_the_observed_grasp_and_still_reaches_the_goal(setup, first):
-    lag = math.radians(0.5)
+    lag = math.radians(0.4)  # below the 0.5 deg of a slip: the friction assumed stays the planned
     hand = ScriptedHand(lag={0: lag})
     done = execute(TASK, hand, setup, first=first)
     assert done.steps[0].action == "replan"
-    assert done.steps[0].error_deg == pytest.approx(0.5, abs=1e-9)
+    assert done.steps[0].error_deg == pytest.approx(0.4, abs=1e-9)
+    assert done.steps[0].friction == setup.stability.mu
     assert done.steps[0].replan_seconds > 0
     seen = done.observations[0]
     replan = done.plans[1]
@@ -100,6 +101,28 @@ def test_a_lagging_object_is_replanned_from_the_observed_grasp_and_still_reaches
     assert 2 * STEP < left < 3 * STEP
     assert replan.task.rotation_length == pytest.approx(left / 3, rel=1e-9)
     assert done.ok and done.final_error_deg < 1e-6
+
+
+def test_a_slip_lowers_the_friction_the_replans_assume_and_the_forces_asked(setup, first):
+    hand = ScriptedHand(lag={0: math.radians(1.0), 1: math.radians(1.0)})
+    done = execute(TASK, hand, setup, first=first)
+    mu = setup.stability.mu
+    assert [s.friction for s in done.steps[:2]] == pytest.approx([0.8 * mu, 0.64 * mu])
+    # Each re-plan was planned (and verified) at the friction assumed, and its pieces ask forces for it.
+    assert done.plans[1].setup_spec["stability"]["mu"] == pytest.approx(0.8 * mu)
+    assert hand.pieces[1].setup.stability.mu == pytest.approx(0.8 * mu)
+    assert hand.pieces[2].setup.stability.mu == pytest.approx(0.64 * mu)
+    assert hand.pieces[0].setup is setup
+    # Never below the floor (here 0.7 of the planned coefficient).
+    floor = ExecuteSettings(friction_backoff=0.1, min_friction=0.7)
+    low = execute(TASK, ScriptedHand(lag={0: math.radians(1.0)}), setup, options=floor, first=first)
+    assert low.steps[0].friction == pytest.approx(0.7 * mu)
+    assert low.ok
+    # Where no plan exists at the lower friction (0.05: nothing holds the egg), the re-plan is made at the one before.
+    slick = ExecuteSettings(friction_backoff=0.1, min_friction=0.1)
+    back = execute(TASK, ScriptedHand(lag={0: math.radians(1.0)}), setup, options=slick, first=first)
+    assert back.steps[0].friction == pytest.approx(mu) and back.steps[0].action == "replan"
+    assert back.ok
 
 
 def test_a_final_error_is_corrected_and_a_correction_that_hurts_stops(setup, first):
@@ -127,7 +150,7 @@ def test_a_drop_stops_the_loop(setup, first):
 
 
 def test_a_recorded_execution_replays_to_the_same_decisions(setup, first, tmp_path):
-    done = execute(TASK, ScriptedHand(lag={0: math.radians(0.5)}), setup, first=first)
+    done = execute(TASK, ScriptedHand(lag={0: math.radians(0.4)}), setup, first=first)
     path = tmp_path / "execution.json"
     path.write_text(json.dumps(done.to_dict()))
     recorded = RecordedHand.load(path)
@@ -231,3 +254,31 @@ def test_the_command_refuses_a_bad_perturbation_before_any_work(tmp_path, capsys
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_plan_file_runs_in_a_closed_loop_from_the_command_line(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    from fingerplan.cli import main
+
+    plan_file = tmp_path / "plan.json"
+    assert main(["plan", "--angle", "4", "--axis", "0,0,1", "--out", str(plan_file)]) == 0
+    out = tmp_path / "run"
+    argv = ["simulate", str(plan_file), "--closed-loop", "--out", str(out), "--tolerance", "1", "--html"]
+    assert main([*argv, "--perturb", "mass=1.3,push=25N@2s/0.3s", "--open-loop"]) == 0
+    text = capsys.readouterr().out
+    assert "within 1 deg" in text and "open loop:" in text
+    # The file the loop started from is written as it was read; every re-plan verifies from its file.
+    assert (out / "plan_00.json").read_bytes() == plan_file.read_bytes()
+    report = json.loads((out / "execution.json").read_text())
+    assert report["ok"] and report["replans"] == len(list(out.glob("plan_*.json"))) - 1
+    for k in range(1, report["replans"] + 1):
+        assert main(["verify", str(out / f"plan_{k:02d}.json")]) == 0
+    page = (out / "playback.html").read_text()
+    assert "pieces a closed loop ran" in page and "the object in MuJoCo" in page
+    # The world was perturbed as asked.
+    assert report["perturbation"]["mass"] == 1.3 and np.linalg.norm(report["perturbation"]["push"]) == pytest.approx(25)
+    # Perturbing without the closed loop is refused, nothing run.
+    capsys.readouterr()
+    assert main(["simulate", str(plan_file), "--out", str(tmp_path / "x"), "--perturb", "mass=2"]) == 2
+    assert "go with --closed-loop" in capsys.readouterr().err

@@ -38,6 +38,8 @@ class Piece:
         phase_names: The phases' descriptions.
         plan: Which of the execution's plans it comes from (0: the first).
         subsegment: Its subsegment in that plan (1-based).
+        setup: The set-up it was planned for (its friction: what the forces are asked for), or
+            None for the hand's own.
     """
 
     joints: JointTrajectory
@@ -48,6 +50,7 @@ class Piece:
     phase_names: tuple[str, ...]
     plan: int
     subsegment: int
+    setup: Any = None
 
     @property
     def duration(self) -> float:

@@ -13,9 +13,16 @@ r"""The closed loop: plan, run the next subsegment, observe the object, re-plan 
    grasp, and its task turns the object from the observed pose toward the task's goal, over
    `ExecuteSettings.horizon` subsegments (the whole rest when that is no more).
 
+A piece whose object ends more than `ExecuteSettings.slip_angle` from the plan's slipped: the
+loop then assumes less friction than it planned with (`ExecuteSettings.friction_backoff` times
+the coefficient it assumed, down to `ExecuteSettings.min_friction` of the planned one), and its
+re-plans choose grasps that hold at that friction and ask the fingers for forces inside those
+narrower cones (a re-plan that finds none at the lower friction is made at the one before).
+
 When the task's last subsegment has run, the final error is measured; above
-`ExecuteSettings.tolerance_deg` / 4 a correction (a re-plan of the rest, now one short turn)
-runs, at most `ExecuteSettings.max_corrections` times. Every plan the loop runs is a verified
+`ExecuteSettings.correct_above` times `ExecuteSettings.tolerance_deg` a correction (a re-plan of
+the rest, now one short turn) runs, at most `ExecuteSettings.max_corrections` times, and no
+more once one made the observed error larger. Every plan the loop runs is a verified
 plan; a re-plan that fails (a named error) is reported, and the loop goes on with what is
 left of the present plan, or stops if nothing is.
 
@@ -37,7 +44,9 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import DomainError, InvalidInputError, PlanningError
 from fingerplan.execute.hands import ExecutedHand, Observation, Piece
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
+from fingerplan.manipulation.physical import PhysicalSettings
 from fingerplan.manipulation.pipeline import Pose, lookahead, subsegment_ends
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.planners import Planner, get_planner
@@ -83,6 +92,15 @@ class ExecuteSettings:
         max_corrections: Correcting re-plans after the task's end at most (they stop sooner
             when one makes the observed error larger).
         max_pieces: Pieces run at most (a guard; the loop stops there and says so).
+        slip_angle: A piece whose object ends farther than this [rad] from the plan's slipped
+            (default 0.5 deg): the loop then assumes ``friction_backoff`` times less friction than
+            it did, for its re-plans (their grasps) and the forces asked of the fingers.
+        friction_backoff: The factor a slip lowers the assumed friction coefficient by.
+        min_friction: The least share of the planned friction coefficient the loop assumes.
+        replan_budget: Seconds (wall) a re-plan may take (None: no limit). Every piece ends at
+            rest with every finger down, so the hand holds the object while it re-plans; a
+            re-plan past the budget stops with a named error and the loop goes on with the plan
+            it has.
     """
 
     replan_angle: float = math.radians(0.1)
@@ -92,14 +110,24 @@ class ExecuteSettings:
     correct_above: float = 0.5
     max_corrections: int = 3
     max_pieces: int = 500
+    slip_angle: float = math.radians(0.5)
+    friction_backoff: float = 0.8
+    min_friction: float = 0.5
+    replan_budget: float | None = 30.0
 
     def __post_init__(self) -> None:
         as_positive("replan_angle", self.replan_angle)
         as_positive("tolerance_deg", self.tolerance_deg)
         if not 0.0 < self.correct_above <= 1.0:
             raise InvalidInputError(f"correct_above must be in (0, 1], got {self.correct_above!r}", self.correct_above)
+        as_positive("slip_angle", self.slip_angle)
+        for name in ("friction_backoff", "min_friction"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise InvalidInputError(f"{name} must be in (0, 1], got {getattr(self, name)!r}", getattr(self, name))
         if self.replan_distance is not None:
             as_positive("replan_distance", self.replan_distance)
+        if self.replan_budget is not None:
+            as_positive("replan_budget", self.replan_budget)
         for name, low in (("horizon", 1), ("max_corrections", 0), ("max_pieces", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
@@ -121,6 +149,7 @@ class Step:
             short of the goal), ``"correction"``, ``"done"``, ``"dropped"`` or
             ``"replan failed: ..."``.
         replan_seconds: CPU time [s] of the re-plan after it (0 without one).
+        friction: The friction coefficient the re-plan after it assumed (None without one).
     """
 
     plan: int
@@ -131,6 +160,7 @@ class Step:
     goal_error_deg: float
     action: str
     replan_seconds: float = 0.0
+    friction: float | None = None
 
     @property
     def realtime_factor(self) -> float | None:
@@ -156,7 +186,7 @@ class Execution:
     """
 
     task: ObjectTask
-    plans: list[ManipulationPlan] = field(default_factory=list)
+    plans: list[Any] = field(default_factory=list)
     steps: list[Step] = field(default_factory=list)
     observations: list[Observation] = field(default_factory=list)
     final_rotation: FloatArray | None = None
@@ -355,24 +385,54 @@ def _replan(
     settings: PlannerSettings,
     obs: Observation,
     horizon: int,
+    budget: float | None,
 ) -> ManipulationPlan:
     """A verified plan from the observed state: over ``horizon`` subsegments, else (failing) over the whole rest.
 
+    Both tries share ``budget`` seconds (None: no limit).
+
     Raises:
-        PlanningError: neither plan exists (the last one's named error).
+        PlanningError: neither plan exists (the last one's named error), or the budget is spent.
     """
+    deadline = None if budget is None else time.perf_counter() + budget
     start = observed_grasp(setup, obs)
     axis_flows = planner.name in ("stratified", "semi")
     tries: list[int | None] = [horizon, None]
     for k, h in enumerate(tries):
         rest, beyond = _rest(task, obs, settings, h, setup.length_scale, axis_flows)
         rule = ObservedStart(start, settings.contacts, beyond)
+        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
         try:
-            return planner.plan(rest, setup, replace(settings, contacts=rule))
+            return planner.plan(rest, setup, replace(settings, contacts=rule), PlanningContext(time_budget=left))
         except PlanningError:
             if k == len(tries) - 1 or not beyond:  # the whole rest was tried
                 raise
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+class _Grip:
+    """What the loop assumes of the friction: the planned coefficient, lowered at every slip (`ExecuteSettings`)."""
+
+    def __init__(self, setup: ManipulationSetup, opts: ExecuteSettings) -> None:
+        self.planned = self.mu = float(setup.stability.mu)
+        self.backoff, self.floor = opts.friction_backoff, opts.min_friction * self.planned
+        self._setups = {self.mu: setup}
+
+    @property
+    def setup(self) -> ManipulationSetup:
+        """The set-up at the assumed friction (made once per coefficient)."""
+        if self.mu not in self._setups:
+            base = self._setups[self.planned]
+            self._setups[self.mu] = PhysicalSettings(mu=self.mu).setup(base=base)
+        return self._setups[self.mu]
+
+    def slipped(self) -> float | None:
+        """Lower the assumed friction after a slip; the coefficient it was (None: at its floor already)."""
+        lower = max(self.mu * self.backoff, self.floor)
+        if lower >= self.mu - 1e-12:
+            return None
+        before, self.mu = self.mu, lower
+        return before
 
 
 def execute(
@@ -382,7 +442,7 @@ def execute(
     planner: str | Planner = "decomposed",
     settings: PlannerSettings | None = None,
     options: ExecuteSettings | None = None,
-    first: ManipulationPlan | None = None,
+    first: Any | None = None,
 ) -> Execution:
     """Run ``task`` on ``hand`` in a closed loop (the module documentation): plan, run, observe, re-plan.
 
@@ -393,7 +453,8 @@ def execute(
         planner: The planner (a name or a `Planner`), for the first plan and every re-plan.
         settings: The planner's settings (the re-plans' contact rule starts from the observed grasp).
         options: The loop's settings.
-        first: The first plan, when it is made already (it must be of ``task`` and ``setup``).
+        first: The first plan, when it is made already (it must be of ``task`` and ``setup``): a
+            `ManipulationPlan`, or a plan file's [`FilePlan`][fingerplan.execute.from_file.FilePlan].
 
     Raises:
         InvalidInputError: bad arguments.
@@ -409,9 +470,10 @@ def execute(
     out = Execution(task, tolerance_deg=opts.tolerance_deg)
     out.plans.append(first if first is not None else chosen.plan(task, setup, settings))
     current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
+    grip, planned_for = _Grip(setup, opts), [setup]
     last_time = 0.0
     while len(out.steps) < opts.max_pieces:
-        piece = plan_piece(current, sub, len(out.plans) - 1)
+        piece = replace(plan_piece(current, sub, len(out.plans) - 1), setup=planned_for[-1])
         obs = hand.execute(piece)
         out.observations.append(obs)
         out.final_rotation, out.final_position = (np.array(x, dtype=float) for x in obs.pose)
@@ -457,9 +519,16 @@ def execute(
             out.steps.append(replace(record, action="continue"))
             sub += 1
             continue
+        before = grip.slipped() if error > opts.slip_angle else None
         t0 = time.process_time()
         try:
-            new = _replan(chosen, task, setup, settings, obs, opts.horizon)
+            try:
+                new = _replan(chosen, task, grip.setup, settings, obs, opts.horizon, opts.replan_budget)
+            except (PlanningError, DomainError):
+                if before is None:
+                    raise
+                grip.mu = before  # no plan at the lower friction: the one assumed before
+                new = _replan(chosen, task, grip.setup, settings, obs, opts.horizon, opts.replan_budget)
         except (PlanningError, DomainError) as exc:
             cpu = time.process_time() - t0
             out.steps.append(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
@@ -468,8 +537,10 @@ def execute(
                 return out
             sub += 1
             continue
-        out.steps.append(replace(record, action=action, replan_seconds=time.process_time() - t0))
+        cpu = time.process_time() - t0
+        out.steps.append(replace(record, action=action, replan_seconds=cpu, friction=grip.mu))
         out.plans.append(new)
+        planned_for.append(grip.setup)
         current, sub = new, 1
     out.stopped = f"{opts.max_pieces} pieces run (ExecuteSettings.max_pieces)"
     return out

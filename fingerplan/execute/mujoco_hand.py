@@ -67,7 +67,7 @@ class MujocoHand:
 
     def execute(self, piece: Piece) -> Observation:
         """Run ``piece`` in MuJoCo from where the last one left the hand and the object, and observe."""
-        run = self.session.run(piece.joints, piece.rotation, piece.position, piece.labels, piece.phase)
+        run = self.session.run(piece.joints, piece.rotation, piece.position, piece.labels, piece.phase, piece.setup)
         if self._start is None:
             self._start = run.start_time
         self.runs.append(run)

@@ -26,16 +26,16 @@ from typing import Any
 import numpy as np
 
 from fingerplan._io import atomic_write_all, check_writable
+from fingerplan.execute.from_file import FilePlan, plan_file_bytes
 from fingerplan.execute.loop import Execution, angle_between, piece_rows
 from fingerplan.manipulation.export import plan_bytes
-from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.manipulation.transform import JointTrajectory
 
 __all__ = ["executed_plan", "execution_files", "write_execution"]
 
 
-def executed_plan(execution: Execution) -> tuple[ManipulationPlan, list[float]]:
+def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
     """The pieces the loop ran, one after another, as one plan (for the playback), and each piece's time shift.
 
     Not a verified plan: where a re-plan starts, its first joints are those that put the
@@ -79,6 +79,8 @@ def executed_plan(execution: Execution) -> tuple[ManipulationPlan, list[float]]:
         first_plan.trajectory.bottom,
     )
     jt = JointTrajectory(traj.t, np.concatenate(q), 0.0, 0.0, 0.0, np.concatenate(qd), np.concatenate(qdd))
+    if isinstance(first_plan, FilePlan):  # a plan file's: the loaded plan carries what the playback reads
+        return replace(first_plan.loaded, trajectory=traj, joints=jt), offsets
     spliced = replace(first_plan, trajectory=traj, joints=jt, subsegments=len(execution.steps), task=execution.task)
     return spliced, offsets
 
@@ -145,20 +147,23 @@ def execution_files(
     hand: Any = None,
     open_loop: dict[str, Any] | None = None,
     html: bool = False,
+    extra: dict[str, Any] | None = None,
 ) -> dict[Path, bytes]:
     """The contents of an execution's files in folder ``out`` (the module documentation), made in memory.
 
     ``hand`` is the [`MujocoHand`][fingerplan.execute.mujoco_hand.MujocoHand] it ran on (for the
     figure's and the playback's simulated object), ``open_loop`` the open loop's outcome
-    (``t``, ``goal_error_deg``, ``final_error_deg``, ``dropped``).
+    (``t``, ``goal_error_deg``, ``final_error_deg``, ``dropped``), ``extra`` more facts for the
+    report (e.g. the perturbation).
     """
     folder = Path(out)
-    report = execution.to_dict()
+    report = execution.to_dict() | dict(extra or {})
     if open_loop is not None:
         report["open_loop"] = {k: v for k, v in open_loop.items() if k not in ("t", "goal_error_deg")}
     files = {folder / "execution.json": (json.dumps(report, indent=2, default=float) + "\n").encode()}
     for k, plan in enumerate(execution.plans):
-        files[folder / f"plan_{k:02d}.json"] = plan_bytes(plan, ".json")
+        own = plan_file_bytes(plan)  # a plan file the loop started from: written as it was read
+        files[folder / f"plan_{k:02d}.json"] = own if own is not None else plan_bytes(plan, ".json")
     files[folder / "execution.png"] = _figure(execution, hand, open_loop)
     if html and execution.steps:
         from fingerplan.viz.playback import playback_html
@@ -167,7 +172,11 @@ def execution_files(
         sim = None
         if hand is not None and getattr(hand, "runs", None):
             sim = _simulated(hand, offsets, execution.final_error_deg, execution.dropped)
-        files[folder / "playback.html"] = playback_html(spliced, setup, simulated=sim).encode()
+        heading = (
+            f"{execution.task.description}: the {len(execution.steps)} pieces a closed loop ran, from "
+            f"{len(execution.plans)} plans ({execution.replans} re-plans), each plan verified"
+        )
+        files[folder / "playback.html"] = playback_html(spliced, setup, simulated=sim, heading=heading).encode()
     return files
 
 
@@ -178,9 +187,10 @@ def write_execution(
     hand: Any = None,
     open_loop: dict[str, Any] | None = None,
     html: bool = False,
+    extra: dict[str, Any] | None = None,
 ) -> list[Path]:
     """Write `execution_files()` into ``out``: all of them, or (on a failure) none new."""
-    files = execution_files(out, execution, setup, hand, open_loop, html)
+    files = execution_files(out, execution, setup, hand, open_loop, html, extra)
     for path in files:
         check_writable(path, "execution output")
     return atomic_write_all(files)

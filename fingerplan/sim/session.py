@@ -99,18 +99,22 @@ class SimSession:
         position: FloatArray,
         labels: Any,
         phase: Any,
+        planned_for: ManipulationSetup | None = None,
     ) -> Run:
         """Run a timed joint trajectory from the session's state (the first run: from its first sample, settled).
 
         ``rotation``, ``position``, ``labels`` and ``phase`` are the planned object pose,
-        stratum and phase index of every sample.
+        stratum and phase index of every sample; ``planned_for`` is the set-up the forces are
+        asked for (default the session's: a closed loop that assumes less friction than it
+        planned with asks for forces in narrower cones).
         """
         st = self.settings
         phase = np.asarray(phase, dtype=int)
         joints, rotation, position, labels, phase, plan_time = _with_dwell(
             joints, rotation, position, list(labels), phase, st.dwell
         )
-        planned = planned_forces(self.setup, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
+        asked_for = planned_for if planned_for is not None else self.setup
+        planned = planned_forces(asked_for, joints.q, rotation, position, labels, st.cone_fraction, st.squeeze)
         plan = _tick_plan(joints, rotation, position, labels, planned, self.setup.hand.num_fingers, st.control_rate)
         if self.controller is None:
             self.controller = _controller(

@@ -332,12 +332,14 @@ class PlaybackScene:
             index.append(texts.index(text))
         return texts, index
 
-    def static_html(self, play: bool = False) -> str:
+    def static_html(self, play: bool = False, heading: str | None = None) -> str:
         """A self-contained HTML page with the animation, a caption and playback controls.
 
         The caption says the current phase and stratum as the animation runs; its buttons
         play, pause and restart, and a menu sets the speed. The page's address can name a
         moment: ``page.html#at=0.5`` opens paused half-way through (``0`` to ``1``).
+        ``heading`` (HTML) replaces the caption's task and verifier lines (what is shown
+        is then no one plan: e.g. the pieces a closed loop ran).
         """
         self.vis.set_animation(self.animation(), play=play, repetitions=1)
         html = self.vis.static_html()
@@ -354,9 +356,14 @@ class PlaybackScene:
         caption = (
             '<div id="fingerplan-caption" style="position:absolute;top:8px;left:8px;z-index:10;'
             'font:13px sans-serif;background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px">'
-            f"<b>{planner}</b><br>{description}; {subsegments} subsegments<br>"
-            f"verifier: {'PASS' if ok else 'FAIL'}, contact slip {drift:.1e} m, "
-            f"final orientation error {final:.1e} rad<br>{sim_line}"
+            f"<b>{planner}</b><br>"
+            + (
+                heading + "<br>"
+                if heading is not None
+                else f"{description}; {subsegments} subsegments<br>verifier: {'PASS' if ok else 'FAIL'}, "
+                f"contact slip {drift:.1e} m, final orientation error {final:.1e} rad<br>"
+            )
+            + f"{sim_line}"
             f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
             f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
             f'<span style="color:#{GOAL:06x}">&#9633;</span> goal pose (green wireframe)<br>'
@@ -417,14 +424,16 @@ def playback_html(
     speed: float = 2.0,
     play: bool = False,
     simulated: Any | None = None,
+    heading: str | None = None,
 ) -> str:
     """The plan's playback as one self-contained HTML page (the text; `save_html()` writes it).
 
     With ``simulated`` (a [`SimulationReport`][fingerplan.sim.report.SimulationReport]), the object as
-    MuJoCo moved it is shown beside the planned one, a red wireframe.
+    MuJoCo moved it is shown beside the planned one, a red wireframe; ``heading`` as for
+    `PlaybackScene.static_html()`.
     """
     with PlaybackScene(plan, setup, fps, speed, simulated, server=False) as scene:
-        return scene.static_html(play)
+        return scene.static_html(play, heading)
 
 
 def save_html(
