@@ -1,7 +1,7 @@
 r"""A hand and object live in MuJoCo, on which timed joint trajectories run one after another.
 
 [`simulate()`][fingerplan.sim.replay.simulate] runs one plan on a `SimSession`; the
-closed-loop executor ([`fingerplan.execute`][fingerplan.execute]) runs a plan's first
+closed-loop executor ([`fingerplan.execute.loop`][fingerplan.execute.loop]) runs a plan's first
 subsegment, observes, and runs the next (re-)plan on the same session, the physics state
 carried over. A run puts its trajectory on the control ticks (`TickPlan`: the plan with a
 pause at every stratum switch, resampled at the control rate, with the planned contact
