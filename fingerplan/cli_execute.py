@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,13 @@ def _outputs(out: Path, trials: int, html: bool) -> list[Path]:
     names = ["execution.json", "execution.png"] + (["playback.html"] if html else [])
     folders = [out] if trials == 1 else [out / f"trial_{k:03d}" for k in range(trials)]
     return [f / n for f in folders for n in names] + ([out / "trials.json"] if trials > 1 else [])
+
+
+def _progress(args: argparse.Namespace) -> Callable[[Any], None] | None:
+    """A step's line on standard error as it is taken (not with --json)."""
+    if args.json:
+        return None
+    return lambda step: print("  " + step.line(), file=sys.stderr, flush=True)
 
 
 def run(
@@ -66,7 +75,7 @@ def run(
         seed = args.seed + k
         pert = Perturbation.parse(args.perturb or "", seed) if k else base
         hand = MujocoHand(setup, sim, pert)
-        done = execute(task, hand, setup, planner, settings, options, first=first)
+        done = execute(task, hand, setup, planner, settings, options, first=first, on_step=_progress(args))
         beside = open_loop(setup, first, sim, pert) if args.open_loop else None
         folder = args.out if args.trials == 1 else args.out / f"trial_{k:03d}"
         atomic_write_all(
@@ -117,7 +126,8 @@ def run_file(args: argparse.Namespace, loaded: Any, setup: ManipulationSetup, si
     pert = Perturbation.parse(args.perturb or "", args.seed)
     first, planner, settings = from_file(loaded, setup)
     hand = MujocoHand(setup, sim, pert)
-    done = execute(first.task, hand, setup, planner, settings, ExecuteSettings(tolerance_deg=args.tolerance), first)
+    options = ExecuteSettings(tolerance_deg=args.tolerance)
+    done = execute(first.task, hand, setup, planner, settings, options, first, _progress(args))
     beside = open_loop(setup, first, sim, pert) if args.open_loop else None
     atomic_write_all(execution_files(args.out, done, setup, hand, beside, args.html, {"perturbation": pert.to_dict()}))
     text = done.summary()

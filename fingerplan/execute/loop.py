@@ -17,7 +17,8 @@ A piece whose object ends more than `ExecuteSettings.slip_angle` from the plan's
 loop then assumes less friction than it planned with (`ExecuteSettings.friction_backoff` times
 the coefficient it assumed, down to `ExecuteSettings.min_friction` of the planned one), and its
 re-plans choose grasps that hold at that friction and ask the fingers for forces inside those
-narrower cones (a re-plan that finds none at the lower friction is made at the one before).
+narrower cones (a re-plan that finds none at the lower friction is made at the one before,
+which is then the lowest the loop assumes).
 
 When the task's last subsegment has run, the final error is measured; above
 `ExecuteSettings.correct_above` times `ExecuteSettings.tolerance_deg` a correction (a re-plan of
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -161,6 +163,15 @@ class Step:
     action: str
     replan_seconds: float = 0.0
     friction: float | None = None
+
+    def line(self) -> str:
+        """One line for people (progress)."""
+        replan = "" if self.replan_seconds <= 0 else f" ({self.replan_seconds:.1f} s CPU)"
+        mu = "" if self.friction is None else f" at mu {self.friction:.3g}"
+        return (
+            f"plan {self.plan}, subsegment {self.subsegment}: {self.error_deg:.3f} deg off the plan, "
+            f"{self.goal_error_deg:.3f} deg from the goal -> {self.action[:200]}{mu}{replan}"
+        )
 
     @property
     def realtime_factor(self) -> float | None:
@@ -443,6 +454,7 @@ def execute(
     settings: PlannerSettings | None = None,
     options: ExecuteSettings | None = None,
     first: Any | None = None,
+    on_step: Callable[[Step], None] | None = None,
 ) -> Execution:
     """Run ``task`` on ``hand`` in a closed loop (the module documentation): plan, run, observe, re-plan.
 
@@ -455,6 +467,7 @@ def execute(
         options: The loop's settings.
         first: The first plan, when it is made already (it must be of ``task`` and ``setup``): a
             `ManipulationPlan`, or a plan file's [`FilePlan`][fingerplan.execute.from_file.FilePlan].
+        on_step: Called with every step as it is taken (progress), or None.
 
     Raises:
         InvalidInputError: bad arguments.
@@ -472,6 +485,12 @@ def execute(
     current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
     grip, planned_for = _Grip(setup, opts), [setup]
     last_time = 0.0
+
+    def took(step: Step) -> None:
+        out.steps.append(step)
+        if on_step is not None:
+            on_step(step)
+
     while len(out.steps) < opts.max_pieces:
         piece = replace(plan_piece(current, sub, len(out.plans) - 1), setup=planned_for[-1])
         obs = hand.execute(piece)
@@ -491,7 +510,7 @@ def execute(
         )
         if obs.dropped:
             out.dropped, out.stopped = True, f"the object dropped in subsegment {sub} of plan {piece.plan}"
-            out.steps.append(replace(record, action="dropped"))
+            took(replace(record, action="dropped"))
             return out
         plan_ended = sub >= current.subsegments
         reaches_goal = angle_between(current.task.goal_rotation, task.goal_rotation) < 1e-9 and np.allclose(
@@ -501,7 +520,7 @@ def execute(
             seen = math.degrees(angle_between(task.goal_rotation, obs.rotation))  # what the loop knows
             worse = corrections > 0 and seen >= seen_before
             if seen <= opts.correct_above * opts.tolerance_deg or corrections >= opts.max_corrections or worse:
-                out.steps.append(replace(record, action="done"))
+                took(replace(record, action="done"))
                 if not out.ok and worse:
                     out.stopped = f"a correction made the observed error larger ({seen_before:.3f} -> {seen:.3f} deg)"
                 elif not out.ok:
@@ -516,7 +535,7 @@ def execute(
         elif error > opts.replan_angle or error_m > replan_distance:
             action = "replan"
         else:
-            out.steps.append(replace(record, action="continue"))
+            took(replace(record, action="continue"))
             sub += 1
             continue
         before = grip.slipped() if error > opts.slip_angle else None
@@ -527,18 +546,18 @@ def execute(
             except (PlanningError, DomainError):
                 if before is None:
                     raise
-                grip.mu = before  # no plan at the lower friction: the one assumed before
+                grip.mu = grip.floor = before  # no plan at the lower friction: the one before, and no lower again
                 new = _replan(chosen, task, grip.setup, settings, obs, opts.horizon, opts.replan_budget)
         except (PlanningError, DomainError) as exc:
             cpu = time.process_time() - t0
-            out.steps.append(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
+            took(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
             if plan_ended:
                 out.stopped = f"no re-plan from the observed state after subsegment {sub}: {exc}"
                 return out
             sub += 1
             continue
         cpu = time.process_time() - t0
-        out.steps.append(replace(record, action=action, replan_seconds=cpu, friction=grip.mu))
+        took(replace(record, action=action, replan_seconds=cpu, friction=grip.mu))
         out.plans.append(new)
         planned_for.append(grip.setup)
         current, sub = new, 1

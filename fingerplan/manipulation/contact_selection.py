@@ -379,8 +379,10 @@ class _Search:
         """
         hand, setup, pose = self.setup.hand, self.setup, self.pose
         combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
-        reason = ""
-        for ranks in combos:
+        reason, context = "", self.request.context
+        for n, ranks in enumerate(combos):
+            if context is not None and n % 16 == 0:
+                context.check("contacts")  # a long search stops at the time budget
             if max(ranks) < tried:
                 continue
             picks = [found.get(r) for found, r in zip(options, ranks)]

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from fingerplan._validation import FloatArray
+from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -43,6 +44,7 @@ class GraspRequest:
         limits: The set-up's limits the grasp must keep (None: the set-up's limits of a
             single grasp,
             [`ManipulationSetup.state_limits()`][fingerplan.manipulation.setup.ManipulationSetup.state_limits]).
+        context: The planning context whose time budget a long search checks (None: none).
     """
 
     rotation: FloatArray
@@ -55,6 +57,7 @@ class GraspRequest:
     relocation: FingerPath = field(default_factory=ConstantDistance)
     params: PathParams | None = None
     limits: Limits | None = None
+    context: PlanningContext | None = None
 
     def limits_of(self, setup: ManipulationSetup) -> Limits:
         """The request's limits, or the set-up's limits of a single grasp."""

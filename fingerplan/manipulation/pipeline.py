@@ -168,6 +168,7 @@ def contact_targets(
         relocation=relocation,
         params=settings.path_params,
         limits=setup.limits(settings),
+        context=context,
     )
     return Targets.of(settings.contacts.grasp(setup, request), settings)
 
