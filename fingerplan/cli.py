@@ -300,7 +300,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     settings = SimSettings(
         control_rate=args.rate,
         tracking_error=args.tracking_error,
-        tolerance_deg=args.tolerance,
+        tolerance_deg=3.0 if args.tolerance is None else args.tolerance,
         model=SimOptions(friction=args.friction),
     )
     if args.closed_loop:

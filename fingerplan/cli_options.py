@@ -292,15 +292,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     si.add_argument("--friction", type=_positive, default=None, help="friction coefficient (default: the plan's)")
     si.add_argument(
-        "--tolerance", type=_positive, default=3.0, help="final orientation error [deg] that passes (default 3)"
+        "--tolerance",
+        type=_positive,
+        default=None,
+        help="final orientation error [deg] that passes (default 3; with --closed-loop 1, what the loop aims at)",
     )
     si.add_argument("--json", action="store_true", help="print the report as JSON")
     si.add_argument(
         "--closed-loop",
         action="store_true",
         help="run the plan in a closed loop (fingerplan execute's): a subsegment at a time, re-planned from the "
-        "observed object; writes execution.json, execution.png and plan_NN.json instead (--tolerance: 1 deg "
-        "is what the loop aims at)",
+        "observed object; writes execution.json, execution.png and plan_NN.json instead",
     )
     si.add_argument("--perturb", default=None, help="with --closed-loop: what the world gets wrong (as execute's)")
     si.add_argument("--seed", type=int, default=0, help="with --closed-loop: the perturbation's seed (default 0)")

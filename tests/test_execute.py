@@ -21,7 +21,7 @@ from fingerplan.execute import (
     execute,
     observed_grasp,
 )
-from fingerplan.execute.loop import angle_between
+from fingerplan.execute.replan import angle_between
 
 STEP = math.radians(2.0)
 TASK = fp.rotation_task([0.0, 0.0, 1.0], 3 * STEP)  # three subsegments of 2 degrees
@@ -46,6 +46,7 @@ class ScriptedHand:
     """
 
     lag: dict[int, float] = field(default_factory=dict)
+    noise: dict[int, float] = field(default_factory=dict)
     drop_at: int | None = None
     pieces: list[Piece] = field(default_factory=list)
     clock: float = 0.0
@@ -55,10 +56,11 @@ class ScriptedHand:
         self.pieces.append(piece)
         self.clock += piece.duration
         turn = pin.exp3(np.array([-self.lag.get(k, 0.0), 0.0, 0.0]))
-        rotation = turn @ piece.rotation[-1]
-        return Observation(
-            self.clock, rotation, piece.position[-1].copy(), piece.joints.q[-1].copy(), (True,) * 4, k == self.drop_at
-        )
+        rotation = turn @ piece.rotation[-1]  # the truth
+        seen = pin.exp3(np.array([-self.noise.get(k, 0.0), 0.0, 0.0])) @ rotation  # what is observed
+        position = piece.position[-1].copy()
+        q = piece.joints.q[-1].copy()
+        return Observation(self.clock, seen, position, q, (True,) * 4, k == self.drop_at, rotation, position)
 
 
 def test_an_object_on_plan_runs_the_first_plan_to_its_end_without_a_replan(setup, first):
@@ -90,16 +92,20 @@ def test_a_lagging_object_is_replanned_from_the_observed_grasp_and_still_reaches
     assert np.allclose(replan.joints.q[0], grasp.q, atol=1e-9)
     where = pin.SE3(seen.rotation, seen.position)
     assert np.max(np.abs(setup.model.fingertip_distances(grasp.q, where))) < 1e-6
-    # The planned joints were off the lagging object: the observed grasp moved them.
+    # The planned joints were off the lagging object: the observed grasp moved each fingertip onto it
+    # along the surface normal, by its distance from the surface.
     off = setup.model.fingertip_distances(seen.q, where)
     assert np.max(np.abs(off)) > 1e-4
+    moved = np.linalg.norm(grasp.points - setup.hand.fingertip_positions(seen.q), axis=1)
+    assert np.allclose(moved, np.abs(off), atol=1e-9)
     # The next piece is the re-plan's first subsegment; the last plan ends at the task's goal.
     assert hand.pieces[1].plan == 1 and np.array_equal(hand.pieces[1].joints.q[0], replan.joints.q[0])
     assert angle_between(done.plans[-1].task.goal_rotation, TASK.goal_rotation) < 1e-12
     # What remains (a little over 4 degrees) needs three subsegments; a horizon-1 re-plan plans the first.
     left = angle_between(seen.rotation, TASK.goal_rotation)
     assert 2 * STEP < left < 3 * STEP
-    assert replan.task.rotation_length == pytest.approx(left / 3, rel=1e-9)
+    # (along the task's own path, the observed offset fading out: nearly the geodesic for so small an offset)
+    assert replan.task.rotation_length == pytest.approx(left / 3, rel=1e-4)
     assert done.ok and done.final_error_deg < 1e-6
 
 
@@ -125,6 +131,36 @@ def test_a_slip_lowers_the_friction_the_replans_assume_and_the_forces_asked(setu
     assert back.ok
 
 
+def test_the_rest_of_a_turn_past_half_a_circle_keeps_its_way_round(setup):
+    from fingerplan.execute.replan import progress_on, rest_task
+
+    turn = fp.rotation_task([0.0, 0.0, 1.0], math.radians(270.0))
+    radius = setup.object_radius
+    # Where a planned pose stands on the path: found from where the plans stood before, not behind it.
+    for s in (0.1, 0.5, 0.9):
+        assert progress_on(turn, turn.rotation_at(s), turn.position_at(s), max(s - 0.05, 0.0), radius) == (
+            pytest.approx(s, abs=1e-4)
+        )
+    full = fp.rotation_task([0.0, 0.0, 1.0], 2 * math.pi)  # its end is its start
+    assert progress_on(full, full.rotation_at(0.0), full.position_at(0.0), 0.0, radius) == pytest.approx(0.0)
+    # A quarter done (67.5 deg), the object observed 1 deg behind: the rest turns on 203.5 deg the same way
+    # round (the geodesic to the goal would turn 156.5 deg back).
+    behind = pin.exp3(np.array([0.0, 0.0, -math.radians(1.0)])) @ turn.rotation_at(0.25)
+    seen = Observation(0.0, behind, np.zeros(3), setup.hand.neutral(), (True,) * 4)
+    rest, beyond = rest_task(turn, seen, 0.25, fp.PlannerSettings(), setup.length_scale, None)
+    assert beyond == ()
+    assert rest.rotation_length == pytest.approx(math.radians(203.5), rel=1e-9)
+    assert angle_between(rest.rotation_at(0.0), behind) < 1e-12
+    assert angle_between(rest.rotation_at(1.0), turn.goal_rotation) < 1e-12
+    # Half-way along the rest, the object has turned on the task's way round: 66.5 + 203.5 / 2 deg about z.
+    mid = rest.rotation_at(0.5)
+    assert math.degrees(math.atan2(mid[1, 0], mid[0, 0])) % 360 == pytest.approx(66.5 + 101.75, abs=1e-9)
+    # A horizon of one subsegment: its end 2 deg on, the next subsegment's poses beyond it.
+    part, beyond = rest_task(turn, seen, 0.25, fp.PlannerSettings(), setup.length_scale, 1)
+    assert part.rotation_length == pytest.approx(math.radians(203.5) / math.ceil(203.5 / 2.0), rel=1e-9)
+    assert len(beyond) == 2
+
+
 def test_a_final_error_is_corrected_and_a_correction_that_hurts_stops(setup, first):
     over = math.radians(0.8)  # the last piece ends 0.8 deg short (above half the 1 deg tolerance)
     done = execute(TASK, ScriptedHand(lag={2: over}), setup, first=first)
@@ -142,6 +178,30 @@ def test_a_final_error_is_corrected_and_a_correction_that_hurts_stops(setup, fir
     assert not none.ok and "0 corrections did not bring" in none.stopped
 
 
+def test_corrections_stop_at_their_cap_and_decisions_follow_the_observation_not_the_truth(setup, first):
+    deg = math.radians(1.0)
+    # Each correction ends a little nearer, never within the tolerance: three, then the loop stops.
+    slow = ScriptedHand(lag={2: 1.6 * deg, 3: 1.4 * deg, 4: 1.3 * deg, 5: 1.2 * deg})
+    capped = execute(TASK, slow, setup, first=first)
+    assert [s.action for s in capped.steps] == [
+        "continue",
+        "continue",
+        "correction",
+        "correction",
+        "correction",
+        "done",
+    ]
+    assert not capped.ok and capped.stopped == "3 corrections did not bring the object within 1 deg"
+    # The object truly on plan, observed 0.8 deg off at the end: the loop corrects what it sees; the
+    # report's error is the truth's.
+    noisy = execute(TASK, ScriptedHand(noise={2: 0.8 * deg}), setup, first=first)
+    assert noisy.steps[2].action == "correction"
+    assert noisy.steps[2].goal_error_deg < 1e-6 and noisy.final_error_deg < 1e-6
+    # Observed within half the tolerance, truly 1.5 deg off: it stops, and says the truth.
+    fooled = execute(TASK, ScriptedHand(lag={2: 1.5 * deg}, noise={2: -1.2 * deg}), setup, first=first)
+    assert not fooled.ok and "the true one 1.500" in fooled.stopped
+
+
 def test_a_drop_stops_the_loop(setup, first):
     done = execute(TASK, ScriptedHand(drop_at=1), setup, first=first)
     assert done.dropped and not done.ok
@@ -156,9 +216,10 @@ def test_a_recorded_execution_replays_to_the_same_decisions(setup, first, tmp_pa
     recorded = RecordedHand.load(path)
     again = execute(TASK, recorded, setup, first=first)
     assert [s.action for s in again.steps] == [s.action for s in done.steps]
-    assert again.final_error_deg == pytest.approx(done.final_error_deg, abs=1e-12)
+    assert len(again.plans) == len(done.plans) == 4  # the first plan, the lag's re-plan, two horizons
     for a, b in zip(again.plans, done.plans):
         assert np.allclose(a.joints.q, b.joints.q, atol=1e-9)
+    assert len(recorded.pieces) == len(done.steps)
     # A recording with fewer observations than pieces says so.
     short = RecordedHand(recorded.observations[:1])
     with pytest.raises(InvalidInputError, match="has 1 observations; piece 2 has none"):
@@ -282,3 +343,65 @@ def test_a_plan_file_runs_in_a_closed_loop_from_the_command_line(tmp_path, capsy
     capsys.readouterr()
     assert main(["simulate", str(plan_file), "--out", str(tmp_path / "x"), "--perturb", "mass=2"]) == 2
     assert "go with --closed-loop" in capsys.readouterr().err
+
+
+def test_a_plan_file_reads_back_as_the_loops_first_plan(setup, tmp_path):
+    from fingerplan.execute.from_file import from_file
+    from fingerplan.manipulation.settings import PlannerSettings, RelocationOrder
+
+    settings = PlannerSettings(max_step=math.radians(1.5), relocation_order=RelocationOrder.THESIS)
+    turn = fp.rotation_task([0.0, 0.0, 1.0], math.radians(3.0))
+    plan = fp.plan(turn, setup, "semi", settings)
+    path = fp.export_plan(plan, tmp_path / "plan.json")
+    first, planner, read = from_file(fp.load_plan(path), setup)
+    assert planner.name == "semi"
+    assert read.max_step == settings.max_step and read.dt == settings.dt
+    assert read.relocation_order is RelocationOrder.THESIS and read.contacts.name == "auto"
+    assert first.task.angle == pytest.approx(math.radians(3.0)) and np.allclose(first.task.axis, [0, 0, 1])
+    assert first.subsegments == plan.subsegments and first.file_bytes() == path.read_bytes()
+    # The fingertips, recomputed from the joints, are the plan's (object frame).
+    assert np.allclose(first.trajectory.tips, plan.trajectory.tips, atol=1e-6)
+    # Its first piece is the plan's first subsegment.
+    from fingerplan.execute import plan_piece
+
+    assert np.allclose(plan_piece(first, 1).joints.q, plan_piece(plan, 1).joints.q)
+
+
+@pytest.mark.slow
+def test_the_mujoco_hand_is_the_perturbed_world_and_pushes_on_the_executions_clock():
+    pytest.importorskip("mujoco")
+    from fingerplan.execute import plan_piece
+    from fingerplan.execute.mujoco_hand import MujocoHand
+    from fingerplan.sim import SimSettings, build_model
+
+    setup = fp.ManipulationSetup()
+    plan = fp.plan(fp.rotation_task([0.0, 0.0, 1.0], math.radians(2.0)), setup)
+    world = Perturbation(
+        mass=1.3, com_offset=(0.01, 0.0, -0.02), push=(5.0, 0.0, 0.0), push_time=0.5, push_duration=0.2
+    )
+    hand = MujocoHand(setup, SimSettings(), world)
+    plain = build_model(setup)
+    m, body = hand.session.sm.model, int(hand.session.sm.model.geom_bodyid[hand.session.sm.object_geom])
+    assert m.body_mass[body] == pytest.approx(1.3 * plain.model.body_mass[body])
+    assert np.allclose(m.body_inertia[body], 1.3 * plain.model.body_inertia[body])
+    assert np.allclose(m.body_ipos[body] - plain.model.body_ipos[body], [0.01, 0.0, -0.02])
+    assert m.body_subtreemass[body] == pytest.approx(m.body_mass[body])  # MuJoCo's derived masses follow
+    pushed: list[float] = []
+    push = hand.session.on_tick
+
+    def watch(session):
+        push(session)
+        if session.data.xfrc_applied[body, :3].any():
+            pushed.append(hand.clock)
+
+    hand.session.on_tick = watch
+    obs = hand.execute(plan_piece(plan, 1))
+    # Released after the settling, once; the push on the execution's clock, for its 0.2 s at 500 Hz.
+    assert hand.session.released == pytest.approx(SimSettings().settle, abs=2e-3)
+    assert pushed and min(pushed) == pytest.approx(0.5, abs=2.5e-3) and max(pushed) < 0.7 + 1e-9
+    assert len(pushed) == pytest.approx(0.2 * 500, abs=1)
+    assert obs.time == pytest.approx(hand.clock) and obs.time > plan_piece(plan, 1).duration
+    # A second piece goes on from the state the first left: no second settling.
+    before = hand.session.time
+    hand.execute(plan_piece(plan, 1 if plan.subsegments == 1 else 2))
+    assert hand.session.released == pytest.approx(SimSettings().settle, abs=2e-3) and hand.session.time > before

@@ -27,9 +27,10 @@ more once one made the observed error larger. Every plan the loop runs is a veri
 plan; a re-plan that fails (a named error) is reported, and the loop goes on with what is
 left of the present plan, or stops if nothing is.
 
-The re-plan's cost is measured in CPU time against the execution time of the subsegment
-after which it ran (`Step.realtime_factor`): a hand can keep up when that factor stays below 1
-(the executor's target is 0.25).
+The loop does not overlap planning and execution: every piece ends at rest with every finger
+down, and the hand holds the object there while the loop re-plans. A re-plan's cost is its
+CPU time over the execution time of the piece it follows (`Step.realtime_factor`): the pause it
+adds, against the motion (the target is 0.25).
 """
 
 from __future__ import annotations
@@ -41,40 +42,20 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import DomainError, InvalidInputError, PlanningError
 from fingerplan.execute.hands import ExecutedHand, Observation, Piece
-from fingerplan.manipulation.context import PlanningContext
-from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
-from fingerplan.manipulation.physical import PhysicalSettings
-from fingerplan.manipulation.pipeline import Pose, lookahead, subsegment_ends
+from fingerplan.execute.replan import Grip, angle_between, observed_grasp, progress_on, replan, rest_task
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.planners import Planner, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import ObjectTask, pose_task
+from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.manipulation.transform import JointTrajectory
-from fingerplan.model.grasp import Grasp
 from fingerplan.sim.report import phase_names
 
-__all__ = [
-    "ExecuteSettings",
-    "Execution",
-    "ObservedStart",
-    "Step",
-    "angle_between",
-    "execute",
-    "observed_grasp",
-    "piece_rows",
-    "plan_piece",
-]
-
-
-def angle_between(a: Any, b: Any) -> float:
-    """The angle [rad] of the rotation from ``a`` to ``b``."""
-    return float(np.linalg.norm(pin.log3(np.asarray(a, dtype=float).T @ np.asarray(b, dtype=float))))
+__all__ = ["ExecuteSettings", "Execution", "Step", "execute", "piece_rows", "plan_piece"]
 
 
 @dataclass(frozen=True)
@@ -123,6 +104,12 @@ class ExecuteSettings:
         if not 0.0 < self.correct_above <= 1.0:
             raise InvalidInputError(f"correct_above must be in (0, 1], got {self.correct_above!r}", self.correct_above)
         as_positive("slip_angle", self.slip_angle)
+        if self.slip_angle < self.replan_angle:
+            raise InvalidInputError(
+                f"slip_angle ({self.slip_angle!r} rad) must be at least replan_angle ({self.replan_angle!r} rad): "
+                "a slip smaller than a re-plan's trigger would go unseen",
+                self.slip_angle,
+            )
         for name in ("friction_backoff", "min_friction"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise InvalidInputError(f"{name} must be in (0, 1], got {getattr(self, name)!r}", getattr(self, name))
@@ -270,60 +257,6 @@ class Execution:
         return "\n".join(lines)
 
 
-@dataclass(frozen=True)
-class ObservedStart:
-    """A re-plan's contact rule: the observed grasp first, then ``then``'s, foreseeing the task beyond the horizon.
-
-    Attributes:
-        start: The observed grasp (the re-plan's first).
-        then: The rule of every later grasp.
-        beyond: Poses past the re-plan's end where the grasp chosen at its end must still
-            hold (the next subsegment of the whole rest, as a plan of the whole task would
-            foresee them); empty when the re-plan reaches the goal.
-    """
-
-    start: Grasp
-    then: ContactRule
-    beyond: tuple[tuple[FloatArray, FloatArray], ...] = ()
-
-    @property
-    def name(self) -> str:
-        """The rule's name: the later grasps' rule's."""
-        return self.then.name
-
-    def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
-        """The observed grasp at the start (subsegment 0), ``then``'s at every later subsegment end."""
-        if request.subsegment == 0 and request.previous is None:
-            return self.start
-        if not request.lookahead and self.beyond:
-            request = replace(request, lookahead=self.beyond)
-        return self.then.grasp(setup, request)
-
-
-def observed_grasp(setup: ManipulationSetup, obs: Observation) -> Grasp:
-    """The grasp the hand is observed in: every fingertip projected onto the object, the joints that reach it.
-
-    Each fingertip centre (from the observed joints) is put in the observed object frame and
-    projected onto the fingertip-centre surface (its fitted ``(u, v)``; the soft contact's
-    small penetration or gap is dropped); the joints are inverse kinematics to those points,
-    warm-started from the observed joints.
-
-    Raises:
-        PlanningError: a fingertip cannot be projected (far from the object) or reached.
-    """
-    hand, surface = setup.hand, setup.surface
-    rot, pos = np.asarray(obs.rotation, dtype=float), np.asarray(obs.position, dtype=float)
-    q = hand.check_q(obs.q)
-    local = (hand.fingertip_positions(q) - pos) @ rot
-    fitted = np.asarray(surface.points_to_fitted(local), dtype=float).copy()
-    fitted[:, 2] = 0.0
-    points = surface.fitted_to_points(fitted) @ rot.T + pos
-    for f in hand.fingers:
-        qi = hand.finger_q(q, f.index)
-        q = hand.set_finger_q(q, f.index, hand.inverse_kinematics(f.index, points[f.index - 1], qi).q)
-    return Grasp(points, fitted, q, ("observed",) * hand.num_fingers)
-
-
 def piece_rows(plan: ManipulationPlan, subsegment: int) -> np.ndarray:
     """The samples of ``plan``'s subsegment ``subsegment``, from the previous subsegment's last (where it starts).
 
@@ -370,82 +303,6 @@ def plan_piece(plan: ManipulationPlan, subsegment: int, index: int = 0) -> Piece
     )
 
 
-def _rest(
-    task: ObjectTask, obs: Observation, settings: PlannerSettings, horizon: int | None, length: float, axis_flows: bool
-) -> tuple[ObjectTask, tuple[Pose, ...]]:
-    """The task from the observed pose toward the goal: ``horizon`` subsegments of it, or all that is left.
-
-    Returns it and, when it stops short of the goal, the poses beyond its end that its last
-    grasp must still hold (`lookahead()` of the whole rest there).
-    """
-    goal_r, goal_p = task.goal_rotation, task.goal_position
-    whole = pose_task(goal_r, goal_p, obs.rotation, obs.position, task.final_contacts)
-    resolved = settings.resolve(length)
-    left = len(subsegment_ends(whole, resolved)) - 1
-    if horizon is None or left <= horizon:
-        return whole, ()
-    s = subsegment_ends(whole, resolved)[horizon]
-    part = pose_task(whole.rotation_at(s), whole.position_at(s), obs.rotation, obs.position)
-    return part, tuple(lookahead(whole, resolved, s, axis_flows))
-
-
-def _replan(
-    planner: Planner,
-    task: ObjectTask,
-    setup: ManipulationSetup,
-    settings: PlannerSettings,
-    obs: Observation,
-    horizon: int,
-    budget: float | None,
-) -> ManipulationPlan:
-    """A verified plan from the observed state: over ``horizon`` subsegments, else (failing) over the whole rest.
-
-    Both tries share ``budget`` seconds (None: no limit).
-
-    Raises:
-        PlanningError: neither plan exists (the last one's named error), or the budget is spent.
-    """
-    deadline = None if budget is None else time.perf_counter() + budget
-    start = observed_grasp(setup, obs)
-    axis_flows = planner.name in ("stratified", "semi")
-    tries: list[int | None] = [horizon, None]
-    for k, h in enumerate(tries):
-        rest, beyond = _rest(task, obs, settings, h, setup.length_scale, axis_flows)
-        rule = ObservedStart(start, settings.contacts, beyond)
-        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
-        try:
-            return planner.plan(rest, setup, replace(settings, contacts=rule), PlanningContext(time_budget=left))
-        except PlanningError:
-            if k == len(tries) - 1 or not beyond:  # the whole rest was tried
-                raise
-    raise AssertionError("unreachable")  # pragma: no cover
-
-
-class _Grip:
-    """What the loop assumes of the friction: the planned coefficient, lowered at every slip (`ExecuteSettings`)."""
-
-    def __init__(self, setup: ManipulationSetup, opts: ExecuteSettings) -> None:
-        self.planned = self.mu = float(setup.stability.mu)
-        self.backoff, self.floor = opts.friction_backoff, opts.min_friction * self.planned
-        self._setups = {self.mu: setup}
-
-    @property
-    def setup(self) -> ManipulationSetup:
-        """The set-up at the assumed friction (made once per coefficient)."""
-        if self.mu not in self._setups:
-            base = self._setups[self.planned]
-            self._setups[self.mu] = PhysicalSettings(mu=self.mu).setup(base=base)
-        return self._setups[self.mu]
-
-    def slipped(self) -> float | None:
-        """Lower the assumed friction after a slip; the coefficient it was (None: at its floor already)."""
-        lower = max(self.mu * self.backoff, self.floor)
-        if lower >= self.mu - 1e-12:
-            return None
-        before, self.mu = self.mu, lower
-        return before
-
-
 def execute(
     task: ObjectTask,
     hand: ExecutedHand,
@@ -483,8 +340,9 @@ def execute(
     out = Execution(task, tolerance_deg=opts.tolerance_deg)
     out.plans.append(first if first is not None else chosen.plan(task, setup, settings))
     current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
-    grip, planned_for = _Grip(setup, opts), [setup]
-    last_time = 0.0
+    grip, planned_for = Grip(setup, opts.friction_backoff, opts.min_friction), [setup]
+    axis_flows = chosen.name in ("stratified", "semi")
+    at, last_time = 0.0, 0.0  # where the plans stand on the task's path; the hand's clock
 
     def took(step: Step) -> None:
         out.steps.append(step)
@@ -497,6 +355,7 @@ def execute(
         out.observations.append(obs)
         out.final_rotation, out.final_position = (np.array(x, dtype=float) for x in obs.pose)
         duration, last_time = obs.time - last_time, obs.time
+        at = progress_on(task, piece.rotation[-1], piece.position[-1], at, setup.object_radius)
         error = angle_between(piece.rotation[-1], obs.rotation)
         error_m = float(np.linalg.norm(piece.position[-1] - obs.position))
         record = Step(
@@ -521,12 +380,7 @@ def execute(
             worse = corrections > 0 and seen >= seen_before
             if seen <= opts.correct_above * opts.tolerance_deg or corrections >= opts.max_corrections or worse:
                 took(replace(record, action="done"))
-                if not out.ok and worse:
-                    out.stopped = f"a correction made the observed error larger ({seen_before:.3f} -> {seen:.3f} deg)"
-                elif not out.ok:
-                    out.stopped = (
-                        f"{corrections} corrections did not bring the object within {opts.tolerance_deg:g} deg"
-                    )
+                out.stopped = None if out.ok else _why_not(out, opts, seen, seen_before, corrections, worse)
                 return out
             corrections, seen_before = corrections + 1, seen
             action = "correction"
@@ -538,16 +392,20 @@ def execute(
             took(replace(record, action="continue"))
             sub += 1
             continue
-        before = grip.slipped() if error > opts.slip_angle else None
+        lower = grip.lower() if error > opts.slip_angle else None  # a slip: try less friction first
         t0 = time.process_time()
+        deadline = None if opts.replan_budget is None else time.perf_counter() + opts.replan_budget
         try:
-            try:
-                new = _replan(chosen, task, grip.setup, settings, obs, opts.horizon, opts.replan_budget)
-            except (PlanningError, DomainError):
-                if before is None:
-                    raise
-                grip.mu = grip.floor = before  # no plan at the lower friction: the one before, and no lower again
-                new = _replan(chosen, task, grip.setup, settings, obs, opts.horizon, opts.replan_budget)
+            start = observed_grasp(setup, obs)
+            rests = [rest_task(task, obs, at, settings, setup.length_scale, opts.horizon, axis_flows)]
+            if rests[0][1]:  # it stops short of the goal: the whole rest next
+                rests.append(rest_task(task, obs, at, settings, setup.length_scale, None, axis_flows))
+            frictions = [grip.mu] if lower is None else [lower, grip.mu]
+            new, k = replan(chosen, rests, [grip.setup_at(mu) for mu in frictions], settings, start, deadline)
+            if lower is not None and k == 0:
+                grip.mu = lower
+            elif lower is not None:
+                grip.floor = grip.mu  # no plan at the lower friction: the loop assumes no lower again
         except (PlanningError, DomainError) as exc:
             cpu = time.process_time() - t0
             took(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
@@ -563,3 +421,13 @@ def execute(
         current, sub = new, 1
     out.stopped = f"{opts.max_pieces} pieces run (ExecuteSettings.max_pieces)"
     return out
+
+
+def _why_not(out: Execution, opts: ExecuteSettings, seen: float, before: float, corrections: int, worse: bool) -> str:
+    """Why an execution that ended is not within the tolerance."""
+    tol = opts.tolerance_deg
+    if worse:
+        return f"a correction made the observed error larger ({before:.3f} -> {seen:.3f} deg)"
+    if seen <= opts.correct_above * tol:
+        return f"the observed final error {seen:.3f} deg is within {tol:g} deg, the true one {out.final_error_deg:.3f}"
+    return f"{corrections} corrections did not bring the object within {tol:g} deg"

@@ -19,7 +19,7 @@ import pinocchio as pin
 from fingerplan.execute.hands import Observation, Piece
 from fingerplan.execute.perturb import Perturbation
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.sim.model import build_model
+from fingerplan.sim.model import _mujoco, build_model
 from fingerplan.sim.session import Run, SimSession
 from fingerplan.sim.settings import SimSettings
 
@@ -52,31 +52,34 @@ class MujocoHand:
         sm.model.body_inertia[body] *= pert.mass
         sm.model.body_ipos[body] += np.asarray(pert.com_offset)
         sm.mass *= pert.mass
+        mujoco = _mujoco()
+        mujoco.mj_setConst(sm.model, mujoco.MjData(sm.model))  # the derived masses and contact weights
         self._body = body
         self.session = SimSession(setup, st, sm)
         self.session.on_tick = self._push
         self.runs: list[Run] = []
         self._rng = np.random.default_rng(pert.seed)
-        self._start: float | None = None
+
+    @property
+    def clock(self) -> float:
+        """The execution's time [s]: since the object was released (0 before)."""
+        released = self.session.released
+        return 0.0 if released is None else self.session.time - released
 
     def _push(self, session: SimSession) -> None:
         """The push at the present tick (the force on the object's centre of mass, no torque)."""
-        data = session.data
-        t = session.time - (self._start or 0.0)
-        data.xfrc_applied[self._body, :3] = self.perturbation.push_at(t)
+        session.data.xfrc_applied[self._body, :3] = self.perturbation.push_at(self.clock)
 
     def execute(self, piece: Piece) -> Observation:
         """Run ``piece`` in MuJoCo from where the last one left the hand and the object, and observe."""
         run = self.session.run(piece.joints, piece.rotation, piece.position, piece.labels, piece.phase, piece.setup)
-        if self._start is None:
-            self._start = run.start_time
         self.runs.append(run)
         trace, sm, data = run.trace, self.session.sm, self.session.data
         last = trace.ticks - 1
         rotation, position = trace.rotation[last].copy(), trace.position[last].copy()
         seen_r, seen_p = self.perturbation.noisy(self._rng, rotation, position)
         return Observation(
-            time=self.session.time - self._start,
+            time=self.clock,
             rotation=seen_r,
             position=seen_p,
             q=np.asarray(data.qpos[sm.qpos_of], dtype=float).copy(),
@@ -92,7 +95,7 @@ class MujocoHand:
         dt = 1.0 / self.session.settings.control_rate
         for k, run in enumerate(self.runs):
             n = run.trace.ticks
-            t.append(run.start_time - (self._start or 0.0) + dt * np.arange(1, n + 1))
+            t.append(run.start_time - (self.session.released or 0.0) + dt * np.arange(1, n + 1))
             rot.append(run.trace.rotation[:n])
             pos.append(run.trace.position[:n])
             run_of.append(np.full(n, k))

@@ -27,7 +27,8 @@ import numpy as np
 
 from fingerplan._io import atomic_write_all, check_writable
 from fingerplan.execute.from_file import FilePlan, plan_file_bytes
-from fingerplan.execute.loop import Execution, angle_between, piece_rows
+from fingerplan.execute.loop import Execution, piece_rows
+from fingerplan.execute.replan import angle_between
 from fingerplan.manipulation.export import plan_bytes
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.manipulation.transform import JointTrajectory
@@ -59,9 +60,9 @@ def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
         pos.append(tr.position[keep])
         tips.append(tr.tips[keep])
         labels.extend(tr.label[n] for n in keep)
-        first = int(tr.phase[rows].min())
+        first = int(tr.phase[keep].min())
         phase.append(tr.phase[keep] - first + len(phases))
-        phases.extend(tr.phases[first : int(tr.phase[rows].max()) + 1])
+        phases.extend(tr.phases[first : int(tr.phase[keep].max()) + 1])
         q.append(joints.q[keep])
         assert joints.qd is not None and joints.qdd is not None
         qd.append(joints.qd[keep])
@@ -118,7 +119,7 @@ def _figure(execution: Execution, hand: Any, open_loop: Any | None) -> bytes:
             ax.plot(arrays["t"], err, color="tab:blue", label="closed loop")
         ends = np.cumsum([s.duration for s in execution.steps])
         replans = [e for e, s in zip(ends, execution.steps) if s.replan_seconds > 0]
-        ax.plot(ends, [s.goal_error_deg for s in execution.steps], "o", color="tab:blue", ms=3, label="observed ends")
+        ax.plot(ends, [s.goal_error_deg for s in execution.steps], "o", color="tab:blue", ms=3, label="piece ends")
         for x in replans:
             ax.axvline(x, color="tab:blue", alpha=0.15)
         if open_loop is not None:
@@ -189,8 +190,16 @@ def write_execution(
     html: bool = False,
     extra: dict[str, Any] | None = None,
 ) -> list[Path]:
-    """Write `execution_files()` into ``out``: all of them, or (on a failure) none new."""
+    """Write `execution_files()` into ``out``: all of them, or (on a failure) none new.
+
+    ``plan_NN.json`` files of an earlier execution beyond this one's plans are removed (they
+    would pass for its re-plans).
+    """
     files = execution_files(out, execution, setup, hand, open_loop, html, extra)
     for path in files:
         check_writable(path, "execution output")
-    return atomic_write_all(files)
+    written = atomic_write_all(files)
+    for stale in Path(out).glob("plan_[0-9][0-9].json"):
+        if stale not in files:
+            stale.unlink()
+    return written

@@ -67,8 +67,15 @@ class Perturbation:
         _finite("mass", self.mass, 1e-6, 1e6)
         for name in ("push_time", "push_duration", "noise_angle", "noise_distance"):
             _finite(name, getattr(self, name), 0.0, 1e6)
+        if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
+            raise InvalidInputError(f"the perturbation's seed must be an integer >= 0, got {self.seed!r}", self.seed)
         for name in ("com_offset", "push"):
-            value = np.asarray(getattr(self, name), dtype=float)
+            try:
+                value = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(
+                    f"perturbation {name} must be three numbers, got {getattr(self, name)!r}", None
+                ) from exc
             if value.shape != (3,) or not np.all(np.isfinite(value)):
                 raise InvalidInputError(f"perturbation {name} must be three finite numbers, got {value!r}", value)
             object.__setattr__(self, name, tuple(float(x) for x in value))
@@ -106,6 +113,8 @@ class Perturbation:
         Raises:
             InvalidInputError: an unknown key or a malformed value (said which, with the forms that work).
         """
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+            raise InvalidInputError(f"the perturbation's seed must be an integer >= 0, got {seed!r}", seed)
         values: dict[str, Any] = {"seed": int(seed)}
         for item in filter(None, (part.strip() for part in str(text).split(","))):
             key, sep, value = item.partition("=")

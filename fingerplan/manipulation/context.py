@@ -19,7 +19,8 @@ from fingerplan.errors import InvalidInputError, PlanningTimeoutError
 __all__ = ["PlanningContext", "Progress"]
 
 #: ``(stage, done, total)``: ``stage`` is ``"subsegments"`` (``done`` of about ``total``
-#: subsegment ends have their contacts), ``"sampling"``, ``"transform"`` or
+#: subsegment ends have their contacts), ``"contacts"`` (contact selection searching, at
+#: subsegment ``done`` of about ``total``), ``"sampling"``, ``"transform"`` or
 #: ``"verifying"`` (``done`` of ``total`` samples).
 Progress = Callable[[str, int, int], None]
 

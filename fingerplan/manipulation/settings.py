@@ -25,7 +25,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray, as_nonnegative, as_positive, as_positive_int
 from fingerplan.errors import InvalidInputError
-from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, ContactRule
+from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, ContactRule, contact_rule
 from fingerplan.manipulation.relocation import ConstantDistance, FingerPath, PathParams, free_clearance
 from fingerplan.manipulation.timing import TimeLaw
 
@@ -249,6 +249,36 @@ class PlannerSettings:
     def to_dict(self) -> dict[str, Any]:
         """Plain data for exports: numbers as they are, choices by name."""
         return {f.name: _name_of(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> PlannerSettings:
+        """The settings `to_dict()` wrote (a plan file's ``settings``: resolved, its lengths set).
+
+        Raises:
+            InvalidInputError: not a mapping, an unknown field, or a value out of its domain (named).
+        """
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"settings must be a mapping, got {str(data)[:80]!r}", data)
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise InvalidInputError(f"unknown planner settings {unknown}", unknown)
+        values = dict(data)
+        if "contacts" in values:
+            values["contacts"] = contact_rule(values["contacts"])
+        if "relocation_order" in values:
+            try:
+                values["relocation_order"] = RelocationOrder(values["relocation_order"])
+            except ValueError as exc:
+                choices = [r.value for r in RelocationOrder]
+                raise InvalidInputError(
+                    f"unknown relocation_order {values['relocation_order']!r}; {choices}", data
+                ) from exc
+        if isinstance(values.get("time_law"), dict):
+            try:
+                values["time_law"] = TimeLaw(**values["time_law"])
+            except TypeError as exc:
+                raise InvalidInputError(f"malformed time_law {values['time_law']!r}: {exc}", data) from exc
+        return cls(**values)
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ class SimSession:
 
     Attributes:
         on_tick: Called with the session at every control tick before the physics steps (the
-            executor's push), or None.
+            executor's push), or None; not while the first run settles.
     """
 
     def __init__(self, setup: ManipulationSetup, settings: SimSettings | None = None, model: SimModel | None = None):
@@ -78,6 +78,8 @@ class SimSession:
         self.sm = model or build_model(setup, st.model)
         self.controller: Controller | None = None
         self.on_tick: Callable[[SimSession], None] | None = None
+        #: The simulated time [s] the object was released at (after the first run's settling), or None before.
+        self.released: float | None = None
         length = setup.length_scale
         self.gap = st.event_gap if st.event_gap is not None else 1e-3 * length
         self.drop = st.drop_distance if st.drop_distance is not None else 0.5 * setup.object_radius
@@ -122,6 +124,7 @@ class SimSession:
             )
             # Settle: the object held at its start pose while the fingers press; then released.
             self.controller.settle(round(st.settle * st.control_rate), rotation[0], position[0])
+            self.released = self.time
         else:
             self.controller.plan = plan
         start = self.time
