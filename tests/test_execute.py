@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -200,6 +200,21 @@ def test_corrections_stop_at_their_cap_and_decisions_follow_the_observation_not_
     # Observed within half the tolerance, truly 1.5 deg off: it stops, and says the truth.
     fooled = execute(TASK, ScriptedHand(lag={2: 1.5 * deg}, noise={2: -1.2 * deg}), setup, first=first)
     assert not fooled.ok and "the true one 1.500" in fooled.stopped
+
+
+@dataclass
+class StuckHand(ScriptedHand):
+    """A hand whose object never turns: it is seen at the task's start after every piece."""
+
+    def execute(self, piece: Piece) -> Observation:
+        seen = super().execute(piece)
+        return replace(seen, rotation=TASK.rotation0, true_rotation=TASK.rotation0)
+
+
+def test_a_loop_that_makes_no_headway_stops_and_says_so(setup, first):
+    done = execute(TASK, StuckHand(), setup, options=ExecuteSettings(patience=3), first=first)
+    assert done.steps[-1].action == "stalled" and len(done.steps) == 4  # the first piece set the best
+    assert "no headway in 3 pieces" in done.stopped and not done.ok
 
 
 def test_a_drop_stops_the_loop(setup, first):

@@ -80,6 +80,8 @@ class ExecuteSettings:
             it did, for its re-plans (their grasps) and the forces asked of the fingers.
         friction_backoff: The factor a slip lowers the assumed friction coefficient by.
         min_friction: The least share of the planned friction coefficient the loop assumes.
+        patience: The loop stops after this many pieces in a row that brought the object no
+            nearer the goal (by ``replan_angle``) than it had been: it is making no headway.
         replan_budget: Seconds (wall) a re-plan may take (None: no limit). Every piece ends at
             rest with every finger down, so the hand holds the object while it re-plans; a
             re-plan past the budget stops with a named error and the loop goes on with the plan
@@ -97,6 +99,7 @@ class ExecuteSettings:
     friction_backoff: float = 0.8
     min_friction: float = 0.5
     replan_budget: float | None = 30.0
+    patience: int = 5
 
     def __post_init__(self) -> None:
         as_positive("replan_angle", self.replan_angle)
@@ -117,7 +120,7 @@ class ExecuteSettings:
             as_positive("replan_distance", self.replan_distance)
         if self.replan_budget is not None:
             as_positive("replan_budget", self.replan_budget)
-        for name, low in (("horizon", 1), ("max_corrections", 0), ("max_pieces", 1)):
+        for name, low in (("horizon", 1), ("max_corrections", 0), ("max_pieces", 1), ("patience", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise InvalidInputError(f"{name} must be an integer >= {low}, got {value!r}", value)
@@ -135,8 +138,8 @@ class Step:
         error_m: Its position error [m] (observed).
         goal_error_deg: The orientation error [deg] from the task's goal then (true where known).
         action: ``"continue"`` (the plan goes on), ``"replan"``, ``"horizon"`` (the plan ended
-            short of the goal), ``"correction"``, ``"done"``, ``"dropped"`` or
-            ``"replan failed: ..."``.
+            short of the goal), ``"correction"``, ``"done"``, ``"dropped"``, ``"stalled"`` (no
+            headway: `ExecuteSettings.patience`) or ``"replan failed: ..."``.
         replan_seconds: CPU time [s] of the re-plan after it (0 without one).
         friction: The friction coefficient the re-plan after it assumed (None without one).
     """
@@ -343,6 +346,7 @@ def execute(
     grip, planned_for = Grip(setup, opts.friction_backoff, opts.min_friction), [setup]
     axis_flows = chosen.name in ("stratified", "semi")
     at, last_time = 0.0, 0.0  # where the plans stand on the task's path; the hand's clock
+    best, stalled = math.inf, 0  # the nearest the object was seen to the goal; pieces since
 
     def took(step: Step) -> None:
         out.steps.append(step)
@@ -370,6 +374,15 @@ def execute(
         if obs.dropped:
             out.dropped, out.stopped = True, f"the object dropped in subsegment {sub} of plan {piece.plan}"
             took(replace(record, action="dropped"))
+            return out
+        seen_goal = angle_between(task.goal_rotation, obs.rotation)
+        best, stalled = (seen_goal, 0) if seen_goal < best - opts.replan_angle else (best, stalled + 1)
+        if stalled >= opts.patience:
+            took(replace(record, action="stalled"))
+            out.stopped = (
+                f"no headway in {stalled} pieces: the object is seen {math.degrees(seen_goal):.3f} deg from the goal, "
+                f"it was {math.degrees(best):.3f} deg"
+            )
             return out
         plan_ended = sub >= current.subsegments
         reaches_goal = angle_between(current.task.goal_rotation, task.goal_rotation) < 1e-9 and np.allclose(
