@@ -99,7 +99,7 @@ class ExecuteSettings:
     friction_backoff: float = 0.8
     min_friction: float = 0.5
     replan_budget: float | None = 30.0
-    patience: int = 5
+    patience: int = 10
 
     def __post_init__(self) -> None:
         as_positive("replan_angle", self.replan_angle)
