@@ -23,7 +23,7 @@ from fingerplan.sim.model import _mujoco, build_model
 from fingerplan.sim.session import Run, SimSession
 from fingerplan.sim.settings import SimSettings
 
-__all__ = ["MujocoHand"]
+__all__ = ["MujocoHand", "open_loop"]
 
 
 class MujocoHand:

@@ -34,7 +34,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask, path_task
 from fingerplan.model.grasp import Grasp
 
-__all__ = ["Grip", "ObservedStart", "observed_grasp", "progress_on", "replan", "rest_task"]
+__all__ = ["Grip", "ObservedStart", "angle_between", "observed_grasp", "progress_on", "replan", "rest_task"]
 
 
 def angle_between(a: Any, b: Any) -> float:
