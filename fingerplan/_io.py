@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "atomic_write_all", "check_writable"]
+__all__ = ["atomic_write", "atomic_write_all", "check_writable", "write_checked"]
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], Any]) -> Path:
@@ -86,3 +86,15 @@ def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise PermissionError(f"the {what} {str(target)!r} cannot be written: {str(parent)!r} is not writable")
     return target
+
+
+def write_checked(files: dict[Path, bytes], what: str = "output") -> list[Path]:
+    """`check_writable()` every path of ``files``, then `atomic_write_all()` them: all written, or none new.
+
+    Raises:
+        InvalidInputError: a path that cannot be written (before any is).
+        OSError: a file could not be written (none of them is then new).
+    """
+    for path in files:
+        check_writable(path, what)
+    return atomic_write_all(files)

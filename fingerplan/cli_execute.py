@@ -56,7 +56,7 @@ def run(
     """Run ``args.trials`` executions of ``task``; the exit code (0: every trial within the tolerance) and a summary."""
     from fingerplan.execute import ExecuteSettings, Perturbation, execute
     from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
-    from fingerplan.execute.outputs import write_execution
+    from fingerplan.execute.outputs import execution_files, write_execution
     from fingerplan.sim import SimSettings
 
     if args.trials < 1 or args.trials > 1000:
@@ -78,7 +78,8 @@ def run(
         done = execute(task, hand, setup, planner, settings, options, first=first, on_step=_progress(args))
         beside = open_loop(setup, first, sim, pert) if args.open_loop else None
         folder = args.out if args.trials == 1 else args.out / f"trial_{k:03d}"
-        write_execution(folder, done, setup, hand, beside, args.html, {"perturbation": pert.to_dict()})
+        extra = {"perturbation": pert.to_dict()}
+        write_execution(folder, execution_files(folder, done, setup, hand, beside, args.html, extra))
         rtf = done.realtime_factors()
         row = {
             "trial": k,
@@ -117,7 +118,7 @@ def run_file(args: argparse.Namespace, loaded: Any, setup: ManipulationSetup, si
     from fingerplan.execute import ExecuteSettings, Perturbation, execute
     from fingerplan.execute.from_file import from_file
     from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
-    from fingerplan.execute.outputs import write_execution
+    from fingerplan.execute.outputs import execution_files, write_execution
 
     for path in _outputs(args.out, 1, args.html):
         check_writable(path, "execution output (--out)")
@@ -127,7 +128,8 @@ def run_file(args: argparse.Namespace, loaded: Any, setup: ManipulationSetup, si
     options = ExecuteSettings(tolerance_deg=1.0 if args.tolerance is None else args.tolerance)
     done = execute(first.task, hand, setup, planner, settings, options, first, _progress(args))
     beside = open_loop(setup, first, sim, pert) if args.open_loop else None
-    write_execution(args.out, done, setup, hand, beside, args.html, {"perturbation": pert.to_dict()})
+    extra = {"perturbation": pert.to_dict()}
+    write_execution(args.out, execution_files(args.out, done, setup, hand, beside, args.html, extra))
     text = done.summary()
     if beside is not None:
         text += f"\nopen loop: {beside['final_error_deg']:.3f} deg" + (" (dropped)" if beside["dropped"] else "")

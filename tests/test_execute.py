@@ -287,7 +287,6 @@ def test_bad_loop_settings_are_refused():
 @pytest.mark.slow
 def test_in_mujoco_the_closed_loop_finishes_a_turn_the_open_loop_loses_at_six_tenths_of_the_friction(tmp_path):
     """Gravity along the palm's -x (the hand on its side), planned at mu 0.7, simulated at 0.6 x 0.7."""
-    pytest.importorskip("mujoco")
     from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
     from fingerplan.manipulation.physical import PhysicalSettings
 
@@ -305,9 +304,9 @@ def test_in_mujoco_the_closed_loop_finishes_a_turn_the_open_loop_loses_at_six_te
     last = hand.runs[-1].trace
     assert np.allclose(done.final_rotation, last.rotation[last.ticks - 1])
     # Each plan the loop ran passes the verifier from its file.
-    from fingerplan.execute.outputs import write_execution
+    from fingerplan.execute.outputs import execution_files, write_execution
 
-    written = write_execution(tmp_path, done, setup, hand, lost)
+    written = write_execution(tmp_path, execution_files(tmp_path, done, setup, hand, lost))
     assert {p.name for p in written} >= {"execution.json", "execution.png", "plan_00.json", "plan_01.json"}
     for p in written:
         if p.name.startswith("plan_"):
@@ -334,7 +333,6 @@ def test_the_command_refuses_a_bad_perturbation_before_any_work(tmp_path, capsys
 
 @pytest.mark.slow
 def test_a_plan_file_runs_in_a_closed_loop_from_the_command_line(tmp_path, capsys):
-    pytest.importorskip("mujoco")
     from fingerplan.cli import main
 
     plan_file = tmp_path / "plan.json"
@@ -384,7 +382,6 @@ def test_a_plan_file_reads_back_as_the_loops_first_plan(setup, tmp_path):
 
 @pytest.mark.slow
 def test_the_mujoco_hand_is_the_perturbed_world_and_pushes_on_the_executions_clock():
-    pytest.importorskip("mujoco")
     from fingerplan.execute import plan_piece
     from fingerplan.execute.mujoco_hand import MujocoHand
     from fingerplan.sim import SimSettings, build_model

@@ -52,7 +52,6 @@ from fingerplan.manipulation.planners import Planner, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask
-from fingerplan.manipulation.transform import JointTrajectory
 from fingerplan.sim.report import phase_names
 
 __all__ = ["ExecuteSettings", "Execution", "Step", "execute", "piece_rows", "plan_piece"]
@@ -278,20 +277,11 @@ def plan_piece(plan: ManipulationPlan, subsegment: int, index: int = 0) -> Piece
     """Subsegment ``subsegment`` of ``plan`` as a piece (its samples, from the previous one's last).
 
     Raises:
-        InvalidInputError: no such subsegment.
+        InvalidInputError: no such subsegment, or the plan has no time law.
     """
     tr, joints = plan.trajectory, plan.joints
     rows = piece_rows(plan, subsegment)
-    assert joints.qd is not None and joints.qdd is not None
-    part = JointTrajectory(
-        joints.t[rows],
-        joints.q[rows],
-        joints.residual,
-        joints.rate_error,
-        joints.sigma_min,
-        joints.qd[rows],
-        joints.qdd[rows],
-    )
+    part = joints.timed_rows(rows)
     phases = tr.phase[rows]
     first = int(phases.min())
     return Piece(

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from fingerplan._io import atomic_write_all, check_writable
+from fingerplan._io import write_checked
 from fingerplan.execute.from_file import FilePlan, plan_file_bytes
 from fingerplan.execute.loop import Execution, piece_rows
 from fingerplan.execute.replan import angle_between
@@ -43,7 +43,7 @@ def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
     observed fingertips on the object, not where the last piece ended. Each piece's samples
     are its plan's; their times run on, piece after piece.
     """
-    t, rot, pos, tips, phase, q, qd, qdd = [], [], [], [], [], [], [], []
+    t, rot, pos, tips, phase, parts = [], [], [], [], [], []
     labels: list[str] = []
     phases: list[Any] = []
     offsets: list[float] = []
@@ -63,10 +63,7 @@ def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
         first = int(tr.phase[keep].min())
         phase.append(tr.phase[keep] - first + len(phases))
         phases.extend(tr.phases[first : int(tr.phase[keep].max()) + 1])
-        q.append(joints.q[keep])
-        assert joints.qd is not None and joints.qdd is not None
-        qd.append(joints.qd[keep])
-        qdd.append(joints.qdd[keep])
+        parts.append(joints.timed_rows(keep))
         clock = float(tr.t[rows[-1]] + shift)
     first_plan = execution.plans[0]
     traj = FittedTrajectory(
@@ -79,7 +76,15 @@ def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
         tuple(phases),
         first_plan.trajectory.bottom,
     )
-    jt = JointTrajectory(traj.t, np.concatenate(q), 0.0, 0.0, 0.0, np.concatenate(qd), np.concatenate(qdd))
+    jt = JointTrajectory(
+        traj.t,
+        np.concatenate([p.q for p in parts]),
+        0.0,
+        0.0,
+        0.0,
+        np.concatenate([p.qd for p in parts]),
+        np.concatenate([p.qdd for p in parts]),
+    )
     if isinstance(first_plan, FilePlan):  # a plan file's: the loaded plan carries what the playback reads
         return replace(first_plan.loaded, trajectory=traj, joints=jt), offsets
     spliced = replace(first_plan, trajectory=traj, joints=jt, subsegments=len(execution.steps), task=execution.task)
@@ -181,24 +186,13 @@ def execution_files(
     return files
 
 
-def write_execution(
-    out: str | os.PathLike[str],
-    execution: Execution,
-    setup: Any,
-    hand: Any = None,
-    open_loop: dict[str, Any] | None = None,
-    html: bool = False,
-    extra: dict[str, Any] | None = None,
-) -> list[Path]:
-    """Write `execution_files()` into ``out``: all of them, or (on a failure) none new.
+def write_execution(out: str | os.PathLike[str], files: dict[Path, bytes]) -> list[Path]:
+    """Write `execution_files()`' ``files`` into ``out``: all of them, or (on a failure) none new.
 
     ``plan_NN.json`` files of an earlier execution beyond this one's plans are removed (they
     would pass for its re-plans).
     """
-    files = execution_files(out, execution, setup, hand, open_loop, html, extra)
-    for path in files:
-        check_writable(path, "execution output")
-    written = atomic_write_all(files)
+    written = write_checked(files, "execution output")
     for stale in Path(out).glob("plan_[0-9][0-9].json"):
         if stale not in files:
             stale.unlink()

@@ -49,7 +49,7 @@ from scipy.interpolate import CubicHermiteSpline
 
 from fingerplan._batched import smallest_singular_values, solve3
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.errors import JointLimitError, SingularConfigurationError, TransformError
+from fingerplan.errors import InvalidInputError, JointLimitError, SingularConfigurationError, TransformError
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.model.hand import Finger, Hand
@@ -81,6 +81,18 @@ class JointTrajectory:
     sigma_min: float
     qd: FloatArray | None = None
     qdd: FloatArray | None = None
+
+    def timed_rows(self, rows: Any) -> JointTrajectory:
+        """The samples ``rows`` of this trajectory with its time law (its error figures kept).
+
+        Raises:
+            InvalidInputError: it has no time law yet (time-parametrise it first).
+        """
+        if self.qd is None or self.qdd is None:
+            raise InvalidInputError("the joint trajectory has no time law (qd, qdd): time-parametrise it first", None)
+        return JointTrajectory(
+            self.t[rows], self.q[rows], self.residual, self.rate_error, self.sigma_min, self.qd[rows], self.qdd[rows]
+        )
 
 
 class RedundantStep:

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from fingerplan._io import atomic_write_all, check_writable
+from fingerplan._io import write_checked
 from fingerplan.sim.model import SimModel
 from fingerplan.sim.report import SimulationReport
 
@@ -53,7 +53,4 @@ def write_simulation(
     out: str | os.PathLike[str], report: SimulationReport, model: SimModel, plan: Any = None, setup: Any = None
 ) -> list[Path]:
     """Write `simulation_files()` into ``out``: all of them, or (on a failure) none new."""
-    files = simulation_files(out, report, model, plan, setup)
-    for path in files:
-        check_writable(path, "simulation output")
-    return atomic_write_all(files)
+    return write_checked(simulation_files(out, report, model, plan, setup), "simulation output")

@@ -123,8 +123,7 @@ def run_report(session: SimSession, run: Run, names: tuple[str, ...]) -> Simulat
         st.grace,
         plan_t[last],
     )
-    assert session.controller is not None
-    settings_used = _settings_dict(st, session.controller.kp, session.controller.kv, session.sm)
+    settings_used = _settings_dict(st, *run.gains, session.sm)
     report = _report(plan, trace, run.planned, plan_t, tick_phase, events, names, st.tolerance_deg, settings_used)
     return replace(report, force_bound=float(setup.stability.max_force or np.inf))
 

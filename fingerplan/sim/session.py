@@ -46,6 +46,7 @@ class Run:
         plan_time: Each (dwelled) sample's time in the plan as given (pauses left out).
         phase: Each (dwelled) sample's phase.
         start_time: The session's clock [s] when the run began (after the settling, on the first run).
+        gains: The servos' stiffness and damping it ran with, per joint.
     """
 
     plan: TickPlan
@@ -55,6 +56,7 @@ class Run:
     plan_time: FloatArray
     phase: np.ndarray
     start_time: float
+    gains: tuple[FloatArray, FloatArray]
 
 
 class SimSession:
@@ -130,7 +132,8 @@ class SimSession:
         start = self.time
         self.controller.on_tick = None if self.on_tick is None else (lambda: self.on_tick(self))  # type: ignore[misc]
         trace = self.controller.run(self.gap, self.drop)
-        return Run(plan, trace, planned, joints, plan_time, phase, start)
+        gains = (self.controller.kp, self.controller.kv)
+        return Run(plan, trace, planned, joints, plan_time, phase, start, gains)
 
 
 def _planned_poses(t: FloatArray, rotation: FloatArray, position: FloatArray, ticks: FloatArray) -> tuple[Any, Any]:
