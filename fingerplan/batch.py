@@ -12,8 +12,12 @@ The engine is Dask distributed: by default a ``LocalCluster`` with a worker proc
 core (one thread each) that closes at the end, in-process with ``workers=1``, or a running
 cluster given by its scheduler's address (``tcp://host:8786``; dask-jobqueue or Kubernetes
 deployments work unchanged) or by a ``Client``. Each worker builds a set-up once per spec
-(cached). A worker that dies mid-task (killed, out of memory) has its task run again on
-another; an unexpected exception is retried twice and then recorded as ``error``.
+(cached) and returns the plan and the result to the client, the one writer of the sweep's
+files (`compute_task()`); a result is released from the cluster once stored. A worker that
+dies mid-task (killed, out of memory) has its task run again on another; an unexpected
+exception is retried twice and then recorded as ``error``; a failure of the cluster (the
+scheduler lost, a task cancelled) is no result: the task stays unfinished and
+[`ClusterLostError`][fingerplan.errors.ClusterLostError] names them after the rest are stored (a resume runs them).
 """
 
 from __future__ import annotations
@@ -32,10 +36,11 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan._dask_sweep import run_on_dask
 from fingerplan._io import atomic_write, check_writable
 from fingerplan.errors import FingerplanError, InvalidInputError
 from fingerplan.manipulation.contact_rules import CONTACT_RULES, contact_rule
-from fingerplan.manipulation.export import export_plan
+from fingerplan.manipulation.export import plan_bytes
 from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
@@ -46,6 +51,7 @@ from fingerplan.model.named_hands import NAMED_HANDS
 __all__ = [
     "TaskResult",
     "TaskSpec",
+    "compute_task",
     "load_tasks",
     "plan_many",
     "random_tasks",
@@ -208,18 +214,20 @@ def _setup(
     return physics.setup(base=ManipulationSetup.from_spec(json.loads(spec_json))), (0.0, 0.0, 0.0)
 
 
-def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
-    """Plan one task and store its plan and result in ``out_dir`` (atomically); a named error is a result too."""
-    out = Path(out_dir)
+def compute_task(spec: TaskSpec) -> tuple[TaskResult, bytes | None]:
+    """Plan one task: its result (a named error is a result too) and its verified plan's JSON export (None if none).
+
+    Writes nothing: the sweep's client stores both (`run_task()` here, `plan_many()` on
+    Dask), so a worker that outlives its client never writes a result file.
+    """
     t0 = time.perf_counter()
-    plan_file, figures, status, message = "", {}, "verified", ""
+    plan_file, figures, status, message, data = "", {}, "verified", "", None
     try:
         setup, centre = _setup(spec.setup, spec.physics, spec.hand)
         position = spec.position if spec.position is not None else centre
         task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=position)
         plan = get_planner(spec.planner).plan(task, setup, spec.settings())
-        plan_file = f"plans/{spec.name}.json"
-        export_plan(plan, out / plan_file)
+        plan_file, data = f"plans/{spec.name}.json", plan_bytes(plan, ".json")
         rep = plan.report
         figures = {
             "samples": rep.samples,
@@ -232,16 +240,27 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
         }
     except FingerplanError as exc:
         status, message = type(exc).__name__, str(exc)
-    return _store(
-        TaskResult(spec.name, status, message, time.perf_counter() - t0, figures, plan_file, spec.to_dict()), out
-    )
+    return TaskResult(spec.name, status, message, time.perf_counter() - t0, figures, plan_file, spec.to_dict()), data
+
+
+def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
+    """Plan one task and store its plan and result in ``out_dir`` (atomically); a named error is a result too."""
+    return _store(*compute_task(spec), Path(out_dir))
+
+
+def _error_result(spec: TaskSpec, exc: BaseException) -> TaskResult:
+    """An unexpected exception of a task (a bug, not a named error): the result ``error``."""
+    return TaskResult(spec.name, "error", f"{type(exc).__name__}: {exc}", 0.0, {}, "", spec.to_dict())
 
 
 def _write_text(path: Path, text: str) -> None:
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
-def _store(result: TaskResult, out: Path) -> TaskResult:
+def _store(result: TaskResult, plan: bytes | None, out: Path) -> TaskResult:
+    """Write a task's plan (first) and its result file, each atomically: a result file means its plan is there."""
+    if plan is not None:
+        atomic_write(out / result.plan_file, lambda tmp: Path(tmp).write_bytes(plan))
     _write_text(out / "results" / f"{result.name}.json", json.dumps(dataclasses.asdict(result), indent=1) + "\n")
     return result
 
@@ -304,10 +323,14 @@ def plan_many(
     try:
         if todo and client is None and workers == 1:
             for s in todo:
-                done[s.name] = run_task(s, out)
+                try:
+                    result, plan = compute_task(s)
+                except Exception as exc:  # as on Dask: an unexpected error is the task's result
+                    result, plan = _error_result(s, exc), None
+                done[s.name] = _store(result, plan, out)
                 report(done[s.name])
         elif todo:
-            for r in _run_on_dask(todo, out, client, workers):
+            for r in run_on_dask(todo, client, workers, compute_task, lambda r, p: _store(r, p, out), _error_result):
                 done[r.name] = r
                 report(r)
     finally:
@@ -315,40 +338,6 @@ def plan_many(
     results = [done[s.name] for s in specs]
     write_summary(results, out)
     return results
-
-
-def _run_on_dask(todo: list[TaskSpec], out: Path, client: Any, workers: int | None) -> Iterable[TaskResult]:
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:
-        raise InvalidInputError('sweeps on Dask need the batch extra: pip install "fingerplan[batch]"', None) from exc
-    own = None
-    if client is None:
-        n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
-        # No dashboard: it would listen, unauthenticated, on every interface for the sweep's length.
-        own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(own)
-    elif isinstance(client, str):
-        client = Client(client)
-        own = client
-    try:
-        futures = client.map(
-            run_task, todo, out_dir=str(out.resolve()), key=[f"task-{s.name}" for s in todo], retries=2
-        )
-        by_key = {f.key: s for f, s in zip(futures, todo)}
-        for future in as_completed(futures):
-            spec = by_key[future.key]
-            try:
-                yield future.result()
-            except Exception as exc:  # an unexpected error, after the retries
-                yield _store(
-                    TaskResult(spec.name, "error", f"{type(exc).__name__}: {exc}", 0.0, {}, "", spec.to_dict()), out
-                )
-    finally:
-        if own is not None:
-            client.close()
-            if own is not client:
-                own.close()
 
 
 def _reporter(progress: bool | Callable[[TaskResult], None], total: int, skipped: int) -> Callable[[Any], None]:

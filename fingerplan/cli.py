@@ -41,7 +41,9 @@ Subcommands:
 Exit codes: 0 success (a plan that passes), 1 a plan that fails verification, 2 bad
 input (unknown names, malformed numbers, unreadable or unwritable files), 3 a planning
 failure (no verified plan exists for the request), 4 an unexpected error (a bug: one line,
-the traceback with ``--debug``), 130 interrupted (Ctrl-C). Errors print one line, no
+the traceback with ``--debug``), 5 a sweep's cluster failed (scheduler lost, workers
+killed: the unfinished tasks have no result, and running the same sweep again finishes
+them), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Errors print one line, no
 traceback.
 """
 
@@ -66,6 +68,7 @@ from fingerplan._verify_world import differences, file_assumptions, world_of
 from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
 from fingerplan.errors import (
+    ClusterLostError,
     FingerplanError,
     InvalidInputError,
     ModelError,
@@ -88,7 +91,8 @@ from fingerplan.viz.playback import PlaybackScene, playback_html
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_PLANNING, EXIT_BUG, EXIT_CLUSTER = 0, 1, 2, 3, 4, 5
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 
 def _settings(args: argparse.Namespace) -> PlannerSettings:
@@ -191,6 +195,7 @@ def _progress_bar(label: str, time_budget: float | None) -> Iterator[tuple[Calla
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    check_writable(args.out / "summary.json", "demo folder (--out)")
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
     planners = [_planner(args, name) for name in names]
     setup, position = _scene(args)
@@ -359,43 +364,9 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from fingerplan.batch import load_tasks, plan_many, random_tasks
+    from fingerplan.cli_sweep import run
 
-    if args.workers is not None and args.workers < 1:
-        raise InvalidInputError(f"--workers must be >= 1, got {args.workers}", args.workers)
-    if args.random is not None and args.random < 1:
-        raise InvalidInputError(f"--random must be >= 1, got {args.random}", args.random)
-    if args.tasks is not None:
-        if _physics(args) != PhysicalSettings():
-            raise InvalidInputError(
-                "--mu, --mass, --max-force, --disturbance, --tip-radius and --gravity set --random tasks; a task "
-                "file states them per task (fields mu, mass, max_force, disturbance, tip_radius, gravity)",
-                str(args.tasks),
-            )
-        if args.hand != "thesis" or args.tips or args.package_dir:
-            raise InvalidInputError(
-                "--hand, --tips and --package-dir set --random tasks; a task file names its hand (field hand)",
-                str(args.tasks),
-            )
-        specs = load_tasks(args.tasks)
-    elif args.hand == "thesis" and not args.tips and not args.package_dir:
-        position = (0.0, 0.0, 0.0 if args.height is None else args.height)
-        specs = random_tasks(
-            args.random, args.seed, args.angles, args.planners, args.rules, position, args.rate, physics=_physics(args)
-        )
-    else:  # another hand: its set-up (with the physical settings) travels in every task
-        setup, centre = _scene(args)
-        spec = json.dumps(setup.spec())
-        specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, centre, args.rate, spec)
-    results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=sys.stderr.isatty())
-    verified = sum(r.verified for r in results)
-    kinds: dict[str, int] = {}
-    for r in results:
-        if not r.verified:
-            kinds[r.status] = kinds.get(r.status, 0) + 1
-    print(f"{verified} of {len(results)} tasks verified; not verified: {kinds or 'none'}")
-    print(f"wrote {args.out}/ (results/, plans/, summary.csv, summary.png)")
-    return EXIT_OK
+    return run(args, _physics(args), lambda: _scene(args))
 
 
 def _cmd_hands(args: argparse.Namespace) -> int:
@@ -435,6 +406,14 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is so that it unwinds (files closed, clusters shut) as on Ctrl-C."""
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise _Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit code (see the module documentation)."""
     parser = build_parser()
@@ -450,7 +429,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "view": _cmd_view,
     }
     try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread: leave the signals alone
+        previous = None
+    try:
         return commands[args.command](args)
+    except ClusterLostError as exc:
+        print(f"fingerplan: {exc}", file=sys.stderr)
+        return EXIT_CLUSTER
+    except _Terminated:
+        print("fingerplan: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except PlanningError as exc:
         # Contact selection can help where the thesis rule found no grasp, not where the
         # object is out of reach (or its message already says so).
@@ -469,6 +458,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"fingerplan: internal error ({type(exc).__name__}: {exc}); rerun with --debug", file=sys.stderr)
         return EXIT_BUG
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -351,6 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", type=Path, required=True, help="sweep folder: results/, plans/, summary.csv/.png")
     sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
     sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
+    sw.add_argument(
+        "--progress", action="store_true", help="a line on stderr per finished task where stderr is no terminal"
+    )
     sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
     sw.add_argument(
         "--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw (default 15 30 45)"

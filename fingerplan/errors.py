@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = [
+    "ClusterLostError",
     "ConvergenceError",
     "DimensionMismatchError",
     "DomainError",
@@ -354,3 +355,18 @@ class PlanFileError(InvalidInputError):
         super().__init__(f"{path!r}: {reason}", path)
         self.path = path
         self.reason = reason
+
+
+class ClusterLostError(FingerplanError):
+    """A sweep's cluster failed under it (the scheduler lost, workers killed): the tasks it did not finish are named.
+
+    Not a result of those tasks: their results are not written, so running the same sweep
+    again (a resume) runs them.
+
+    Attributes:
+        unfinished: The names of the tasks without a result.
+    """
+
+    def __init__(self, message: str, unfinished: list[str]) -> None:
+        super().__init__(message)
+        self.unfinished = unfinished

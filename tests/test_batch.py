@@ -7,6 +7,9 @@ import json
 import os
 import pickle
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -152,3 +155,157 @@ def test_sweep_from_the_command_line(tmp_path, capsys):
     assert result["task"]["mu"] == 0.9
     assert main(["sweep", "--tasks", str(tmp_path / "none.jsonl"), "--mu", "0.9", "--out", str(out)]) == EXIT_INPUT
     assert "per task" in capsys.readouterr().err
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _start_cluster(port: int, workers: int = 2) -> list[subprocess.Popen]:
+    """A real scheduler and worker processes on the loopback interface (the ``dask`` command line)."""
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            **quiet,
+        )
+    ]
+    procs += [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "dask",
+                "worker",
+                address,
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+            ],
+            **quiet,
+        )
+        for _ in range(workers)
+    ]
+    return procs
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        p.kill()
+        p.wait(timeout=30)
+
+
+def _rows(out) -> list[list[str]]:
+    """summary.csv without its times (the column ``seconds``)."""
+    lines = [line.split(",") for line in (out / "summary.csv").read_text().splitlines()]
+    drop = lines[0].index("seconds")
+    return [row[:drop] + row[drop + 1 :] for row in lines]
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_leaves_a_sweep_that_a_resume_completes(tmp_path):
+    """Kill the scheduler mid-sweep: exit 5 and no result for the unfinished tasks; a resume on a new cluster
+    completes them, summary.csv as a clean run's and the plans byte for byte."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    out = tmp_path / "sweep"
+    command = [
+        sys.executable,
+        "-c",
+        "from fingerplan.cli import main; raise SystemExit(main())",
+        "sweep",
+        "--random",
+        "6",
+        "--seed",
+        "3",
+        "--angles",
+        "2",
+        "3",
+        "--rate",
+        "10",
+        "--scheduler",
+        address,
+        "--out",
+        str(out),
+    ]
+    cluster = _start_cluster(port)
+    try:
+        sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 300
+        while not list((out / "results").glob("*.json")) and time.monotonic() < deadline and sweep.poll() is None:
+            time.sleep(0.2)
+        assert list((out / "results").glob("*.json")), sweep.communicate()
+        cluster[0].kill()  # the scheduler
+        _, err = sweep.communicate(timeout=300)
+    finally:
+        _stop(cluster)
+    assert sweep.returncode == 5, err
+    assert err.count("\n") == 1 and "run the same sweep again" in err, err
+    stored = [json.loads(p.read_text()) for p in (out / "results").glob("*.json")]
+    assert 1 <= len(stored) < 6 and all(r["status"] == "verified" for r in stored), stored
+    assert not (out / "summary.csv").exists()
+    # A resume on a new cluster finishes the rest; the outcome is a clean serial run's.
+    cluster = _start_cluster(port)
+    try:
+        again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    finally:
+        _stop(cluster)
+    assert again.returncode == 0, again.stderr
+    clean = tmp_path / "clean"
+    assert main([*command[3 : command.index("--scheduler")], "--workers", "1", "--out", str(clean)]) == EXIT_OK
+    assert _rows(out) == _rows(clean)
+    for plan in (clean / "plans").glob("*.json"):
+        assert filecmp.cmp(plan, out / "plans" / plan.name, shallow=False)
+
+
+def test_a_sweep_names_an_unreachable_scheduler_and_writes_no_result(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", "--random", "1", "--angles", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}"]
+    assert main([*args, "--out", str(out)]) == 5
+    err = capsys.readouterr().err
+    assert "cannot reach the scheduler at tcp://127.0.0.1:" in err and err.count("\n") == 1
+    assert not list(out.glob("results/*.json"))
+
+
+def test_an_unexpected_task_error_is_a_result_without_dask_as_with_it(tmp_path, monkeypatch):
+    """``--workers 1`` records a task's unexpected exception as the result ``error`` and goes on, as Dask does."""
+    import fingerplan.batch as batch
+
+    specs = random_tasks(2, seed=1, **SMALL)
+    real = batch.compute_task
+
+    def broken(spec):
+        if spec.name == specs[0].name:
+            raise RuntimeError("a bug in the planner")
+        return real(spec)
+
+    monkeypatch.setattr(batch, "compute_task", broken)
+    results = plan_many(specs, tmp_path, workers=1, progress=False)
+    assert [r.status for r in results] == ["error", "verified"]
+    assert results[0].message == "RuntimeError: a bug in the planner"
+    assert (tmp_path / "summary.csv").exists()
+
+
+@pytest.mark.slow
+def test_a_local_sweep_listens_on_the_loopback_interface_only(tmp_path):
+    """The local cluster's scheduler and workers (their listening sockets) are not reachable from other machines."""
+    import psutil
+
+    listening: set[str] = set()
+
+    def look(result):
+        for proc in [psutil.Process(), *psutil.Process().children(recursive=True)]:
+            for c in proc.net_connections(kind="inet"):
+                if c.status == psutil.CONN_LISTEN:
+                    listening.add(c.laddr.ip)
+
+    results = plan_many(random_tasks(2, seed=1, **SMALL), tmp_path, workers=2, progress=look)
+    assert all(r.verified for r in results)
+    assert listening and listening <= {"127.0.0.1"}, listening
