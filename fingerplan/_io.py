@@ -70,7 +70,9 @@ def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
     """Refuse, before any work, an output path that `atomic_write()` could not write.
 
     The target must not be a folder, the nearest existing folder above it must be a
-    folder (not a file) that this process may write in. Nothing is created.
+    folder (not a file) in which a file can be made: a probe file is made there and
+    removed at once (permissions alone do not say it: root may write anywhere, yet not in
+    ``/proc``). Nothing else is created.
 
     Raises:
         OSError: the path is unusable (the message says why).
@@ -83,8 +85,13 @@ def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
         parent = parent.parent
     if not parent.is_dir():
         raise NotADirectoryError(f"the {what} {str(target)!r} lies under {str(parent)!r}, which is a file")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise PermissionError(f"the {what} {str(target)!r} cannot be written: {str(parent)!r} is not writable")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise PermissionError(
+            f"the {what} {str(target)!r} cannot be written: no file can be made in {str(parent)!r} ({exc.strerror})"
+        ) from exc
     return target
 
 

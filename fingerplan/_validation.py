@@ -69,6 +69,13 @@ def as_nonnegative(name: str, value: Any) -> float:
     return out
 
 
+def as_names(name: str, value: Any) -> tuple[str, ...]:
+    """Return ``value``, a non-empty sequence of names (not one string), as a tuple of str."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or not value:
+        raise InvalidInputError(f"{name} must be a non-empty list of names, got {value!r}", value)
+    return tuple(str(v) for v in value)
+
+
 def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
     """Return ``value`` as an int >= ``minimum`` (bools and non-integral floats refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -167,6 +168,11 @@ def test_unusable_output_paths_are_refused_before_planning(tmp_path, capsys, mon
         assert code == EXIT_INPUT
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and ("which is a file" in err or "is a folder" in err)
+    assert main(["demo", "--out", str(blocked), *FAST]) == EXIT_INPUT  # a folder's name that is a file's
+    assert "lies under" in capsys.readouterr().err
+    if Path("/proc/self").is_dir():  # a folder that permissions call writable (for root) but takes no file
+        assert main(["plan", "--out", "/proc/plan.json", *FAST]) == EXIT_INPUT
+        assert "no file can be made in '/proc'" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "file"] and blocked.read_text() == "keep"
 
 

@@ -182,6 +182,12 @@ def test_bad_urdfs():
         Hand("<robot name='x'><link name='a'><joint></robot>", ["a"])
     with pytest.raises(ModelError):
         Hand("not a urdf", ["f1_tip"])
+    # Refused before the description is read: no fingertips, a threshold that is no number.
+    for tips in (None, [], "f1_tip"):
+        with pytest.raises(InvalidInputError, match="tip_frames must be a non-empty list of names"):
+            Hand(urdf, tips)
+    with pytest.raises(InvalidInputError, match="singular_threshold must be finite, got nan"):
+        Hand(urdf, ["f1_tip"], singular_threshold=float("nan"))
 
 
 def test_link_capsules_loaded(hand):

@@ -24,7 +24,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
 from fingerplan.model._description import read_description
 from fingerplan.model.hand import THESIS_QUADRANTS, THESIS_TIP_FRAMES, Hand, thesis_hand_urdf
-from fingerplan.model.named_hands import NAMED_HANDS, auto_defaults, find_tip_frames, load_hand
+from fingerplan.model.named_hands import NAMED_HANDS, auto_defaults, find_tip_frames, hand_from_spec, load_hand
 
 ALLEGRO = ("allegro-right", "allegro-left")
 _INERTIAL = (
@@ -69,6 +69,28 @@ def test_the_fingertips_are_found_at_the_leaves_of_the_revolute_chains():
 def test_the_allegro_fingertips_are_found_in_its_urdf(name):
     hand = NAMED_HANDS[name].load()
     assert set(_tips(hand.urdf.replace("package://", f"{hand.package_dirs[0]}/"))) == set(hand.tip_frames)
+
+
+@needs_allegro
+def test_a_hand_spec_carries_no_path_of_this_machine_and_finds_its_meshes_by_name(tmp_path):
+    hand = NAMED_HANDS["allegro-right"].load()
+    spec = hand.spec()
+    share = hand.package_dirs[0]
+    text = json.dumps({k: v for k, v in spec.items() if k != "urdf"})
+    assert spec["named"] == "allegro-right" and spec["urdf_path"] == "allegro_right_hand.urdf"
+    assert share not in json.dumps(spec) and "/" not in text, text
+    rebuilt = hand_from_spec(spec)
+    assert rebuilt.package_dirs == (share,) and rebuilt.collision_model.ngeoms == hand.collision_model.ngeoms
+    # An older spec stored the planning machine's folders: they are not read; its hash names the hand.
+    elsewhere = tmp_path / "elsewhere"
+    old = {k: v for k, v in spec.items() if k != "named"} | {"package_dirs": [str(elsewhere)]}
+    assert hand_from_spec(old).package_dirs == (share,)
+    with pytest.raises(ModelError, match=r"looked for in no folder: name the folder .* \(--package-dir\)"):
+        Hand.from_spec(old)  # the stored folders are not read
+    # Folders the reader names win; a name that is no hand's is refused.
+    assert hand_from_spec(spec, package_dirs=[share]).package_dirs == (share,)
+    with pytest.raises(ModelError, match="names the hand 'nobody'"):
+        hand_from_spec(spec | {"named": "nobody"})
 
 
 def test_unknown_hands_and_misplaced_options_are_refused(tmp_path):

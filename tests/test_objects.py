@@ -19,6 +19,7 @@ from fingerplan import plan as plan_with
 from fingerplan.cli import main as cli_main
 from fingerplan.errors import InvalidInputError, UnsupportedShapeError
 from fingerplan.manipulation.contact_selection import SelectedContacts, regrasp_contacts, select_contacts
+from fingerplan.model import meshes as mesh_module
 from fingerplan.model.contacts import GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
@@ -198,7 +199,7 @@ def test_mass_properties_of_a_sphere_closed_form():
     np.testing.assert_allclose(inertia, 0.4 * mass * 0.25 * np.eye(3), rtol=2e-3, atol=1e-9)
 
 
-def test_bad_meshes_are_refused_with_the_reason(tmp_path):
+def test_bad_meshes_are_refused_with_the_reason(tmp_path, monkeypatch):
     with pytest.raises(InvalidInputError, match="no mesh file"):
         mesh_surface(tmp_path / "missing.stl")
     garbage = tmp_path / "garbage.stl"
@@ -225,13 +226,26 @@ def test_bad_meshes_are_refused_with_the_reason(tmp_path):
         mesh_surface(trimesh.creation.box([1.0, 1.0, 1.0]))
     with pytest.raises(InvalidInputError):
         mesh_surface(ico, scale=-1.0)
+    # Arrays that are no mesh: named, not an IndexError or ValueError from deep inside.
+    tetra = [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]
+    with pytest.raises(InvalidInputError, match="face index 7 is outside the 4 vertices"):
+        mesh_surface((np.eye(4)[:, :3], [[0, 1, 7], *tetra[1:]]))
+    with pytest.raises(InvalidInputError, match="mesh vertices must be numbers"):
+        mesh_surface(([["a", "b", "c"]] * 4, tetra))
+    with pytest.raises(InvalidInputError, match="integer triangles"):
+        mesh_surface((np.eye(4)[:, :3], np.array(tetra, dtype=float)))
+    # More triangles than the fit can take in memory: refused before the fit.
+    fine = trimesh.creation.icosphere(subdivisions=1)
+    monkeypatch.setattr(mesh_module, "MAX_FACES", len(fine.faces) - 1)
+    with pytest.raises(InvalidInputError, match=f"has {len(fine.faces)} triangles; at most"):
+        mesh_surface(fine)
 
 
 def test_named_objects():
     assert named_surface("egg").name == "egg"
     assert named_surface("sphere:0.8").point(0.0, 0.0)[0] == pytest.approx(0.8)
     assert named_surface("ellipsoid:1.2,0.9,0.8", scale=0.5).point(0.0, 0.0)[0] == pytest.approx(0.6)
-    for bad in ("blob", "sphere:1,2", "sphere:big", "nothing.stl"):
+    for bad in ("blob", "sphere:1,2", "sphere:big", "nothing.stl", "ellipsoid:1,2"):
         with pytest.raises(InvalidInputError):
             named_surface(bad)
 

@@ -22,6 +22,7 @@ from fingerplan.manipulation.limits import Limits, LimitSettings, StateSettings,
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.model.contacts import ContactModel, GraspedObject
 from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.named_hands import hand_from_spec
 from fingerplan.model.shapes import egg
 from fingerplan.model.stability import StabilitySpec, TorqueBounds
 from fingerplan.model.surfaces import Surface
@@ -91,7 +92,7 @@ class ManipulationSetup:
         if spec.get("object") is None:
             raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
         stability = StabilitySpec.from_dict(spec.get("stability") or {})
-        hand, obj = Hand.from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
+        hand, obj = hand_from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
         return cls(hand, obj, float(spec["contact_tolerance"]), stability)
 
     @property

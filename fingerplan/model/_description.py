@@ -97,5 +97,7 @@ def read_description(
         collision = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.COLLISION, None, dirs)
         visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, None, dirs)
     except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}") from exc
+        where = f"; its meshes were looked for in {dirs or 'no folder'}: name the folder its package:// paths start in"
+        hint = f"{where} (--package-dir)" if "could not be found" in str(exc) else ""
+        raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}{hint}") from exc
     return Description(text, fmt, path, tuple(dirs), model, collision, visual)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fingerplan._validation import FloatArray, as_vector
+from fingerplan._validation import FloatArray, as_names, as_nonnegative, as_positive, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
 from fingerplan.model._description import Description, is_revolute, read_description
@@ -34,13 +34,11 @@ from fingerplan.model.thesis_finger import thesis_finger_ik
 
 __all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
 
-#: A hand-specific first guess for the inverse kinematics: ``(finger, target) -> q_finger``, or None
-#: when the hand knows the target is out of the finger's reach.
+#: A hand's own first guess of the IK: ``(finger, target) -> q_finger``, None for a target out of reach.
 IKSeed = Callable[["Finger", FloatArray], "FloatArray | None"]
 
 THESIS_TIP_FRAMES = ("f1_tip", "f2_tip", "f3_tip", "f4_tip")
-# Quadrant signs (sign x, sign y) owned by fingers 1..4 of the thesis hand.
-THESIS_QUADRANTS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+THESIS_QUADRANTS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # (sign x, sign y) of fingers 1..4' quadrants
 
 
 def thesis_hand_urdf() -> str:
@@ -90,14 +88,13 @@ class Hand:
             path (an MJCF's collision geoms, joint ranges and actuator force ranges count).
         tip_frames: Names of the fingertip frames, one per finger, in finger order.
         quadrants: Optional palm quadrant signs per finger (the thesis hand's rule).
-        singular_threshold: Smallest singular value below which a Jacobian counts as
-            singular.
-        package_dirs: Folders that ``package://`` mesh paths are resolved in (default:
-            the URDF file's folder and its parents).
+        singular_threshold: Smallest singular value below which a Jacobian counts as singular.
+        package_dirs: Folders ``package://`` meshes are found in (default: the file's folder and parents).
         ik_seed: A hand-specific first guess for the inverse kinematics (e.g. a closed
             form); the numerical solver refines it and falls back to its own seeds.
 
     Raises:
+        InvalidInputError: no fingertip frames, or a threshold that is no finite number >= 0.
         ModelError: the description cannot be read or parsed, lacks a fingertip frame, or a
             finger is not a chain of three or more revolute joints of its own.
     """
@@ -111,14 +108,19 @@ class Hand:
         package_dirs: Sequence[str | os.PathLike[str]] | None = None,
         ik_seed: IKSeed | None = None,
     ) -> None:
+        tip_frames, threshold = (
+            as_names("tip_frames", tip_frames),
+            as_nonnegative("singular_threshold", singular_threshold),
+        )
         described = read_description(urdf, package_dirs)
         self.model, self.collision_model, self.visual_model = described.model, described.collision, described.visual
         self.urdf, self.format, self.urdf_path = described.text, described.format, described.path
         self.package_dirs = described.package_dirs
+        self.name: str | None = None  #: The named hand this is (`fingerplan.model.named_hands`), or None.
         self.tip_frames = tuple(str(t) for t in tip_frames)
         self.quadrants = None if quadrants is None else tuple(tuple(int(c) for c in qd) for qd in quadrants)
         self.data = self.model.createData()
-        self.singular_threshold = singular_threshold
+        self.singular_threshold = threshold
         self._ik_seed = ik_seed
         if quadrants is not None and len(quadrants) != len(tip_frames):
             raise ModelError(f"{len(quadrants)} quadrants given for {len(tip_frames)} fingers")
@@ -207,24 +209,27 @@ class Hand:
         return tuple(names)
 
     def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this hand (`from_spec()`): the description (URDF or MJCF), its hash, tips."""
+        """Plain data that rebuilds this hand (`from_spec()`): its description, hash, tips, name; no local path."""
         return {
             "format": self.format,
             "urdf": self.urdf,
             "urdf_sha256": self.urdf_sha256,
-            "urdf_path": None if self.urdf_path is None else str(self.urdf_path),
-            "package_dirs": list(self.package_dirs),
+            "urdf_path": None if self.urdf_path is None else os.path.basename(self.urdf_path),
+            "named": self.name,
             "tip_frames": list(self.tip_frames),
             "quadrants": None if self.quadrants is None else [list(q) for q in self.quadrants],
             "singular_threshold": self.singular_threshold,
         }
 
     @classmethod
-    def from_spec(cls, spec: Any) -> Hand:
+    def from_spec(cls, spec: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None) -> Hand:
         """The hand that `spec()` described (the thesis hand gets its closed-form IK seed back).
 
+        Its meshes are looked for in ``package_dirs`` only (not in folders an older spec stored;
+        [`hand_from_spec()`][fingerplan.model.named_hands.hand_from_spec] finds a named hand's).
+
         Raises:
-            ModelError: the spec is not a hand's, or the URDF text does not match its hash.
+            ModelError: not a hand's spec, a text that does not match its hash, meshes not found.
         """
         try:
             text, digest, tips = spec["urdf"], spec["urdf_sha256"], spec["tip_frames"]
@@ -233,20 +238,11 @@ class Hand:
         if not isinstance(text, str) or hashlib.sha256(text.encode("utf-8")).hexdigest() != digest:
             raise ModelError("the stored hand's description does not match its SHA-256: it was changed after export")
         quadrants = spec.get("quadrants")
-        options: dict[str, Any] = {"singular_threshold": float(spec.get("singular_threshold", 1e-6))}
-        if spec.get("package_dirs"):
-            options["package_dirs"] = list(spec["package_dirs"])
+        options: dict[str, Any] = {"singular_threshold": spec.get("singular_threshold", 1e-6)}
+        options["package_dirs"] = [str(d) for d in package_dirs or ()]
         if text == thesis_hand_urdf() and list(tips) == list(THESIS_TIP_FRAMES):
             options["ik_seed"] = _thesis_seed
         return cls(text, list(tips), None if quadrants is None else [tuple(q) for q in quadrants], **options)
-
-    @classmethod
-    def from_robot_wrapper(cls, robot: Any, tip_frames: Sequence[str], **options: Any) -> Hand:
-        """A hand from a ``pinocchio.RobotWrapper`` built from a URDF file (its path is reused)."""
-        path = getattr(robot, "urdf", None) or getattr(getattr(robot, "model", None), "urdf", None)
-        if not path:
-            raise ModelError("the RobotWrapper does not say which URDF file it was built from; pass the path")
-        return cls(path, tip_frames, **options)
 
     def _chain_length(self, f: Finger) -> float:
         """An upper bound [m] of finger ``f``'s reach from its first joint: the sum of its link lengths."""
@@ -488,10 +484,9 @@ def load_thesis_hand(
     if tip_radius is not None:
         if urdf is not None:
             raise InvalidInputError("give tip_radius or a URDF of your own, not both", tip_radius)
-        number = isinstance(tip_radius, (int, float)) and not isinstance(tip_radius, bool)
-        radius = float(tip_radius) if number else float("nan")
-        if not (np.isfinite(radius) and radius > 0):
+        if isinstance(tip_radius, (bool, str)):
             raise InvalidInputError(f"tip_radius must be a positive number [m], got {tip_radius!r}", tip_radius)
+        radius = as_positive("tip_radius [m]", tip_radius)
         link = min(THESIS_LINK_RADIUS, 0.8 * radius)
         text = text.replace(f'<sphere radius="{THESIS_TIP_RADIUS}"/>', f'<sphere radius="{radius!r}"/>')
         text = text.replace(f'<cylinder radius="{THESIS_LINK_RADIUS}"', f'<cylinder radius="{link!r}"')

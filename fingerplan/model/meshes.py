@@ -31,7 +31,15 @@ from fingerplan.errors import InvalidInputError, UnsupportedShapeError
 from fingerplan.model.radial import PolynomialRadius, RadialSurface
 from fingerplan.model.surfaces import Tessellation
 
-__all__ = ["MeshSurface", "example_meshes", "fibonacci_directions", "mesh_from_spec", "mesh_surface", "min_curvature"]
+__all__ = [
+    "MAX_FACES",
+    "MeshSurface",
+    "example_meshes",
+    "fibonacci_directions",
+    "mesh_from_spec",
+    "mesh_surface",
+    "min_curvature",
+]
 
 DEGREES = (4, 6, 8, 10, 12)
 POWERS = (0.0, 2.0, 4.0)
@@ -96,10 +104,10 @@ def fibonacci_directions(n: int, offset: float = 0.5) -> FloatArray:
 def _load(source: Any) -> Any:
     trimesh = _trimesh()
     if isinstance(source, trimesh.Trimesh):
-        return source.copy()
+        return _bounded(source, "the mesh given").copy()
     if isinstance(source, tuple) and len(source) == 2:
-        vertices, faces = (np.asarray(a) for a in source)
-        return trimesh.Trimesh(vertices.astype(float), faces.astype(np.int64), process=True)
+        vertices, faces = _arrays(*source)
+        return _bounded(trimesh.Trimesh(vertices, faces, process=True), "the mesh given")
     path = Path(str(source))
     if not path.is_file():
         raise InvalidInputError(f"no mesh file at {str(path)!r}", str(path))
@@ -109,17 +117,50 @@ def _load(source: Any) -> Any:
         raise InvalidInputError(f"cannot read a triangle mesh from {str(path)!r}: {exc}", str(path)) from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InvalidInputError(f"{str(path)!r} holds no triangles", str(path))
+    return _bounded(mesh, repr(str(path)))
+
+
+#: The most triangles a mesh may have (a finer one is simplified first, e.g. with trimesh's
+#: ``simplify_quadric_decimation``): the fit's memory grows with them.
+MAX_FACES = 500_000
+
+
+def _bounded(mesh: Any, label: str) -> Any:
+    if len(mesh.faces) > MAX_FACES:
+        raise InvalidInputError(
+            f"{label} has {len(mesh.faces):,} triangles; at most {MAX_FACES:,} are taken (simplify it first, e.g. "
+            "trimesh's simplify_quadric_decimation)",
+            len(mesh.faces),
+        )
     return mesh
+
+
+def _arrays(vertices: Any, faces: Any) -> tuple[FloatArray, np.ndarray]:
+    """``(vertices, faces)`` checked: finite numbers ``(N, 3)``, and triangles of vertex indices ``(M, 3)``."""
+    try:
+        v = np.asarray(vertices, dtype=float)
+        f = np.asarray(faces)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"mesh vertices must be numbers ({exc})", None) from exc
+    if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+        raise InvalidInputError(f"mesh vertices must be finite numbers of shape (N, 3), got shape {v.shape}", None)
+    if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
+        raise InvalidInputError(f"mesh faces must be integer triangles of shape (M, 3), got {f.dtype} {f.shape}", None)
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        bad = int(f.max()) if f.max() >= len(v) else int(f.min())
+        raise InvalidInputError(f"mesh face index {bad} is outside the {len(v)} vertices (0..{len(v) - 1})", bad)
+    return v, f.astype(np.int64)
 
 
 def _radii(normals: FloatArray, offsets: FloatArray, directions: FloatArray) -> FloatArray:
     """The distance from the centre to a convex mesh along each direction (its face planes)."""
     out = np.empty(len(directions))
-    for start in range(0, len(directions), 1024):
-        nd = directions[start : start + 1024] @ normals.T
+    rows = max(1, 2**22 // max(1, len(normals)))  # about 32 MB a block, whatever the mesh
+    for start in range(0, len(directions), rows):
+        nd = directions[start : start + rows] @ normals.T
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(nd > 1e-12, offsets / nd, np.inf)
-        out[start : start + 1024] = t.min(axis=1)
+        out[start : start + rows] = t.min(axis=1)
     return out
 
 

@@ -23,6 +23,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -38,7 +39,9 @@ __all__ = [
     "NamedHand",
     "auto_defaults",
     "find_tip_frames",
+    "hand_from_spec",
     "load_hand",
+    "named_package_dirs",
 ]
 
 
@@ -82,6 +85,10 @@ def _allegro(side: str) -> Callable[[], Hand]:
     return load
 
 
+def _erd_share() -> list[str]:
+    return [str(_erd_urdf("")[1])]
+
+
 ALLEGRO_TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip")
 # The Allegro's ball: 35 mm, 0.10 m in front of the palm, gravity pressing it onto the
 # fingertips (the hand turned palm up, tilted: examples/allegro_regrasp.py).
@@ -99,6 +106,7 @@ class NamedHand:
         source: Where its description comes from.
         defaults: The task a first command asks of it.
         loader: Builds the hand.
+        packages: The folders its ``package://`` meshes are found in, on this machine.
     """
 
     name: str
@@ -106,14 +114,58 @@ class NamedHand:
     source: str
     defaults: HandDefaults
     loader: Callable[[], Hand]
+    packages: Callable[[], list[str]] = list
 
     def load(self) -> Hand:
-        """The hand.
+        """The hand (its `Hand.name` set).
 
         Raises:
             ModelError: its description is not installed (the message names the extra).
         """
-        return self.loader()
+        hand = self.loader()
+        hand.name = self.name
+        return hand
+
+
+def hand_from_spec(spec: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None) -> Hand:
+    """`Hand.from_spec()` with its ``package://`` meshes found on this machine.
+
+    In ``package_dirs`` if given, else in the folders of the named hand the spec names (or,
+    for a spec of an older format, whose description it holds: `named_package_dirs()`).
+
+    Raises:
+        ModelError: as for `Hand.from_spec()`, or a named hand that is not installed here.
+    """
+    if package_dirs is None and isinstance(spec, dict) and isinstance(spec.get("urdf"), str):
+        if spec.get("named") is not None or "package://" in spec["urdf"]:
+            package_dirs = named_package_dirs(spec.get("named"), str(spec.get("urdf_sha256")))
+    hand = Hand.from_spec(spec, package_dirs)
+    if isinstance(spec, dict) and spec.get("named") in NAMED_HANDS:
+        hand.name = spec["named"]
+    return hand
+
+
+def named_package_dirs(name: str | None, digest: str) -> list[str]:
+    """Where a hand spec's ``package://`` meshes are on this machine: its named hand's folders.
+
+    A spec without a name (an older plan file) is matched to a named hand by its
+    description's SHA-256 ``digest``; no match: no folders.
+
+    Raises:
+        ModelError: the spec names a hand that does not exist, or whose package is not installed.
+    """
+    if name is not None:
+        if name not in NAMED_HANDS:
+            raise ModelError(f"the spec names the hand {name!r}, which is none of {sorted(NAMED_HANDS)}")
+        return NAMED_HANDS[name].packages()
+    for entry in NAMED_HANDS.values():
+        try:
+            hand = entry.load()
+        except ModelError:  # not installed here
+            continue
+        if hand.urdf_sha256 == digest:
+            return entry.packages()
+    return []
 
 
 NAMED_HANDS: dict[str, NamedHand] = {
@@ -130,6 +182,7 @@ NAMED_HANDS: dict[str, NamedHand] = {
         "example-robot-data (BSD-3-Clause), robots/allegro_hand_description; the [hands] extra",
         HandDefaults("sphere:0.035", (0.10, 0.0, 0.03), _ALLEGRO_GRAVITY),
         _allegro("right"),
+        _erd_share,
     ),
     "allegro-left": NamedHand(
         "allegro-left",
@@ -137,6 +190,7 @@ NAMED_HANDS: dict[str, NamedHand] = {
         "example-robot-data (BSD-3-Clause), robots/allegro_hand_description; the [hands] extra",
         HandDefaults("sphere:0.035", (0.10, 0.0, 0.03), _ALLEGRO_GRAVITY),
         _allegro("left"),
+        _erd_share,
     ),
 }
 

@@ -58,9 +58,11 @@ def named_surface(name: str, scale: float = 1.0, convex_hull: bool = False) -> C
         values = [float(x) for x in params.split(",")] if params else []
     except ValueError as exc:
         raise InvalidInputError(f"object parameters must be numbers, got {params!r}", params) from exc
-    if len(values) > len(names):
+    if values and len(values) != len(names):  # all or none: a missing one would silently be its default
         raise InvalidInputError(
-            f"{kind} takes at most {len(names)} parameters ({', '.join(names) or 'none'}), got {len(values)}", params
+            f"{kind} takes {len(names)} parameters ({', '.join(names) or 'none'}) or none (its default size), "
+            f"got {len(values)}: {params!r}",
+            params,
         )
     return make(*values, scale=k)
 
