@@ -57,6 +57,10 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+hooks:
+  - docs/hooks/mathjax.py
+exclude_docs: |
+  hooks/
 extra_javascript:
   - javascripts/mathjax.js
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-svg.js  # served with the site (docs/hooks/mathjax.py): formulas render offline
