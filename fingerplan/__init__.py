@@ -21,27 +21,30 @@ The robot-free core (Lie brackets, P. Hall basis, stratified and decomposed plan
 [`fingerplan.model`][fingerplan.model].
 """
 
-from fingerplan.errors import FingerplanError, InvalidInputError, PlanningError, VerificationError
-from fingerplan.manipulation.contact_rules import ThesisContacts
-from fingerplan.manipulation.contact_selection import SelectedContacts, regrasp_contacts
-from fingerplan.manipulation.context import PlanningContext
-from fingerplan.manipulation.export import export_plan, load_plan
-from fingerplan.manipulation.plan import ManipulationPlan
-from fingerplan.manipulation.planners import PLANNERS, plan
-from fingerplan.manipulation.report import VerificationReport
-from fingerplan.manipulation.settings import PlannerSettings
-from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import ObjectTask, path_task, pose_task, regrasp_task, rotation_task
-from fingerplan.manipulation.timing import TimeLaw
-from fingerplan.manipulation.verify import verify
-from fingerplan.model.contacts import GraspedObject
-from fingerplan.model.hand import Hand, load_thesis_hand
-from fingerplan.model.meshes import mesh_surface
-from fingerplan.model.objects import named_surface
-from fingerplan.model.radial import superquadric
-from fingerplan.model.shapes import egg, ellipsoid, sphere
-from fingerplan.model.stability import StabilitySpec
-from fingerplan.model.surfaces import Surface
+from fingerplan._command import interrupt_in_one_line as _one_line
+
+with _one_line():  # the command says one line when Ctrl-C comes during this (long) import
+    from fingerplan.errors import FingerplanError, InvalidInputError, PlanningError, VerificationError
+    from fingerplan.manipulation.contact_rules import ThesisContacts
+    from fingerplan.manipulation.contact_selection import SelectedContacts, regrasp_contacts
+    from fingerplan.manipulation.context import PlanningContext
+    from fingerplan.manipulation.export import export_plan, load_plan
+    from fingerplan.manipulation.plan import ManipulationPlan
+    from fingerplan.manipulation.planners import PLANNERS, plan
+    from fingerplan.manipulation.report import VerificationReport
+    from fingerplan.manipulation.settings import PlannerSettings
+    from fingerplan.manipulation.setup import ManipulationSetup
+    from fingerplan.manipulation.tasks import ObjectTask, path_task, pose_task, regrasp_task, rotation_task
+    from fingerplan.manipulation.timing import TimeLaw
+    from fingerplan.manipulation.verify import verify
+    from fingerplan.model.contacts import GraspedObject
+    from fingerplan.model.hand import Hand, load_thesis_hand
+    from fingerplan.model.meshes import mesh_surface
+    from fingerplan.model.objects import named_surface
+    from fingerplan.model.radial import superquadric
+    from fingerplan.model.shapes import egg, ellipsoid, sphere
+    from fingerplan.model.stability import StabilitySpec
+    from fingerplan.model.surfaces import Surface
 
 __version__ = "0.1.0"
 

@@ -393,3 +393,26 @@ def test_physical_settings_from_the_command_line(tmp_path, capsys):
         with pytest.raises(SystemExit) as info:
             main(["plan", "--out", str(tmp_path / "bad.json"), *bad])
         assert info.value.code == 2
+
+
+def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path):
+    """SIGINT while the command imports its libraries, parses, or plans: one line on stderr, exit 130."""
+    import shutil
+    import signal
+    import subprocess
+    import time
+
+    command = shutil.which("fingerplan")
+    assert command is not None, "the console script is installed with the package"
+    for delay in (0.3, 1.0, 2.0, 4.0):
+        proc = subprocess.Popen(
+            [command, "plan", "--angle", "30", "--out", str(tmp_path / "p.json")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert (proc.returncode, err) == (130, "fingerplan: interrupted\n"), (delay, err[-2000:])
+    assert not (tmp_path / "p.json").exists()

@@ -1,0 +1,34 @@
+"""The ``fingerplan`` command's entry point: Ctrl-C while the (long) imports run is one line, exit 130."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+
+__all__ = ["interrupt_in_one_line", "run"]
+
+
+def _is_the_command() -> bool:
+    """Does this process run the ``fingerplan`` command (the console script)?"""
+    return os.path.basename(getattr(sys.modules.get("__main__"), "__file__", "") or "") == "fingerplan"
+
+
+@contextlib.contextmanager
+def interrupt_in_one_line() -> Iterator[None]:
+    """Ctrl-C inside: for the command, one line and exit 130 (no traceback); elsewhere, as it was."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        if not _is_the_command():
+            raise
+        print("fingerplan: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+def run() -> None:
+    """The console script: import the command line, then run it (`fingerplan.cli.main()`)."""
+    with interrupt_in_one_line():
+        from fingerplan.cli import main
+    sys.exit(main())
