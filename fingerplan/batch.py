@@ -35,9 +35,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fingerplan._dask_sweep import run_on_dask
 from fingerplan._io import atomic_write, check_writable
+from fingerplan._sweep_report import csv_cell, plot_summary, progress_reporter
 from fingerplan.errors import FingerplanError, InvalidInputError
 from fingerplan.manipulation.contact_rules import CONTACT_RULES, contact_rule
 from fingerplan.manipulation.export import plan_bytes
@@ -45,7 +47,7 @@ from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings, 
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.manipulation.tasks import ObjectTask, pose_task, regrasp_task, rotation_task
 from fingerplan.model.named_hands import NAMED_HANDS
 
 __all__ = [
@@ -85,6 +87,10 @@ class TaskSpec:
         physics: Physical settings on top of the set-up's (`PhysicalSettings`; its
             fields stand beside the others in `to_dict()`: ``mu``, ``mass``,
             ``max_force``, ``disturbance``, ``tip_radius``).
+        goal_position: A pose task: the object moves from ``position`` to here [m] while it
+            turns by ``angle_deg`` (which may be 0) about ``axis``; None: it turns in place.
+        final_contacts: The fitted ``(u, v)`` of each finger's contact at the end; with
+            ``angle_deg`` 0 and no ``goal_position``, a regrasp of the object held still.
     """
 
     name: str
@@ -98,6 +104,8 @@ class TaskSpec:
     setup: str | None = None
     physics: PhysicalSettings = field(default_factory=PhysicalSettings)
     hand: str | None = None
+    goal_position: tuple[float, float, float] | None = None
+    final_contacts: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not set(self.name) <= _NAME_CHARS or self.name.startswith("."):
@@ -109,9 +117,17 @@ class TaskSpec:
                 f"task {self.name}: contacts must be one of {sorted(CONTACT_RULES)}, got {self.contacts!r}", self
             )
         position = self.position if self.position is not None else (0.0, 0.0, 0.0)
-        values = [*self.axis, self.angle_deg, *position, self.rate_hz, self.step_deg]
-        if len(self.axis) != 3 or len(position) != 3 or not all(math.isfinite(float(v)) for v in values):
-            raise InvalidInputError(f"task {self.name}: axis and position need 3 finite numbers each", self)
+        goal = self.goal_position if self.goal_position is not None else (0.0, 0.0, 0.0)
+        values = [*self.axis, self.angle_deg, *position, *goal, self.rate_hz, self.step_deg]
+        if len(self.axis) != 3 or len(position) != 3 or len(goal) != 3 or not all(math.isfinite(v) for v in values):
+            raise InvalidInputError(f"task {self.name}: axis, position and goal_position need 3 finite numbers", self)
+        contacts = self.final_contacts or ()
+        if any(len(c) != 2 or not all(math.isfinite(x) for x in c) for c in contacts):
+            raise InvalidInputError(f"task {self.name}: final_contacts are (u, v) pairs of finite numbers", self)
+        if self.angle_deg == 0.0 and self.goal_position is None and not contacts:
+            raise InvalidInputError(
+                f"task {self.name}: nothing to do: give an angle_deg, a goal_position or final_contacts", self
+            )
         if self.rate_hz < 1 or self.step_deg <= 0:
             raise InvalidInputError(f"task {self.name}: rate_hz must be >= 1 and step_deg > 0", self)
         if not isinstance(self.physics, PhysicalSettings):
@@ -155,8 +171,11 @@ class TaskSpec:
         try:
             d = dict(data)
             d["axis"] = tuple(float(x) for x in d["axis"])
-            if d.get("position") is not None:
-                d["position"] = tuple(float(x) for x in d["position"])
+            for key in ("position", "goal_position"):
+                if d.get(key) is not None:
+                    d[key] = tuple(float(x) for x in d[key])
+            if d.get("final_contacts") is not None:
+                d["final_contacts"] = tuple(tuple(float(x) for x in c) for c in d["final_contacts"])
             for key in ("angle_deg", "rate_hz", "step_deg"):
                 if key in d:
                     d[key] = float(d[key])
@@ -166,6 +185,27 @@ class TaskSpec:
             if isinstance(exc, InvalidInputError) and str(exc).startswith("task "):
                 raise
             raise InvalidInputError(f"task {data.get('name')!r}: {exc}", data) from exc
+
+    def build(self) -> tuple[ManipulationSetup, ObjectTask]:
+        """The task's set-up (built once a process) and its task: a rotation, a pose task or a regrasp.
+
+        Raises:
+            FingerplanError: a set-up that cannot be built, or a task it cannot take (e.g.
+                final contacts for another number of fingers, or off the object's chart).
+        """
+        setup, centre = _setup(self.setup, self.physics, self.hand)
+        start = self.position if self.position is not None else centre
+        contacts = None if self.final_contacts is None else np.array(self.final_contacts)
+        if contacts is not None and len(contacts) != setup.hand.num_fingers:
+            raise InvalidInputError(
+                f"task {self.name}: {len(contacts)} final_contacts for a hand of {setup.hand.num_fingers} fingers", self
+            )
+        turn = pin.AngleAxis(math.radians(self.angle_deg), _unit(self.axis)).matrix()
+        if self.goal_position is not None:
+            return setup, pose_task(turn, self.goal_position, position0=start, final_contacts=contacts)
+        if self.angle_deg == 0.0:
+            return setup, regrasp_task(contacts, position=start)
+        return setup, rotation_task(self.axis, math.radians(self.angle_deg), position=start, final_contacts=contacts)
 
     def settings(self) -> PlannerSettings:
         """The planner settings of the task."""
@@ -223,9 +263,7 @@ def compute_task(spec: TaskSpec) -> tuple[TaskResult, bytes | None]:
     t0 = time.perf_counter()
     plan_file, figures, status, message, data = "", {}, "verified", "", None
     try:
-        setup, centre = _setup(spec.setup, spec.physics, spec.hand)
-        position = spec.position if spec.position is not None else centre
-        task = rotation_task(spec.axis, math.radians(spec.angle_deg), position=position)
+        setup, task = spec.build()
         plan = get_planner(spec.planner).plan(task, setup, spec.settings())
         plan_file, data = f"plans/{spec.name}.json", plan_bytes(plan, ".json")
         rep = plan.report
@@ -251,6 +289,14 @@ def run_task(spec: TaskSpec, out_dir: str | os.PathLike[str]) -> TaskResult:
 def _error_result(spec: TaskSpec, exc: BaseException) -> TaskResult:
     """An unexpected exception of a task (a bug, not a named error): the result ``error``."""
     return TaskResult(spec.name, "error", f"{type(exc).__name__}: {exc}", 0.0, {}, "", spec.to_dict())
+
+
+def _unit(axis: Sequence[float]) -> np.ndarray:
+    a = np.asarray(axis, dtype=float)
+    norm = float(np.linalg.norm(a))
+    if norm < 1e-12:
+        raise InvalidInputError(f"the rotation axis must be nonzero, got {list(axis)}", axis)
+    return a / norm
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -319,7 +365,7 @@ def plan_many(
         if r is not None and r.task == json.loads(json.dumps(s.to_dict())):  # the same task, as stored
             done[s.name] = r
     todo = [s for s in specs if s.name not in done]
-    report = _reporter(progress, len(specs), len(done))
+    report = progress_reporter(progress, len(specs), len(done))
     try:
         if todo and client is None and workers == 1:
             for s in todo:
@@ -340,27 +386,6 @@ def plan_many(
     return results
 
 
-def _reporter(progress: bool | Callable[[TaskResult], None], total: int, skipped: int) -> Callable[[Any], None]:
-    if callable(progress):
-        return lambda r: None if r is None else progress(r)
-    if not progress:
-        return lambda r: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, initial=skipped, desc="sweep", unit="task")
-    counts = {"verified": 0, "refused": 0}
-
-    def report(r: TaskResult | None) -> None:
-        if r is None:
-            bar.close()
-            return
-        counts["verified" if r.verified else "refused"] += 1
-        bar.set_postfix(counts, refresh=False)
-        bar.update(1)
-
-    return report
-
-
 def write_summary(results: Sequence[TaskResult], out_dir: str | os.PathLike[str]) -> None:
     """The summary table (``summary.csv``) and figures (``summary.png``) of a sweep's results."""
     out = Path(out_dir)
@@ -373,38 +398,10 @@ def write_summary(results: Sequence[TaskResult], out_dir: str | os.PathLike[str]
     ]
     lines = [",".join(["name", "status", "planner", "contacts", "angle_deg", "seconds", *keys, "message"])]
     for row in rows:
-        lines.append(",".join(_csv_cell(c) for c in row))
+        lines.append(",".join(csv_cell(c) for c in row))
     _write_text(out / "summary.csv", "\n".join(lines) + "\n")
     if results:
-        _plot_summary(results, out / "summary.png")
-
-
-def _csv_cell(value: Any) -> str:
-    text = str(value)
-    if any(c in text for c in ',"\n'):
-        return '"' + text.replace('"', '""').replace("\n", " ") + '"'
-    return text
-
-
-def _plot_summary(results: Sequence[TaskResult], path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    from fingerplan.plots import save_figure
-
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    angles = sorted({r.task["angle_deg"] for r in results})
-    rate = [np.mean([r.verified for r in results if r.task["angle_deg"] == a]) for a in angles]
-    axes[0].bar([f"{a:g}" for a in angles], rate, color="tab:blue")
-    axes[0].set(xlabel="angle [deg]", ylabel="verified fraction", ylim=(0, 1), title="Success by angle")
-    planners = sorted({r.task["planner"] for r in results})
-    rate = [np.mean([r.verified for r in results if r.task["planner"] == p]) for p in planners]
-    axes[1].bar(planners, rate, color="tab:green")
-    axes[1].set(xlabel="planner", ylabel="verified fraction", ylim=(0, 1), title="Success by planner")
-    seconds = [r.seconds for r in results if r.seconds > 0]
-    axes[2].hist(seconds, bins=min(20, max(1, len(seconds))), color="tab:gray")
-    axes[2].set(xlabel="time per task [s]", ylabel="tasks", title="Time per task")
-    fig.tight_layout()
-    save_figure(fig, path)
+        plot_summary(results, out / "summary.png")
 
 
 def random_tasks(
@@ -466,9 +463,11 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
         except (ValueError, RecursionError) as exc:
             raise InvalidInputError(f"{p.name} line {k}: not JSON ({exc})", k) from exc
         try:
-            specs.append(TaskSpec.from_dict(data))
-        except InvalidInputError as exc:
+            spec = TaskSpec.from_dict(data)
+            spec.build()  # its set-up and task, checked now rather than on a worker
+        except FingerplanError as exc:
             raise InvalidInputError(f"{p.name} line {k}: {exc}", k) from exc
+        specs.append(spec)
     if not specs:
         raise InvalidInputError(f"{p.name} holds no tasks", str(p))
     return specs

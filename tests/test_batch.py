@@ -6,6 +6,7 @@ import filecmp
 import json
 import os
 import pickle
+import re
 import signal
 import subprocess
 import sys
@@ -110,7 +111,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_rest(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_killed_worker_loses_no_task_and_plans_match_a_serial_run(tmp_path):
+def test_killed_workers_lose_no_task_recompute_none_and_plans_match_a_serial_run(tmp_path):
     from dask.distributed import Client, LocalCluster
 
     specs = random_tasks(6, seed=5, **SMALL)
@@ -121,16 +122,26 @@ def test_a_killed_worker_loses_no_task_and_plans_match_a_serial_run(tmp_path):
         LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster,
         Client(cluster) as client,
     ):
-        pids = client.run(os.getpid)
-        victim = sorted(pids.values())[0]
+        pids = sorted(client.run(os.getpid).values())
+        seen = []
 
-        def kill_one_worker(result):
-            if not killed:  # the first result is in: the other worker is busy with its task
-                os.kill(victim, signal.SIGKILL)
-                killed.append(victim)
+        def kill_the_workers(result):
+            # Two results are in, computed on these workers (which hold them unless released),
+            # and tasks are running on them: kill both; their nannies start new ones.
+            seen.append(result.name)
+            if len(seen) == 2:
+                for pid in pids:
+                    os.kill(pid, signal.SIGKILL)
+                killed.extend(pids)
 
-        results = plan_many(specs, tmp_path / "dask", client=client, progress=kill_one_worker)
-        assert victim not in client.run(os.getpid).values()  # that worker was replaced
+        results = plan_many(specs, tmp_path / "dask", client=client, progress=kill_the_workers)
+        assert not set(pids) & set(client.run(os.getpid).values())  # those workers were replaced
+        # Each task reached memory once: a result stored (and released) before the kill was not recomputed.
+        keys = [f"task-{s.name}" for s in specs]
+        finished = client.run_on_scheduler(
+            lambda dask_scheduler: [t[0] for t in dask_scheduler.story(*keys) if t[2] == "memory"]
+        )
+        assert sorted(finished) == sorted(keys), finished
     assert killed
     assert [r.name for r in results] == [s.name for s in specs]
     assert all(r.verified for r in results), [r.message for r in results]
@@ -309,3 +320,33 @@ def test_a_local_sweep_listens_on_the_loopback_interface_only(tmp_path):
     results = plan_many(random_tasks(2, seed=1, **SMALL), tmp_path, workers=2, progress=look)
     assert all(r.verified for r in results)
     assert listening and listening <= {"127.0.0.1"}, listening
+
+
+def test_task_files_take_pose_tasks_and_regrasps_and_are_checked_whole_at_load(tmp_path):
+    """A pose task and a regrasp run from a task file; a task its set-up cannot take is refused at load, by line."""
+    import numpy as np
+
+    from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, regrasp_targets
+    from fingerplan.manipulation.setup import ManipulationSetup
+
+    new = regrasp_targets(ManipulationSetup(), AUTO_CONTACTS, np.eye(3), np.zeros(3), 0.2).fitted[:, :2]
+    pose = TaskSpec("move", (0.0, 0.0, 1.0), 3.0, goal_position=(0.02, 0.0, 0.0), rate_hz=10.0)
+    regrasp = TaskSpec("regrasp", (0.0, 0.0, 1.0), 0.0, final_contacts=tuple(map(tuple, new)), rate_hz=10.0)
+    path = tmp_path / "tasks.jsonl"
+    write_tasks([pose, regrasp], path)
+    loaded = load_tasks(path)
+    assert loaded == [pose, regrasp]
+    results = plan_many(loaded, tmp_path / "out", workers=1, progress=False)
+    assert [r.status for r in results] == ["verified", "verified"], [r.message for r in results]
+    moved, held = (json.loads((tmp_path / "out" / r.plan_file).read_text()) for r in results)
+    assert np.allclose(moved["samples"]["object_position"][-1], [0.02, 0.0, 0.0], atol=1e-9)
+    assert held["task"]["description"] == "regrasp" and np.allclose(held["task"]["final_contacts"], new)
+    # Checked at load, before any task runs: the set-up is built and the task made on it.
+    for bad, why in [
+        ({"final_contacts": [[0.1, 0.2]] * 3}, "line 1: task x: 3 final_contacts for a hand of 4 fingers"),
+        ({"angle_deg": 0.0}, "nothing to do"),
+        ({"setup": "{}"}, "line 1:"),
+    ]:
+        path.write_text(json.dumps({"name": "x", "axis": [0, 0, 1], "angle_deg": 5.0} | bad) + "\n")
+        with pytest.raises(InvalidInputError, match=re.escape(why)):
+            load_tasks(path)

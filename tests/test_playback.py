@@ -15,6 +15,7 @@ from fingerplan.manipulation.planners import plan as make_plan
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import rotation_task
+from fingerplan.viz import _meshcat_server as meshcat_server
 from fingerplan.viz.playback import frame_indices, playback_html, save_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -237,8 +238,30 @@ def test_the_page_is_written_without_a_server(planned, monkeypatch):
         raise AssertionError("a meshcat server was started")
 
     monkeypatch.setattr(meshcat.visualizer, "start_zmq_server_as_subprocess", no_server)
+    monkeypatch.setattr(meshcat_server, "start", no_server)
     plan, setup = planned
     page = playback_html(plan, setup)
     assert page.startswith("<!DOCTYPE html>") and "viewer.handle_command_bytearray" in page
     with PlaybackScene(plan, setup, server=False) as scene, pytest.raises(InvalidInputError, match="no meshcat server"):
         scene.play()
+
+
+def test_the_live_server_listens_on_the_loopback_interface_only(planned):
+    """`fingerplan view`'s meshcat server: its web and ZeroMQ sockets on 127.0.0.1 (meshcat's own binds every
+    interface), serving the viewer page; closed with the scene."""
+    import urllib.request
+
+    import psutil
+
+    from fingerplan.viz.playback import PlaybackScene
+
+    plan, setup = planned
+    with PlaybackScene(plan, setup) as scene:
+        url = scene.play()
+        server = psutil.Process(scene._server.pid)
+        listening = {c.laddr for c in server.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN}
+        with urllib.request.urlopen(url, timeout=30) as page:
+            assert page.status == 200 and b"meshcat" in page.read().lower()
+    assert len(listening) >= 2 and {a.ip for a in listening} == {"127.0.0.1"}, listening
+    assert url.startswith("http://127.0.0.1:")
+    assert not psutil.pid_exists(server.pid) or server.status() == psutil.STATUS_ZOMBIE

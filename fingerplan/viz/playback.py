@@ -39,6 +39,7 @@ from fingerplan.manipulation.export import LoadedPlan
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
+from fingerplan.viz import _meshcat_server as meshcat_server
 
 __all__ = ["PlaybackScene", "frame_indices", "object_colors", "pack", "playback_html", "save_html"]
 
@@ -194,9 +195,11 @@ class PlaybackScene:
         self.plan, self.setup = plan, setup
         self.simulated = simulated
         self.fps, self.speed = fps, speed
-        if server:
+        self._server: Any = None
+        if server:  # a server on the loopback interface only (meshcat's own serves every interface)
+            self._server, zmq_url = meshcat_server.start()
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
-                self.vis = meshcat.Visualizer()
+                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
         else:
             self.vis = meshcat.Visualizer(window=_SceneWindow())
         hand = setup.hand
@@ -382,10 +385,10 @@ class PlaybackScene:
 
     def close(self) -> None:
         """Stop the meshcat server this scene started."""
-        proc = getattr(self.vis.window, "server_proc", None)
-        if proc is not None:
-            proc.kill()
-            proc.wait()
+        for proc in (getattr(self.vis.window, "server_proc", None), self._server):
+            if proc is not None:
+                proc.kill()
+                proc.wait()
 
     def __enter__(self) -> PlaybackScene:
         return self
