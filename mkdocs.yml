@@ -15,6 +15,7 @@ nav:
   - Sweeps on a cluster: sweeps.md
   - Physics replay in MuJoCo: simulation.md
   - Closed-loop execution: execution.md
+  - Trust (bad input, plan files, clusters): trust.md
   - Performance: performance.md
   - Thesis examples:
       - Example 3 and Algorithm 2: examples/example3.md

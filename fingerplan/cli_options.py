@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import NoReturn
 
 from fingerplan.manipulation.contact_rules import CONTACT_RULES
 from fingerplan.manipulation.planners import PLANNERS
@@ -48,8 +49,8 @@ def _number(text: str, smallest: float | None = None, strict: bool = True) -> fl
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
     low = smallest is not None and (v <= smallest if strict else v < smallest)
     if not math.isfinite(v) or low:
-        kind = "finite" if smallest is None else ("positive" if strict else "non-negative")
-        raise argparse.ArgumentTypeError(f"expected a {kind} number, got {text!r}")
+        bound = "" if smallest is None else f" {'above' if strict else 'at least'} {smallest:g}"
+        raise argparse.ArgumentTypeError(f"expected a finite number{bound}, got {text!r}")
     return v
 
 
@@ -130,11 +131,16 @@ def _hand_args(sp: argparse.ArgumentParser, default: str | None = "thesis") -> N
     )
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (what was wrong, and where the usage is), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (usage: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The ``fingerplan`` command's parser: every subcommand and its options."""
-    p = argparse.ArgumentParser(
-        prog="fingerplan", description="Stratified manipulation planning with fingertip relocations."
-    )
+    """The ``fingerplan`` command's parser: every subcommand and its options (errors in one line)."""
+    p = _OneLineParser(prog="fingerplan", description="Stratified manipulation planning with fingertip relocations.")
     p.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
     sub = p.add_subparsers(dest="command", required=True)
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from fingerplan._validation import as_positive
 from fingerplan.core.strata import StratifiedSystem
 from fingerplan.errors import InvalidInputError, OutOfReachError
 from fingerplan.manipulation.fitted import fitted_system
@@ -89,11 +90,14 @@ class ManipulationSetup:
         """
         if not isinstance(spec, dict) or "hand" not in spec:
             raise InvalidInputError(f"not a set-up spec: {str(spec)[:200]!r}", spec)
-        if spec.get("object") is None:
+        if "object" not in spec or "contact_tolerance" not in spec:
+            missing = [k for k in ("hand", "object", "contact_tolerance") if k not in spec]
+            raise InvalidInputError(f"not a set-up spec: it lacks {missing}", spec)
+        if spec["object"] is None:
             raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
         stability = StabilitySpec.from_dict(spec.get("stability") or {})
         hand, obj = hand_from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
-        return cls(hand, obj, float(spec["contact_tolerance"]), stability)
+        return cls(hand, obj, as_positive("contact_tolerance", spec["contact_tolerance"]), stability)
 
     @property
     def object_radius(self) -> float:

@@ -111,6 +111,7 @@ def _load(source: Any) -> Any:
     path = Path(str(source))
     if not path.is_file():
         raise InvalidInputError(f"no mesh file at {str(path)!r}", str(path))
+    _check_file_size(path)
     try:
         mesh = trimesh.load(str(path), force="mesh", process=True)
     except Exception as exc:  # trimesh raises many kinds on a bad file
@@ -125,14 +126,33 @@ def _load(source: Any) -> Any:
 MAX_FACES = 500_000
 
 
+def _check_file_size(path: Path) -> None:
+    """Refuse a mesh file before reading it: over 256 MiB, or a binary STL of over `MAX_FACES` triangles.
+
+    A binary STL states its triangle count in its header (50 bytes a triangle follow).
+    """
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        head = f.read(84)
+    count = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
+    if path.suffix.lower() == ".stl" and count and size == 84 + 50 * count:
+        _check_faces(count, repr(str(path)))
+    if size > 256 * 2**20:
+        raise InvalidInputError(f"{str(path)!r} is {size / 2**20:.0f} MiB; mesh files up to 256 MiB are read", size)
+
+
 def _bounded(mesh: Any, label: str) -> Any:
-    if len(mesh.faces) > MAX_FACES:
-        raise InvalidInputError(
-            f"{label} has {len(mesh.faces):,} triangles; at most {MAX_FACES:,} are taken (simplify it first, e.g. "
-            "trimesh's simplify_quadric_decimation)",
-            len(mesh.faces),
-        )
+    _check_faces(len(mesh.faces), label)
     return mesh
+
+
+def _check_faces(count: int, label: str) -> None:
+    if count > MAX_FACES:
+        raise InvalidInputError(
+            f"{label} has {count:,} triangles; at most {MAX_FACES:,} are taken (simplify it first, e.g. "
+            "trimesh's simplify_quadric_decimation)",
+            count,
+        )
 
 
 def _arrays(vertices: Any, faces: Any) -> tuple[FloatArray, np.ndarray]:
