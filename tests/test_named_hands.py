@@ -132,7 +132,8 @@ def _thesis_with_inertias() -> str:
 
 
 def test_an_mjcf_made_by_mujoco_from_the_urdf_plans_the_same_task(tmp_path):
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco  # a test dependency (the [sim] extra): no skip
+
     urdf = _thesis_with_inertias()
     keep = '<mujoco><compiler fusestatic="false" discardvisual="false"/></mujoco>'
     (tmp_path / "hand.urdf").write_text(re.sub(r"(<robot[^>]*>)", r"\1" + keep, urdf, count=1))

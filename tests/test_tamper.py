@@ -177,7 +177,6 @@ def test_a_plan_is_checked_in_the_world_the_user_names(plan_data, tmp_path, caps
 
 
 def test_a_plan_that_fails_its_verification_is_not_replayed(plan_data, tmp_path, capsys):
-    pytest.importorskip("mujoco")
     data, _, _ = _edit_mid_move(plan_data, "q", 1, 0.2)
     path = tmp_path / "tampered.json"
     path.write_text(json.dumps(data))
@@ -206,3 +205,24 @@ def test_verify_says_what_the_file_assumes_and_strict_refuses_what_is_implausibl
     assert "mu 5 is above 2" in " ".join(json.loads(capsys.readouterr().out)["strict_failures"])
     assert main(["verify", str(path), "--mu", "0.5", "--gravity", "0,0,-9.81"]) == EXIT_OK  # it holds at 0.5 too
     assert "mu                       made for 5, checked at 0.5" in capsys.readouterr().out
+
+
+def test_times_halved_with_consistent_rates_and_a_raised_limit_fail_in_the_file_and_in_the_world(
+    plan_data, tmp_path, capsys
+):
+    """Twice as fast (velocities doubled, accelerations quadrupled, every sample consistent) and the file's
+    acceleration limit raised tenfold: fails against the file (its limits are not the set-up's) and in the
+    user's world, naming the acceleration."""
+    data = json.loads(json.dumps(plan_data))
+    s = data["samples"]
+    s["t"] = (np.array(s["t"]) / 2).tolist()
+    s["qd"] = (np.array(s["qd"]) * 2).tolist()
+    s["qdd"] = (np.array(s["qdd"]) * 4).tolist()
+    data["limits"]["joint_acceleration"]["max_acceleration"] *= 10
+    path = tmp_path / "fast.json"
+    path.write_text(json.dumps(data))
+    assert main(["verify", str(path)]) == EXIT_FAILED
+    out = capsys.readouterr().out
+    assert "joint_acceleration.max_acceleration: the file says 50.0, the set-up 5.0" in out
+    assert main(["verify", str(path), "--hand", "thesis", "--mu", "0.5"]) == EXIT_FAILED
+    assert "joint acceleration" in capsys.readouterr().out
