@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -52,7 +53,17 @@ def _on_dask(todo: list[Any], client: Any, workers: int | None, dd: Any, calls: 
     if client is None:
         n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
         # No dashboard: it would listen, unauthenticated, on every interface for the sweep's length.
-        own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1")
+        # The workers ignore Ctrl-C (it reaches the whole process group): this process stops
+        # them, in one line; their own log stays quiet below errors.
+        with _sigint_ignored():
+            own = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                host="127.0.0.1",
+                silence_logs=logging.CRITICAL,
+            )
         client = Client(own)
     elif isinstance(client, str):
         address = client
@@ -94,6 +105,20 @@ def _on_dask(todo: list[Any], client: Any, workers: int | None, dd: Any, calls: 
             client.close()
             if own is not client:
                 own.close()
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while processes started inside inherit it (in the main thread; elsewhere, as it is)."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextlib.contextmanager

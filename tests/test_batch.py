@@ -350,3 +350,35 @@ def test_task_files_take_pose_tasks_and_regrasps_and_are_checked_whole_at_load(t
         path.write_text(json.dumps({"name": "x", "axis": [0, 0, 1], "angle_deg": 5.0} | bad) + "\n")
         with pytest.raises(InvalidInputError, match=re.escape(why)):
             load_tasks(path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("sig", "code", "line"), [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
+)
+def test_ctrl_c_or_sigterm_stop_a_local_sweep_in_one_line(tmp_path, sig, code, line):
+    """Ctrl-C (to the whole process group, as a terminal sends it) or SIGTERM mid-sweep on a local cluster: one
+    line, exit 130 or 143, the finished tasks' results kept, no worker process left."""
+    import psutil
+
+    out = tmp_path / "sweep"
+    command = [sys.executable, "-c", "from fingerplan.cli import main; raise SystemExit(main())", "sweep"]
+    args = ["--random", "60", "--angles", "3", "--rate", "10", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(
+        [*command, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.monotonic() + 300
+    while len(list((out / "results").glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    assert workers, "a local cluster runs worker processes"
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert (proc.returncode, err) == (code, f"fingerplan: {line}\n")
+    stored = [json.loads(p.read_text()) for p in (out / "results").glob("*.json")]
+    assert 2 <= len(stored) < 60 and all(r["status"] == "verified" for r in stored)
+    _, alive = psutil.wait_procs(workers, timeout=30)
+    assert not alive, alive
