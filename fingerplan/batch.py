@@ -358,7 +358,6 @@ def plan_many(
     if isinstance(client, str) and not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", client):
         raise InvalidInputError(f"a scheduler address is like tcp://host:8786, got {client!r}", client)
     check_writable(out / "summary.csv", "sweep folder")
-    (out / "results").mkdir(parents=True, exist_ok=True)
     done: dict[str, TaskResult] = {}
     for s in specs:
         r = _load_result(out / "results" / f"{s.name}.json")

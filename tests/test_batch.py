@@ -282,7 +282,7 @@ def test_a_sweep_names_an_unreachable_scheduler_and_writes_no_result(tmp_path, c
     assert main([*args, "--out", str(out)]) == 5
     err = capsys.readouterr().err
     assert "cannot reach the scheduler at tcp://127.0.0.1:" in err and err.count("\n") == 1
-    assert not list(out.glob("results/*.json"))
+    assert not out.exists()  # nothing made, not even the folder
 
 
 def test_an_unexpected_task_error_is_a_result_without_dask_as_with_it(tmp_path, monkeypatch):
