@@ -77,7 +77,7 @@ CASES = [
     Case("plan: output of unknown format", ("plan", "--out", "p.xml")),
     Case("plan: missing mesh file", ("plan", "--object", "none.stl", "--out", "p.json")),
     Case(
-        "plan: 2.6 million triangles",
+        "plan: 5.2 million triangles",
         ("plan", "--object", "in/big.stl", "--out", "p.json"),
         prepare=_BIG_MESH,
         quick=False,

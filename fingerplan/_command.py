@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 __all__ = ["interrupt_in_one_line", "run"]
 
 
 def _is_the_command() -> bool:
     """Does this process run the ``fingerplan`` command (the console script)?"""
-    return os.path.basename(getattr(sys.modules.get("__main__"), "__file__", "") or "") == "fingerplan"
+    return bool(sys.argv) and Path(sys.argv[0]).stem == "fingerplan"  # pip's launchers: no .exe left there
 
 
 @contextlib.contextmanager

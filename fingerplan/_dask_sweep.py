@@ -15,15 +15,14 @@ from typing import Any
 
 from fingerplan.errors import ClusterLostError, InvalidInputError
 
-__all__ = ["run_on_dask"]
+__all__ = ["CONNECT_TIMEOUT", "run_on_dask"]
 
 Compute = Callable[[Any], tuple[Any, bytes | None]]
 Store = Callable[[Any, bytes | None], Any]
 Error = Callable[[Any, BaseException], Any]
 
-#: Exceptions of a future that are the cluster's failure, not the task's (by class name,
-#: Dask's own classes moving between versions): never stored as results.
-_CLUSTER_FAILURES = {"CancelledError", "FutureCancelledError", "KilledWorker", "CommClosedError", "TimeoutError"}
+#: How long [s] the client tries to reach a scheduler it is given.
+CONNECT_TIMEOUT = 10.0
 
 
 def run_on_dask(
@@ -68,7 +67,7 @@ def _on_dask(todo: list[Any], client: Any, workers: int | None, dd: Any, calls: 
     elif isinstance(client, str):
         address = client
         try:
-            client = Client(address, timeout=30)
+            client = Client(address, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as exc:
             names = [s.name for s in todo]
             raise ClusterLostError(
@@ -86,11 +85,14 @@ def _on_dask(todo: list[Any], client: Any, workers: int | None, dd: Any, calls: 
             try:
                 result, plan = future.result()
             except Exception as exc:
-                if type(exc).__name__ in _CLUSTER_FAILURES or isinstance(exc, OSError):
+                # The task's own exception (after its retries) is its result; a task killed with
+                # its workers, cancelled, or whose result could not be fetched is the cluster's.
+                if future.status == "error" and type(exc).__name__ != "KilledWorker":
+                    result, plan = error(spec, exc), None
+                else:
                     lost[spec.name] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
                     future.release()
                     continue
-                result, plan = error(spec, exc), None  # the task's own error, after its retries
             future.release()
             yield store(result, plan)
         if lost:

@@ -29,13 +29,13 @@ def world_of(
     Raises:
         InvalidInputError: a flag that has no meaning here or without its companion
             (``--tip-radius``; ``--scale`` or ``--convex-hull`` without ``--object``;
-            ``--tips`` or ``--package-dir`` without ``--hand``).
+            ``--tips`` without ``--hand``; ``--package-dir`` alone finds the plan's own hand's meshes).
     """
     if physics.tip_radius is not None:
         raise InvalidInputError("--tip-radius sets a hand to plan with; verify takes the plan's hand or --hand", None)
     if args.object is None and (args.scale != 1.0 or args.convex_hull):
         raise InvalidInputError("--scale and --convex-hull size the object of --object; give it", None)
-    if args.hand is None and (args.tips or args.package_dir):
+    if args.hand is None and args.tips:
         raise InvalidInputError("--tips and --package-dir belong to the hand file of --hand; give it", None)
     if args.hand is not None:
         return hand_scene(args.hand, physics, args.object, args.scale, args.convex_hull, args.tips, args.package_dir)[0]

@@ -186,14 +186,18 @@ class TaskSpec:
                 raise
             raise InvalidInputError(f"task {data.get('name')!r}: {exc}", data) from exc
 
-    def build(self) -> tuple[ManipulationSetup, ObjectTask]:
-        """The task's set-up (built once a process) and its task: a rotation, a pose task or a regrasp.
+    def build(self, cache: dict[Any, Any] | None = None) -> tuple[ManipulationSetup, ObjectTask]:
+        """The task's set-up (once a process, or once in ``cache``) and its task: a rotation, pose task or regrasp.
 
         Raises:
             FingerplanError: a set-up that cannot be built, or a task it cannot take (e.g.
                 final contacts for another number of fingers, or off the object's chart).
         """
-        setup, centre = _setup(self.setup, self.physics, self.hand)
+        key = (self.setup, self.physics, self.hand)
+        if cache is None:
+            setup, centre = _setup(*key)
+        else:
+            setup, centre = cache[key] if key in cache else cache.setdefault(key, _setup.__wrapped__(*key))
         start = self.position if self.position is not None else centre
         contacts = None if self.final_contacts is None else np.array(self.final_contacts)
         if contacts is not None and len(contacts) != setup.hand.num_fingers:
@@ -251,7 +255,8 @@ def _setup(
     """The set-up of a spec or a hand with physical settings and its object's default centre, once per worker."""
     if spec_json is None:
         return hand_scene(hand or "thesis", physics)
-    return physics.setup(base=ManipulationSetup.from_spec(json.loads(spec_json))), (0.0, 0.0, 0.0)
+    base = ManipulationSetup.from_spec(json.loads(spec_json), local_paths=True)  # made on this machine
+    return physics.setup(base=base), (0.0, 0.0, 0.0)
 
 
 def compute_task(spec: TaskSpec) -> tuple[TaskResult, bytes | None]:
@@ -311,6 +316,14 @@ def _store(result: TaskResult, plan: bytes | None, out: Path) -> TaskResult:
     return result
 
 
+def _same_task(stored: Any, spec: TaskSpec) -> bool:
+    """Is the task a result file stores ``spec`` (read as a spec: fields added since default alike)?"""
+    try:
+        return TaskSpec.from_dict(stored) == spec
+    except InvalidInputError:
+        return False
+
+
 def _load_result(path: Path) -> TaskResult | None:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -355,13 +368,15 @@ def plan_many(
     most = 4 * (os.cpu_count() or 1)
     if workers is not None and not 1 <= int(workers) <= most:
         raise InvalidInputError(f"workers must be 1..{most} (4 x this machine's cores), got {workers}", workers)
-    if isinstance(client, str) and not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$", client):
-        raise InvalidInputError(f"a scheduler address is like tcp://host:8786, got {client!r}", client)
+    if isinstance(client, str) and not re.match(r"^tcp://[^\s/]+:\d+$", client):
+        raise InvalidInputError(
+            f"a scheduler address is like tcp://host:8786 (other protocols: pass a Client), got {client!r}", client
+        )
     check_writable(out / "summary.csv", "sweep folder")
     done: dict[str, TaskResult] = {}
     for s in specs:
         r = _load_result(out / "results" / f"{s.name}.json")
-        if r is not None and r.task == json.loads(json.dumps(s.to_dict())):  # the same task, as stored
+        if r is not None and _same_task(r.task, s):
             done[s.name] = r
     todo = [s for s in specs if s.name not in done]
     report = progress_reporter(progress, len(specs), len(done))
@@ -454,6 +469,7 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
     except OSError as exc:
         raise InvalidInputError(f"cannot read the tasks file {str(p)!r}: {exc.strerror}", str(p)) from exc
     specs = []
+    built: dict[Any, tuple[ManipulationSetup, tuple[float, float, float]]] = {}  # each set-up once
     for k, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
@@ -463,7 +479,7 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
             raise InvalidInputError(f"{p.name} line {k}: not JSON ({exc})", k) from exc
         try:
             spec = TaskSpec.from_dict(data)
-            spec.build()  # its set-up and task, checked now rather than on a worker
+            spec.build(built)  # its set-up and task, checked now rather than on a worker
         except FingerplanError as exc:
             raise InvalidInputError(f"{p.name} line {k}: {exc}", k) from exc
         specs.append(spec)

@@ -265,7 +265,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_verify(args: argparse.Namespace) -> int:
     loaded = load_plan(args.plan)
     try:
-        setup = loaded.setup()
+        setup = loaded.setup(args.package_dir if args.hand is None and args.package_dir else None)
     except PlanFileError as exc:
         print(f"verdict                  FAIL: {exc}")
         return EXIT_FAILED

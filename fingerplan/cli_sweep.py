@@ -52,7 +52,7 @@ def run(args: argparse.Namespace, physics: PhysicalSettings, scene: Callable[[],
         )
     else:  # another hand: its set-up (with the physical settings) travels in every task
         setup, centre = scene()
-        spec = json.dumps(setup.spec())
+        spec = json.dumps(setup.spec(local_paths=True))
         specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, centre, args.rate, spec)
     progress: Any = True if sys.stderr.isatty() else (_progress_lines(len(specs)) if args.progress else False)
     results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=progress)

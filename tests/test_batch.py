@@ -382,3 +382,25 @@ def test_ctrl_c_or_sigterm_stop_a_local_sweep_in_one_line(tmp_path, sig, code, l
     assert 2 <= len(stored) < 60 and all(r["status"] == "verified" for r in stored)
     _, alive = psutil.wait_procs(workers, timeout=30)
     assert not alive, alive
+
+
+def test_a_tasks_own_os_error_is_its_result_on_dask_too(tmp_path, monkeypatch):
+    """A task that raises OSError or TimeoutError itself has the result ``error`` (it is not a lost cluster)."""
+    from dask.distributed import Client, LocalCluster
+
+    import fingerplan.batch as batch
+
+    specs = random_tasks(3, seed=1, **SMALL)
+    real = batch.compute_task
+    raised = {specs[0].name: FileNotFoundError("no such file: x"), specs[1].name: TimeoutError("the task's own")}
+
+    def flaky(spec):
+        if spec.name in raised:
+            raise raised[spec.name]
+        return real(spec)
+
+    monkeypatch.setattr(batch, "compute_task", flaky)
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster, Client(cluster) as client:
+        results = plan_many(specs, tmp_path, client=client, progress=False)
+    assert [r.status for r in results] == ["error", "error", "verified"]
+    assert results[0].message == "FileNotFoundError: no such file: x"

@@ -93,6 +93,26 @@ def test_a_hand_spec_carries_no_path_of_this_machine_and_finds_its_meshes_by_nam
         hand_from_spec(spec | {"named": "nobody"})
 
 
+@needs_allegro
+def test_a_hand_file_of_ones_own_rebuilds_on_this_machine_with_its_folders(tmp_path):
+    """A URDF file that is no named hand (a copy of the Allegro's, its meshes by package://): its plan-file spec
+    names no folder (the reader names them); its spec for this machine's workers does, and rebuilds."""
+    allegro = NAMED_HANDS["allegro-right"].load()
+    share = allegro.package_dirs[0]
+    path = tmp_path / "my_hand.urdf"
+    path.write_text(allegro.urdf.replace("<robot", "<!-- my own copy -->\n<robot", 1))
+    hand = load_hand(str(path), list(allegro.tip_frames), [share])
+    with pytest.raises(ModelError, match="looked for in no folder"):
+        hand_from_spec(hand.spec())
+    assert hand_from_spec(hand.spec(), package_dirs=[share]).package_dirs == (share,)
+    local = hand.spec(local_paths=True)
+    assert local["package_dirs"] == [share] and hand_from_spec(local, local_paths=True).nq == hand.nq
+    with pytest.raises(ModelError):  # a plan file's folders are not read
+        hand_from_spec(local)
+    with pytest.raises(ModelError, match="names the hand"):
+        hand_from_spec(hand.spec() | {"named": ["x"]})
+
+
 def test_unknown_hands_and_misplaced_options_are_refused(tmp_path):
     with pytest.raises(InvalidInputError, match=r"unknown hand 'shadow': one of \['allegro-left', 'allegro-right'"):
         load_hand("shadow")

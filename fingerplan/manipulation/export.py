@@ -29,6 +29,7 @@ import csv
 import io
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -103,15 +104,18 @@ class LoadedPlan:
         """The limits the file says it was verified against (`verify()` compares them with the set-up's)."""
         return self.data.get("limits")
 
-    def setup(self) -> ManipulationSetup:
+    def setup(self, package_dirs: Sequence[str | os.PathLike[str]] | None = None) -> ManipulationSetup:
         """The hand and object the plan was made for, rebuilt from the file.
+
+        The hand's meshes are looked for in ``package_dirs``, else as
+        [`hand_from_spec()`][fingerplan.model.named_hands.hand_from_spec] finds them.
 
         Raises:
             PlanFileError: the stored hand's URDF does not match its hash, or the set-up
                 cannot be rebuilt from the file (an object made by code alone).
         """
         try:
-            return ManipulationSetup.from_spec(self.data.get("setup"))
+            return ManipulationSetup.from_spec(self.data.get("setup"), package_dirs)
         except (ModelError, InvalidInputError) as exc:
             raise PlanFileError(self.path, str(exc)) from exc
 

@@ -9,6 +9,7 @@ set-up alone: whether the object comes too near a finger's base along a task
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -69,19 +70,26 @@ class ManipulationSetup:
         self._state_limits: Limits | None = None
         self._limits: dict[tuple[float, float], Limits] = {}
 
-    def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this set-up (`from_spec()`): hand, object, contact tolerance."""
+    def spec(self, local_paths: bool = False) -> dict[str, Any]:
+        """Plain data that rebuilds this set-up (`from_spec()`): hand, object, contact tolerance.
+
+        ``local_paths``: with the hand's mesh folders, for this machine's own use (`Hand.spec()`).
+        """
         st = self.stability
         return {
-            "hand": self.hand.spec(),
+            "hand": self.hand.spec(local_paths),
             "object": self.obj.spec(),
             "contact_tolerance": self.model.contact_tolerance,
             "stability": st.to_dict(),
         }
 
     @classmethod
-    def from_spec(cls, spec: Any) -> ManipulationSetup:
+    def from_spec(
+        cls, spec: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None, local_paths: bool = False
+    ) -> ManipulationSetup:
         """The set-up that `spec()` described.
+
+        The hand's meshes are found as [`hand_from_spec()`][fingerplan.model.named_hands.hand_from_spec] finds them.
 
         Raises:
             ModelError: the hand's URDF does not match its hash, or the spec is not a hand's.
@@ -96,7 +104,8 @@ class ManipulationSetup:
         if spec["object"] is None:
             raise InvalidInputError("the plan's object was made by code and cannot be rebuilt; pass its set-up", spec)
         stability = StabilitySpec.from_dict(spec.get("stability") or {})
-        hand, obj = hand_from_spec(spec["hand"]), GraspedObject.from_spec(spec["object"])
+        hand = hand_from_spec(spec["hand"], package_dirs, local_paths)
+        obj = GraspedObject.from_spec(spec["object"])
         return cls(hand, obj, as_positive("contact_tolerance", spec["contact_tolerance"]), stability)
 
     @property

@@ -208,9 +208,14 @@ class Hand:
                 names[joint.idx_q + k] = self.model.names[j] if joint.nq == 1 else f"{self.model.names[j]}[{k}]"
         return tuple(names)
 
-    def spec(self) -> dict[str, Any]:
-        """Plain data that rebuilds this hand (`from_spec()`): its description, hash, tips, name; no local path."""
-        return {
+    def spec(self, local_paths: bool = False) -> dict[str, Any]:
+        """Plain data that rebuilds this hand (`from_spec()`): its description, hash, tips, name; no local path.
+
+        ``local_paths`` adds the folders its meshes were found in, for this machine's own use
+        (a sweep's workers); plan files never carry them.
+        """
+        folders = {"package_dirs": list(self.package_dirs)} if local_paths else {}
+        return folders | {
             "format": self.format,
             "urdf": self.urdf,
             "urdf_sha256": self.urdf_sha256,

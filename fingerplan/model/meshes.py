@@ -131,9 +131,12 @@ def _check_file_size(path: Path) -> None:
 
     A binary STL states its triangle count in its header (50 bytes a triangle follow).
     """
-    size = path.stat().st_size
-    with path.open("rb") as f:
-        head = f.read(84)
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as f:
+            head = f.read(84)
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read the mesh file {str(path)!r}: {exc.strerror or exc}", str(path)) from exc
     count = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
     if path.suffix.lower() == ".stl" and count and size == 84 + 50 * count:
         _check_faces(count, repr(str(path)))
@@ -166,6 +169,7 @@ def _arrays(vertices: Any, faces: Any) -> tuple[FloatArray, np.ndarray]:
         raise InvalidInputError(f"mesh vertices must be finite numbers of shape (N, 3), got shape {v.shape}", None)
     if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
         raise InvalidInputError(f"mesh faces must be integer triangles of shape (M, 3), got {f.dtype} {f.shape}", None)
+    _check_faces(len(f), "the mesh given")
     if f.size and (f.min() < 0 or f.max() >= len(v)):
         bad = int(f.max()) if f.max() >= len(v) else int(f.min())
         raise InvalidInputError(f"mesh face index {bad} is outside the {len(v)} vertices (0..{len(v) - 1})", bad)

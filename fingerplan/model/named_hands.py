@@ -127,21 +127,28 @@ class NamedHand:
         return hand
 
 
-def hand_from_spec(spec: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None) -> Hand:
+def hand_from_spec(
+    spec: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None, local_paths: bool = False
+) -> Hand:
     """`Hand.from_spec()` with its ``package://`` meshes found on this machine.
 
-    In ``package_dirs`` if given, else in the folders of the named hand the spec names (or,
-    for a spec of an older format, whose description it holds: `named_package_dirs()`).
+    In ``package_dirs`` if given; else, with ``local_paths`` (a spec made on this machine
+    with `Hand.spec(local_paths=True)`), in the folders it names; else in the folders of the
+    named hand the spec names (or, for a spec of an older format, whose description it
+    holds: `named_package_dirs()`).
 
     Raises:
         ModelError: as for `Hand.from_spec()`, or a named hand that is not installed here.
     """
+    if package_dirs is None and local_paths and isinstance(spec, dict) and spec.get("package_dirs"):
+        package_dirs = [str(d) for d in spec["package_dirs"]]
     if package_dirs is None and isinstance(spec, dict) and isinstance(spec.get("urdf"), str):
         if spec.get("named") is not None or "package://" in spec["urdf"]:
             package_dirs = named_package_dirs(spec.get("named"), str(spec.get("urdf_sha256")))
     hand = Hand.from_spec(spec, package_dirs)
-    if isinstance(spec, dict) and spec.get("named") in NAMED_HANDS:
-        hand.name = spec["named"]
+    named = spec.get("named") if isinstance(spec, dict) else None
+    if isinstance(named, str) and named in NAMED_HANDS:
+        hand.name = named
     return hand
 
 
@@ -155,7 +162,7 @@ def named_package_dirs(name: str | None, digest: str) -> list[str]:
         ModelError: the spec names a hand that does not exist, or whose package is not installed.
     """
     if name is not None:
-        if name not in NAMED_HANDS:
+        if not isinstance(name, str) or name not in NAMED_HANDS:
             raise ModelError(f"the spec names the hand {name!r}, which is none of {sorted(NAMED_HANDS)}")
         return NAMED_HANDS[name].packages()
     for entry in NAMED_HANDS.values():

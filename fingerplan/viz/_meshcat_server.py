@@ -8,8 +8,13 @@ ZeroMQ address a ``meshcat.Visualizer`` connects to.
 
 from __future__ import annotations
 
+import atexit
+import os
 import subprocess
 import sys
+import tempfile
+
+from fingerplan.errors import ModelError
 
 __all__ = ["HOST", "main", "start"]
 
@@ -19,23 +24,37 @@ HOST = "127.0.0.1"
 def start() -> tuple[subprocess.Popen[bytes], str]:
     """The server in a new process (its own session, as meshcat's): ``(process, zmq_url)``.
 
+    The process is killed when this one exits (as meshcat's own is); its output after the
+    addresses is not read (its log goes nowhere, so it never blocks on a full pipe).
+
     Raises:
-        RuntimeError: the server exited before it said where it listens.
+        ModelError: the server exited before it said where it listens (its last words).
     """
-    proc = subprocess.Popen(
-        [sys.executable, "-u", "-m", "fingerplan.viz._meshcat_server"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        start_new_session=True,
-    )
-    assert proc.stdout is not None  # piped above
-    for raw in proc.stdout:
-        line = raw.decode("utf-8").strip()
-        if line.startswith("zmq_url="):
-            proc.stdout.readline()  # web_url=...: the visualizer asks the server for it
-            return proc, line.removeprefix("zmq_url=")
-    proc.wait()
-    raise RuntimeError(f"the meshcat server exited ({proc.returncode}) before it listened")
+    with tempfile.TemporaryFile() as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-u", "-m", "fingerplan.viz._meshcat_server"],
+            stdout=subprocess.PIPE,
+            stderr=log,
+            start_new_session=True,
+        )
+        atexit.register(_stop, proc)
+        assert proc.stdout is not None  # piped above
+        for raw in proc.stdout:
+            line = raw.decode("utf-8").strip()
+            if line.startswith("zmq_url="):
+                proc.stdout.readline()  # web_url=...: the visualizer asks the server for it
+                proc.stdout.close()
+                return proc, line.removeprefix("zmq_url=")
+        proc.wait()
+        log.seek(0)
+        words = log.read().decode("utf-8", "replace").strip().splitlines()[-1:] or ["no output"]
+    raise ModelError(f"the meshcat server exited ({proc.returncode}) before it listened: {words[0]}")
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
 
 
 def main() -> None:
@@ -52,6 +71,7 @@ def main() -> None:
     bridge = ZMQWebSocketBridge(host=HOST)
     print(f"zmq_url={bridge.zmq_url}")
     print(f"web_url={bridge.web_url}", flush=True)
+    sys.stderr = open(os.devnull, "w")
     try:
         bridge.run()
     except KeyboardInterrupt:

@@ -198,8 +198,12 @@ class PlaybackScene:
         self._server: Any = None
         if server:  # a server on the loopback interface only (meshcat's own serves every interface)
             self._server, zmq_url = meshcat_server.start()
-            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
-                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+            try:
+                with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL on start
+                    self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+            except BaseException:  # the server must not outlive a scene that was never made
+                self._server.kill()
+                raise
         else:
             self.vis = meshcat.Visualizer(window=_SceneWindow())
         hand = setup.hand
