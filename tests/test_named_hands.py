@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -185,6 +186,41 @@ def test_an_mjcf_made_by_mujoco_from_the_urdf_plans_the_same_task(tmp_path):
     # The MJCF text is self-contained: the plan's set-up rebuilds the hand from it.
     rebuilt = ManipulationSetup.from_spec(json.loads(json.dumps(b.setup_spec)))
     assert rebuilt.hand.format == "mjcf" and rebuilt.hand.joint_names == from_mjcf.joint_names
+
+
+def test_an_mjcf_hand_with_meshes_stores_them_relative_and_reads_them_only_where_it_is_told(tmp_path):
+    """An MJCF hand whose geometry includes a mesh file: its spec names the mesh relative to the hand's package
+    folder (no path of this machine); rebuilt where the reader names that folder, refused elsewhere, and a mesh
+    named by an absolute path outside the named folders is not read."""
+    import mujoco
+    import trimesh
+
+    urdf = _thesis_with_inertias()
+    keep = '<mujoco><compiler fusestatic="false" discardvisual="false"/></mujoco>'
+    (tmp_path / "hand.urdf").write_text(re.sub(r"(<robot[^>]*>)", r"\1" + keep, urdf, count=1))
+    folder = tmp_path / "my_hand"
+    (folder / "meshes").mkdir(parents=True)
+    mujoco.mj_saveLastXML(str(folder / "hand.xml"), mujoco.MjModel.from_xml_path(str(tmp_path / "hand.urdf")))
+    trimesh.creation.box([0.1, 0.1, 0.1]).export(folder / "meshes" / "plate.stl")
+    text = (folder / "hand.xml").read_text()
+    plate = '<geom type="mesh" mesh="plate" contype="0" conaffinity="0" group="1"/>'
+    text = text.replace("<worldbody>", '<asset><mesh name="plate" file="plate.stl"/></asset><worldbody>' + plate, 1)
+    text = text.replace("<compiler ", '<compiler meshdir="meshes" ', 1)
+    (folder / "hand.xml").write_text(text)
+    hand = Hand(folder / "hand.xml", THESIS_TIP_FRAMES, THESIS_QUADRANTS)
+    assert hand.package_dirs == (str(folder.resolve()),)
+    spec = json.loads(json.dumps(hand.spec()))
+    assert 'file="meshes/plate.stl"' in spec["urdf"] and str(tmp_path) not in json.dumps(spec)
+    with pytest.raises(ModelError, match="were looked for in no folder: name the folder"):
+        hand_from_spec(spec)
+    rebuilt = hand_from_spec(spec, package_dirs=[folder])
+    assert rebuilt.visual_model.ngeoms == hand.visual_model.ngeoms and rebuilt.nq == hand.nq
+    # A spec edited to read a file of this machine by its absolute path: refused, unless that folder is named.
+    edited = spec["urdf"].replace('file="meshes/plate.stl"', f'file="{folder / "meshes" / "plate.stl"}"')
+    forged = spec | {"urdf": edited, "urdf_sha256": hashlib.sha256(edited.encode()).hexdigest()}
+    with pytest.raises(ModelError, match="names a mesh outside its package folders"):
+        hand_from_spec(forged, package_dirs=[tmp_path / "elsewhere"])
+    assert hand_from_spec(forged, package_dirs=[folder]).nq == hand.nq
 
 
 def _plan_of(name: str):

@@ -9,6 +9,7 @@ the hand, which is what a plan file stores.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,12 @@ import pinocchio as pin
 from fingerplan.errors import ModelError
 from fingerplan.model._mjcf import is_mjcf, mjcf_models, mjcf_text
 
-__all__ = ["Description", "is_revolute", "read_description"]
+__all__ = [
+    "Description",
+    "check_confined",
+    "is_revolute",
+    "read_description",
+]
 
 _NEITHER = "the text of a URDF (<robot>) or MJCF (<mujoco>) file, or its path"
 
@@ -65,7 +71,7 @@ def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, st
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"cannot read the URDF file {str(path)!r}: {exc}") from exc
     if is_mjcf(text):
-        return mjcf_text(path), path, "mjcf"
+        return mjcf_text(path)[0], path, "mjcf"
     if "<robot" not in text:
         raise ModelError(f"{str(path)!r} is not a URDF file (no <robot> element) nor an MJCF one (no <mujoco>)")
     return text, path, "urdf"
@@ -86,9 +92,9 @@ def read_description(
     text, path, fmt = _text_and_path(source)
     dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
     if path is not None and package_dirs is None:
-        dirs = [str(parent) for parent in path.resolve().parents]
+        dirs = [str(mjcf_text(path)[1])] if fmt == "mjcf" else [str(parent) for parent in path.resolve().parents]
     if fmt == "mjcf":
-        return Description(text, fmt, path, tuple(dirs), *mjcf_models(text))
+        return Description(text, fmt, path, tuple(dirs), *mjcf_models(text, dirs))
     try:
         model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as exc:
@@ -101,3 +107,24 @@ def read_description(
         hint = f"{where} (--package-dir)" if "could not be found" in str(exc) else ""
         raise ModelError(f"Pinocchio could not build the geometry of the URDF: {exc}{hint}") from exc
     return Description(text, fmt, path, tuple(dirs), model, collision, visual)
+
+
+def check_confined(text: str, package_dirs: Sequence[str | os.PathLike[str]]) -> None:
+    """Refuse a description (URDF or MJCF text) that names a mesh by an absolute path outside ``package_dirs``.
+
+    What a plan file's hand is checked with before it is built: loading it reads no file
+    outside the folders the reader names (or a named hand's).
+
+    Raises:
+        ModelError: the first such mesh, and the folders.
+    """
+    dirs = [Path(d).resolve() for d in package_dirs]
+    for name in re.findall(r'(?:filename|file)\s*=\s*"([^"]+)"', text):
+        local = Path(name.removeprefix("file://"))
+        if (name.startswith("file://") or local.is_absolute()) and not any(
+            local.resolve().is_relative_to(d) for d in dirs
+        ):
+            raise ModelError(
+                f"the hand names a mesh outside its package folders {[str(d) for d in dirs]}: {name!r} (name the "
+                "folder that holds it: --package-dir)"
+            )

@@ -27,7 +27,7 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_names, as_nonnegative, as_positive, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
-from fingerplan.model._description import Description, is_revolute, read_description
+from fingerplan.model._description import Description, check_confined, is_revolute, read_description
 from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
@@ -242,6 +242,7 @@ class Hand:
             raise ModelError(f"not a hand spec (needs urdf, urdf_sha256, tip_frames): {exc!r}") from exc
         if not isinstance(text, str) or hashlib.sha256(text.encode("utf-8")).hexdigest() != digest:
             raise ModelError("the stored hand's description does not match its SHA-256: it was changed after export")
+        check_confined(text, package_dirs or ())
         quadrants = spec.get("quadrants")
         options: dict[str, Any] = {"singular_threshold": spec.get("singular_threshold", 1e-6)}
         options["package_dirs"] = [str(d) for d in package_dirs or ()]

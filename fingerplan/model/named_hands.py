@@ -143,7 +143,7 @@ def hand_from_spec(
     if package_dirs is None and local_paths and isinstance(spec, dict) and spec.get("package_dirs"):
         package_dirs = [str(d) for d in spec["package_dirs"]]
     if package_dirs is None and isinstance(spec, dict) and isinstance(spec.get("urdf"), str):
-        if spec.get("named") is not None or "package://" in spec["urdf"]:
+        if spec.get("named") is not None or "package://" in spec["urdf"] or "<mesh" in spec["urdf"]:
             package_dirs = named_package_dirs(spec.get("named"), str(spec.get("urdf_sha256")))
     hand = Hand.from_spec(spec, package_dirs)
     named = spec.get("named") if isinstance(spec, dict) else None
