@@ -226,3 +226,34 @@ def test_times_halved_with_consistent_rates_and_a_raised_limit_fail_in_the_file_
     assert "joint_acceleration.max_acceleration: the file says 50.0, the set-up 5.0" in out
     assert main(["verify", str(path), "--hand", "thesis", "--mu", "0.5"]) == EXIT_FAILED
     assert "joint acceleration" in capsys.readouterr().out
+
+
+def test_an_edited_rehashed_hand_or_closure_switched_off_is_caught(plan_data, tmp_path, capsys):
+    """A plan file whose embedded hand was edited (finger 1's first link 1 m -> 1.1 m) and re-hashed fails its own
+    verification and is not replayed; with closure switched off and no disturbance it passes against the file,
+    but verify says so, and --strict (or the defaults' world) does not take it."""
+    import hashlib
+
+    data = json.loads(json.dumps(plan_data))
+    hand = data["setup"]["hand"]
+    old = '<parent link="f1_link1"/><child link="f1_link2"/>\n    <origin xyz="0 0 1"'
+    assert old in hand["urdf"]
+    hand["urdf"] = hand["urdf"].replace(old, old.replace('xyz="0 0 1"', 'xyz="0 0 1.1"'))
+    hand["urdf_sha256"] = hashlib.sha256(hand["urdf"].encode("utf-8")).hexdigest()
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(data))
+    assert main(["verify", str(path)]) == EXIT_FAILED
+    assert "FAIL" in capsys.readouterr().out
+    assert main(["simulate", str(path), "--out", str(tmp_path / "sim")]) == EXIT_FAILED
+    assert "not replayed: the plan fails verification" in capsys.readouterr().err
+    assert not (tmp_path / "sim").exists()
+    assert main(["verify", str(path), "--hand", "thesis"]) == EXIT_OK  # its joints on the real hand: it holds
+    assert "hand                     made for SHA-256" in capsys.readouterr().out
+    # Closure off, no disturbance: the file alone passes, saying what it assumed; --strict refuses it.
+    data = json.loads(json.dumps(plan_data))
+    data["setup"]["stability"] |= {"require_closure": False, "disturbance_force": 0.0, "disturbance_torque": 0.0}
+    path.write_text(json.dumps(data))
+    assert main(["verify", str(path)]) == EXIT_OK
+    assert "closure required: False" in capsys.readouterr().out
+    assert main(["verify", str(path), "--strict"]) == EXIT_FAILED
+    capsys.readouterr()
