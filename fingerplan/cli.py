@@ -38,6 +38,10 @@ Subcommands:
     ``--html``, the playback with the simulated object. Exits 1 when the object is
     dropped or ends farther than ``--tolerance`` from the planned orientation.
 
+Commands that take time (``plan``, ``demo``, ``view``, ``execute``, ``sweep``) show their
+progress on stderr with the time left: a bar on a terminal, elsewhere a line every 10 s
+(``sweep``: a line a finished task); ``--quiet`` shows none.
+
 Exit codes: 0 success (a plan that passes), 1 a plan that fails verification, 2 bad
 input (unknown names, malformed numbers, unreadable or unwritable files), 3 a planning
 failure (no verified plan exists for the request), 4 an unexpected error (a bug: one line,
@@ -167,20 +171,37 @@ def _scene(args: argparse.Namespace) -> tuple[ManipulationSetup, list[float]]:
     return setup, [centre[0], centre[1], centre[2] if args.height is None else args.height]
 
 
-@contextlib.contextmanager
-def _progress_bar(label: str, time_budget: float | None) -> Iterator[tuple[Callable[[str], None], PlanningContext]]:
-    """A bar on stderr (when it is a terminal) over a plan's subsegments, then its verification.
+#: Seconds between progress lines where stderr is not a terminal (a batch job's log).
+PROGRESS_INTERVAL = 10.0
 
-    Yields a function that names what is being planned (a planner, for the demo), and the
-    planning context (the time budget, the bar as its progress callback).
+
+@contextlib.contextmanager
+def _progress_bar(
+    label: str, time_budget: float | None, quiet: bool = False
+) -> Iterator[tuple[Callable[[str], None], PlanningContext]]:
+    """Progress on stderr over a plan's subsegments, then its verification, with the time left.
+
+    A bar on a terminal; elsewhere a line every `PROGRESS_INTERVAL` seconds; nothing with
+    ``quiet``. Yields a function that names what is being planned (a planner, for the demo),
+    and the planning context (the time budget, the progress as its callback).
     """
-    bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=not sys.stderr.isatty())
+    bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
+    lines = not quiet and not sys.stderr.isatty()
+    start = last = time.monotonic()
 
     def update(stage: str, done: int, total: int) -> None:
+        nonlocal last
         bar.total = total
         bar.n = done
         bar.set_description(f"{label}: {stage}" if stage == "verifying" else label, refresh=False)
         bar.refresh()
+        now = time.monotonic()
+        if lines and now - last >= PROGRESS_INTERVAL:
+            last = now
+            left = f", about {(now - start) / done * (total - done):.0f} s left" if 0 < done <= total else ""
+            print(
+                f"fingerplan: {label}: {stage} {done}/{total}, {now - start:.0f} s{left}", file=sys.stderr, flush=True
+            )
 
     def name(text: str) -> None:
         nonlocal label
@@ -199,7 +220,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
     planners = [_planner(args, name) for name in names]
     setup, position = _scene(args)
-    with _progress_bar("planning", args.time_budget) as (progress, context):
+    with _progress_bar("planning", args.time_budget, args.quiet) as (progress, context):
         real_size = not args.no_real_size and args.hand == "thesis"
         summary = run_demo(
             args.out,
@@ -244,7 +265,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     setup, position = _scene(args)
     planner = _planner(args)
     t0 = time.perf_counter()
-    with _progress_bar(args.planner, args.time_budget) as (_, context):
+    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
         plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
@@ -333,7 +354,7 @@ def _cmd_execute(args: argparse.Namespace) -> int:
     if args.horizon < 1:
         raise InvalidInputError(f"--horizon must be >= 1, got {args.horizon}", args.horizon)
     setup, position = _scene(args)
-    with _progress_bar(args.planner, args.time_budget) as (_, context):
+    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
         code, text = run(args, setup, _task(args, setup, position), _planner(args), _settings(args), context)
     print(text)
     return code
@@ -342,7 +363,7 @@ def _cmd_execute(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     setup, position = _scene(args)
     planner = _planner(args)
-    with _progress_bar(args.planner, args.time_budget) as (_, context):
+    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
         plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}

@@ -39,8 +39,8 @@ def _outputs(out: Path, trials: int, html: bool) -> list[Path]:
 
 
 def _progress(args: argparse.Namespace) -> Callable[[Any], None] | None:
-    """A step's line on standard error as it is taken (not with --json)."""
-    if args.json:
+    """A step's line on standard error as it is taken (not with --json or --quiet)."""
+    if args.json or getattr(args, "quiet", False):
         return None
     return lambda step: print("  " + step.line(), file=sys.stderr, flush=True)
 

@@ -138,6 +138,14 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (usage: {self.prog} --help)\n")
 
 
+def _quiet_arg(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress on stderr (default: a bar on a terminal, else a line each 10 s)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fingerplan`` command's parser: every subcommand and its options (errors in one line)."""
     p = _OneLineParser(prog="fingerplan", description="Stratified manipulation planning with fingertip relocations.")
@@ -211,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
 
     d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")
+    _quiet_arg(d)
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
     d.add_argument(
         "--planner", choices=[*sorted(PLANNERS), "all"], default="all", help="one planner, or all three (default all)"
@@ -239,6 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
 
     pl = sub.add_parser("plan", help="plan one rotation and write the plan")
+    _quiet_arg(pl)
     pl.add_argument(
         "--planner",
         choices=sorted(PLANNERS),
@@ -317,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser(
         "execute", help="run a task in a closed loop in MuJoCo (the [sim] extra): observe, re-plan, finish the turn"
     )
+    _quiet_arg(ex)
     ex.add_argument("--planner", choices=sorted(PLANNERS), default="decomposed", help="planner (default decomposed)")
     ex.add_argument(
         "--out", type=Path, required=True, help="folder: execution.json, execution.png, plan_00.json, ... (re-plans)"
@@ -351,15 +362,13 @@ def build_parser() -> argparse.ArgumentParser:
     _physics_args(ex)
 
     sw = sub.add_parser("sweep", help="plan many tasks (a JSON-lines file or random ones) on a Dask cluster")
+    _quiet_arg(sw)
     source = sw.add_mutually_exclusive_group(required=True)
     source.add_argument("--tasks", type=Path, help="JSON-lines file, one task a line (fingerplan.batch.TaskSpec)")
     source.add_argument("--random", type=int, metavar="N", help="N random rotation axes (each planner and rule)")
     sw.add_argument("--out", type=Path, required=True, help="sweep folder: results/, plans/, summary.csv/.png")
     sw.add_argument("--scheduler", default=None, help="a running Dask scheduler, e.g. tcp://host:8786")
     sw.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores; 1: no Dask)")
-    sw.add_argument(
-        "--progress", action="store_true", help="a line on stderr per finished task where stderr is no terminal"
-    )
     sw.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
     sw.add_argument(
         "--angles", type=_finite, nargs="+", default=[15.0, 30.0, 45.0], help="angles [deg] to draw (default 15 30 45)"
@@ -381,6 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     _physics_args(sw)
 
     w = sub.add_parser("view", help="plan and play back live in meshcat")
+    _quiet_arg(w)
     w.add_argument(
         "--planner",
         choices=sorted(PLANNERS),

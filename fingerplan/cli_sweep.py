@@ -1,6 +1,6 @@
 """``fingerplan sweep``: many tasks on a Dask cluster ([`fingerplan.batch`][fingerplan.batch]), from a file or random.
 
-Progress is a bar on a terminal, a line a task with ``--progress`` where stderr is none;
+Progress is a bar on a terminal, a line a task where stderr is none, nothing with ``--quiet``;
 the exit codes are the command line's (`fingerplan.cli`): 0 when every task has a result,
 verified or not, 5 when the cluster failed under some (run the same command again).
 """
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace, physics: PhysicalSettings, scene: Callable[[],
         setup, centre = scene()
         spec = json.dumps(setup.spec(local_paths=True))
         specs = random_tasks(args.random, args.seed, args.angles, args.planners, args.rules, centre, args.rate, spec)
-    progress: Any = True if sys.stderr.isatty() else (_progress_lines(len(specs)) if args.progress else False)
+    progress: Any = False if args.quiet else True if sys.stderr.isatty() else _progress_lines(len(specs))
     results = plan_many(specs, args.out, client=args.scheduler, workers=args.workers, progress=progress)
     verified = sum(r.verified for r in results)
     kinds: dict[str, int] = {}
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace, physics: PhysicalSettings, scene: Callable[[],
 
 
 def _progress_lines(total: int) -> Any:
-    """A sweep's progress as one line a finished task on stderr (``--progress`` where stderr is no terminal)."""
+    """A sweep's progress as one line a finished task on stderr (where stderr is no terminal)."""
     count = [0]
 
     def line(result: Any) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -416,3 +417,22 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path):
         _, err = proc.communicate(timeout=120)
         assert (proc.returncode, err) == (130, "fingerplan: interrupted\n"), (delay, err[-2000:])
     assert not (tmp_path / "p.json").exists()
+
+
+def test_progress_where_stderr_is_no_terminal_is_plain_lines_with_the_time_left_and_quiet_is_silent(
+    tmp_path, capsys, monkeypatch
+):
+    import fingerplan.cli as cli
+
+    monkeypatch.setattr(cli, "PROGRESS_INTERVAL", 0.0)  # a line at every update (10 s apart by default)
+    assert main(["plan", "--out", str(tmp_path / "p.json"), *FAST]) == EXIT_OK
+    lines = capsys.readouterr().err.splitlines()
+    assert lines and all(line.startswith("fingerplan: decomposed: ") for line in lines), lines
+    assert any(re.search(r"subsegments \d+/\d+, \d+ s, about \d+ s left$", line) for line in lines), lines
+    assert main(["plan", "--quiet", "--out", str(tmp_path / "q.json"), *FAST]) == EXIT_OK
+    assert capsys.readouterr().err == ""
+    sweep = ["sweep", "--random", "2", "--angles", "2", "--rate", "10", "--workers", "1"]
+    assert main([*sweep, "--out", str(tmp_path / "s1")]) == EXIT_OK
+    assert re.fullmatch(r"(sweep: [12]/2 \S+ verified \(\d+\.\d s\)\n){2}", capsys.readouterr().err)
+    assert main([*sweep, "--quiet", "--out", str(tmp_path / "s2")]) == EXIT_OK
+    assert capsys.readouterr().err == ""
