@@ -93,8 +93,9 @@ def _on_dask(todo: list[Any], client: Any, workers: int | None, dd: Any, calls: 
                     lost[spec.name] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
                     future.release()
                     continue
-            future.release()
-            yield store(result, plan)
+            stored = store(result, plan)
+            future.release()  # stored: the cluster may forget it (a worker lost later recomputes nothing)
+            yield stored
         if lost:
             first = next(iter(lost.values()))
             raise ClusterLostError(
