@@ -245,6 +245,7 @@ def test_a_lost_scheduler_leaves_a_sweep_that_a_resume_completes(tmp_path):
         address,
         "--out",
         str(out),
+        "--quiet",
     ]
     cluster = _start_cluster(port)
     try:
@@ -363,7 +364,7 @@ def test_ctrl_c_or_sigterm_stop_a_local_sweep_in_one_line(tmp_path, sig, code, l
 
     out = tmp_path / "sweep"
     command = [sys.executable, "-c", "from fingerplan.cli import main; raise SystemExit(main())", "sweep"]
-    args = ["--random", "60", "--angles", "3", "--rate", "10", "--workers", "2", "--out", str(out)]
+    args = ["--random", "60", "--angles", "3", "--rate", "10", "--workers", "2", "--quiet", "--out", str(out)]
     proc = subprocess.Popen(
         [*command, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
