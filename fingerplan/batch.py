@@ -186,18 +186,14 @@ class TaskSpec:
                 raise
             raise InvalidInputError(f"task {data.get('name')!r}: {exc}", data) from exc
 
-    def build(self, cache: dict[Any, Any] | None = None) -> tuple[ManipulationSetup, ObjectTask]:
-        """The task's set-up (once a process, or once in ``cache``) and its task: a rotation, pose task or regrasp.
+    def build(self) -> tuple[ManipulationSetup, ObjectTask]:
+        """The task's set-up (built once a process) and its task: a rotation, a pose task or a regrasp.
 
         Raises:
             FingerplanError: a set-up that cannot be built, or a task it cannot take (e.g.
                 final contacts for another number of fingers, or off the object's chart).
         """
-        key = (self.setup, self.physics, self.hand)
-        if cache is None:
-            setup, centre = _setup(*key)
-        else:
-            setup, centre = cache[key] if key in cache else cache.setdefault(key, _setup.__wrapped__(*key))
+        setup, centre = _setup(self.setup, self.physics, self.hand)
         start = self.position if self.position is not None else centre
         contacts = None if self.final_contacts is None else np.array(self.final_contacts)
         if contacts is not None and len(contacts) != setup.hand.num_fingers:
@@ -248,7 +244,8 @@ class TaskResult:
         return self.status == "verified"
 
 
-@lru_cache(maxsize=8)
+#: Set-ups kept a process: a task file's distinct ones, built once each (a few MB each).
+@lru_cache(maxsize=256)
 def _setup(
     spec_json: str | None, physics: PhysicalSettings, hand: str | None
 ) -> tuple[ManipulationSetup, tuple[float, float, float]]:
@@ -469,7 +466,6 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
     except OSError as exc:
         raise InvalidInputError(f"cannot read the tasks file {str(p)!r}: {exc.strerror}", str(p)) from exc
     specs = []
-    built: dict[Any, tuple[ManipulationSetup, tuple[float, float, float]]] = {}  # each set-up once
     for k, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
@@ -479,7 +475,7 @@ def load_tasks(path: str | os.PathLike[str]) -> list[TaskSpec]:
             raise InvalidInputError(f"{p.name} line {k}: not JSON ({exc})", k) from exc
         try:
             spec = TaskSpec.from_dict(data)
-            spec.build(built)  # its set-up and task, checked now rather than on a worker
+            spec.build()  # its set-up and task, checked now rather than on a worker
         except FingerplanError as exc:
             raise InvalidInputError(f"{p.name} line {k}: {exc}", k) from exc
         specs.append(spec)

@@ -22,6 +22,7 @@ import importlib.metadata
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -165,14 +166,20 @@ def named_package_dirs(name: str | None, digest: str) -> list[str]:
         if not isinstance(name, str) or name not in NAMED_HANDS:
             raise ModelError(f"the spec names the hand {name!r}, which is none of {sorted(NAMED_HANDS)}")
         return NAMED_HANDS[name].packages()
+    entry = _installed_digests().get(digest)
+    return [] if entry is None else NAMED_HANDS[entry].packages()
+
+
+@lru_cache(maxsize=1)
+def _installed_digests() -> dict[str, str]:
+    """The SHA-256 of each installed named hand's description -> its name (each hand loaded once a process)."""
+    out = {}
     for entry in NAMED_HANDS.values():
         try:
-            hand = entry.load()
+            out[entry.load().urdf_sha256] = entry.name
         except ModelError:  # not installed here
             continue
-        if hand.urdf_sha256 == digest:
-            return entry.packages()
-    return []
+    return out
 
 
 NAMED_HANDS: dict[str, NamedHand] = {

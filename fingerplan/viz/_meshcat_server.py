@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from typing import IO, cast
 
 from fingerplan.errors import ModelError
 
@@ -38,12 +39,12 @@ def start() -> tuple[subprocess.Popen[bytes], str]:
             start_new_session=True,
         )
         atexit.register(_stop, proc)
-        assert proc.stdout is not None  # piped above
-        for raw in proc.stdout:
+        stdout = cast(IO[bytes], proc.stdout)  # piped above
+        for raw in stdout:
             line = raw.decode("utf-8").strip()
             if line.startswith("zmq_url="):
-                proc.stdout.readline()  # web_url=...: the visualizer asks the server for it
-                proc.stdout.close()
+                stdout.readline()  # web_url=...: the visualizer asks the server for it
+                stdout.close()
                 return proc, line.removeprefix("zmq_url=")
         proc.wait()
         log.seek(0)
