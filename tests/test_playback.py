@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from fingerplan._batched import quaternions
 from fingerplan.manipulation.planners import plan as make_plan
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
@@ -76,8 +77,6 @@ def test_batched_quaternions_are_pinocchios():
     # near half turns, where a component comes from a small difference.
     import pinocchio as pin
 
-    from fingerplan._batched import quaternions
-
     rng = np.random.default_rng(5)
     axes = rng.normal(size=(300, 3))
     vecs = [rng.uniform(0.0, 3.1) * a / np.linalg.norm(a) for a in axes[:200]]
@@ -113,11 +112,30 @@ def test_the_animation_poses_the_hand_as_pinocchios_visualizer(planned):
     finally:
         scene.viz.viewer = scene.vis
     assert len(reference.clips) > 10 and len(scene.frames) > 10
+    still = 0
     for path, clip in reference.clips.items():
         for prop in ("position", "quaternion"):
-            ours = anim.clips[path].tracks[prop]
+            values = np.array(clip.tracks[prop].values)
+            ours = anim.clips[path].tracks.get(prop) if path in anim.clips else None
+            if ours is None:  # a node that does not move keeps the pose the scene gave it, with no track
+                still += 1
+                assert np.ptp(values, axis=0).max() == 0.0, path.lower()
+                matrix = _node_matrix(scene, path)
+                pose = matrix[:3, 3] if prop == "position" else quaternions(matrix[None, :3, :3])[0]
+                np.testing.assert_allclose(pose, values[0], rtol=0, atol=1e-12)
+                continue
             assert ours.frames == clip.tracks[prop].frames, path.lower()
-            np.testing.assert_allclose(ours.values, clip.tracks[prop].values, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(ours.values, values, rtol=0, atol=1e-12)
+    assert still >= 4  # the thesis hand's four finger bases stand still
+
+
+def _node_matrix(scene, path):
+    """The transform the scene set on node ``path`` (unpacked from its command)."""
+    import msgpack
+    from meshcat.servers.tree import find_node
+
+    node = find_node(scene.vis.window.tree, [p for p in path.lower().split("/") if p])
+    return np.array(msgpack.unpackb(node.transform)["matrix"]).reshape(4, 4).T
 
 
 def test_scene_commands_pack_to_meshcats_bytes():
@@ -125,17 +143,17 @@ def test_scene_commands_pack_to_meshcats_bytes():
     # makes, for every command of a real plan's scene (objects, meshes, transforms).
     import umsgpack
 
-    from fingerplan.viz import playback
+    from fingerplan.viz import _scene_window as playback
 
     sent = []
-    record = playback._SceneWindow.send
+    record = playback.SceneWindow.send
     setup = ManipulationSetup()
     plan = make_plan(rotation_task([0, 0, 1], np.radians(2.0)), setup, "decomposed", PlannerSettings(dt=0.1))
     try:
-        playback._SceneWindow.send = lambda self, command: (sent.append(command.lower()), record(self, command))[1]
+        playback.SceneWindow.send = lambda self, command: (sent.append(command.lower()), record(self, command))[1]
         playback_html(plan, setup)
     finally:
-        playback._SceneWindow.send = record
+        playback.SceneWindow.send = record
     assert len(sent) > 20
     assert all(playback.pack(c) == umsgpack.packb(c) for c in sent)
 
@@ -196,7 +214,7 @@ def test_the_simulated_object_is_in_the_page(planned, tmp_path):
     page = tmp_path / "sim.html"
     page.write_text(playback_html(plan, setup, simulated=report), encoding="utf-8")
     text = page.read_text()
-    assert "the object in MuJoCo (red wireframe): final orientation error" in text
+    assert "the object in MuJoCo (red wireframe), and the hand (translucent red): final orientation error" in text
     assert f"{report.final_orientation_error_deg:.2f} deg" in text
     if CHROMIUM is None and not os.environ.get("CI"):
         return
@@ -209,7 +227,7 @@ def test_the_simulated_object_is_in_the_page(planned, tmp_path):
 
 
 @pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)")
-def test_the_turn_and_the_phase_show_as_the_playback_runs(html, tmp_path):
+def test_the_turn_and_the_phase_show_as_the_playback_runs(planned, html, tmp_path):
     start, middle, end = (_screenshot(html, tmp_path, at) for at in (0, 0.5, 1))
     scene = (slice(150, 450), slice(250, 550))  # the object, in the middle of the picture
     caption = (slice(72, 90), slice(10, 480))  # the phase line
@@ -224,8 +242,69 @@ def test_the_turn_and_the_phase_show_as_the_playback_runs(html, tmp_path):
     )
     # ... and the caption names another phase.
     assert moved(start, middle, caption) > 0.01
+    # At each moment the four fingers' numbers show, drawn over the scene (a dark grey disc,
+    # unlit, so exactly #333333; where they are is checked on the animation's tracks), and the
+    # plain page without them has none.
+    centres = [_label_discs(img) for img in (start, middle, end)]
+    assert [len(c) for c in centres] == [4, 4, 4], centres
+    from fingerplan.viz.playback import PlaybackScene
+
+    with PlaybackScene(*planned, server=False) as unlabelled:
+        unlabelled.vis["labels"].delete()
+        page = tmp_path / "unlabelled.html"
+        page.write_text(unlabelled.static_html(), encoding="utf-8")
+    assert _label_discs(_screenshot(page, tmp_path, 0)) == []
     text = html.read_text()
     assert 'id="fingerplan-phase"' in text and "fp-speed" in text
+
+
+def _label_discs(img):
+    """Centres (row, column) of the finger-number discs in a screenshot, left to right."""
+    from scipy import ndimage
+
+    disc = np.all(np.abs(img - 0.2) < 0.012, axis=-1)
+    labels, n = ndimage.label(disc)
+    sizes = ndimage.sum(disc, labels, range(1, n + 1))
+    big = [k + 1 for k in range(n) if sizes[k] >= 60]
+    return sorted(ndimage.center_of_mass(disc, labels, big), key=lambda c: c[1])
+
+
+def test_the_labels_ghost_and_markers_follow_the_plan(planned):
+    # Each finger's number beside its fingertip, away from the object's centre; the start
+    # pose's ghost where the plan starts; markers as large as the hand's tips.
+    import msgpack
+
+    from fingerplan.viz.playback import PlaybackScene
+
+    plan, setup = planned
+    scene = PlaybackScene(plan, setup, server=False)
+    anim = scene.animation()
+    traj, hand = plan.trajectory, setup.hand
+    frames = scene.frames
+    for f in hand.fingers:
+        label = np.array(anim.clips[scene.vis.path.append(f"labels/f{f.index}")].tracks["position"].values)
+        tips = np.array([hand.fingertip_positions(plan.joints.q[n])[f.index - 1] for n in frames])
+        offset = label - tips
+        away = tips - traj.position[frames]
+        cosine = np.sum(offset * away, axis=1) / np.linalg.norm(offset, axis=1) / np.linalg.norm(away, axis=1)
+        np.testing.assert_allclose(cosine, 1.0, atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(offset, axis=1), scene._marker + 0.6 * scene._label, rtol=1e-9)
+    start = _node_matrix(scene, scene.vis.path.append("start"))
+    np.testing.assert_allclose(start[:3, :3], traj.rotation[0], atol=1e-12)
+    np.testing.assert_allclose(start[:3, 3], traj.position[0], atol=1e-12)
+    assert scene._marker >= max(hand.tip_radius(f.index) for f in hand.fingers)
+    # The page's animation is packed in 32-bit floats: each value within float32 round-off.
+    from meshcat.servers.tree import find_node
+
+    scene.vis.set_animation(anim, play=False)
+    packed = msgpack.unpackb(find_node(scene.vis.window.tree, []).animation)
+    for clip in packed["animations"]:
+        ours = anim.clips[next(p for p in anim.clips if p.lower() == clip["path"])]
+        for track in clip["clip"]["tracks"]:
+            want = np.array(ours.tracks[track["name"][1:]].values, dtype=float)
+            got = np.array([k["value"] for k in track["keys"]], dtype=float)
+            np.testing.assert_allclose(got, want, rtol=2e-7, atol=1e-12)
+            assert np.any(got != want)  # really 32-bit
 
 
 def test_the_page_is_written_without_a_server(planned, monkeypatch):

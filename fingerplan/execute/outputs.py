@@ -92,8 +92,8 @@ def executed_plan(execution: Execution) -> tuple[Any, list[float]]:
 
 
 def _simulated(hand: Any, offsets: list[float], final_error: float, dropped: bool) -> Any:
-    """The MuJoCo object at every tick on the executed plan's clock (what the playback shows beside it)."""
-    plan_t, t, rot, pos = [], [], [], []
+    """The MuJoCo object and hand at every tick on the executed plan's clock (what the playback shows beside it)."""
+    plan_t, t, rot, pos, q = [], [], [], [], []
     for run, shift in zip(hand.runs, offsets):
         n = run.trace.ticks
         own = np.interp(run.plan.t[:n], run.joints.t, run.plan_time)
@@ -101,11 +101,13 @@ def _simulated(hand: Any, offsets: list[float], final_error: float, dropped: boo
         t.append(run.start_time + run.plan.t[:n] - run.plan.t[0])
         rot.append(run.trace.rotation[:n])
         pos.append(run.trace.position[:n])
+        q.append(run.trace.q[:n])
     return SimpleNamespace(
         plan_t=np.concatenate(plan_t),
         t=np.concatenate(t),
         rotation=np.concatenate(rot),
         position=np.concatenate(pos),
+        hand_q=np.concatenate(q),
         final_orientation_error_deg=final_error,
         dropped=dropped,
     )

@@ -74,6 +74,7 @@ class Trace:
         normal: Each fingertip's normal force [N], ``(T, F)``.
         links: How many links (not fingertips) touch the object, ``(T,)``.
         saturation: The largest actuator torque over its effort limit, ``(T,)``.
+        q: The hand's joint angles (Pinocchio's configuration order), ``(T, nq)``.
         ticks: The ticks replayed (all of them unless the object dropped).
         dropped: Whether the object dropped.
     """
@@ -86,12 +87,13 @@ class Trace:
     normal: FloatArray
     links: np.ndarray
     saturation: FloatArray
+    q: FloatArray
     ticks: int
     dropped: bool = False
 
     @classmethod
-    def empty(cls, nt: int, nf: int) -> Trace:
-        """A trace of ``nt`` ticks of ``nf`` fingers, nothing measured yet."""
+    def empty(cls, nt: int, nf: int, nq: int) -> Trace:
+        """A trace of ``nt`` ticks of ``nf`` fingers and ``nq`` joint angles, nothing measured yet."""
         return cls(
             rotation=np.zeros((nt, 3, 3)),
             position=np.zeros((nt, 3)),
@@ -101,6 +103,7 @@ class Trace:
             normal=np.zeros((nt, nf)),
             links=np.zeros(nt, dtype=int),
             saturation=np.zeros(nt),
+            q=np.zeros((nt, nq)),
             ticks=nt,
         )
 
@@ -267,7 +270,7 @@ class Controller:
         """
         plan, data, sm = self.plan, self.data, self.sm
         nt = len(plan.t)
-        trace = Trace.empty(nt, self.nf)
+        trace = Trace.empty(nt, self.nf, len(sm.qpos_of))
         anchor: dict[int, Any] = {}
         for k in range(nt):
             self.regulate(k, trace.normal[k - 1] if k > 0 else self.measure()[1])
@@ -280,6 +283,7 @@ class Controller:
             w, x, y, z = data.qpos[adr + 3 : adr + 7]
             trace.rotation[k] = pin.Quaternion(w, x, y, z).normalized().matrix()
             trace.position[k] = data.qpos[adr : adr + 3]
+            trace.q[k] = data.qpos[sm.qpos_of]
             trace.touching[k], trace.normal[k], trace.links[k] = self.measure()
             torque = data.actuator_force[sm.servo] + data.actuator_force[sm.motor]
             trace.saturation[k] = float(np.max(np.abs(torque) / self.effort))

@@ -182,6 +182,7 @@ def _report(
         saturation=trace.saturation[sl],
         rotation=trace.rotation[sl],
         position=trace.position[sl],
+        hand_q=trace.q[sl],
         phase=tick_phase,
         events=events,
         dropped=trace.dropped,

@@ -41,6 +41,7 @@ class SimulationReport:
         phase_names: Each phase's description (kind, finger, subsegment).
         settings: The settings of the replay (plain data).
         force_bound: The plan's contact force bound [N] (its stability spec's ``max_force``).
+        hand_q: The simulated hand's joint angles (Pinocchio's configuration order), ``(T, nq)``.
     """
 
     t: FloatArray
@@ -65,6 +66,7 @@ class SimulationReport:
     phase_names: tuple[str, ...]
     settings: dict[str, Any]
     force_bound: float = float("inf")
+    hand_q: FloatArray | None = None
 
     @property
     def final_orientation_error_deg(self) -> float:

@@ -1,14 +1,17 @@
 """meshcat playback of a manipulation plan: live in a browser, or as one self-contained HTML file.
 
 The scene: the hand (Pinocchio's visual model, posed at every sample), the object posed
-over time (translucent, with meridian stripes and its axes, so that a turn shows), the
-goal pose as a green wireframe, a marker on every fingertip, green while it touches the
-object and orange while it is free (the stratum), and each fingertip's whole path as a
-thin trail; with a simulation report, the object as MuJoCo moved it (a red wireframe).
-The static HTML file adds a caption with the planner, the task and the verifier's
-verdict, the current phase and stratum as the animation runs, play, pause and restart
-buttons and a speed menu (meshcat has no text in the 3-D scene); ``#at=0.5`` in its
-address opens it paused at that fraction. Planners never import this module.
+over time (translucent, with meridian stripes and its axes, so that a turn shows), its
+start pose as a grey wireframe and its goal pose as a green one, a marker on every
+fingertip, green while it touches the object and orange while it is free (the stratum),
+the finger's number beside it (the number the caption and the verifier use), and each
+fingertip's whole path as a thin trail; with a simulation report, the object as MuJoCo
+moved it (a red wireframe) and, where the report has the hand's joint angles, the hand as
+MuJoCo moved it (translucent red). The static HTML file adds a caption with the planner,
+the task and the verifier's verdict, the current phase and stratum as the animation runs,
+play, pause and restart buttons and a speed menu; ``#at=0.5`` in its address opens it
+paused at that fraction. Its animation is stored in 32-bit floats, and nodes that do not
+move (a palm) keep one pose instead of a track. Planners never import this module.
 """
 
 from __future__ import annotations
@@ -22,13 +25,9 @@ from typing import Any
 
 import meshcat
 import meshcat.geometry as mg
-import msgpack
 import numpy as np
 import pinocchio as pin
-import umsgpack
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
-from meshcat.servers.tree import SceneTree, find_node, walk
-from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 from pinocchio.visualize import MeshcatVisualizer
 
 from fingerplan._batched import quaternions
@@ -40,8 +39,9 @@ from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
 from fingerplan.viz import _meshcat_server as meshcat_server
+from fingerplan.viz._scene_window import SceneWindow
 
-__all__ = ["PlaybackScene", "frame_indices", "object_colors", "pack", "playback_html", "save_html"]
+__all__ = ["PlaybackScene", "frame_indices", "object_colors", "playback_html", "save_html"]
 
 TOUCH = 0x2CA02C
 FREE = 0xFF7F0E
@@ -50,6 +50,7 @@ EGG = 0xE8D9B0
 STRIPE = 0x8C6D46
 SIMULATED = 0xD62728
 GOAL = 0x2CA02C
+START = 0x7F7F7F
 HIDDEN = np.diag([1e-6, 1e-6, 1e-6, 1.0])
 
 
@@ -84,67 +85,68 @@ _CONTROLS = """<script>
 </script>"""
 
 
-def _ext(value: Any) -> msgpack.ExtType:
-    if isinstance(value, umsgpack.Ext):  # meshcat's typed arrays
-        return msgpack.ExtType(value.type, value.data)
-    raise TypeError(f"cannot pack {type(value).__name__}")  # pragma: no cover - meshcat sends no other
+class _Label(mg.Object):
+    """A finger's number that always faces the camera: a three.js sprite ``size`` wide [m], drawn over the scene.
 
-
-def pack(command: Any) -> bytes:
-    """A meshcat command as msgpack bytes: the same bytes as meshcat's (pure Python) umsgpack, made in C."""
-    return msgpack.packb(command, default=_ext)
-
-
-class _SceneWindow:
-    """A meshcat window that keeps the scene in this process: enough to write the static page, no server.
-
-    It records every command as meshcat's server does (the same scene tree) and writes the
-    page from it with meshcat's own viewer script.
+    Its picture (a white number on a dark disc, ringed in white, readable on the sky, the
+    floor and the hand alike) is a small PNG made with matplotlib.
     """
 
-    server_proc = None
-    web_url = ""
+    def __init__(self, text: str, size: float):
+        mg.SceneElement.__init__(self)  # a sprite has a material and no geometry
+        self.texture = mg.ImageTexture(mg.PngImage(_disc_png(text)))
+        self.size = size
 
-    def __init__(self) -> None:
-        self.tree = SceneTree()
+    def lower(self) -> dict[str, Any]:
+        data: dict[str, Any] = {"metadata": {"version": 4.5, "type": "Object"}}
+        material = {"uuid": f"{self.uuid}-m", "type": "SpriteMaterial", "transparent": True, "depthTest": False}
+        material["map"] = self.texture.lower_in_object(data)
+        data["materials"] = [material]
+        data["object"] = {
+            "uuid": self.uuid,
+            "type": "Sprite",
+            "material": material["uuid"],
+            "renderOrder": 10,
+            "matrix": list(np.diag([self.size, self.size, self.size, 1.0]).flatten()),
+        }
+        return data
 
-    def send(self, command: Any) -> None:
-        data = command.lower()
-        kind, path = data["type"], [p for p in data["path"].split("/") if p]
-        packed = pack(data)
-        if kind == "delete":
-            if path:
-                find_node(self.tree, path[:-1]).pop(path[-1], None)
-            else:
-                self.tree = SceneTree()
-            return
-        node = find_node(self.tree, path)
-        if kind == "set_transform":
-            node.transform = packed
-        elif kind == "set_object":
-            node.object, node.properties = packed, []
-        elif kind == "set_property":
-            node.properties.append(packed)
-        elif kind == "set_animation":
-            node.animation = packed
 
-    def get_scene(self) -> str:
-        commands = "".join(
-            create_command(blob)
-            for node in walk(self.tree)
-            for blob in [node.object, *node.properties, node.transform, node.animation]
-            if blob is not None
-        )
-        script = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
-        return (
-            "<!DOCTYPE html>\n<html>\n<head> <meta charset=utf-8> <title>MeshCat</title> </head>\n<body>\n"
-            '<div id="meshcat-pane"></div>\n'
-            f"<script>\n{script}\n</script>\n"
-            '<script>\nvar viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));\n'
-            f"{commands}\n</script>\n"
-            "<style> body {margin: 0; } #meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; } </style>\n"
-            "</body>\n</html>\n"
-        )
+def _disc_png(text: str) -> bytes:
+    """A 64-pixel PNG: ``text`` in white on a dark grey disc with a white ring, the corners transparent."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    fig = Figure(figsize=(1, 1), dpi=64)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(-1, 1)
+    ax.set_ylim(-1, 1)
+    ax.set_axis_off()
+    ax.add_patch(Circle((0, 0), 0.92, facecolor="#333333", edgecolor="white", linewidth=3))
+    ax.text(0, -0.04, text, color="white", fontsize=34, fontweight="bold", ha="center", va="center")
+    out = io.BytesIO()
+    fig.savefig(out, format="png", transparent=True)
+    return out.getvalue()
+
+
+def _visual_poses(viz: MeshcatVisualizer, q: FloatArray) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
+    """Each of ``viz``'s visuals' positions, rotations and mesh scales at the configurations ``q``.
+
+    As Pinocchio's `MeshcatVisualizer.display()` places them (their mesh scale included; a
+    URDF has no plane or half-space, which it would also shift).
+    """
+    visuals = viz.visual_model.geometryObjects
+    k = len(q)
+    pos, rot = np.empty((len(visuals), k, 3)), np.empty((len(visuals), k, 3, 3))
+    for j in range(k):
+        pin.forwardKinematics(viz.model, viz.data, q[j])
+        pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+        for g, placement in enumerate(viz.visual_data.oMg):
+            pos[g, j], rot[g, j] = placement.translation, placement.rotation
+    return {
+        viz.getViewerNodeName(v, pin.GeometryType.VISUAL): (pos[g], rot[g], np.tile(v.meshScale, (k, 1)))
+        for g, v in enumerate(visuals)
+    }
 
 
 def object_colors(vertices: Any) -> np.ndarray:
@@ -205,12 +207,14 @@ class PlaybackScene:
                 self._server.kill()
                 raise
         else:
-            self.vis = meshcat.Visualizer(window=_SceneWindow())
+            self.vis = meshcat.Visualizer(window=SceneWindow())
         hand = setup.hand
         self.viz = MeshcatVisualizer(hand.model, hand.collision_model, hand.visual_model)
         self.viz.initViewer(viewer=self.vis)
         self.viz.loadViewerModel("hand", visual_color=[0.35, 0.35, 0.4, 1.0])
-        tess = setup.obj.tessellation
+        tess = setup.obj.object_surface.tessellate(
+            48, 96
+        )  # a quarter of the contact model's vertices: smooth enough to see
         # Marked so that a turn shows: meridian stripes every 30 degrees of longitude, a
         # darker cap above the equator, the object's axes as a triad; translucent, so the
         # fingers behind it show.
@@ -228,17 +232,32 @@ class PlaybackScene:
         )
         self.vis["goal"].set_transform(pin.SE3(plan.goal_rotation, plan.goal_position).homogeneous)
         self._tips = tips = np.array([hand.fingertip_positions(q) for q in plan.joints.q])
+        # The start: the object where the plan takes it from, a grey wireframe that stays.
+        ghost = setup.obj.object_surface.tessellate(10, 20)  # other lines than the red simulated object's
+        self.vis["start"].set_object(
+            mg.TriangularMeshGeometry(ghost.vertices, ghost.triangles),
+            mg.MeshBasicMaterial(color=START, wireframe=True, opacity=0.35, transparent=True),
+        )
+        self.vis["start"].set_transform(pin.SE3(plan.trajectory.rotation[0], plan.trajectory.position[0]).homogeneous)
+        self.executed: MeshcatVisualizer | None = None
         if simulated is not None:  # a coarse red wireframe: visible where it coincides with the planned object
             self.vis["simulated"].set_object(
                 mg.TriangularMeshGeometry(coarse.vertices, coarse.triangles),
                 mg.MeshBasicMaterial(color=SIMULATED, wireframe=True),
             )
+            if getattr(simulated, "hand_q", None) is not None:  # the hand as MuJoCo moved it, translucent red
+                self.executed = MeshcatVisualizer(hand.model, hand.collision_model, hand.visual_model)
+                self.executed.initViewer(viewer=self.vis)
+                self.executed.loadViewerModel("executed", visual_color=[0.84, 0.15, 0.16, 0.35])
         scale = setup.length_scale  # markers and camera distance follow the hand's size
+        self._marker = max(0.035 * scale, 1.2 * max(hand.tip_radius(f.index) for f in hand.fingers))
+        self._label = 0.3 * scale  # about 30 pixels at the default zoom
         for f in hand.fingers:
             i = f.index
-            marker = mg.Sphere(max(0.035 * scale, 1.2 * hand.tip_radius(i)))
+            marker = mg.Sphere(self._marker)
             self.vis[f"markers/touch{i}"].set_object(marker, mg.MeshLambertMaterial(color=TOUCH))
             self.vis[f"markers/free{i}"].set_object(marker, mg.MeshLambertMaterial(color=FREE))
+            self.vis[f"labels/f{i}"].set_object(_Label(str(i), self._label))
             path = tips[:, i - 1, :].T.astype(np.float32)
             self.vis[f"trails/f{i}"].set_object(mg.Line(mg.PointsGeometry(path), mg.LineBasicMaterial(color=TRAIL)))
         # Aim the camera at the object's mean position (the palm origin in the thesis task).
@@ -258,24 +277,16 @@ class PlaybackScene:
         """
         samples = np.asarray(samples, dtype=int)
         traj, q = self.plan.trajectory, self.plan.joints.q
-        viz, k = self.viz, len(samples)
-        visuals = viz.visual_model.geometryObjects
-        pos, rot = np.empty((len(visuals), k, 3)), np.empty((len(visuals), k, 3, 3))
-        for j, n in enumerate(samples):
-            pin.forwardKinematics(viz.model, viz.data, q[n])
-            pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
-            for g, placement in enumerate(viz.visual_data.oMg):
-                pos[g, j], rot[g, j] = placement.translation, placement.rotation
-        out = {
-            viz.getViewerNodeName(v, pin.GeometryType.VISUAL): (pos[g], rot[g], np.tile(v.meshScale, (k, 1)))
-            for g, v in enumerate(visuals)
-        }
+        k = len(samples)
+        out = _visual_poses(self.viz, q[samples])
         ones, still = np.ones((k, 3)), np.tile(np.eye(3), (k, 1, 1))
         out["object"] = (traj.position[samples], traj.rotation[samples], ones)
         sim = self.simulated
-        if sim is not None:  # the MuJoCo object at the same plan time since its release
+        if sim is not None:  # the MuJoCo object (and hand) at the same plan time since its release
             at = np.minimum(np.searchsorted(sim.plan_t, traj.t[samples] - traj.t[0]), len(sim.t) - 1)
             out["simulated"] = (sim.position[at], sim.rotation[at], ones)
+            if self.executed is not None:
+                out |= _visual_poses(self.executed, sim.hand_q[at])
         held = [stratum_fingers(traj.label[n]) for n in samples]
         for f in self.setup.hand.fingers:
             i = f.index
@@ -283,6 +294,11 @@ class PlaybackScene:
             shown, hidden = ones, np.full((k, 3), HIDDEN[0, 0])
             out[f"markers/touch{i}"] = (self._tips[samples, i - 1], still, np.where(touching, shown, hidden))
             out[f"markers/free{i}"] = (self._tips[samples, i - 1], still, np.where(touching, hidden, shown))
+            # The finger's number beside its tip, away from the object's centre.
+            tip = self._tips[samples, i - 1]
+            away = tip - traj.position[samples]
+            away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
+            out[f"labels/f{i}"] = (tip + (self._marker + 0.6 * self._label) * away, still, ones)
         return out
 
     def _show(self, n: int, target: Any) -> None:
@@ -301,13 +317,17 @@ class PlaybackScene:
         anim = Animation(default_framerate=self.fps)
         keys = list(range(len(self.frames)))
         for name, (pos, rot, scale) in self._poses(self.frames).items():
-            tracks = {
-                "position": AnimationTrack("position", "vector3", keys, pos.tolist()),
-                "quaternion": AnimationTrack("quaternion", "quaternion", keys, quaternions(rot).tolist()),
-            }
+            values = {"position": pos, "quaternion": quaternions(rot)}
             if name.startswith("markers/"):
-                tracks["scale"] = AnimationTrack("scale", "vector3", keys, scale.tolist())
-            anim.clips[self.vis.path.append(name)] = AnimationClip(tracks, fps=self.fps)
+                values["scale"] = scale
+            kinds = {"position": "vector3", "quaternion": "quaternion", "scale": "vector3"}
+            tracks = {
+                prop: AnimationTrack(prop, kinds[prop], keys, v.tolist())
+                for prop, v in values.items()
+                if np.ptp(v, axis=0).max() > 0.0  # a still one (a palm) keeps the pose of its first frame
+            }
+            if tracks:
+                anim.clips[self.vis.path.append(name)] = AnimationClip(tracks, fps=self.fps)
         return anim
 
     def play(self) -> str:
@@ -316,7 +336,7 @@ class PlaybackScene:
         Raises:
             InvalidInputError: the scene was made without a server.
         """
-        if isinstance(self.vis.window, _SceneWindow):
+        if isinstance(self.vis.window, SceneWindow):
             raise InvalidInputError(
                 "this scene has no meshcat server to play in: make it with PlaybackScene(..., server=True)", None
             )
@@ -355,7 +375,8 @@ class PlaybackScene:
         sim_line = (
             ""
             if sim is None
-            else f'<span style="color:#{SIMULATED:06x}">&#9633;</span> the object in MuJoCo (red wireframe): '
+            else f'<span style="color:#{SIMULATED:06x}">&#9633;</span> the object in MuJoCo (red wireframe)'
+            f"{', and the hand (translucent red)' if self.executed is not None else ''}: "
             f"final orientation error {sim.final_orientation_error_deg:.2f} deg"
             f"{', dropped' if sim.dropped else ''}<br>"
         )
@@ -373,7 +394,9 @@ class PlaybackScene:
             + f"{sim_line}"
             f'<span style="color:#{TOUCH:06x}">&#9679;</span> touching '
             f'<span style="color:#{FREE:06x}">&#9679;</span> free fingertip; '
-            f'<span style="color:#{GOAL:06x}">&#9633;</span> goal pose (green wireframe)<br>'
+            f'<span style="color:#{START:06x}">&#9633;</span> start and '
+            f'<span style="color:#{GOAL:06x}">&#9633;</span> goal pose (grey and green wireframes); '
+            "the numbers name the fingers<br>"
             f'<span id="fingerplan-phase" style="font-weight:bold">{texts[index[0]]}</span><br>'
             '<button id="fp-play">&#9654; play</button> <button id="fp-pause">&#10074;&#10074; pause</button> '
             '<button id="fp-reset">&#8634; restart</button> speed <select id="fp-speed">'
