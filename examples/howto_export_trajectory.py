@@ -4,7 +4,9 @@ A plan's joints carry their time law (each phase from rest to rest within the UR
 limits and a stated acceleration limit). ``plan.resample(rate)`` gives uniform samples of
 angles, velocities and accelerations; ``export_plan`` writes JSON (re-verifiable), NPZ,
 CSV (for controllers and analysis) or YAML (a ROS 2 ``trajectory_msgs/JointTrajectory``
-message). Every column is named by the joint it holds (``plan.joint_names``).
+message). Every column is named by the joint it holds (``plan.joint_names``). With MuJoCo
+(the ``[sim]`` extra), ``fingerplan.sim.keyframes.keyframe_mjcf`` writes the scene with a
+keyframe a sample (``fingerplan plan --out plan.xml`` does the same).
 
 Run: python examples/howto_export_trajectory.py [--out out/howto] [--rate 200]
 """
@@ -16,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import fingerplan as fp
+from fingerplan.errors import ModelError
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("out/howto"))
@@ -42,4 +45,12 @@ np.savetxt(
 )
 for suffix in ("json", "npz", "csv", "yaml"):  # the plan's own samples (JSON: with object poses and strata)
     fp.export_plan(plan, args.out / f"plan.{suffix}")
-print(f"wrote {uniform} and plan.json, .npz, .csv, .yaml")
+written = "plan.json, .npz, .csv, .yaml"
+try:
+    from fingerplan.sim.keyframes import keyframe_mjcf
+
+    (args.out / "plan.xml").write_text(keyframe_mjcf(plan, setup), encoding="utf-8")
+    written += ", .xml (MuJoCo keyframes)"
+except ModelError as exc:  # no MuJoCo here: the other files stand
+    print(f"no MuJoCo keyframes: {exc}")
+print(f"wrote {uniform} and {written}")

@@ -256,8 +256,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    if args.out.suffix.lower() not in (".json", ".npz", ".csv", ".yaml"):
-        raise InvalidInputError(f"--out must end in .json, .npz, .csv or .yaml, got {str(args.out)!r}", str(args.out))
+    keyframes = args.out.suffix.lower() == ".xml"  # MuJoCo keyframes: the [sim] extra, checked before planning
+    if args.out.suffix.lower() not in (".json", ".npz", ".csv", ".yaml", ".xml"):
+        raise InvalidInputError(
+            f"--out must end in .json, .npz, .csv, .yaml or .xml, got {str(args.out)!r}", str(args.out)
+        )
+    if keyframes:
+        from fingerplan.sim.keyframes import keyframe_mjcf
+        from fingerplan.sim.model import _mujoco
+
+        _mujoco()
     # Both outputs are checked before the planning starts: a bad path costs nothing.
     check_writable(args.out, "plan file (--out)")
     if args.html is not None:
@@ -269,7 +277,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     summary = plan_summary(plan, time.perf_counter() - t0)
     # Every output is made first, then written together: a failure leaves none of them new.
-    files = {args.out: plan_bytes(plan, args.out.suffix)}
+    files = {args.out: keyframe_mjcf(plan, setup).encode() if keyframes else plan_bytes(plan, args.out.suffix)}
     if args.html is not None:
         files[args.html] = playback_html(plan, setup, speed=args.speed, play=args.play).encode("utf-8")
     atomic_write_all(files)

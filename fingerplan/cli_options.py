@@ -260,7 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         type=Path,
         required=True,
-        help="plan file: .json, .npz or .csv, or .yaml: a ROS 2 trajectory_msgs/JointTrajectory message",
+        help="plan file: .json, .npz or .csv; .yaml: a ROS 2 trajectory_msgs/JointTrajectory message; "
+        ".xml: MuJoCo keyframes, a key a sample, in the scene 'simulate' builds (the [sim] extra)",
     )
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
     pl.add_argument(

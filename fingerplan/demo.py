@@ -121,34 +121,41 @@ def write_plan_outputs(
     ends = [0, *np.flatnonzero(np.diff(subs)).tolist(), len(traj) - 1]
     written = []
     kinds = [p.kind.value if hasattr(p.kind, "value") else p.kind for p in traj.phases]
+    what = f"{plan.planner}: {plan.task.description}"  # each figure's second line, with the thesis figure it matches
     shading = (traj.phase, kinds)
     fitted = np.stack([plan.fitted_coordinates(f.index)[:, :2] for f in setup.hand.fingers], axis=1)
     fig = new_figure(12, 5.5)[0]
     fig.clf()
     start = setup.obj.tessellation.vertices @ traj.rotation[0].T + traj.position[0]  # at the initial pose
-    plot_contact_evolution(fig, start, traj.tips_palm(), traj.tips_palm()[ends], f"Figure 4.7: {name}", fitted)
+    title = f"Fingertip paths around the object\n{what} (as the thesis' Figure 4.7)"
+    plot_contact_evolution(fig, start, traj.tips_palm(), traj.tips_palm()[ends], title, fitted)
     written.append(save_figure(fig, folder / f"figure_4_7_{name}.png"))
     fig = new_figure(8, 7)[0]
     fig.clf()
     figure = ANGLES_FIGURE.get(name.split("_")[0], "figure_4_10")
     label = figure.replace("figure_", "Figure ").replace("_", ".")
-    plot_angles_and_contact(fig, traj.t, traj.rotation, fitted[:, 0], f"{label}: {name}", shading)
+    title = f"The object's angles and finger 1's contact coordinates\n{what} (as the thesis' {label})"
+    plot_angles_and_contact(fig, traj.t, traj.rotation, fitted[:, 0], title, shading)
     written.append(save_figure(fig, folder / f"{figure}_{name}.png"))
     fig, ax = new_figure(8, 4.5)
     shade_phases(ax, traj.t, *shading)
     cols = list(setup.hand.finger(1).q_indices)
     names = [plan.joint_names[k] for k in cols]
-    plot_joints(ax, traj.t, plan.joints.q[:, cols], names, f"Figure 4.11: finger 1, {name}")
+    plot_joints(
+        ax, traj.t, plan.joints.q[:, cols], names, f"Finger 1's joint angles\n{what} (as the thesis' Figure 4.11)"
+    )
     written.append(save_figure(fig, folder / f"figure_4_11_{name}.png"))
     rep = plan.report
     mids = [float(np.mean(traj.t[traj.phase == s.phase])) for s in rep.stability]
     fig = new_figure(8, 6)[0]
     fig.clf()
-    plot_clearances_and_stability(fig, rep.series, rep.stability, mids, f"clearances and stability: {name}", shading)
+    title = f"Clearances and the grasp's force-closure margin\n{what}"
+    plot_clearances_and_stability(fig, rep.series, rep.stability, mids, title, shading)
     written.append(save_figure(fig, folder / f"clearances_{name}.png"))
     fig = new_figure(8, 7)[0]
     fig.clf()
-    plot_phase_physics(fig, rep.stability, float(setup.stability.max_force or np.inf), f"per phase: {name}")
+    title = f"Each phase's margin, force, torque and speed against their limits\n{what}"
+    plot_phase_physics(fig, rep.stability, float(setup.stability.max_force or np.inf), title, kinds)
     written.append(save_figure(fig, folder / f"physics_{name}.png"))
     written.append(export_plan(plan, folder / f"plan_{name}.json"))
     if html:

@@ -35,8 +35,13 @@ __all__ = [
     "plot_series",
     "plot_simulation",
     "save_figure",
+    "set_title",
     "shade_phases",
 ]
+
+
+#: The legend's name for the shaded object phases.
+OBJECT_PHASE = "object phase: the object turns"
 
 
 def new_figure(width: float = 6.4, height: float = 4.8) -> tuple[Figure, Axes]:
@@ -85,8 +90,7 @@ def plot_planar_run(
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    set_title(ax, title)
 
 
 def object_angles(rotations: Any) -> np.ndarray:
@@ -113,19 +117,19 @@ def plot_angles_and_contact(
     uv = np.asarray(uv, dtype=float)
     axes = fig.subplots(4, 1, sharex=True)
     for k, name in enumerate(("x", "y", "z")):
-        axes[k].plot(t, ang[:, k], color=f"C{k}")
+        axes[k].plot(t, ang[:, k], color=f"C{k}", label=f"angle about {name}")
         axes[k].set_ylabel(f"object angle\nabout {name} [rad]", fontsize=8)
     axes[3].plot(t, uv[:, 0], color="C3", label="u1")
     axes[3].plot(t, uv[:, 1], color="C4", ls="--", label="v1")
     axes[3].set_ylabel("finger 1's fitted\ncoordinates [rad]", fontsize=8)
-    axes[3].legend(loc="best", fontsize=8)
     axes[3].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
         if phases is not None:
             shade_phases(ax, t, *phases)
-    if title:
-        axes[0].set_title(title)
+    for ax in axes:
+        ax.legend(loc="best", fontsize=7)
+    set_title(axes[0], title)
     return list(axes)
 
 
@@ -135,19 +139,45 @@ def _time_axes(ax: Axes, title: str, ylabel: str = "") -> None:
         ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    set_title(ax, title)
+
+
+def set_title(ax: Axes, title: str) -> None:
+    """A title of what the figure shows; a second line (after a newline) in small grey type.
+
+    The second line says, e.g., which plan it is and the thesis figure it matches.
+    """
+    if not title:
+        return
+    what, _, note = title.partition("\n")
+    ax.set_title(what, fontsize=10, pad=15 if note else 6)
+    if note:
+        ax.annotate(
+            note,
+            (0.5, 1.0),
+            xycoords="axes fraction",
+            xytext=(0, 3),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color="0.35",
+        )
 
 
 def shade_phases(ax: Axes, t: Any, phase: Any, kinds: Any) -> None:
-    """Shade the object phases (light blue) behind a time plot: the only phases in which the object moves."""
+    """Shade the object phases (light blue) behind a time plot: the only phases in which the object moves.
+
+    The first band is labelled ("object phase: the object turns") for the axes' legend.
+    """
     t = np.asarray(t, dtype=float)
     ph = np.asarray(phase)
-    start = 0
+    start, label = 0, OBJECT_PHASE
     for n in range(1, len(t) + 1):
         if n == len(t) or ph[n] != ph[start]:
             if kinds[int(ph[start])] == "object":
-                ax.axvspan(t[start], t[min(n, len(t) - 1)], color="#dbe9f6", lw=0, zorder=0)
+                ax.axvspan(t[start], t[min(n, len(t) - 1)], color="#dbe9f6", lw=0, zorder=0, label=label)
+                label = "_nolegend_"
             start = n
 
 
@@ -165,49 +195,58 @@ def plot_clearances_and_stability(
     ok = ~np.isnan(series["min_link_object"])
     top.plot(t[ok], np.asarray(series["min_link_object"])[ok], label="min link-object distance")
     top.set_ylabel("distance [m]")
-    top.legend(loc="best", fontsize=8)
-    bottom.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=4)
-    bottom.axhline(1.0, color="k", ls="--", lw=0.8)
+    bottom.plot(t_phase_mid, [s.margin for s in stability], "k.", ms=4, label="each phase's margin")
+    bottom.axhline(1.0, color="k", ls="--", lw=0.8, label="needed: the stated disturbance (1)")
     bottom.set_ylabel("force-closure margin\n[x disturbance]", fontsize=8)
     bottom.set_xlabel("t [s]")
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
         if phases is not None:
             shade_phases(ax, t, *phases)
-    if title:
-        top.set_title(title)
+        ax.legend(loc="best", fontsize=8)
+    set_title(top, title)
     return [top, bottom]
 
 
-def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = "") -> list[Axes]:
+def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = "", kinds: Any = None) -> list[Axes]:
     """Per phase, on four stacked panels: margin, largest force, torque and speed against their limits.
 
     The force-closure margin (the multiple of the stated disturbance resisted), the largest
     contact force against its bound, the largest joint torque over its effort limit and
-    the largest joint speed over its velocity limit; a dashed line marks each limit.
+    the largest joint speed over its velocity limit; a dashed line marks each limit. With
+    ``kinds``, object phases (every finger holds: the larger margins, the smaller forces)
+    and finger phases (one finger off: its share carried by the others) are told apart.
 
     Args:
         fig: The figure (four axes are added, sharing the phase axis).
         phases: The verifier's [`PhaseStability`][fingerplan.manipulation.verify.PhaseStability] list.
         max_force: The contact force bound [N].
         title: Title of the top panel.
+        kinds: Each phase's kind (``"object"`` or a finger phase's), indexed by phase.
     """
     k = np.array([s.phase for s in phases])
     rows = [
-        ([s.margin for s in phases], "margin [x disturbance]", 1.0),
-        ([s.max_force for s in phases], "max contact force [N]", max_force),
-        ([s.max_torque_ratio for s in phases], "max torque / effort", 1.0),
-        ([s.max_speed_ratio for s in phases], "max joint speed / limit", 1.0),
+        ([s.margin for s in phases], "margin [x disturbance]", 1.0, "needed: 1 x the stated disturbance"),
+        ([s.max_force for s in phases], "max contact force [N]", max_force, f"force bound {max_force:g} N"),
+        ([s.max_torque_ratio for s in phases], "max torque / effort", 1.0, "effort limit (URDF)"),
+        ([s.max_speed_ratio for s in phases], "max joint speed / limit", 1.0, "velocity limit (URDF)"),
     ]
+    held = np.array([kinds is None or kinds[int(p)] == "object" for p in k], dtype=bool)
     axes = fig.subplots(len(rows), 1, sharex=True)
-    for ax, (values, label, limit) in zip(axes, rows):
-        ax.plot(k, values, "o", ms=3)
-        ax.axhline(limit, color="k", ls="--", lw=0.8)
+    for ax, (values, label, limit, limit_label) in zip(axes, rows):
+        v = np.asarray(values, dtype=float)
+        if kinds is None:
+            ax.plot(k, v, "o", ms=3, label="each phase")
+        else:
+            ax.plot(k[held], v[held], "o", ms=3, color="C0", label="object phases: every finger holds")
+            ax.plot(k[~held], v[~held], "s", ms=3, color="C1", label="finger phases: one finger moves, off")
+        if np.isfinite(limit):
+            ax.axhline(limit, color="k", ls="--", lw=0.8, label=limit_label)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
     axes[-1].set_xlabel("phase")
-    if title:
-        axes[0].set_title(title)
+    set_title(axes[0], title)
     return list(axes)
 
 
@@ -255,16 +294,29 @@ def plot_contact_evolution(
     v = v[:: max(1, -(-len(v) // max_points))]
     ax.scatter(v[:, 0], v[:, 1], v[:, 2], s=1, color="0.8", alpha=0.4)
     tips = np.asarray(tips_palm, dtype=float)
-    for i in range(tips.shape[1]):
-        ax.plot(tips[:, i, 0], tips[:, i, 1], tips[:, i, 2], lw=0.8, label=f"fingertip {i + 1}")
     m = np.asarray(marks, dtype=float).reshape(-1, 3)
-    ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="*", color="k", s=20, label="contacts at subsegment ends")
+    # Hollow rings under the paths: a short path stays visible inside its marks.
+    ax.scatter(
+        m[:, 0],
+        m[:, 1],
+        m[:, 2],
+        marker="o",
+        facecolors="none",
+        edgecolors="k",
+        s=18,
+        lw=0.6,
+        label="contacts at subsegment ends",
+        zorder=1,
+    )
+    for i in range(tips.shape[1]):
+        ax.plot(tips[:, i, 0], tips[:, i, 1], tips[:, i, 2], lw=1.6, label=f"fingertip {i + 1}", zorder=2)
+    span = np.ptp(np.vstack([v, tips.reshape(-1, 3)]), axis=0)
+    ax.set_box_aspect(np.maximum(span, 1e-3 * span.max()))  # metres alike on the three axes
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z (up) [m]")
     ax.legend(loc="upper left", fontsize=7)
-    if title:
-        ax.set_title(title)
+    set_title(ax, title)
     axes = [ax]
     if fitted is not None:
         uv = np.asarray(fitted, dtype=float)
@@ -306,8 +358,7 @@ def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
     axes[2].legend(loc="upper left", fontsize=8, ncol=report.slip.shape[1])
     axes[3].set_ylabel("normal force [N]\n(dotted: asked)")
     axes[3].set_xlabel("time since release [s]")
-    if title:
-        axes[0].set_title(title)
+    set_title(axes[0], title)
     for ax in axes:
         ax.grid(True, lw=0.3)
     return list(axes)

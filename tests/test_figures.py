@@ -28,6 +28,10 @@ def figures(tmp_path_factory):
                 "y": ax.get_ylabel(),
                 "z": ax.get_zlabel() if hasattr(ax, "get_zlabel") else None,
                 "lines": len(ax.get_lines()),
+                "title": ax.get_title(),
+                "legend": sorted(x.get_text() for x in ax.get_legend().get_texts()) if ax.get_legend() else [],
+                "unlabelled": sum(1 for a in [*ax.get_lines(), *ax.patches] if a.get_label().startswith("_child")),
+                "labelled": sorted({a.get_label() for a in [*ax.get_lines(), *ax.patches, *ax.collections]} - {""}),
             }
             for ax in fig.axes
         ]
@@ -65,3 +69,24 @@ def test_the_object_angles_have_a_panel_each(figures):
     assert all("[rad]" in a["y"] for a in panels)
     # Figure 4.7 also draws the paths in fitted coordinates, where a small turn's show.
     assert figures["figure_4_7_decomposed.png"][1]["x"].startswith("v [rad]")
+
+
+def test_every_figure_says_what_it_shows_and_every_line_and_band_is_in_a_legend(figures):
+    # Titled by what they show (the thesis figure as a note beneath, not the title), each
+    # plotted line, shaded band and limit line named in its panel's legend.
+    for name, axes in figures.items():
+        title = axes[0]["title"]
+        assert title and not title.startswith("Figure"), (name, title)
+        for a in axes:
+            if a["title"] == "in fitted coordinates (o: start)":
+                continue  # the start dots share the paths' colours, named in the title
+            assert a["unlabelled"] == 0, (name, a)
+            named = [x for x in a["labelled"] if not x.startswith("_")]
+            assert named == a["legend"], (name, named, a["legend"])
+    legends = {name: [x for a in axes for x in a["legend"]] for name, axes in figures.items()}
+    assert "object phase: the object turns" in legends["clearances_decomposed.png"]
+    assert "needed: 1 x the stated disturbance" in legends["physics_decomposed.png"]
+    assert {"object phases: every finger holds", "finger phases: one finger moves, off"} <= set(
+        legends["physics_decomposed.png"]
+    )
+    assert any(x.startswith("force bound") for x in legends["physics_decomposed.png"])

@@ -81,8 +81,6 @@ def test_every_package_on_disk_is_installed_by_a_plain_pip_install():
     line = re.search(r"^packages = \[(.*)\]$", (ROOT / "pyproject.toml").read_text(), re.M)
     assert line is not None, "pyproject.toml lists no packages"
     listed = set(re.findall(r'"([\w.]+)"', line.group(1)))
-    on_disk = {
-        ".".join(init.parent.relative_to(ROOT).parts) for init in (ROOT / "fingerplan").rglob("__init__.py")
-    }
+    on_disk = {".".join(init.parent.relative_to(ROOT).parts) for init in (ROOT / "fingerplan").rglob("__init__.py")}
     assert on_disk - listed == set(), f"packages not installed by `pip install .`: {sorted(on_disk - listed)}"
     assert listed - on_disk == {"fingerplan.robots"}  # robots/ is mapped in by package-dir

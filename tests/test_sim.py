@@ -208,6 +208,19 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     assert rep.departure is None
     # Every fingertip leaves and meets the surface when the plan has it do so.
     assert rep.events == (), rep.events
+    # The hand's recorded joint angles are MuJoCo's, in Pinocchio's order: by Pinocchio's
+    # kinematics each fingertip MuJoCo has touching is on the simulated object's surface.
+    assert rep.hand_q is not None and rep.hand_q.shape == (len(rep.t), setup.hand.nq)
+    gaps = [
+        np.abs(setup.model.fingertip_distances(q, pin.SE3(r, x)))[touch]
+        for q, r, x, touch in zip(rep.hand_q, rep.rotation, rep.position, rep.touching)
+    ]
+    assert rep.touching.sum() > 100 and float(np.max(np.concatenate(gaps))) < 2e-3
+    swapped = rep.hand_q[:, ::-1]  # the same angles in another order put the tips elsewhere
+    assert (
+        float(np.max(np.abs(setup.model.fingertip_distances(swapped[0], pin.SE3(rep.rotation[0], rep.position[0])))))
+        > 1e-2
+    )
     path = tmp_path / "plan.json"
     fp.export_plan(plan, path)
     code = main(["simulate", str(path), "--out", str(tmp_path / "sim"), "--json", "--html"])
@@ -215,7 +228,7 @@ def test_the_egg_plan_replays_in_mujoco_and_the_cli_writes_its_report(tmp_path):
     data = json.loads((tmp_path / "sim" / "simulation.json").read_text())
     assert data["final_orientation_error_deg"] == pytest.approx(rep.final_orientation_error_deg, abs=1e-9)
     page = (tmp_path / "sim" / "playback.html").read_text()
-    assert "the object in MuJoCo (red wireframe): final orientation error" in page
+    assert "the object in MuJoCo (red wireframe), and the hand (translucent red): final orientation error" in page
     # A tolerance the replay does not meet: exit code 1, the report still written.
     assert main(["simulate", str(path), "--out", str(tmp_path / "strict"), "--tolerance", "1e-6"]) == 1
     assert not json.loads((tmp_path / "strict" / "simulation.json").read_text())["ok"]
@@ -277,3 +290,33 @@ def test_the_replay_pauses_at_every_stratum_switch():
     assert list(ph) == [0, 1, 2, 2, 3, 4, 4]
     same = _with_dwell(joints, rot, pos, labels, np.arange(5), 0.0)
     assert same[0] is joints
+
+
+def test_plan_keyframes_pose_mujocos_hand_and_object_as_the_plan(tmp_path):
+    # `plan --out plan.xml`: the scene with a key a sample. Loaded by MuJoCo, each key puts
+    # the fingertip spheres where Pinocchio's kinematics puts them and the object at its
+    # planned pose (MuJoCo's own kinematics, not ours).
+    from fingerplan.sim import build_model
+
+    out = tmp_path / "plan.xml"
+    assert main(["plan", "--angle", "4", "--out", str(out), "--quiet"]) == 0
+    setup = fp.ManipulationSetup()
+    plan = fp.plan(fp.rotation_task((1, 1, 1), math.radians(4.0)), setup, "decomposed")  # the same task
+    traj = plan.trajectory
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nkey == len(traj) > 100
+    data = mujoco.MjData(model)
+    sm = build_model(setup)  # the same scene: its geom ids are the file's
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    for n in (0, len(traj) // 2, len(traj) - 1):
+        mujoco.mj_resetDataKeyframe(model, data, n)
+        mujoco.mj_forward(model, data)
+        assert model.key_time[n] == pytest.approx(traj.t[n] - traj.t[0], abs=1e-9)
+        expected = setup.hand.fingertip_positions(plan.joints.q[n])
+        for i, geoms in sm.tip_geoms.items():
+            np.testing.assert_allclose(data.geom_xpos[geoms[0]], expected[i - 1], atol=1e-9)
+        np.testing.assert_allclose(data.xpos[body], traj.position[n], atol=1e-9)
+        np.testing.assert_allclose(data.xmat[body].reshape(3, 3), traj.rotation[n], atol=1e-9)
+    # Another suffix is refused before planning, naming the formats.
+    assert main(["plan", "--out", str(tmp_path / "plan.txt"), "--quiet"]) == 2
+    assert not (tmp_path / "plan.txt").exists()

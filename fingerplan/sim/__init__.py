@@ -10,7 +10,9 @@
 * [`fingerplan.sim.control`][fingerplan.sim.control]: the replay's controller (servo gains, force regulation,
   the contact measurement, the control loop);
 * [`fingerplan.sim.report`][fingerplan.sim.report]: what the object did against the plan;
-* [`fingerplan.sim.outputs`][fingerplan.sim.outputs]: the report, figure, MJCF and playback written together.
+* [`fingerplan.sim.outputs`][fingerplan.sim.outputs]: the report, figure, MJCF and playback written together;
+* [`fingerplan.sim.keyframes`][fingerplan.sim.keyframes]: a plan as MuJoCo keyframes
+  (``fingerplan plan --out plan.xml``).
 """
 
 from fingerplan.sim.forces import PlannedForces, planned_forces
