@@ -67,7 +67,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from fingerplan._io import atomic_write_all, check_writable
+from fingerplan._io import check_writable
+from fingerplan._plan_outputs import check_outputs, write_explanation, write_outputs
 from fingerplan._verify_world import differences, file_assumptions, world_of
 from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
@@ -82,7 +83,7 @@ from fingerplan.errors import (
 )
 from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
 from fingerplan.manipulation.context import PlanningContext
-from fingerplan.manipulation.export import load_plan, plan_bytes
+from fingerplan.manipulation.export import load_plan
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
 from fingerplan.manipulation.relocation import RELOCATIONS
@@ -91,7 +92,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.verify import verify
 from fingerplan.model.named_hands import NAMED_HANDS
-from fingerplan.viz.playback import PlaybackScene, playback_html
+from fingerplan.viz.playback import PlaybackScene
 
 __all__ = ["main"]
 
@@ -256,31 +257,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    keyframes = args.out.suffix.lower() == ".xml"  # MuJoCo keyframes: the [sim] extra, checked before planning
-    if args.out.suffix.lower() not in (".json", ".npz", ".csv", ".yaml", ".xml"):
-        raise InvalidInputError(
-            f"--out must end in .json, .npz, .csv, .yaml or .xml, got {str(args.out)!r}", str(args.out)
-        )
-    if keyframes:
-        from fingerplan.sim.keyframes import keyframe_mjcf
-        from fingerplan.sim.model import _mujoco
-
-        _mujoco()
-    # Both outputs are checked before the planning starts: a bad path costs nothing.
-    check_writable(args.out, "plan file (--out)")
-    if args.html is not None:
-        check_writable(args.html, "playback page (--html)")
+    check_outputs(args)  # a bad path, format or missing extra costs nothing: before planning
     setup, position = _scene(args)
     planner = _planner(args)
     t0 = time.perf_counter()
     with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
-        plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
+        try:
+            plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
+        except PlanningError as exc:
+            if args.explain is not None:
+                written = write_explanation(exc, args.explain)
+                print(f"wrote {', '.join(map(str, written))}: what was tried and why it failed", file=sys.stderr)
+            raise
     summary = plan_summary(plan, time.perf_counter() - t0)
-    # Every output is made first, then written together: a failure leaves none of them new.
-    files = {args.out: keyframe_mjcf(plan, setup).encode() if keyframes else plan_bytes(plan, args.out.suffix)}
-    if args.html is not None:
-        files[args.html] = playback_html(plan, setup, speed=args.speed, play=args.play).encode("utf-8")
-    atomic_write_all(files)
+    write_outputs(args, plan, setup)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -265,6 +265,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("--html", type=Path, default=None, help="also write the playback HTML here")
     pl.add_argument(
+        "--explain",
+        type=Path,
+        default=None,
+        metavar="WHY.json",
+        help="if no plan is found: write every contact candidate tried and why it failed here, and a figure "
+        "beside it (WHY.png)",
+    )
+    pl.add_argument(
         "--play", action="store_true", help="the playback page starts playing when opened (default: paused)"
     )
     pl.add_argument(

@@ -8,6 +8,7 @@ attribute and says, in its message, what was wrong with it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 __all__ = [
@@ -289,6 +290,8 @@ class GraspUnreachableError(PlanningError):
             contact does not exist, or no combination of contacts holds the object).
         subsegment: The subsegment whose end pose it is (0: the initial pose).
         reason: The underlying error's message.
+        explain: Where contact selection raised it, a call giving the record of every
+            candidate tried and why each failed; otherwise None.
     """
 
     def __init__(self, finger: int | None, subsegment: int, reason: str) -> None:
@@ -297,6 +300,7 @@ class GraspUnreachableError(PlanningError):
         self.finger = finger
         self.subsegment = subsegment
         self.reason = reason
+        self.explain: Callable[[], dict[str, Any]] | None = None
 
 
 class OutOfReachError(GraspUnreachableError):

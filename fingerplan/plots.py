@@ -29,6 +29,7 @@ __all__ = [
     "plot_angles_and_contact",
     "plot_clearances_and_stability",
     "plot_contact_evolution",
+    "plot_explanation",
     "plot_joints",
     "plot_phase_physics",
     "plot_planar_run",
@@ -362,3 +363,43 @@ def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
     for ax in axes:
         ax.grid(True, lw=0.3)
     return list(axes)
+
+
+def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
+    """Why no grasp: each finger's candidates around the object by outcome, and the counts by check.
+
+    ``record`` is [`explain_selection()`][fingerplan.manipulation.explain.explain_selection]'s.
+    """
+    fingers = record["fingers"]
+    outcomes = sorted({c["outcome"] for f in fingers for c in f["candidates"]} | {"admissible"})
+    failed = ["tab:orange", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
+    colour = {o: failed[k % len(failed)] for k, o in enumerate(o for o in outcomes if o != "admissible")}
+    colour["admissible"] = "tab:green"
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    for o in outcomes:
+        pts = np.array([c["point"] for f in fingers for c in f["candidates"] if c["outcome"] == o]).reshape(-1, 3)
+        if len(pts):
+            ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=12, color=colour[o], label=o)
+    pref = np.array([f["preferred_point"] for f in fingers])
+    ax.scatter(pref[:, 0], pref[:, 1], pref[:, 2], marker="*", s=80, color="k", label="each finger's preferred point")
+    for f, p in zip(fingers, pref):
+        ax.text(p[0], p[1], p[2], f"  {f['finger']}", fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z (up) [m]")
+    ax.legend(loc="upper left", fontsize=7)
+    set_title(ax, f"Candidate contacts tried, by outcome\nsubsegment {record['subsegment']}")
+    bars = fig.add_subplot(1, 2, 2)
+    names = [f"finger {f['finger']}" for f in fingers]
+    left = np.zeros(len(fingers))
+    for o in outcomes:
+        n = np.array([f["admissible"] if o == "admissible" else f["rejected"].get(o, 0) for f in fingers], float)
+        bars.barh(names, n, left=left, color=colour[o], label=o)
+        left += n
+    bars.set_xlabel("candidates")
+    bars.set_ylabel("finger")
+    bars.legend(loc="best", fontsize=7)
+    set_title(bars, "What each finger's candidates failed\nthe first check each failed, or admissible")
+    fig.subplots_adjust(wspace=0.35, bottom=0.2)
+    fig.text(0.05, 0.02, "Suggestion: " + record["suggestion"], fontsize=8, wrap=True, va="bottom")
+    return [ax, bars]

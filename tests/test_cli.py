@@ -436,3 +436,28 @@ def test_progress_where_stderr_is_no_terminal_is_plain_lines_with_the_time_left_
     assert re.fullmatch(r"(sweep: [12]/2 \S+ verified \(\d+\.\d s\)\n){2}", capsys.readouterr().err)
     assert main([*sweep, "--quiet", "--out", str(tmp_path / "s2")]) == EXIT_OK
     assert capsys.readouterr().err == ""
+
+
+def test_explain_writes_every_candidate_tried_and_why_when_no_grasp_is_found(tmp_path, capsys):
+    # Friction far too low: contact selection finds admissible contacts for every finger but
+    # no combination that holds. --explain writes each candidate with its outcome, the
+    # combinations by failure, the best margin found and a suggestion naming --mu.
+    why = tmp_path / "why.json"
+    code = main(["plan", "--mu", "0.15", "--angle", "20", "--out", str(tmp_path / "p.json"), "--explain", str(why)])
+    assert code == 3 and not (tmp_path / "p.json").exists()
+    assert "what was tried and why it failed" in capsys.readouterr().err
+    record = json.loads(why.read_text())
+    assert (tmp_path / "why.png").stat().st_size > 10_000
+    assert record["error"] == "GraspUnreachableError" and record["fingers_without_contact"] == []
+    failed = record["combinations_failed"]
+    assert failed["a three-finger subset cannot hold the object"] == record["combinations_tried"] > 0
+    for f in record["fingers"]:
+        outcomes = [c["outcome"] for c in f["candidates"]]
+        assert outcomes.count("admissible") == f["admissible"] > 0
+        assert {o: outcomes.count(o) for o in set(outcomes) - {"admissible"}} == f["rejected"]
+        assert not f["has_quadrant"] or f["grid_points_allowed"] > 0
+    best = record["best_combination"]
+    assert best["margin"] < 1.0 and len(best["contacts_uv"]) == 4 and "from mu" in best["diagnosis"]
+    assert "--mu" in record["suggestion"]
+    # A bad --explain path is refused before planning.
+    assert main(["plan", "--out", str(tmp_path / "q.json"), "--explain", str(tmp_path / "why.txt")]) == 2

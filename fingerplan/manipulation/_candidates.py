@@ -25,12 +25,16 @@ def candidate_grid(obj: GraspedObject, pole_margin: float, n_u: int, n_v: int) -
 
 @dataclass
 class Rejections:
-    """Why a finger's grid points were not taken, counted by check."""
+    """Why a finger's grid points were not taken, counted by check; and each point tried, with its outcome."""
 
     counts: dict[str, int] = field(default_factory=dict)
+    tried: list[tuple[int, str]] = field(default_factory=list)
 
-    def add(self, why: str) -> None:
+    def add(self, why: str, k: int | None = None) -> None:
+        """One grid point (index ``k``) failed the check ``why``."""
         self.counts[why] = self.counts.get(why, 0) + 1
+        if k is not None:
+            self.tried.append((k, why))
 
     def __str__(self) -> str:
         return ", ".join(f"{n} {why}" for why, n in sorted(self.counts.items(), key=lambda kv: -kv[1])) or "none"

@@ -52,6 +52,7 @@ from fingerplan.errors import (
     UnreachableError,
 )
 from fingerplan.manipulation._candidates import Candidates, Rejections, candidate_grid
+from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, no_grasp
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
 from fingerplan.manipulation.limits import Limits
@@ -176,6 +177,7 @@ class _Search:
         self.first: dict[int, int] = {}
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
+        self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
 
     def _append_preferred(self, prefer: ContactRule) -> None:
         """The ``prefer`` rule's contacts at the request, appended to the candidates (none if it has no grasp)."""
@@ -309,20 +311,21 @@ class _Search:
             try:
                 ik = self.setup.hand.inverse_kinematics(finger, pts[k], check_limits=False)
             except (UnreachableError, SingularConfigurationError):
-                why.add("out of reach")
+                why.add("out of reach", int(k))
                 continue
             found = self.strict.check(
                 self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *_REACH[1:])
             )
             if found:
-                why.add(found[0].kind.replace("_", "-") + " limit")
+                why.add(found[0].kind.replace("_", "-") + " limit", int(k))
                 continue
             if not self.holds_later(finger, int(k), ik.q):
-                why.add("not held at the next poses")
+                why.add("not held at the next poses", int(k))
                 continue
             if not self.relocation_reachable(finger, int(k)):
-                why.add("relocation path blocked")
+                why.add("relocation path blocked", int(k))
                 continue
+            why.tried.append((int(k), ADMISSIBLE))
             taken.append(pts[k])
             yield int(k), ik.q
 
@@ -335,13 +338,13 @@ class _Search:
                 its candidates failed), or no three-finger subset can hold the weight.
         """
         hand = self.setup.hand
-        options = [Candidates(self.admissible(f.index)) for f in hand.fingers]
+        self.options = options = [Candidates(self.admissible(f.index)) for f in hand.fingers]
         for f, found in zip(hand.fingers, options):
             if found.get(0) is None:
                 where = "in its quadrant " if f.quadrant is not None else ""
-                raise GraspUnreachableError(
+                raise no_grasp(
+                    self,
                     f.index,
-                    self.request.subsegment,
                     f"no contact {where}that it reaches keeping the limits (grid points rejected: "
                     f"{self.rejected[f.index]})",
                 )
@@ -361,10 +364,8 @@ class _Search:
             key, q, fingers = self.weakest
             fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
             reason += f"; the first one tried: {why_not_held(self.setup, self.pose, fitted, q, fingers)}"
-        raise GraspUnreachableError(
-            None,
-            self.request.subsegment,
-            f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})",
+        raise no_grasp(
+            self, None, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
         )
 
     def _best_combination(
@@ -394,6 +395,7 @@ class _Search:
                 q = hand.set_finger_q(q, f.index, qf)
             weak = self._weak_subset(ks, q, holds)
             if weak is not None:
+                self.failed_combinations[COMBINATION_FAILURES[0]] += 1
                 reason = (
                     f"fingers {weak} cannot hold the object with the stated force bound and disturbance "
                     "(StabilitySpec: mu, max_force, disturbance_force, disturbance_torque)"
@@ -401,6 +403,7 @@ class _Search:
                 continue
             fitted = np.column_stack([self.uv[ks], np.zeros(hand.num_fingers)])
             if self.limits.check(GraspState(pose.rotation, pose.translation, fitted, q), kinds=("link_link",)):
+                self.failed_combinations[COMBINATION_FAILURES[1]] += 1
                 reason = "the fingers collide"
                 continue
             if self.previous is not None:
@@ -416,6 +419,7 @@ class _Search:
                         self.request.orders,
                     )
                 except GraspUnreachableError:
+                    self.failed_combinations[COMBINATION_FAILURES[2]] += 1
                     reason = "no relocation order from the current contacts keeps a stable grasp"
                     continue
             points = np.array([setup.obj.fitted_to_point(c, pose) for c in fitted])

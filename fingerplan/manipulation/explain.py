@@ -1,0 +1,156 @@
+"""Why contact selection found no grasp: every candidate tried, what each failed, and what to change.
+
+When [`SelectedContacts`][fingerplan.manipulation.contact_selection.SelectedContacts] raises a
+`GraspUnreachableError`, the error's ``explain()`` gives `explain_selection()`'s record
+(``fingerplan plan --explain why.json`` writes it, with a figure):
+
+* per finger: the grid points its quadrant (or the whole surface, for a hand without
+  quadrants) allows, its preferred point, each point tried with its outcome (the first
+  check it failed: out of reach, a joint-position, singularity, link-object or link-link
+  limit, not held at the next poses, relocation path blocked; or admissible), and the
+  counts by check;
+* the combinations of admissible contacts tried and why those failed (a three-finger subset
+  that cannot hold the object, fingers that collide, no relocation order from the current
+  contacts);
+* the best force-closure margin among the first combinations (the weakest three-finger
+  subset of each; 1 is needed), with that combination's diagnosis (the friction it needs);
+* one suggestion: the setting most likely to help, from the check that stopped most.
+"""
+
+from __future__ import annotations
+
+import itertools
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from fingerplan.errors import GraspUnreachableError
+from fingerplan.manipulation.holding import grasp_check, why_not_held
+
+__all__ = ["ADMISSIBLE", "COMBINATION_FAILURES", "explain_selection", "no_grasp", "suggestion"]
+
+#: The outcome of a candidate that passed every check of its own.
+ADMISSIBLE = "admissible"
+#: Why a combination of admissible contacts failed, in the order they are checked.
+COMBINATION_FAILURES = (
+    "a three-finger subset cannot hold the object",
+    "the fingers collide",
+    "no relocation order keeps a stable grasp",
+)
+#: The setting most likely to help, by the check that stopped most candidates or combinations.
+_ADVICE = {
+    "out of reach": "place the object within the fingertips' reach (--position) or size it to the hand (--scale)",
+    "joint-position limit": "the contacts need joints past their limits: move the object (--position, --pose)",
+    "singularity limit": "the fingers would be stretched straight: move the object nearer the palm (--position)",
+    "link-object limit": "the links would touch the object: place it farther from the palm (--position)",
+    "link-link limit": "the fingers would touch each other: another pose of the object (--pose)",
+    "quadrant limit": "the contacts lie outside the fingers' quadrants: centre the object over the palm (--position)",
+    "pole limit": "the contacts lie near the chart's poles: turn the object (--pose)",
+    "not held at the next poses": "shorter subsegments (a smaller --step)",
+    "relocation path blocked": "shorter subsegments (a smaller --step), so that fingers move less at a time",
+    COMBINATION_FAILURES[0]: "more friction (--mu), a larger force bound (--max-force) or a smaller disturbance",
+    COMBINATION_FAILURES[1]: "another pose of the object (--pose), so that the fingers spread",
+    COMBINATION_FAILURES[2]: "shorter subsegments (a smaller --step)",
+}
+
+
+def no_grasp(selector: Any, finger: int | None, reason: str) -> GraspUnreachableError:
+    """The selection's failure, its explanation attached (``error.explain()``: `explain_selection()`)."""
+    exc = GraspUnreachableError(finger, selector.request.subsegment, reason)
+    exc.explain = partial(explain_selection, selector)
+    return exc
+
+
+def suggestion(counts: dict[str, int]) -> str:
+    """The advice for the check with the largest count (ties: the first), or a general one."""
+    stopped = [(n, why) for why, n in counts.items() if n > 0 and why != ADMISSIBLE]
+    if not stopped:
+        return "no candidate was tried: a finer contact grid (ContactRule grid)"
+    why = max(stopped, key=lambda nw: nw[0])[1]
+    return f"{why} stopped most: {_ADVICE.get(why, 'see the candidates')}"
+
+
+def explain_selection(selector: Any, combinations: int = 24) -> dict[str, Any]:
+    """The record of a contact selection that found no grasp (module documentation).
+
+    ``selector`` is the `SelectedContacts` that raised; ``combinations`` how many of the
+    lowest-ranked combinations of admissible contacts have their margins computed.
+    """
+    pose, hand = selector.pose, selector.setup.hand.fingers
+    fingers = []
+    blocked: dict[str, int] = {}
+    for f in hand:
+        rej = selector.rejected[f.index]
+        inside, preferred = selector.preferred(f.index)
+        admissible = sum(1 for _, why in rej.tried if why == ADMISSIBLE)
+        fingers.append(
+            {
+                "finger": f.index,
+                "has_quadrant": f.quadrant is not None,
+                "grid_points_allowed": int(np.count_nonzero(inside)),
+                "preferred_point": np.asarray(preferred, dtype=float).tolist(),
+                "admissible": admissible,
+                "rejected": dict(rej.counts),
+                "candidates": [
+                    {"point": selector.points[k].tolist(), "uv": selector.uv[k].tolist(), "outcome": why}
+                    for k, why in rej.tried
+                ],
+            }
+        )
+        if admissible == 0:  # this finger stopped the selection: its own checks decide the advice
+            for why, n in rej.counts.items():
+                blocked[why] = blocked.get(why, 0) + n
+    best = _best_margin(selector, combinations) if not blocked else None
+    advice = suggestion(blocked or selector.failed_combinations)
+    if best is not None and best["margin"] < 1.0:
+        advice += f"; the best combination found: {best['diagnosis']}"
+    record: dict[str, Any] = {
+        "subsegment": int(selector.request.subsegment),
+        "object_pose": {"rotation": pose.rotation.tolist(), "position": pose.translation.tolist()},
+        "fingers": fingers,
+        "fingers_without_contact": [f["finger"] for f in fingers if f["admissible"] == 0],
+        "combinations_tried": sum(selector.failed_combinations.values()),
+        "combinations_failed": dict(selector.failed_combinations),
+        "best_combination": best,
+        "suggestion": advice,
+    }
+    return record
+
+
+def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
+    """Of the lowest-ranked combinations of admissible contacts, the one whose weakest subset holds best."""
+    options = getattr(selector, "options", None)
+    if not options:
+        return None
+    setup, pose, hand = selector.setup, selector.pose, selector.setup.hand
+    found = [len(o.found) for o in options]
+    if min(found) == 0:
+        return None
+    ranks = sorted(itertools.product(*(range(n) for n in found)), key=lambda r: (sum(r), r))[:combinations]
+    best: dict[str, Any] | None = None
+    n = hand.num_fingers
+    for combo in ranks:
+        picks = [options[i].found[r] for i, r in enumerate(combo)]
+        ks = [k for k, _ in picks]
+        q = hand.neutral()
+        for f, (_, qf) in zip(hand.fingers, picks):
+            q = hand.set_finger_q(q, f.index, qf)
+        weakest = None
+        for subset in itertools.combinations(range(n), n - 1):
+            fitted = np.column_stack([selector.uv[[ks[i] for i in subset]], np.zeros(n - 1)])
+            check = grasp_check(setup, pose, fitted, None, q, [i + 1 for i in subset])
+            if weakest is None or check.margin < weakest[0]:
+                weakest = (float(check.margin), subset, fitted)
+        if weakest is not None and (best is None or weakest[0] > best["margin"]):
+            margin, subset, fitted = weakest
+            best = {
+                "margin": margin,
+                "contacts_uv": selector.uv[ks].tolist(),
+                "weakest_subset": [i + 1 for i in subset],
+                "_q": q,
+                "_fitted": fitted,
+            }
+    if best is not None:
+        best["diagnosis"] = why_not_held(setup, pose, best.pop("_fitted"), best.pop("_q"), best["weakest_subset"])
+    return best
