@@ -74,7 +74,7 @@ CASES = [
     Case("plan: a hand file that is no URDF", ("plan", "--hand", "in/file", "--out", "p.json"), prepare=_FILE),
     Case("plan: output under a file", ("plan", "--out", "in/file/p.json"), prepare=_FILE),
     Case("plan: output in /proc", ("plan", "--out", "/proc/p.json")),
-    Case("plan: output of unknown format", ("plan", "--out", "p.xml")),
+    Case("plan: output of unknown format", ("plan", "--out", "p.txt")),
     Case("plan: missing mesh file", ("plan", "--object", "none.stl", "--out", "p.json")),
     Case(
         "plan: 5.2 million triangles",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,14 @@ def check_outputs(args: argparse.Namespace) -> None:
         if args.explain.suffix.lower() != ".json":
             raise InvalidInputError(f"--explain must end in .json, got {str(args.explain)!r}", str(args.explain))
         check_writable(args.explain, "explanation (--explain)")
+
+
+def check_scene(args: argparse.Namespace, setup: Any) -> None:
+    """MuJoCo keyframes (``--out plan.xml``) need the set-up's MuJoCo model: built before planning, not after."""
+    if args.out.suffix.lower() == ".xml":
+        from fingerplan.sim.model import build_model
+
+        build_model(setup)
 
 
 def write_outputs(args: argparse.Namespace, plan: Any, setup: Any) -> None:
@@ -71,6 +80,16 @@ def write_explanation(error: BaseException, path: Path) -> list[Path]:
         record["explained"] = "the failure was not in contact selection: its message says what stopped it"
     files[path] = (json.dumps(record, indent=1) + "\n").encode()
     return atomic_write_all(dict(sorted(files.items())))
+
+
+def explain_failure(error: BaseException, path: Path) -> None:
+    """`write_explanation()`, saying on stderr what it wrote; its own failure is said and does not hide ``error``."""
+    try:
+        written = write_explanation(error, path)
+    except Exception as exc:  # the planning error is what the user must see
+        print(f"fingerplan: the explanation could not be written to {str(path)!r}: {exc}", file=sys.stderr)
+        return
+    print(f"wrote {', '.join(map(str, written))}: what was tried and why it failed", file=sys.stderr)
 
 
 def _figure(record: dict[str, Any]) -> bytes:

@@ -8,8 +8,10 @@ Subcommands:
 ``plan``
     One planner on one rotation of an object (``--object``: the egg, another analytic
     surface or a mesh file), a target pose (``--pose FILE.json``) or a regrasp with the
-    object held still (``--regrasp FILE.json``); writes the plan (``.json``, ``.npz`` or
-    ``.csv``) and optionally the HTML playback; ``--json`` prints the summary as JSON.
+    object held still (``--regrasp FILE.json``); writes the plan (``.json``, ``.npz``,
+    ``.csv``, ``.yaml`` for ROS 2 or ``.xml`` for MuJoCo keyframes) and optionally the HTML
+    playback; ``--json`` prints the summary as JSON; ``--explain WHY.json`` writes, when no
+    grasp is found, every contact candidate tried and why it failed.
 ``sweep``
     Many tasks (``--tasks FILE.jsonl`` or ``--random N``) on a Dask cluster: a local one
     by default, ``--scheduler tcp://host:8786`` for a running one; each task's plan and
@@ -68,7 +70,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fingerplan._io import check_writable
-from fingerplan._plan_outputs import check_outputs, write_explanation, write_outputs
+from fingerplan._plan_outputs import check_outputs, check_scene, explain_failure, write_outputs
 from fingerplan._verify_world import differences, file_assumptions, world_of
 from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
@@ -259,16 +261,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     check_outputs(args)  # a bad path, format or missing extra costs nothing: before planning
     setup, position = _scene(args)
+    check_scene(args, setup)
     planner = _planner(args)
     t0 = time.perf_counter()
-    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
-        try:
+    try:
+        with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
             plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
-        except PlanningError as exc:
-            if args.explain is not None:
-                written = write_explanation(exc, args.explain)
-                print(f"wrote {', '.join(map(str, written))}: what was tried and why it failed", file=sys.stderr)
-            raise
+    except PlanningError as exc:
+        if args.explain is not None:
+            explain_failure(exc, args.explain)
+        raise
     summary = plan_summary(plan, time.perf_counter() - t0)
     write_outputs(args, plan, setup)
     if args.json:

@@ -239,8 +239,10 @@ def plot_phase_physics(fig: Figure, phases: Any, max_force: float, title: str = 
         if kinds is None:
             ax.plot(k, v, "o", ms=3, label="each phase")
         else:
-            ax.plot(k[held], v[held], "o", ms=3, color="C0", label="object phases: every finger holds")
-            ax.plot(k[~held], v[~held], "s", ms=3, color="C1", label="finger phases: one finger moves, off")
+            if held.any():
+                ax.plot(k[held], v[held], "o", ms=3, color="C0", label="object phases: every finger holds")
+            if (~held).any():
+                ax.plot(k[~held], v[~held], "s", ms=3, color="C1", label="finger phases: one finger moves, off")
         if np.isfinite(limit):
             ax.axhline(limit, color="k", ls="--", lw=0.8, label=limit_label)
         ax.set_ylabel(label, fontsize=8)
@@ -393,7 +395,7 @@ def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
     names = [f"finger {f['finger']}" for f in fingers]
     left = np.zeros(len(fingers))
     for o in outcomes:
-        n = np.array([f["admissible"] if o == "admissible" else f["rejected"].get(o, 0) for f in fingers], float)
+        n = np.array([f["admissible_drawn"] if o == "admissible" else f["rejected"].get(o, 0) for f in fingers], float)
         bars.barh(names, n, left=left, color=colour[o], label=o)
         left += n
     bars.set_xlabel("candidates")

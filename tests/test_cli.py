@@ -62,7 +62,7 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys):
     args = ["plan", "--angle", "180", "--contacts", "selected", "--out", str(tmp_path / "p.json")]
     assert main(args) == EXIT_PLANNING
     assert "finger 1" in capsys.readouterr().err
-    assert main(["plan", "--out", str(tmp_path / "p.xml"), *FAST]) == EXIT_INPUT
+    assert main(["plan", "--out", str(tmp_path / "p.txt"), *FAST]) == EXIT_INPUT
     # Inputs that would hang or crash deep inside: refused at once, named.
     for args, why in [
         (["plan", "--object", "superquadric:1,1,1,1e9"], "exponent must be an even integer in 2..100"),
@@ -249,7 +249,7 @@ def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatc
     # Both outputs are written together: if the page cannot be written after the plan,
     # the plan file is what it was before the run.
     import fingerplan._io as io
-    import fingerplan.cli as cli
+    import fingerplan.viz.playback as playback
 
     out = tmp_path / "plan.json"
     out.write_text("the previous plan")
@@ -261,7 +261,7 @@ def test_a_failing_page_leaves_the_old_plan_file(plan_file, tmp_path, monkeypatc
         return real(path, write)
 
     monkeypatch.setattr(io, "atomic_write", page_fails)
-    monkeypatch.setattr(cli, "playback_html", lambda plan, setup, **kw: "<html></html>")
+    monkeypatch.setattr(playback, "playback_html", lambda plan, setup, **kw: "<html></html>")
     assert main(["plan", "--out", str(out), "--html", str(tmp_path / "p.html"), *FAST]) == EXIT_INPUT
     assert "disk full" in capsys.readouterr().err
     assert out.read_text() == "the previous plan" and not (tmp_path / "p.html").exists()
@@ -450,14 +450,27 @@ def test_explain_writes_every_candidate_tried_and_why_when_no_grasp_is_found(tmp
     assert (tmp_path / "why.png").stat().st_size > 10_000
     assert record["error"] == "GraspUnreachableError" and record["fingers_without_contact"] == []
     failed = record["combinations_failed"]
-    assert failed["a three-finger subset cannot hold the object"] == record["combinations_tried"] > 0
+    assert failed["the fingers less one cannot hold the object"] == record["combinations_tried"] > 0
     for f in record["fingers"]:
         outcomes = [c["outcome"] for c in f["candidates"]]
-        assert outcomes.count("admissible") == f["admissible"] > 0
+        assert outcomes.count("admissible") == f["admissible_drawn"] > 0
         assert {o: outcomes.count(o) for o in set(outcomes) - {"admissible"}} == f["rejected"]
-        assert not f["has_quadrant"] or f["grid_points_allowed"] > 0
+        assert f["grid_points_allowed"] > 0
     best = record["best_combination"]
-    assert best["margin"] < 1.0 and len(best["contacts_uv"]) == 4 and "from mu" in best["diagnosis"]
-    assert "--mu" in record["suggestion"]
+    assert best["margin"] < 1.0 and len(best["contacts_uv"]) == 4
+    # The friction the diagnosis names holds those contacts (checked anew), and the set-up's does not.
+    import fingerplan.manipulation.holding as holding
+    from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
+
+    needed = float(re.search(r"hold from mu ([0-9.]+)", best["diagnosis"]).group(1))
+    fitted = np.column_stack([np.array(best["contacts_uv"])[[i - 1 for i in best["weakest_subset"]]], np.zeros(3)])
+    for mu, holds in ((needed + 0.01, True), (0.15, False)):
+        setup = hand_scene("thesis", PhysicalSettings(mu=mu))[0]
+        pose = record["object_pose"]
+        assert (
+            holding.grasp_holds(setup, pose["rotation"], pose["position"], fitted, fingers=best["weakest_subset"])
+            is holds
+        )
+    assert f"mu {needed:.2f}" in record["suggestion"]
     # A bad --explain path is refused before planning.
     assert main(["plan", "--out", str(tmp_path / "q.json"), "--explain", str(tmp_path / "why.txt")]) == 2

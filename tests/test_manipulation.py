@@ -964,3 +964,24 @@ def test_pose_goals_in_every_rotation_form():
     for junk in ({}, [[1.0, 0.0], [0.0]], "x", [1.0, 2.0, 3.0, float("nan")]):  # what the fuzz test found
         with pytest.raises(InvalidInputError):
             pose_task(junk, [0.0, 0.0, 0.0])
+
+
+def test_an_explained_selection_names_the_finger_that_stopped_it_and_draws_the_others():
+    # A quadrant margin wider than the quadrants leaves finger 1 (the first asked) no grid
+    # point: the search stops there, before drawing the others. The explanation draws them
+    # too, so it says that every finger lacks a contact and why: no point allowed.
+    from fingerplan.errors import GraspUnreachableError
+    from fingerplan.manipulation.contact_selection import SelectedContacts, select_contacts
+    from fingerplan.manipulation.explain import NO_GRID_POINT
+
+    setup = ManipulationSetup()
+    with pytest.raises(GraspUnreachableError) as caught:
+        select_contacts(setup, np.eye(3), np.zeros(3), rule=SelectedContacts(quadrant_margin=5.0))
+    assert caught.value.finger == 1 and caught.value.explain is not None
+    record = caught.value.explain()
+    assert record["fingers_without_contact"] == [1, 2, 3, 4]
+    assert all(f["grid_points_allowed"] == 0 and f["candidates"] == [] for f in record["fingers"])
+    assert record["suggestion"].startswith(NO_GRID_POINT) and "--position" in record["suggestion"]
+    assert record["best_combination"] is None and record["combinations_tried"] == 0
+    # With the quadrants as they are, the same pose has a grasp (the margin is what stopped it).
+    assert select_contacts(setup, np.eye(3), np.zeros(3)).q.shape == (setup.hand.nq,)

@@ -298,13 +298,15 @@ def test_the_labels_ghost_and_markers_follow_the_plan(planned):
 
     scene.vis.set_animation(anim, play=False)
     packed = msgpack.unpackb(find_node(scene.vis.window.tree, []).animation)
+    rounded = 0
     for clip in packed["animations"]:
         ours = anim.clips[next(p for p in anim.clips if p.lower() == clip["path"])]
         for track in clip["clip"]["tracks"]:
             want = np.array(ours.tracks[track["name"][1:]].values, dtype=float)
             got = np.array([k["value"] for k in track["keys"]], dtype=float)
             np.testing.assert_allclose(got, want, rtol=2e-7, atol=1e-12)
-            assert np.any(got != want)  # really 32-bit
+            rounded += int(np.count_nonzero(got != want))
+    assert rounded > 1000  # really 32-bit
 
 
 def test_the_page_is_written_without_a_server(planned, monkeypatch):

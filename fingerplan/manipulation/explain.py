@@ -8,17 +8,21 @@ When [`SelectedContacts`][fingerplan.manipulation.contact_selection.SelectedCont
   quadrants) allows, its preferred point, each point tried with its outcome (the first
   check it failed: out of reach, a joint-position, singularity, link-object or link-link
   limit, not held at the next poses, relocation path blocked; or admissible), and the
-  counts by check;
-* the combinations of admissible contacts tried and why those failed (a three-finger subset
-  that cannot hold the object, fingers that collide, no relocation order from the current
-  contacts);
-* the best force-closure margin among the first combinations (the weakest three-finger
-  subset of each; 1 is needed), with that combination's diagnosis (the friction it needs);
+  counts by check. A finger's candidates are drawn nearest its preferred point first and
+  only as far as the search needed (``admissible_drawn``); a finger with none is drawn to
+  the end of its grid;
+* the combinations of admissible contacts tried and why those failed (the fingers less one,
+  as during a relocation, cannot hold the object; fingers that collide; no relocation order
+  from the current contacts);
+* the best force-closure margin among the first combinations (the weakest subset of each,
+  all fingers but one; 1 is needed), with that combination's diagnosis (the friction it
+  needs); None where no such subset even bears the weight;
 * one suggestion: the setting most likely to help, from the check that stopped most.
 """
 
 from __future__ import annotations
 
+import heapq
 import itertools
 from functools import partial
 from typing import Any
@@ -28,29 +32,31 @@ import numpy as np
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.holding import grasp_check, why_not_held
 
-__all__ = ["ADMISSIBLE", "COMBINATION_FAILURES", "explain_selection", "no_grasp", "suggestion"]
+__all__ = ["ADMISSIBLE", "COMBINATION_FAILURES", "NO_GRID_POINT", "explain_selection", "no_grasp", "suggestion"]
 
 #: The outcome of a candidate that passed every check of its own.
 ADMISSIBLE = "admissible"
+#: Why a finger had no candidate at all.
+NO_GRID_POINT = "no grid point allowed"
 #: Why a combination of admissible contacts failed, in the order they are checked.
 COMBINATION_FAILURES = (
-    "a three-finger subset cannot hold the object",
+    "the fingers less one cannot hold the object",
     "the fingers collide",
     "no relocation order keeps a stable grasp",
 )
 #: The setting most likely to help, by the check that stopped most candidates or combinations.
 _ADVICE = {
     "out of reach": "place the object within the fingertips' reach (--position) or size it to the hand (--scale)",
-    "joint-position limit": "the contacts need joints past their limits: move the object (--position, --pose)",
+    "joint-position limit": "the contacts need joints past their limits: move the object (--position)",
     "singularity limit": "the fingers would be stretched straight: move the object nearer the palm (--position)",
     "link-object limit": "the links would touch the object: place it farther from the palm (--position)",
-    "link-link limit": "the fingers would touch each other: another pose of the object (--pose)",
-    "quadrant limit": "the contacts lie outside the fingers' quadrants: centre the object over the palm (--position)",
-    "pole limit": "the contacts lie near the chart's poles: turn the object (--pose)",
+    "link-link limit": "the fingers would touch each other: move the object (--position) or size it (--scale)",
+    NO_GRID_POINT: "no contact point is allowed to the finger (its quadrant): centre the object over the palm "
+    "(--position)",
     "not held at the next poses": "shorter subsegments (a smaller --step)",
     "relocation path blocked": "shorter subsegments (a smaller --step), so that fingers move less at a time",
     COMBINATION_FAILURES[0]: "more friction (--mu), a larger force bound (--max-force) or a smaller disturbance",
-    COMBINATION_FAILURES[1]: "another pose of the object (--pose), so that the fingers spread",
+    COMBINATION_FAILURES[1]: "the fingers would touch each other: move the object (--position) or size it (--scale)",
     COMBINATION_FAILURES[2]: "shorter subsegments (a smaller --step)",
 }
 
@@ -66,7 +72,7 @@ def suggestion(counts: dict[str, int]) -> str:
     """The advice for the check with the largest count (ties: the first), or a general one."""
     stopped = [(n, why) for why, n in counts.items() if n > 0 and why != ADMISSIBLE]
     if not stopped:
-        return "no candidate was tried: a finer contact grid (ContactRule grid)"
+        return "nothing stopped a candidate: see the error's message"
     why = max(stopped, key=lambda nw: nw[0])[1]
     return f"{why} stopped most: {_ADVICE.get(why, 'see the candidates')}"
 
@@ -78,19 +84,24 @@ def explain_selection(selector: Any, combinations: int = 24) -> dict[str, Any]:
     lowest-ranked combinations of admissible contacts have their margins computed.
     """
     pose, hand = selector.pose, selector.setup.hand.fingers
+    options = getattr(selector, "options", None)
+    grid = len(selector.uv) - len(selector.first)  # the preferred rule's own points come after the grid
     fingers = []
     blocked: dict[str, int] = {}
-    for f in hand:
+    for i, f in enumerate(hand):
+        if options is not None and not options[i].found:
+            options[i].get(0)  # a finger the search never reached: drawn now, to its first admissible contact
         rej = selector.rejected[f.index]
         inside, preferred = selector.preferred(f.index)
-        admissible = sum(1 for _, why in rej.tried if why == ADMISSIBLE)
+        drawn = sum(1 for _, why in rej.tried if why == ADMISSIBLE)
+        allowed = int(np.count_nonzero(inside[:grid]))
         fingers.append(
             {
                 "finger": f.index,
                 "has_quadrant": f.quadrant is not None,
-                "grid_points_allowed": int(np.count_nonzero(inside)),
+                "grid_points_allowed": allowed,
                 "preferred_point": np.asarray(preferred, dtype=float).tolist(),
-                "admissible": admissible,
+                "admissible_drawn": drawn,
                 "rejected": dict(rej.counts),
                 "candidates": [
                     {"point": selector.points[k].tolist(), "uv": selector.uv[k].tolist(), "outcome": why}
@@ -98,18 +109,18 @@ def explain_selection(selector: Any, combinations: int = 24) -> dict[str, Any]:
                 ],
             }
         )
-        if admissible == 0:  # this finger stopped the selection: its own checks decide the advice
-            for why, n in rej.counts.items():
+        if drawn == 0:  # this finger stopped the selection: its own checks decide the advice
+            for why, n in (rej.counts or {NO_GRID_POINT: 1}).items():
                 blocked[why] = blocked.get(why, 0) + n
     best = _best_margin(selector, combinations) if not blocked else None
-    advice = suggestion(blocked or selector.failed_combinations)
-    if best is not None and best["margin"] < 1.0:
+    advice = suggestion(blocked if blocked else selector.failed_combinations)
+    if best is not None and best["margin"] is not None and best["margin"] < 1.0:
         advice += f"; the best combination found: {best['diagnosis']}"
     record: dict[str, Any] = {
         "subsegment": int(selector.request.subsegment),
         "object_pose": {"rotation": pose.rotation.tolist(), "position": pose.translation.tolist()},
         "fingers": fingers,
-        "fingers_without_contact": [f["finger"] for f in fingers if f["admissible"] == 0],
+        "fingers_without_contact": [f["finger"] for f in fingers if f["admissible_drawn"] == 0],
         "combinations_tried": sum(selector.failed_combinations.values()),
         "combinations_failed": dict(selector.failed_combinations),
         "best_combination": best,
@@ -127,7 +138,7 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
     found = [len(o.found) for o in options]
     if min(found) == 0:
         return None
-    ranks = sorted(itertools.product(*(range(n) for n in found)), key=lambda r: (sum(r), r))[:combinations]
+    ranks = heapq.nsmallest(combinations, itertools.product(*(range(n) for n in found)), key=lambda r: (sum(r), r))
     best: dict[str, Any] | None = None
     n = hand.num_fingers
     for combo in ranks:
@@ -153,4 +164,6 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
             }
     if best is not None:
         best["diagnosis"] = why_not_held(setup, pose, best.pop("_fitted"), best.pop("_q"), best["weakest_subset"])
+        if best["margin"] <= -0.5:  # grasp_check's sentinel: not even the weight is borne, no margin to speak of
+            best["margin"] = None
     return best

@@ -8,7 +8,8 @@ planned pose (position, then the ``w x y z`` quaternion), its name the sample an
 (``s0042 S1234``). Open it in MuJoCo's viewer (``python -m mujoco.viewer --mjcf plan.xml``)
 and step through the keys, or load a key with ``mujoco.mj_resetDataKeyframe``. The file
 sets poses, not controls: its servos have zero gain until a controller sets them (as
-fingerplan's replay does), and mesh files are named by their paths on this machine.
+fingerplan's replay does). Meshes are written into the file (vertices inline): it stands
+alone.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Commands are packed with msgpack (C), byte for byte what meshcat's umsgpack makes; the
 animation's numbers go in as 32-bit floats (7 significant digits: 0.1 micrometre on a
-1 m hand, far below a pixel), which halves the page.
+1 m hand, far below a pixel), which makes the animation a third smaller.
 """
 
 from __future__ import annotations

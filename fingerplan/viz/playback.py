@@ -10,8 +10,8 @@ moved it (a red wireframe) and, where the report has the hand's joint angles, th
 MuJoCo moved it (translucent red). The static HTML file adds a caption with the planner,
 the task and the verifier's verdict, the current phase and stratum as the animation runs,
 play, pause and restart buttons and a speed menu; ``#at=0.5`` in its address opens it
-paused at that fraction. Its animation is stored in 32-bit floats, and nodes that do not
-move (a palm) keep one pose instead of a track. Planners never import this module.
+paused at that fraction. The page stores its animation in 32-bit floats, and nodes that
+do not move (a palm) keep one pose instead of a track. Planners never import this module.
 """
 
 from __future__ import annotations
@@ -39,9 +39,9 @@ from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.contacts import stratum_fingers
 from fingerplan.viz import _meshcat_server as meshcat_server
-from fingerplan.viz._scene_window import SceneWindow
+from fingerplan.viz._scene_window import SceneWindow, pack
 
-__all__ = ["PlaybackScene", "frame_indices", "object_colors", "playback_html", "save_html"]
+__all__ = ["PlaybackScene", "frame_indices", "object_colors", "pack", "playback_html", "save_html"]
 
 TOUCH = 0x2CA02C
 FREE = 0xFF7F0E
@@ -180,7 +180,8 @@ class PlaybackScene:
         fps: Animation frame rate.
         speed: Playback speed relative to the plan's time.
         simulated: A [`SimulationReport`][fingerplan.sim.report.SimulationReport]: its object is shown
-            beside the planned one (a red wireframe), at the same plan time since the release.
+            beside the planned one (a red wireframe) and, where it has the hand's joint angles
+            (``hand_q``), its hand (translucent red), at the same plan time since the release.
         server: Start a local meshcat server (for `play`); without one the scene is kept
             in this process and only `static_html` works (what `playback_html` does).
     """
@@ -311,8 +312,9 @@ class PlaybackScene:
     def animation(self) -> Animation:
         """The plan as a meshcat animation (one frame per shown sample).
 
-        A track of positions and one of quaternions a node; the markers also get a scale
-        track (an animation keeps a transform's position and rotation, not its scale).
+        A track of positions and one of quaternions a node that moves (a still one keeps the
+        pose the scene gave it, and a still property gets no track); the markers also get a
+        scale track (an animation keeps a transform's position and rotation, not its scale).
         """
         anim = Animation(default_framerate=self.fps)
         keys = list(range(len(self.frames)))
