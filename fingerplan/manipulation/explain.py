@@ -15,8 +15,9 @@ When [`SelectedContacts`][fingerplan.manipulation.contact_selection.SelectedCont
   as during a relocation, cannot hold the object; fingers that collide; no relocation order
   from the current contacts);
 * the best force-closure margin among the first combinations (the weakest subset of each,
-  all fingers but one; 1 is needed), with that combination's diagnosis (the friction it
-  needs); None where no such subset even bears the weight;
+  all fingers but one; 1 is needed; None where no such subset even bears the weight), with
+  that combination's diagnosis: the friction it needs, or, where it holds, the links that
+  collide (or that no relocation order keeps it stable);
 * one suggestion: the setting most likely to help, from the check that stopped most.
 """
 
@@ -31,6 +32,7 @@ import numpy as np
 
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation.holding import grasp_check, why_not_held
+from fingerplan.manipulation.state import GraspState
 
 __all__ = ["ADMISSIBLE", "COMBINATION_FAILURES", "NO_GRID_POINT", "explain_selection", "no_grasp", "suggestion"]
 
@@ -114,7 +116,7 @@ def explain_selection(selector: Any, combinations: int = 24) -> dict[str, Any]:
                 blocked[why] = blocked.get(why, 0) + n
     best = _best_margin(selector, combinations) if not blocked else None
     advice = suggestion(blocked if blocked else selector.failed_combinations)
-    if best is not None and best["margin"] is not None and best["margin"] < 1.0:
+    if best is not None:
         advice += f"; the best combination found: {best['diagnosis']}"
     record: dict[str, Any] = {
         "subsegment": int(selector.request.subsegment),
@@ -161,9 +163,17 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
                 "weakest_subset": [i + 1 for i in subset],
                 "_q": q,
                 "_fitted": fitted,
+                "_ks": ks,
             }
     if best is not None:
+        q, ks = best["_q"], best.pop("_ks")
         best["diagnosis"] = why_not_held(setup, pose, best.pop("_fitted"), best.pop("_q"), best["weakest_subset"])
+        if best["margin"] >= 1.0:  # it holds: what else stopped it
+            state = GraspState(pose.rotation, pose.translation, np.column_stack([selector.uv[ks], np.zeros(n)]), q)
+            found = selector.limits.check(state, kinds=("link_link",))
+            best["diagnosis"] = (
+                f"it holds, but {found[0].message}" if found else f"it holds, but {COMBINATION_FAILURES[2]}"
+            )
         if best["margin"] <= -0.5:  # grasp_check's sentinel: not even the weight is borne, no margin to speak of
             best["margin"] = None
     return best
