@@ -62,16 +62,29 @@ from fingerplan.systems import hexapod, thesis_example3, thesis_example4
 
 
 def measure(fn: Callable[[], object], repeats: int, warmup: int = 1) -> dict[str, float]:
-    """Median and percentiles of wall time [s] over ``repeats`` runs after ``warmup``."""
+    """Median and percentiles of wall time [s] over ``repeats`` runs after ``warmup``, and the CPU time beside it.
+
+    The CPU time is this process's (``time.process_time``: user and system, all its threads).
+    """
     for _ in range(warmup):
         fn()
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     q = np.percentile(times, [10, 50, 90])
-    return {"median_s": float(q[1]), "p10_s": float(q[0]), "p90_s": float(q[2]), "repeats": repeats}
+    c = np.percentile(cpu, [10, 50, 90])
+    return {
+        "median_s": float(q[1]),
+        "p10_s": float(q[0]),
+        "p90_s": float(q[2]),
+        "cpu_median_s": float(c[1]),
+        "cpu_p10_s": float(c[0]),
+        "cpu_p90_s": float(c[2]),
+        "repeats": repeats,
+    }
 
 
 def drift(setup: ManipulationSetup, q: np.ndarray, targets: np.ndarray) -> float:
@@ -100,31 +113,40 @@ def transform_pink(setup: ManipulationSetup, q0: np.ndarray, t: np.ndarray, targ
     return np.array(out)
 
 
+#: The most QPs pink may solve a sample before the baseline counts as not converged.
+PINK_CAP = 20
+
+
 def pink_transform(hand, q0: np.ndarray, targets: np.ndarray, tolerance: float, solver: str):
     """pink's differential IK, iterated per sample until every fingertip is within ``tolerance`` (the fair baseline).
 
-    Returns the joints and the number of QPs solved.
+    The stop test reads the fingertips from the configuration's own data, the one pink
+    updates (`Configuration` copies the `pin.Data` it is given: a test on that copy never
+    sees the fingertips move, and runs every sample to the cap). Returns the joints, the
+    number of QPs solved and the samples that reached the cap without the tolerance (a
+    comparison at equal accuracy needs none).
     """
     from pink import Configuration, solve_ik
     from pink.tasks import FrameTask
 
-    data = hand.model.createData()
-    conf = Configuration(hand.model, data, q0.copy())
+    conf = Configuration(hand.model, hand.model.createData(), q0.copy())
     tasks = [FrameTask(f.tip_frame, position_cost=1.0, orientation_cost=0.0, gain=1.0) for f in hand.fingers]
     fids = [hand.model.getFrameId(f.tip_frame) for f in hand.fingers]
-    out, iterations = [q0.copy()], 0
+    out, iterations, at_cap = [q0.copy()], 0, 0
     for n in range(1, len(targets)):
         for task, tgt in zip(tasks, targets[n]):
             task.set_target(pin.SE3(np.eye(3), tgt))
-        for _ in range(20):
+        for _ in range(PINK_CAP):
             v = solve_ik(conf, tasks, 1.0, solver=solver, damping=1e-12)
             conf.integrate_inplace(v, 1.0)
             iterations += 1
-            err = max(float(np.linalg.norm(data.oMf[fid].translation - tgt)) for fid, tgt in zip(fids, targets[n]))
+            err = max(float(np.linalg.norm(conf.data.oMf[fid].translation - tgt)) for fid, tgt in zip(fids, targets[n]))
             if err <= tolerance:
                 break
+        else:
+            at_cap += 1
         out.append(conf.q.copy())
-    return np.array(out), iterations
+    return np.array(out), iterations, at_cap
 
 
 def transform_open_loop(setup: ManipulationSetup, q0: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -254,8 +276,9 @@ def run(quick: bool) -> dict[str, object]:
     def pink_iterated() -> None:
         # daqp, each sample until the fingertips are as near their targets as fingerplan's
         tol = max(drift(setup, out["fingerplan"], targets), 1e-15)
-        out["pink_daqp_iterated"], solves = pink_transform(setup.hand, q0, targets, tol, "daqp")
+        out["pink_daqp_iterated"], solves, at_cap = pink_transform(setup.hand, q0, targets, tol, "daqp")
         qps["pink_daqp_iterated"] = solves / max(1, len(targets) - 1)
+        qps["pink_daqp_iterated_at_cap"] = at_cap
 
     def open_loop() -> None:
         out["open_loop"] = transform_open_loop(setup, q0, targets)
@@ -272,6 +295,7 @@ def run(quick: bool) -> dict[str, object]:
         cases[f"transform/{label}"] = stat | {"max_drift_m": d, "samples": len(traj)}
         if label in qps:
             cases[f"transform/{label}"]["qps_per_sample"] = qps[label]
+            cases[f"transform/{label}"]["samples_at_cap"] = qps[f"{label}_at_cap"]
         print(
             f"transform {label:18s}: {stat['median_s']:.3f} s for {len(traj)} samples, max drift {d:.2e} m", flush=True
         )
@@ -407,6 +431,10 @@ def run(quick: bool) -> dict[str, object]:
             cases[f"transform/{b}"]["max_drift_m"] >= 1e4 * max(cases["transform/fingerplan"]["max_drift_m"], 1e-300)
             for b in ("pink", "open_loop")
         ),
+        "pink (daqp) reached fingerplan's drift at every sample below its cap": cases["transform/pink_daqp_iterated"][
+            "samples_at_cap"
+        ]
+        == 0,
         "transform within 3x of the FK+Jacobian floor": ours_t <= 3.0 * cases["floor/fk_jacobians"]["median_s"],
         "verifier within 3x of its floor": cases["verify/decomposed/1,1,1/20"]["median_s"]
         <= 3.0 * cases["floor/verifier"]["median_s"],
@@ -440,7 +468,9 @@ def compare(a: Path, b: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description="fingerplan benchmarks")
     parser.add_argument("--quick", action="store_true", help="a small subset (a minute or so)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/results.json"), help="the committed one: benchmarks/results.json"
+    )
     parser.add_argument("--compare", nargs=2, type=Path, metavar=("A", "B"))
     args = parser.parse_args()
     if args.compare:

@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--tolerance", type=float, default=1.0, help="success: final error within this [deg]")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    out = args.out or Path(f"benchmarks/closed_loop_{args.setup}.json")
+    out = args.out or Path(f"out/bench/closed_loop_{args.setup}.json")  # the committed one: benchmarks/...
 
     setup, centre, angle = _setup(args.setup)
     weight = setup.stability.mass * float(np.linalg.norm(setup.stability.gravity))

@@ -31,7 +31,12 @@ from fingerplan.model.stability import StabilitySpec
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--degrees", type=float, default=360.0)
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/full_turn.json"))
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/bench/full_turn.json"),
+        help="the committed one: benchmarks/full_turn.json",
+    )
     args = parser.parse_args()
 
     setup = fp.ManipulationSetup(stability=StabilitySpec(mu=1.0, mass=1.0))

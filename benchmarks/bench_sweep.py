@@ -32,7 +32,9 @@ def main() -> None:
     parser.add_argument("--angles", type=float, nargs="+", default=[5.0, 10.0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/sweep.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/sweep.json"), help="the committed one: benchmarks/sweep.json"
+    )
     args = parser.parse_args()
     specs = random_tasks(args.tasks, seed=7, angles=args.angles, rate_hz=20.0)
     rows = {}

@@ -35,7 +35,7 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from bench import drift, floor, measure, pink_transform, transform_open_loop
+from bench import PINK_CAP, drift, floor, measure, pink_transform, transform_open_loop
 
 import fingerplan as fp
 from fingerplan.manipulation.transform import joint_trajectory
@@ -86,12 +86,14 @@ def run(quick: bool) -> dict[str, object]:
         info: dict[str, int] = {}
 
         def pink_(hand=hand, q0=q0, targets=targets, out=out, info=info, tolerance=tolerance) -> None:
-            out["pink"], info["iterations"] = pink_transform(hand, q0, targets, tolerance, solver)
+            out["pink"], info["iterations"], info["at_cap"] = pink_transform(hand, q0, targets, tolerance, solver)
 
         pink_stat = measure(pink_, max(1, rep // 3))
         cases[f"{name}/pink"] = pink_stat | {
             "max_drift_m": drift(setup, out["pink"], targets),
             "iterations": info["iterations"],
+            "qps_per_sample": info["iterations"] / max(1, len(traj) - 1),
+            "samples_at_cap": info["at_cap"],
             "samples": len(traj),
         }
         if all(f.num_joints == 3 for f in hand.fingers):
@@ -117,15 +119,33 @@ def run(quick: bool) -> dict[str, object]:
     return results
 
 
+def baseline_failures(results: dict[str, object]) -> list[str]:
+    """The hands on which pink stopped at its cap short of fingerplan's drift: no comparison at equal accuracy."""
+    cases: dict[str, dict[str, object]] = results["cases"]  # type: ignore[assignment]
+    return [
+        f"{key}: {c['samples_at_cap']} samples at the cap of {PINK_CAP} QPs"
+        for key, c in cases.items()
+        if key.endswith("/pink") and c["samples_at_cap"]
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/transform.json"))
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/bench/transform.json"),
+        help="the committed one: benchmarks/transform.json",
+    )
     args = parser.parse_args()
     results = run(args.quick)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")
+    failed = baseline_failures(results)
+    if failed:  # the ratios above compare unequal accuracies
+        sys.exit("pink did not converge: " + "; ".join(failed))
 
 
 if __name__ == "__main__":

@@ -56,7 +56,9 @@ def main() -> None:
     parser.add_argument("--off-centre", type=float, default=0.1, help="largest distance off the z axis [m]")
     parser.add_argument("--objects", nargs="+", default=["egg", "sphere", "ellipsoid"])
     parser.add_argument("--budget", type=float, default=300.0, help="time budget per task [s]")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/fuzz.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/fuzz.json"), help="the committed one: benchmarks/fuzz.json"
+    )
     args = parser.parse_args()
 
     rng = np.random.default_rng(args.seed)

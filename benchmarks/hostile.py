@@ -176,7 +176,9 @@ def main() -> None:
     parser.add_argument("--timeout", type=float, default=60.0)
     parser.add_argument("--memory", type=float, default=4.0, help="address-space limit a case [GiB]")
     parser.add_argument("--budget", type=float, default=5.0, help="the most seconds a refusal may take")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/hostile.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/hostile.json"), help="the committed one: benchmarks/hostile.json"
+    )
     args = parser.parse_args()
     cases = [c for c in CASES if c.quick or not args.quick]
     rows = []
