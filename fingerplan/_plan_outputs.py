@@ -97,7 +97,7 @@ def _figure(record: dict[str, Any]) -> bytes:
 
     from fingerplan.plots import plot_explanation
 
-    fig = plt.figure(figsize=(13, 5.5))
+    fig = plt.figure(figsize=(18, 5.5))
     try:
         plot_explanation(fig, record)
         buf = io.BytesIO()

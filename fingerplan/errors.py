@@ -296,7 +296,8 @@ class GraspUnreachableError(PlanningError):
 
     def __init__(self, finger: int | None, subsegment: int, reason: str) -> None:
         who = f" for finger {finger}" if finger else ""
-        super().__init__(f"no grasp{who} at the end of subsegment {subsegment}: {reason}")
+        where = "at the start (subsegment 0)" if subsegment == 0 else f"at the end of subsegment {subsegment}"
+        super().__init__(f"no grasp{who} {where}: {reason}")
         self.finger = finger
         self.subsegment = subsegment
         self.reason = reason

@@ -368,7 +368,7 @@ def plot_simulation(fig: Figure, report: Any, title: str = "") -> list[Axes]:
 
 
 def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
-    """Why no grasp: each finger's candidates around the object by outcome, and the counts by check.
+    """Why no grasp: each finger's candidates around the object by outcome, the counts by check, the combinations.
 
     ``record`` is [`explain_selection()`][fingerplan.manipulation.explain.explain_selection]'s.
     """
@@ -377,7 +377,7 @@ def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
     failed = ["tab:orange", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
     colour = {o: failed[k % len(failed)] for k, o in enumerate(o for o in outcomes if o != "admissible")}
     colour["admissible"] = "tab:green"
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
     for o in outcomes:
         pts = np.array([c["point"] for f in fingers for c in f["candidates"] if c["outcome"] == o]).reshape(-1, 3)
         if len(pts):
@@ -391,7 +391,7 @@ def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
     ax.set_zlabel("z (up) [m]")
     ax.legend(loc="upper left", fontsize=7)
     set_title(ax, f"Candidate contacts tried, by outcome\nsubsegment {record['subsegment']}")
-    bars = fig.add_subplot(1, 2, 2)
+    bars = fig.add_subplot(1, 3, 2)
     names = [f"finger {f['finger']}" for f in fingers]
     left = np.zeros(len(fingers))
     for o in outcomes:
@@ -402,6 +402,14 @@ def plot_explanation(fig: Figure, record: Any) -> list[Axes]:
     bars.set_ylabel("finger")
     bars.legend(loc="best", fontsize=7)
     set_title(bars, "What each finger's candidates failed\nthe first check each failed, or admissible")
-    fig.subplots_adjust(wspace=0.35, bottom=0.2)
+    combos = fig.add_subplot(1, 3, 3)
+    why_failed: dict[str, int] = record.get("combinations_failed") or {}
+    combos.barh(list(why_failed), list(why_failed.values()), color="tab:red", label="combinations that failed so")
+    combos.set_xlabel(f"combinations of admissible contacts (of {record.get('combinations_tried', 0)} tried)")
+    combos.set_ylabel("why the combination failed")
+    combos.tick_params(axis="y", labelsize=7)
+    combos.legend(loc="best", fontsize=7)
+    set_title(combos, "Combinations of admissible contacts\nwhy each failed (none if a finger had no contact)")
+    fig.subplots_adjust(wspace=0.6, left=0.04, right=0.98, bottom=0.2)
     fig.text(0.05, 0.02, "Suggestion: " + record["suggestion"], fontsize=8, wrap=True, va="bottom")
     return [ax, bars]

@@ -388,7 +388,8 @@ def test_physical_settings_from_the_command_line(tmp_path, capsys):
     # Friction no grasp of the egg can hold with: a named planning error, no file.
     assert main(["plan", "--out", str(tmp_path / "low.json"), "--mu", "0.05", *FAST]) == EXIT_PLANNING
     err = capsys.readouterr().err
-    assert "cannot hold the object" in err and "these contacts hold from mu" in err and "(--mu)" in err
+    assert "cannot hold the object" in err and "with any one finger lifted, at this pose, from mu" in err
+    assert "(--mu)" in err
     assert not (tmp_path / "low.json").exists()
     for bad in (["--mu", "-1"], ["--mass", "0"], ["--tip-radius", "0"], ["--disturbance", "nan"]):
         with pytest.raises(SystemExit) as info:
@@ -450,7 +451,7 @@ def test_explain_writes_every_candidate_tried_and_why_when_no_grasp_is_found(tmp
     assert (tmp_path / "why.png").stat().st_size > 10_000
     assert record["error"] == "GraspUnreachableError" and record["fingers_without_contact"] == []
     failed = record["combinations_failed"]
-    assert failed["the fingers less one cannot hold the object"] == record["combinations_tried"] > 0
+    assert failed["with one finger lifted, the others cannot hold the object"] == record["combinations_tried"] > 0
     for f in record["fingers"]:
         outcomes = [c["outcome"] for c in f["candidates"]]
         assert outcomes.count("admissible") == f["admissible_drawn"] > 0
@@ -458,19 +459,24 @@ def test_explain_writes_every_candidate_tried_and_why_when_no_grasp_is_found(tmp
         assert f["grid_points_allowed"] > 0
     best = record["best_combination"]
     assert best["margin"] < 1.0 and len(best["contacts_uv"]) == 4
-    # The friction the diagnosis names holds those contacts (checked anew), and the set-up's does not.
+    # The friction the diagnosis names holds every three of those contacts (checked anew), and
+    # the set-up's does not; the lowest friction of the first combinations is at most that, and advised.
+    import itertools
+
     import fingerplan.manipulation.holding as holding
     from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 
-    needed = float(re.search(r"hold from mu ([0-9.]+)", best["diagnosis"]).group(1))
-    fitted = np.column_stack([np.array(best["contacts_uv"])[[i - 1 for i in best["weakest_subset"]]], np.zeros(3)])
+    needed = float(re.search(r"at this pose, from mu ([0-9.]+)", best["diagnosis"]).group(1))
+    uv, pose = np.array(best["contacts_uv"]), record["object_pose"]
     for mu, holds in ((needed + 0.01, True), (0.15, False)):
         setup = hand_scene("thesis", PhysicalSettings(mu=mu))[0]
-        pose = record["object_pose"]
-        assert (
-            holding.grasp_holds(setup, pose["rotation"], pose["position"], fitted, fingers=best["weakest_subset"])
-            is holds
-        )
-    assert f"mu {needed:.2f}" in record["suggestion"]
+        held = []
+        for s in itertools.combinations(range(4), 3):
+            fitted = np.column_stack([uv[list(s)], np.zeros(3)])
+            fingers = [i + 1 for i in s]
+            held.append(holding.grasp_holds(setup, pose["rotation"], pose["position"], fitted, fingers=fingers))
+        assert all(held) is holds, (mu, held)
+    lowest = best["lowest_friction"]["mu"]
+    assert 0.15 < lowest <= needed and f"--mu {lowest:.2f}" in record["suggestion"]
     # A bad --explain path is refused before planning.
     assert main(["plan", "--out", str(tmp_path / "q.json"), "--explain", str(tmp_path / "why.txt")]) == 2

@@ -442,11 +442,11 @@ def test_bad_tasks_are_refused(setup):
         rotation_task([1, 0, 0], 0.3, rotation0=np.diag([1.0, 1.0, -1.0]))
     # Poses the hand cannot hold: the object over finger 1's base, or turned so far that
     # finger 2's contact is out at its base.
-    with pytest.raises(GraspUnreachableError, match="finger 1 at the end of subsegment 0") as info:
+    with pytest.raises(GraspUnreachableError, match="finger 1 at the start") as info:
         STRATIFIED.plan(rotation_task([0, 0, 1], 0.1, position=[0.9, 0.9, 0]), setup, FAST)
     assert "m from the finger's base" in info.value.reason
     turned = pin.exp3(np.radians(100.0) * np.ones(3) / np.sqrt(3))
-    with pytest.raises(GraspUnreachableError, match="finger 2 at the end of subsegment 0"):
+    with pytest.raises(GraspUnreachableError, match="finger 2 at the start"):
         DECOMPOSED.plan(rotation_task([0, 0, 1], 0.1, rotation0=turned), setup, FAST)
     with pytest.raises(InvalidInputError, match="contacts must be a ContactRule"):
         PlannerSettings(contacts="selected")  # type: ignore[arg-type]  # names are parsed at the edges

@@ -52,7 +52,7 @@ from fingerplan.errors import (
     UnreachableError,
 )
 from fingerplan.manipulation._candidates import Candidates, Rejections, candidate_grid
-from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, no_grasp
+from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, friction_hint, no_grasp
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
 from fingerplan.manipulation.limits import Limits
@@ -172,7 +172,7 @@ class _Search:
         self.points = pts_obj @ self.pose.rotation.T + self.pose.translation
         self.rejected = {f.index: Rejections() for f in setup.hand.fingers}
         # The first three-finger grasp that did not hold (its grid indices, joints, fingers).
-        self.weakest: tuple[tuple[int, ...], FloatArray, list[int]] | None = None
+        self.weakest: tuple[tuple[int, ...], FloatArray, list[int], tuple[int, ...]] | None = None
         #: Finger -> index of its preferred rule's contact (appended to the grid's points).
         self.first: dict[int, int] = {}
         if rule.prefer is not None:
@@ -361,9 +361,10 @@ class _Search:
                 return chosen
             reason, tried = chosen or reason, count
         if self.weakest is not None:  # the lowest-ranked combination that did not hold: why not
-            key, q, fingers = self.weakest
+            key, q, fingers, ks = self.weakest
             fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
-            reason += f"; the first one tried: {why_not_held(self.setup, self.pose, fitted, q, fingers)}"
+            reason += f"; the first one tried: {why_not_held(self.setup, self.pose, fitted, q, fingers, False)}"
+            reason += friction_hint(self, ks, q)
         raise no_grasp(
             self, None, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
         )
@@ -439,7 +440,7 @@ class _Search:
                 holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
             if not holds[key]:
                 if self.weakest is None:
-                    self.weakest = (key, q, [i + 1 for i in idx])
+                    self.weakest = (key, q, [i + 1 for i in idx], tuple(ks))
                 return tuple(i + 1 for i in idx)
         return None
 

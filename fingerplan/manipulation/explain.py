@@ -11,13 +11,15 @@ When [`SelectedContacts`][fingerplan.manipulation.contact_selection.SelectedCont
   counts by check. A finger's candidates are drawn nearest its preferred point first and
   only as far as the search needed (``admissible_drawn``); a finger with none is drawn to
   the end of its grid;
-* the combinations of admissible contacts tried and why those failed (the fingers less one,
-  as during a relocation, cannot hold the object; fingers that collide; no relocation order
-  from the current contacts);
+* the combinations of admissible contacts tried and why those failed (with one finger
+  lifted, as during its relocation, the others cannot hold the object; fingers that
+  collide; no relocation order from the current contacts);
 * the best force-closure margin among the first combinations (the weakest subset of each,
   all fingers but one; 1 is needed; None where no such subset even bears the weight), with
   that combination's diagnosis: the friction it needs, or, where it holds, the links that
   collide (or that no relocation order keeps it stable);
+* the lowest friction at which one of those combinations holds at this pose (every subset
+  of all fingers but one; later poses may need more), or None past mu 2;
 * one suggestion: the setting most likely to help, from the check that stopped most.
 """
 
@@ -31,10 +33,18 @@ from typing import Any
 import numpy as np
 
 from fingerplan.errors import GraspUnreachableError
-from fingerplan.manipulation.holding import grasp_check, why_not_held
+from fingerplan.manipulation.holding import friction_advice, grasp_check, subsets_friction, why_not_held
 from fingerplan.manipulation.state import GraspState
 
-__all__ = ["ADMISSIBLE", "COMBINATION_FAILURES", "NO_GRID_POINT", "explain_selection", "no_grasp", "suggestion"]
+__all__ = [
+    "ADMISSIBLE",
+    "COMBINATION_FAILURES",
+    "NO_GRID_POINT",
+    "explain_selection",
+    "friction_hint",
+    "no_grasp",
+    "suggestion",
+]
 
 #: The outcome of a candidate that passed every check of its own.
 ADMISSIBLE = "admissible"
@@ -42,7 +52,7 @@ ADMISSIBLE = "admissible"
 NO_GRID_POINT = "no grid point allowed"
 #: Why a combination of admissible contacts failed, in the order they are checked.
 COMBINATION_FAILURES = (
-    "the fingers less one cannot hold the object",
+    "with one finger lifted, the others cannot hold the object",
     "the fingers collide",
     "no relocation order keeps a stable grasp",
 )
@@ -68,6 +78,14 @@ def no_grasp(selector: Any, finger: int | None, reason: str) -> GraspUnreachable
     exc = GraspUnreachableError(finger, selector.request.subsegment, reason)
     exc.explain = partial(explain_selection, selector)
     return exc
+
+
+def friction_hint(selector: Any, ks: Any, q: Any) -> str:
+    """The friction at which the combination of grid points ``ks`` (joints ``q``) would hold, as advice."""
+    mu = subsets_friction(selector.setup, selector.pose, selector.uv[list(ks)], q)
+    return friction_advice(mu, "it holds with any one finger lifted, at this pose,") + (
+        "; later poses may need more" if mu is not None else ""
+    )
 
 
 def suggestion(counts: dict[str, int]) -> str:
@@ -118,6 +136,12 @@ def explain_selection(selector: Any, combinations: int = 24) -> dict[str, Any]:
     advice = suggestion(blocked if blocked else selector.failed_combinations)
     if best is not None:
         advice += f"; the best combination found: {best['diagnosis']}"
+        if best["lowest_friction"] is not None and not blocked:
+            mu = best["lowest_friction"]["mu"]
+            advice += (
+                f"; the lowest friction at which one of the first {combinations} combinations holds at this pose: "
+                f"--mu {mu:.2f} (later poses may need more)"
+            )
     record: dict[str, Any] = {
         "subsegment": int(selector.request.subsegment),
         "object_pose": {"rotation": pose.rotation.tolist(), "position": pose.translation.tolist()},
@@ -142,6 +166,7 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
         return None
     ranks = heapq.nsmallest(combinations, itertools.product(*(range(n) for n in found)), key=lambda r: (sum(r), r))
     best: dict[str, Any] | None = None
+    lowest: tuple[float, list[int]] | None = None
     n = hand.num_fingers
     for combo in ranks:
         picks = [options[i].found[r] for i, r in enumerate(combo)]
@@ -149,6 +174,9 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
         q = hand.neutral()
         for f, (_, qf) in zip(hand.fingers, picks):
             q = hand.set_finger_q(q, f.index, qf)
+        mu = subsets_friction(setup, pose, selector.uv[ks], q)
+        if mu is not None and (lowest is None or mu < lowest[0]):
+            lowest = (mu, ks)
         weakest = None
         for subset in itertools.combinations(range(n), n - 1):
             fitted = np.column_stack([selector.uv[[ks[i] for i in subset]], np.zeros(n - 1)])
@@ -166,8 +194,13 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
                 "_ks": ks,
             }
     if best is not None:
+        best["lowest_friction"] = (
+            None if lowest is None else {"mu": lowest[0], "contacts_uv": selector.uv[lowest[1]].tolist()}
+        )
         q, ks = best["_q"], best.pop("_ks")
-        best["diagnosis"] = why_not_held(setup, pose, best.pop("_fitted"), best.pop("_q"), best["weakest_subset"])
+        best.pop("_q")
+        lacks = why_not_held(setup, pose, best.pop("_fitted"), q, best["weakest_subset"], friction=False)
+        best["diagnosis"] = f"its weakest subset: {lacks}{friction_hint(selector, ks, q)}"
         if best["margin"] >= 1.0:  # it holds: what else stopped it
             state = GraspState(pose.rotation, pose.translation, np.column_stack([selector.uv[ks], np.zeros(n)]), q)
             found = selector.limits.check(state, kinds=("link_link",))

@@ -125,13 +125,14 @@ def load_plan(path: str | os.PathLike[str]) -> LoadedPlan:
 
     Raises:
         InvalidInputError: the file is not JSON or not a fingerplan plan (a key is
-            missing or an array has the wrong shape), or an NPZ, CSV or YAML export (they
-            carry the samples only).
+            missing or an array has the wrong shape), or an NPZ, CSV, YAML or MuJoCo keyframe
+            (XML) export (they carry the samples only).
     """
     suffix = Path(path).suffix.lower()
-    if suffix in (".npz", ".csv", ".yaml"):
+    exports = {".npz": "an NPZ", ".csv": "a CSV", ".yaml": "a ROS 2 (YAML)", ".xml": "a MuJoCo keyframe (XML)"}
+    if suffix in exports:
         raise InvalidInputError(
-            f"{str(path)!r} is a {suffix[1:].upper()} export, for controllers and analysis: it holds the samples, "
+            f"{str(path)!r} is {exports[suffix]} export, for controllers and analysis: it holds the samples, "
             "not the goal and phases a re-verification needs; verify the plan's JSON export (--out plan.json)",
             str(path),
         )

@@ -10,7 +10,8 @@ and, where the fingers' joints are known, every joint torque within its effort l
 * `relocations_hold()`: every grasp while fingers move from old to new contacts in a
   given order, at given poses;
 * `stable_relocation_order()`: the first order of the fingers for which they all hold;
-* `why_not_held()`: what a grasp that does not hold lacks, and the friction it would need.
+* `why_not_held()`: what a grasp that does not hold lacks, and the friction it would need
+  (`friction_needed()`; for a whole grasp's subsets of all fingers but one, `subsets_friction()`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,16 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.model.closure import GraspCheck, check_grasp, grasp_resists
 from fingerplan.model.stability import StabilitySpec
 
-__all__ = ["grasp_check", "grasp_holds", "relocations_hold", "stable_relocation_order", "why_not_held"]
+__all__ = [
+    "friction_advice",
+    "friction_needed",
+    "grasp_check",
+    "grasp_holds",
+    "relocations_hold",
+    "stable_relocation_order",
+    "subsets_friction",
+    "why_not_held",
+]
 
 
 def grasp_check(
@@ -160,13 +170,18 @@ def stable_relocation_order(
 
 
 def why_not_held(
-    setup: ManipulationSetup, pose: pin.SE3, fitted: Any, q: Any | None = None, fingers: Sequence[int] | None = None
+    setup: ManipulationSetup,
+    pose: pin.SE3,
+    fitted: Any,
+    q: Any | None = None,
+    fingers: Sequence[int] | None = None,
+    friction: bool = True,
 ) -> str:
     """What the grasp lacks (its margin against the 1 needed, the check's reason) and the friction it would need.
 
-    The friction is the smallest ``mu`` (to 0.01, up to 2) at which these contacts hold,
-    the rest of the set-up's stability spec kept; past 2, the force and torque bounds are
-    named instead.
+    The friction (`friction_needed()`; left out without ``friction``) is the smallest
+    ``mu`` (to 0.01, up to 2) at which these contacts hold, the rest of the set-up's
+    stability spec kept; past 2, the force and torque bounds are named instead.
     """
     check = grasp_check(setup, pose, fitted, None, q, fingers)
     if check.holds:
@@ -175,12 +190,47 @@ def why_not_held(
         text = check.reason
     else:
         text = f"its force-closure margin is {max(check.margin, 0.0):.2f} of the 1 needed ({check.reason})"
+    if not friction:
+        return text
+    return text + friction_advice(friction_needed(setup, pose, fitted, q, fingers), "these contacts hold")
+
+
+def friction_advice(mu: float | None, what: str) -> str:
+    """``"; <what> from mu 0.34 (--mu)"``, or, without a friction (None), that the bounds stop it."""
+    if mu is None:
+        return "; not even mu 2 holds it: the force bound or the joint torques stop it (--max-force)"
+    return f"; {what} from mu {mu:.2f} (--mu)"
+
+
+def friction_needed(
+    setup: ManipulationSetup, pose: pin.SE3, fitted: Any, q: Any | None = None, fingers: Sequence[int] | None = None
+) -> float | None:
+    """The smallest friction (to 0.005, from the set-up's own) at which these contacts hold; None if not even mu 2."""
     spec = setup.stability
+    if grasp_holds(setup, pose.rotation, pose.translation, fitted, spec, q, fingers):
+        return float(spec.mu)
     if not grasp_holds(setup, pose.rotation, pose.translation, fitted, replace(spec, mu=2.0), q, fingers):
-        return text + "; not even mu 2 holds it: the force bound or the joint torques stop it (--max-force)"
+        return None
     low, high = spec.mu, 2.0
     while high - low > 0.005:
         mid = 0.5 * (low + high)
         holds = grasp_holds(setup, pose.rotation, pose.translation, fitted, replace(spec, mu=mid), q, fingers)
         low, high = (low, mid) if holds else (mid, high)
-    return text + f"; these contacts hold from mu {high:.2f} (--mu)"
+    return float(high)
+
+
+def subsets_friction(setup: ManipulationSetup, pose: pin.SE3, contacts_uv: Any, q: Any) -> float | None:
+    """The friction at which every subset of all fingers but one holds (what contact selection asks); None past mu 2.
+
+    ``contacts_uv`` has a fitted contact a finger, ``(F, 2)``; ``q`` the hand's joints there.
+    """
+    uv = np.asarray(contacts_uv, dtype=float)
+    n = len(uv)
+    needed = 0.0
+    for subset in itertools.combinations(range(n), n - 1):
+        fitted = np.column_stack([uv[list(subset)], np.zeros(n - 1)])
+        mu = friction_needed(setup, pose, fitted, q, [i + 1 for i in subset])
+        if mu is None:
+            return None
+        needed = max(needed, mu)
+    return needed

@@ -402,8 +402,9 @@ class PlaybackScene:
             f'<span id="fingerplan-phase" style="font-weight:bold">{texts[index[0]]}</span><br>'
             '<button id="fp-play">&#9654; play</button> <button id="fp-pause">&#10074;&#10074; pause</button> '
             '<button id="fp-reset">&#8634; restart</button> speed <select id="fp-speed">'
-            + "".join(
-                f'<option value="{v}"{" selected" if v == 1 else ""}>{v:g}x</option>' for v in (0.25, 0.5, 1, 2, 4)
+            + "".join(  # each choice named by how much faster than the plan's own time it plays
+                f'<option value="{v}"{" selected" if v == 1 else ""}>{v * self.speed:g}x the plan\'s time</option>'
+                for v in (0.25, 0.5, 1, 2, 4)
             )
             + "</select></div>"
         )
