@@ -18,8 +18,8 @@ When [`SelectedContacts`][fingerplan.manipulation.contact_selection.SelectedCont
   all fingers but one; 1 is needed; None where no such subset even bears the weight), with
   that combination's diagnosis: the friction it needs, or, where it holds, the links that
   collide (or that no relocation order keeps it stable);
-* the lowest friction at which one of those combinations holds at this pose (every subset
-  of all fingers but one; later poses may need more), or None past mu 2;
+* the lowest friction at which one of those combinations whose fingers do not collide
+  holds at this pose (with any one finger lifted; later poses may need more), or None;
 * one suggestion: the setting most likely to help, from the check that stopped most.
 """
 
@@ -174,7 +174,9 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
         q = hand.neutral()
         for f, (_, qf) in zip(hand.fingers, picks):
             q = hand.set_finger_q(q, f.index, qf)
-        mu = subsets_friction(setup, pose, selector.uv[ks], q)
+        state = GraspState(pose.rotation, pose.translation, np.column_stack([selector.uv[ks], np.zeros(n)]), q)
+        collide = selector.limits.check(state, kinds=("link_link",))
+        mu = None if collide else subsets_friction(setup, pose, selector.uv[ks], q)  # more friction cannot part links
         if mu is not None and (lowest is None or mu < lowest[0]):
             lowest = (mu, ks)
         weakest = None
@@ -192,21 +194,18 @@ def _best_margin(selector: Any, combinations: int) -> dict[str, Any] | None:
                 "_q": q,
                 "_fitted": fitted,
                 "_ks": ks,
+                "_collide": collide,
             }
     if best is not None:
         best["lowest_friction"] = (
             None if lowest is None else {"mu": lowest[0], "contacts_uv": selector.uv[lowest[1]].tolist()}
         )
-        q, ks = best["_q"], best.pop("_ks")
-        best.pop("_q")
-        lacks = why_not_held(setup, pose, best.pop("_fitted"), q, best["weakest_subset"], friction=False)
-        best["diagnosis"] = f"its weakest subset: {lacks}{friction_hint(selector, ks, q)}"
+        q, ks, collide, fitted = best.pop("_q"), best.pop("_ks"), best.pop("_collide"), best.pop("_fitted")
         if best["margin"] >= 1.0:  # it holds: what else stopped it
-            state = GraspState(pose.rotation, pose.translation, np.column_stack([selector.uv[ks], np.zeros(n)]), q)
-            found = selector.limits.check(state, kinds=("link_link",))
-            best["diagnosis"] = (
-                f"it holds, but {found[0].message}" if found else f"it holds, but {COMBINATION_FAILURES[2]}"
-            )
+            best["diagnosis"] = f"it holds, but {collide[0].message if collide else COMBINATION_FAILURES[2]}"
+        else:
+            lacks = why_not_held(setup, pose, fitted, q, best["weakest_subset"], friction=False)
+            best["diagnosis"] = f"its weakest subset: {lacks}{friction_hint(selector, ks, q)}"
         if best["margin"] <= -0.5:  # grasp_check's sentinel: not even the weight is borne, no margin to speak of
             best["margin"] = None
     return best
