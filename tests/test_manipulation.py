@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -900,11 +901,17 @@ def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
 
 
 def test_a_time_budget_ends_the_search_with_a_named_error():
+    import time
+
     from fingerplan.errors import PlanningTimeoutError
 
+    started = time.perf_counter()
     with pytest.raises(PlanningTimeoutError, match=r"time budget of 0\.5 s is spent (at|while \w+ \()") as info:
         DECOMPOSED.plan(rotation_task([1, 1, 1], np.radians(30.0)), None, None, PlanningContext(time_budget=0.5))
-    assert info.value.budget == 0.5 and info.value.subsegment >= 1
+    # It stops where it is (how far it got depends on the machine's speed), and says so.
+    assert time.perf_counter() - started < 10.0  # the whole plan takes 10-25 s here: it did not run to the end
+    n = info.value.subsegment
+    assert info.value.budget == 0.5 and re.search(rf"(at subsegment {n}\b|\({n} subsegments\))", str(info.value))
 
 
 def test_plans_report_their_progress(setup):
