@@ -992,3 +992,15 @@ def test_an_explained_selection_names_the_finger_that_stopped_it_and_draws_the_o
     assert record["best_combination"] is None and record["combinations_tried"] == 0
     # With the quadrants as they are, the same pose has a grasp (the margin is what stopped it).
     assert select_contacts(setup, np.eye(3), np.zeros(3)).q.shape == (setup.hand.nq,)
+
+
+@pytest.mark.parametrize("power", [1.0, 3.0])
+def test_a_phase_gets_samples_where_its_fingertip_is_fastest(power):
+    # A 1 m move at a pace that varies (s^3: three times the mean pace at the end) is
+    # sampled so that no step exceeds the resolution, not just its mean step.
+    tips0 = np.zeros((4, 3))
+    move = Phase("move", "S234", 1.0, ("p1",), 1, finger=1, path=lambda s: np.array([s**power, 0.0, 0.0]))
+    traj = sample_phases([move], np.eye(3), np.zeros(3), tips0, "S1234", dt=1.0, resolution=0.01)
+    steps = np.linalg.norm(np.diff(traj.tips[:, 0], axis=0), axis=1)
+    assert steps.max() <= 0.01 * (1 + 1e-9) * (1.0 if power == 1.0 else 1.2)
+    assert len(steps) <= 1.25 * power * 100  # and not many more than the fastest pace needs

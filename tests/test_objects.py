@@ -23,10 +23,12 @@ from fingerplan.model import meshes as mesh_module
 from fingerplan.model.contacts import GraspedObject, pose_from
 from fingerplan.model.grasp import thesis_grasp
 from fingerplan.model.hand import load_thesis_hand
-from fingerplan.model.meshes import MeshSurface, example_meshes, mesh_surface
+from fingerplan.model.mesh_offset import MeshOffset
+from fingerplan.model.meshes import example_meshes, mesh_surface
 from fingerplan.model.objects import named_surface, surface_from_spec
 from fingerplan.model.radial import PolynomialRadius, RadialSurface, superquadric
 from fingerplan.model.shapes import egg, ellipsoid, sphere
+from fingerplan.model.surfaces import Tessellation
 
 
 @pytest.mark.parametrize("centre_z", [0.0, 0.1, -0.1, 0.3])
@@ -155,12 +157,12 @@ def stl_files(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def meshes(stl_files):
-    """The three meshes, loaded from their STL files and fitted once."""
+    """The three meshes, loaded from their STL files (exact mesh objects)."""
     return {name: mesh_surface(path) for name, path in stl_files.items()}
 
 
-def test_icosphere_fit_is_within_its_facets(stl_files, meshes):
-    s = meshes["icosphere"]
+def test_icosphere_fit_is_within_its_facets(stl_files):
+    s = mesh_surface(stl_files["icosphere"], fit=True)
     # An icosphere of 3 subdivisions: its faces lie up to 1 - cos(edge angle) of the unit
     # sphere; a smooth fit cannot be closer than half the sagitta, nor farther than it.
     edges = trimesh.load(stl_files["icosphere"]).edges_unique_length
@@ -219,11 +221,13 @@ def test_bad_meshes_are_refused_with_the_reason(tmp_path, monkeypatch):
     dented.vertices[::60] *= 0.7
     with pytest.raises(UnsupportedShapeError, match="convex_hull=True"):
         mesh_surface(dented)
-    hull = mesh_surface(dented, convex_hull=True)
+    hull = mesh_surface(dented, convex_hull=True, fit=True)
     assert 0 < hull.fit_error < 0.01
-    # A cube's flat faces admit no convex smooth chart within 1% of its radius.
+    assert len(mesh_surface(dented, convex_hull=True).faces) == len(dented.convex_hull.faces)
+    # A cube's flat faces admit no convex smooth chart within 1% of its radius; exactly, it is an object.
     with pytest.raises(UnsupportedShapeError, match="no convex smooth chart"):
-        mesh_surface(trimesh.creation.box([1.0, 1.0, 1.0]))
+        mesh_surface(trimesh.creation.box([1.0, 1.0, 1.0]), fit=True)
+    assert mesh_surface(trimesh.creation.box([1.0, 1.0, 1.0])).volume == pytest.approx(1.0, abs=1e-12)
     with pytest.raises(InvalidInputError):
         mesh_surface(ico, scale=-1.0)
     # Arrays that are no mesh: named, not an IndexError or ValueError from deep inside.
@@ -315,16 +319,14 @@ def test_every_object_is_planned_and_verified_with_coal_strata(meshes, name, kin
 
 
 def _mesh_setup_with_moved_mesh(surface, factor):
-    """The same chart, its collision mesh scaled by ``factor`` about the centre: a tampered object."""
-    moved = MeshSurface(
-        surface.name,
-        surface.centre + factor * (surface.vertices - surface.centre),
-        surface.faces,
-        surface.radius,
-        surface.centre,
-        surface.fit_error,
-        surface.spec,
-    )
+    """The same planning surface, its collision mesh scaled by ``factor`` about the centre: a tampered object."""
+    vertices = surface.centre + factor * (surface.vertices - surface.centre)
+
+    class Moved(MeshOffset):
+        def tessellate(self, n_u=64, n_v=128):
+            return Tessellation(vertices, surface.faces, surface.radius)
+
+    moved = Moved(surface.name, surface.vertices, surface.faces, surface.radius, surface.centre, surface.spec)
     return ManipulationSetup(obj=GraspedObject(moved))
 
 

@@ -263,13 +263,18 @@ class FittedTrajectory:
 
 
 def _path_length(ph: Phase, tips: FloatArray) -> float:
-    """The longest fingertip path [m] of a phase, measured at 17 points (palm-frame lengths)."""
+    """How far [m] a phase's fastest fingertip would go at its fastest pace (estimated: 16 x the longest of 16 steps).
+
+    Measured at 17 points (palm-frame lengths). Not the path's length: a path whose pace
+    varies along it (a straight line in a chart that stretches, e.g. across a box's
+    faces) needs its samples where it is fastest.
+    """
     grid = np.linspace(0.0, 1.0, 17)
     if ph.kind is PhaseKind.OBJECT:
         points = np.array([ph.rotation(s) @ tips.T + ph.position(s)[:, None] for s in grid])  # type: ignore[misc]
-        return float(np.max(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1), axis=0)))
+        return float(16.0 * np.max(np.linalg.norm(np.diff(points, axis=0), axis=1)))
     points = curve_points(ph.path, grid)  # type: ignore[arg-type]
-    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    return float(16.0 * np.max(np.linalg.norm(np.diff(points, axis=0), axis=1)))
 
 
 def sample_phases(

@@ -16,7 +16,7 @@ clearance report.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import coal
@@ -78,9 +78,9 @@ class GraspedObject:
     With a ``tip_radius`` (fingertips that are spheres of that radius), the surface the
     planners and the verifier put the fingertip *centres* on is the object's surface
     offset outward by the radius, $c(u, v) + r\, n(u, v)$ (same normals; for a
-    sphere, a sphere of radius $R + r$): a fingertip touches when its centre is on
-    it. The contact points (`contact_frames()`) and the collision mesh stay on the true
-    object.
+    sphere, a sphere of radius $R + r$; for a mesh, the exact surface at $r$ from the mesh,
+    with a radial chart of its own): a fingertip touches when its centre is on it. The
+    contact points (`contact_frames()`) and the collision mesh stay on the true object.
 
     Args:
         surface: The object's surface (object frame).
@@ -107,6 +107,9 @@ class GraspedObject:
         self.surface = offset_surface(surface, self.tip_radius) if self.tip_radius > 0 else surface
         self.resolution = (int(n_u), int(n_v))
         self.tessellation = surface.tessellate(n_u, n_v)
+        if self.tip_radius > 0 and hasattr(surface, "fingertip_surface"):
+            # A mesh object: the fingertips' surface is exactly their radius from the mesh.
+            self.tessellation = replace(self.tessellation, inset=0.0)
         verts = coal.StdVec_Vec3s()
         verts.extend([np.asarray(v, dtype=float) for v in self.tessellation.vertices])
         tris = coal.StdVec_Triangle()
@@ -353,6 +356,11 @@ class ContactModel:
             ]
             for f in hand.fingers
         }
+        self._between: dict[tuple[int, int], list[int]] = {}  # two fingers' link pairs
+        for k, (kind, a, b) in enumerate(self._pairs):
+            fa, fb = (own[a], own[b]) if kind == "link" else (None, None)
+            if fa is not None and fb is not None:
+                self._between.setdefault((min(fa, fb), max(fa, fb)), []).append(k)
         self._names = [g.name for g in self.geom_model.geometryObjects]
         self.geom_data = pin.GeometryData(self.geom_model)
         for req in self.geom_data.distanceRequests:
@@ -452,6 +460,21 @@ class ContactModel:
             else:
                 link_link[(names[a], names[b])] = d
         return link_obj, link_link
+
+    def finger_pair_distances(self, q: Any, pairs: Sequence[tuple[int, int]]) -> list[float]:
+        """The smallest coal distance [m] between the links of each pair of fingers ``(i, j)`` at ``q`` (inf: none).
+
+        The pairs of `link_distances()`' link-link ones that join the two fingers: each
+        depends on their joints alone. The links are placed once for all the pairs.
+        """
+        pin.updateGeometryPlacements(self.hand.model, self.hand.data, self.geom_model, self.geom_data, q)
+        out = []
+        for i, j in pairs:
+            ks = self._between.get((min(i, j), max(i, j)), [])
+            for k in ks:
+                pin.computeDistance(self.geom_model, self.geom_data, k)
+            out.append(min((float(self.geom_data.distanceResults[k].min_distance) for k in ks), default=float("inf")))
+        return out
 
     def clearances(self, q: Any, pose: pin.SE3) -> ClearanceReport:
         """Fingertip, link-object and link-link distances at ``(q, pose)``."""

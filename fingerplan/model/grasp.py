@@ -120,7 +120,9 @@ def thesis_grasp(hand: Hand, obj: GraspedObject, pose: pin.SE3) -> Grasp:
         if f.quadrant is None:
             raise PlanningError(f"finger {f.index} owns no quadrant: the thesis grasp needs one")
         p = diagonal_contact(obj, pose, np.array([f.quadrant[0], f.quadrant[1], 0.0]))
-        uvz = obj.object_surface.point_to_fitted(pose.actInv(p))
+        # The fingertip centre over the contact, along its normal (a mesh object's fingertip
+        # surface has a chart of its own, not the object's offset point by point).
+        uvz = obj.surface.point_to_fitted(pose.actInv(p))
         uvz[2] = 0.0
         exact = obj.fitted_to_point(uvz, pose)
         points.append(exact)

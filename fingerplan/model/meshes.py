@@ -1,6 +1,9 @@
-r"""Objects from triangle meshes (STL, OBJ, PLY): the mesh for coal, a smooth chart for the planners.
+r"""Objects from triangle meshes (STL, OBJ, PLY): planned on exactly, or on a smooth chart fitted to them.
 
-`mesh_surface()` loads a closed convex mesh with `trimesh`, and fits the radius
+`mesh_surface()` loads a closed convex mesh with `trimesh`. By default the object is the
+mesh itself, and the fingertip spheres are planned on the exact surface at their radius
+from it ([`MeshOffset`][fingerplan.model.mesh_offset.MeshOffset]). With ``fit=True`` (the
+earlier model, which plan files made before it still name) it fits the radius
 $\rho(d)$ of the mesh seen from its centre of volume with a polynomial in the
 direction (a spherical-harmonic expansion, [`PolynomialRadius`][fingerplan.model.radial.PolynomialRadius])
 by least squares. The result is a `MeshSurface`: the smooth chart
@@ -28,6 +31,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import InvalidInputError, UnsupportedShapeError
+from fingerplan.model.mesh_offset import SMOOTHING, MeshOffset
 from fingerplan.model.radial import PolynomialRadius, RadialSurface
 from fingerplan.model.surfaces import Tessellation
 
@@ -220,8 +224,15 @@ def mesh_surface(
     max_error: float = 0.01,
     convex_hull: bool = False,
     name: str | None = None,
-) -> MeshSurface:
-    r"""A mesh object: the closed convex mesh ``source`` and a smooth chart fitted to it.
+    fit: bool = False,
+) -> MeshOffset | MeshSurface:
+    r"""A mesh object: the closed convex mesh ``source``, planned on exactly, or a smooth chart fitted to it.
+
+    By default the object is the mesh itself: a [`MeshOffset`][fingerplan.model.mesh_offset.MeshOffset]
+    whose fingertip spheres are planned on the exact surface at their radius from the
+    mesh (no fit, no fit error; any closed convex mesh, sharp edges included). With
+    ``fit`` (or a ``degree`` or ``power``), the earlier model: a smooth radial chart fitted
+    to the mesh (`MeshSurface`), kept so that plan files made with it still verify.
 
     Args:
         source: A path to an STL, OBJ or PLY file, a ``trimesh.Trimesh``, or
@@ -231,15 +242,16 @@ def mesh_surface(
             4-12 closest to the mesh).
         power: Fit $\rho$ (0) or $\rho^{-p}$ (``p``) by the polynomial
             (default: whichever of 0, 2, 4 fits closest).
-        max_error: The largest admissible radial gap between the chart and the mesh, as a
-            fraction of the mesh's bounding radius.
+        max_error: With a fit, the largest admissible radial gap between the chart and the
+            mesh, as a fraction of the mesh's bounding radius.
         convex_hull: Plan on the mesh's convex hull when the mesh is not convex.
         name: A label (default: the file name).
+        fit: Fit a smooth chart to the mesh instead of planning on it exactly.
 
     Raises:
         InvalidInputError: no such file, not a mesh, or bad arguments.
         UnsupportedShapeError: the mesh is not closed, not convex (without
-            ``convex_hull``), or no convex chart fits it within ``max_error``.
+            ``convex_hull``), or (with a fit) no convex chart fits it within ``max_error``.
     """
     k = as_positive("scale", scale)
     max_error = as_positive("max_error", max_error)
@@ -247,6 +259,9 @@ def mesh_surface(
     vertices = np.asarray(hull.vertices, dtype=float)
     faces = np.asarray(hull.faces, dtype=np.int64)
     centre = np.asarray(hull.center_mass, dtype=float)
+    if not (fit or degree is not None or power is not None):
+        exact = {"kind": "mesh", "name": label, "vertices": vertices.tolist(), "faces": faces.tolist()}
+        return MeshOffset(f"mesh {label}", vertices, faces, SMOOTHING, centre, exact)
     normals = np.asarray(hull.face_normals, dtype=float)
     bound = float(np.max(np.linalg.norm(vertices - centre, axis=1)))
     limit = max_error * bound
@@ -349,8 +364,8 @@ def _fit_radius(
     return best, tried
 
 
-def mesh_from_spec(spec: dict[str, Any]) -> MeshSurface:
-    """The mesh object a `MeshSurface`'s spec describes (the same fit, deterministically).
+def mesh_from_spec(spec: dict[str, Any]) -> MeshOffset | MeshSurface:
+    """The mesh object a mesh surface's spec describes: the exact mesh, or (a spec with a ``degree``) the same fit.
 
     Raises:
         InvalidInputError: the spec's mesh is malformed.
@@ -364,9 +379,11 @@ def mesh_from_spec(spec: dict[str, Any]) -> MeshSurface:
         raise InvalidInputError(f"mesh spec with vertices {vertices.shape} and faces {faces.shape}", None)
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise InvalidInputError("mesh spec whose faces index missing vertices", None)
+    if "degree" not in spec:
+        return mesh_surface((vertices, faces), name=str(spec.get("name", "mesh")))
     return mesh_surface(
         (vertices, faces),
-        degree=int(spec.get("degree", 8)),
+        degree=int(spec["degree"]),
         power=float(spec.get("power", 0.0)),
         max_error=float(spec.get("max_error", 0.01)),
         name=str(spec.get("name", "mesh")),

@@ -172,15 +172,19 @@ def ellipsoid(a: float = 1.0, b: float = 0.8, c: float = 1.3, scale: float = 1.0
 
 
 def offset_surface(surface: Surface, distance: float) -> Surface:
-    r"""The surface moved ``distance`` [m] outward along its normals, $c + d\, n$ (same chart, same normals).
+    r"""The surface moved ``distance`` [m] outward along its normals, $c + d\, n$ (same normals).
 
-    A sphere's offset is the sphere of radius $R + d$; other charts get
-    `OffsetSurface`.
+    A sphere's offset is the sphere of radius $R + d$; a mesh object's, the exact surface at
+    ``distance`` from its mesh ([`MeshOffset`][fingerplan.model.mesh_offset.MeshOffset], a radial
+    chart of its own); other charts get `OffsetSurface` (the same chart).
 
     Raises:
         InvalidInputError: a surface that is not a `ChartSurface` (nothing to offset).
     """
     d = as_positive("distance", distance)
+    exact = getattr(surface, "offset_by", None)  # a mesh: its exact offset, not its chart's
+    if exact is not None:
+        return exact(d)
     spec = getattr(surface, "spec", None)
     if spec is not None and spec.get("kind") == "sphere":
         return sphere(float(spec["radius"]) + d)

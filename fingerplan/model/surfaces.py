@@ -299,6 +299,13 @@ class ChartSurface:
         if bad.any() and strict:
             i = int(np.argmax(bad))
             raise ConvergenceError(f"projection of {p[i].tolist()} onto {self.name!r}", float(err[i]), tol, max_iter)
+        polar = self._polar(x, strict)
+        x[:, 1] = np.pi - np.mod(np.pi - x[:, 1], 2.0 * np.pi)
+        x[bad | polar] = np.nan
+        return x
+
+    def _polar(self, x: FloatArray, strict: bool) -> np.ndarray:
+        """Which rows of fitted coordinates ``x`` lie within the pole margin (``strict``: none may, DomainError)."""
         polar = np.abs(x[:, 0]) > HALF_PI - self.pole_margin
         if polar.any() and strict:
             i = int(np.argmax(polar))
@@ -306,9 +313,7 @@ class ChartSurface:
                 f"u = {x[i, 0]!r} is outside the chart of {self.name!r}: |u| must be <= pi/2 - {self.pole_margin}",
                 x[i, 0],
             )
-        x[:, 1] = np.pi - np.mod(np.pi - x[:, 1], 2.0 * np.pi)
-        x[bad | polar] = np.nan
-        return x
+        return polar
 
     def _project(self, p: FloatArray, seeds: Any, tol: float, max_iter: int) -> tuple[FloatArray, FloatArray]:
         """Batched Newton for `points_to_fitted()`: the iterates and each point's last residual (no raising)."""
