@@ -9,7 +9,9 @@ and prints whether each plan passed the verifier, with coal's stratum identifica
     python examples/objects.py            # all 27 plans, about 8 minutes on 2 cores
     python examples/objects.py --quick    # three of them (CI)
 
-Writes ``out/objects/summary.json``, the STL files and the plans (JSON).
+Writes ``out/objects/summary.json``, the STL files and the plans (JSON), and the
+benchmark set of 15 everyday shapes (``fingerplan.model.object_set``) as STL files at the
+thesis hand's scale (``set_thesis/``) and the Allegro's (``set_allegro/``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 import fingerplan as fp
 from fingerplan.manipulation.contact_selection import select_contacts
 from fingerplan.model.meshes import example_meshes
+from fingerplan.model.object_set import everyday_objects
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("out/objects"))
@@ -36,6 +39,12 @@ stl = {}
 for name, mesh in example_meshes().items():
     stl[name] = args.out / "meshes" / f"{name}.stl"
     mesh.export(stl[name])
+# The benchmark set (benchmarks/bench_objects.py plans on it): 15 everyday shapes at the
+# thesis hand's scale and at the Allegro's, as STL files any of the commands read.
+for size, folder in ((2.0, "set_thesis"), (0.07, "set_allegro")):
+    (args.out / folder).mkdir(parents=True, exist_ok=True)
+    for name, shape in everyday_objects(size).items():
+        shape.mesh.export(args.out / folder / f"{name}.stl")
 
 # name -> (how to make its surface, where its origin sits in the palm frame)
 OBJECTS = {
