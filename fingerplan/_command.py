@@ -7,6 +7,8 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from fingerplan.errors import caused_by_interrupt
+
 __all__ = ["interrupt_in_one_line", "run"]
 
 
@@ -20,8 +22,8 @@ def interrupt_in_one_line() -> Iterator[None]:
     """Ctrl-C inside: for the command, one line and exit 130 (no traceback); elsewhere, as it was."""
     try:
         yield
-    except KeyboardInterrupt:
-        if not _is_the_command():
+    except (KeyboardInterrupt, ImportError) as exc:
+        if not (_is_the_command() and caused_by_interrupt(exc)):
             raise
         print("fingerplan: interrupted", file=sys.stderr)
         raise SystemExit(130) from None

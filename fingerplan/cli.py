@@ -82,6 +82,7 @@ from fingerplan.errors import (
     OutOfReachError,
     PlanFileError,
     PlanningError,
+    caused_by_interrupt,
 )
 from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
 from fingerplan.manipulation.context import PlanningContext
@@ -475,6 +476,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("fingerplan: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # a bug: one line, the traceback only when asked for
+        if caused_by_interrupt(exc):  # e.g. an import that Ctrl-C stopped
+            print("fingerplan: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if args.debug:
             raise
         print(f"fingerplan: internal error ({type(exc).__name__}: {exc}); rerun with --debug", file=sys.stderr)

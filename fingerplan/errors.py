@@ -37,6 +37,7 @@ __all__ = [
     "UnreachableError",
     "UnsupportedShapeError",
     "VerificationError",
+    "caused_by_interrupt",
 ]
 
 
@@ -375,3 +376,19 @@ class ClusterLostError(FingerplanError):
     def __init__(self, message: str, unfinished: list[str]) -> None:
         super().__init__(message)
         self.unfinished = unfinished
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """Is ``exc`` a Ctrl-C, or raised because of one?
+
+    A compiled module whose import is interrupted (highspy's, for one) raises
+    ``ImportError: initialization failed`` from the ``KeyboardInterrupt``.
+    """
+    seen: set[int] = set()
+    chain: BaseException | None = exc
+    while chain is not None and id(chain) not in seen:
+        if isinstance(chain, KeyboardInterrupt):
+            return True
+        seen.add(id(chain))
+        chain = chain.__cause__ or chain.__context__
+    return False

@@ -480,3 +480,22 @@ def test_explain_writes_every_candidate_tried_and_why_when_no_grasp_is_found(tmp
     assert 0.15 < lowest <= needed and f"--mu {lowest:.2f}" in record["suggestion"]
     # A bad --explain path is refused before planning.
     assert main(["plan", "--out", str(tmp_path / "q.json"), "--explain", str(tmp_path / "why.txt")]) == 2
+
+
+def test_an_import_that_ctrl_c_stopped_counts_as_interrupted():
+    # A compiled module's import stopped by Ctrl-C raises ImportError from the
+    # KeyboardInterrupt (highspy's does): one line, exit 130, as any Ctrl-C.
+    from fingerplan.errors import caused_by_interrupt
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as stop:
+            raise ImportError("initialization failed") from stop
+    except ImportError as exc:
+        assert caused_by_interrupt(exc)
+    assert not caused_by_interrupt(ImportError("no module named x"))
+    loop = ValueError("a")
+    loop.__context__ = ValueError("b")
+    loop.__context__.__context__ = loop  # a cycle ends the walk
+    assert not caused_by_interrupt(loop)

@@ -9,9 +9,9 @@ from functools import lru_cache
 import numpy as np
 
 from fingerplan._validation import FloatArray
-from fingerplan.model.contacts import GraspedObject
+from fingerplan.model.contacts import ContactModel, GraspedObject
 
-__all__ = ["Candidates", "Rejections", "candidate_grid"]
+__all__ = ["Candidates", "PairClearance", "Rejections", "candidate_grid"]
 
 
 @lru_cache(maxsize=8)
@@ -55,3 +55,29 @@ class Candidates:
                 return None
             self.found.append(nxt)
         return self.found[rank]
+
+
+class PairClearance:
+    """Whether two fingers' links clear each other at two candidates' joints, each pair computed once.
+
+    A combination of candidates whose fingers collide fails the link-link limit whatever
+    else holds; two fingers' links depend on their own joints alone (each candidate's are
+    its own inverse kinematics), so the answer per pair of candidates is kept.
+    """
+
+    def __init__(self, model: ContactModel, min_distance: float) -> None:
+        self.model, self.min_distance = model, float(min_distance)
+        self._clear: dict[tuple[int, int, int, int], bool] = {}
+
+    def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
+        """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
+        pairs = [(i, j) for i in range(len(keys)) for j in range(i + 1, len(keys))]
+        new = [(i, j) for i, j in pairs if (i, keys[i], j, keys[j]) not in self._clear]
+        if new:  # the links placed once for the pairs not seen yet
+            gaps = self.model.finger_pair_distances(q, [(i + 1, j + 1) for i, j in new])
+            for (i, j), gap in zip(new, gaps):
+                self._clear[(i, keys[i], j, keys[j])] = gap >= self.min_distance
+        for i, j in pairs:
+            if not self._clear[(i, keys[i], j, keys[j])]:
+                return i + 1, j + 1
+        return None

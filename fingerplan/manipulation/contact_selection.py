@@ -14,22 +14,20 @@ held to the rule's stricter bounds:
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
-* leaves the finger's links at least ``clearance`` from the object and the palm (coal;
-  the distal link's capsule ends inside the fingertip sphere, so near a contact it keeps
-  about the sphere's radius less the capsule's);
+* leaves the finger's links at least ``clearance`` from the object and the palm (coal; near
+  a contact the distal capsule, ending inside the fingertip sphere, keeps about the radii's difference);
 * can still be held at the ``lookahead`` poses (the next subsegment) with the joints half
   the margin inside their limits and the links half the clearance away, and lifted off at
   the last;
-* is reached from the finger's ``previous`` contact with the joints and links so, along
-  the relocation path that the planner will run
-  ([`fingerplan.manipulation.relocation`][fingerplan.manipulation.relocation]: lift-off, the lifted path, landing).
+* is reached from the finger's ``previous`` contact with the joints and links so, along the
+  relocation path the planner will run ([`relocation`][fingerplan.manipulation.relocation]).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
 many only if no combination of those holds. It takes the combination of smallest summed
-rank in which every three-finger subset (the grasps during relocations) holds the object
-as the set-up's stability spec asks ([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds])
-and no two fingers collide.
+rank in which no two fingers collide (checked first, once per pair of candidates:
+`PairClearance`) and every three-finger subset (the grasps during relocations) holds the
+object as the stability spec asks ([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]).
 """
 
 from __future__ import annotations
@@ -51,7 +49,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation._candidates import Candidates, Rejections, candidate_grid
+from fingerplan.manipulation._candidates import Candidates, PairClearance, Rejections, candidate_grid
 from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, friction_hint, no_grasp
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
@@ -178,6 +176,7 @@ class _Search:
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
+        self.pairs = PairClearance(setup.model, self.limits.link_link.min_distance)
 
     def _append_preferred(self, prefer: ContactRule) -> None:
         """The ``prefer`` rule's contacts at the request, appended to the candidates (none if it has no grasp)."""
@@ -372,12 +371,10 @@ class _Search:
     def _best_combination(
         self, options: list[Candidates], count: int, tried: int, holds: dict[tuple[int, ...], bool]
     ) -> Grasp | str:
-        """The combination of candidates of smallest summed rank that holds, or why none does.
+        """The combination of candidates of smallest summed rank that holds, or why none does ("": all tried before).
 
-        Combinations of the first ``count`` candidates a finger, whose ranks are not all
-        below ``tried`` (those were tried before); ``holds`` remembers which three-contact
-        grasps (grid indices) hold the weight. The reason is empty when every combination was
-        tried before.
+        Of the first ``count`` candidates a finger, those not all ranked below ``tried``;
+        ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
         """
         hand, setup, pose = self.setup.hand, self.setup, self.pose
         combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
@@ -394,6 +391,10 @@ class _Search:
             q = hand.neutral()
             for f, (_, qf) in zip(hand.fingers, picks):  # type: ignore[misc]
                 q = hand.set_finger_q(q, f.index, qf)
+            if (pair := self.pairs.collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
+                self.failed_combinations[COMBINATION_FAILURES[1]] += 1
+                reason = f"the fingers collide (the last tried: fingers {pair[0]} and {pair[1]})"
+                continue
             weak = self._weak_subset(ks, q, holds)
             if weak is not None:
                 self.failed_combinations[COMBINATION_FAILURES[0]] += 1
