@@ -12,7 +12,10 @@ phases and returns the state at their end:
   rolled to;
 * finger phases (lift, move, land, relocate): sampled and turned into joints by the
   fitted-to-joint transform ([`joint_trajectory()`][fingerplan.manipulation.transform.joint_trajectory]),
-  the free fingertip on its path, the others where they are.
+  the free fingertip on its path, the others where they are; a free finger with spare
+  joints keeps its links half contact selection's clearance (`SCALED_KNOBS`) from the
+  object, the palm and the other fingers where its path allows (the relocation paths
+  were checked at that clearance, from other joints).
 
 `Rollout.result()` gives the whole sampled trajectory and its joints, for the time law
 and the verifier.
@@ -28,6 +31,7 @@ from itertools import groupby
 import numpy as np
 
 from fingerplan._validation import FloatArray
+from fingerplan.manipulation.contact_selection import SCALED_KNOBS
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.rolling import roll
 from fingerplan.manipulation.settings import ResolvedSettings
@@ -35,7 +39,8 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase, PhaseKind, sample_phases
 from fingerplan.manipulation.transform import JointTrajectory, joint_trajectory
-from fingerplan.model.contacts import stratum_fingers
+from fingerplan.model.contacts import pose_from, stratum_fingers
+from fingerplan.model.link_clearance import LinkClearance
 
 __all__ = ["Rollout"]
 
@@ -162,6 +167,8 @@ class Rollout:
             singular_threshold=limits.singularity.threshold,
             max_joint_step=limits.branch_jump.max_joint_step,
             context=self.context,
+            clearance=LinkClearance(self.setup.model, pose_from(self.state.rotation, self.state.position)),
+            margin=0.5 * SCALED_KNOBS["clearance"] * self.setup.length_scale,
         )
         self.seconds["transform"] += time.perf_counter() - started
         self.residual = max(self.residual, joints.residual)

@@ -13,7 +13,9 @@ Pinocchio's forward kinematics toward its fingertip target:
   $J \Delta q = r$, the joint limits as bounds and at most ``max_joint_step`` from
   the previous sample: the spare motion is spent away from the limits, not walking into one
   (a finger already on its target, e.g. one holding the object while another relocates,
-  keeps its joints: spare motion there would spin its fingertip about the contact);
+  keeps its joints: spare motion there would spin its fingertip about the contact); given
+  a ``clearance`` (`Clearance`), its nearest link pairs are kept ``margin`` apart too, or
+  no closer than they are, where the target leaves a step that does so;
 * near a singularity (smallest singular value below ``singular_threshold``) the step is
   damped least squares;
 * further steps (minimum-norm Newton, tiny) refine the position until the fingertip is
@@ -39,6 +41,7 @@ evaluated beside it as a check (`JointTrajectory.rate_error`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,7 +57,17 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.trajectory import FittedTrajectory
 from fingerplan.model.hand import Finger, Hand
 
-__all__ = ["JointTrajectory", "RedundantStep", "joint_trajectory"]
+__all__ = ["CLEARANCE_ROWS", "Clearance", "JointTrajectory", "RedundantStep", "joint_trajectory"]
+
+#: How many link pairs, the nearest, a redundant finger's step keeps clear at once.
+CLEARANCE_ROWS = 4
+
+#: ``clearance(finger, q)``: the distances [m] of the finger's link pairs nearer than the
+#: margin (times 4) and their gradients in all joints ``(m, nq)``; with the margin, the
+#: ``clearance`` argument of `joint_trajectory()`.
+_INFINITY = 1e30  # osqp's bound for "none"
+
+Clearance = Callable[[int, FloatArray, float], tuple[FloatArray, FloatArray]]
 
 
 @dataclass(frozen=True)
@@ -101,7 +114,9 @@ class RedundantStep:
     $\min \tfrac12 \Delta q^T (W_c + I) \Delta q + (W_c (q - \bar q))^T \Delta q$
     subject to $J \Delta q = r$ and the bounds: the least joint motion, with a gentle
     pull toward the middle of the limits $\bar q$ ($W_c$ = ``weight`` over each
-    joint's range squared).
+    joint's range squared). Up to `CLEARANCE_ROWS` clearance rows
+    $d_k + g_k^T \Delta q \ge \min(m, d_k)$ keep the nearest link pairs at least the
+    margin $m$ apart, or no closer than they are (distances $d_k$, joint gradients $g_k$).
     """
 
     def __init__(self, f: Finger, weight: float = 1e-2) -> None:
@@ -112,14 +127,15 @@ class RedundantStep:
         span = np.maximum(f.upper - f.lower, 1e-6)
         self.w = weight / span**2
         P = sparse.diags(self.w + 1.0, format="csc")
-        A = sparse.csc_matrix(np.vstack([np.ones((3, n)), np.eye(n)]))
+        A = sparse.csc_matrix(np.vstack([np.ones((3, n)), np.eye(n), np.ones((CLEARANCE_ROWS, n))]))
+        rows = 3 + n + CLEARANCE_ROWS
         self.prob = osqp.OSQP()
         self.prob.setup(
             P,
             np.zeros(n),
             A,
-            -np.ones(3 + n),
-            np.ones(3 + n),
+            -np.ones(rows),
+            np.ones(rows),
             verbose=False,
             eps_abs=1e-12,
             eps_rel=1e-12,
@@ -128,13 +144,30 @@ class RedundantStep:
         )
 
     def __call__(
-        self, q: FloatArray, jac: FloatArray, r: FloatArray, lower: FloatArray, upper: FloatArray
+        self,
+        q: FloatArray,
+        jac: FloatArray,
+        r: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        clear: tuple[FloatArray, FloatArray, float] | None = None,
     ) -> FloatArray | None:
-        """The step that reaches ``q + dq`` within ``[lower, upper]``, or None if none exists."""
-        values = np.column_stack([jac.T, np.ones(self.n)]).ravel()  # per column: J's 3 rows, then the bound's 1
-        lo = np.concatenate([r, lower - q])
-        hi = np.concatenate([r, upper - q])
-        if np.any(lo[3:] > hi[3:]):
+        """The step that reaches ``q + dq`` within ``[lower, upper]``, or None if none exists.
+
+        ``clear``: distances, their gradients in the finger's joints ``(m, n)`` and the
+        margin; the `CLEARANCE_ROWS` nearest pairs are kept clear.
+        """
+        g = np.zeros((CLEARANCE_ROWS, self.n))
+        lo_c = np.full(CLEARANCE_ROWS, -_INFINITY)
+        if clear is not None and len(clear[0]):
+            d, grad, margin = clear
+            near = np.argsort(d)[:CLEARANCE_ROWS]
+            g[: len(near)] = grad[near]
+            lo_c[: len(near)] = np.minimum(margin, d[near]) - d[near]
+        values = np.column_stack([jac.T, np.ones(self.n), g.T]).ravel()  # per column: J's 3 rows, 1, clearances
+        lo = np.concatenate([r, lower - q, lo_c])
+        hi = np.concatenate([r, upper - q, np.full(CLEARANCE_ROWS, _INFINITY)])
+        if np.any(lo[3 : 3 + self.n] > hi[3 : 3 + self.n]):
             return None
         self.prob.update(q=self.w * (q - self.mid), l=lo, u=hi, Ax=values)
         res = self.prob.solve(raise_error=False)
@@ -152,6 +185,8 @@ def joint_trajectory(
     tol: float = 1e-13,
     max_iter: int = 12,
     context: PlanningContext | None = None,
+    clearance: Clearance | None = None,
+    margin: float = 0.0,
 ) -> JointTrajectory:
     """Solve the joints of every sample through the finger Jacobians (see the module documentation).
 
@@ -165,6 +200,12 @@ def joint_trajectory(
         max_iter: Newton steps per sample at most.
         context: A [`PlanningContext`][fingerplan.manipulation.context.PlanningContext]
             checked (progress, time budget) at every chunk of samples, or None.
+        clearance: The link distances of a finger and their gradients (`Clearance`, e.g. a
+            [`LinkClearance`][fingerplan.model.link_clearance.LinkClearance]): a redundant
+            finger's steps keep its nearest link pairs ``margin`` [m] apart where they can
+            (where the fingertip target leaves no such step, the step without them is taken
+            and the verifier judges the result). None: no clearance rows.
+        margin: The clearance [m] those steps keep.
 
     Raises:
         TransformError: at the first sample where a target is out of reach, a finger
@@ -178,7 +219,8 @@ def joint_trajectory(
     if all(f.num_joints == 3 for f in hand.fingers):
         solved = _solve_at_once(hand, targets, q, max_joint_step, tol, context=context)
     if solved is None:
-        solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter, context)
+        kept = None if clearance is None else (clearance, float(margin))
+        solved = _solve_in_turn(hand, traj, targets, q, max_joint_step, tol, max_iter, context, kept)
     out, tips_out, jac_out = solved
     residual = float(np.max(np.linalg.norm(tips_out - targets, axis=2)))
     sigma = np.column_stack([smallest_singular_values(j) for j in jac_out])  # (N, F)
@@ -200,8 +242,12 @@ def _solve_in_turn(
     tol: float,
     max_iter: int,
     context: PlanningContext | None = None,
+    kept: tuple[Clearance, float] | None = None,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
-    """Sample by sample, each from the previous one's joints: the joints, fingertips and Jacobians."""
+    """Sample by sample, each from the previous one's joints: the joints, fingertips and Jacobians.
+
+    ``kept``: the clearance function and margin of `joint_trajectory()`.
+    """
     fingers = hand.fingers
     cols = [list(f.q_indices) for f in fingers]
     square = [k for k, f in enumerate(fingers) if f.num_joints == 3]
@@ -235,7 +281,12 @@ def _solve_in_turn(
             for k, qp in qps.items():
                 if err[k] <= tol:
                     continue  # on its target: a held finger keeps its joints (no spin about its contact)
-                step = _step(jacs[k], r[k], q[cols[k]], qp if it == 0 else None, lower[cols[k]], upper[cols[k]])
+                step = None
+                if it == 0 and kept is not None:
+                    d, grad = kept[0](fingers[k].index, q, 4.0 * kept[1])
+                    step = qp(q[cols[k]], jacs[k], r[k], lower[cols[k]], upper[cols[k]], (d, grad[:, cols[k]], kept[1]))
+                if step is None:
+                    step = _step(jacs[k], r[k], q[cols[k]], qp if it == 0 else None, lower[cols[k]], upper[cols[k]])
                 if step is None:
                     reason = "no joint step within the limits reaches the fingertip target"
                     raise TransformError(k + 1, traj.subsegment_at(n), float(traj.t[n]), f"{traj.where(n)}: {reason}")

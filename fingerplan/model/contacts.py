@@ -361,6 +361,15 @@ class ContactModel:
             fa, fb = (own[a], own[b]) if kind == "link" else (None, None)
             if fa is not None and fb is not None:
                 self._between.setdefault((min(fa, fb), max(fa, fb)), []).append(k)
+        #: Each finger's pairs against everything else (the object, the palm, the other fingers).
+        self.moving_pairs = {
+            f.index: [
+                (k, kind == "object")
+                for k, (kind, a, b) in enumerate(self._pairs)
+                if f.index in (own.get(a), own.get(b))
+            ]
+            for f in hand.fingers
+        }
         self._names = [g.name for g in self.geom_model.geometryObjects]
         self.geom_data = pin.GeometryData(self.geom_model)
         for req in self.geom_data.distanceRequests:
