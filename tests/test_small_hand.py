@@ -65,3 +65,37 @@ def test_every_finger_pair_of_the_small_hand_has_link_pairs(small):
     setup, _ = small
     for i, j in itertools.combinations(range(1, 5), 2):
         assert setup.model.finger_pair_distances(setup.hand.neutral(), [(i, j)])[0] < math.inf
+
+
+def test_the_ik_screen_of_later_starts_loses_no_reachable_target(small, monkeypatch):
+    # Targets from forward kinematics at random joints (reachable), and the same moved by 3 %
+    # of the reach (some beyond it): the IK with its later starts screened together finds
+    # exactly the targets, and the joints, that trying every start in turn finds.
+    import fingerplan.model.ik as ik
+    from fingerplan.errors import SingularConfigurationError, UnreachableError
+
+    hand = small[0].hand
+    rng = np.random.default_rng(33)
+
+    def solve(f, p):
+        try:
+            return hand.inverse_kinematics(f.index, p, check_limits=False).q
+        except (UnreachableError, SingularConfigurationError):
+            return None
+
+    found = {"reached": 0, "refused": 0}
+    for f in hand.fingers:
+        qs = f.lower + rng.uniform(0, 1, (20, f.num_joints)) * (f.upper - f.lower)
+        tips = np.array(
+            [hand.fingertip_positions(hand.set_finger_q(hand.neutral(), f.index, q))[f.index - 1] for q in qs]
+        )
+        for p in np.vstack([tips, tips + rng.normal(size=tips.shape) * 0.03 * hand.reach(f.index)]):
+            monkeypatch.setattr(ik, "SEQUENTIAL_STARTS", 2)
+            screened = solve(f, p)
+            monkeypatch.setattr(ik, "SEQUENTIAL_STARTS", 10**9)
+            full = solve(f, p)
+            assert (screened is None) == (full is None)
+            if full is not None:
+                np.testing.assert_array_equal(screened, full)
+            found["reached" if full is not None else "refused"] += 1
+    assert found["reached"] >= 100 and found["refused"] >= 5  # both outcomes exercised

@@ -437,7 +437,7 @@ class Hand:
         toward the middle of the limits in the Jacobian's null space. Started from
         ``q_init`` (a warm start) or, without one, from the hand's own seed (the thesis
         hand: its closed form), the middle of the limits and a grid around it, until one
-        converges.
+        converges (the grid screened all at once first: `fingerplan.model.ik`).
 
         Raises:
             UnreachableError: no start converges (out of reach).

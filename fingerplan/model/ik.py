@@ -4,8 +4,10 @@ The solver behind [`Hand.inverse_kinematics()`][fingerplan.model.hand.Hand.inver
 and [`Hand.inverse_kinematics_many()`][fingerplan.model.hand.Hand.inverse_kinematics_many]:
 $\Delta q = J^T (J J^T + \lambda^2 I)^{-1} r$ on the hand's forward kinematics, each
 iterate kept within the joint limits (an active set), warm-started or from several seeds
-(the hand's own first guess, the middle of the limits, a grid about it); for a finger with
-more than three joints the spare motion keeps the joints near the middle of their limits.
+(the hand's own first guess, the middle of the limits, a grid about it: when the first
+two fail, the grid's starts are screened all at once on the batched kinematics, and a
+target none of them comes near is out of reach without a Newton run each); for a finger
+with more than three joints the spare motion keeps the joints near the middle of their limits.
 The functions take the hand as a `KinematicHand`: what they read of it, so that this
 module needs nothing of [`fingerplan.model.hand`][fingerplan.model.hand] (which calls it).
 """
@@ -144,9 +146,11 @@ def inverse_kinematics(
     """
     f = hand.finger(i)
     p_target = as_vector("target", target, 3)
-    starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else _seeds(hand, f, p_target)
+    starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else list(_seeds(hand, f, p_target))
     best: tuple[float, FloatArray, int, FloatArray | None] = (np.inf, 0.5 * (f.lower + f.upper), 0, None)
-    for start in starts:
+    for n, start in enumerate(starts):
+        if n == SEQUENTIAL_STARTS and not _any_start_nears(hand, f, p_target, starts[n:]):
+            break  # no later start gets near it, all tried at once: out of reach
         qf, err, it, jac = _newton(hand, f, p_target, start, tol, max_iter, clip=q_init is None)
         if err < best[0]:
             best = (err, qf, it, jac)
@@ -191,6 +195,46 @@ def inverse_kinematics_many(
     sigma = smallest_singular_values(jac)
     ok = (err <= max(tol, 1e-10)) & (sigma >= hand.singular_threshold)
     return q[:, cols], ok, sigma
+
+
+#: Cold starts tried one by one before the rest are screened together (`_any_start_nears()`).
+SEQUENTIAL_STARTS = 2
+
+
+def _any_start_nears(
+    hand: KinematicHand[FingerT], f: FingerT, target: FloatArray, starts: list[FloatArray], iterations: int = 40
+) -> bool:
+    """Whether damped Newton, clipped to the limits, from any of ``starts`` (all at once) comes near ``target``.
+
+    Near: within 1e-4 of the finger's reach at some step of at most ``iterations``; not
+    near once the nearest start has come less than 1 % nearer in 8 steps. A cheap screen of
+    the 3^n grid of starts (80 for a four-joint finger) that a target out of reach inside
+    the reach sphere would otherwise cost a Newton run each. True for a hand without
+    batched kinematics (no screen).
+    """
+    if hand._chains is None or not starts:
+        return True
+    cols = list(f.q_indices)
+    q = np.zeros((len(starts), hand.nq))
+    q[:, cols] = np.clip(np.array(starts), f.lower, f.upper)
+    lam2, near = _damping(hand, f), 1e-4 * hand.reach(f.index)
+    closest: list[float] = []
+    for _ in range(iterations):
+        tips, jac = hand._chains.tip_and_jacobian(f.index - 1, q)
+        r = target - tips
+        closest.append(math.sqrt(float(np.min(np.einsum("ij,ij->i", r, r)))))
+        if closest[-1] <= near:
+            return True
+        if len(closest) > 8 and closest[-1] > 0.99 * closest[-9]:
+            return False  # the nearest start has stalled (at a limit, or as near as it gets)
+        dq = np.einsum(
+            "mji,mj->mi", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3), r[..., None])[..., 0]
+        )
+        step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
+        q[:, cols] = np.clip(
+            q[:, cols] + dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None], f.lower, f.upper
+        )
+    return False
 
 
 def _seeds(hand: KinematicHand[FingerT], f: FingerT, target: FloatArray) -> Iterator[FloatArray]:
