@@ -1,0 +1,116 @@
+"""Cold-started inverse kinematics with the later starts screened together, against trying every start in turn.
+
+For each hand, targets a finger: drawn uniformly in its reach sphere (most out of reach
+for the Allegro), and from forward kinematics at random joints, as they are and moved by
+3 % of the reach (reachable, and near the workspace's border). Both ways run on the same
+targets in one process (``fingerplan.model.ik.SEQUENTIAL_STARTS`` 2 against unbounded);
+the JSON gives each way's CPU time per target (median, 10th and 90th percentiles, total)
+and how many targets each reached, with any target one reached and the other did not.
+
+Run: python benchmarks/bench_ik.py [--hands allegro-right,thesis] [--targets 150] [--out out/bench/ik.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
+import numpy as np
+
+import fingerplan.model.ik as ik
+from fingerplan.errors import SingularConfigurationError, UnreachableError
+from fingerplan.model.named_hands import load_hand
+
+WAYS = {"screened": ik.SEQUENTIAL_STARTS, "every_start": 10**9}
+
+
+def targets_of(hand, f, count: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The three kinds of target of finger ``f`` (palm frame)."""
+    reach = hand.reach(f.index)
+    d = rng.normal(size=(count, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    sphere = f.base.translation + d * reach * rng.uniform(0, 1, count)[:, None] ** (1 / 3)
+    qs = f.lower + rng.uniform(0, 1, (count, f.num_joints)) * (f.upper - f.lower)
+    fk = np.array([hand.fingertip_positions(hand.set_finger_q(hand.neutral(), f.index, q))[f.index - 1] for q in qs])
+    return {
+        "reach_sphere": sphere,
+        "forward_kinematics": fk,
+        "moved_3pc": fk + rng.normal(size=fk.shape) * 0.03 * reach,
+    }
+
+
+def solve(hand, finger: int, target: np.ndarray) -> tuple[np.ndarray | None, float]:
+    """The IK's joints (None: refused) and its CPU time."""
+    c0 = time.process_time()
+    try:
+        q = hand.inverse_kinematics(finger, target, check_limits=False).q
+    except (UnreachableError, SingularConfigurationError):
+        q = None
+    return q, time.process_time() - c0
+
+
+def run(name: str, count: int, seed: int) -> dict:
+    """Both ways on one hand's targets."""
+    hand = load_hand(name)
+    rng = np.random.default_rng(seed)
+    out: dict = {"hand": name, "kinds": {}}
+    for f in hand.fingers:
+        for kind, pts in targets_of(hand, f, count, rng).items():
+            row = out["kinds"].setdefault(kind, {w: {"cpu": [], "reached": 0} for w in WAYS} | {"disagree": 0})
+            for p in pts:
+                answers = {}
+                for way, starts in WAYS.items():  # side by side, target by target
+                    ik.SEQUENTIAL_STARTS = starts
+                    answers[way], cpu = solve(hand, f.index, p)
+                    row[way]["cpu"].append(cpu)
+                    row[way]["reached"] += answers[way] is not None
+                a, b = answers.values()
+                row["disagree"] += (a is None) != (b is None) or (a is not None and not np.array_equal(a, b))
+    ik.SEQUENTIAL_STARTS = WAYS["screened"]
+    for row in out["kinds"].values():
+        for way in WAYS:
+            cpu = np.array(row[way].pop("cpu"))
+            p10, p50, p90 = np.percentile(cpu, [10, 50, 90])
+            row[way] |= {"targets": len(cpu), "cpu_total_s": float(cpu.sum()), "cpu_median_ms": 1e3 * p50}
+            row[way] |= {"cpu_p10_ms": 1e3 * p10, "cpu_p90_ms": 1e3 * p90}
+        row["speedup_total"] = row["every_start"]["cpu_total_s"] / row["screened"]["cpu_total_s"]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--hands", default="allegro-right,thesis")
+    parser.add_argument("--targets", type=int, default=150, help="targets of each kind a finger")
+    parser.add_argument("--seed", type=int, default=36)
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/ik.json"), help="the committed one: benchmarks/ik.json"
+    )
+    args = parser.parse_args()
+    result = {
+        "benchmark": "ik",
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "targets_per_kind_and_finger": args.targets,
+        "hands": [run(h, args.targets, args.seed) for h in args.hands.split(",") if h],
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    for h in result["hands"]:
+        for kind, row in h["kinds"].items():
+            s, e = row["screened"], row["every_start"]
+            print(
+                f"{h['hand']:14s} {kind:18s} reached {s['reached']:4d}/{s['targets']} ({e['reached']}), "
+                f"disagree {row['disagree']}, CPU {e['cpu_total_s']:.2f} -> {s['cpu_total_s']:.2f} s "
+                f"(median {e['cpu_median_ms']:.2f} -> {s['cpu_median_ms']:.2f} ms)"
+            )
+    print(f"wrote {args.out}")
+    sys.exit(1 if any(r["disagree"] for h in result["hands"] for r in h["kinds"].values()) else 0)
+
+
+if __name__ == "__main__":
+    main()
