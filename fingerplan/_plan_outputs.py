@@ -25,7 +25,7 @@ def check_outputs(args: argparse.Namespace) -> None:
         raise InvalidInputError(
             f"--out must end in {', '.join(SUFFIXES[:-1])} or {SUFFIXES[-1]}, got {str(args.out)!r}", str(args.out)
         )
-    if args.out.suffix.lower() == ".xml":
+    if _keyframes(args):
         from fingerplan.sim.model import _mujoco
 
         _mujoco()
@@ -38,20 +38,29 @@ def check_outputs(args: argparse.Namespace) -> None:
         check_writable(args.explain, "explanation (--explain)")
 
 
-def check_scene(args: argparse.Namespace, setup: Any) -> None:
-    """MuJoCo keyframes (``--out plan.xml``) need the set-up's MuJoCo model: built before planning, not after."""
-    if args.out.suffix.lower() == ".xml":
-        from fingerplan.sim.model import build_model
-
-        build_model(setup)
+def _keyframes(args: argparse.Namespace) -> bool:
+    """Whether the plan file is MuJoCo keyframes (``--out plan.xml``)."""
+    return bool(args.out.suffix.lower() == ".xml")
 
 
-def write_outputs(args: argparse.Namespace, plan: Any, setup: Any) -> None:
-    """The plan file and the playback page, made first and written together (a failure leaves neither new)."""
-    if args.out.suffix.lower() == ".xml":
+def check_scene(args: argparse.Namespace, setup: Any) -> Any:
+    """MuJoCo keyframes need the set-up's MuJoCo model: built before planning (None for other formats)."""
+    if not _keyframes(args):
+        return None
+    from fingerplan.sim.model import build_model
+
+    return build_model(setup)
+
+
+def write_outputs(args: argparse.Namespace, plan: Any, setup: Any, scene: Any = None) -> None:
+    """The plan file and the playback page, made first and written together (a failure leaves neither new).
+
+    ``scene`` is `check_scene()`'s MuJoCo model, built once for the keyframes.
+    """
+    if _keyframes(args):
         from fingerplan.sim.keyframes import keyframe_mjcf
 
-        files = {args.out: keyframe_mjcf(plan, setup).encode()}
+        files = {args.out: keyframe_mjcf(plan, setup, scene=scene).encode()}
     else:
         files = {args.out: plan_bytes(plan, args.out.suffix)}
     if args.html is not None:

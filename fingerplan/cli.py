@@ -262,7 +262,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     check_outputs(args)  # a bad path, format or missing extra costs nothing: before planning
     setup, position = _scene(args)
-    check_scene(args, setup)
+    scene = check_scene(args, setup)
     planner = _planner(args)
     t0 = time.perf_counter()
     try:
@@ -273,7 +273,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             explain_failure(exc, args.explain)
         raise
     summary = plan_summary(plan, time.perf_counter() - t0)
-    write_outputs(args, plan, setup)
+    write_outputs(args, plan, setup, scene)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

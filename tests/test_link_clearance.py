@@ -1,6 +1,5 @@
 """Link clearance in the transform: coal distances' joint gradients, and a redundant finger's steps that keep them."""
 
-
 import numpy as np
 import pytest
 from hands import hand_urdf, small_hand_urdf

@@ -20,21 +20,22 @@ from typing import Any
 import numpy as np
 
 from fingerplan.errors import ModelError
-from fingerplan.sim.model import SimOptions, _fmt, _mujoco, build_model
+from fingerplan.sim.model import SimModel, SimOptions, _fmt, _mujoco, build_model
 
 __all__ = ["keyframe_mjcf"]
 
 
-def keyframe_mjcf(plan: Any, setup: Any, options: SimOptions | None = None) -> str:
+def keyframe_mjcf(plan: Any, setup: Any, options: SimOptions | None = None, *, scene: SimModel | None = None) -> str:
     """The MJCF text of ``plan``'s scene with a keyframe per sample (module documentation).
 
-    ``plan`` is a `ManipulationPlan` or a loaded plan file, ``setup`` its set-up.
+    ``plan`` is a `ManipulationPlan` or a loaded plan file, ``setup`` its set-up; ``scene``
+    the set-up's model from `build_model()`, if already built (``options`` then unused).
 
     Raises:
         ModelError: MuJoCo is not installed, or refuses the model or its keyframes.
     """
     mujoco = _mujoco()
-    sm = build_model(setup, options)
+    sm = scene if scene is not None else build_model(setup, options)
     traj, q = plan.trajectory, np.asarray(plan.joints.q, dtype=float)
     qpos = np.tile(np.asarray(sm.model.qpos0, dtype=float), (len(q), 1))
     qpos[:, sm.qpos_of] = q
