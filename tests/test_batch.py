@@ -13,6 +13,7 @@ import sys
 import time
 
 import pytest
+from terminal import as_from_a_terminal
 
 from fingerplan.batch import TaskSpec, load_tasks, plan_many, random_tasks, write_tasks
 from fingerplan.cli import EXIT_INPUT, EXIT_OK, main
@@ -366,7 +367,12 @@ def test_ctrl_c_or_sigterm_stop_a_local_sweep_in_one_line(tmp_path, sig, code, l
     command = [sys.executable, "-c", "from fingerplan.cli import main; raise SystemExit(main())", "sweep"]
     args = ["--random", "60", "--angles", "3", "--rate", "10", "--workers", "2", "--quiet", "--out", str(out)]
     proc = subprocess.Popen(
-        [*command, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        [*command, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=as_from_a_terminal,
     )
     deadline = time.monotonic() + 300
     while len(list((out / "results").glob("*.json"))) < 2 and time.monotonic() < deadline:

@@ -404,6 +404,8 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path):
     import subprocess
     import time
 
+    from terminal import as_from_a_terminal
+
     command = shutil.which("fingerplan")
     assert command is not None, "the console script is installed with the package"
     for delay in (0.3, 1.0, 2.0, 4.0):
@@ -412,6 +414,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path):
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
+            preexec_fn=as_from_a_terminal,
         )
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
