@@ -1,4 +1,4 @@
-"""A lab's own small hand (4 fingers x 4 joints, 5/4/3 cm links): its failure is named, and the pair check is exact."""
+"""A lab's own small hand (4 fingers x 4 joints, 5/4/3 cm links): it turns its sphere, and the pair check is exact."""
 
 import itertools
 import math
@@ -55,10 +55,31 @@ def test_pair_clearance_agrees_with_the_link_link_limit(small):
 
 
 @pytest.mark.slow
-def test_the_small_hand_fails_naming_the_colliding_fingers(small):
+def test_the_small_hand_grasps_its_sphere_facing_the_bases_and_turns_it(small):
+    # Issue 32: a hand of a few centimetres without quadrants grasps and turns a sphere sized
+    # for it. Its mid-range fingertips are all inside the sphere, so each finger prefers the
+    # point level with the centre toward its base; a plan is returned only when it verifies.
     setup, centre = small
+    plan = fp.plan(fp.rotation_task((0, 0, 1), math.radians(20), position=centre), setup, "decomposed")
+    tips = plan.trajectory.tips_palm()[0]
+    for f in setup.hand.fingers:  # the first contacts face the fingers' bases (within 45 degrees)
+        contact = tips[f.index - 1] - np.asarray(centre)
+        base = f.base.translation - np.asarray(centre)
+        cos = (contact[:2] @ base[:2]) / (np.linalg.norm(contact[:2]) * np.linalg.norm(base[:2]))
+        assert cos > math.cos(math.radians(45)), (f.index, cos)
+    final = plan.trajectory.rotation[-1]
+    assert np.isclose(math.degrees(math.acos(np.clip((np.trace(final) - 1) / 2, -1, 1))), 20.0, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_cube_the_allegros_fingers_collide_on_is_refused_naming_them(tmp_path):
+    from fingerplan.model.object_set import everyday_objects
+
+    path = tmp_path / "cube.stl"
+    everyday_objects(0.07)["cube"].mesh.export(path)
+    setup, centre = hand_scene("allegro-right", PhysicalSettings(mu=0.8), str(path))
     with pytest.raises(GraspUnreachableError, match=r"the fingers collide \(the last tried: fingers \d and \d\)"):
-        fp.plan(fp.rotation_task((1, 1, 1), math.radians(20), position=centre), setup, "decomposed")
+        fp.plan(fp.rotation_task((0, 0, 1), math.radians(30), position=centre), setup, "decomposed")
 
 
 def test_every_finger_pair_of_the_small_hand_has_link_pairs(small):

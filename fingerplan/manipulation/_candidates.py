@@ -5,13 +5,15 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fingerplan._validation import FloatArray
 from fingerplan.model.contacts import ContactModel, GraspedObject
 
-__all__ = ["Candidates", "PairClearance", "Rejections", "candidate_grid"]
+__all__ = ["Candidates", "PairClearance", "PreferredPoints", "Rejections", "candidate_grid"]
 
 
 @lru_cache(maxsize=8)
@@ -21,6 +23,36 @@ def candidate_grid(obj: GraspedObject, pole_margin: float, n_u: int, n_v: int) -
     vs = np.linspace(-np.pi, np.pi, n_v, endpoint=False)
     uv = np.array([(u, v) for u in us for v in vs])
     return uv, obj.surface.fitted_to_points(np.column_stack([uv, np.zeros(len(uv))]))
+
+
+class PreferredPoints:
+    """The point (palm frame) each finger's candidates are ranked by nearness to, at one object pose.
+
+    A finger with a quadrant (the thesis hand): the diagonal of its quadrant, level with the
+    object's centre. A hand without quadrants: the fingertip with its joints in the middle
+    of their limits (the Allegro's fingers curl over the object there); but when all those
+    fingertips are inside the object's fingertip surface (a hand that closes around the
+    object, whose mid-range tips say nothing of where to touch it), the point level with
+    the object's centre in the direction of the finger's base, seen from above the palm.
+    """
+
+    def __init__(self, setup: Any, pose: pin.SE3) -> None:
+        self.centre, self.reach = pose.translation, 2.0 * setup.obj.bounding_radius
+        self.mid_tips = setup.hand.fingertip_positions(setup.hand.neutral())
+        inside = setup.obj.coal_distances(self.mid_tips, pose) < setup.obj.tip_radius
+        self.closes_inside = bool(np.all(inside))
+
+    def __call__(self, f: Any) -> FloatArray:
+        """Finger ``f``'s preferred point (``f`` a `FingerChain`)."""
+        if f.quadrant is not None:
+            qx, qy = f.quadrant
+            return np.array([qx, qy, 0.0]) / np.sqrt(2.0) + self.centre
+        if not self.closes_inside:
+            return np.asarray(self.mid_tips[f.index - 1], dtype=float)
+        toward = f.base.translation - self.centre
+        toward[2] = 0.0
+        norm = float(np.linalg.norm(toward))
+        return self.centre + (self.reach / norm if norm > 0.0 else 0.0) * toward
 
 
 @dataclass

@@ -10,7 +10,9 @@ held to the rule's stricter bounds:
 
 * lies in the finger's quadrant, at least ``quadrant_margin`` from its borders (a hand
   whose fingers own no quadrants prefers the point nearest each fingertip with the joints
-  in the middle of their limits instead);
+  in the middle of their limits instead, the Allegro's; or, when all those fingertips are
+  inside the object, a hand closing around it there, the point level with the object's
+  centre in the direction of the finger's base, seen from above the palm);
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
@@ -49,7 +51,7 @@ from fingerplan.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from fingerplan.manipulation._candidates import Candidates, PairClearance, Rejections, candidate_grid
+from fingerplan.manipulation._candidates import Candidates, PairClearance, PreferredPoints, Rejections, candidate_grid
 from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, friction_hint, no_grasp
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
@@ -177,6 +179,7 @@ class _Search:
             self._append_preferred(rule.prefer)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
         self.pairs = PairClearance(setup.model, self.limits.link_link.min_distance)
+        self.prefer_at = PreferredPoints(setup, self.pose)
 
     def _append_preferred(self, prefer: ContactRule) -> None:
         """The ``prefer`` rule's contacts at the request, appended to the candidates (none if it has no grasp)."""
@@ -279,14 +282,9 @@ class _Search:
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
-        hand = self.setup.hand
-        f = hand.finger(finger)
+        f = self.setup.hand.finger(finger)
         inside = self.strict.quadrant.admits(finger, self.points)
-        if f.quadrant is not None:  # the thesis hand: its quadrant, the diagonal direction preferred
-            qx, qy = f.quadrant
-            preferred = np.array([qx, qy, 0.0]) / np.sqrt(2.0) + self.pose.translation
-        else:  # any hand: nearest the fingertip with its joints in the middle of their limits
-            preferred = hand.fingertip_positions(hand.neutral())[finger - 1]
+        preferred = self.prefer_at(f)
         if self.min_shift > 0.0 and self.previous is not None:
             old = self.pose.act(self.setup.surface.point(*self.previous[finger - 1, :2]))
             inside &= np.linalg.norm(self.points - old, axis=1) >= self.min_shift
