@@ -82,6 +82,41 @@ def test_a_cube_the_allegros_fingers_collide_on_is_refused_naming_them(tmp_path)
         fp.plan(fp.rotation_task((0, 0, 1), math.radians(30), position=centre), setup, "decomposed")
 
 
+def test_the_check_beside_held_contacts_agrees_with_the_link_link_distances(small):
+    # A finger at its new joints beside the others at their held ones: collide_held names the
+    # first such finger and its nearest-listed neighbour exactly when coal's link-link
+    # distances of that mixed configuration have a pair of the two fingers too near.
+    setup, _ = small
+    hand, model = setup.hand, setup.model
+    rng = np.random.default_rng(32)
+    lower, upper = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    found = {True: 0, False: 0}
+    for trial in range(40):
+        held, new = (lower + rng.uniform(0.2, 0.8, len(lower)) * (upper - lower) for _ in range(2))
+        pairs = PairClearance(model, 0.0, (held, 0.002))
+        expected = None
+        for f in hand.fingers:
+            mixed = held.copy()
+            mixed[list(f.q_indices)] = new[list(f.q_indices)]
+            _, link_link = model.link_distances(mixed, pose_from())
+            near = sorted(
+                {
+                    g
+                    for (a, b), d in link_link.items()
+                    if d < 0.002
+                    for g in (model.finger_of_geometry(a), model.finger_of_geometry(b))
+                    if f.index in (model.finger_of_geometry(a), model.finger_of_geometry(b))
+                    and g not in (None, f.index)
+                }
+            )
+            if near:
+                expected = (f.index, near[0])
+                break
+        assert pairs.collide_held([trial * 4 + k for k in range(4)], new) == expected
+        found[expected is not None] += 1
+    assert found[True] and found[False]
+
+
 def test_every_finger_pair_of_the_small_hand_has_link_pairs(small):
     setup, _ = small
     for i, j in itertools.combinations(range(1, 5), 2):

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan._validation import FloatArray
+from fingerplan.errors import SingularConfigurationError, UnreachableError
 from fingerplan.model.contacts import ContactModel, GraspedObject
 
 __all__ = ["Candidates", "PairClearance", "PreferredPoints", "Rejections", "candidate_grid"]
@@ -89,17 +90,45 @@ class Candidates:
         return self.found[rank]
 
 
+def held_joints(setup: Any, pose: pin.SE3, held: FloatArray) -> FloatArray | None:
+    """Joints holding the fitted contacts ``held`` at ``pose`` (each finger's IK), or None if one is out of reach."""
+    hand, q = setup.hand, setup.hand.neutral()
+    for f in hand.fingers:
+        point = setup.obj.fitted_to_point(held[f.index - 1], pose)
+        try:
+            q = hand.set_finger_q(q, f.index, hand.inverse_kinematics(f.index, point, check_limits=False).q)
+        except (UnreachableError, SingularConfigurationError):
+            return None  # the relocation path check says why
+    return np.asarray(q, dtype=float)
+
+
 class PairClearance:
     """Whether two fingers' links clear each other at two candidates' joints, each pair computed once.
 
     A combination of candidates whose fingers collide fails the link-link limit whatever
     else holds; two fingers' links depend on their own joints alone (each candidate's are
     its own inverse kinematics), so the answer per pair of candidates is kept.
+
+    With ``held`` (the joints holding the contacts held now, at the same pose, and a
+    distance), `collide_held()` checks the states while the fingers relocate one at a
+    time: each finger at its new candidate beside every other at its held contact, the
+    finger about to lift or just landed.
     """
 
-    def __init__(self, model: ContactModel, min_distance: float) -> None:
-        self.model, self.min_distance = model, float(min_distance)
+    def __init__(self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float] | None = None) -> None:
+        self.model, self.min_distance, self.held = model, float(min_distance), held
         self._clear: dict[tuple[int, int, int, int], bool] = {}
+        self._clear_held: dict[tuple[int, int], tuple[int, int] | None] = {}
+
+    @classmethod
+    def beside_held(cls, setup: Any, pose: pin.SE3, held: FloatArray | None, limits: Any, strict: Any) -> PairClearance:
+        """The check of a selection at ``pose`` with the fitted contacts ``held`` now (None at the start).
+
+        Pairs keep the link-link distance of ``limits``; beside a held contact, of ``strict``.
+        """
+        joints = None if held is None else held_joints(setup, pose, held)
+        beside = None if joints is None else (joints, strict.link_link.min_distance)
+        return cls(setup.model, limits.link_link.min_distance, beside)
 
     def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
         """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
@@ -112,4 +141,31 @@ class PairClearance:
         for i, j in pairs:
             if not self._clear[(i, keys[i], j, keys[j])]:
                 return i + 1, j + 1
+        return None
+
+    def why_collide(self, keys: list[int], q: FloatArray) -> str | None:
+        """`collide()`, then `collide_held()`: which fingers collide (``"fingers 1 and 2"``), or None."""
+        if (pair := self.collide(keys, q)) is not None:
+            return f"fingers {pair[0]} and {pair[1]}"
+        if (pair := self.collide_held(keys, q)) is not None:
+            return f"finger {pair[0]} at its new contact, {pair[1]} at the one it holds"
+        return None
+
+    def collide_held(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
+        """A finger at its new candidate (``q``) and another at its held contact too near: ``(new, held)``, or None."""
+        if self.held is None:
+            return None
+        held, min_distance = self.held
+        hand = self.model.hand
+        for i, key in enumerate(keys):
+            if (i, key) not in self._clear_held:
+                mixed = held.copy()
+                cols = list(hand.finger(i + 1).q_indices)
+                mixed[cols] = q[cols]
+                others = [j + 1 for j in range(len(keys)) if j != i]
+                gaps = self.model.finger_pair_distances(mixed, [(i + 1, j) for j in others])
+                near = [j for j, gap in zip(others, gaps) if gap < min_distance]
+                self._clear_held[(i, key)] = (i + 1, near[0]) if near else None
+            if (found := self._clear_held[(i, key)]) is not None:
+                return found
         return None

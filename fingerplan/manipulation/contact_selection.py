@@ -28,8 +28,10 @@ Each finger's candidates are at least ``spread`` apart (so that a second choice 
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
 many only if no combination of those holds. It takes the combination of smallest summed
 rank in which no two fingers collide (checked first, once per pair of candidates:
-`PairClearance`) and every three-finger subset (the grasps during relocations) holds the
-object as the stability spec asks ([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]).
+`PairClearance`; nor, by the stricter clearance, a finger at its new contact and another at
+its old, a state of every relocation order) and every three-finger subset (the grasps
+during relocations) holds the object as the stability spec asks
+([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]).
 """
 
 from __future__ import annotations
@@ -178,7 +180,7 @@ class _Search:
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
-        self.pairs = PairClearance(setup.model, self.limits.link_link.min_distance)
+        self.pairs = PairClearance.beside_held(setup, self.pose, self.previous, self.limits, self.strict)
         self.prefer_at = PreferredPoints(setup, self.pose)
 
     def _append_preferred(self, prefer: ContactRule) -> None:
@@ -389,9 +391,9 @@ class _Search:
             q = hand.neutral()
             for f, (_, qf) in zip(hand.fingers, picks):  # type: ignore[misc]
                 q = hand.set_finger_q(q, f.index, qf)
-            if (pair := self.pairs.collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
+            if (collide := self.pairs.why_collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
                 self.failed_combinations[COMBINATION_FAILURES[1]] += 1
-                reason = f"the fingers collide (the last tried: fingers {pair[0]} and {pair[1]})"
+                reason = f"the fingers collide (the last tried: {collide})"
                 continue
             weak = self._weak_subset(ks, q, holds)
             if weak is not None:
