@@ -109,26 +109,33 @@ class PairClearance:
     else holds; two fingers' links depend on their own joints alone (each candidate's are
     its own inverse kinematics), so the answer per pair of candidates is kept.
 
-    With ``held`` (the joints holding the contacts held now, at the same pose, and a
-    distance), `collide_held()` checks the states while the fingers relocate one at a
-    time: each finger at its new candidate beside every other at its held contact, the
-    finger about to lift or just landed.
+    With ``held`` (the joints holding the contacts held now, at the same pose, and the
+    distances kept beside them at a contact and along a path), `collide_held()` checks the
+    states while the fingers relocate one at a time: each finger at its new candidate
+    beside every other at its held contact, the finger about to lift or just landed; and
+    `path_meets_held()` a relocating finger's path beside the others at theirs.
     """
 
-    def __init__(self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float] | None = None) -> None:
+    def __init__(
+        self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float, float] | None = None
+    ) -> None:
         self.model, self.min_distance, self.held = model, float(min_distance), held
         self._clear: dict[tuple[int, int, int, int], bool] = {}
         self._clear_held: dict[tuple[int, int], tuple[int, int] | None] = {}
 
     @classmethod
-    def beside_held(cls, setup: Any, pose: pin.SE3, held: FloatArray | None, limits: Any, strict: Any) -> PairClearance:
+    def beside_held(
+        cls, setup: Any, pose: pin.SE3, held: FloatArray | None, limits: Any, margins: tuple[Any, Any]
+    ) -> PairClearance:
         """The check of a selection at ``pose`` with the fitted contacts ``held`` now (None at the start).
 
-        Pairs keep the link-link distance of ``limits``; beside a held contact, of ``strict``.
+        Pairs keep the link-link distance of ``limits``; beside a held contact, of the
+        first of ``margins`` (the rule's stricter limits) at the contacts and of the second
+        (the margins along the way) along a relocation path.
         """
         joints = None if held is None else held_joints(setup, pose, held)
-        beside = None if joints is None else (joints, strict.link_link.min_distance)
-        return cls(setup.model, limits.link_link.min_distance, beside)
+        at_contact, along = (m.link_link.min_distance for m in margins)
+        return cls(setup.model, limits.link_link.min_distance, None if joints is None else (joints, at_contact, along))
 
     def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
         """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
@@ -155,7 +162,7 @@ class PairClearance:
         """A finger at its new candidate (``q``) and another at its held contact too near: ``(new, held)``, or None."""
         if self.held is None:
             return None
-        held, min_distance = self.held
+        held, min_distance, _ = self.held
         hand = self.model.hand
         for i, key in enumerate(keys):
             if (i, key) not in self._clear_held:
@@ -169,3 +176,17 @@ class PairClearance:
             if (found := self._clear_held[(i, key)]) is not None:
                 return found
         return None
+
+    def path_meets_held(self, finger: int, path: FloatArray) -> bool:
+        """Whether finger ``finger`` on the joints ``path`` ``(m, n)`` comes too near another at its held contact."""
+        if self.held is None:
+            return False
+        held, _, min_distance = self.held
+        mixed = held.copy()
+        cols = list(self.model.hand.finger(finger).q_indices)
+        others = [(finger, j) for j in range(1, self.model.hand.num_fingers + 1) if j != finger]
+        for q in path[1:]:  # the first is the contact it holds, beside the others': the state now
+            mixed[cols] = q
+            if min(self.model.finger_pair_distances(mixed, others)) < min_distance:
+                return True
+        return False
