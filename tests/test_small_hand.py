@@ -90,42 +90,31 @@ def test_the_check_beside_held_contacts_agrees_with_the_link_link_distances(smal
     hand, model = setup.hand, setup.model
     rng = np.random.default_rng(32)
     lower, upper = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
-    found, paths = {True: 0, False: 0}, {True: 0, False: 0}
+    found = {True: 0, False: 0}
     for trial in range(40):
-        held, new = (lower + rng.uniform(0.0, 1.0, len(lower)) * (upper - lower) for _ in range(2))
-        pairs = PairClearance(model, 0.0, (held, 0.002, 0.001))
+        held, new = (lower + rng.uniform(0.2, 0.8, len(lower)) * (upper - lower) for _ in range(2))
+        pairs = PairClearance(model, 0.0, (held, 0.002))
         expected = None
         for f in hand.fingers:
-            near = _near_fingers(model, held, f, new[list(f.q_indices)], 0.002)
+            mixed = held.copy()
+            mixed[list(f.q_indices)] = new[list(f.q_indices)]
+            _, link_link = model.link_distances(mixed, pose_from())
+            near = sorted(
+                {
+                    g
+                    for (a, b), d in link_link.items()
+                    if d < 0.002
+                    for g in (model.finger_of_geometry(a), model.finger_of_geometry(b))
+                    if f.index in (model.finger_of_geometry(a), model.finger_of_geometry(b))
+                    and g not in (None, f.index)
+                }
+            )
             if near:
                 expected = (f.index, near[0])
                 break
         assert pairs.collide_held([trial * 4 + k for k in range(4)], new) == expected
         found[expected is not None] += 1
-        # A path of finger 2 beside the others held: too near where some configuration after
-        # its first is (the first is the state now).
-        f = hand.finger(2)
-        path = lower[list(f.q_indices)] + rng.uniform(0.0, 1.0, (4, f.num_joints)) * (
-            upper[list(f.q_indices)] - lower[list(f.q_indices)]
-        )
-        meets = any(_near_fingers(model, held, f, q, 0.001) for q in path[1:])
-        assert pairs.path_meets_held(2, path) == meets
-        paths[meets] += 1
-    assert found[True] and found[False] and paths[True] and paths[False], (found, paths)
-
-
-def _near_fingers(model, held, f, q_finger, bound):
-    # The other fingers whose links come within ``bound`` of finger f's (at q_finger, the
-    # others held), from the full link-link distances.
-    mixed = held.copy()
-    mixed[list(f.q_indices)] = q_finger
-    _, link_link = model.link_distances(mixed, pose_from())
-    near = set()
-    for (a, b), d in link_link.items():
-        owners = (model.finger_of_geometry(a), model.finger_of_geometry(b))
-        if d < bound and f.index in owners:
-            near |= {g for g in owners if g not in (None, f.index)}
-    return sorted(near)
+    assert found[True] and found[False]
 
 
 def test_every_finger_pair_of_the_small_hand_has_link_pairs(small):

@@ -90,15 +90,23 @@ class Candidates:
         return self.found[rank]
 
 
-def held_joints(setup: Any, pose: pin.SE3, held: FloatArray) -> FloatArray | None:
-    """Joints holding the fitted contacts ``held`` at ``pose`` (each finger's IK), or None if one is out of reach."""
+def held_joints(setup: Any, pose: pin.SE3, held: FloatArray, joints: FloatArray | None) -> FloatArray | None:
+    """Joints holding the fitted contacts ``held`` at ``pose``, or None if one is out of reach.
+
+    Each finger's IK, started from ``joints`` (the hand's joints now: their continuation,
+    for a redundant finger the configuration it is in) or, without them, cold.
+    """
     hand, q = setup.hand, setup.hand.neutral()
     for f in hand.fingers:
         point = setup.obj.fitted_to_point(held[f.index - 1], pose)
+        start = None if joints is None else np.asarray(joints, dtype=float)[list(f.q_indices)]
         try:
-            q = hand.set_finger_q(q, f.index, hand.inverse_kinematics(f.index, point, check_limits=False).q)
+            found = hand.inverse_kinematics(f.index, point, q_init=start, check_limits=False)
         except (UnreachableError, SingularConfigurationError):
-            return None  # the relocation path check says why
+            if start is None:
+                return None  # the relocation path check says why
+            found = hand.inverse_kinematics(f.index, point, check_limits=False)
+        q = hand.set_finger_q(q, f.index, found.q)
     return np.asarray(q, dtype=float)
 
 
@@ -109,33 +117,27 @@ class PairClearance:
     else holds; two fingers' links depend on their own joints alone (each candidate's are
     its own inverse kinematics), so the answer per pair of candidates is kept.
 
-    With ``held`` (the joints holding the contacts held now, at the same pose, and the
-    distances kept beside them at a contact and along a path), `collide_held()` checks the
-    states while the fingers relocate one at a time: each finger at its new candidate
-    beside every other at its held contact, the finger about to lift or just landed; and
-    `path_meets_held()` a relocating finger's path beside the others at theirs.
+    With ``held`` (the joints holding the contacts held now, at the same pose, and a
+    distance), `collide_held()` checks the states while the fingers relocate one at a
+    time: each finger at its new candidate beside every other at its held contact, the
+    finger about to lift or just landed.
     """
 
-    def __init__(
-        self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float, float] | None = None
-    ) -> None:
+    def __init__(self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float] | None = None) -> None:
         self.model, self.min_distance, self.held = model, float(min_distance), held
         self._clear: dict[tuple[int, int, int, int], bool] = {}
         self._clear_held: dict[tuple[int, int], tuple[int, int] | None] = {}
 
     @classmethod
-    def beside_held(
-        cls, setup: Any, pose: pin.SE3, held: FloatArray | None, limits: Any, margins: tuple[Any, Any]
-    ) -> PairClearance:
-        """The check of a selection at ``pose`` with the fitted contacts ``held`` now (None at the start).
+    def beside_held(cls, setup: Any, pose: pin.SE3, request: Any, limits: Any, strict: Any) -> PairClearance:
+        """The check of a selection at ``pose`` for a `GraspRequest` (the contacts held now and their joints).
 
-        Pairs keep the link-link distance of ``limits``; beside a held contact, of the
-        first of ``margins`` (the rule's stricter limits) at the contacts and of the second
-        (the margins along the way) along a relocation path.
+        Pairs keep the link-link distance of ``limits``; beside a held contact, of ``strict``.
         """
-        joints = None if held is None else held_joints(setup, pose, held)
-        at_contact, along = (m.link_link.min_distance for m in margins)
-        return cls(setup.model, limits.link_link.min_distance, None if joints is None else (joints, at_contact, along))
+        held = request.previous
+        joints = None if held is None else held_joints(setup, pose, np.asarray(held, dtype=float), request.joints)
+        beside = None if joints is None else (joints, strict.link_link.min_distance)
+        return cls(setup.model, limits.link_link.min_distance, beside)
 
     def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
         """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
@@ -162,7 +164,7 @@ class PairClearance:
         """A finger at its new candidate (``q``) and another at its held contact too near: ``(new, held)``, or None."""
         if self.held is None:
             return None
-        held, min_distance, _ = self.held
+        held, min_distance = self.held
         hand = self.model.hand
         for i, key in enumerate(keys):
             if (i, key) not in self._clear_held:
@@ -176,17 +178,3 @@ class PairClearance:
             if (found := self._clear_held[(i, key)]) is not None:
                 return found
         return None
-
-    def path_meets_held(self, finger: int, path: FloatArray) -> bool:
-        """Whether finger ``finger`` on the joints ``path`` ``(m, n)`` comes too near another at its held contact."""
-        if self.held is None:
-            return False
-        held, _, min_distance = self.held
-        mixed = held.copy()
-        cols = list(self.model.hand.finger(finger).q_indices)
-        others = [(finger, j) for j in range(1, self.model.hand.num_fingers + 1) if j != finger]
-        for q in path[1:]:  # the first is the contact it holds, beside the others': the state now
-            mixed[cols] = q
-            if min(self.model.finger_pair_distances(mixed, others)) < min_distance:
-                return True
-        return False

@@ -9,7 +9,10 @@ centre) that keeps the set-up's limits ([`Limits`][fingerplan.manipulation.limit
 held to the rule's stricter bounds:
 
 * lies in the finger's quadrant, at least ``quadrant_margin`` from its borders (a hand
-  without quadrants prefers other points: `PreferredPoints`);
+  whose fingers own no quadrants prefers the point nearest each fingertip with the joints
+  in the middle of their limits instead, the Allegro's; or, when all those fingertips are
+  inside the object, a hand closing around it there, the point level with the object's
+  centre in the direction of the finger's base, seen from above the palm);
 * stays ``pole_margin`` away from the chart's poles;
 * is reached by the elbow-down inverse kinematics with every joint ``joint_margin``
   inside its limits and the Jacobian's smallest singular value at least ``sigma_min``;
@@ -19,16 +22,15 @@ held to the rule's stricter bounds:
   the margin inside their limits and the links half the clearance away, and lifted off at
   the last;
 * is reached from the finger's ``previous`` contact with the joints and links so, along the
-  relocation path the planner will run ([`relocation`][fingerplan.manipulation.relocation]),
-  clear of the other fingers at the contacts they hold now.
+  relocation path the planner will run ([`relocation`][fingerplan.manipulation.relocation]).
 
 Each finger's candidates are at least ``spread`` apart (so that a second choice is a
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
 many only if no combination of those holds. It takes the combination of smallest summed
 rank in which no two fingers collide (checked first, once per pair of candidates:
-`PairClearance`; nor, by the stricter clearance, a finger at its new contact and another at
-its old, a state of every relocation order) and every three-finger subset (the grasps
-during relocations) holds the object as the stability spec asks
+`PairClearance`; nor, by the stricter clearance, any finger at its new contact and another
+at its old, so that every relocation order is clear) and every three-finger subset (the
+grasps during relocations) holds the object as the stability spec asks
 ([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]).
 """
 
@@ -159,8 +161,9 @@ class _Search:
             pole=rule.pole_margin,
         )
         #: Along the way (later poses, relocation paths): half those margins.
-        half = {"joint_position": 0.5 * margin, "link_object": 0.5 * clearance, "link_link": 0.5 * clearance}
-        self.along = limits.stricter(**half)
+        self.along = limits.stricter(
+            joint_position=0.5 * margin, link_object=0.5 * clearance, link_link=0.5 * clearance
+        )
         self.limits = limits
         self.pose = pose_from(request.rotation, request.position)
         self.params: PathParams = request.params_of(setup)
@@ -177,7 +180,7 @@ class _Search:
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
-        self.pairs = PairClearance.beside_held(setup, self.pose, self.previous, self.limits, (self.strict, self.along))
+        self.pairs = PairClearance.beside_held(setup, self.pose, request, self.limits, self.strict)
         self.prefer_at = PreferredPoints(setup, self.pose)
 
     def _append_preferred(self, prefer: ContactRule) -> None:
@@ -199,8 +202,9 @@ class _Search:
 
     # -- one finger ---------------------------------------------------------------------
     def _state(self, finger: int, q_finger: FloatArray, pose: pin.SE3) -> GraspState:
-        q = self.setup.hand.set_finger_q(self.setup.hand.neutral(), finger, q_finger)
-        return GraspState(pose.rotation, pose.translation, np.zeros((self.setup.hand.num_fingers, 3)), q)
+        hand = self.setup.hand
+        q = hand.set_finger_q(hand.neutral(), finger, q_finger)
+        return GraspState(pose.rotation, pose.translation, np.zeros((hand.num_fingers, 3)), q)
 
     def reach_clear(
         self, finger: int, point: FloatArray, pose: pin.SE3, q_init: FloatArray | None, limits: Limits
@@ -234,8 +238,7 @@ class _Search:
         """Can the fingertip relocate from its previous contact to grid point ``k`` at every relocation pose?
 
         Checked at ``samples`` points of every piece of the request's relocation path,
-        `follows()` at each pose; at the request's own, the path clear of the other fingers
-        at the contacts they hold now (`PairClearance.path_meets_held()`).
+        `follows()` at each pose.
         """
         if self.previous is None:
             return True
@@ -245,17 +248,15 @@ class _Search:
             return False
         grid = np.linspace(0.0, 1.0, samples)
         points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
-        for pose in self.moving:
-            path = self.follows(finger, points @ pose.rotation.T + pose.translation, pose)
-            if path is None or (pose is self.pose and self.pairs.path_meets_held(finger, path)):
-                return False
-        return True
+        return all(self.follows(finger, points @ pose.rotation.T + pose.translation, pose) for pose in self.moving)
 
-    def follows(self, finger: int, points: FloatArray, pose: pin.SE3) -> FloatArray | None:
-        """The finger's joints following ``points`` (palm frame) at ``pose``, continuously, keeping the limits; or None.
+    def follows(self, finger: int, points: FloatArray, pose: pin.SE3) -> bool:
+        """Can the fingertip follow ``points`` (palm frame) at ``pose``, continuously, keeping the limits along the way?
 
         The first point, the contact held now, keeps the set-up's limits; the others the
-        margins along the way. A jump of more than `MAX_BRANCH_STEP` between neighbours is another IK branch,
+        margins along the way.
+
+        A jump of more than `MAX_BRANCH_STEP` between neighbours is another IK branch,
         which the transform would refuse. The IK of all points after the first is solved at
         once from the first's joints where the batched kinematics cover the hand and its
         result is continuous (then it is the continuation); otherwise point by point.
@@ -265,7 +266,7 @@ class _Search:
         # set-up's own limits apply (its rolling may have left less than the margins).
         qi = self.reach_clear(finger, points[0], pose, None, self.limits)
         if qi is None:
-            return None
+            return False
         at_once = hand.inverse_kinematics_many(finger, points[1:], qi)
         if at_once is not None:
             q, ok, _ = at_once
@@ -273,23 +274,23 @@ class _Search:
                 full = np.tile(hand.neutral(), (len(q), 1))
                 full[:, list(hand.finger(finger).q_indices)] = q
                 replay = Replay.of_path(self.setup.model, pose, full, (finger,))
-                blocked = any(getattr(self.along, kind).check_many(replay).violations for kind in _REACH)
-                return None if blocked else np.vstack([qi, q])
-        path = [qi]
+                return not any(getattr(self.along, kind).check_many(replay).violations for kind in _REACH)
         for point in points[1:]:
-            qi = self.reach_clear(finger, point, pose, path[-1], self.along)
-            if qi is None or np.max(np.abs(qi - path[-1])) > MAX_BRANCH_STEP:
-                return None
-            path.append(qi)
-        return np.array(path)
+            previous = qi
+            qi = self.reach_clear(finger, point, pose, qi, self.along)
+            if qi is None or np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
+                return False
+        return True
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
+        f = self.setup.hand.finger(finger)
         inside = self.strict.quadrant.admits(finger, self.points)
+        preferred = self.prefer_at(f)
         if self.min_shift > 0.0 and self.previous is not None:
             old = self.pose.act(self.setup.surface.point(*self.previous[finger - 1, :2]))
             inside &= np.linalg.norm(self.points - old, axis=1) >= self.min_shift
-        return inside, self.prefer_at(self.setup.hand.finger(finger))
+        return inside, preferred
 
     def admissible(self, finger: int) -> Iterator[tuple[int, FloatArray]]:
         """The finger's admissible contacts ``(grid index, joints)``, nearest to its preferred point first."""

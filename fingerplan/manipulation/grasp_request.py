@@ -36,6 +36,8 @@ class GraspRequest:
         lookahead: Later poses ``(rotation, position)`` at which the contacts must still
             be held (the next subsegment), the finger lifting off at the last.
         previous: The fitted contacts held now, ``(F, 3)`` (None at the start).
+        joints: The hand's joints holding them now (None: unknown), where the held fingers
+            are when the others relocate (each finger's IK at this pose starts from them).
         orders: The relocation orders of the fingers the planner may use (None: any).
         relocation_poses: Other poses at which the fingers may relocate to the new
             contacts (Algorithm 9 may relocate before the object moves).
@@ -52,6 +54,7 @@ class GraspRequest:
     subsegment: int = 0
     lookahead: Sequence[tuple[FloatArray, FloatArray]] = ()
     previous: FloatArray | None = None
+    joints: FloatArray | None = None
     orders: Sequence[Sequence[int]] | None = None
     relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = ()
     relocation: FingerPath = field(default_factory=ConstantDistance)
