@@ -44,7 +44,7 @@ class PreferredPoints:
         self.closes_inside = bool(np.all(inside))
 
     def __call__(self, f: Any) -> FloatArray:
-        """Finger ``f``'s preferred point (``f`` a `FingerChain`)."""
+        """Finger ``f``'s preferred point (``f`` a `Hand`'s `Finger`)."""
         if f.quadrant is not None:
             qx, qy = f.quadrant
             return np.array([qx, qy, 0.0]) / np.sqrt(2.0) + self.centre
