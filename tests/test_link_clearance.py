@@ -2,21 +2,13 @@
 
 import numpy as np
 import pytest
-from hands import hand_urdf, small_hand_urdf
+from hands import hand_urdf
 
-from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.trajectory import Phase, sample_phases
 from fingerplan.manipulation.transform import joint_trajectory
 from fingerplan.model.contacts import pose_from
 from fingerplan.model.hand import Hand
 from fingerplan.model.link_clearance import LinkClearance
-
-
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    path = tmp_path_factory.mktemp("small") / "small4x4.urdf"
-    path.write_text(small_hand_urdf())
-    return hand_scene(str(path), PhysicalSettings())
 
 
 def test_link_distance_gradients_agree_with_finite_differences(small):

@@ -5,20 +5,12 @@ import math
 
 import numpy as np
 import pytest
-from hands import small_hand_urdf
 
 import fingerplan as fp
 from fingerplan.errors import GraspUnreachableError
 from fingerplan.manipulation._candidates import PairClearance
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.model.contacts import pose_from
-
-
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    path = tmp_path_factory.mktemp("small") / "small4x4.urdf"
-    path.write_text(small_hand_urdf())
-    return hand_scene(str(path), PhysicalSettings())
 
 
 def test_pair_clearance_agrees_with_the_link_link_limit(small):

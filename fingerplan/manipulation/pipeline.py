@@ -163,7 +163,7 @@ def contact_targets(
         subsegment=subsegment,
         lookahead=lookahead(task, settings, end, axis_flows),
         previous=np.array(state.contacts),
-        joints=np.array(state.q),
+        joints=None if state.q is None else np.array(state.q),
         orders=orders,
         relocation_poses=relocation_poses,
         relocation=relocation,

@@ -39,7 +39,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState
 from fingerplan.manipulation.trajectory import FittedTrajectory, Phase, PhaseKind, sample_phases
 from fingerplan.manipulation.transform import JointTrajectory, joint_trajectory
-from fingerplan.model.contacts import pose_from, stratum_fingers
+from fingerplan.model.contacts import stratum_fingers
 from fingerplan.model.link_clearance import LinkClearance
 
 __all__ = ["Rollout"]
@@ -167,7 +167,7 @@ class Rollout:
             singular_threshold=limits.singularity.threshold,
             max_joint_step=limits.branch_jump.max_joint_step,
             context=self.context,
-            clearance=LinkClearance(self.setup.model, pose_from(self.state.rotation, self.state.position)),
+            clearance=LinkClearance(self.setup.model, self.state.pose),
             margin=0.5 * SCALED_KNOBS["clearance"] * self.setup.length_scale,
         )
         self.seconds["transform"] += time.perf_counter() - started

@@ -62,11 +62,11 @@ __all__ = ["CLEARANCE_ROWS", "Clearance", "JointTrajectory", "RedundantStep", "j
 #: How many link pairs, the nearest, a redundant finger's step keeps clear at once.
 CLEARANCE_ROWS = 4
 
+_INFINITY = 1e30  # osqp's bound for "none"
+
 #: ``clearance(finger, q)``: the distances [m] of the finger's link pairs nearer than the
 #: margin (times 4) and their gradients in all joints ``(m, nq)``; with the margin, the
 #: ``clearance`` argument of `joint_trajectory()`.
-_INFINITY = 1e30  # osqp's bound for "none"
-
 Clearance = Callable[[int, FloatArray, float], tuple[FloatArray, FloatArray]]
 
 

@@ -188,10 +188,7 @@ def inverse_kinematics_many(
         err = np.sqrt(np.einsum("ij,ij->i", r, r))
         if not float(np.max(err, initial=0.0)) > tol:  # every target reached (or NaN: stop)
             break
-        jjt = jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3)
-        dq = np.einsum("mji,mj->mi", jac, np.linalg.solve(jjt, r[..., None])[..., 0])
-        step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
-        q[:, cols] += dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None]
+        q[:, cols] += _damped_steps(jac, r, lam2)
     sigma = smallest_singular_values(jac)
     ok = (err <= max(tol, 1e-10)) & (sigma >= hand.singular_threshold)
     return q[:, cols], ok, sigma
@@ -227,14 +224,17 @@ def _any_start_nears(
             return True
         if len(closest) > 8 and closest[-1] > 0.99 * closest[-9]:
             return False  # the nearest start has stalled (at a limit, or as near as it gets)
-        dq = np.einsum(
-            "mji,mj->mi", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3), r[..., None])[..., 0]
-        )
-        step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
-        q[:, cols] = np.clip(
-            q[:, cols] + dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None], f.lower, f.upper
-        )
+        q[:, cols] = np.clip(q[:, cols] + _damped_steps(jac, r, lam2), f.lower, f.upper)
     return False
+
+
+def _damped_steps(jac: FloatArray, r: FloatArray, lam2: float) -> FloatArray:
+    """Damped Newton steps ``J^T (J J^T + lambda^2 I)^{-1} r`` of many fingers ``(m, 3, n)``, each at most 0.5 rad."""
+    dq = np.einsum(
+        "mji,mj->mi", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + lam2 * np.eye(3), r[..., None])[..., 0]
+    )
+    step = np.sqrt(np.einsum("ij,ij->i", dq, dq))
+    return dq * np.minimum(1.0, 0.5 / np.maximum(step, 1e-300))[:, None]
 
 
 def _seeds(hand: KinematicHand[FingerT], f: FingerT, target: FloatArray) -> Iterator[FloatArray]:

@@ -29,10 +29,6 @@ from fingerplan.model.contacts import ContactModel
 __all__ = ["LinkClearance"]
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 class LinkClearance:
     """The distances of one finger's links to the object (at ``pose``), the palm and the other fingers.
 
@@ -73,7 +69,7 @@ class LinkClearance:
                     continue  # the palm or the object: still
                 jac = pin.getJointJacobian(hand.model, hand.data, joint, pin.LOCAL_WORLD_ALIGNED)
                 arm = np.asarray(point, dtype=float) - hand.data.oMi[joint].translation
-                rate += sign * n @ (jac[:3] - _skew(arm) @ jac[3:])
+                rate += sign * n @ (jac[:3] - pin.skew(arm) @ jac[3:])
             dist.append(d)
             grads.append(rate)
         return np.array(dist), np.array(grads).reshape(len(grads), hand.nq)
