@@ -64,6 +64,19 @@ def test_the_small_hand_grasps_its_sphere_facing_the_bases_and_turns_it(small):
 
 
 @pytest.mark.slow
+def test_the_small_hand_turns_its_sphere_about_an_oblique_axis(small):
+    # About (1, 1, 1) a finger lifting from its old contact grazed one that had already
+    # relocated (verification failed after 17 s), and checking every finger beside every
+    # other's old contact refused the turn at its first subsegment: the relocation orders
+    # are checked, each path beside the others where they are meanwhile.
+    setup, centre = small
+    plan = fp.plan(fp.rotation_task((1, 1, 1), math.radians(20), position=centre), setup, "decomposed")
+    assert plan.subsegments > 1
+    turned = plan.trajectory.rotation[-1]
+    assert np.isclose(math.degrees(math.acos(np.clip((np.trace(turned) - 1) / 2, -1, 1))), 20.0, atol=1e-6)
+
+
+@pytest.mark.slow
 def test_a_cube_the_allegros_fingers_collide_on_is_refused_naming_them(tmp_path):
     from fingerplan.model.object_set import everyday_objects
 
@@ -74,37 +87,48 @@ def test_a_cube_the_allegros_fingers_collide_on_is_refused_naming_them(tmp_path)
         fp.plan(fp.rotation_task((0, 0, 1), math.radians(30), position=centre), setup, "decomposed")
 
 
-def test_the_check_beside_held_contacts_agrees_with_the_link_link_distances(small):
-    # A finger at its new joints beside the others at their held ones: collide_held names the
-    # first such finger and its nearest-listed neighbour exactly when coal's link-link
-    # distances of that mixed configuration have a pair of the two fingers too near.
+def test_the_relocation_order_check_agrees_with_the_link_link_distances(small):
+    # Fingers relocating one at a time in a random order, each along a path of joints from
+    # its held contact to its new one: order_blocked names the first finger of the order
+    # that comes too near another (the lowest-numbered), and where that other was, exactly
+    # when coal's full link-link distances of the same configurations (the fingers before
+    # it at their new joints, those after at their held ones) have a pair of the two too
+    # near: closer than the margin along the way, or than the one at a contact where it lands.
     setup, _ = small
     hand, model = setup.hand, setup.model
     rng = np.random.default_rng(32)
     lower, upper = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    at_contact, along = 0.003, 0.001
     found = {True: 0, False: 0}
-    for trial in range(40):
+    for trial in range(30):
         held, new = (lower + rng.uniform(0.2, 0.8, len(lower)) * (upper - lower) for _ in range(2))
-        pairs = PairClearance(model, 0.0, (held, 0.002))
-        expected = None
+        order = tuple(int(f) for f in rng.permutation(4) + 1)
+        keys = [trial * 4 + k for k in range(4)]
+        pairs = PairClearance(model, 0.0, (held, at_contact, along))
+        paths = {}
         for f in hand.fingers:
-            mixed = held.copy()
-            mixed[list(f.q_indices)] = new[list(f.q_indices)]
-            _, link_link = model.link_distances(mixed, pose_from())
-            near = sorted(
-                {
-                    g
-                    for (a, b), d in link_link.items()
-                    if d < 0.002
-                    for g in (model.finger_of_geometry(a), model.finger_of_geometry(b))
-                    if f.index in (model.finger_of_geometry(a), model.finger_of_geometry(b))
-                    and g not in (None, f.index)
-                }
-            )
+            cols = list(f.q_indices)
+            paths[f.index] = np.linspace(held[cols], new[cols], 5)
+            pairs.paths[(f.index, keys[f.index - 1])] = paths[f.index]
+        expected, moved = None, set()
+        for f in order:
+            near = set()
+            for row, qf in enumerate(paths[f][1:]):
+                q = held.copy()
+                for g in moved:
+                    q[list(hand.finger(g).q_indices)] = new[list(hand.finger(g).q_indices)]
+                q[list(hand.finger(f).q_indices)] = qf
+                _, link_link = model.link_distances(q, pose_from())
+                limit = at_contact if row == len(paths[f]) - 2 else along
+                for (a, b), d in link_link.items():
+                    ends = {model.finger_of_geometry(a), model.finger_of_geometry(b)}
+                    if d < limit and f in ends and None not in ends and len(ends) == 2:
+                        near |= ends - {f}
             if near:
-                expected = (f.index, near[0])
+                expected = (f, min(near), min(near) in moved)
                 break
-        assert pairs.collide_held([trial * 4 + k for k in range(4)], new) == expected
+            moved.add(f)
+        assert pairs.order_blocked(keys, new, order) == expected
         found[expected is not None] += 1
     assert found[True] and found[False]
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -117,27 +117,46 @@ class PairClearance:
     else holds; two fingers' links depend on their own joints alone (each candidate's are
     its own inverse kinematics), so the answer per pair of candidates is kept.
 
-    With ``held`` (the joints holding the contacts held now, at the same pose, and a
-    distance), `collide_held()` checks the states while the fingers relocate one at a
-    time: each finger at its new candidate beside every other at its held contact, the
-    finger about to lift or just landed.
+    With ``held`` (the joints holding the contacts held now, at the same pose, and the
+    distances kept at a contact and along the way), `order_blocked()` checks an order of
+    relocating the fingers one at a time: each finger's path (``paths``: its joints from
+    the contact it holds to its new candidate) beside every other finger where that one is
+    meanwhile, at its new candidate if it relocated before, at its held contact if not. The
+    answer per pair (finger and candidate on its way, other finger and where it is) is kept,
+    so that trying every order costs little more than trying one.
     """
 
-    def __init__(self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float] | None = None) -> None:
+    def __init__(
+        self, model: ContactModel, min_distance: float, held: tuple[FloatArray, float, float] | None = None
+    ) -> None:
         self.model, self.min_distance, self.held = model, float(min_distance), held
         self._clear: dict[tuple[int, int, int, int], bool] = {}
-        self._clear_held: dict[tuple[int, int], tuple[int, int] | None] = {}
+        #: (finger, grid index) -> the finger's joints along its relocation path, ``(m, n_f)``.
+        self.paths: dict[tuple[int, int], FloatArray] = {}
+        self._beside_held: dict[tuple[int, int], dict[int, bool]] = {}
+        self._beside_new: dict[tuple[int, int, int, int], bool] = {}
+        #: What the last order `orders_clear()` checked ran into (`order_blocked()`), or None.
+        self.last_blocked: tuple[int, int, bool] | None = None
 
     @classmethod
-    def beside_held(cls, setup: Any, pose: pin.SE3, request: Any, limits: Any, strict: Any) -> PairClearance:
+    def beside_held(
+        cls, setup: Any, pose: pin.SE3, request: Any, limits: Any, margins: tuple[Any, Any]
+    ) -> PairClearance:
         """The check of a selection at ``pose`` for a `GraspRequest` (the contacts held now and their joints).
 
-        Pairs keep the link-link distance of ``limits``; beside a held contact, of ``strict``.
+        Pairs keep the link-link distance of ``limits``; a relocating finger beside the
+        others, that of the first of ``margins`` (the rule's stricter limits) where it lands
+        and of the second (the margins along the way) on its way there.
         """
         held = request.previous
         joints = None if held is None else held_joints(setup, pose, np.asarray(held, dtype=float), request.joints)
-        beside = None if joints is None else (joints, strict.link_link.min_distance)
-        return cls(setup.model, limits.link_link.min_distance, beside)
+        at_contact, along = (m.link_link.min_distance for m in margins)
+        return cls(setup.model, limits.link_link.min_distance, None if joints is None else (joints, at_contact, along))
+
+    def held_finger(self, finger: int) -> FloatArray | None:
+        """Finger ``finger``'s joints at the contact it holds now (None at the start)."""
+        cols = list(self.model.hand.finger(finger).q_indices)
+        return None if self.held is None else np.asarray(self.held[0][cols], dtype=float)
 
     def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
         """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
@@ -152,29 +171,72 @@ class PairClearance:
                 return i + 1, j + 1
         return None
 
-    def why_collide(self, keys: list[int], q: FloatArray) -> str | None:
-        """`collide()`, then `collide_held()`: which fingers collide (``"fingers 1 and 2"``), or None."""
-        if (pair := self.collide(keys, q)) is not None:
-            return f"fingers {pair[0]} and {pair[1]}"
-        if (pair := self.collide_held(keys, q)) is not None:
-            return f"finger {pair[0]} at its new contact, {pair[1]} at the one it holds"
-        return None
+    def orders_clear(self, keys: list[int], q: FloatArray) -> Callable[[tuple[int, ...]], bool]:
+        """The candidates' `Grasp.relocations_clear`: `order_blocked()` finds nothing (what it found: last_blocked)."""
+        keys, q = list(keys), np.array(q, dtype=float)
 
-    def collide_held(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
-        """A finger at its new candidate (``q``) and another at its held contact too near: ``(new, held)``, or None."""
+        def clear(order: tuple[int, ...]) -> bool:
+            self.last_blocked = self.order_blocked(keys, q, order)
+            return self.last_blocked is None
+
+        self.last_blocked = None
+        return clear
+
+    def order_blocked(self, keys: list[int], q: FloatArray, order: Any) -> tuple[int, int, bool] | None:
+        """The first finger of ``order`` whose way to its new candidate comes too near another finger, or None.
+
+        ``keys`` and ``q`` are the candidates (grid indices) and their joints, as for
+        `collide()`. Returns ``(finger, other, moved)``: ``moved`` whether the other was at
+        its new candidate then (it relocated before) or at its held contact.
+        """
         if self.held is None:
             return None
-        held, min_distance = self.held
-        hand = self.model.hand
-        for i, key in enumerate(keys):
-            if (i, key) not in self._clear_held:
-                mixed = held.copy()
-                cols = list(hand.finger(i + 1).q_indices)
-                mixed[cols] = q[cols]
-                others = [j + 1 for j in range(len(keys)) if j != i]
-                gaps = self.model.finger_pair_distances(mixed, [(i + 1, j) for j in others])
-                near = [j for j, gap in zip(others, gaps) if gap < min_distance]
-                self._clear_held[(i, key)] = (i + 1, near[0]) if near else None
-            if (found := self._clear_held[(i, key)]) is not None:
-                return found
+        moved: set[int] = set()
+        for f in order:
+            beside_held = self._path_beside_held(f, keys[f - 1])
+            for j in range(1, len(keys) + 1):
+                if j == f:
+                    continue
+                clear = self._path_beside_new(f, keys[f - 1], j, keys[j - 1], q) if j in moved else beside_held[j]
+                if not clear:
+                    return f, j, j in moved
+            moved.add(f)
         return None
+
+    def _mixed(self, finger: int, path: FloatArray, base: FloatArray) -> FloatArray:
+        """Configurations ``base`` with finger ``finger`` along ``path`` (its first row, the held contact, left out)."""
+        rows = np.tile(base, (len(path) - 1, 1))
+        rows[:, list(self.model.hand.finger(finger).q_indices)] = path[1:]
+        return rows
+
+    def _clear_along(self, gaps: FloatArray) -> bool:
+        """Distances along a path (its last, where it lands) kept: along the way, and at the contact."""
+        _, at_contact, along = self.held  # type: ignore[misc]  # only called with held contacts
+        return bool(np.all(gaps[:-1] >= along) and gaps[-1] >= at_contact)
+
+    def _path_beside_held(self, finger: int, key: int) -> dict[int, bool]:
+        if (finger, key) not in self._beside_held:
+            path = self.paths.get((finger, key))
+            others = [j for j in range(1, self.model.hand.num_fingers + 1) if j != finger]
+            if path is None or len(path) < 2:
+                self._beside_held[(finger, key)] = dict.fromkeys(others, True)
+            else:
+                rows = self._mixed(finger, path, self.held[0])  # type: ignore[index]
+                gaps = np.array([self.model.finger_pair_distances(r, [(finger, j) for j in others]) for r in rows])
+                self._beside_held[(finger, key)] = {j: self._clear_along(gaps[:, c]) for c, j in enumerate(others)}
+        return self._beside_held[(finger, key)]
+
+    def _path_beside_new(self, finger: int, key: int, other: int, other_key: int, q: FloatArray) -> bool:
+        index = (finger, key, other, other_key)
+        if index not in self._beside_new:
+            path = self.paths.get((finger, key))
+            if path is None or len(path) < 2:
+                self._beside_new[index] = True
+            else:
+                base = np.array(self.held[0], dtype=float)  # type: ignore[index]
+                cols = list(self.model.hand.finger(other).q_indices)
+                base[cols] = q[cols]
+                rows = self._mixed(finger, path, base)
+                gaps = np.array([self.model.finger_pair_distances(r, [(finger, other)])[0] for r in rows])
+                self._beside_new[index] = self._clear_along(gaps)
+        return self._beside_new[index]

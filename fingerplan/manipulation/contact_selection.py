@@ -28,10 +28,16 @@ Each finger's candidates are at least ``spread`` apart (so that a second choice 
 real alternative), gathered lazily: ``candidates`` first, then twice and four times as
 many only if no combination of those holds. It takes the combination of smallest summed
 rank in which no two fingers collide (checked first, once per pair of candidates:
-`PairClearance`; nor, by the stricter clearance, any finger at its new contact and another
-at its old, so that every relocation order is clear) and every three-finger subset (the
-grasps during relocations) holds the object as the stability spec asks
-([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]).
+`PairClearance`), every three-finger subset (the grasps during relocations) holds the
+object as the stability spec asks
+([`grasp_holds()`][fingerplan.manipulation.holding.grasp_holds]), and, from contacts held
+now, some order of relocating the fingers one at a time keeps every grasp stable and each
+relocating finger's path clear of the others where they are meanwhile: at their new
+contacts if they relocated before it, at their old ones if not (the stricter clearance
+where it lands, half of it on its way;
+[`stable_relocation_order()`][fingerplan.manipulation.holding.stable_relocation_order]).
+The grasp carries that check (`Grasp.relocations_clear`), so that the planner's own choice
+of the order keeps it too.
 """
 
 from __future__ import annotations
@@ -42,39 +48,30 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import (
     GraspUnreachableError,
     InvalidInputError,
-    JointLimitError,
-    PlanningError,
     SingularConfigurationError,
     UnreachableError,
 )
 from fingerplan.manipulation._candidates import Candidates, PairClearance, PreferredPoints, Rejections, candidate_grid
+from fingerplan.manipulation._reach import MAX_BRANCH_STEP, REACH, FingerReach
 from fingerplan.manipulation.explain import ADMISSIBLE, COMBINATION_FAILURES, friction_hint, no_grasp
 from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order, why_not_held
-from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.relocation import PathParams
-from fingerplan.manipulation.replay import Replay
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState
-from fingerplan.manipulation.trajectory import curve_points
 from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp
 
 __all__ = ["MAX_BRANCH_STEP", "SCALED_KNOBS", "SelectedContacts", "regrasp_contacts", "select_contacts"]
 
-#: The largest joint change [rad] between neighbouring checked points of a relocation path.
-MAX_BRANCH_STEP = 0.5
 #: The knobs that are lengths, with the thesis hand's values [m]: left at None, they are
 #: these times the set-up's length scale.
 SCALED_KNOBS = {"quadrant_margin": 0.15, "clearance": 0.005, "sigma_min": 0.1, "spread": 0.1}
-#: The limits a configuration along the way must keep (its joints and its links).
-_REACH = ("joint_position", "link_object", "link_link")
 
 
 @dataclass(frozen=True)
@@ -141,7 +138,7 @@ class SelectedContacts:
         return _Search(setup, request, self).select()
 
 
-class _Search:
+class _Search(FingerReach):
     """One selection: the request, the rule's bounds on the set-up's limits and the candidate grid."""
 
     def __init__(
@@ -180,7 +177,7 @@ class _Search:
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
-        self.pairs = PairClearance.beside_held(setup, self.pose, request, self.limits, self.strict)
+        self.pairs = PairClearance.beside_held(setup, self.pose, request, self.limits, (self.strict, self.along))
         self.prefer_at = PreferredPoints(setup, self.pose)
 
     def _append_preferred(self, prefer: ContactRule) -> None:
@@ -199,88 +196,6 @@ class _Search:
         if k in self.first.values() and self.rule.prefer is not None:
             return self.rule.prefer.name
         return "selected"
-
-    # -- one finger ---------------------------------------------------------------------
-    def _state(self, finger: int, q_finger: FloatArray, pose: pin.SE3) -> GraspState:
-        hand = self.setup.hand
-        q = hand.set_finger_q(hand.neutral(), finger, q_finger)
-        return GraspState(pose.rotation, pose.translation, np.zeros((hand.num_fingers, 3)), q)
-
-    def reach_clear(
-        self, finger: int, point: FloatArray, pose: pin.SE3, q_init: FloatArray | None, limits: Limits
-    ) -> FloatArray | None:
-        """The joints that put the fingertip at ``point`` keeping ``limits`` (joints, links), or None."""
-        try:
-            ik = self.setup.hand.inverse_kinematics(finger, point, q_init=q_init, check_limits=True)
-        except (UnreachableError, SingularConfigurationError, JointLimitError):
-            return None
-        if limits.check(self._state(finger, ik.q, pose), (finger,), _REACH):
-            return None
-        return ik.q
-
-    def holds_later(self, finger: int, k: int, q_contact: FloatArray) -> bool:
-        """The finger lands on grid point ``k`` from above, holds it at the later poses and lifts off at the last."""
-        surf = self.setup.surface
-        c, n = surf.point(*self.uv[k]), surf.normal(*self.uv[k])
-        targets = [(self.pose, c + self.params.lift_height * n)]
-        for j, later_pose in enumerate(self.later):
-            targets.append((later_pose, c))
-            if j == len(self.later) - 1:
-                targets.append((later_pose, c + self.params.lift_height * n))
-        qi: FloatArray | None = q_contact
-        for target_pose, point in targets:
-            qi = self.reach_clear(finger, target_pose.act(point), target_pose, qi, self.along)
-            if qi is None:
-                return False
-        return True
-
-    def relocation_reachable(self, finger: int, k: int, samples: int = 12) -> bool:
-        """Can the fingertip relocate from its previous contact to grid point ``k`` at every relocation pose?
-
-        Checked at ``samples`` points of every piece of the request's relocation path,
-        `follows()` at each pose.
-        """
-        if self.previous is None:
-            return True
-        try:
-            pieces = self.request.relocation(self.setup.surface, self.previous[finger - 1, :2], self.uv[k], self.params)
-        except PlanningError:  # e.g. no straight path clears the object
-            return False
-        grid = np.linspace(0.0, 1.0, samples)
-        points = np.concatenate([curve_points(piece[2], grid) for piece in pieces])
-        return all(self.follows(finger, points @ pose.rotation.T + pose.translation, pose) for pose in self.moving)
-
-    def follows(self, finger: int, points: FloatArray, pose: pin.SE3) -> bool:
-        """Can the fingertip follow ``points`` (palm frame) at ``pose``, continuously, keeping the limits along the way?
-
-        The first point, the contact held now, keeps the set-up's limits; the others the
-        margins along the way.
-
-        A jump of more than `MAX_BRANCH_STEP` between neighbours is another IK branch,
-        which the transform would refuse. The IK of all points after the first is solved at
-        once from the first's joints where the batched kinematics cover the hand and its
-        result is continuous (then it is the continuation); otherwise point by point.
-        """
-        hand = self.setup.hand
-        # The first point is the contact the finger holds: it is there already, so only the
-        # set-up's own limits apply (its rolling may have left less than the margins).
-        qi = self.reach_clear(finger, points[0], pose, None, self.limits)
-        if qi is None:
-            return False
-        at_once = hand.inverse_kinematics_many(finger, points[1:], qi)
-        if at_once is not None:
-            q, ok, _ = at_once
-            if ok.all() and float(np.max(np.abs(np.diff(np.vstack([qi, q]), axis=0)), initial=0.0)) <= MAX_BRANCH_STEP:
-                full = np.tile(hand.neutral(), (len(q), 1))
-                full[:, list(hand.finger(finger).q_indices)] = q
-                replay = Replay.of_path(self.setup.model, pose, full, (finger,))
-                return not any(getattr(self.along, kind).check_many(replay).violations for kind in _REACH)
-        for point in points[1:]:
-            previous = qi
-            qi = self.reach_clear(finger, point, pose, qi, self.along)
-            if qi is None or np.max(np.abs(qi - previous)) > MAX_BRANCH_STEP:
-                return False
-        return True
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
@@ -313,7 +228,7 @@ class _Search:
                 why.add("out of reach", int(k))
                 continue
             found = self.strict.check(
-                self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *_REACH[1:])
+                self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *REACH[1:])
             )
             if found:
                 why.add(found[0].kind.replace("_", "-") + " limit", int(k))
@@ -391,9 +306,9 @@ class _Search:
             q = hand.neutral()
             for f, (_, qf) in zip(hand.fingers, picks):  # type: ignore[misc]
                 q = hand.set_finger_q(q, f.index, qf)
-            if (collide := self.pairs.why_collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
+            if (pair := self.pairs.collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
                 self.failed_combinations[COMBINATION_FAILURES[1]] += 1
-                reason = f"the fingers collide (the last tried: {collide})"
+                reason = f"the fingers collide (the last tried: fingers {pair[0]} and {pair[1]})"
                 continue
             weak = self._weak_subset(ks, q, holds)
             if weak is not None:
@@ -408,25 +323,37 @@ class _Search:
                 self.failed_combinations[COMBINATION_FAILURES[1]] += 1
                 reason = "the fingers collide"
                 continue
-            if self.previous is not None:
-                try:
-                    stable_relocation_order(
-                        setup,
-                        pose.rotation,
-                        pose.translation,
-                        self.previous,
-                        self.uv[ks],
-                        self.request.subsegment,
-                        None,
-                        self.request.orders,
-                    )
-                except GraspUnreachableError:
-                    self.failed_combinations[COMBINATION_FAILURES[2]] += 1
-                    reason = "no relocation order from the current contacts keeps a stable grasp"
-                    continue
+            clear = None if self.previous is None else self.pairs.orders_clear(ks, q)
+            if clear is not None and (why := self._no_relocation_order(ks, clear)) is not None:
+                reason = why
+                continue
             points = np.array([setup.obj.fitted_to_point(c, pose) for c in fitted])
-            return Grasp(points, fitted, q, tuple(self.chosen_by(k) for k in ks))
+            return Grasp(points, fitted, q, tuple(self.chosen_by(k) for k in ks), clear)
         return reason
+
+    def _no_relocation_order(self, ks: list[int], clear: Any) -> str | None:
+        """Why no order of relocating the fingers from their contacts to candidates ``ks`` will do, or None.
+
+        The order must keep every grasp stable and pass ``clear`` (the links clear of each other).
+        """
+        pose = self.pose
+        try:
+            stable_relocation_order(
+                self.setup, pose.rotation, pose.translation, self.previous, self.uv[ks],
+                self.request.subsegment, None, self.request.orders, clear,
+            )  # fmt: skip
+        except GraspUnreachableError:
+            if (blocked := self.pairs.last_blocked) is not None:
+                f, j, moved = blocked
+                self.failed_combinations[COMBINATION_FAILURES[1]] += 1
+                where = "new contact" if moved else "contact it holds"
+                return (
+                    f"the fingers collide while they relocate (the last tried: finger {f} on its way "
+                    f"beside finger {j} at its {where})"
+                )
+            self.failed_combinations[COMBINATION_FAILURES[2]] += 1
+            return "no relocation order from the current contacts keeps a stable grasp"
+        return None
 
     def _weak_subset(self, ks: list[int], q: FloatArray, holds: dict[tuple[int, ...], bool]) -> tuple[int, ...] | None:
         """The first three-finger subset (of grid indices ``ks``) that cannot hold the object, or None."""

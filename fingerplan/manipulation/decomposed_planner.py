@@ -28,6 +28,7 @@ Its options are [`DecomposedOptions`][fingerplan.manipulation.settings.Decompose
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -99,7 +100,7 @@ class DecomposedPlanner:
         turn = self._object_phase(task, sweep, ("path",), setup.bottom, ends, j)
         rolled = rollout.preview(turn) if turn else state
         # Fingers may relocate before the object moves (at the start pose) or after it.
-        target, chosen_by = contact_targets(
+        targets = contact_targets(
             setup,
             task,
             settings,
@@ -110,12 +111,13 @@ class DecomposedPlanner:
             context=context,
             relocation_poses=[] if settings.rolling else [(r0, p0)],
         )
+        target, chosen_by = targets.fitted, targets.chosen_by
         # The fingers' flows run from where their contacts will have rolled to (rolling
         # fingertips relocate after the object's group), the object's from its pose now.
         moved_from = GraspState(state.rotation, state.position, rolled.contacts, state.q) if settings.rolling else state
         x0, plan = fitted_flows(setup, moved_from, r1, p1, target, settings)
         on = FlowSequence(tuple(f for f in plan.flows if not f.moving_off and f.time > 0.0))
-        best, tried = self._best_order(setup, settings, on, x0, (state, rolled), target, ends, j)
+        best, tried = self._best_order(setup, settings, on, x0, (state, rolled), target, ends, j, targets.clear)
         phases, after = self._phases(setup, task, settings, rollout, best, target, ends, j)
         order = tuple(0 if g == setup.bottom else self._lifted(setup, g) for g in best.groups)
         return Subsegment(
@@ -145,6 +147,7 @@ class DecomposedPlanner:
         target: FloatArray,
         ends: tuple[float, float],
         j: int,
+        clear: Callable[[tuple[int, ...]], bool] | None = None,
     ) -> tuple[Decomposition, dict[tuple[str, ...], float]]:
         """Steps 2 and 3: the strata order of least cost among those whose grasps hold (``states``: now, rolled).
 
@@ -169,10 +172,12 @@ class DecomposedPlanner:
             k = order.index(bottom) if bottom in order else len(order)
             if first and k > 0 and bottom in order:
                 return False
-            if not settings.stable:
-                return True
             before = [self._lifted(setup, g) for g in order[:k]]
             after = [self._lifted(setup, g) for g in order[k + 1 :]]
+            if clear is not None and not clear(tuple(before + after)):  # the fingers' links meet on the way
+                return False
+            if not settings.stable:
+                return True
             if not relocations_hold(setup, [(r0, p0, before)], state.contacts, target, known=known):
                 return False
             mid = np.array(rolled.contacts)
@@ -183,8 +188,9 @@ class DecomposedPlanner:
         try:
             best, _, tried = best_strata_order(on, x0, desired, weights=weights, admissible=admissible)
         except PlanningError as exc:
+            links = "" if clear is None else " with the fingers' links clear of each other"
             raise GraspUnreachableError(
-                None, j, f"no order of the strata keeps a stable three-finger grasp ({exc})"
+                None, j, f"no order of the strata keeps a stable three-finger grasp{links} ({exc})"
             ) from exc
         return best, tried
 

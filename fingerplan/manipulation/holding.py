@@ -17,7 +17,7 @@ and, where the fingers' joints are known, every joint torque within its effort l
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -147,26 +147,36 @@ def stable_relocation_order(
     subsegment: int,
     stability: StabilitySpec | None = None,
     orders: Sequence[Sequence[int]] | None = None,
+    clear: Callable[[tuple[int, ...]], bool] | None = None,
 ) -> tuple[int, ...]:
     """The first order (1-based fingers) in which relocating one finger at a time keeps a stable grasp.
 
     While finger ``k`` moves, the fingers before it in the order hold at their ``new``
     contacts and the ones after it at their ``old`` contacts; those must hold the
     object's weight (`relocations_hold()`). ``orders`` are tried in turn (default:
-    1, 2, ..., n first, then every other permutation).
+    1, 2, ..., n first, then every other permutation). ``clear``, where given (a contact
+    rule's `Grasp.relocations_clear`), must pass the order too: the fingers' links clear of
+    each other while they relocate in it.
 
     Raises:
-        GraspUnreachableError: no order keeps every grasp stable.
+        GraspUnreachableError: no order keeps every grasp stable (and, with ``clear``, the
+            links clear).
     """
     fingers = setup.finger_indices
     candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(fingers))
     known: dict[bytes, bool] = {}
+    held_any = False
     for order in candidates:
         if relocations_hold(setup, [(rotation, position, order)], old, new, stability, known):
-            return tuple(int(f) for f in order)
-    raise GraspUnreachableError(
-        None, subsegment, "no order of relocating the fingers one at a time keeps a stable three-finger grasp"
+            held_any = True
+            if clear is None or clear(order):
+                return tuple(int(f) for f in order)
+    why = (
+        "keeps the fingers' links clear of each other (every order that holds has a finger meet another on its way)"
+        if held_any
+        else "keeps a stable three-finger grasp"
     )
+    raise GraspUnreachableError(None, subsegment, f"no order of relocating the fingers one at a time {why}")
 
 
 def why_not_held(

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -123,15 +123,22 @@ def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub
 
 
 class Targets(NamedTuple):
-    """The contacts a subsegment ends at and the name of the rule that chose each finger's contact."""
+    """The contacts a subsegment ends at, the name of the rule that chose each finger's contact, and its link check.
+
+    ``clear`` is the rule's `Grasp.relocations_clear` (None: not checked): the relocation
+    orders a planner may choose are those it passes.
+    """
 
     fitted: FloatArray
     chosen_by: tuple[str, ...]
+    clear: Callable[[tuple[int, ...]], bool] | None = None
 
     @classmethod
     def of(cls, grasp: Grasp, settings: ResolvedSettings) -> Targets:
         """A rule's grasp: its fitted contacts, each named by the rule that chose it (default the settings' rule)."""
-        return cls(grasp.fitted, grasp.chosen_by or (settings.contacts.name,) * len(grasp.fitted))
+        return cls(
+            grasp.fitted, grasp.chosen_by or (settings.contacts.name,) * len(grasp.fitted), grasp.relocations_clear
+        )
 
 
 def contact_targets(

@@ -198,13 +198,13 @@ class SemiStratifiedPlanner:
                 frac = max(smallest, start + 0.5 * (frac - start))
 
     def _relocations(
-        self, setup: ManipulationSetup, settings: ResolvedSettings, state: GraspState, target: FloatArray, sub: int
+        self, setup: ManipulationSetup, settings: ResolvedSettings, state: GraspState, targets: Targets, sub: int
     ) -> tuple[list[Phase], tuple[int, ...]]:
-        """The fingers' relocations from the state's contacts to ``target`` at its pose, in a stable order."""
-        fingers = setup.finger_indices
+        """The fingers' relocations from the state's contacts to the targets at its pose, in a stable order."""
+        fingers, target = setup.finger_indices, targets.fitted
         rotation, position = np.asarray(state.rotation), np.asarray(state.position)
         order = (
-            stable_relocation_order(setup, rotation, position, state.contacts, target, sub)
+            stable_relocation_order(setup, rotation, position, state.contacts, target, sub, clear=targets.clear)
             if settings.stable
             else fingers
         )
@@ -259,7 +259,7 @@ class SemiStratifiedPlanner:
                 )
             nxt, target, moved = self._snapshot_contacts(setup, task, resolved, rollout, frac, nxt, sub, ctx)
             held = rollout.run(moved)  # the contacts roll while the object turns
-            relocations, order = self._relocations(setup, resolved, held, target.fitted, sub)
+            relocations, order = self._relocations(setup, resolved, held, target, sub)
             after = rollout.run(relocations)
             phases = tuple(moved + relocations)
             done.append(

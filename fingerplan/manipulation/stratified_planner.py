@@ -77,7 +77,7 @@ class StratifiedPlanner:
             moving, _ = stratified_phases(setup, state, r1, p1, np.asarray(state.contacts), resolved, j)
             turn = [ph for ph in moving if ph.kind is PhaseKind.OBJECT]
             turned = rollout.run(turn)
-            target, chosen_by = contact_targets(
+            targets = contact_targets(
                 setup,
                 task,
                 resolved,
@@ -89,7 +89,12 @@ class StratifiedPlanner:
                 orders=None if resolved.stable else [default],
                 axis_flows=True,
             )
-            order = stable_relocation_order(setup, r1, p1, turned.contacts, target, j) if resolved.stable else default
+            target = targets.fitted
+            order = (
+                stable_relocation_order(setup, r1, p1, turned.contacts, target, j, clear=targets.clear)
+                if resolved.stable
+                else default
+            )
             relocations, _ = stratified_phases(setup, turned, r1, p1, target, resolved, j, order)
             after = rollout.run(relocations)
             phases = tuple(turn) + tuple(relocations)
@@ -102,7 +107,7 @@ class StratifiedPlanner:
                     before=state,
                     after=after,
                     order=order,
-                    facts={"contacts_by": chosen_by},
+                    facts={"contacts_by": targets.chosen_by},
                 )
             )
             state = after

@@ -8,7 +8,8 @@ fitted coordinates (along the normal).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -33,12 +34,16 @@ class Grasp:
         q: The hand configuration that reaches them [rad].
         chosen_by: The name of the contact rule that chose each finger's contact (empty:
             not recorded).
+        relocations_clear: Where the rule checked the fingers' relocations to these
+            contacts, whether an order of relocating them one at a time (1-based fingers)
+            keeps their links clear of each other; None: not checked.
     """
 
     points: FloatArray
     fitted: FloatArray
     q: FloatArray
     chosen_by: tuple[str, ...] = ()
+    relocations_clear: Callable[[tuple[int, ...]], bool] | None = field(default=None, compare=False, repr=False)
 
 
 def diagonal_contact(obj: GraspedObject, pose: pin.SE3, direction: FloatArray, s_max: float = 10.0) -> FloatArray:
