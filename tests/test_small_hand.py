@@ -83,8 +83,10 @@ def test_a_cube_the_allegros_fingers_collide_on_is_refused_naming_them(tmp_path)
     path = tmp_path / "cube.stl"
     everyday_objects(0.07)["cube"].mesh.export(path)
     setup, centre = hand_scene("allegro-right", PhysicalSettings(mu=0.8), str(path))
+    # Algorithm 7 relocates every finger every subsegment, so that each three-finger grasp
+    # must hold at the start: on this cube none does whose fingers clear each other.
     with pytest.raises(GraspUnreachableError, match=r"the fingers collide \(the last tried: fingers \d and \d\)"):
-        fp.plan(fp.rotation_task((0, 0, 1), math.radians(30), position=centre), setup, "decomposed")
+        fp.plan(fp.rotation_task((0, 0, 1), math.radians(30), position=centre), setup, "stratified")
 
 
 def test_the_relocation_order_check_agrees_with_the_link_link_distances(small):

@@ -60,14 +60,17 @@ class FingerReach:
             return None
         return ik.q
 
-    def holds_later(self, finger: int, k: int, q_contact: FloatArray) -> bool:
-        """The finger lands on grid point ``k`` from above, holds it at the later poses and lifts off at the last."""
+    def holds_later(self, finger: int, k: int, q_contact: FloatArray, lands: bool = True) -> bool:
+        """The finger lands on grid point ``k`` from above, holds it at the later poses and lifts off at the last.
+
+        Without ``lands`` (a contact it holds already), it holds it at the later poses only.
+        """
         surf = self.setup.surface
         c, n = surf.point(*self.uv[k]), surf.normal(*self.uv[k])
-        targets = [(self.pose, c + self.params.lift_height * n)]
+        targets = [(self.pose, c + self.params.lift_height * n)] if lands else []
         for j, later_pose in enumerate(self.later):
             targets.append((later_pose, c))
-            if j == len(self.later) - 1:
+            if lands and j == len(self.later) - 1:
                 targets.append((later_pose, c + self.params.lift_height * n))
         qi: FloatArray | None = q_contact
         for target_pose, point in targets:

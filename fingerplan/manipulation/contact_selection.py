@@ -134,17 +134,40 @@ class SelectedContacts:
         return SCALED_KNOBS[name] * length_scale if value is None else float(value)
 
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
-        """The selected grasp for the request (see the module documentation)."""
-        return _Search(setup, request, self).select()
+        """The selected grasp for the request (see the module documentation).
+
+        Where the request lets fingers keep their contacts (``may_stay``) and no grasp
+        relocates every finger, the search is run again with each finger's held contact as
+        its first candidate (`_Search` with ``stays``); the first search's error is raised
+        if that finds none either.
+        """
+        try:
+            return _Search(setup, request, self).select()
+        except GraspUnreachableError as exc:
+            if not request.may_stay:
+                raise
+            first = exc
+        try:
+            return _Search(setup, request, self, stays=True).select()
+        except GraspUnreachableError:
+            raise first from None
 
 
 class _Search(FingerReach):
     """One selection: the request, the rule's bounds on the set-up's limits and the candidate grid."""
 
     def __init__(
-        self, setup: ManipulationSetup, request: GraspRequest, rule: SelectedContacts, min_shift: float = 0.0
+        self,
+        setup: ManipulationSetup,
+        request: GraspRequest,
+        rule: SelectedContacts,
+        min_shift: float = 0.0,
+        stays: bool = False,
     ) -> None:
         self.setup, self.request, self.rule, self.min_shift = setup, request, rule, float(min_shift)
+        #: Fingers may keep their contacts (the held one each finger's first candidate), and
+        #: a grasp at the start may have one three-finger subset that does not hold.
+        self.stays = stays
         scale = setup.length_scale
         limits = request.limits_of(setup)
         clearance, margin = rule.knob("clearance", scale), rule.joint_margin
@@ -176,6 +199,10 @@ class _Search(FingerReach):
         self.first: dict[int, int] = {}
         if rule.prefer is not None:
             self._append_preferred(rule.prefer)
+        #: Finger -> index of the contact it holds now (appended to the grid's points), with ``stays``.
+        self.kept: dict[int, int] = {}
+        if stays and self.previous is not None:
+            self._append_held(self.previous)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
         self.pairs = PairClearance.beside_held(setup, self.pose, request, self.limits, (self.strict, self.along))
         self.prefer_at = PreferredPoints(setup, self.pose)
@@ -191,11 +218,32 @@ class _Search(FingerReach):
         self.points = np.vstack([self.points, grasp.points])
         self.first = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers)}
 
+    def _append_held(self, previous: FloatArray) -> None:
+        """The contacts held now (``previous``), appended to the candidates."""
+        held = np.column_stack([previous[:, :2], np.zeros(len(previous))])
+        n = len(self.uv)
+        self.uv = np.vstack([self.uv, held[:, :2]])
+        self.points = np.vstack([self.points, [self.setup.obj.fitted_to_point(c, self.pose) for c in held]])
+        self.kept = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers)}
+
     def chosen_by(self, k: int) -> str:
-        """Who chose candidate ``k``: the preferred rule (its name), or contact selection (``"selected"``)."""
+        """Who chose candidate ``k``: the preferred rule (its name), ``"kept"`` (held on to) or ``"selected"``."""
         if k in self.first.values() and self.rule.prefer is not None:
             return self.rule.prefer.name
-        return "selected"
+        return "kept" if k in self.kept.values() else "selected"
+
+    def keeps(self, finger: int) -> tuple[int, FloatArray] | None:
+        """The finger's held contact as its candidate ``(index, joints)``, if it can go on holding it; else None."""
+        k, q = self.kept[finger], self.pairs.held_finger(finger)
+        why = self.rejected[finger]
+        if q is None or self.limits.check(self._state(finger, q, self.pose), (finger,), REACH):
+            why.add("held contact out of its limits", k)
+            return None
+        if not self.holds_later(finger, k, q, lands=False):
+            why.add("held contact not held at the next poses", k)
+            return None
+        why.tried.append((k, ADMISSIBLE))
+        return k, q
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
@@ -214,6 +262,9 @@ class _Search(FingerReach):
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
         for other, k in self.first.items():  # another finger's preferred contact is not this one's
             dist[k] = -1.0 if other == finger else np.inf
+        dist[list(self.kept.values())] = np.inf  # held contacts come first, or not at all
+        if finger in self.kept and (kept := self.keeps(finger)) is not None:
+            yield kept
         spread = self.rule.knob("spread", self.setup.length_scale)
         taken: list[FloatArray] = []
         why = self.rejected[finger]
@@ -310,7 +361,8 @@ class _Search(FingerReach):
                 self.failed_combinations[COMBINATION_FAILURES[1]] += 1
                 reason = f"the fingers collide (the last tried: fingers {pair[0]} and {pair[1]})"
                 continue
-            weak = self._weak_subset(ks, q, holds)
+            movers = [f.index for f in hand.fingers if ks[f.index - 1] != self.kept.get(f.index)]
+            weak = self._weak_subset(ks, q, holds, movers)
             if weak is not None:
                 self.failed_combinations[COMBINATION_FAILURES[0]] += 1
                 reason = (
@@ -324,15 +376,16 @@ class _Search(FingerReach):
                 reason = "the fingers collide"
                 continue
             clear = None if self.previous is None else self.pairs.orders_clear(ks, q)
-            if clear is not None and (why := self._no_relocation_order(ks, clear)) is not None:
+            if clear is not None and (why := self._no_relocation_order(ks, clear, movers)) is not None:
                 reason = why
                 continue
             points = np.array([setup.obj.fitted_to_point(c, pose) for c in fitted])
-            return Grasp(points, fitted, q, tuple(self.chosen_by(k) for k in ks), clear)
+            staying = tuple(f.index for f in hand.fingers if f.index not in movers)
+            return Grasp(points, fitted, q, tuple(self.chosen_by(k) for k in ks), staying, clear)
         return reason
 
-    def _no_relocation_order(self, ks: list[int], clear: Any) -> str | None:
-        """Why no order of relocating the fingers from their contacts to candidates ``ks`` will do, or None.
+    def _no_relocation_order(self, ks: list[int], clear: Any, movers: list[int]) -> str | None:
+        """Why no order of relocating the fingers ``movers`` from their contacts to candidates ``ks`` will do, or None.
 
         The order must keep every grasp stable and pass ``clear`` (the links clear of each other).
         """
@@ -340,7 +393,7 @@ class _Search(FingerReach):
         try:
             stable_relocation_order(
                 self.setup, pose.rotation, pose.translation, self.previous, self.uv[ks],
-                self.request.subsegment, None, self.request.orders, clear,
+                self.request.subsegment, None, self.request.orders, clear, movers,
             )  # fmt: skip
         except GraspUnreachableError:
             if (blocked := self.pairs.last_blocked) is not None:
@@ -355,22 +408,41 @@ class _Search(FingerReach):
             return "no relocation order from the current contacts keeps a stable grasp"
         return None
 
-    def _weak_subset(self, ks: list[int], q: FloatArray, holds: dict[tuple[int, ...], bool]) -> tuple[int, ...] | None:
-        """The first three-finger subset (of grid indices ``ks``) that cannot hold the object, or None."""
-        hand, pose = self.setup.hand, self.pose
-        for subset in itertools.combinations(range(hand.num_fingers), hand.num_fingers - 1):
-            idx = list(subset)
-            key = tuple(ks[i] for i in idx)
-            if key not in holds:
-                # A candidate's joints are its own IK solution, so the key fixes the torques too.
-                fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
-                fingers = [i + 1 for i in idx]
-                holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
-            if not holds[key]:
+    def _weak_subset(
+        self, ks: list[int], q: FloatArray, holds: dict[tuple[int, ...], bool], movers: list[int]
+    ) -> tuple[int, ...] | None:
+        """The first grasp the fingers may have to hold the object with that cannot (its fingers), or None.
+
+        Those are the three-finger subsets (of grid indices ``ks``) without a finger of
+        ``movers``, the fingers that relocate now (at the start, all: which will relocate
+        next is not known yet). With ``stays``, one of them may fail at the start (the
+        finger left out of it must then keep its contact until another grasp holds
+        without it); then, and when no finger relocates, the full grasp must hold.
+        """
+        n = self.setup.hand.num_fingers
+        spare, failed = (1 if self.stays and self.previous is None else 0), 0
+        for leave in range(n, 0, -1):
+            idx = [i for i in range(n) if i != leave - 1]
+            if leave not in movers or self._holds(ks, q, idx, holds):
+                continue
+            failed += 1
+            if failed > spare:
                 if self.weakest is None:
-                    self.weakest = (key, q, [i + 1 for i in idx], tuple(ks))
+                    self.weakest = (tuple(ks[i] for i in idx), q, [i + 1 for i in idx], tuple(ks))
                 return tuple(i + 1 for i in idx)
+        if (failed or not movers) and not self._holds(ks, q, list(range(n)), holds):
+            return tuple(range(1, n + 1))
         return None
+
+    def _holds(self, ks: list[int], q: FloatArray, idx: list[int], holds: dict[tuple[int, ...], bool]) -> bool:
+        """Whether the fingers ``idx`` (0-based) at candidates ``ks`` hold the object (remembered in ``holds``)."""
+        key = tuple(ks[i] for i in idx)
+        if key not in holds:
+            # A candidate's joints are its own IK solution, so the key fixes the torques too.
+            fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
+            pose, fingers = self.pose, [i + 1 for i in idx]
+            holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
+        return holds[key]
 
 
 def select_contacts(

@@ -110,6 +110,7 @@ class DecomposedPlanner:
             relocation=self.options.relocation,
             context=context,
             relocation_poses=[] if settings.rolling else [(r0, p0)],
+            may_stay=True,
         )
         target, chosen_by = targets.fitted, targets.chosen_by
         # The fingers' flows run from where their contacts will have rolled to (rolling
@@ -275,7 +276,7 @@ class DecomposedPlanner:
                 [`StratifiedPlanner.plan()`][fingerplan.manipulation.stratified_planner.StratifiedPlanner.plan].
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
-        start, start_by = initial_state(setup, task, resolved, self.options.relocation)
+        start, start_by = initial_state(setup, task, resolved, self.options.relocation, may_stay=True)
         rollout = Rollout(setup, resolved, start, ctx)
         fr = subsegment_ends(task, resolved)
         done = [self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))]

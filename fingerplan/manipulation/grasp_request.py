@@ -41,6 +41,10 @@ class GraspRequest:
         orders: The relocation orders of the fingers the planner may use (None: any).
         relocation_poses: Other poses at which the fingers may relocate to the new
             contacts (Algorithm 9 may relocate before the object moves).
+        may_stay: Whether a finger may keep the contact it holds instead of relocating
+            (the planner then runs no relocation for it: Algorithms 8 and 9; Algorithm 7's
+            flows lift every finger). A rule may then also start from a grasp that one
+            finger must not leave (every three-finger grasp but the one without it holds).
         relocation: The relocation path the planner will run.
         params: Lift height and timing of that path (None: the thesis hand's, scaled to the hand).
         limits: The set-up's limits the grasp must keep (None: the set-up's limits of a
@@ -57,6 +61,7 @@ class GraspRequest:
     joints: FloatArray | None = None
     orders: Sequence[Sequence[int]] | None = None
     relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = ()
+    may_stay: bool = False
     relocation: FingerPath = field(default_factory=ConstantDistance)
     params: PathParams | None = None
     limits: Limits | None = None

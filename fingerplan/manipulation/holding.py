@@ -148,6 +148,7 @@ def stable_relocation_order(
     stability: StabilitySpec | None = None,
     orders: Sequence[Sequence[int]] | None = None,
     clear: Callable[[tuple[int, ...]], bool] | None = None,
+    fingers: Sequence[int] | None = None,
 ) -> tuple[int, ...]:
     """The first order (1-based fingers) in which relocating one finger at a time keeps a stable grasp.
 
@@ -156,14 +157,19 @@ def stable_relocation_order(
     object's weight (`relocations_hold()`). ``orders`` are tried in turn (default:
     1, 2, ..., n first, then every other permutation). ``clear``, where given (a contact
     rule's `Grasp.relocations_clear`), must pass the order too: the fingers' links clear of
-    each other while they relocate in it.
+    each other while they relocate in it. ``fingers`` are the ones that relocate (default:
+    all; the others keep their contacts throughout, `Grasp.staying`); ``orders`` are then
+    taken with the others left out.
 
     Raises:
         GraspUnreachableError: no order keeps every grasp stable (and, with ``clear``, the
             links clear).
     """
-    fingers = setup.finger_indices
-    candidates = [tuple(c) for c in orders] if orders is not None else list(itertools.permutations(fingers))
+    moving = tuple(setup.finger_indices if fingers is None else fingers)
+    if orders is None:
+        candidates = list(itertools.permutations(moving))
+    else:
+        candidates = list(dict.fromkeys(tuple(f for f in c if f in moving) for c in orders))
     known: dict[bytes, bool] = {}
     held_any = False
     for order in candidates:

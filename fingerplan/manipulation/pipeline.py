@@ -126,19 +126,24 @@ class Targets(NamedTuple):
     """The contacts a subsegment ends at, the name of the rule that chose each finger's contact, and its link check.
 
     ``clear`` is the rule's `Grasp.relocations_clear` (None: not checked): the relocation
-    orders a planner may choose are those it passes.
+    orders a planner may choose are those it passes. ``staying``: the fingers that keep
+    their contacts (`Grasp.staying`).
     """
 
     fitted: FloatArray
     chosen_by: tuple[str, ...]
     clear: Callable[[tuple[int, ...]], bool] | None = None
+    staying: tuple[int, ...] = ()
+
+    def relocating(self, fingers: Sequence[int]) -> tuple[int, ...]:
+        """The ones of ``fingers`` that relocate (all but `staying`)."""
+        return tuple(f for f in fingers if f not in self.staying)
 
     @classmethod
     def of(cls, grasp: Grasp, settings: ResolvedSettings) -> Targets:
         """A rule's grasp: its fitted contacts, each named by the rule that chose it (default the settings' rule)."""
-        return cls(
-            grasp.fitted, grasp.chosen_by or (settings.contacts.name,) * len(grasp.fitted), grasp.relocations_clear
-        )
+        by = grasp.chosen_by or (settings.contacts.name,) * len(grasp.fitted)
+        return cls(grasp.fitted, by, grasp.relocations_clear, grasp.staying)
 
 
 def contact_targets(
@@ -154,12 +159,13 @@ def contact_targets(
     orders: Sequence[Sequence[int]] | None = None,
     relocation_poses: Sequence[Pose] = (),
     axis_flows: bool = False,
+    may_stay: bool = False,
 ) -> Targets:
     """The contacts at the end of ``subsegment`` (path parameter ``end``), from ``state``.
 
     The task's final contacts at the end of the task, else the contact rule's, asked with
     the relocation path the planner will run, the lift height of ``settings`` and the
-    `lookahead()` poses (``axis_flows``: Algorithm 7's).
+    `lookahead()` poses (``axis_flows``: Algorithm 7's); ``may_stay`` as for `GraspRequest`.
     """
     context.check("subsegments", subsegment)
     if end >= 1.0 - 1e-12 and task.final_contacts is not None:
@@ -173,6 +179,7 @@ def contact_targets(
         joints=None if state.q is None else np.array(state.q),
         orders=orders,
         relocation_poses=relocation_poses,
+        may_stay=may_stay,
         relocation=relocation,
         params=settings.path_params,
         limits=setup.limits(settings),
@@ -187,11 +194,12 @@ def initial_state(
     settings: ResolvedSettings,
     relocation: FingerPath,
     axis_flows: bool = False,
+    may_stay: bool = False,
 ) -> tuple[GraspState, tuple[str, ...]]:
     """The grasp at the start (contacts and joints), after refusing objects far too small and tasks that reach a base.
 
     Returns the state and the name of the rule that chose each finger's contact;
-    ``axis_flows`` as for `lookahead()`.
+    ``axis_flows`` as for `lookahead()`, ``may_stay`` as for `GraspRequest`.
     """
     setup.check_size()
     setup.check_bases_clear(task, subsegment_ends(task, settings))
@@ -203,6 +211,7 @@ def initial_state(
         relocation=relocation,
         params=settings.path_params,
         limits=setup.limits(settings),
+        may_stay=may_stay,
     )
     grasp = settings.contacts.grasp(setup, request)
     return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q), Targets.of(grasp, settings).chosen_by

@@ -190,6 +190,7 @@ class SemiStratifiedPlanner:
                     context=context,
                     orders=orders,
                     axis_flows=True,
+                    may_stay=True,
                 )
                 return frac, target, moved
             except GraspUnreachableError:
@@ -200,13 +201,19 @@ class SemiStratifiedPlanner:
     def _relocations(
         self, setup: ManipulationSetup, settings: ResolvedSettings, state: GraspState, targets: Targets, sub: int
     ) -> tuple[list[Phase], tuple[int, ...]]:
-        """The fingers' relocations from the state's contacts to the targets at its pose, in a stable order."""
+        """The fingers' relocations from the state's contacts to the targets at its pose, in a stable order.
+
+        The fingers the rule let keep their contacts (``targets.staying``) do not relocate.
+        """
         fingers, target = setup.finger_indices, targets.fitted
+        movers = targets.relocating(fingers)
         rotation, position = np.asarray(state.rotation), np.asarray(state.position)
         order = (
-            stable_relocation_order(setup, rotation, position, state.contacts, target, sub, clear=targets.clear)
+            stable_relocation_order(
+                setup, rotation, position, state.contacts, target, sub, clear=targets.clear, fingers=movers
+            )
             if settings.stable
-            else fingers
+            else movers
         )
         phases: list[Phase] = []
         uvz = np.array(state.contacts)
@@ -246,7 +253,7 @@ class SemiStratifiedPlanner:
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
         limits = snapshot_limits(setup, setup.limits(resolved), self.options)
-        start, start_by = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True)
+        start, start_by = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True, may_stay=True)
         rollout = Rollout(setup, resolved, start, ctx)
         done: list[Subsegment] = []
         state, frac, sub = start, 0.0, 0

@@ -34,6 +34,7 @@ class Grasp:
         q: The hand configuration that reaches them [rad].
         chosen_by: The name of the contact rule that chose each finger's contact (empty:
             not recorded).
+        staying: The fingers that keep the contacts they held (1-based; they do not relocate).
         relocations_clear: Where the rule checked the fingers' relocations to these
             contacts, whether an order of relocating them one at a time (1-based fingers)
             keeps their links clear of each other; None: not checked.
@@ -43,6 +44,7 @@ class Grasp:
     fitted: FloatArray
     q: FloatArray
     chosen_by: tuple[str, ...] = ()
+    staying: tuple[int, ...] = ()
     relocations_clear: Callable[[tuple[int, ...]], bool] | None = field(default=None, compare=False, repr=False)
 
 
