@@ -13,7 +13,8 @@ import pinocchio as pin
 
 from fingerplan._validation import FloatArray
 from fingerplan.errors import JointLimitError, PlanningError, SingularConfigurationError, UnreachableError
-from fingerplan.manipulation._candidates import PairClearance
+from fingerplan.manipulation._candidates import PairClearance, Rejections
+from fingerplan.manipulation.explain import ADMISSIBLE
 from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.relocation import PathParams
 from fingerplan.manipulation.replay import Replay
@@ -42,6 +43,21 @@ class FingerReach:
     limits: Limits
     along: Limits
     pairs: PairClearance
+    kept: dict[int, int]
+    rejected: dict[int, Rejections]
+
+    def keeps(self, finger: int) -> tuple[int, FloatArray] | None:
+        """The finger's held contact as its candidate ``(index, joints)``, if it can go on holding it; else None."""
+        k, q = self.kept[finger], self.pairs.held_finger(finger)
+        why = self.rejected[finger]
+        if q is None or self.limits.check(self._state(finger, q, self.pose), (finger,), REACH):
+            why.add("held contact out of its limits", k)
+            return None
+        if not self.holds_later(finger, k, q, lands=False):
+            why.add("held contact not held at the next poses", k)
+            return None
+        why.tried.append((k, ADMISSIBLE))
+        return k, q
 
     def _state(self, finger: int, q_finger: FloatArray, pose: pin.SE3) -> GraspState:
         hand = self.setup.hand

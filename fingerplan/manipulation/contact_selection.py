@@ -38,6 +38,13 @@ where it lands, half of it on its way;
 [`stable_relocation_order()`][fingerplan.manipulation.holding.stable_relocation_order]).
 The grasp carries that check (`Grasp.relocations_clear`), so that the planner's own choice
 of the order keeps it too.
+
+Where the planner lets fingers keep their contacts (`GraspRequest.may_stay`: Algorithms 8
+and 9) and no such grasp relocates every finger, the search runs again with each finger's
+held contact as its first candidate, taken if the finger can go on holding it at the later
+poses (`FingerReach.keeps()`). Only the fingers that relocate then need a grasp that holds
+without them (`Grasp.staying` lists the others); at the start, one three-finger grasp may
+fail, and the finger it leaves out must keep its contact until another grasp holds without it.
 """
 
 from __future__ import annotations
@@ -231,19 +238,6 @@ class _Search(FingerReach):
         if k in self.first.values() and self.rule.prefer is not None:
             return self.rule.prefer.name
         return "kept" if k in self.kept.values() else "selected"
-
-    def keeps(self, finger: int) -> tuple[int, FloatArray] | None:
-        """The finger's held contact as its candidate ``(index, joints)``, if it can go on holding it; else None."""
-        k, q = self.kept[finger], self.pairs.held_finger(finger)
-        why = self.rejected[finger]
-        if q is None or self.limits.check(self._state(finger, q, self.pose), (finger,), REACH):
-            why.add("held contact out of its limits", k)
-            return None
-        if not self.holds_later(finger, k, q, lands=False):
-            why.add("held contact not held at the next poses", k)
-            return None
-        why.tried.append((k, ADMISSIBLE))
-        return k, q
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
