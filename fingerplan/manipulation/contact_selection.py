@@ -145,8 +145,8 @@ class SelectedContacts:
 
         Where the request lets fingers keep their contacts (``may_stay``) and no grasp
         relocates every finger, the search is run again with each finger's held contact as
-        its first candidate (`_Search` with ``stays``); the first search's error is raised
-        if that finds none either.
+        its first candidate (`_Search` with ``stays``); if that finds none either, the error
+        says why for both (the record of candidates, ``explain()``, is the first search's).
         """
         try:
             return _Search(setup, request, self).select()
@@ -156,8 +156,12 @@ class SelectedContacts:
             first = exc
         try:
             return _Search(setup, request, self, stays=True).select()
-        except GraspUnreachableError:
-            raise first from None
+        except GraspUnreachableError as exc:
+            both = GraspUnreachableError(
+                first.finger, first.subsegment, f"{first.reason}; nor with fingers keeping their contacts: {exc.reason}"
+            )
+            both.explain = first.explain
+            raise both from None
 
 
 class _Search(FingerReach):
