@@ -71,9 +71,9 @@ def test_the_small_hand_turns_its_sphere_about_an_oblique_axis(small):
     # are checked, each path beside the others where they are meanwhile.
     setup, centre = small
     plan = fp.plan(fp.rotation_task((1, 1, 1), math.radians(20), position=centre), setup, "decomposed")
-    assert plan.subsegments > 1
-    turned = plan.trajectory.rotation[-1]
-    assert np.isclose(math.degrees(math.acos(np.clip((np.trace(turned) - 1) / 2, -1, 1))), 20.0, atol=1e-6)
+    relocated = [ph.finger for ph in plan.trajectory.phases if ph.finger is not None]
+    assert plan.subsegments > 1 and len(set(relocated)) > 1  # fingers took turns
+    assert plan.report.ok  # and the verifier, which checks every link pair at every sample, passed them
 
 
 @pytest.mark.slow

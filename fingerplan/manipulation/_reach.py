@@ -50,7 +50,10 @@ class FingerReach:
         """The finger's held contact as its candidate ``(index, joints)``, if it can go on holding it; else None."""
         k, q = self.kept[finger], self.pairs.held_finger(finger)
         why = self.rejected[finger]
-        if q is None or self.limits.check(self._state(finger, q, self.pose), (finger,), REACH):
+        if q is None:
+            why.add("held contact out of reach", k)
+            return None
+        if self.limits.check(self._state(finger, q, self.pose), (finger,), REACH):
             why.add("held contact out of its limits", k)
             return None
         if not self.holds_later(finger, k, q, lands=False):

@@ -434,10 +434,10 @@ class _Search(FingerReach):
 
     def _holds(self, ks: list[int], q: FloatArray, idx: list[int], holds: dict[tuple[int, ...], bool]) -> bool:
         """Whether the fingers ``idx`` (0-based) at candidates ``ks`` hold the object (remembered in ``holds``)."""
-        key = tuple(ks[i] for i in idx)
+        key = tuple(idx) + tuple(ks[i] for i in idx)  # the fingers too: one grid point, other fingers' joints
         if key not in holds:
             # A candidate's joints are its own IK solution, so the key fixes the torques too.
-            fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
+            fitted = np.column_stack([self.uv[[ks[i] for i in idx]], np.zeros(len(idx))])
             pose, fingers = self.pose, [i + 1 for i in idx]
             holds[key] = grasp_holds(self.setup, pose.rotation, pose.translation, fitted, None, q, fingers)
         return holds[key]

@@ -116,6 +116,10 @@ class DecomposedPlanner:
         # The fingers' flows run from where their contacts will have rolled to (rolling
         # fingertips relocate after the object's group), the object's from its pose now.
         moved_from = GraspState(state.rotation, state.position, rolled.contacts, state.q) if settings.rolling else state
+        if targets.staying:  # a finger keeping its contact has no flows (its target is where it starts from)
+            target = np.array(target)
+            kept = [f - 1 for f in targets.staying]
+            target[kept] = np.asarray(moved_from.contacts)[kept]
         x0, plan = fitted_flows(setup, moved_from, r1, p1, target, settings)
         on = FlowSequence(tuple(f for f in plan.flows if not f.moving_off and f.time > 0.0))
         best, tried = self._best_order(setup, settings, on, x0, (state, rolled), target, ends, j, targets.clear)
@@ -169,13 +173,16 @@ class DecomposedPlanner:
         def desired(t: float) -> np.ndarray:
             return x0 + min(t / total, 1.0) * (x1 - x0) if total > 0 else x1
 
+        blocked: list[tuple[str, ...]] = []  # the orders whose fingers' links meet on the way
+
         def admissible(order: tuple[str, ...]) -> bool:
             k = order.index(bottom) if bottom in order else len(order)
             if first and k > 0 and bottom in order:
                 return False
             before = [self._lifted(setup, g) for g in order[:k]]
             after = [self._lifted(setup, g) for g in order[k + 1 :]]
-            if clear is not None and not clear(tuple(before + after)):  # the fingers' links meet on the way
+            if clear is not None and not clear(tuple(before + after)):
+                blocked.append(order)
                 return False
             if not settings.stable:
                 return True
@@ -189,9 +196,9 @@ class DecomposedPlanner:
         try:
             best, _, tried = best_strata_order(on, x0, desired, weights=weights, admissible=admissible)
         except PlanningError as exc:
-            links = "" if clear is None else " with the fingers' links clear of each other"
+            links = f"; {len(blocked)} orders had a finger's links meet another's on the way" if blocked else ""
             raise GraspUnreachableError(
-                None, j, f"no order of the strata keeps a stable three-finger grasp{links} ({exc})"
+                None, j, f"no order of the strata keeps a stable three-finger grasp ({exc}{links})"
             ) from exc
         return best, tried
 
