@@ -838,6 +838,65 @@ def test_stable_relocation_order(setup):
         stable_relocation_order(setup, np.eye(3), np.zeros(3), c, c, 1, stability=spec)
 
 
+def test_relocation_orders_of_the_fingers_that_move_and_their_link_check(setup):
+    from fingerplan.manipulation.holding import stable_relocation_order
+
+    c = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted
+    at = (setup, np.eye(3), np.zeros(3), c, c, 1)
+    # Only the fingers that relocate are ordered; the others keep their contacts.
+    assert stable_relocation_order(*at, fingers=(3, 1)) == (3, 1)
+    assert stable_relocation_order(*at, orders=[(1, 2, 3, 4)], fingers=(2, 4)) == (2, 4)
+    with pytest.raises(GraspUnreachableError):  # an order that leaves out a finger that moves
+        stable_relocation_order(*at, orders=[(1, 2, 3)])
+    # The link check passes orders or not: the first that holds and passes it is taken.
+    seen = []
+
+    def not_finger_1_first(order):
+        seen.append(order)
+        return order[0] != 1
+
+    order = stable_relocation_order(*at, clear=not_finger_1_first)
+    assert order[0] != 1 and seen[-1] == order and all(o[0] == 1 for o in seen[:-1])
+    with pytest.raises(GraspUnreachableError, match="keeps the fingers' links clear of each other"):
+        stable_relocation_order(*at, clear=lambda order: False)
+
+
+@pytest.mark.parametrize(("gravity", "failing"), [((7.2, 6.0, 2.88), 1), ((9.81, 0.0, 0.0), 2)])
+def test_a_finger_that_keeps_its_contact_needs_no_grasp_without_it(gravity, failing):
+    # Contact selection's check of a combination: the three-finger grasps without each
+    # finger that relocates must hold; one without a finger that keeps its contact need not,
+    # and at the start, with fingers allowed to keep their contacts, one may fail if the
+    # full grasp holds. The thesis grasp with gravity sideways at mu 0.3: ``failing`` of its
+    # four three-finger grasps drop the egg (checked first, grasp by grasp), the full one holds.
+    from fingerplan.manipulation.contact_selection import _Search
+    from fingerplan.manipulation.grasp_request import GraspRequest
+    from fingerplan.manipulation.holding import grasp_holds
+    from fingerplan.model.stability import StabilitySpec
+
+    sideways = ManipulationSetup(stability=StabilitySpec(mu=0.3, gravity=gravity, require_closure=False))
+    grasp = thesis_contacts(sideways, np.eye(3), np.zeros(3), 0)
+    fitted, q = grasp.fitted, grasp.q
+    without = {  # finger left out -> whether the other three hold
+        leave: grasp_holds(sideways, np.eye(3), np.zeros(3), fitted[[f - 1 for f in range(1, 5) if f != leave]],
+                           None, q, [f for f in range(1, 5) if f != leave])
+        for leave in range(1, 5)
+    }  # fmt: skip
+    assert sum(not h for h in without.values()) == failing
+    assert grasp_holds(sideways, np.eye(3), np.zeros(3), fitted, None, q)
+    request = GraspRequest(rotation=np.eye(3), position=np.zeros(3))
+    for stays, spare in ((False, 0), (True, 1)):
+        search = _Search(sideways, request, SelectedContacts(), stays=stays)
+        n = len(search.uv)
+        search.uv = np.vstack([search.uv, fitted[:, :2]])
+        ks = [n, n + 1, n + 2, n + 3]
+        weak = search._weak_subset(ks, q, {}, [1, 2, 3, 4])
+        assert (weak is None) == (failing <= spare)
+        if weak is not None:  # it names a grasp that drops the egg
+            assert not without[({1, 2, 3, 4} - set(weak)).pop()]
+        # with the fingers whose grasps drop the egg keeping their contacts, nothing is needed of them
+        assert search._weak_subset(ks, q, {}, [f for f, h in without.items() if h]) is None
+
+
 # -- the Jacobian transform against the thesis finger's closed form ---------------------------
 def test_jacobian_transform_agrees_with_the_closed_form(setup, small_plans):
     from fingerplan.model.thesis_finger import thesis_finger_ik_path

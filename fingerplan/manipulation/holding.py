@@ -159,7 +159,7 @@ def stable_relocation_order(
     rule's `Grasp.relocations_clear`), must pass the order too: the fingers' links clear of
     each other while they relocate in it. ``fingers`` are the ones that relocate (default:
     all; the others keep their contacts throughout, `Grasp.staying`); ``orders`` are then
-    taken with the others left out.
+    taken with the others left out, and one that leaves out a finger that moves is not taken.
 
     Raises:
         GraspUnreachableError: no order keeps every grasp stable (and, with ``clear``, the
@@ -169,7 +169,8 @@ def stable_relocation_order(
     if orders is None:
         candidates = list(itertools.permutations(moving))
     else:
-        candidates = list(dict.fromkeys(tuple(f for f in c if f in moving) for c in orders))
+        taken = dict.fromkeys(tuple(f for f in c if f in moving) for c in orders)
+        candidates = [c for c in taken if sorted(c) == sorted(moving)]  # each relocates every finger that moves
     known: dict[bytes, bool] = {}
     held_any = False
     for order in candidates:
