@@ -262,7 +262,7 @@ class FittedTrajectory:
         return f"at t = {self.t[n]:.4f} s (subsegment {ph.subsegment}, {ph.kind} phase{who}, stratum {ph.stratum})"
 
 
-def _path_length(ph: Phase, tips: FloatArray) -> float:
+def _fastest_pace_length(ph: Phase, tips: FloatArray) -> float:
     """How far [m] a phase's fastest fingertip would go at its fastest pace (estimated: 16 x the longest of 16 steps).
 
     Measured at 17 points (palm-frame lengths). Not the path's length: a path whose pace
@@ -272,8 +272,8 @@ def _path_length(ph: Phase, tips: FloatArray) -> float:
     grid = np.linspace(0.0, 1.0, 17)
     if ph.kind is PhaseKind.OBJECT:
         points = np.array([ph.rotation(s) @ tips.T + ph.position(s)[:, None] for s in grid])  # type: ignore[misc]
-        return float(16.0 * np.max(np.linalg.norm(np.diff(points, axis=0), axis=1)))
-    points = curve_points(ph.path, grid)  # type: ignore[arg-type]
+    else:
+        points = curve_points(ph.path, grid)  # type: ignore[arg-type]
     return float(16.0 * np.max(np.linalg.norm(np.diff(points, axis=0), axis=1)))
 
 
@@ -323,7 +323,7 @@ def sample_phases(
         if ph.kind is not PhaseKind.OBJECT and (ph.path is None or ph.finger is None):
             raise InvalidInputError(f"finger phase {k} ({ph.kind}) needs a finger and a path", ph)
         if res is not None:
-            n = max(n, int(np.ceil(_path_length(ph, tips) / res - 1e-9)))
+            n = max(n, int(np.ceil(_fastest_pace_length(ph, tips) / res - 1e-9)))
         if ph.kind is not PhaseKind.OBJECT and ph.touching_start:
             labels[-1] = bottom
         if ph.kind is not PhaseKind.OBJECT:

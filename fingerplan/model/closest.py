@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 from fingerplan._batched import cross
 from fingerplan._validation import FloatArray
 
-__all__ = ["BRUTE_FORCE", "EDGE", "FACE", "VERTEX", "Closest", "TriangleMesh", "rowdot"]
+__all__ = ["BRUTE_FORCE", "EDGE", "FACE", "VERTEX", "Closest", "TriangleMesh", "enclosed_volume", "rowdot"]
 
 #: Meshes with at most this many triangles test every triangle for every point.
 BRUTE_FORCE = 96
@@ -52,6 +52,12 @@ class Closest:
     triangle: np.ndarray
     feature: np.ndarray
     edge: FloatArray
+
+
+def enclosed_volume(vertices: Any, faces: Any) -> float:
+    """The volume [m^3] a closed triangle mesh wound outward encloses (the divergence theorem over its triangles)."""
+    abc = np.asarray(vertices, dtype=float)[np.asarray(faces)]
+    return float(np.sum(np.einsum("ij,ij->i", abc[:, 0], np.cross(abc[:, 1], abc[:, 2]))) / 6.0)
 
 
 class TriangleMesh:

@@ -34,7 +34,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray, as_matrix, as_positive, as_vector
 from fingerplan.errors import ConvergenceError, NonFiniteError
-from fingerplan.model.closest import EDGE, FACE, TriangleMesh, rowdot
+from fingerplan.model.closest import EDGE, FACE, TriangleMesh, enclosed_volume, rowdot
 from fingerplan.model.radial import _FACTORIAL, _rotation_to, direction_jets
 from fingerplan.model.surfaces import ChartSurface, Tessellation
 
@@ -122,9 +122,8 @@ class MeshOffset(ChartSurface):
 
     @property
     def volume(self) -> float:
-        """The mesh's volume [m^3] (the divergence theorem over its triangles)."""
-        abc = self.vertices[self.faces]
-        return float(np.sum(np.einsum("ij,ij->i", abc[:, 0], np.cross(abc[:, 1], abc[:, 2]))) / 6.0)
+        """The mesh's volume [m^3] (`enclosed_volume()`)."""
+        return enclosed_volume(self.vertices, self.faces)
 
     # -- the chart ----------------------------------------------------------------------
     def _direction_uv(self, p: FloatArray) -> tuple[float, float]:

@@ -31,6 +31,7 @@ import numpy as np
 
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import InvalidInputError, UnsupportedShapeError
+from fingerplan.model.closest import enclosed_volume
 from fingerplan.model.mesh_offset import SMOOTHING, MeshOffset
 from fingerplan.model.radial import PolynomialRadius, RadialSurface
 from fingerplan.model.surfaces import Tessellation
@@ -84,8 +85,8 @@ class MeshSurface(RadialSurface):
 
     @property
     def volume(self) -> float:
-        """The mesh's volume [m^3]."""
-        return float(_trimesh().Trimesh(self.vertices, self.faces, process=False).volume)
+        """The mesh's volume [m^3] (`enclosed_volume()`)."""
+        return enclosed_volume(self.vertices, self.faces)
 
 
 def _trimesh() -> Any:
