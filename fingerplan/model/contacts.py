@@ -23,6 +23,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from fingerplan._imports import trimesh_module
 from fingerplan._validation import FloatArray, as_matrix, as_positive, as_rotation, as_vector
 from fingerplan.errors import ConvergenceError, InvalidInputError
 from fingerplan.model.hand import Hand
@@ -175,8 +176,7 @@ class GraspedObject:
         From the tessellation (the mesh, for a mesh object) by trimesh's exact polyhedral
         integrals, with ``density`` [kg/m^3].
         """
-        import trimesh
-
+        trimesh = trimesh_module()
         rho = as_positive("density", density)
         mesh = trimesh.Trimesh(self.tessellation.vertices, self.tessellation.triangles, process=False)
         mesh.density = rho

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan._imports import trimesh_module
 from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import InvalidInputError, UnsupportedShapeError
 from fingerplan.model.closest import enclosed_volume
@@ -89,14 +90,6 @@ class MeshSurface(RadialSurface):
         return enclosed_volume(self.vertices, self.faces)
 
 
-def _trimesh() -> Any:
-    try:
-        import trimesh
-    except ImportError as exc:  # pragma: no cover - a dependency
-        raise InvalidInputError("mesh objects need trimesh: pip install trimesh", None) from exc
-    return trimesh
-
-
 def fibonacci_directions(n: int, offset: float = 0.5) -> FloatArray:
     """``n`` unit vectors spread evenly over the sphere (a Fibonacci spiral), ``(n, 3)``."""
     k = np.arange(n) + offset
@@ -107,7 +100,7 @@ def fibonacci_directions(n: int, offset: float = 0.5) -> FloatArray:
 
 
 def _load(source: Any) -> Any:
-    trimesh = _trimesh()
+    trimesh = trimesh_module()
     if isinstance(source, trimesh.Trimesh):
         return _bounded(source, "the mesh given").copy()
     if isinstance(source, tuple) and len(source) == 2:
@@ -401,7 +394,7 @@ def example_meshes(size: float = 1.0) -> dict[str, Any]:
     """
     from fingerplan.model.radial import superquadric
 
-    trimesh = _trimesh()
+    trimesh = trimesh_module()
     k = as_positive("size", size)
     box = superquadric(0.7, 0.6, 0.5, 4).tessellate(40, 80)
     rng = np.random.default_rng(3)

@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan._imports import trimesh_module
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.model.meshes import _trimesh, fibonacci_directions
+from fingerplan.model.meshes import fibonacci_directions
 
 __all__ = ["ObjectShape", "everyday_objects"]
 
@@ -44,7 +45,7 @@ class ObjectShape:
 
 def _revolved(profile: Any, sections: int = 48) -> Any:
     """The solid of revolution about z of a profile ``(r, z)`` from the bottom of the axis to its top."""
-    return _trimesh().creation.revolve(np.asarray(profile, dtype=float), sections=sections)
+    return trimesh_module().creation.revolve(np.asarray(profile, dtype=float), sections=sections)
 
 
 def _profile(radius: Any, z0: float, z1: float, n: int = 48) -> FloatArray:
@@ -68,7 +69,7 @@ def _bulbs(*bulbs: tuple[float, float], softness: float = 0.12) -> Any:
 
 def _shapes() -> dict[str, Any]:
     """The meshes at waist size about 2 (before centring and scaling)."""
-    trimesh = _trimesh()
+    trimesh = trimesh_module()
     rng = np.random.default_rng(34)
     egg_u = np.linspace(-np.pi / 2, np.pi / 2, 49)
     egg = np.column_stack([(1 + egg_u / np.pi) * np.cos(egg_u), 1.5 * np.sin(egg_u)])
