@@ -216,27 +216,28 @@ class PairClearance:
 
     def _path_beside_held(self, finger: int, key: int) -> dict[int, bool]:
         if (finger, key) not in self._beside_held:
-            path = self.paths.get((finger, key))
             others = [j for j in range(1, self.model.hand.num_fingers + 1) if j != finger]
-            if path is None or len(path) < 2:
-                self._beside_held[(finger, key)] = dict.fromkeys(others, True)
-            else:
-                rows = self._mixed(finger, path, self.held[0])  # type: ignore[index]
-                gaps = np.array([self.model.finger_pair_distances(r, [(finger, j) for j in others]) for r in rows])
-                self._beside_held[(finger, key)] = {j: self._clear_along(gaps[:, c]) for c, j in enumerate(others)}
+            clear = self._path_clear(finger, key, others, self.held[0])  # type: ignore[index]
+            self._beside_held[(finger, key)] = dict(zip(others, clear))
         return self._beside_held[(finger, key)]
 
     def _path_beside_new(self, finger: int, key: int, other: int, other_key: int, q: FloatArray) -> bool:
         index = (finger, key, other, other_key)
         if index not in self._beside_new:
-            path = self.paths.get((finger, key))
-            if path is None or len(path) < 2:
-                self._beside_new[index] = True
-            else:
-                base = np.array(self.held[0], dtype=float)  # type: ignore[index]
-                cols = list(self.model.hand.finger(other).q_indices)
-                base[cols] = q[cols]
-                rows = self._mixed(finger, path, base)
-                gaps = np.array([self.model.finger_pair_distances(r, [(finger, other)])[0] for r in rows])
-                self._beside_new[index] = self._clear_along(gaps)
+            base = np.array(self.held[0], dtype=float)  # type: ignore[index]
+            cols = list(self.model.hand.finger(other).q_indices)
+            base[cols] = q[cols]
+            self._beside_new[index] = self._path_clear(finger, key, [other], base)[0]
         return self._beside_new[index]
+
+    def _path_clear(self, finger: int, key: int, others: list[int], base: FloatArray) -> list[bool]:
+        """Whether finger ``finger`` on its path to candidate ``key`` clears each of ``others``, at ``base``'s joints.
+
+        A finger without a stored path (one that keeps its contact) clears them all.
+        """
+        path = self.paths.get((finger, key))
+        if path is None or len(path) < 2:
+            return [True] * len(others)
+        rows = self._mixed(finger, path, base)
+        gaps = np.array([self.model.finger_pair_distances(r, [(finger, j) for j in others]) for r in rows])
+        return [self._clear_along(gaps[:, c]) for c in range(len(others))]
