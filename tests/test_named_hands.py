@@ -65,6 +65,24 @@ def test_the_fingertips_are_found_at_the_leaves_of_the_revolute_chains():
         _tips(text)
 
 
+def test_the_leap_hands_fingertips_are_found_and_its_limits_are_its_authors():
+    hand = NAMED_HANDS["leap"].load()
+    assert _tips(hand.urdf) == hand.tip_frames == ("if_tip", "mf_tip", "rf_tip", "th_tip")
+    assert [hand.tip_radius(f.index) for f in hand.fingers] == [0.011] * 4
+    # LEAP_Hand_Sim's URDF: 0.95 N m and 8.48 rad/s every joint; the thumb's ranges are
+    # its, not MuJoCo Menagerie's (which gives th_axl the range of th_cmc).
+    model = hand.model
+    assert np.all(model.effortLimit == 0.95) and np.all(model.velocityLimit == 8.48)
+    ranges = {
+        model.names[j]: (model.lowerPositionLimit[model.idx_qs[j]], model.upperPositionLimit[model.idx_qs[j]])
+        for j in range(1, model.njoints)
+    }
+    assert ranges["th_axl"] == (-0.47, 2.443) and ranges["th_mcp"] == (-1.2, 1.9) and ranges["if_mcp"] == (-0.314, 2.23)
+    # Straight, the three fingers lie side by side along the palm's +x, their tips 0.12 m out.
+    tips = hand.fingertip_positions(np.zeros(hand.nq))
+    assert np.all(tips[:3, 0] > 0.11) and np.allclose(tips[:3, 2], tips[0, 2])
+
+
 @needs_allegro
 @pytest.mark.parametrize("name", ALLEGRO)
 def test_the_allegro_fingertips_are_found_in_its_urdf(name):
@@ -274,6 +292,11 @@ def test_the_allegro_plans_columns_are_named_by_their_joints(name):
     plan, setup = _plan_of(name)
     # Pinocchio orders the Allegro's configuration 0-3, 12-15, 4-7, 8-11: not finger by finger.
     assert setup.hand.joint_names[4] == "joint_12.0"
+    _check_columns_by_name(plan, setup.hand)
+
+
+def test_the_leap_plans_columns_are_named_by_their_joints():
+    plan, setup = _plan_of("leap")
     _check_columns_by_name(plan, setup.hand)
 
 

@@ -15,6 +15,7 @@ from fingerplan.cli import main
 from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.contact_rules import thesis_contacts
 from fingerplan.manipulation.holding import grasp_check
+from fingerplan.manipulation.physical import hand_scene
 from fingerplan.model.stability import StabilitySpec
 from fingerplan.sim import SimOptions, SimSettings, build_model, planned_forces, simulate_hold, simulate_plan
 from fingerplan.sim.outputs import write_simulation
@@ -38,8 +39,7 @@ def _simulated(mu: float):
     return setup, sm, mujoco.MjData(sm.model)
 
 
-def test_the_mujoco_hand_is_the_pinocchio_hand():
-    setup, sm, data = _simulated(0.5)
+def _same_fingertips(setup: fp.ManipulationSetup, sm, data) -> None:
     hand = setup.hand
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -48,6 +48,18 @@ def test_the_mujoco_hand_is_the_pinocchio_hand():
         mujoco.mj_forward(sm.model, data)
         tips = np.array([data.geom_xpos[sm.tip_geoms[f.index][0]] for f in hand.fingers])
         assert np.allclose(tips, hand.fingertip_positions(q), atol=1e-9)
+
+
+def test_the_mujoco_leap_hand_is_the_pinocchio_hand():
+    setup, _ = hand_scene("leap")
+    sm = build_model(setup)
+    _same_fingertips(setup, sm, mujoco.MjData(sm.model))
+    assert np.allclose(sm.model.opt.gravity, (0.0, 0.0, 9.81))
+
+
+def test_the_mujoco_hand_is_the_pinocchio_hand():
+    setup, sm, data = _simulated(0.5)
+    _same_fingertips(setup, sm, data)
     # The object: the plan's mass, a uniform solid's inertia of its shape, the plan's friction.
     body = mujoco.mj_name2id(sm.model, mujoco.mjtObj.mjOBJ_BODY, "object")
     assert sm.model.body_mass[body] == pytest.approx(setup.stability.mass)

@@ -4,7 +4,8 @@
 
 * a named hand (`NAMED_HANDS`): ``thesis`` (the shipped URDF of the thesis' four-finger
   hand), ``allegro-right`` and ``allegro-left`` (the Allegro hand's URDFs and meshes from
-  ``example-robot-data``, the ``[hands]`` extra);
+  ``example-robot-data``, the ``[hands]`` extra), ``leap`` (the shipped URDF of the right
+  LEAP hand, written from its authors' published numbers: ``robots/leap_hand_right.urdf``);
 * the path of a URDF (``.urdf``) or MJCF (``.xml``) file, with the fingertip frames
   given (``tips``) or found: every leaf link (one with no child) at the end of a chain of
   three or more revolute joints, one per distal joint (where a distal joint carries
@@ -23,6 +24,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -95,6 +97,16 @@ ALLEGRO_TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"
 # fingertips (the hand turned palm up, tilted: examples/allegro_regrasp.py).
 _UP = 9.81 * np.array([-0.49, 0.0, 0.87]) / np.linalg.norm([-0.49, 0.0, 0.87])
 _ALLEGRO_GRAVITY = (float(_UP[0]), float(_UP[1]), float(_UP[2]))
+
+
+LEAP_TIPS = ("if_tip", "mf_tip", "rf_tip", "th_tip")
+# The LEAP hand's ball: 35 mm, between the thumb and the three fingers, 9 cm below the palm
+# on its palmar side (palm frame -z), the palm facing up (gravity along the palm's +z).
+
+
+def _leap() -> Hand:
+    with resources.as_file(resources.files("fingerplan.robots").joinpath("leap_hand_right.urdf")) as urdf:
+        return Hand(urdf, LEAP_TIPS)
 
 
 @dataclass(frozen=True)
@@ -205,6 +217,13 @@ NAMED_HANDS: dict[str, NamedHand] = {
         HandDefaults("sphere:0.035", (0.10, 0.0, 0.03), _ALLEGRO_GRAVITY),
         _allegro("left"),
         _erd_share,
+    ),
+    "leap": NamedHand(
+        "leap",
+        "LEAP hand, right: four four-joint fingers, 11 mm fingertip spheres, box collision shapes",
+        "fingerplan/robots/leap_hand_right.urdf (shipped; from LEAP_Hand_Sim and MuJoCo Menagerie, MIT)",
+        HandDefaults("sphere:0.035", (-0.035, -0.03, -0.09), (0.0, 0.0, 9.81)),
+        _leap,
     ),
 }
 
