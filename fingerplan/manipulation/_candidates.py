@@ -158,6 +158,15 @@ class PairClearance:
         cols = list(self.model.hand.finger(finger).q_indices)
         return None if self.held is None else np.asarray(self.held[0][cols], dtype=float)
 
+    def known_collision(self, keys: list[int]) -> tuple[int, int] | None:
+        """Two fingers already found too near at candidates ``keys`` (as for `collide()`), without placing a link."""
+        clear = self._clear
+        for i in range(len(keys)):
+            for j in range(i + 1, len(keys)):
+                if clear.get((i, keys[i], j, keys[j])) is False:
+                    return i + 1, j + 1
+        return None
+
     def collide(self, keys: list[int], q: FloatArray) -> tuple[int, int] | None:
         """Two fingers whose links, at ``q`` (finger ``f`` at candidate ``keys[f - 1]``), are too near; None if none."""
         pairs = [(i, j) for i in range(len(keys)) for j in range(i + 1, len(keys))]

@@ -342,6 +342,7 @@ class _Search(FingerReach):
         """
         hand, setup, pose = self.setup.hand, self.setup, self.pose
         combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
+        neutral, columns = hand.neutral(), [list(f.q_indices) for f in hand.fingers]
         reason, context = "", self.request.context
         for n, ranks in enumerate(combos):
             if context is not None and n % 16 == 0:
@@ -352,10 +353,12 @@ class _Search(FingerReach):
             if any(p is None for p in picks):  # a finger has fewer candidates
                 continue
             ks = [k for k, _ in picks]  # type: ignore[misc]  # checked above
-            q = hand.neutral()
-            for f, (_, qf) in zip(hand.fingers, picks):  # type: ignore[misc]
-                q = hand.set_finger_q(q, f.index, qf)
-            if (pair := self.pairs.collide(ks, q)) is not None:  # before the LPs: fingers' links, per pair
+            q = neutral.copy()
+            if (pair := self.pairs.known_collision(ks)) is None:  # before the LPs: fingers' links, per pair
+                for cols, (_, qf) in zip(columns, picks):  # type: ignore[misc]  # each candidate's own IK joints
+                    q[cols] = qf
+                pair = self.pairs.collide(ks, q)
+            if pair is not None:
                 self.failed_combinations[COMBINATION_FAILURES[1]] += 1
                 reason = f"the fingers collide (the last tried: fingers {pair[0]} and {pair[1]})"
                 continue
