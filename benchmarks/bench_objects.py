@@ -46,13 +46,13 @@ SPEC_WORDS = (
 AXES = {"turn_x": (1.0, 0.0, 0.0), "turn_y": (0.0, 1.0, 0.0), "turn_z": (0.0, 0.0, 1.0)}
 
 
-def _task(kind: str, setup: fp.ManipulationSetup, centre: np.ndarray) -> fp.ObjectTask:
+def _task(kind: str, setup: fp.ManipulationSetup, centre: np.ndarray, angle_deg: float = 30.0) -> fp.ObjectTask:
     origin = np.asarray(centre, dtype=float)
     if kind == "regrasp":
         start = select_contacts(setup, np.eye(3), origin)
         new = regrasp_contacts(setup, np.eye(3), origin, start.fitted)
         return fp.regrasp_task(new.fitted[:, :2], position=origin)
-    return fp.rotation_task(AXES[kind], math.radians(30.0), position=origin)
+    return fp.rotation_task(AXES[kind], math.radians(angle_deg), position=origin)
 
 
 def _replay(plan: fp.ManipulationPlan, setup: fp.ManipulationSetup) -> dict[str, object]:
@@ -66,12 +66,14 @@ def _replay(plan: fp.ManipulationPlan, setup: fp.ManipulationSetup) -> dict[str,
     }
 
 
-def run_task(name: str, kind: str, setup: fp.ManipulationSetup, centre: np.ndarray, replay: bool) -> dict[str, object]:
-    """One task planned at the defaults: its result and times (and replay)."""
+def run_task(
+    name: str, kind: str, setup: fp.ManipulationSetup, centre: np.ndarray, replay: bool, angle_deg: float = 30.0
+) -> dict[str, object]:
+    """One task planned at the defaults (a turn of ``angle_deg``): its result and times (and replay)."""
     wall, cpu = time.perf_counter(), time.process_time()
     row: dict[str, object] = {"object": name, "task": kind}
     try:
-        plan = fp.plan(_task(kind, setup, centre), setup, planner="decomposed")
+        plan = fp.plan(_task(kind, setup, centre, angle_deg), setup, planner="decomposed")
     except FingerplanError as exc:
         row |= {"verified": False, "reason": f"{type(exc).__name__}: {exc}"}
         plan = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import re
 from dataclasses import replace
 
@@ -1063,3 +1064,23 @@ def test_a_phase_gets_samples_where_its_fingertip_is_fastest(power):
     steps = np.linalg.norm(np.diff(traj.tips[:, 0], axis=0), axis=1)
     assert steps.max() <= 0.01 * (1 + 1e-9) * (1.0 if power == 1.0 else 1.2)
     assert len(steps) <= 1.25 * power * 100  # and not many more than the fastest pace needs
+
+
+def test_after_a_grasp_that_kept_contacts_the_next_tries_keeping_them_first():
+    # The thesis egg turned 2 degrees from its start grasp: a grasp relocating every finger
+    # exists, and is taken unless the request asks for kept contacts first (the planner's
+    # last grasp kept one); then every finger keeps its contact (it still holds there).
+    from fingerplan.manipulation.grasp_request import GraspRequest
+
+    setup = ManipulationSetup()
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0)
+    turned = pin.exp3(np.array([0.0, 0.0, math.radians(2.0)]))
+    rule = SelectedContacts()
+    ask = {"rotation": turned, "position": np.zeros(3), "subsegment": 1, "previous": start.fitted, "joints": start.q}
+    relocating = rule.grasp(setup, GraspRequest(**ask, may_stay=True))
+    assert relocating.staying == ()
+    keeping = rule.grasp(setup, GraspRequest(**ask, may_stay=True, stays_first=True))
+    assert keeping.staying == (1, 2, 3, 4)
+    np.testing.assert_allclose(keeping.fitted[:, :2], start.fitted[:, :2], atol=1e-9)
+    # Without may_stay, stays_first asks nothing.
+    assert rule.grasp(setup, GraspRequest(**ask, stays_first=True)).staying == ()

@@ -45,6 +45,7 @@ held contact as its first candidate, taken if the finger can go on holding it at
 poses (`FingerReach.keeps()`). Only the fingers that relocate then need a grasp that holds
 without them (`Grasp.staying` lists the others); at the start, one three-finger grasp may
 fail, and the finger it leaves out must keep its contact until another grasp holds without it.
+After a grasp that kept a contact, the next search keeps contacts first (`GraspRequest.stays_first`).
 """
 
 from __future__ import annotations
@@ -143,25 +144,25 @@ class SelectedContacts:
     def grasp(self, setup: ManipulationSetup, request: GraspRequest) -> Grasp:
         """The selected grasp for the request (see the module documentation).
 
-        Where the request lets fingers keep their contacts (``may_stay``) and no grasp
-        relocates every finger, the search is run again with each finger's held contact as
-        its first candidate (`_Search` with ``stays``); if that finds none either, the error
-        says why for both (the record of candidates, ``explain()``, is the first search's).
+        With ``may_stay``, a grasp relocating every finger is searched, then one with each
+        finger's held contact its first candidate (`_Search` with ``stays``), in the other
+        order with ``stays_first``. If neither is found, the error says why for both (the
+        record of candidates, ``explain()``, is that of the search relocating all).
         """
-        try:
-            return _Search(setup, request, self).select()
-        except GraspUnreachableError as exc:
-            if not request.may_stay:
-                raise
-            first = exc
-        try:
-            return _Search(setup, request, self, stays=True).select()
-        except GraspUnreachableError as exc:
-            both = GraspUnreachableError(
-                first.finger, first.subsegment, f"{first.reason}; nor with fingers keeping their contacts: {exc.reason}"
-            )
-            both.explain = first.explain
-            raise both from None
+        modes, failed = ((True, False) if request.stays_first else (False, True)) if request.may_stay else (False,), {}
+        for stays in modes:
+            try:
+                return _Search(setup, request, self, stays=stays).select()
+            except GraspUnreachableError as exc:
+                if len(modes) == 1:
+                    raise
+                failed[stays] = exc
+        first, kept = failed[False], failed[True]
+        both = GraspUnreachableError(
+            first.finger, first.subsegment, f"{first.reason}; nor with fingers keeping their contacts: {kept.reason}"
+        )
+        both.explain = first.explain
+        raise both from None
 
 
 class _Search(FingerReach):
@@ -340,10 +341,9 @@ class _Search(FingerReach):
         Of the first ``count`` candidates a finger, those not all ranked below ``tried``;
         ``holds`` remembers which three-contact grasps (grid indices) hold the weight.
         """
-        hand, setup, pose = self.setup.hand, self.setup, self.pose
+        hand, setup, pose, reason, context = self.setup.hand, self.setup, self.pose, "", self.request.context
         combos = sorted(itertools.product(range(count), repeat=len(options)), key=lambda r: (sum(r), r))
         neutral, columns = hand.neutral(), [list(f.q_indices) for f in hand.fingers]
-        reason, context = "", self.request.context
         for n, ranks in enumerate(combos):
             if context is not None and n % 16 == 0:
                 context.check("contacts")  # a long search stops at the time budget

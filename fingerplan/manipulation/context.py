@@ -40,6 +40,8 @@ class PlanningContext:
     progress: Progress | None = None
     total_subsegments: int = 0
     subsegment: int = 0
+    #: Whether the plan's last grasp kept a finger's contact (the next tries that first).
+    keeping: bool = field(default=False, init=False, repr=False)
     _deadline: float | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -51,7 +53,7 @@ class PlanningContext:
     def start(self, total_subsegments: int = 0) -> PlanningContext:
         """Start the clock (the deadline is ``time_budget`` from now) for a plan of about ``total_subsegments``."""
         self.total_subsegments = int(total_subsegments)
-        self.subsegment = 0
+        self.subsegment, self.keeping = 0, False
         self._deadline = None if self.time_budget is None else time.monotonic() + self.time_budget
         return self
 

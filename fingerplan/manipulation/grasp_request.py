@@ -45,6 +45,8 @@ class GraspRequest:
             (the planner then runs no relocation for it: Algorithms 8 and 9; Algorithm 7's
             flows lift every finger). A rule may then also start from a grasp that one
             finger must not leave (every three-finger grasp but the one without it holds).
+        stays_first: With ``may_stay``: try the grasps in which fingers keep their contacts
+            first (the planner's last grasp kept one), before those relocating every finger.
         relocation: The relocation path the planner will run.
         params: Lift height and timing of that path (None: the thesis hand's, scaled to the hand).
         limits: The set-up's limits the grasp must keep (None: the set-up's limits of a
@@ -62,6 +64,7 @@ class GraspRequest:
     orders: Sequence[Sequence[int]] | None = None
     relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = ()
     may_stay: bool = False
+    stays_first: bool = False
     relocation: FingerPath = field(default_factory=ConstantDistance)
     params: PathParams | None = None
     limits: Limits | None = None

@@ -180,12 +180,16 @@ def contact_targets(
         orders=orders,
         relocation_poses=relocation_poses,
         may_stay=may_stay,
+        stays_first=may_stay and context.keeping,
         relocation=relocation,
         params=settings.path_params,
         limits=setup.limits(settings),
         context=context,
     )
-    return Targets.of(settings.contacts.grasp(setup, request), settings)
+    targets = Targets.of(settings.contacts.grasp(setup, request), settings)
+    if may_stay:  # the next grasp tries keeping contacts first if this one kept any
+        context.keeping = bool(targets.staying)
+    return targets
 
 
 def initial_state(

@@ -1,0 +1,109 @@
+"""The named-hand benchmark (issue 33): each hand's default object regrasped and turned 20 degrees, verified, replayed.
+
+Every named hand (`fingerplan hands`) is set up as ``fingerplan plan --hand NAME`` sets it
+up (`hand_scene`: its default object, centre, gravity and density, friction 0.5 unless
+``--mu``), and given a regrasp (new contacts 0.15 m times the hand's length scale from the
+ones contact selection takes, the object held still) and turns of 20 degrees about x, y
+and z, each planned by the decomposed planner at `PlannerSettings()`. A verified plan is
+replayed in MuJoCo (`fingerplan simulate`'s replay) and its final orientation error
+recorded; a failure is recorded with the planner's named reason.
+
+Writes JSON: per task the result, the wall and CPU time, the reason or the replay's
+figures. ``--table RESULT.json`` prints the Markdown table of docs/hands.md.
+
+Run: python benchmarks/bench_hands.py [--hands leap,thesis] [--tasks regrasp,turn_z] [--mu 0.8]
+[--out out/bench/hands.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
+import numpy as np
+from bench_objects import SPEC_WORDS, run_task
+
+from fingerplan.errors import FingerplanError
+from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
+from fingerplan.model.named_hands import NAMED_HANDS
+
+TASKS = ("regrasp", "turn_x", "turn_y", "turn_z")
+
+
+def markdown_table(result: dict) -> str:
+    """The docs' table: per hand and task, the outcome, planning time and MuJoCo final error."""
+    lines = [
+        "| hand | object | task | mu | plan | planning [s] | MuJoCo final error [deg] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in result["tasks"]:
+        if row["verified"]:
+            replay = row.get("replay") or {}
+            error = f"{replay['final_orientation_error_deg']:.2f}" if replay else "-"
+            outcome = "verified" + ("" if replay.get("ok", True) else " (drops in MuJoCo)")
+        else:
+            outcome, error = str(row["reason"]).replace(SPEC_WORDS, "").split(": ", 1)[-1][:160], "-"
+        lines.append(
+            f"| {row['object']} | {row['shape']} | {row['task']} | {row['mu']:g} | {outcome} "
+            f"| {row['cpu_s']:.1f} | {error} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/bench/hands.json"), help="the committed one: benchmarks/hands.json"
+    )
+    parser.add_argument("--hands", default=",".join(NAMED_HANDS), help="comma-separated named hands (default: all)")
+    parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks")
+    parser.add_argument("--mu", type=float, default=None, help="friction (default: the defaults' own, 0.5)")
+    parser.add_argument("--no-replay", action="store_true", help="do not replay the verified plans in MuJoCo")
+    parser.add_argument("--table", type=Path, default=None, help="print the Markdown table of a result JSON and stop")
+    args = parser.parse_args()
+    if args.table is not None:
+        print(markdown_table(json.loads(args.table.read_text())))
+        return
+    hands = [h for h in args.hands.split(",") if h]
+    tasks = [t for t in args.tasks.split(",") if t]
+    if unknown := sorted(set(hands) - set(NAMED_HANDS)) + sorted(set(tasks) - set(TASKS)):
+        parser.error(f"unknown hands or tasks {unknown}: hands {sorted(NAMED_HANDS)}, tasks {list(TASKS)}")
+    rows = []
+    for name in hands:
+        try:
+            physics = PhysicalSettings() if args.mu is None else PhysicalSettings(mu=args.mu)
+            setup, centre = hand_scene(name, physics)
+        except FingerplanError as exc:  # e.g. the [hands] extra missing
+            print(f"{name}: not loaded: {exc}", flush=True)
+            continue
+        shape = NAMED_HANDS[name].defaults.object
+        for kind in tasks:
+            row = run_task(name, kind, setup, np.asarray(centre), not args.no_replay, angle_deg=20.0)
+            row |= {"shape": shape, "mu": setup.stability.mu}
+            rows.append(row)
+            replay = row.get("replay") or {}
+            figure = f"{row['cpu_s']:6.1f} s CPU" + (
+                f"  {replay['final_orientation_error_deg']:.3f} deg" if replay else f"  {row.get('reason', '')}"[:150]
+            )
+            print(f"{name:14s} {kind:8s} {'verified' if row['verified'] else 'FAILED':9s} {figure}", flush=True)
+    result = {
+        "benchmark": "hands",
+        "python": sys.version.split()[0],
+        "machine": platform.machine(),
+        "angle_deg": 20.0,
+        "planner": "decomposed",
+        "verified": sum(bool(r["verified"]) for r in rows),
+        "tasks_run": len(rows),
+        "tasks": rows,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
