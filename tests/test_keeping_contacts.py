@@ -43,3 +43,22 @@ def test_a_planner_that_relocates_every_finger_needs_more_friction_there(allegro
     setup, task = allegro_ball_upside_down
     with pytest.raises(GraspUnreachableError, match=r"holds with any one finger lifted, at this pose, from mu 0\.\d+"):
         fp.plan(task, setup, "stratified")
+
+
+@pytest.mark.slow
+@needs_allegro
+def test_the_allegro_turns_20_degrees_at_its_defaults_with_a_start_contact_for_the_thumb_that_lasts(monkeypatch):
+    # Issue 32 (back up): at the Allegro's defaults (mu 0.5, its tilted gravity) the thumb
+    # keeps its start contact, rolling, for the whole turn. Chosen one subsegment ahead, that
+    # contact runs out of reach at subsegment 9 of 10 and no other exists; the planner then
+    # plans again from a start whose thumb contact holds through the end of subsegment 10.
+    import fingerplan.manipulation.decomposed_planner as alg9
+
+    setup, centre = hand_scene("allegro-right")
+    task = fp.rotation_task((0, 0, 1), math.radians(20), position=centre)
+    plan = fp.plan(task, setup)
+    assert plan.report.ok and setup.stability.mu == 0.5
+    assert all(sub[3] == "kept" for sub in plan.extra["contacts_by"][1:])
+    monkeypatch.setattr(alg9, "backed_up", lambda attempt, task, settings: attempt({}))
+    with pytest.raises(GraspUnreachableError, match="for finger 4 at the end of subsegment 9"):
+        fp.plan(task, setup)

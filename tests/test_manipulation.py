@@ -1084,3 +1084,33 @@ def test_after_a_grasp_that_kept_contacts_the_next_tries_keeping_them_first():
     np.testing.assert_allclose(keeping.fitted[:, :2], start.fitted[:, :2], atol=1e-9)
     # Without may_stay, stays_first asks nothing.
     assert rule.grasp(setup, GraspRequest(**ask, stays_first=True)).staying == ()
+
+
+def test_a_plan_that_runs_out_of_contacts_for_a_finger_is_made_again_holding_its_start_contact_further():
+    # backed_up(): a failure naming a finger at a later subsegment runs the plan once more,
+    # that finger's start contact asked to hold through the next subsegment's end; each
+    # finger once; a failure naming no finger (or at the start) is raised as it is; of two
+    # failures, the one that got further.
+    from fingerplan.manipulation.pipeline import backed_up
+
+    task, settings = rotation_task([0, 0, 1], math.radians(10)), PlannerSettings().resolve(1.0)
+    asked = []
+
+    def plan(fail_at):
+        def attempt(hold):
+            asked.append({f: len(p) for f, p in hold.items()})
+            if fail_at:
+                finger, sub = fail_at.pop(0)
+                raise GraspUnreachableError(finger, sub, "out of reach")
+            return "plan"
+
+        return attempt
+
+    assert backed_up(plan([(2, 3)]), task, settings) == "plan" and asked == [{}, {2: 4}]  # ends 1-4 of 5
+    asked.clear()
+    assert backed_up(plan([(2, 3), (4, 5)]), task, settings) == "plan" and asked == [{}, {2: 4}, {2: 4, 4: 5}]
+    for failures, raised in (([(None, 3)], 3), ([(1, 0)], 0), ([(2, 4), (2, 2)], 4)):
+        asked.clear()
+        with pytest.raises(GraspUnreachableError) as info:
+            backed_up(plan(list(failures)), task, settings)
+        assert info.value.subsegment == raised and len(asked) == len(failures)

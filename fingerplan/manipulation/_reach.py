@@ -20,6 +20,7 @@ from fingerplan.manipulation.relocation import PathParams
 from fingerplan.manipulation.replay import Replay
 from fingerplan.manipulation.state import GraspState
 from fingerplan.manipulation.trajectory import curve_points
+from fingerplan.model.contacts import pose_from
 
 __all__ = ["MAX_BRANCH_STEP", "REACH", "FingerReach"]
 
@@ -83,13 +84,15 @@ class FingerReach:
         """The finger lands on grid point ``k`` from above, holds it at the later poses and lifts off at the last.
 
         Without ``lands`` (a contact it holds already), it holds it at the later poses only.
+        The later poses: the request's ``lookahead``, then its ``hold_through`` for the finger.
         """
         surf = self.setup.surface
         c, n = surf.point(*self.uv[k]), surf.normal(*self.uv[k])
         targets = [(self.pose, c + self.params.lift_height * n)] if lands else []
-        for j, later_pose in enumerate(self.later):
+        later = self.later + [pose_from(r, p) for r, p in self.request.hold_through.get(finger, ())]
+        for j, later_pose in enumerate(later):
             targets.append((later_pose, c))
-            if lands and j == len(self.later) - 1:
+            if lands and j == len(later) - 1:
                 targets.append((later_pose, c + self.params.lift_height * n))
         qi: FloatArray | None = q_contact
         for target_pose, point in targets:

@@ -41,7 +41,15 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.fitted import rotation_angles
 from fingerplan.manipulation.fitted_flows import fitted_flows
 from fingerplan.manipulation.holding import relocations_hold
-from fingerplan.manipulation.pipeline import contact_targets, finish, initial_state, prepare, subsegment_ends
+from fingerplan.manipulation.pipeline import (
+    HoldThrough,
+    backed_up,
+    contact_targets,
+    finish,
+    initial_state,
+    prepare,
+    subsegment_ends,
+)
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import finger_phases
 from fingerplan.manipulation.rollout import Rollout
@@ -283,9 +291,19 @@ class DecomposedPlanner:
                 [`StratifiedPlanner.plan()`][fingerplan.manipulation.stratified_planner.StratifiedPlanner.plan].
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
-        start, start_by = initial_state(setup, task, resolved, self.options.relocation, may_stay=True)
-        rollout = Rollout(setup, resolved, start, ctx)
         fr = subsegment_ends(task, resolved)
-        done = [self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))]
+
+        def attempt(hold: HoldThrough) -> tuple[Rollout, list[Subsegment], tuple[str, ...]]:
+            start, start_by = initial_state(
+                setup, task, resolved, self.options.relocation, may_stay=True, hold_through=hold
+            )
+            rollout = Rollout(setup, resolved, start, ctx)
+            ctx.keeping = False
+            done = [
+                self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))
+            ]
+            return rollout, done, start_by
+
+        rollout, done, start_by = backed_up(attempt, task, resolved)
         extra = {"strata_orders": [s.order for s in done], "strata_costs": [s.facts["strata_costs"] for s in done]}
         return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), extra, start_by)

@@ -11,7 +11,7 @@ that every choice must keep. The rules are in
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -47,6 +47,9 @@ class GraspRequest:
             finger must not leave (every three-finger grasp but the one without it holds).
         stays_first: With ``may_stay``: try the grasps in which fingers keep their contacts
             first (the planner's last grasp kept one), before those relocating every finger.
+        hold_through: Per finger, more poses at which its contact must still be held
+            (after ``lookahead``): where a plan failed for want of a contact for a finger
+            that kept its start contact, the start contact is asked to hold that far.
         relocation: The relocation path the planner will run.
         params: Lift height and timing of that path (None: the thesis hand's, scaled to the hand).
         limits: The set-up's limits the grasp must keep (None: the set-up's limits of a
@@ -65,6 +68,7 @@ class GraspRequest:
     relocation_poses: Sequence[tuple[FloatArray, FloatArray]] = ()
     may_stay: bool = False
     stays_first: bool = False
+    hold_through: Mapping[int, Sequence[tuple[FloatArray, FloatArray]]] = field(default_factory=dict)
     relocation: FingerPath = field(default_factory=ConstantDistance)
     params: PathParams | None = None
     limits: Limits | None = None

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -28,6 +28,7 @@ from fingerplan.errors import (
     GraspUnreachableError,
     InvalidInputError,
     JointLimitError,
+    OutOfReachError,
     SingularConfigurationError,
     UnreachableError,
 )
@@ -58,6 +59,7 @@ __all__ = [
 ]
 
 Pose = tuple[FloatArray, FloatArray]
+T = TypeVar("T")
 
 
 def subsegment_ends(task: ObjectTask, settings: ResolvedSettings) -> list[float]:
@@ -199,11 +201,12 @@ def initial_state(
     relocation: FingerPath,
     axis_flows: bool = False,
     may_stay: bool = False,
+    hold_through: HoldThrough | None = None,
 ) -> tuple[GraspState, tuple[str, ...]]:
     """The grasp at the start (contacts and joints), after refusing objects far too small and tasks that reach a base.
 
     Returns the state and the name of the rule that chose each finger's contact;
-    ``axis_flows`` as for `lookahead()`, ``may_stay`` as for `GraspRequest`.
+    ``axis_flows`` as for `lookahead()`, ``may_stay`` and ``hold_through`` as for `GraspRequest`.
     """
     setup.check_size()
     setup.check_bases_clear(task, subsegment_ends(task, settings))
@@ -216,9 +219,37 @@ def initial_state(
         params=settings.path_params,
         limits=setup.limits(settings),
         may_stay=may_stay,
+        hold_through=hold_through or {},
     )
     grasp = settings.contacts.grasp(setup, request)
     return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q), Targets.of(grasp, settings).chosen_by
+
+
+#: Per finger, the later poses its start contact must hold through (`GraspRequest.hold_through`).
+HoldThrough = dict[int, list[Pose]]
+
+
+def backed_up(plan: Callable[[HoldThrough], T], task: ObjectTask, settings: ResolvedSettings) -> T:
+    """``plan(hold_through)``, run again where it ran out of contacts for a finger at a later subsegment.
+
+    A finger that keeps its start contact (the others cannot hold the object without it)
+    rolls on it until, some subsegments on, it reaches no contact at all: the start grasp
+    looked only one subsegment ahead. The plan is then made once more from a start grasp
+    whose contact for that finger holds through the end of the subsegment after the one
+    that failed (each finger once). The error raised is that of the attempt that got furthest.
+    """
+    hold: HoldThrough = {}
+    ends = subsegment_ends(task, settings)
+    failures: list[GraspUnreachableError] = []
+    while True:
+        try:
+            return plan(hold)
+        except GraspUnreachableError as exc:
+            failures.append(exc)
+            f, j = exc.finger, exc.subsegment
+            if f is None or j < 1 or f in hold or isinstance(exc, OutOfReachError):
+                raise max(failures, key=lambda e: e.subsegment or 0) from None
+            hold = {**hold, f: [(task.rotation_at(e), task.position_at(e)) for e in ends[1 : j + 2]]}
 
 
 def prepare(

@@ -100,8 +100,6 @@ _ALLEGRO_GRAVITY = (float(_UP[0]), float(_UP[1]), float(_UP[2]))
 
 
 LEAP_TIPS = ("if_tip", "mf_tip", "rf_tip", "th_tip")
-# The LEAP hand's ball: 35 mm, between the thumb and the three fingers, 9 cm below the palm
-# on its palmar side (palm frame -z), the palm facing up (gravity along the palm's +z).
 
 
 def _leap() -> Hand:
@@ -222,6 +220,8 @@ NAMED_HANDS: dict[str, NamedHand] = {
         "leap",
         "LEAP hand, right: four four-joint fingers, 11 mm fingertip spheres, box collision shapes",
         "fingerplan/robots/leap_hand_right.urdf (shipped; from LEAP_Hand_Sim and MuJoCo Menagerie, MIT)",
+        # A ball of 35 mm radius between the thumb and the three fingers, 9 cm out on the
+        # palm's side (palm frame -z), the palm facing up (gravity along the palm's +z).
         HandDefaults("sphere:0.035", (-0.035, -0.03, -0.09), (0.0, 0.0, 9.81)),
         _leap,
     ),
