@@ -251,8 +251,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         print(f"real-size turn skipped: {real['skipped']}")
     elif real is not None:
         print(
-            f"real size  {real['hand']}, 35 mm ball, 20 deg about z at mu {real['mu']}: {real['subsegments']} "
-            f"subsegments, slip {real['max_contact_slip_m']:.1e} m, {real['planning_time_s']:.1f} s -> verified"
+            f"real size  {real['hand']}, ball of 35 mm radius, 20 deg about z at mu {real['mu']}: "
+            f"{real['subsegments']} subsegments, slip {real['max_contact_slip_m']:.1e} m, "
+            f"{real['planning_time_s']:.1f} s -> verified"
         )
     pages = "" if args.no_html else ", playback HTML"
     print(f"wrote {args.out}/ (summary.json, figures{pages}, plans)")

@@ -228,8 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument(
         "--no-real-size",
         action="store_true",
-        help="skip the real-size turn: the right Allegro hand turning a 35 mm ball 20 deg about z at mu 0.8 "
-        "(written as *_allegro.*; needs the [hands] extra, skipped without it; only with the thesis hand)",
+        help="skip the real-size turn: the LEAP hand turning a ball of 35 mm radius 20 deg about z at the "
+        "default friction (written as *_leap.*; only with the thesis hand)",
     )
     task_args(d)
     _hand_args(d)

@@ -3,9 +3,9 @@
 `run_demo()` plans the thesis task with the chosen planners, and writes into one
 output folder, per planner: Figures 4.7, 4.10 (or 4.18) and 4.11 as PNG, the meshcat
 playback as a self-contained HTML page, the plan as JSON, and one ``summary.json``.
-With ``real_size`` it also turns a ball in a real-size hand (`REAL_SIZE`: the right
-Allegro hand, 20 degrees about the palm's z), written the same way under the name
-``allegro``. All files are written into a temporary folder first and moved into place
+With ``real_size`` it also turns a ball in a real-size hand (`REAL_SIZE`: the LEAP
+hand, 20 degrees about the palm's z at the default friction), written the same way under
+the hand's name, ``leap``. All files are written into a temporary folder first and moved into place
 only when every plan has passed the verifier, so a failed run leaves no partial output.
 """
 
@@ -51,11 +51,10 @@ MAX_FRAMES = 1800
 
 ANGLES_FIGURE = {"stratified": "figure_4_10", "semi": "figure_4_10", "decomposed": "figure_4_18"}
 
-#: The demo's real-size turn: the right Allegro hand (example-robot-data, the ``[hands]``
-#: extra) turns its default 35 mm ball 20 degrees about the palm's z with the decomposed
-#: planner. Friction 0.8, rubber fingertips on a ball: at the default 0.5 no three of its
-#: fingertips hold the ball while the thumb moves (docs/hands.md).
-REAL_SIZE: dict[str, Any] = {"hand": "allegro-right", "mu": 0.8, "angle_deg": 20.0, "axis": (0.0, 0.0, 1.0)}
+#: The demo's real-size turn: the LEAP hand (shipped) turns its default ball (35 mm radius,
+#: 90 g, the palm facing up) 20 degrees about the palm's z with the decomposed planner, at
+#: the default physics (friction 0.5). Its fingertips keep their contacts, rolling.
+REAL_SIZE: dict[str, Any] = {"hand": "leap", "angle_deg": 20.0, "axis": (0.0, 0.0, 1.0)}
 
 
 def contacts_chosen_by(plan: ManipulationPlan) -> dict[str, int]:
@@ -231,14 +230,14 @@ def run_demo(
 
 
 def _real_size_turn(folder: Path, html: bool, context: PlanningContext) -> dict[str, Any]:
-    """The `REAL_SIZE` turn, planned and written into ``folder`` as ``allegro``, or why it was skipped.
+    """The `REAL_SIZE` turn, planned and written into ``folder`` under the hand's name, or why it was skipped.
 
-    Skipped without its hand (the ``[hands]`` extra) or when it finds no verified plan (e.g.
-    within the time budget): the egg's plans are written either way.
+    Skipped when its hand is not installed or it finds no verified plan (e.g. within the
+    time budget): the egg's plans are written either way.
     """
     try:
-        setup, centre = hand_scene(REAL_SIZE["hand"], PhysicalSettings(mu=REAL_SIZE["mu"]))
-    except ModelError as exc:  # example-robot-data is not installed
+        setup, centre = hand_scene(REAL_SIZE["hand"], PhysicalSettings())
+    except ModelError as exc:  # a hand from a package that is not installed
         return {"skipped": str(exc)}
     task = rotation_task(REAL_SIZE["axis"], math.radians(REAL_SIZE["angle_deg"]), position=centre)
     t0 = time.perf_counter()
@@ -247,11 +246,11 @@ def _real_size_turn(folder: Path, html: bool, context: PlanningContext) -> dict[
     except PlanningError as exc:  # e.g. the time budget: the egg's verified plans are still written
         return {"skipped": f"no verified plan: {exc}"}
     seconds = time.perf_counter() - t0
-    files = write_plan_outputs(plan, setup, "allegro", folder, html)
+    files = write_plan_outputs(plan, setup, REAL_SIZE["hand"], folder, html)
     return plan_summary(plan, seconds) | {
         "hand": REAL_SIZE["hand"],
         "object": setup.obj.spec(),
-        "mu": REAL_SIZE["mu"],
+        "mu": setup.stability.mu,
         "files": [f.name for f in files],
         "report": plan.report.summary(),
     }

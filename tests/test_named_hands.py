@@ -335,18 +335,17 @@ def test_a_sweep_takes_the_hand_into_every_task(tmp_path, capsys):
     assert "names its hand (field hand)" in capsys.readouterr().err
 
 
-@needs_allegro
 @pytest.mark.slow
 def test_the_demo_turns_a_ball_in_a_real_size_hand(tmp_path, capsys):
     out = tmp_path / "demo"
     assert (
         main(["demo", "--out", str(out), "--planner", "semi", "--angle", "2", "--no-html", "--rate", "10"]) == EXIT_OK
     )
-    assert "real size  allegro-right" in capsys.readouterr().out
+    assert "real size  leap" in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
     real = summary["real_size"]
-    assert real["verified"] is True and real["hand"] == "allegro-right" and real["mu"] == 0.8
-    plan = json.loads((out / "plan_allegro.json").read_text())
-    assert plan["setup"]["hand"]["tip_frames"] == list(NAMED_HANDS["allegro-right"].load().tip_frames)
-    assert plan["setup"]["stability"]["mu"] == 0.8
-    assert main(["verify", str(out / "plan_allegro.json")]) == EXIT_OK
+    assert real["verified"] is True and real["hand"] == "leap" and real["mu"] == 0.5  # the default friction
+    plan = json.loads((out / "plan_leap.json").read_text())
+    assert plan["setup"]["hand"]["tip_frames"] == list(NAMED_HANDS["leap"].load().tip_frames)
+    assert plan["setup"]["stability"]["mu"] == 0.5
+    assert main(["verify", str(out / "plan_leap.json")]) == EXIT_OK

@@ -10,7 +10,7 @@ import fingerplan
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TEST_COMMAND = 'python -m pip install -e ".[test]" && python -m pytest'
-DEMO_COMMAND = 'python -m pip install ".[hands]" && fingerplan demo'
+DEMO_COMMAND = "python -m pip install . && fingerplan demo"
 
 
 def _modules():
