@@ -229,17 +229,25 @@ def initial_state(
 HoldThrough = dict[int, list[Pose]]
 
 
-def backed_up(plan: Callable[[HoldThrough], T], task: ObjectTask, settings: ResolvedSettings) -> T:
+def backed_up(
+    plan: Callable[[HoldThrough], T],
+    task: ObjectTask,
+    settings: ResolvedSettings,
+    failed_at: Callable[[GraspUnreachableError], float] | None = None,
+) -> T:
     """``plan(hold_through)``, run again where it ran out of contacts for a finger at a later subsegment.
 
     A finger that keeps its start contact (the others cannot hold the object without it)
     rolls on it until, some subsegments on, it reaches no contact at all: the start grasp
     looked only one subsegment ahead. The plan is then made once more from a start grasp
-    whose contact for that finger holds through the end of the subsegment after the one
-    that failed (each finger once). The error raised is that of the attempt that got furthest.
+    whose contact for that finger holds through the subsegment ends (`subsegment_ends()`)
+    up to one ``max_step`` past where it failed (``failed_at(error)``, the path parameter;
+    default: the end of the error's subsegment); each finger once. The error raised is that
+    of the attempt that got furthest.
     """
     hold: HoldThrough = {}
     ends = subsegment_ends(task, settings)
+    at = failed_at or (lambda exc: float(ends[min(exc.subsegment, len(ends) - 1)]))
     failures: list[GraspUnreachableError] = []
     while True:
         try:
@@ -249,7 +257,8 @@ def backed_up(plan: Callable[[HoldThrough], T], task: ObjectTask, settings: Reso
             f, j = exc.finger, exc.subsegment
             if f is None or j < 1 or f in hold or isinstance(exc, OutOfReachError):
                 raise max(failures, key=lambda e: e.subsegment or 0) from None
-            hold = {**hold, f: [(task.rotation_at(e), task.position_at(e)) for e in ends[1 : j + 2]]}
+            until = at(exc) + (ends[1] if len(ends) > 1 else 1.0) + 1e-12
+            hold = {**hold, f: [(task.rotation_at(e), task.position_at(e)) for e in ends[1:] if e <= until]}
 
 
 def prepare(

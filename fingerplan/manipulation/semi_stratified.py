@@ -32,7 +32,16 @@ from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.fitted_flows import stratified_phases
 from fingerplan.manipulation.holding import stable_relocation_order
 from fingerplan.manipulation.limits import Limits
-from fingerplan.manipulation.pipeline import Targets, contact_targets, finish, initial_state, prepare, subsegment_ends
+from fingerplan.manipulation.pipeline import (
+    HoldThrough,
+    Targets,
+    backed_up,
+    contact_targets,
+    finish,
+    initial_state,
+    prepare,
+    subsegment_ends,
+)
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.relocation import finger_phases
 from fingerplan.manipulation.rollout import Rollout
@@ -253,17 +262,42 @@ class SemiStratifiedPlanner:
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
         limits = snapshot_limits(setup, setup.limits(resolved), self.options)
-        start, start_by = initial_state(setup, task, resolved, self.options.relocation, axis_flows=True, may_stay=True)
-        rollout = Rollout(setup, resolved, start, ctx)
+        reached = [0.0]  # the path parameter of the snapshot being asked for (where a failure is)
+
+        def attempt(hold: HoldThrough) -> tuple[Rollout, list[Subsegment], tuple[str, ...]]:
+            start, start_by = initial_state(
+                setup, task, resolved, self.options.relocation, axis_flows=True, may_stay=True, hold_through=hold
+            )
+            rollout = Rollout(setup, resolved, start, ctx)
+            ctx.keeping = False
+            return rollout, self._snapshots(setup, task, resolved, rollout, start, limits, ctx, reached), start_by
+
+        rollout, done, start_by = backed_up(attempt, task, resolved, lambda exc: reached[0])
+        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), start_by=start_by)
+
+    def _snapshots(
+        self,
+        setup: ManipulationSetup,
+        task: ObjectTask,
+        resolved: ResolvedSettings,
+        rollout: Rollout,
+        start: GraspState,
+        limits: Limits,
+        ctx: PlanningContext,
+        reached: list[float],
+    ) -> list[Subsegment]:
+        """The snapshots from ``start`` to the task's end (``reached[0]``: the path parameter asked for last)."""
         done: list[Subsegment] = []
         state, frac, sub = start, 0.0, 0
         while frac < 1.0 - 1e-12:
             sub += 1
+            reached[0] = frac
             nxt, finger, why = snapshot_fraction(setup, task, frac, state, resolved, self.options, sub, limits)
             if nxt <= frac:
                 raise GraspUnreachableError(
                     finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
                 )
+            reached[0] = nxt
             nxt, target, moved = self._snapshot_contacts(setup, task, resolved, rollout, frac, nxt, sub, ctx)
             held = rollout.run(moved)  # the contacts roll while the object turns
             relocations, order = self._relocations(setup, resolved, held, target, sub)
@@ -282,7 +316,7 @@ class SemiStratifiedPlanner:
                 )
             )
             state, frac = after, nxt
-        return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), start_by=start_by)
+        return done
 
     def options_dict(self) -> dict[str, Any]:
         """The planner's options as plain data."""
