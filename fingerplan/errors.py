@@ -293,6 +293,8 @@ class GraspUnreachableError(PlanningError):
         reason: The underlying error's message.
         explain: Where contact selection raised it, a call giving the record of every
             candidate tried and why each failed; otherwise None.
+        at: The task's path parameter (0 to 1) of the pose where it failed, where the
+            planner knows it; otherwise None.
     """
 
     def __init__(self, finger: int | None, subsegment: int, reason: str) -> None:
@@ -303,6 +305,7 @@ class GraspUnreachableError(PlanningError):
         self.subsegment = subsegment
         self.reason = reason
         self.explain: Callable[[], dict[str, Any]] | None = None
+        self.at: float | None = None
 
 
 class OutOfReachError(GraspUnreachableError):

@@ -52,13 +52,14 @@ def test_the_allegro_turns_20_degrees_at_its_defaults_with_a_start_contact_for_t
     # keeps its start contact, rolling, for the whole turn. Chosen one subsegment ahead, that
     # contact runs out of reach at subsegment 9 of 10 and no other exists; the planner then
     # plans again from a start whose thumb contact holds through the end of subsegment 10.
-    import fingerplan.manipulation.decomposed_planner as alg9
+    import fingerplan.manipulation.contact_selection as selection
 
     setup, centre = hand_scene("allegro-right")
     task = fp.rotation_task((0, 0, 1), math.radians(20), position=centre)
     plan = fp.plan(task, setup)
     assert plan.report.ok and setup.stability.mu == 0.5
     assert all(sub[3] == "kept" for sub in plan.extra["contacts_by"][1:])
-    monkeypatch.setattr(alg9, "backed_up", lambda attempt, task, settings: attempt({}))
+    # Without backing up (backed_up() backs up only for the rule that reads hold_through):
+    monkeypatch.setattr(selection, "SelectedContacts", type("AnotherRule", (), {}))
     with pytest.raises(GraspUnreachableError, match="for finger 4 at the end of subsegment 9"):
         fp.plan(task, setup)

@@ -935,13 +935,13 @@ def test_plain_python_errors_of_bad_input_are_named_errors():
 
 def test_tasks_too_large_are_refused_before_any_work(monkeypatch):
     # Before any work: the contact rule (the first thing a planner runs) is never reached.
-    import fingerplan.manipulation.decomposed_planner as alg9
+    import fingerplan.manipulation.pipeline as pipeline
     import fingerplan.manipulation.stratified_planner as alg7
 
     def no_work(*args, **kwargs):
         raise AssertionError("planning started")
 
-    monkeypatch.setattr(alg9, "initial_state", no_work)
+    monkeypatch.setattr(pipeline, "initial_state", no_work)  # Algorithms 8 and 9 start in pipeline.backed_up
     monkeypatch.setattr(alg7, "initial_state", no_work)
     cases = [
         (rotation_task([1, 1, 1], 1e9), None, "subsegments of at most 2 deg; the limit is 100,000"),
@@ -1084,33 +1084,56 @@ def test_after_a_grasp_that_kept_contacts_the_next_tries_keeping_them_first():
     np.testing.assert_allclose(keeping.fitted[:, :2], start.fitted[:, :2], atol=1e-9)
     # Without may_stay, stays_first asks nothing.
     assert rule.grasp(setup, GraspRequest(**ask, stays_first=True)).staying == ()
+    # A plan starts with no grasp kept (a context used for another plan before).
+    context = PlanningContext()
+    context.keeping = True
+    assert context.start().keeping is False
 
 
-def test_a_plan_that_runs_out_of_contacts_for_a_finger_is_made_again_holding_its_start_contact_further():
-    # backed_up(): a failure naming a finger at a later subsegment runs the plan once more,
-    # that finger's start contact asked to hold through the next subsegment's end; each
-    # finger once; a failure naming no finger (or at the start) is raised as it is; of two
-    # failures, the one that got further.
-    from fingerplan.manipulation.pipeline import backed_up
+def test_a_plan_that_runs_out_of_contacts_for_a_finger_is_made_again_holding_its_start_contact_further(monkeypatch):
+    # backed_up(): a failure naming a finger at a later subsegment plans again, from a start
+    # grasp whose contact for that finger holds through the next subsegment's end; each
+    # finger once, and only while each attempt gets further; a failure naming no finger, at
+    # the start or out of reach is raised as it is; of several, the one that got furthest.
+    # The start grasps are real (the thesis egg, contact selection); ``run`` stands in for
+    # the planner's subsegments.
+    import fingerplan.manipulation.pipeline as pipeline
+    from fingerplan.errors import OutOfReachError
 
-    task, settings = rotation_task([0, 0, 1], math.radians(10)), PlannerSettings().resolve(1.0)
-    asked = []
+    setup, task = ManipulationSetup(), rotation_task([0, 0, 1], math.radians(10))
+    settings = PlannerSettings(contacts=SelectedContacts()).resolve(setup.length_scale)
+    asked, real_start = [], pipeline.initial_state
 
-    def plan(fail_at):
-        def attempt(hold):
-            asked.append({f: len(p) for f, p in hold.items()})
-            if fail_at:
-                finger, sub = fail_at.pop(0)
-                raise GraspUnreachableError(finger, sub, "out of reach")
-            return "plan"
+    def start(*args, hold_through=None, **kwargs):
+        asked.append({f: len(p) for f, p in (hold_through or {}).items()})
+        return real_start(*args, hold_through=hold_through, **kwargs)
 
-        return attempt
+    monkeypatch.setattr(pipeline, "initial_state", start)
 
-    assert backed_up(plan([(2, 3)]), task, settings) == "plan" and asked == [{}, {2: 4}]  # ends 1-4 of 5
-    asked.clear()
-    assert backed_up(plan([(2, 3), (4, 5)]), task, settings) == "plan" and asked == [{}, {2: 4}, {2: 4, 4: 5}]
-    for failures, raised in (([(None, 3)], 3), ([(1, 0)], 0), ([(2, 4), (2, 2)], 4)):
+    def attempts(failures):
+        def run(rollout, state):
+            assert rollout.state is state
+            if failures:
+                kind, finger, sub = failures.pop(0)
+                raise kind(finger, sub, "out of reach")
+            return "planned"
+
+        return run
+
+    def back(failures):
         asked.clear()
+        return pipeline.backed_up(setup, task, settings, PlanningContext(), attempts(failures), Straight())
+
+    g = GraspUnreachableError
+    assert back([(g, 2, 3)])[1] == "planned" and asked == [{}, {2: 4}]  # ends 1-4 of 5
+    assert back([(g, 2, 3), (g, 4, 5)])[1] == "planned" and asked == [{}, {2: 4}, {2: 4, 4: 5}]
+    for failures, raised in (
+        ([(g, None, 3)], 3),  # no finger named
+        ([(g, 1, 0)], 0),  # at the start
+        ([(OutOfReachError, 1, 2)], 2),
+        ([(g, 2, 4), (g, 2, 2)], 4),  # the same finger again
+        ([(g, 2, 4), (g, 3, 3)], 4),  # the second attempt got less far
+    ):
         with pytest.raises(GraspUnreachableError) as info:
-            backed_up(plan(list(failures)), task, settings)
+            back(list(failures))
         assert info.value.subsegment == raised and len(asked) == len(failures)

@@ -158,9 +158,9 @@ class SelectedContacts:
                     raise
                 failed[stays] = exc
         first, kept = failed[False], failed[True]
-        both = GraspUnreachableError(
-            first.finger, first.subsegment, f"{first.reason}; nor with fingers keeping their contacts: {kept.reason}"
-        )
+        finger = first.finger if first.finger is not None else kept.finger  # the one to blame, if either names one
+        why = f"{first.reason}; nor with fingers keeping their contacts: {kept.reason}"
+        both = GraspUnreachableError(finger, first.subsegment, why)
         both.explain = first.explain
         raise both from None
 

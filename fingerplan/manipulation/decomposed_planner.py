@@ -42,11 +42,9 @@ from fingerplan.manipulation.fitted import rotation_angles
 from fingerplan.manipulation.fitted_flows import fitted_flows
 from fingerplan.manipulation.holding import relocations_hold
 from fingerplan.manipulation.pipeline import (
-    HoldThrough,
     backed_up,
     contact_targets,
     finish,
-    initial_state,
     prepare,
     subsegment_ends,
 )
@@ -293,17 +291,11 @@ class DecomposedPlanner:
         setup, resolved, ctx = prepare(task, setup, settings, context)
         fr = subsegment_ends(task, resolved)
 
-        def attempt(hold: HoldThrough) -> tuple[Rollout, list[Subsegment], tuple[str, ...]]:
-            start, start_by = initial_state(
-                setup, task, resolved, self.options.relocation, may_stay=True, hold_through=hold
-            )
-            rollout = Rollout(setup, resolved, start, ctx)
-            ctx.keeping = False
-            done = [
+        def run(rollout: Rollout, start: GraspState) -> list[Subsegment]:
+            return [
                 self._subsegment(setup, task, resolved, rollout, (fr[j - 1], fr[j]), j, ctx) for j in range(1, len(fr))
             ]
-            return rollout, done, start_by
 
-        rollout, done, start_by = backed_up(attempt, task, resolved)
+        rollout, done, start_by = backed_up(setup, task, resolved, ctx, run, self.options.relocation)
         extra = {"strata_orders": [s.order for s in done], "strata_costs": [s.facts["strata_costs"] for s in done]}
         return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), extra, start_by)

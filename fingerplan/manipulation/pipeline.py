@@ -49,6 +49,7 @@ from fingerplan.model.grasp import Grasp
 
 __all__ = [
     "Targets",
+    "backed_up",
     "check_size",
     "contact_targets",
     "finish",
@@ -188,7 +189,11 @@ def contact_targets(
         limits=setup.limits(settings),
         context=context,
     )
-    targets = Targets.of(settings.contacts.grasp(setup, request), settings)
+    try:
+        targets = Targets.of(settings.contacts.grasp(setup, request), settings)
+    except GraspUnreachableError as exc:
+        exc.at = end if exc.at is None else exc.at  # where it failed, for backed_up()
+        raise
     if may_stay:  # the next grasp tries keeping contacts first if this one kept any
         context.keeping = bool(targets.staying)
     return targets
@@ -201,7 +206,7 @@ def initial_state(
     relocation: FingerPath,
     axis_flows: bool = False,
     may_stay: bool = False,
-    hold_through: HoldThrough | None = None,
+    hold_through: dict[int, list[Pose]] | None = None,
 ) -> tuple[GraspState, tuple[str, ...]]:
     """The grasp at the start (contacts and joints), after refusing objects far too small and tasks that reach a base.
 
@@ -225,39 +230,49 @@ def initial_state(
     return GraspState(task.rotation0, task.position0, grasp.fitted, grasp.q), Targets.of(grasp, settings).chosen_by
 
 
-#: Per finger, the later poses its start contact must hold through (`GraspRequest.hold_through`).
-HoldThrough = dict[int, list[Pose]]
-
-
 def backed_up(
-    plan: Callable[[HoldThrough], T],
+    setup: ManipulationSetup,
     task: ObjectTask,
     settings: ResolvedSettings,
-    failed_at: Callable[[GraspUnreachableError], float] | None = None,
-) -> T:
-    """``plan(hold_through)``, run again where it ran out of contacts for a finger at a later subsegment.
+    context: PlanningContext,
+    run: Callable[[Rollout, GraspState], T],
+    relocation: FingerPath,
+    axis_flows: bool = False,
+) -> tuple[Rollout, T, tuple[str, ...]]:
+    """A plan from the start grasp (`initial_state()`, fingers may keep their contacts): ``run(rollout, start)``.
 
     A finger that keeps its start contact (the others cannot hold the object without it)
-    rolls on it until, some subsegments on, it reaches no contact at all: the start grasp
-    looked only one subsegment ahead. The plan is then made once more from a start grasp
-    whose contact for that finger holds through the subsegment ends (`subsegment_ends()`)
-    up to one ``max_step`` past where it failed (``failed_at(error)``, the path parameter;
-    default: the end of the error's subsegment); each finger once. The error raised is that
-    of the attempt that got furthest.
+    rolls on it until, some subsegments on, it may reach no contact at all: the start grasp
+    looked only one subsegment ahead. Where ``run`` fails naming a finger at a later
+    subsegment, the plan is made once more from a start grasp whose contact for that finger
+    holds through the subsegment ends (`subsegment_ends()`) up to one ``max_step`` past
+    where it failed (`GraspUnreachableError.at`; each finger once, with contact selection,
+    the rule that reads `GraspRequest.hold_through`), as long as each attempt gets further.
+    The error raised is that of the attempt that got furthest; a retry's other errors (the
+    time budget spent) are raised as they are.
+
+    Returns the rollout, what ``run`` returned, and who chose each start contact.
     """
-    hold: HoldThrough = {}
+    from fingerplan.manipulation.contact_selection import SelectedContacts  # the rule that reads hold_through
+
     ends = subsegment_ends(task, settings)
-    at = failed_at or (lambda exc: float(ends[min(exc.subsegment, len(ends) - 1)]))
-    failures: list[GraspUnreachableError] = []
+    hold: dict[int, list[Pose]] = {}
+    failures: list[tuple[float, GraspUnreachableError]] = []
     while True:
+        start, start_by = initial_state(setup, task, settings, relocation, axis_flows, may_stay=True, hold_through=hold)
+        rollout = Rollout(setup, settings, start, context)
+        context.keeping = False
         try:
-            return plan(hold)
+            return rollout, run(rollout, start), start_by
         except GraspUnreachableError as exc:
-            failures.append(exc)
             f, j = exc.finger, exc.subsegment
-            if f is None or j < 1 or f in hold or isinstance(exc, OutOfReachError):
-                raise max(failures, key=lambda e: e.subsegment or 0) from None
-            until = at(exc) + (ends[1] if len(ends) > 1 else 1.0) + 1e-12
+            at = exc.at if exc.at is not None else float(ends[min(j, len(ends) - 1)])
+            further = not failures or at > max(a for a, _ in failures)
+            failures.append((at, exc))
+            retry = isinstance(settings.contacts, SelectedContacts) and further and j >= 1
+            if not retry or f is None or f in hold or isinstance(exc, OutOfReachError):
+                raise max(failures, key=lambda failure: failure[0])[1] from None
+            until = at + (ends[1] if len(ends) > 1 else 1.0) + 1e-12
             hold = {**hold, f: [(task.rotation_at(e), task.position_at(e)) for e in ends[1:] if e <= until]}
 
 

@@ -33,12 +33,10 @@ from fingerplan.manipulation.fitted_flows import stratified_phases
 from fingerplan.manipulation.holding import stable_relocation_order
 from fingerplan.manipulation.limits import Limits
 from fingerplan.manipulation.pipeline import (
-    HoldThrough,
     Targets,
     backed_up,
     contact_targets,
     finish,
-    initial_state,
     prepare,
     subsegment_ends,
 )
@@ -262,17 +260,11 @@ class SemiStratifiedPlanner:
         """
         setup, resolved, ctx = prepare(task, setup, settings, context)
         limits = snapshot_limits(setup, setup.limits(resolved), self.options)
-        reached = [0.0]  # the path parameter of the snapshot being asked for (where a failure is)
 
-        def attempt(hold: HoldThrough) -> tuple[Rollout, list[Subsegment], tuple[str, ...]]:
-            start, start_by = initial_state(
-                setup, task, resolved, self.options.relocation, axis_flows=True, may_stay=True, hold_through=hold
-            )
-            rollout = Rollout(setup, resolved, start, ctx)
-            ctx.keeping = False
-            return rollout, self._snapshots(setup, task, resolved, rollout, start, limits, ctx, reached), start_by
+        def run(rollout: Rollout, start: GraspState) -> list[Subsegment]:
+            return self._snapshots(setup, task, resolved, rollout, start, limits, ctx)
 
-        rollout, done, start_by = backed_up(attempt, task, resolved, lambda exc: reached[0])
+        rollout, done, start_by = backed_up(setup, task, resolved, ctx, run, self.options.relocation, axis_flows=True)
         return finish(self.title, setup, task, resolved, done, rollout, ctx, self.options_dict(), start_by=start_by)
 
     def _snapshots(
@@ -284,20 +276,19 @@ class SemiStratifiedPlanner:
         start: GraspState,
         limits: Limits,
         ctx: PlanningContext,
-        reached: list[float],
     ) -> list[Subsegment]:
-        """The snapshots from ``start`` to the task's end (``reached[0]``: the path parameter asked for last)."""
+        """The snapshots from ``start`` to the task's end."""
         done: list[Subsegment] = []
         state, frac, sub = start, 0.0, 0
         while frac < 1.0 - 1e-12:
             sub += 1
-            reached[0] = frac
             nxt, finger, why = snapshot_fraction(setup, task, frac, state, resolved, self.options, sub, limits)
             if nxt <= frac:
-                raise GraspUnreachableError(
+                stuck = GraspUnreachableError(
                     finger, sub - 1, f"the contacts cannot be held while the object turns one degree further: {why}"
                 )
-            reached[0] = nxt
+                stuck.at = frac
+                raise stuck
             nxt, target, moved = self._snapshot_contacts(setup, task, resolved, rollout, frac, nxt, sub, ctx)
             held = rollout.run(moved)  # the contacts roll while the object turns
             relocations, order = self._relocations(setup, resolved, held, target, sub)
