@@ -185,7 +185,7 @@ def run_demo(
     base. ``progress(name)`` is told which planner runs; ``context`` (progress callback, time
     budget) goes to every planner. ``setup`` is the hand, the egg and the physical settings
     (default: the thesis hand and the egg at the defaults). The summary's ``real_size``
-    entry is that plan's summary, or why it was skipped (the ``[hands]`` extra missing).
+    entry is that plan's summary, or why it was skipped (no verified plan, e.g. within the time budget).
 
     Returns:
         The summary (also written as ``summary.json``).
