@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import re
 import sys
 from pathlib import Path
 
@@ -34,10 +35,20 @@ from fingerplan.model.named_hands import NAMED_HANDS
 TASKS = ("regrasp", "turn_x", "turn_y", "turn_z")
 
 
+def _refusal(reason: str) -> str:
+    """A planner's refusal in a table cell: where, and what friction the first grasp tried would need."""
+    where = reason.replace(SPEC_WORDS, "").split(": ", 2)[1]  # after the error's class name
+    if (mu := re.search(r"from mu ([0-9.]+)", reason)) is not None:
+        return f"{where}: the first grasp tried holds from mu {mu.group(1)}"
+    if "not even mu 2" in reason:
+        return f"{where}: not even mu 2 holds the first grasp tried (force or torque bounds)"
+    return where
+
+
 def markdown_table(result: dict) -> str:
     """The docs' table: per hand and task, the outcome, planning time and MuJoCo final error."""
     lines = [
-        "| hand | object | task | mu | plan | planning [s] | MuJoCo final error [deg] |",
+        "| hand | object | task | mu | plan | planning [s CPU] | MuJoCo final error [deg] |",
         "|---|---|---|---|---|---|---|",
     ]
     for row in result["tasks"]:
@@ -46,10 +57,10 @@ def markdown_table(result: dict) -> str:
             error = f"{replay['final_orientation_error_deg']:.2f}" if replay else "-"
             outcome = "verified" + ("" if replay.get("ok", True) else " (drops in MuJoCo)")
         else:
-            outcome, error = str(row["reason"]).replace(SPEC_WORDS, "").split(": ", 1)[-1][:160], "-"
+            outcome, error = _refusal(str(row["reason"])), "-"
         lines.append(
             f"| {row['object']} | {row['shape']} | {row['task']} | {row['mu']:g} | {outcome} "
-            f"| {row['cpu_s']:.1f} | {error} |"
+            f"| {row['cpu_s']:.0f} | {error} |"
         )
     return "\n".join(lines)
 
