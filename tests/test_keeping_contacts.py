@@ -47,19 +47,23 @@ def test_a_planner_that_relocates_every_finger_needs_more_friction_there(allegro
 
 @pytest.mark.slow
 @needs_allegro
-def test_the_allegro_turns_20_degrees_at_its_defaults_with_a_start_contact_for_the_thumb_that_lasts(monkeypatch):
+@pytest.mark.parametrize(("planner", "runs_out"), [("decomposed", 9), ("semi", 5)])
+def test_the_allegro_turns_20_degrees_at_its_defaults_with_a_start_contact_for_the_thumb_that_lasts(
+    monkeypatch, planner, runs_out
+):
     # Issue 32 (back up): at the Allegro's defaults (mu 0.5, its tilted gravity) the thumb
     # keeps its start contact, rolling, for the whole turn. Chosen one subsegment ahead, that
-    # contact runs out of reach at subsegment 9 of 10 and no other exists; the planner then
-    # plans again from a start whose thumb contact holds through the end of subsegment 10.
+    # contact runs out of reach mid-turn (Algorithm 9: at subsegment 9 of 10; Algorithm 8: at
+    # its snapshot 5) and no other exists; the planner then plans again from a start whose
+    # thumb contact holds further.
     import fingerplan.manipulation.contact_selection as selection
 
     setup, centre = hand_scene("allegro-right")
     task = fp.rotation_task((0, 0, 1), math.radians(20), position=centre)
-    plan = fp.plan(task, setup)
+    plan = fp.plan(task, setup, planner)
     assert plan.report.ok and setup.stability.mu == 0.5
     assert all(sub[3] == "kept" for sub in plan.extra["contacts_by"][1:])
     # Without backing up (backed_up() backs up only for the rule that reads hold_through):
     monkeypatch.setattr(selection, "SelectedContacts", type("AnotherRule", (), {}))
-    with pytest.raises(GraspUnreachableError, match="for finger 4 at the end of subsegment 9"):
-        fp.plan(task, setup)
+    with pytest.raises(GraspUnreachableError, match=f"for finger 4 at the end of subsegment {runs_out}:"):
+        fp.plan(task, setup, planner)
