@@ -32,7 +32,7 @@ from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
-__all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
+__all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "shipped_urdf", "thesis_hand_urdf"]
 
 #: A hand's own first guess of the IK: ``(finger, target) -> q_finger``, None for a target out of reach.
 IKSeed = Callable[["Finger", FloatArray], "FloatArray | None"]
@@ -41,9 +41,14 @@ THESIS_TIP_FRAMES = ("f1_tip", "f2_tip", "f3_tip", "f4_tip")
 THESIS_QUADRANTS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # (sign x, sign y) of fingers 1..4' quadrants
 
 
+def shipped_urdf(name: str) -> str:
+    """The text of a robot description shipped with fingerplan (``robots/NAME``, package data)."""
+    return resources.files("fingerplan.robots").joinpath(name).read_text()
+
+
 def thesis_hand_urdf() -> str:
     """The URDF text of the thesis' four-finger hand (package data)."""
-    return resources.files("fingerplan.robots").joinpath("fingerplan_hand.urdf").read_text()
+    return shipped_urdf("fingerplan_hand.urdf")
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,6 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +32,7 @@ import pinocchio as pin
 
 from fingerplan.errors import InvalidInputError, ModelError
 from fingerplan.model._description import is_revolute, read_description
-from fingerplan.model.hand import Hand, load_thesis_hand
+from fingerplan.model.hand import Hand, load_thesis_hand, shipped_urdf
 
 __all__ = [
     "DEFAULT_DENSITY",
@@ -103,8 +102,7 @@ LEAP_TIPS = ("if_tip", "mf_tip", "rf_tip", "th_tip")
 
 
 def _leap() -> Hand:
-    with resources.as_file(resources.files("fingerplan.robots").joinpath("leap_hand_right.urdf")) as urdf:
-        return Hand(urdf, LEAP_TIPS)
+    return Hand(shipped_urdf("leap_hand_right.urdf"), LEAP_TIPS)
 
 
 @dataclass(frozen=True)
