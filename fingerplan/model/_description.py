@@ -12,6 +12,7 @@ import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +26,15 @@ __all__ = [
     "check_confined",
     "is_revolute",
     "read_description",
+    "shipped_urdf",
 ]
 
 _NEITHER = "the text of a URDF (<robot>) or MJCF (<mujoco>) file, or its path"
+
+
+def shipped_urdf(name: str) -> str:
+    """The text of a robot description shipped with fingerplan (``robots/NAME``, package data)."""
+    return resources.files("fingerplan.robots").joinpath(name).read_text()
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ import hashlib
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -27,23 +26,18 @@ import pinocchio as pin
 from fingerplan._validation import FloatArray, as_names, as_nonnegative, as_positive, as_vector
 from fingerplan.errors import InvalidInputError, JointLimitError, ModelError
 from fingerplan.model import ik
-from fingerplan.model._description import Description, check_confined, is_revolute, read_description
+from fingerplan.model._description import Description, check_confined, is_revolute, read_description, shipped_urdf
 from fingerplan.model.chains import FingerChains
 from fingerplan.model.ik import IKResult
 from fingerplan.model.thesis_finger import thesis_finger_ik
 
-__all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "shipped_urdf", "thesis_hand_urdf"]
+__all__ = ["Finger", "Hand", "IKSeed", "load_thesis_hand", "thesis_hand_urdf"]
 
 #: A hand's own first guess of the IK: ``(finger, target) -> q_finger``, None for a target out of reach.
 IKSeed = Callable[["Finger", FloatArray], "FloatArray | None"]
 
 THESIS_TIP_FRAMES = ("f1_tip", "f2_tip", "f3_tip", "f4_tip")
 THESIS_QUADRANTS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # (sign x, sign y) of fingers 1..4' quadrants
-
-
-def shipped_urdf(name: str) -> str:
-    """The text of a robot description shipped with fingerplan (``robots/NAME``, package data)."""
-    return resources.files("fingerplan.robots").joinpath(name).read_text()
 
 
 def thesis_hand_urdf() -> str:

@@ -31,8 +31,8 @@ import numpy as np
 import pinocchio as pin
 
 from fingerplan.errors import InvalidInputError, ModelError
-from fingerplan.model._description import is_revolute, read_description
-from fingerplan.model.hand import Hand, load_thesis_hand, shipped_urdf
+from fingerplan.model._description import is_revolute, read_description, shipped_urdf
+from fingerplan.model.hand import Hand, load_thesis_hand
 
 __all__ = [
     "DEFAULT_DENSITY",
