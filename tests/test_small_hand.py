@@ -173,3 +173,36 @@ def test_the_ik_screen_of_later_starts_loses_no_reachable_target(small, monkeypa
                 np.testing.assert_array_equal(screened, full)
             found["reached" if full is not None else "refused"] += 1
     assert found["reached"] >= 100 and found["refused"] >= 5  # both outcomes exercised
+
+
+@pytest.mark.parametrize("hand_name", ["small", "thesis"])
+def test_ik_of_many_targets_at_once_answers_as_one_by_one(small, hand_name):
+    # Contact selection's batched IK: for targets from forward kinematics at random joints
+    # (reachable), the same moved by 3 % of the reach (some beyond it) and points on a grid
+    # around the palm (mostly out of reach), every answer is the per-point IK's: the same
+    # refusal, or the same joints (to rounding: the batched kinematics differ in the last bits).
+    from fingerplan.model._ik_batch import inverse_kinematics_each
+
+    hand = small[0].hand if hand_name == "small" else fp.ManipulationSetup().hand
+    rng = np.random.default_rng(34)
+    outcomes = {"reached": 0, "refused": 0}
+    for f in hand.fingers:
+        qs = f.lower + rng.uniform(0, 1, (15, f.num_joints)) * (f.upper - f.lower)
+        tips = np.array(
+            [hand.fingertip_positions(hand.set_finger_q(hand.neutral(), f.index, q))[f.index - 1] for q in qs]
+        )
+        reach = hand.reach(f.index)
+        grid = f.base.translation + reach * rng.uniform(-1.0, 1.0, (30, 3))
+        targets = np.vstack([tips, tips + rng.normal(size=tips.shape) * 0.03 * reach, grid])
+        for p, got in zip(targets, inverse_kinematics_each(hand, f.index, targets)):
+            try:
+                one = hand.inverse_kinematics(f.index, p, check_limits=False)
+            except fp.PlanningError as exc:
+                assert type(got) is type(exc), (p, got, exc)
+                outcomes["refused"] += 1
+                continue
+            assert isinstance(got, fp.model.ik.IKResult), (p, got)
+            np.testing.assert_allclose(got.q, one.q, atol=1e-9)
+            assert got.residual <= 1e-10 and got.sigma_min == pytest.approx(one.sigma_min, rel=1e-6)
+            outcomes["reached"] += 1
+    assert outcomes["reached"] >= 60 and outcomes["refused"] >= 30  # both outcomes exercised

@@ -147,24 +147,50 @@ def inverse_kinematics(
     f = hand.finger(i)
     p_target = as_vector("target", target, 3)
     starts = [as_vector("q_init", q_init, f.num_joints)] if q_init is not None else list(_seeds(hand, f, p_target))
-    best: tuple[float, FloatArray, int, FloatArray | None] = (np.inf, 0.5 * (f.lower + f.upper), 0, None)
+    best = _search(hand, f, p_target, starts, tol, max_iter, clip=q_init is None)
+    return _finish(hand, i, p_target, best, tol, check_limits)
+
+
+#: The best start of a search: its residual, joints, iterations and Jacobian (None: none converged or ran).
+Best = tuple[float, FloatArray, int, FloatArray | None]
+
+
+def _search(
+    hand: KinematicHand[FingerT],
+    f: FingerT,
+    target: FloatArray,
+    starts: list[FloatArray],
+    tol: float,
+    max_iter: int,
+    clip: bool,
+) -> Best:
+    """Damped Newton from each of ``starts`` in turn until one converges: the best found."""
+    best: Best = (np.inf, 0.5 * (f.lower + f.upper), 0, None)
     for n, start in enumerate(starts):
-        if n == SEQUENTIAL_STARTS and not _any_start_nears(hand, f, p_target, starts[n:]):
+        if n == SEQUENTIAL_STARTS and not _any_start_nears(hand, f, target, starts[n:]):
             break  # no later start gets near it, all tried at once: out of reach
-        qf, err, it, jac = _newton(hand, f, p_target, start, tol, max_iter, clip=q_init is None)
+        qf, err, it, jac = _newton(hand, f, target, start, tol, max_iter, clip=clip)
         if err < best[0]:
             best = (err, qf, it, jac)
         if err <= max(tol, 1e-10):
             break
+    return best
+
+
+def _finish(
+    hand: KinematicHand[FingerT], i: int, target: FloatArray, best: Best, tol: float, check_limits: bool
+) -> IKResult:
+    """The search's answer, or the error that says why there is none."""
     err, qf, it, best_jac = best
     if err > max(tol, 1e-10) or best_jac is None:  # no start converged (a converged one has its Jacobian)
-        reach = float(np.linalg.norm(f.base.actInv(p_target)))
+        reach = float(np.linalg.norm(hand.finger(i).base.actInv(target)))
         raise UnreachableError(
-            f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, p_target.tolist(), err
+            f"inverse kinematics did not converge (target {reach:.4f} m from the base)", i, target.tolist(), err
         )
     smin = float(np.linalg.svd(best_jac, compute_uv=False)[-1])  # at qf, from Newton's last step
     if smin < hand.singular_threshold:
         raise SingularConfigurationError(i, qf.tolist(), smin, hand.singular_threshold)
+    f = hand.finger(i)
     if check_limits and (np.any(qf < f.lower - 1e-12) or np.any(qf > f.upper + 1e-12)):
         hand.check_limits(hand.set_finger_q(hand.neutral(), i, qf), i)  # raises, naming the joint
     return IKResult(qf, err, it, smin)
