@@ -35,7 +35,7 @@ import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
 import numpy as np
 
 import fingerplan as fp
-from fingerplan.execute import Perturbation, execute
+from fingerplan.execute import Perturbation, execute, first_plan
 from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 
@@ -80,7 +80,7 @@ def main() -> None:
         row: dict = {"trial": k, "seed": seed, "axis": (axis / np.linalg.norm(axis)).tolist()}
         t0 = time.process_time()
         try:
-            plan = fp.plan(task, setup, "decomposed")
+            plan = first_plan(task, setup, "decomposed")  # at the loop's friction margin, as execute() plans
         except fp.PlanningError as exc:
             row |= {"planned": False, "reason": f"{type(exc).__name__}: {exc}"[:300]}
             rows.append(row)

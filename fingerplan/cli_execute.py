@@ -54,7 +54,7 @@ def run(
     context: PlanningContext,
 ) -> tuple[int, str]:
     """Run ``args.trials`` executions of ``task``; the exit code (0: every trial within the tolerance) and a summary."""
-    from fingerplan.execute import ExecuteSettings, Perturbation, execute
+    from fingerplan.execute import ExecuteSettings, Perturbation, execute, first_plan
     from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
     from fingerplan.execute.outputs import execution_files, write_execution
     from fingerplan.sim import SimSettings
@@ -67,7 +67,7 @@ def run(
     options = ExecuteSettings(tolerance_deg=args.tolerance, horizon=args.horizon)
     sim = SimSettings(control_rate=args.sim_rate)
     t0 = time.process_time()
-    first = planner.plan(task, setup, settings, context)
+    first = first_plan(task, setup, planner, settings, options, context)
     first_cpu = time.process_time() - t0
     rows: list[dict[str, Any]] = []
     lines: list[str] = []

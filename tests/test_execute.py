@@ -417,3 +417,30 @@ def test_the_mujoco_hand_is_the_perturbed_world_and_pushes_on_the_executions_clo
     before = hand.session.time
     hand.execute(plan_piece(plan, 1 if plan.subsegments == 1 else 2))
     assert hand.session.released == pytest.approx(SimSettings().settle, abs=2e-3) and hand.session.time > before
+
+
+def test_the_loops_own_first_plan_assumes_less_friction_than_stated(setup):
+    from fingerplan.execute import first_plan
+
+    mu = setup.stability.mu
+    # At the default margin (0.7) the egg's three short turns plan at 0.35: the first plan's
+    # grasps hold, and the verifier passed its forces, inside the narrower cones.
+    plan = first_plan(TASK, setup)
+    assert plan.setup_spec["stability"]["mu"] == pytest.approx(0.7 * mu)
+    assert plan.report.ok
+    # The loop that makes its own first plan assumes that friction from the start: its pieces
+    # ask forces for it, and a slip lowers it from there (here from a margin of 0.9: 0.45, 0.36).
+    hand = ScriptedHand(lag={0: math.radians(1.0)})
+    done = execute(TASK, hand, setup, options=ExecuteSettings(friction_margin=0.9))
+    assert done.plans[0].setup_spec["stability"]["mu"] == pytest.approx(0.9 * mu)
+    assert hand.pieces[0].setup.stability.mu == pytest.approx(0.9 * mu)
+    assert done.steps[0].friction == pytest.approx(0.8 * 0.9 * mu) and done.ok
+    # A margin at which nothing holds the egg (0.05 of 0.5): the first plan is made at the stated friction.
+    slick = ExecuteSettings(friction_margin=0.1, min_friction=0.1)
+    assert first_plan(TASK, setup, options=slick).setup_spec["stability"]["mu"] == pytest.approx(mu)
+    # No margin: the stated friction.
+    assert first_plan(TASK, setup, options=ExecuteSettings(friction_margin=1.0)).setup_spec["stability"][
+        "mu"
+    ] == pytest.approx(mu)
+    with pytest.raises(InvalidInputError, match="friction_margin .* must be at least min_friction"):
+        ExecuteSettings(friction_margin=0.4)

@@ -11,7 +11,7 @@
 """
 
 from fingerplan.execute.hands import ExecutedHand, Observation, Piece, RecordedHand
-from fingerplan.execute.loop import ExecuteSettings, Execution, Step, execute, plan_piece
+from fingerplan.execute.loop import ExecuteSettings, Execution, Step, execute, first_plan, plan_piece
 from fingerplan.execute.perturb import Perturbation
 from fingerplan.execute.replan import ObservedStart, observed_grasp
 
@@ -26,6 +26,7 @@ __all__ = [
     "RecordedHand",
     "Step",
     "execute",
+    "first_plan",
     "observed_grasp",
     "plan_piece",
 ]

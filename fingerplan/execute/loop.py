@@ -1,6 +1,7 @@
 r"""The closed loop: plan, run the next subsegment, observe the object, re-plan the rest from what was seen.
 
-`execute()` plans the task (any of the three planners), then repeats:
+`execute()` plans the task (any of the three planners; `first_plan()`: for less friction than
+stated, `ExecuteSettings.friction_margin`), then repeats:
 
 1. run the next subsegment of the present plan on the hand (a `Piece`: a verified plan's
    samples of one subsegment, ending at rest with every finger down);
@@ -47,6 +48,8 @@ from fingerplan._validation import FloatArray, as_positive
 from fingerplan.errors import DomainError, InvalidInputError, PlanningError
 from fingerplan.execute.hands import ExecutedHand, Observation, Piece
 from fingerplan.execute.replan import Grip, angle_between, observed_grasp, progress_on, replan, rest_task
+from fingerplan.manipulation.context import PlanningContext
+from fingerplan.manipulation.physical import PhysicalSettings
 from fingerplan.manipulation.plan import ManipulationPlan
 from fingerplan.manipulation.planners import Planner, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
@@ -54,7 +57,7 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask
 from fingerplan.sim.report import phase_names
 
-__all__ = ["ExecuteSettings", "Execution", "Step", "execute", "piece_rows", "plan_piece"]
+__all__ = ["ExecuteSettings", "Execution", "Step", "execute", "first_plan", "piece_rows", "plan_piece"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,11 @@ class ExecuteSettings:
             it did, for its re-plans (their grasps) and the forces asked of the fingers.
         friction_backoff: The factor a slip lowers the assumed friction coefficient by.
         min_friction: The least share of the planned friction coefficient the loop assumes.
+        friction_margin: The share of the set-up's friction coefficient the loop's own first
+            plan assumes (`first_plan()`; default 0.7: its grasps hold, and its fingers are asked
+            for forces, at 30 % less friction than stated; at the stated coefficient where no
+            plan holds at the lower one). The re-plans start from the first plan's friction. A
+            first plan given to `execute()` keeps the friction it was made at.
         patience: The loop stops after this many pieces in a row that brought the object no
             nearer the goal (by ``replan_angle``) than it had been: it is making no headway.
         replan_budget: Seconds (wall) a re-plan may take (None: no limit). Every piece ends at
@@ -97,6 +105,7 @@ class ExecuteSettings:
     slip_angle: float = math.radians(0.5)
     friction_backoff: float = 0.8
     min_friction: float = 0.5
+    friction_margin: float = 0.7
     replan_budget: float | None = 30.0
     patience: int = 10
 
@@ -112,9 +121,15 @@ class ExecuteSettings:
                 "a slip smaller than a re-plan's trigger would go unseen",
                 self.slip_angle,
             )
-        for name in ("friction_backoff", "min_friction"):
+        for name in ("friction_backoff", "min_friction", "friction_margin"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise InvalidInputError(f"{name} must be in (0, 1], got {getattr(self, name)!r}", getattr(self, name))
+        if self.friction_margin < self.min_friction:
+            raise InvalidInputError(
+                f"friction_margin ({self.friction_margin!r}) must be at least min_friction ({self.min_friction!r}): "
+                "the first plan cannot assume less friction than the loop ever does",
+                self.friction_margin,
+            )
         if self.replan_distance is not None:
             as_positive("replan_distance", self.replan_distance)
         if self.replan_budget is not None:
@@ -331,9 +346,11 @@ def execute(
     opts = options or ExecuteSettings()
     replan_distance = opts.replan_distance if opts.replan_distance is not None else 0.01 * setup.object_radius
     out = Execution(task, tolerance_deg=opts.tolerance_deg)
-    out.plans.append(first if first is not None else chosen.plan(task, setup, settings))
+    grip = Grip(setup, opts.friction_backoff, opts.min_friction)
+    out.plans.append(first if first is not None else first_plan(task, setup, chosen, settings, opts))
+    grip.mu = _friction_of(out.plans[0], setup)
     current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
-    grip, planned_for = Grip(setup, opts.friction_backoff, opts.min_friction), [setup]
+    planned_for = [grip.setup]
     axis_flows = chosen.name in ("stratified", "semi")
     at, last_time = 0.0, 0.0  # where the plans stand on the task's path; the hand's clock
     best, stalled = math.inf, 0  # the nearest the object was seen to the goal; pieces since
@@ -424,6 +441,46 @@ def execute(
         current, sub = new, 1
     out.stopped = f"{opts.max_pieces} pieces run (ExecuteSettings.max_pieces)"
     return out
+
+
+def first_plan(
+    task: ObjectTask,
+    setup: ManipulationSetup,
+    planner: str | Planner = "decomposed",
+    settings: PlannerSettings | None = None,
+    options: ExecuteSettings | None = None,
+    context: PlanningContext | None = None,
+) -> ManipulationPlan:
+    """The loop's first plan: made at `ExecuteSettings.friction_margin` of the set-up's friction, else at it.
+
+    The grasps then hold, and the forces asked of the fingers stay inside the cones, at that
+    much less friction than stated: a world slipperier than the set-up within the margin does
+    not turn the object out of the plan before the loop can see it (a slip is seen only at a
+    subsegment's end).
+
+    ``context`` (a time budget, progress) is shared by both tries.
+
+    Raises:
+        PlanningError: no plan at either friction (the stated one's named error).
+    """
+    chosen = get_planner(planner) if isinstance(planner, str) else planner
+    settings = settings or PlannerSettings()
+    opts = options or ExecuteSettings()
+    mu = float(setup.stability.mu)
+    if opts.friction_margin < 1.0:
+        try:
+            return chosen.plan(
+                task, PhysicalSettings(mu=opts.friction_margin * mu).setup(base=setup), settings, context
+            )
+        except PlanningError:
+            pass  # nothing holds at the lower friction: the stated one
+    return chosen.plan(task, setup, settings, context)
+
+
+def _friction_of(plan: Any, setup: ManipulationSetup) -> float:
+    """The friction coefficient ``plan`` was made at (a plan file's: the set-up's)."""
+    spec = getattr(plan, "setup_spec", None) or {}
+    return float(spec.get("stability", {}).get("mu", setup.stability.mu))
 
 
 def _why_not(out: Execution, opts: ExecuteSettings, seen: float, before: float, corrections: int, worse: bool) -> str:
