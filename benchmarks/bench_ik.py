@@ -1,4 +1,4 @@
-"""Cold-started inverse kinematics with the later starts screened together, against trying every start in turn.
+"""Cold-started inverse kinematics: later starts screened together, every start in turn, many targets at once.
 
 For each hand, targets a finger: drawn uniformly in its reach sphere (most out of reach
 for the Allegro), and from forward kinematics at random joints, as they are and moved by
@@ -6,6 +6,10 @@ for the Allegro), and from forward kinematics at random joints, as they are and 
 targets in one process (``fingerplan.model.ik.SEQUENTIAL_STARTS`` 2 against unbounded);
 the JSON gives each way's CPU time per target (median, 10th and 90th percentiles, total)
 and how many targets each reached, with any target one reached and the other did not.
+Beside them, ``batched``: all of a finger's targets of a kind in one call of
+``fingerplan.model._ik_batch.inverse_kinematics_each`` (contact selection's way; its CPU
+time is the call's, a share per target), with the targets where it disagrees with the
+screened per-point IK (reached or not, or joints more than 1e-9 rad apart).
 
 Run: python benchmarks/bench_ik.py [--hands allegro-right,thesis] [--targets 150] [--out out/bench/ik.json]
 """
@@ -24,6 +28,7 @@ import numpy as np
 
 import fingerplan.model.ik as ik
 from fingerplan.errors import SingularConfigurationError, UnreachableError
+from fingerplan.model._ik_batch import inverse_kinematics_each
 from fingerplan.model.named_hands import load_hand
 
 WAYS = {"screened": ik.SEQUENTIAL_STARTS, "every_start": 10**9}
@@ -61,8 +66,15 @@ def run(name: str, count: int, seed: int) -> dict:
     out: dict = {"hand": name, "kinds": {}}
     for f in hand.fingers:
         for kind, pts in targets_of(hand, f, count, rng).items():
-            row = out["kinds"].setdefault(kind, {w: {"cpu": [], "reached": 0} for w in WAYS} | {"disagree": 0})
-            for p in pts:
+            row = out["kinds"].setdefault(
+                kind,
+                {w: {"cpu": [], "reached": 0} for w in WAYS}
+                | {"disagree": 0, "batched": {"cpu_total_s": 0.0, "reached": 0, "disagree": 0}},
+            )
+            c0 = time.process_time()
+            batched = inverse_kinematics_each(hand, f.index, pts)
+            row["batched"]["cpu_total_s"] += time.process_time() - c0
+            for p, got in zip(pts, batched):
                 answers = {}
                 for way, starts in WAYS.items():  # side by side, target by target
                     ik.SEQUENTIAL_STARTS = starts
@@ -71,6 +83,11 @@ def run(name: str, count: int, seed: int) -> dict:
                     row[way]["reached"] += answers[way] is not None
                 a, b = answers.values()
                 row["disagree"] += (a is None) != (b is None) or (a is not None and not np.array_equal(a, b))
+                c = getattr(got, "q", None)
+                row["batched"]["reached"] += c is not None
+                row["batched"]["disagree"] += (a is None) != (c is None) or (
+                    a is not None and not np.allclose(a, c, rtol=0.0, atol=1e-9)
+                )
     ik.SEQUENTIAL_STARTS = WAYS["screened"]
     for row in out["kinds"].values():
         for way in WAYS:
@@ -79,6 +96,8 @@ def run(name: str, count: int, seed: int) -> dict:
             row[way] |= {"targets": len(cpu), "cpu_total_s": float(cpu.sum()), "cpu_median_ms": 1e3 * p50}
             row[way] |= {"cpu_p10_ms": 1e3 * p10, "cpu_p90_ms": 1e3 * p90}
         row["speedup_total"] = row["every_start"]["cpu_total_s"] / row["screened"]["cpu_total_s"]
+        row["batched"]["targets"] = row["screened"]["targets"]
+        row["batched"]["speedup_over_screened"] = row["screened"]["cpu_total_s"] / row["batched"]["cpu_total_s"]
     return out
 
 
@@ -106,10 +125,13 @@ def main() -> None:
             print(
                 f"{h['hand']:14s} {kind:18s} reached {s['reached']:4d}/{s['targets']} ({e['reached']}), "
                 f"disagree {row['disagree']}, CPU {e['cpu_total_s']:.2f} -> {s['cpu_total_s']:.2f} s "
-                f"(median {e['cpu_median_ms']:.2f} -> {s['cpu_median_ms']:.2f} ms)"
+                f"(median {e['cpu_median_ms']:.2f} -> {s['cpu_median_ms']:.2f} ms); batched "
+                f"{row['batched']['cpu_total_s']:.2f} s ({row['batched']['speedup_over_screened']:.1f}x), "
+                f"disagree {row['batched']['disagree']}"
             )
     print(f"wrote {args.out}")
-    sys.exit(1 if any(r["disagree"] for h in result["hands"] for r in h["kinds"].values()) else 0)
+    wrong = any(r["disagree"] or r["batched"]["disagree"] for h in result["hands"] for r in h["kinds"].values())
+    sys.exit(1 if wrong else 0)
 
 
 if __name__ == "__main__":

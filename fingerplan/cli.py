@@ -56,21 +56,20 @@ traceback.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import signal
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from fingerplan._io import check_writable
 from fingerplan._plan_outputs import check_outputs, check_scene, explain_failure, write_outputs
+from fingerplan._progress import progress_bar
 from fingerplan._verify_world import differences, file_assumptions, world_of
 from fingerplan.cli_options import build_parser
 from fingerplan.demo import plan_summary, run_demo
@@ -85,7 +84,6 @@ from fingerplan.errors import (
     caused_by_interrupt,
 )
 from fingerplan.manipulation.contact_rules import contact_rule, regrasp_targets
-from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.export import load_plan
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
@@ -175,56 +173,12 @@ def _scene(args: argparse.Namespace) -> tuple[ManipulationSetup, list[float]]:
     return setup, [centre[0], centre[1], centre[2] if args.height is None else args.height]
 
 
-#: Seconds between progress lines where stderr is not a terminal (a batch job's log).
-PROGRESS_INTERVAL = 10.0
-
-
-@contextlib.contextmanager
-def _progress_bar(
-    label: str, time_budget: float | None, quiet: bool = False
-) -> Iterator[tuple[Callable[[str], None], PlanningContext]]:
-    """Progress on stderr over a plan's subsegments, then its verification, with the time left.
-
-    A bar on a terminal; elsewhere a line every `PROGRESS_INTERVAL` seconds; nothing with
-    ``quiet``. Yields a function that names what is being planned (a planner, for the demo),
-    and the planning context (the time budget, the progress as its callback).
-    """
-    bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
-    lines = not quiet and not sys.stderr.isatty()
-    start = last = time.monotonic()
-
-    def update(stage: str, done: int, total: int) -> None:
-        nonlocal last
-        bar.total = total
-        bar.n = done
-        bar.set_description(f"{label}: {stage}" if stage == "verifying" else label, refresh=False)
-        bar.refresh()
-        now = time.monotonic()
-        if lines and now - last >= PROGRESS_INTERVAL:
-            last = now
-            left = f", about {(now - start) / done * (total - done):.0f} s left" if 0 < done <= total else ""
-            print(
-                f"fingerplan: {label}: {stage} {done}/{total}, {now - start:.0f} s{left}", file=sys.stderr, flush=True
-            )
-
-    def name(text: str) -> None:
-        nonlocal label
-        label = text
-        bar.reset(total=0)
-        bar.set_description(label)
-
-    try:
-        yield name, PlanningContext(time_budget, update)
-    finally:
-        bar.close()
-
-
 def _cmd_demo(args: argparse.Namespace) -> int:
     check_writable(args.out / "summary.json", "demo folder (--out)")
     names = sorted(PLANNERS) if args.planner == "all" else [args.planner]
     planners = [_planner(args, name) for name in names]
     setup, position = _scene(args)
-    with _progress_bar("planning", args.time_budget, args.quiet) as (progress, context):
+    with progress_bar("planning", args.time_budget, args.quiet) as (progress, context):
         real_size = not args.no_real_size and args.hand == "thesis"
         summary = run_demo(
             args.out,
@@ -267,7 +221,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     planner = _planner(args)
     t0 = time.perf_counter()
     try:
-        with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
+        with progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
             plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     except PlanningError as exc:
         if args.explain is not None:
@@ -356,7 +310,7 @@ def _cmd_execute(args: argparse.Namespace) -> int:
     if args.horizon < 1:
         raise InvalidInputError(f"--horizon must be >= 1, got {args.horizon}", args.horizon)
     setup, position = _scene(args)
-    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
+    with progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
         code, text = run(args, setup, _task(args, setup, position), _planner(args), _settings(args), context)
     print(text)
     return code
@@ -365,7 +319,7 @@ def _cmd_execute(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     setup, position = _scene(args)
     planner = _planner(args)
-    with _progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
+    with progress_bar(args.planner, args.time_budget, getattr(args, "quiet", False)) as (_, context):
         plan = planner.plan(_task(args, setup, position), setup, _settings(args), context)
     # SIGTERM and SIGHUP end the server as Ctrl-C does (the scene closes on the way out).
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}

@@ -426,9 +426,9 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path):
 def test_progress_where_stderr_is_no_terminal_is_plain_lines_with_the_time_left_and_quiet_is_silent(
     tmp_path, capsys, monkeypatch
 ):
-    import fingerplan.cli as cli
+    import fingerplan._progress as progress
 
-    monkeypatch.setattr(cli, "PROGRESS_INTERVAL", 0.0)  # a line at every update (10 s apart by default)
+    monkeypatch.setattr(progress, "PROGRESS_INTERVAL", 0.0)  # a line at every update (10 s apart by default)
     assert main(["plan", "--out", str(tmp_path / "p.json"), *FAST]) == EXIT_OK
     lines = capsys.readouterr().err.splitlines()
     assert lines and all(line.startswith("fingerplan: decomposed: ") for line in lines), lines
@@ -502,3 +502,29 @@ def test_an_import_that_ctrl_c_stopped_counts_as_interrupted():
     loop.__context__ = ValueError("b")
     loop.__context__.__context__ = loop  # a cycle ends the walk
     assert not caused_by_interrupt(loop)
+
+
+def test_progress_after_a_plan_backs_up_counts_again_and_estimates_from_the_new_pace(capsys, monkeypatch):
+    # A plan that backs up reports its subsegments from the first again: the line says which
+    # try it is, and the time left comes from the pace since the retry began, not since the
+    # first try (10 s a subsegment at first, 1 s a subsegment on the retry).
+    import fingerplan._progress as progress
+
+    clock = iter([0.0, 10.0, 20.0, 30.0, 31.0, 32.0, 100.0, 101.0])
+    monkeypatch.setattr(progress, "_clock", lambda: next(clock))
+    monkeypatch.setattr(progress, "PROGRESS_INTERVAL", 0.0)
+    with progress.progress_bar("decomposed", None) as (_, context):
+        for done in (1, 2, 3, 1, 2):  # the third subsegment failed: planned again from the first
+            context.report("subsegments", done, 10)
+        context.report("verifying", 1, 4)
+        context.report("verifying", 2, 4)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "fingerplan: decomposed: subsegments 1/10, 10 s, about 90 s left",
+        "fingerplan: decomposed: subsegments 2/10, 20 s, about 80 s left",
+        "fingerplan: decomposed: subsegments 3/10, 30 s, about 70 s left",
+        "fingerplan: decomposed: subsegments 1/10 (try 2), 31 s, about 9 s left",
+        "fingerplan: decomposed: subsegments 2/10 (try 2), 32 s, about 8 s left",
+        "fingerplan: decomposed: verifying 1/4, 100 s, about 204 s left",
+        "fingerplan: decomposed: verifying 2/4, 101 s, about 69 s left",
+    ]

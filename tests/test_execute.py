@@ -439,8 +439,7 @@ def test_the_loops_own_first_plan_assumes_less_friction_than_stated(setup):
     slick = ExecuteSettings(friction_margin=0.1, min_friction=0.1)
     assert first_plan(TASK, setup, options=slick).setup_spec["stability"]["mu"] == pytest.approx(mu)
     # No margin: the stated friction.
-    assert first_plan(TASK, setup, options=ExecuteSettings(friction_margin=1.0)).setup_spec["stability"][
-        "mu"
-    ] == pytest.approx(mu)
-    with pytest.raises(InvalidInputError, match="friction_margin .* must be at least min_friction"):
+    stated = first_plan(TASK, setup, options=ExecuteSettings(friction_margin=1.0))
+    assert stated.setup_spec["stability"]["mu"] == pytest.approx(mu)
+    with pytest.raises(InvalidInputError, match=r"friction_margin \(0.4\) must be at least min_friction"):
         ExecuteSettings(friction_margin=0.4)

@@ -57,11 +57,7 @@ from typing import Any
 import numpy as np
 
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.errors import (
-    GraspUnreachableError,
-    InvalidInputError,
-    PlanningError,
-)
+from fingerplan.errors import GraspUnreachableError, InvalidInputError, PlanningError
 from fingerplan.manipulation._candidates import Candidates, PairClearance, PreferredPoints, Rejections, candidate_grid
 from fingerplan.manipulation._combinations import Combinations
 from fingerplan.manipulation._reach import MAX_BRANCH_STEP, REACH
