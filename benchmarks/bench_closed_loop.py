@@ -5,15 +5,17 @@ Set-ups (``--setup``):
 * ``egg``: the thesis hand and egg at the defaults (friction 0.5, 1 kg, gravity along -z),
   30 degrees about a random axis per trial (planned per trial);
 * ``allegro``: the right Allegro hand and its 35 mm ball (90 g at 500 kg/m^3), friction
-  0.8 (the lowest at which its 20-degree turns plan: docs/hands.md), 15 degrees about z.
+  0.8 (the set-up of the first measurements, when its turns planned from 0.8 only; its turn
+  about z now plans at the default 0.5 too: docs/hands.md), 15 degrees about z.
 
 Each trial (seeded) draws a friction scale uniform in 0.6-1.4, a mass scale uniform in
 0.7-1.3 and, in a third of the trials, a horizontal push of ``--push`` times the object's
 weight for 0.2 s at a time uniform within the plan's duration
-([`Perturbation.sample()`][fingerplan.execute.perturb.Perturbation.sample]). The same first
-plan runs open loop (nothing corrected) and closed loop
-([`execute()`][fingerplan.execute.loop.execute], every setting at its default) in the same
-perturbed world. Success: the final orientation error within 1 degree and no drop. Re-plans'
+([`Perturbation.sample()`][fingerplan.execute.perturb.Perturbation.sample]). The first plan
+is the loop's own ([`first_plan()`][fingerplan.execute.loop.first_plan]: at the loop's
+friction margin, 0.7 of the stated coefficient); it runs open loop (nothing corrected) and
+closed loop ([`execute()`][fingerplan.execute.loop.execute], every setting at its default)
+in the same perturbed world. Success: the final orientation error within 1 degree and no drop. Re-plans'
 real-time factor: CPU time of the re-plan over the execution time of the subsegment it follows.
 
 Prints a line per trial and the summary; writes every trial and the summary as JSON.

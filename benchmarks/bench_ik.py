@@ -11,7 +11,13 @@ Beside them, ``batched``: all of a finger's targets of a kind in one call of
 time is the call's, a share per target), with the targets where it disagrees with the
 screened per-point IK (reached or not, or joints more than 1e-9 rad apart).
 
-Run: python benchmarks/bench_ik.py [--hands allegro-right,thesis] [--targets 150] [--out out/bench/ik.json]
+With ``--plans N``, also whole plans side by side: the right Allegro's 20-degree turn about
+z at the defaults (mu 0.5; contact selection screens thousands of candidates), planned N
+times each way in turn, contact selection's IK batched or per point (the IK it had before),
+the CPU time of each plan, and whether the plans agree (joints to 1e-9 rad).
+
+Run: python benchmarks/bench_ik.py [--hands allegro-right,thesis] [--targets 150] [--plans 2]
+     [--out out/bench/ik.json]
 """
 
 from __future__ import annotations
@@ -101,11 +107,53 @@ def run(name: str, count: int, seed: int) -> dict:
     return out
 
 
+def _per_point(hand, finger: int, targets: np.ndarray) -> list:
+    """Contact selection's IK one target at a time (as before the batched IK)."""
+    out = []
+    for p in targets:
+        try:
+            out.append(hand.inverse_kinematics(finger, p, check_limits=False))
+        except (UnreachableError, SingularConfigurationError) as exc:
+            out.append(exc)
+    return out
+
+
+def plans(count: int) -> dict:
+    """The Allegro's 20-degree turn about z planned ``count`` times each way, alternating: CPU time of each."""
+    import math
+
+    import fingerplan as fp
+    import fingerplan.manipulation.contact_selection as selection
+    from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
+
+    setup, centre = hand_scene("allegro-right", PhysicalSettings())
+    task = fp.rotation_task([0.0, 0.0, 1.0], math.radians(20.0), position=centre)
+    ways = {"batched": inverse_kinematics_each, "per_point": _per_point}
+    cpu: dict[str, list[float]] = {w: [] for w in ways}
+    joints: dict[str, np.ndarray] = {}
+    for _ in range(count):
+        for way, solver in ways.items():
+            selection.inverse_kinematics_each = solver
+            c0 = time.process_time()
+            plan = fp.plan(task, setup, "decomposed")
+            cpu[way].append(time.process_time() - c0)
+            joints[way] = plan.joints.q
+    selection.inverse_kinematics_each = inverse_kinematics_each
+    a, b = joints["batched"], joints["per_point"]
+    return {
+        "task": "allegro-right, sphere:0.035, 20 deg about z, mu 0.5, decomposed",
+        "cpu_s": cpu,
+        "median_speedup": float(np.median(cpu["per_point"]) / np.median(cpu["batched"])),
+        "same_plan": bool(a.shape == b.shape and np.allclose(a, b, rtol=0.0, atol=1e-9)),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hands", default="allegro-right,thesis")
     parser.add_argument("--targets", type=int, default=150, help="targets of each kind a finger")
     parser.add_argument("--seed", type=int, default=36)
+    parser.add_argument("--plans", type=int, default=0, help="whole plans each way (0: none)")
     parser.add_argument(
         "--out", type=Path, default=Path("out/bench/ik.json"), help="the committed one: benchmarks/ik.json"
     )
@@ -117,6 +165,9 @@ def main() -> None:
         "targets_per_kind_and_finger": args.targets,
         "hands": [run(h, args.targets, args.seed) for h in args.hands.split(",") if h],
     }
+    if args.plans:
+        result["plans"] = plans(args.plans)
+        print(json.dumps(result["plans"]))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     for h in result["hands"]:
@@ -131,6 +182,7 @@ def main() -> None:
             )
     print(f"wrote {args.out}")
     wrong = any(r["disagree"] or r["batched"]["disagree"] for h in result["hands"] for r in h["kinds"].values())
+    wrong |= "plans" in result and not result["plans"]["same_plan"]
     sys.exit(1 if wrong else 0)
 
 

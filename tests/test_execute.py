@@ -443,3 +443,19 @@ def test_the_loops_own_first_plan_assumes_less_friction_than_stated(setup):
     assert stated.setup_spec["stability"]["mu"] == pytest.approx(mu)
     with pytest.raises(InvalidInputError, match=r"friction_margin \(0.4\) must be at least min_friction"):
         ExecuteSettings(friction_margin=0.4)
+
+
+def test_the_friction_a_replan_tries_falls_back_to_the_stated_one_only_while_no_slip_was_seen(setup):
+    from fingerplan.execute.replan import Grip
+
+    mu = setup.stability.mu
+    grip = Grip(setup, 0.8, 0.5)
+    assert grip.tries(None) == [mu]  # at the stated friction: nothing to fall back to
+    grip.mu = 0.7 * mu  # the margin's first plan
+    assert grip.tries(None) == pytest.approx([0.7 * mu, mu])  # the stated one last
+    lower = grip.lower()
+    assert lower == pytest.approx(0.56 * mu) and grip.tries(lower) == pytest.approx([0.56 * mu, 0.7 * mu])
+    grip.made(lower, lower)  # a slip, planned at the lower friction
+    assert grip.mu == pytest.approx(0.56 * mu) and grip.tries(None) == pytest.approx([0.56 * mu])
+    grip.made(grip.lower(), grip.mu)  # the next slip found nothing lower: the floor is where it stands
+    assert grip.floor == pytest.approx(0.56 * mu) and grip.lower() is None

@@ -85,8 +85,9 @@ class ExecuteSettings:
         friction_margin: The share of the set-up's friction coefficient the loop's own first
             plan assumes (`first_plan()`; default 0.7: its grasps hold, and its fingers are asked
             for forces, at 30 % less friction than stated; at the stated coefficient where no
-            plan holds at the lower one). The re-plans start from the first plan's friction. A
-            first plan given to `execute()` keeps the friction it was made at.
+            plan holds at the lower one). The re-plans start from the first plan's friction (and,
+            until a slip is seen, fall back to the stated one where none is found there). A first
+            plan given to `execute()` keeps the friction it was made at.
         patience: The loop stops after this many pieces in a row that brought the object no
             nearer the goal (by ``replan_angle``) than it had been: it is making no headway.
         replan_budget: Seconds (wall) a re-plan may take (None: no limit). Every piece ends at
@@ -155,7 +156,7 @@ class Step:
             short of the goal), ``"correction"``, ``"done"``, ``"dropped"``, ``"stalled"`` (no
             headway: `ExecuteSettings.patience`) or ``"replan failed: ..."``.
         replan_seconds: CPU time [s] of the re-plan after it (0 without one).
-        friction: The friction coefficient the re-plan after it assumed (None without one).
+        friction: The friction coefficient the re-plan after it was made at (None without one).
     """
 
     plan: int
@@ -420,12 +421,9 @@ def execute(
             rests = [rest_task(task, obs, at, settings, setup.length_scale, opts.horizon, axis_flows)]
             if rests[0][1]:  # it stops short of the goal: the whole rest next
                 rests.append(rest_task(task, obs, at, settings, setup.length_scale, None, axis_flows))
-            frictions = [grip.mu] if lower is None else [lower, grip.mu]
+            frictions = grip.tries(lower)
             new, k = replan(chosen, rests, [grip.setup_at(mu) for mu in frictions], settings, start, deadline)
-            if lower is not None and k == 0:
-                grip.mu = lower
-            elif lower is not None:
-                grip.floor = grip.mu  # no plan at the lower friction: the loop assumes no lower again
+            grip.made(lower, frictions[k])
         except (PlanningError, DomainError) as exc:
             cpu = time.process_time() - t0
             took(replace(record, action=f"replan failed: {exc}", replan_seconds=cpu))
@@ -435,9 +433,9 @@ def execute(
             sub += 1
             continue
         cpu = time.process_time() - t0
-        took(replace(record, action=action, replan_seconds=cpu, friction=grip.mu))
+        took(replace(record, action=action, replan_seconds=cpu, friction=frictions[k]))
         out.plans.append(new)
-        planned_for.append(grip.setup)
+        planned_for.append(grip.setup_at(frictions[k]))
         current, sub = new, 1
     out.stopped = f"{opts.max_pieces} pieces run (ExecuteSettings.max_pieces)"
     return out

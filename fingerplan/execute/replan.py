@@ -216,17 +216,18 @@ def replan(
 
 
 class Grip:
-    """The friction the loop assumes: the planned coefficient, lowered at every slip.
+    """The friction the loop assumes: the planned coefficient (or its margin's share), lowered at every slip.
 
     Args:
-        setup: The planned set-up (its friction is the start).
+        setup: The planned set-up (its friction is the stated coefficient).
         backoff: The factor a slip lowers the coefficient by.
-        floor: The least share of the planned coefficient assumed.
+        floor: The least share of the stated coefficient assumed.
     """
 
     def __init__(self, setup: ManipulationSetup, backoff: float, floor: float) -> None:
         self.planned = self.mu = float(setup.stability.mu)
         self.backoff, self.floor = backoff, floor * self.planned
+        self.slipped = False  # whether a slip has lowered what the loop assumes
         self._setups = {self.mu: setup}
 
     def setup_at(self, mu: float) -> ManipulationSetup:
@@ -244,3 +245,25 @@ class Grip:
         """The coefficient a slip would have the loop assume (None: at its floor already)."""
         lower = max(self.mu * self.backoff, self.floor)
         return None if lower >= self.mu - 1e-12 else lower
+
+    def tries(self, lower: float | None) -> list[float]:
+        """The coefficients a re-plan tries in turn.
+
+        After a slip, ``lower`` first, then the one assumed. While only the loop's margin
+        (no slip) has it assume less than the stated coefficient, the stated one last: no
+        re-plan fails for the margin's sake.
+        """
+        tries = [self.mu] if lower is None else [lower, self.mu]
+        if not self.slipped and lower is None and self.mu < self.planned - 1e-12:
+            tries.append(self.planned)
+        return tries
+
+    def made(self, lower: float | None, mu: float) -> None:
+        """A re-plan was made at ``mu``, after a slip that would have the loop assume ``lower`` (None: no slip)."""
+        if lower is None:
+            return
+        self.slipped = True
+        if mu == lower:
+            self.mu = lower
+        else:
+            self.floor = self.mu  # no plan at the lower friction: the loop assumes no lower again
