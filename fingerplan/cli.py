@@ -273,7 +273,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     for name in ("simulation.json", "simulation.png", "model.xml") + (("playback.html",) if args.html else ()):
         check_writable(args.out / name, "simulation output (--out)")
     loaded = load_plan(args.plan)
-    setup = loaded.setup()
+    setup = loaded.setup(args.package_dir)
     checked = verify(loaded, setup)  # a plan that fails its own verification is not replayed
     if not checked.ok:
         print(json.dumps(checked.to_dict(), default=str, indent=2) if args.json else checked.summary())

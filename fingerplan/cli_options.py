@@ -122,12 +122,18 @@ def _hand_args(sp: argparse.ArgumentParser, default: str | None = "thesis") -> N
         help="a hand file's fingertip frames, one per finger (default: found: each leaf link that ends a chain of "
         "three or more revolute joints)",
     )
-    g.add_argument(
+    _package_dir_arg(g, "the file's folder and its parents")
+
+
+def _package_dir_arg(group: argparse._ActionsContainer, default: str) -> None:
+    """``--package-dir``: where a hand file's meshes are."""
+    group.add_argument(
         "--package-dir",
         action="append",
         default=None,
         metavar="DIR",
-        help="where a URDF's package:// meshes are, repeatable (default: the file's folder and its parents)",
+        help="where the hand's meshes are: the folder a URDF's package:// paths or an MJCF's mesh files start in, "
+        f"repeatable (default: {default})",
     )
 
 
@@ -323,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="final orientation error [deg] that passes (default 3; with --closed-loop 1, what the loop aims at)",
     )
     si.add_argument("--json", action="store_true", help="print the report as JSON")
+    _package_dir_arg(si, "none: a named hand's, or a hand file's without mesh files")
     si.add_argument(
         "--closed-loop",
         action="store_true",

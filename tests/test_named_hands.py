@@ -241,6 +241,43 @@ def test_an_mjcf_hand_with_meshes_stores_them_relative_and_reads_them_only_where
     assert hand_from_spec(forged, package_dirs=[folder]).nq == hand.nq
 
 
+def test_an_mjcf_naming_its_meshes_by_absolute_path_keeps_them_relative_to_the_named_folder(tmp_path, capsys):
+    """An MJCF written by MuJoCo from a URDF whose package:// paths were made absolute (meshes in another tree, as
+    the Allegro's in example-robot-data): with that tree named (--package-dir), the spec names each mesh relative to
+    it and rebuilds from it (and its plan replays with it named); unnamed, the package folder is the deepest one
+    holding the MJCF and its meshes."""
+    import mujoco
+    import trimesh
+
+    library = tmp_path / "library" / "meshes"
+    library.mkdir(parents=True)
+    trimesh.creation.box([0.1, 0.1, 0.1]).export(library / "plate.stl")
+    plate = f'<visual><geometry><mesh filename="{library / "plate.stl"}"/></geometry></visual>'
+    urdf = re.sub(r'(<link name="palm">)', r"\1" + plate, _thesis_with_inertias(), count=1)
+    assert plate in urdf
+    keep = '<mujoco><compiler fusestatic="false" discardvisual="false" strippath="false"/></mujoco>'
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "hand.urdf").write_text(re.sub(r"(<robot[^>]*>)", r"\1" + keep, urdf, count=1))
+    mjcf = tmp_path / "mine" / "hand.xml"
+    mujoco.mj_saveLastXML(str(mjcf), mujoco.MjModel.from_xml_path(str(tmp_path / "mine" / "hand.urdf")))
+    assert f'file="{library / "plate.stl"}"' in mjcf.read_text()
+    hand = Hand(mjcf, THESIS_TIP_FRAMES, THESIS_QUADRANTS, package_dirs=[tmp_path / "library"])
+    spec = json.loads(json.dumps(hand.spec()))
+    assert 'file="meshes/plate.stl"' in spec["urdf"] and str(tmp_path) not in json.dumps(spec)
+    assert hand_from_spec(spec, package_dirs=[tmp_path / "library"]).visual_model.ngeoms == hand.visual_model.ngeoms
+    unnamed = Hand(mjcf, THESIS_TIP_FRAMES, THESIS_QUADRANTS)
+    assert unnamed.package_dirs == (str(tmp_path.resolve()),)
+    assert 'file="library/meshes/plate.stl"' in unnamed.spec()["urdf"]
+    # Its plan file replays in MuJoCo where the folder is named, and says which option is missing where it is not.
+    plan = planner_named("decomposed").plan(rotation_task([1, 1, 1], np.radians(4.0)), ManipulationSetup(hand))
+    (tmp_path / "plan.json").write_bytes(plan_bytes(plan, ".json"))
+    simulate = ["simulate", str(tmp_path / "plan.json"), "--out", str(tmp_path / "sim")]
+    assert main(simulate) == EXIT_INPUT
+    assert "--package-dir" in capsys.readouterr().err and not (tmp_path / "sim").exists()
+    assert main([*simulate, "--package-dir", str(tmp_path / "library")]) == EXIT_OK
+    assert json.loads((tmp_path / "sim" / "simulation.json").read_text())["ok"]
+
+
 def _plan_of(name: str):
     setup, centre = hand_scene(name, PhysicalSettings(mu=0.8))
     task = rotation_task([0, 0, 1], math.radians(2.0), position=centre)

@@ -65,7 +65,9 @@ def is_revolute(model: Any, joint: int) -> bool:
     return bool(model.joints[joint].nq == 1 and model.joints[joint].shortname().startswith("JointModelR"))
 
 
-def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, str]:
+def _text_and_path(
+    source: str | os.PathLike[str], package_dirs: Sequence[str | os.PathLike[str]]
+) -> tuple[str, Path | None, str]:
     if isinstance(source, str) and ("<robot" in source or source.lstrip().startswith("<")):
         return source, None, "mjcf" if is_mjcf(source) else "urdf"
     if not isinstance(source, (str, os.PathLike)):
@@ -78,7 +80,7 @@ def _text_and_path(source: str | os.PathLike[str]) -> tuple[str, Path | None, st
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"cannot read the URDF file {str(path)!r}: {exc}") from exc
     if is_mjcf(text):
-        return mjcf_text(path)[0], path, "mjcf"
+        return mjcf_text(path, package_dirs)[0], path, "mjcf"
     if "<robot" not in text:
         raise ModelError(f"{str(path)!r} is not a URDF file (no <robot> element) nor an MJCF one (no <mujoco>)")
     return text, path, "urdf"
@@ -96,7 +98,7 @@ def read_description(
     """
     if isinstance(source, Description):
         return source
-    text, path, fmt = _text_and_path(source)
+    text, path, fmt = _text_and_path(source, package_dirs or ())
     dirs = [str(d) for d in package_dirs] if package_dirs is not None else []
     if path is not None and package_dirs is None:
         dirs = [str(mjcf_text(path)[1])] if fmt == "mjcf" else [str(parent) for parent in path.resolve().parents]

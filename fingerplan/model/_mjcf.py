@@ -32,8 +32,11 @@ def is_mjcf(text: str) -> bool:
         return False
 
 
-def mjcf_text(path: str | os.PathLike[str]) -> tuple[str, Path]:
+def mjcf_text(path: str | os.PathLike[str], package_dirs: Sequence[str | os.PathLike[str]] = ()) -> tuple[str, Path]:
     """The MJCF file at ``path`` with its mesh files relative to its package folder, and that folder.
+
+    The package folder is the first of ``package_dirs`` that holds every mesh, else the
+    deepest folder that holds the MJCF's own folder and every mesh.
 
     Raises:
         ModelError: the file cannot be read, is not MJCF, or includes other files (load
@@ -58,7 +61,11 @@ def mjcf_text(path: str | os.PathLike[str]) -> tuple[str, Path]:
         for key in ("meshdir", "assetdir"):
             compiler.attrib.pop(key, None)
     meshes = [(m, (folder / mesh_dir / m.get("file", "")).resolve()) for m in root.iter("mesh") if m.get("file")]
-    package = Path(os.path.commonpath([str(folder), *(str(f.parent) for _, f in meshes)]))
+    named = (Path(d).resolve() for d in package_dirs)
+    package = next(
+        (d for d in named if all(f.is_relative_to(d) for _, f in meshes)),
+        Path(os.path.commonpath([str(folder), *(str(f.parent) for _, f in meshes)])),
+    )
     for mesh, file in meshes:
         mesh.set("file", file.relative_to(package).as_posix())
     return ET.tostring(root, encoding="unicode"), package
