@@ -4,7 +4,7 @@ Set-ups (``--setup``):
 
 * ``egg``: the thesis hand and egg at the defaults (friction 0.5, 1 kg, gravity along -z),
   30 degrees about a random axis per trial (planned per trial);
-* ``allegro``: the right Allegro hand and its 35 mm ball (90 g at 500 kg/m^3), friction
+* ``allegro``: the right Allegro hand and its ball of 35 mm radius (90 g at 500 kg/m^3), friction
   0.8 (the set-up of the first measurements, when its turns planned from 0.8 only; its turn
   about z now plans at the default 0.5 too: docs/hands.md), 15 degrees about z.
 

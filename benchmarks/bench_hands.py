@@ -8,10 +8,15 @@ and z, each planned by the decomposed planner at `PlannerSettings()`. A verified
 replayed in MuJoCo (`fingerplan simulate`'s replay) and its final orientation error
 recorded; a failure is recorded with the planner's named reason.
 
+``allegro-right-mjcf`` is the right Allegro as a lab with MuJoCo would hand it over: an MJCF
+that MuJoCo's compiler writes from the example-robot-data URDF (``fusestatic="false"``,
+``balanceinertia="true"``), loaded as a hand file (``--hand model.xml --package-dir SHARE``):
+its task is a hand file's, a sphere where the fingertips meet.
+
 Writes JSON: per task the result, the wall and CPU time, the reason or the replay's
 figures. ``--table RESULT.json`` prints the Markdown table of docs/hands.md.
 
-Run: python benchmarks/bench_hands.py [--hands leap,thesis] [--tasks regrasp,turn_z] [--mu 0.8]
+Run: python benchmarks/bench_hands.py [--hands leap,thesis,allegro-right-mjcf] [--tasks regrasp,turn_z] [--mu 0.8]
 [--out out/bench/hands.json]
 """
 
@@ -22,6 +27,7 @@ import json
 import platform
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
@@ -30,9 +36,34 @@ from bench_objects import SPEC_WORDS, run_task
 
 from fingerplan.errors import FingerplanError
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
-from fingerplan.model.named_hands import NAMED_HANDS
+from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.model.named_hands import NAMED_HANDS, _erd_urdf, auto_defaults
 
 TASKS = ("regrasp", "turn_x", "turn_y", "turn_z")
+MJCF = "allegro-right-mjcf"
+
+
+def mjcf_allegro(folder: Path) -> tuple[Path, Path]:
+    """The right Allegro written to ``folder`` as MJCF by MuJoCo's compiler, and the folder its meshes are in."""
+    import mujoco
+
+    urdf, share = _erd_urdf("allegro_right_hand.urdf")
+    keep = '<mujoco><compiler fusestatic="false" balanceinertia="true" discardvisual="false" strippath="false"/>'
+    text = urdf.read_text().replace("package://", f"{share}/")
+    (folder / "allegro.urdf").write_text(re.sub(r"(<robot[^>]*>)", r"\1" + keep + "</mujoco>", text, count=1))
+    mujoco.mj_saveLastXML(str(folder / "allegro.xml"), mujoco.MjModel.from_xml_path(str(folder / "allegro.urdf")))
+    return folder / "allegro.xml", share
+
+
+def _scene(
+    name: str, physics: PhysicalSettings, folder: Path
+) -> tuple[ManipulationSetup, tuple[float, float, float], str]:
+    """The set-up, the object's centre and the object's name of a named hand or of the MJCF Allegro."""
+    if name != MJCF:
+        return *hand_scene(name, physics), NAMED_HANDS[name].defaults.object
+    xml, share = mjcf_allegro(folder)
+    setup, centre = hand_scene(xml, physics, package_dirs=[share])
+    return setup, centre, f"{auto_defaults(setup.hand).object} (auto)"
 
 
 def _refusal(reason: str) -> str:
@@ -70,7 +101,11 @@ def main() -> None:
     parser.add_argument(
         "--out", type=Path, default=Path("out/bench/hands.json"), help="the committed one: benchmarks/hands.json"
     )
-    parser.add_argument("--hands", default=",".join(NAMED_HANDS), help="comma-separated named hands (default: all)")
+    parser.add_argument(
+        "--hands",
+        default=",".join([*NAMED_HANDS, MJCF]),
+        help="comma-separated named hands (default: all, and the MJCF)",
+    )
     parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks")
     parser.add_argument("--mu", type=float, default=None, help="friction (default: the defaults' own, 0.5)")
     parser.add_argument("--no-replay", action="store_true", help="do not replay the verified plans in MuJoCo")
@@ -81,17 +116,17 @@ def main() -> None:
         return
     hands = [h for h in args.hands.split(",") if h]
     tasks = [t for t in args.tasks.split(",") if t]
-    if unknown := sorted(set(hands) - set(NAMED_HANDS)) + sorted(set(tasks) - set(TASKS)):
+    if unknown := sorted(set(hands) - {*NAMED_HANDS, MJCF}) + sorted(set(tasks) - set(TASKS)):
         parser.error(f"unknown hands or tasks {unknown}: hands {sorted(NAMED_HANDS)}, tasks {list(TASKS)}")
     rows = []
+    folder = tempfile.TemporaryDirectory(prefix="bench-hands-")
     for name in hands:
         try:
             physics = PhysicalSettings() if args.mu is None else PhysicalSettings(mu=args.mu)
-            setup, centre = hand_scene(name, physics)
+            setup, centre, shape = _scene(name, physics, Path(folder.name))
         except FingerplanError as exc:  # e.g. the [hands] extra missing
             print(f"{name}: not loaded: {exc}", flush=True)
             continue
-        shape = NAMED_HANDS[name].defaults.object
         for kind in tasks:
             row = run_task(name, kind, setup, np.asarray(centre), not args.no_replay, angle_deg=20.0)
             row |= {"shape": shape, "mu": setup.stability.mu}

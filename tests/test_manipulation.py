@@ -1090,6 +1090,41 @@ def test_after_a_grasp_that_kept_contacts_the_next_tries_keeping_them_first():
     assert context.start().keeping is False
 
 
+@pytest.mark.parametrize(
+    ("relocating", "keeping", "blamed"), [(None, 3, 3), (2, 3, 2), (2, None, 2), (None, None, None)]
+)
+def test_when_both_searches_fail_the_error_blames_the_finger_either_one_names(monkeypatch, relocating, keeping, blamed):
+    # With may_stay, the grasp relocating every finger and the one keeping held contacts are
+    # searched in turn; when both fail, the error says why for both, and names the finger the
+    # relocating search names, else the keeping one's (the planner backs up for that finger);
+    # the record of candidates is the relocating search's. The searches are stood in for.
+    from fingerplan.manipulation import contact_selection
+    from fingerplan.manipulation.grasp_request import GraspRequest
+
+    def failed(search):
+        finger = keeping if search.stays else relocating
+        exc = GraspUnreachableError(finger, 4, "kept: none holds" if search.stays else "relocating: none holds")
+        exc.explain = (lambda: {"kept": True}) if search.stays else (lambda: {"kept": False})
+        raise exc
+
+    monkeypatch.setattr(contact_selection._Search, "select", failed)
+    setup = ManipulationSetup()
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0)
+    ask = {"rotation": np.eye(3), "position": np.zeros(3), "subsegment": 4, "previous": start.fitted, "joints": start.q}
+    for first in (False, True):
+        with pytest.raises(GraspUnreachableError) as caught:
+            SelectedContacts().grasp(setup, GraspRequest(**ask, may_stay=True, stays_first=first))
+        assert caught.value.finger == blamed and caught.value.subsegment == 4
+        assert (
+            caught.value.reason == "relocating: none holds; nor with fingers keeping their contacts: kept: none holds"
+        )
+        assert caught.value.explain is not None and caught.value.explain() == {"kept": False}
+    # Without may_stay only the relocating search runs, and its error is raised as it is.
+    with pytest.raises(GraspUnreachableError, match=r"^no grasp") as alone:
+        SelectedContacts().grasp(setup, GraspRequest(**ask))
+    assert alone.value.finger == relocating and alone.value.reason == "relocating: none holds"
+
+
 def test_a_plan_that_runs_out_of_contacts_for_a_finger_is_made_again_holding_its_start_contact_further(monkeypatch):
     # backed_up(): a failure naming a finger at a later subsegment plans again, from a start
     # grasp whose contact for that finger holds through the next subsegment's end; each

@@ -48,7 +48,7 @@ __all__ = [
 
 
 #: The density [kg/m^3] of an object held by a hand other than the thesis': a light solid
-#: (hard foam, light wood); a 35 mm ball weighs 90 g.
+#: (hard foam, light wood); a ball of 35 mm radius weighs 90 g.
 DEFAULT_DENSITY = 500.0
 
 
