@@ -10,8 +10,8 @@ recorded; a failure is recorded with the planner's named reason.
 
 ``allegro-right-mjcf`` is the right Allegro as a lab with MuJoCo would hand it over: an MJCF
 that MuJoCo's compiler writes from the example-robot-data URDF (``fusestatic="false"``,
-``balanceinertia="true"``), loaded as a hand file (``--hand model.xml --package-dir SHARE``):
-its task is a hand file's, a sphere where the fingertips meet.
+``balanceinertia="true"``), loaded as a hand file (``--hand model.xml --package-dir SHARE``),
+given the named ``allegro-right``'s tasks (its ball, centre and gravity) to compare with.
 
 Writes JSON: per task the result, the wall and CPU time, the reason or the replay's
 figures. ``--table RESULT.json`` prints the Markdown table of docs/hands.md.
@@ -28,6 +28,7 @@ import platform
 import re
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
@@ -37,7 +38,7 @@ from bench_objects import SPEC_WORDS, run_task
 from fingerplan.errors import FingerplanError
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.model.named_hands import NAMED_HANDS, _erd_urdf, auto_defaults
+from fingerplan.model.named_hands import NAMED_HANDS, _erd_urdf
 
 TASKS = ("regrasp", "turn_x", "turn_y", "turn_z")
 MJCF = "allegro-right-mjcf"
@@ -62,8 +63,9 @@ def _scene(
     if name != MJCF:
         return *hand_scene(name, physics), NAMED_HANDS[name].defaults.object
     xml, share = mjcf_allegro(folder)
-    setup, centre = hand_scene(xml, physics, package_dirs=[share])
-    return setup, centre, f"{auto_defaults(setup.hand).object} (auto)"
+    named = NAMED_HANDS["allegro-right"].defaults
+    setup, _ = hand_scene(xml, replace(physics, gravity=named.gravity), named.object, package_dirs=[share])
+    return setup, named.position, named.object
 
 
 def _refusal(reason: str) -> str:
