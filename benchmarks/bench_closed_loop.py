@@ -22,6 +22,8 @@ Prints a line per trial and the summary; writes every trial and the summary as J
 
 Run: python benchmarks/bench_closed_loop.py --setup egg [--trials 50] [--seed 0] [--push 2]
      [--out benchmarks/closed_loop_egg.json]
+     (one run a core, e.g. ``--seed 0 --trials 25`` and ``--seed 25 --trials 25``; then
+     ``--setup egg --merge A.json B.json --out C.json`` makes one result of them)
 """
 
 from __future__ import annotations
@@ -60,6 +62,47 @@ def _stats(values: list[float]) -> dict[str, float | None]:
     }
 
 
+def summarise(rows: list[dict], setup: str, angle: float, tolerance: float, push: float) -> dict:
+    """The result: the set-up, each loop's successes, drops and final errors, the re-plans' speed, every row."""
+    ran = [r for r in rows if r.get("planned")]
+    summary = {
+        "setup": setup,
+        "angle_deg": angle,
+        "trials": len(rows),
+        "planned": len(ran),
+        "tolerance_deg": tolerance,
+        "push_weights": push,
+        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+    }
+    for loop in ("open", "closed"):
+        errors = [r[loop]["final_error_deg"] for r in ran]
+        summary[loop] = {
+            "success": sum(r[loop]["ok"] for r in ran),
+            "success_share": (sum(r[loop]["ok"] for r in ran) / len(ran)) if ran else None,
+            "drops": sum(r[loop]["dropped"] for r in ran),
+            "final_error_deg": _stats(errors),
+        }
+    factors = [f for r in ran for f in r["closed"]["realtime_factors"]]
+    summary["closed"]["realtime_factor"] = _stats(factors) | {"replans": len(factors)}
+    summary["closed"]["over_quarter"] = sum(f > 0.25 for f in factors)
+    summary["rows"] = rows
+    return summary
+
+
+def merged(parts: list[Path]) -> dict:
+    """One result of runs of consecutive seeds (``--seed`` and ``--trials`` apart, e.g. one a core), by seed."""
+    results = [json.loads(part.read_text()) for part in parts]
+    first = results[0]
+    keys = ("setup", "angle_deg", "tolerance_deg", "push_weights")
+    if any(tuple(r[k] for k in keys) != tuple(first[k] for k in keys) for r in results):
+        raise SystemExit(f"--merge: the parts differ in {keys}")
+    rows = sorted((row for r in results for row in r["rows"]), key=lambda row: row["seed"])
+    if len({row["seed"] for row in rows}) != len(rows):
+        raise SystemExit("--merge: the parts share seeds")
+    rows = [row | {"trial": k} for k, row in enumerate(rows)]
+    return summarise(rows, *(first[k] for k in keys))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--setup", choices=["egg", "allegro"], required=True)
@@ -68,8 +111,16 @@ def main() -> None:
     parser.add_argument("--push", type=float, default=2.0, help="push force as a multiple of the object's weight")
     parser.add_argument("--tolerance", type=float, default=1.0, help="success: final error within this [deg]")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument(
+        "--merge", type=Path, nargs="+", default=None, help="result files to merge into --out, and stop"
+    )
     args = parser.parse_args()
     out = args.out or Path(f"out/bench/closed_loop_{args.setup}.json")  # the committed one: benchmarks/...
+    if args.merge:
+        result = merged(args.merge)
+        print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
+        out.write_text(json.dumps(result, indent=2) + "\n")
+        return
 
     setup, centre, angle = _setup(args.setup)
     weight = setup.stability.mass * float(np.linalg.norm(setup.stability.gravity))
@@ -125,28 +176,7 @@ def main() -> None:
             f"worst RTF {max(rtf) if rtf else 0:.3f}); {row['closed_wall_s']:.0f} s",
             flush=True,
         )
-    ran = [r for r in rows if r.get("planned")]
-    summary = {
-        "setup": args.setup,
-        "angle_deg": angle,
-        "trials": len(rows),
-        "planned": len(ran),
-        "tolerance_deg": args.tolerance,
-        "push_weights": args.push,
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-    }
-    for loop in ("open", "closed"):
-        errors = [r[loop]["final_error_deg"] for r in ran]
-        summary[loop] = {
-            "success": sum(r[loop]["ok"] for r in ran),
-            "success_share": (sum(r[loop]["ok"] for r in ran) / len(ran)) if ran else None,
-            "drops": sum(r[loop]["dropped"] for r in ran),
-            "final_error_deg": _stats(errors),
-        }
-    factors = [f for r in ran for f in r["closed"]["realtime_factors"]]
-    summary["closed"]["realtime_factor"] = _stats(factors) | {"replans": len(factors)}
-    summary["closed"]["over_quarter"] = sum(f > 0.25 for f in factors)
-    summary["rows"] = rows
+    summary = summarise(rows, args.setup, angle, args.tolerance, args.push)
     print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=2))
     out.write_text(json.dumps(summary, indent=2) + "\n")
 
