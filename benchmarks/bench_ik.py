@@ -77,6 +77,7 @@ def run(name: str, count: int, seed: int) -> dict:
                 {w: {"cpu": [], "reached": 0} for w in WAYS}
                 | {"disagree": 0, "batched": {"cpu_total_s": 0.0, "reached": 0, "disagree": 0}},
             )
+            ik.SEQUENTIAL_STARTS = WAYS["screened"]  # contact selection's
             c0 = time.process_time()
             batched = inverse_kinematics_each(hand, f.index, pts)
             row["batched"]["cpu_total_s"] += time.process_time() - c0

@@ -69,20 +69,22 @@ def _search_many(
     converged = max(tol, 1e-10)
     best: list[ik.Best] = [(np.inf, 0.5 * (f.lower + f.upper), 0, None)] * len(targets)
 
-    def run(pairs: list[tuple[int, FloatArray]]) -> None:
+    def run(pairs: list[tuple[int, FloatArray]]) -> bool:
         if not pairs:
-            return
+            return False
         ms = [m for m, _ in pairs]
         q, err, its, jac = _newton_many(hand, f, targets[ms], np.array([s for _, s in pairs]), tol, max_iter)
         for n, m in enumerate(ms):  # in each target's order: its first converged start, else its nearest
             if best[m][0] > converged and err[n] < best[m][0]:
                 best[m] = (float(err[n]), q[n], int(its[n]), jac[n])
+        return True
 
     def open_(m: int) -> bool:
         return best[m][0] > converged
 
-    for _ in range(ik.SEQUENTIAL_STARTS):
-        run([(m, s) for m in range(len(targets)) if open_(m) and (s := next(seeds[m], None)) is not None])
+    for _ in range(ik.SEQUENTIAL_STARTS):  # until every target has converged or run out of starts
+        if not run([(m, s) for m in range(len(targets)) if open_(m) and (s := next(seeds[m], None)) is not None]):
+            break
     rest = {m: starts for m in range(len(targets)) if open_(m) and (starts := list(seeds[m]))}
     near = _nears_many(hand, f, targets, rest)
     queue, size = {m: starts for m, starts in rest.items() if near[m]}, 8
