@@ -19,6 +19,10 @@ _clock = time.monotonic  # the progress lines' clock
 #: Seconds between progress lines where stderr is not a terminal (a batch job's log).
 PROGRESS_INTERVAL = 10.0
 
+#: The stages whose counts pace the time left: the subsegments reached (reported by the
+#: planners' subsegment loop and by the contact search within it) and the samples verified.
+_PACED = {"subsegments": "subsegments", "contacts": "subsegments", "verifying": "verifying"}
+
 
 @contextlib.contextmanager
 def progress_bar(
@@ -33,17 +37,22 @@ def progress_bar(
     bar = tqdm(total=0, desc=label, unit="step", file=sys.stderr, disable=quiet or not sys.stderr.isatty())
     lines = not quiet and not sys.stderr.isatty()
     start = last = _clock()
-    # The time left is estimated from this stage's pace since it (re)started: a plan that backs
-    # up (made again from another start grasp) counts its subsegments from the first again.
-    stage_now, done_now, since, seen, tries = "", 0, start, start, 1
+    # The time left is estimated from the pace of the plan's subsegments (or of verifying) since
+    # that stage (re)started: a plan that backs up (made again from another start grasp) counts
+    # its subsegments from the first again. The stages within a subsegment (the contact search,
+    # the transform's samples) are shown as they come but do not change the pace.
+    stage_now, done_now, total_now, since, seen, tries = "", 0, 0, start, start, 1
 
     def update(stage: str, done: int, total: int) -> None:
-        nonlocal last, stage_now, done_now, since, seen, tries
+        nonlocal last, stage_now, done_now, total_now, since, seen, tries
         now = _clock()
-        if stage != stage_now or done < done_now:
-            tries = tries + 1 if stage == stage_now else 1
-            stage_now, since = stage, seen
-        done_now, seen = done, now
+        paced = _PACED.get(stage)
+        if paced is not None:
+            if paced != stage_now:
+                stage_now, since, tries = paced, seen, 1
+            elif done < done_now:
+                since, tries = seen, tries + 1
+            done_now, total_now, seen = done, total, now
         again = f" (try {tries})" if tries > 1 else ""
         bar.total = total
         bar.n = done
@@ -51,8 +60,8 @@ def progress_bar(
         bar.refresh()
         if lines and now - last >= PROGRESS_INTERVAL:
             last = now
-            pace = (now - since) / done if done > 0 else 0.0
-            left = f", about {pace * (total - done):.0f} s left" if 0 < done <= total else ""
+            pace = (now - since) / done_now if done_now > 0 else 0.0
+            left = f", about {pace * (total_now - done_now):.0f} s left" if 0 < done_now <= total_now else ""
             print(
                 f"fingerplan: {label}: {stage} {done}/{total}{again}, {now - start:.0f} s{left}",
                 file=sys.stderr,
@@ -60,8 +69,8 @@ def progress_bar(
             )
 
     def name(text: str) -> None:
-        nonlocal label
-        label = text
+        nonlocal label, stage_now, done_now, total_now, tries
+        label, stage_now, done_now, total_now, tries = text, "", 0, 0, 1  # another plan: its own count
         bar.reset(total=0)
         bar.set_description(label)
 

@@ -505,26 +505,43 @@ def test_an_import_that_ctrl_c_stopped_counts_as_interrupted():
 
 
 def test_progress_after_a_plan_backs_up_counts_again_and_estimates_from_the_new_pace(capsys, monkeypatch):
+    # The time left comes from the pace of the subsegments (10 s each at first): the stages
+    # within one (the contact search, the transform's samples) are shown but change nothing.
     # A plan that backs up reports its subsegments from the first again: the line says which
-    # try it is, and the time left comes from the pace since the retry began, not since the
-    # first try (10 s a subsegment at first, 1 s a subsegment on the retry).
+    # try it is, and the pace is the retry's (2 s a subsegment), not the first try's. Another
+    # planner named (the demo's next) counts from its own start, as a first try.
     import fingerplan._progress as progress
 
-    clock = iter([0.0, 10.0, 20.0, 30.0, 31.0, 32.0, 100.0, 101.0])
+    clock = iter([0.0, 5.0, 10.0, 15.0, 18.0, 20.0, 30.0, 31.0, 32.0, 100.0, 101.0, 110.0])
     monkeypatch.setattr(progress, "_clock", lambda: next(clock))
     monkeypatch.setattr(progress, "PROGRESS_INTERVAL", 0.0)
-    with progress.progress_bar("decomposed", None) as (_, context):
-        for done in (1, 2, 3, 1, 2):  # the third subsegment failed: planned again from the first
-            context.report("subsegments", done, 10)
-        context.report("verifying", 1, 4)
-        context.report("verifying", 2, 4)
+    with progress.progress_bar("decomposed", None) as (name, context):
+        for stage, done, total in [
+            ("contacts", 0, 10),
+            ("subsegments", 1, 10),
+            ("transform", 50, 100),
+            ("contacts", 1, 10),
+            ("subsegments", 2, 10),
+            ("subsegments", 3, 10),
+            ("contacts", 0, 10),  # the fourth subsegment failed: planned again from the start
+            ("subsegments", 1, 10),
+            ("verifying", 1, 4),
+            ("verifying", 2, 4),
+        ]:
+            context.report(stage, done, total)
+        name("semi")
+        context.report("subsegments", 1, 10)
     lines = capsys.readouterr().err.splitlines()
     assert lines == [
+        "fingerplan: decomposed: contacts 0/10, 5 s",
         "fingerplan: decomposed: subsegments 1/10, 10 s, about 90 s left",
+        "fingerplan: decomposed: transform 50/100, 15 s, about 135 s left",
+        "fingerplan: decomposed: contacts 1/10, 18 s, about 162 s left",
         "fingerplan: decomposed: subsegments 2/10, 20 s, about 80 s left",
         "fingerplan: decomposed: subsegments 3/10, 30 s, about 70 s left",
-        "fingerplan: decomposed: subsegments 1/10 (try 2), 31 s, about 9 s left",
-        "fingerplan: decomposed: subsegments 2/10 (try 2), 32 s, about 8 s left",
+        "fingerplan: decomposed: contacts 0/10 (try 2), 31 s",
+        "fingerplan: decomposed: subsegments 1/10 (try 2), 32 s, about 18 s left",
         "fingerplan: decomposed: verifying 1/4, 100 s, about 204 s left",
         "fingerplan: decomposed: verifying 2/4, 101 s, about 69 s left",
+        "fingerplan: semi: subsegments 1/10, 110 s, about 81 s left",  # 9 s since the last report
     ]
