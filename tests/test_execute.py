@@ -284,6 +284,31 @@ def test_bad_loop_settings_are_refused():
         execute(TASK, object())
 
 
+def test_the_open_loop_asks_the_forces_of_the_friction_its_plan_was_made_at(setup, monkeypatch):
+    # The open loop it is compared with runs the first plan asking the fingers for the forces
+    # of that plan's friction (the margin's), as the closed loop's first piece does, not for
+    # the stated friction's. The piece is caught before MuJoCo runs it.
+    from fingerplan.execute import first_plan
+    from fingerplan.execute.mujoco_hand import MujocoHand, open_loop
+    from fingerplan.execute.replan import planned_setup
+
+    class Caught(Exception):
+        pass
+
+    pieces = []
+
+    def catch(self, piece):
+        pieces.append(piece)
+        raise Caught
+
+    monkeypatch.setattr(MujocoHand, "execute", catch)
+    plan = first_plan(TASK, setup)
+    with pytest.raises(Caught):
+        open_loop(setup, plan)
+    assert pieces[0].setup.stability.mu == pytest.approx(0.7 * setup.stability.mu)
+    assert planned_setup(fp.plan(TASK, setup, "decomposed"), setup) is setup  # made at the stated friction
+
+
 @pytest.mark.slow
 def test_in_mujoco_the_closed_loop_finishes_a_turn_the_open_loop_loses_at_six_tenths_of_the_friction(tmp_path):
     """Gravity along the palm's -x (the hand on its side), planned at mu 0.7, simulated at 0.6 x 0.7."""
@@ -453,9 +478,50 @@ def test_the_friction_a_replan_tries_falls_back_to_the_stated_one_only_while_no_
     assert grip.tries(None) == [mu]  # at the stated friction: nothing to fall back to
     grip.mu = 0.7 * mu  # the margin's first plan
     assert grip.tries(None) == pytest.approx([0.7 * mu, mu])  # the stated one last
-    lower = grip.lower()
+    lower = grip.slip()  # a slip is seen
     assert lower == pytest.approx(0.56 * mu) and grip.tries(lower) == pytest.approx([0.56 * mu, 0.7 * mu])
-    grip.made(lower, lower)  # a slip, planned at the lower friction
+    grip.made(lower, lower)  # planned at the lower friction
     assert grip.mu == pytest.approx(0.56 * mu) and grip.tries(None) == pytest.approx([0.56 * mu])
-    grip.made(grip.lower(), grip.mu)  # the next slip found nothing lower: the floor is where it stands
+    grip.made(grip.slip(), grip.mu)  # the next slip found nothing lower: the floor is where it stands
     assert grip.floor == pytest.approx(0.56 * mu) and grip.lower() is None
+    # A slip seen counts whatever its re-plan does: at the floor already (nothing lower to try),
+    # or where the re-plan then fails (made() is never called); no stated friction after it.
+    for floor in (0.7, 0.5):
+        seen = Grip(setup, 0.8, floor)
+        seen.mu = 0.7 * mu
+        assert seen.tries(None) == pytest.approx([0.7 * mu, mu])
+        seen.slip()
+        assert seen.tries(None) == pytest.approx([0.7 * mu])
+
+
+def test_the_first_plans_fallback_to_the_stated_friction_shares_the_budget_and_skips_a_timeout(setup):
+    # first_plan() tries the margin's friction, then the stated one; the second try gets what
+    # the first left of the time budget, and a first try that ran out of time is not retried
+    # (a timeout says nothing about the friction). The planner is stood in for.
+    from fingerplan.errors import GraspUnreachableError, PlanningTimeoutError
+    from fingerplan.execute import first_plan
+    from fingerplan.manipulation.context import PlanningContext
+
+    class Refusing:
+        name = "refusing"
+
+        def __init__(self, *errors):
+            self.errors, self.calls = list(errors), []
+
+        def plan(self, task, setup_, settings, context):
+            self.calls.append((setup_.stability.mu, None if context is None else context.time_budget))
+            raise self.errors[len(self.calls) - 1]
+
+    mu = setup.stability.mu
+    timing_out = Refusing(PlanningTimeoutError(30.0, 2))
+    with pytest.raises(PlanningTimeoutError):
+        first_plan(TASK, setup, timing_out, context=PlanningContext(30.0))
+    assert timing_out.calls == [(pytest.approx(0.7 * mu), 30.0)]
+    refusing = Refusing(
+        GraspUnreachableError(None, 1, "none holds at 0.35"), GraspUnreachableError(2, 3, "none at 0.5")
+    )
+    with pytest.raises(GraspUnreachableError, match=r"none at 0\.5"):
+        first_plan(TASK, setup, refusing, context=PlanningContext(30.0))
+    (low, budget), (stated, left) = refusing.calls
+    assert low == pytest.approx(0.7 * mu) and budget == 30.0
+    assert stated == pytest.approx(mu) and 0.0 < left < 30.0

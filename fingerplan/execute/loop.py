@@ -45,9 +45,17 @@ from typing import Any
 import numpy as np
 
 from fingerplan._validation import FloatArray, as_positive
-from fingerplan.errors import DomainError, InvalidInputError, PlanningError
+from fingerplan.errors import DomainError, InvalidInputError, PlanningError, PlanningTimeoutError
 from fingerplan.execute.hands import ExecutedHand, Observation, Piece
-from fingerplan.execute.replan import Grip, angle_between, observed_grasp, progress_on, replan, rest_task
+from fingerplan.execute.replan import (
+    Grip,
+    angle_between,
+    friction_of,
+    observed_grasp,
+    progress_on,
+    replan,
+    rest_task,
+)
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.physical import PhysicalSettings
 from fingerplan.manipulation.plan import ManipulationPlan
@@ -81,7 +89,7 @@ class ExecuteSettings:
             (default 0.5 deg): the loop then assumes ``friction_backoff`` times less friction than
             it did, for its re-plans (their grasps) and the forces asked of the fingers.
         friction_backoff: The factor a slip lowers the assumed friction coefficient by.
-        min_friction: The least share of the planned friction coefficient the loop assumes.
+        min_friction: The least share of the set-up's (stated) friction coefficient the loop assumes.
         friction_margin: The share of the set-up's friction coefficient the loop's own first
             plan assumes (`first_plan()`; default 0.7: its grasps hold, and its fingers are asked
             for forces, at 30 % less friction than stated; at the stated coefficient where no
@@ -349,7 +357,7 @@ def execute(
     out = Execution(task, tolerance_deg=opts.tolerance_deg)
     grip = Grip(setup, opts.friction_backoff, opts.min_friction)
     out.plans.append(first if first is not None else first_plan(task, setup, chosen, settings, opts))
-    grip.mu = _friction_of(out.plans[0], setup)
+    grip.mu = friction_of(out.plans[0], setup)
     current, sub, corrections, seen_before = out.plans[0], 1, 0, math.inf
     planned_for = [grip.setup]
     axis_flows = chosen.name in ("stratified", "semi")
@@ -413,7 +421,7 @@ def execute(
             took(replace(record, action="continue"))
             sub += 1
             continue
-        lower = grip.lower() if error > opts.slip_angle else None  # a slip: try less friction first
+        lower = grip.slip() if error > opts.slip_angle else None  # a slip: try less friction first
         t0 = time.process_time()
         deadline = None if opts.replan_budget is None else time.perf_counter() + opts.replan_budget
         try:
@@ -456,29 +464,29 @@ def first_plan(
     not turn the object out of the plan before the loop can see it (a slip is seen only at a
     subsegment's end).
 
-    ``context`` (a time budget, progress) is shared by both tries.
+    ``context`` (a time budget, progress) is shared by both tries: the stated friction's gets
+    the time the first left, and a first try that ran out of time is not retried.
 
     Raises:
+        PlanningTimeoutError: the budget was spent (by either try).
         PlanningError: no plan at either friction (the stated one's named error).
     """
     chosen = get_planner(planner) if isinstance(planner, str) else planner
     settings = settings or PlannerSettings()
     opts = options or ExecuteSettings()
-    mu = float(setup.stability.mu)
+    mu, began = float(setup.stability.mu), time.monotonic()
     if opts.friction_margin < 1.0:
         try:
             return chosen.plan(
                 task, PhysicalSettings(mu=opts.friction_margin * mu).setup(base=setup), settings, context
             )
+        except PlanningTimeoutError:
+            raise
         except PlanningError:
             pass  # nothing holds at the lower friction: the stated one
+        if context is not None and context.time_budget is not None:  # what the first try left (none: it times out)
+            context = PlanningContext(max(context.time_budget - (time.monotonic() - began), 1e-9), context.progress)
     return chosen.plan(task, setup, settings, context)
-
-
-def _friction_of(plan: Any, setup: ManipulationSetup) -> float:
-    """The friction coefficient ``plan`` was made at (a plan file's: the set-up's)."""
-    spec = getattr(plan, "setup_spec", None) or {}
-    return float(spec.get("stability", {}).get("mu", setup.stability.mu))
 
 
 def _why_not(out: Execution, opts: ExecuteSettings, seen: float, before: float, corrections: int, worse: bool) -> str:

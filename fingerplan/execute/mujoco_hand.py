@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from fingerplan.execute.hands import Observation, Piece
 from fingerplan.execute.perturb import Perturbation
+from fingerplan.execute.replan import planned_setup
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.sim.model import _mujoco, build_model
 from fingerplan.sim.session import Run, SimSession
@@ -117,12 +118,15 @@ def open_loop(
 ) -> dict[str, Any]:
     """The whole plan run once in the same perturbed world, nothing corrected: what the closed loop is compared with.
 
-    Returns the final orientation error from the task's goal [deg], the position error [m],
-    whether the object dropped, and the error over time (``t``, ``goal_error_deg``).
+    The fingers are asked for the forces of the friction the plan was made at (as the closed
+    loop's first piece asks them). Returns the final orientation error from the task's goal
+    [deg], the position error [m], whether the object dropped, and the error over time (``t``,
+    ``goal_error_deg``).
     """
     hand = MujocoHand(setup, settings, perturbation)
     tr = plan.trajectory
     whole = Piece(plan.joints, tr.rotation, tr.position, tuple(tr.label), np.asarray(tr.phase), (), 0, 0)
+    whole = replace(whole, setup=planned_setup(plan, setup))
     last = hand.execute(whole)
     arrays = hand.trace_arrays()
     goal_r, goal_p = plan.task.goal_rotation, plan.task.goal_position

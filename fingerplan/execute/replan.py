@@ -7,7 +7,8 @@ r"""Re-planning from an observation: the observed grasp, where the task stands, 
   along it to the goal (a turn of more than 180 degrees keeps its way round), over a horizon;
 * `replan()`: a verified plan of the rest that starts with the observed grasp (`ObservedStart`),
   within a time budget;
-* `Grip`: the friction the loop assumes, lowered at a slip.
+* `Grip`: the friction the loop assumes, lowered at a slip; `friction_of()` and `planned_setup()`:
+  the friction a plan was made at, and the set-up at it.
 """
 
 from __future__ import annotations
@@ -34,12 +35,34 @@ from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.tasks import ObjectTask, path_task
 from fingerplan.model.grasp import Grasp
 
-__all__ = ["Grip", "ObservedStart", "angle_between", "observed_grasp", "progress_on", "replan", "rest_task"]
+__all__ = [
+    "Grip",
+    "ObservedStart",
+    "angle_between",
+    "friction_of",
+    "observed_grasp",
+    "planned_setup",
+    "progress_on",
+    "replan",
+    "rest_task",
+]
 
 
 def angle_between(a: Any, b: Any) -> float:
     """The angle [rad] of the rotation from ``a`` to ``b``."""
     return float(np.linalg.norm(pin.log3(np.asarray(a, dtype=float).T @ np.asarray(b, dtype=float))))
+
+
+def friction_of(plan: Any, setup: ManipulationSetup) -> float:
+    """The friction coefficient ``plan`` was made at (a plan without its set-up's spec: ``setup``'s)."""
+    spec = getattr(plan, "setup_spec", None) or {}
+    return float(spec.get("stability", {}).get("mu", setup.stability.mu))
+
+
+def planned_setup(plan: Any, setup: ManipulationSetup) -> ManipulationSetup:
+    """``setup`` at the friction ``plan`` was made at: the forces its pieces ask of the fingers are for it."""
+    mu = friction_of(plan, setup)
+    return setup if mu == float(setup.stability.mu) else PhysicalSettings(mu=mu).setup(base=setup)
 
 
 @dataclass(frozen=True)
@@ -246,12 +269,20 @@ class Grip:
         lower = max(self.mu * self.backoff, self.floor)
         return None if lower >= self.mu - 1e-12 else lower
 
+    def slip(self) -> float | None:
+        """A slip is seen: from now on no re-plan falls back to the stated coefficient; the one to try first.
+
+        Returns `lower()`: the coefficient to try first, or None at the floor.
+        """
+        self.slipped = True
+        return self.lower()
+
     def tries(self, lower: float | None) -> list[float]:
         """The coefficients a re-plan tries in turn.
 
         After a slip, ``lower`` first, then the one assumed. While only the loop's margin
-        (no slip) has it assume less than the stated coefficient, the stated one last: no
-        re-plan fails for the margin's sake.
+        (no slip seen, `slip()`) has it assume less than the stated coefficient, the stated
+        one last: no re-plan fails for the margin's sake.
         """
         tries = [self.mu] if lower is None else [lower, self.mu]
         if not self.slipped and lower is None and self.mu < self.planned - 1e-12:
@@ -262,7 +293,6 @@ class Grip:
         """A re-plan was made at ``mu``, after a slip that would have the loop assume ``lower`` (None: no slip)."""
         if lower is None:
             return
-        self.slipped = True
         if mu == lower:
             self.mu = lower
         else:
