@@ -89,18 +89,24 @@ def summarise(rows: list[dict], setup: str, angle: float, tolerance: float, push
     return summary
 
 
-def merged(parts: list[Path]) -> dict:
-    """One result of runs of consecutive seeds (``--seed`` and ``--trials`` apart, e.g. one a core), by seed."""
+def merged(parts: list[Path], setup: str) -> dict:
+    """One result of runs of consecutive seeds (``--seed`` and ``--trials`` apart, e.g. one a core), by seed.
+
+    The parts must be of ``setup`` and agree in their settings; their commits (where they
+    name one) are kept, as one or as a list where they differ.
+    """
     results = [json.loads(part.read_text()) for part in parts]
     first = results[0]
     keys = ("setup", "angle_deg", "tolerance_deg", "push_weights")
-    if any(tuple(r[k] for k in keys) != tuple(first[k] for k in keys) for r in results):
-        raise SystemExit(f"--merge: the parts differ in {keys}")
+    if any(tuple(r[k] for k in keys) != tuple(first[k] for k in keys) for r in results) or first["setup"] != setup:
+        raise SystemExit(f"--merge: the parts differ in {keys}, or are not of --setup {setup}")
     rows = sorted((row for r in results for row in r["rows"]), key=lambda row: row["seed"])
     if len({row["seed"] for row in rows}) != len(rows):
         raise SystemExit("--merge: the parts share seeds")
     rows = [row | {"trial": k} for k, row in enumerate(rows)]
-    return summarise(rows, *(first[k] for k in keys))
+    commits = sorted({r["commit"] for r in results if "commit" in r})
+    commit = {} if not commits else {"commit": commits[0] if len(commits) == 1 else commits}
+    return summarise(rows, *(first[k] for k in keys)) | commit
 
 
 def main() -> None:
@@ -117,7 +123,7 @@ def main() -> None:
     args = parser.parse_args()
     out = args.out or Path(f"out/bench/closed_loop_{args.setup}.json")  # the committed one: benchmarks/...
     if args.merge:
-        result = merged(args.merge)
+        result = merged(args.merge, args.setup)
         print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
         out.write_text(json.dumps(result, indent=2) + "\n")
         return

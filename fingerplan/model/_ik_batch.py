@@ -1,14 +1,16 @@
-r"""Cold-started inverse kinematics of many targets at once: the first start of each on the batched kinematics.
+r"""Cold-started inverse kinematics of many targets at once, in rounds on the batched kinematics.
 
 `inverse_kinematics_each()` answers, for every target, what
 [`inverse_kinematics()`][fingerplan.model.ik.inverse_kinematics] (``check_limits`` False)
-answers for it alone. The first start of every target (the hand's own seed, or the middle
-of the limits) runs as one damped Newton iteration over all targets together
-(`_newton_many()`: the same bounded steps, active set and centring as `ik._newton()`, on
-the hand's batched kinematics); a target whose first start does not converge goes on
-alone from its second start, as it would have. Contact selection screens hundreds of
-candidate contacts a finger this way (a Newton step of one target costs about as much
-as one of fifty together).
+answers for it alone: each target's starts in that order, its answer the first that
+converges. The starts run in rounds over all targets together, each round one damped
+Newton run (`_newton_many()`: the same bounded steps, active set and centring as
+`ik._newton()`, on the hand's batched kinematics): the first ``ik.SEQUENTIAL_STARTS``
+starts a round each; then the screen of the later starts of every target still open, all
+at once (`_nears_many()`, as `ik._any_start_nears()`); then those later starts of the
+targets some start came near, 8, 16, 32 ... of them a round. Contact selection screens
+hundreds of candidate contacts a finger this way (a Newton step of one target costs about
+as much as one of fifty together).
 """
 
 from __future__ import annotations
