@@ -2,7 +2,7 @@
 
 The set-up of ``examples/egg_full_turns.py`` (a 1 kg egg, rubber fingertips, mu 1.0),
 planned with the decomposed planner (Algorithm 9) and verified. Prints and writes (JSON)
-the wall time split into contact selection and the other planning, sampling, the joint
+the wall time (and the CPU time) split into contact selection and the other planning, sampling, the joint
 transform and verification, with the verifier's figures, so that two versions run side by
 side (e.g. ``PYTHONPATH=/path/to/old/checkout python benchmarks/bench_full_turn.py``)
 can be compared on time and on what they verified.
@@ -24,7 +24,6 @@ import _one_blas_thread  # noqa: F401  (before numpy: one BLAS thread a process)
 import numpy as np
 
 import fingerplan as fp
-from fingerplan.manipulation import contact_selection
 from fingerplan.model.stability import StabilitySpec
 
 
@@ -43,23 +42,27 @@ def main() -> None:
     settings = fp.PlannerSettings(contacts=fp.SelectedContacts(), dt=0.05)
     task = fp.rotation_task(np.ones(3), math.radians(args.degrees), position=[0.0, 0.0, 0.7])
 
-    # Time spent choosing contacts: select_contacts wrapped where the contact rules call it.
-    selecting = [0.0]
-    inner = contact_selection.select_contacts
+    # Time spent choosing contacts: the contact rule's grasp() wrapped (the outermost call
+    # only, should a rule ask another). It once wrapped select_contacts, which the rule no
+    # longer calls: that stage read 0 s.
+    selecting, depth = [0.0], [0]
+    inner = fp.SelectedContacts.grasp
 
-    def timed(*a, **k):
+    def timed(self, *a, **k):
         t0 = time.perf_counter()
+        depth[0] += 1
         try:
-            return inner(*a, **k)
+            return inner(self, *a, **k)
         finally:
-            selecting[0] += time.perf_counter() - t0
+            depth[0] -= 1
+            if depth[0] == 0:
+                selecting[0] += time.perf_counter() - t0
 
-    from fingerplan.manipulation import contact_rules
-
-    contact_rules.select_contacts = timed  # type: ignore[assignment]
+    fp.SelectedContacts.grasp = timed  # type: ignore[method-assign]
+    c0 = time.process_time()
     t0 = time.perf_counter()
     plan = fp.plan(task, setup, "decomposed", settings)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     rep = plan.report
     stages = {k: float(v) for k, v in plan.timing.items()}
     result = {
@@ -67,6 +70,7 @@ def main() -> None:
         "fingerplan": str(Path(fp.__file__).parent),
         "degrees": args.degrees,
         "total_s": total,
+        "cpu_s": cpu,
         "stages_s": {"contact_selection": selecting[0], "other_planning": total - selecting[0] - sum(stages.values())}
         | stages,
         "samples": len(plan.trajectory),
