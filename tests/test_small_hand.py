@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fingerplan as fp
-from fingerplan.errors import GraspUnreachableError
+from fingerplan.errors import GraspUnreachableError, NonFiniteError
 from fingerplan.manipulation._candidates import PairClearance
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.model.contacts import pose_from
@@ -206,3 +206,6 @@ def test_ik_of_many_targets_at_once_answers_as_one_by_one(small, hand_name):
             assert got.residual <= 1e-10 and got.sigma_min == pytest.approx(one.sigma_min, rel=1e-6)
             outcomes["reached"] += 1
     assert outcomes["reached"] >= 60 and outcomes["refused"] >= 30  # both outcomes exercised
+    # A target that is not a finite point is refused before any work, as the per-point IK refuses it.
+    with pytest.raises(NonFiniteError):
+        inverse_kinematics_each(hand, 1, [[np.nan, 0.0, 0.0]])

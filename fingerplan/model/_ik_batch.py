@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from fingerplan._validation import FloatArray
+from fingerplan._validation import FloatArray, as_matrix
 from fingerplan.errors import PlanningError, SingularConfigurationError, UnreachableError
 from fingerplan.model import ik
+from fingerplan.model.chains import FingerChains
 
 __all__ = ["inverse_kinematics_each"]
 
@@ -38,12 +39,13 @@ def inverse_kinematics_each(
     differ in rounding).
     """
     f = hand.finger(i)
-    targets = np.asarray(targets, dtype=float).reshape(-1, 3)
+    targets = as_matrix("targets", targets, (None, 3))
     seeds = [ik._seeds(hand, f, t) for t in targets]  # made as asked for (the first usually converges)
-    if hand._chains is None:
+    chains = hand._chains
+    if chains is None:
         found = [ik._search(hand, f, t, list(s), tol, max_iter, True) for t, s in zip(targets, seeds)]
     else:
-        found = _search_many(hand, f, targets, seeds, tol, max_iter)
+        found = _search_many(hand, chains, f, targets, seeds, tol, max_iter)
     out: list[ik.IKResult | PlanningError] = []
     for target, best in zip(targets, found):
         try:
@@ -55,6 +57,7 @@ def inverse_kinematics_each(
 
 def _search_many(
     hand: ik.KinematicHand[Any],
+    chains: FingerChains,
     f: ik.FingerJoints,
     targets: FloatArray,
     seeds: list[Iterator[FloatArray]],
@@ -75,7 +78,7 @@ def _search_many(
         if not pairs:
             return False
         ms = [m for m, _ in pairs]
-        q, err, its, jac = _newton_many(hand, f, targets[ms], np.array([s for _, s in pairs]), tol, max_iter)
+        q, err, its, jac = _newton_many(hand, chains, f, targets[ms], np.array([s for _, s in pairs]), tol, max_iter)
         for n, m in enumerate(ms):  # in each target's order: its first converged start, else its nearest
             if best[m][0] > converged and err[n] < best[m][0]:
                 best[m] = (float(err[n]), q[n], int(its[n]), jac[n])
@@ -88,7 +91,7 @@ def _search_many(
         if not run([(m, s) for m in range(len(targets)) if open_(m) and (s := next(seeds[m], None)) is not None]):
             break
     rest = {m: starts for m in range(len(targets)) if open_(m) and (starts := list(seeds[m]))}
-    near = _nears_many(hand, f, targets, rest)
+    near = _nears_many(hand, chains, f, targets, rest)
     queue, size = {m: starts for m, starts in rest.items() if near[m]}, 8
     while queue:
         run([(m, s) for m, starts in queue.items() for s in starts[:size]])
@@ -99,13 +102,13 @@ def _search_many(
 
 def _nears_many(
     hand: ik.KinematicHand[Any],
+    chains: FingerChains,
     f: ik.FingerJoints,
     targets: FloatArray,
     starts: dict[int, list[FloatArray]],
     iterations: int = 40,
 ) -> dict[int, bool]:
-    """`ik._any_start_nears()` of every target in ``starts`` (target -> its starts), all at once."""
-    assert hand._chains is not None
+    """`ik._any_start_nears()` of every target in ``starts`` (target -> its starts), all at once, on ``chains``."""
     answer = dict.fromkeys(starts, False)
     if not starts:
         return answer
@@ -117,7 +120,7 @@ def _nears_many(
     closest = np.full((iterations, len(targets)), np.inf)
     live = np.arange(len(owner))
     for it in range(iterations):
-        tips, jac = hand._chains.tip_and_jacobian(f.index - 1, q[live])
+        tips, jac = chains.tip_and_jacobian(f.index - 1, q[live])
         r = targets[owner[live]] - tips
         d2 = np.full(len(targets), np.inf)
         np.minimum.at(d2, owner[live], np.einsum("ij,ij->i", r, r))
@@ -136,14 +139,19 @@ def _nears_many(
 
 
 def _newton_many(
-    hand: ik.KinematicHand[Any], f: ik.FingerJoints, targets: FloatArray, starts: FloatArray, tol: float, max_iter: int
+    hand: ik.KinematicHand[Any],
+    chains: FingerChains,
+    f: ik.FingerJoints,
+    targets: FloatArray,
+    starts: FloatArray,
+    tol: float,
+    max_iter: int,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """`ik._newton()` from a cold start (clipped, bounded steps) for every target at once.
 
     Returns each target's joints ``(M, n)``, residual, iterations and Jacobian ``(M, 3, n)``
     there: its last iterate on the target if it reached it, else where it stopped.
     """
-    assert hand._chains is not None
     m, n, cols, k = len(targets), f.num_joints, list(f.q_indices), f.index - 1
     q = np.zeros((m, hand.nq))
     q[:, cols] = np.clip(starts, f.lower, f.upper)
@@ -155,7 +163,7 @@ def _newton_many(
     history = np.full((max_iter + 1, m), np.inf)
     live = np.arange(m)
     for it in range(max_iter + 1):
-        tips, jac = hand._chains.tip_and_jacobian(k, q[live])
+        tips, jac = chains.tip_and_jacobian(k, q[live])
         r = targets[live] - tips
         err = np.sqrt(np.einsum("ij,ij->i", r, r))
         on = err <= tol
