@@ -386,3 +386,37 @@ def test_the_demo_turns_a_ball_in_a_real_size_hand(tmp_path, capsys):
     assert plan["setup"]["hand"]["tip_frames"] == list(NAMED_HANDS["leap"].load().tip_frames)
     assert plan["setup"]["stability"]["mu"] == 0.5
     assert main(["verify", str(out / "plan_leap.json")]) == EXIT_OK
+
+
+@pytest.mark.slow
+def test_the_wide_search_finds_the_leap_a_grasp_that_holds_with_any_finger_lifted():
+    """At mu 0.5 no combination near the LEAP's preferred points holds with any one finger lifted.
+
+    The wide search (candidates from each finger's whole grid) finds one; checked here by the
+    margin LP (`grasp_check`, not the search's faster `grasp_resists`) for every three-finger
+    subset, the full set of limits at the grasp (links, joints, torques), and the contacts
+    being where the fingertips are.
+    """
+    from fingerplan.errors import GraspUnreachableError
+    from fingerplan.manipulation.contact_selection import SelectedContacts, select_contacts
+    from fingerplan.manipulation.holding import grasp_check
+    from fingerplan.manipulation.state import GraspState
+
+    setup, centre = hand_scene("leap")
+    assert setup.stability.mu == 0.5
+    with pytest.raises(GraspUnreachableError, match="no stable grasp among the candidate contacts"):
+        select_contacts(setup, np.eye(3), centre, rule=SelectedContacts(wide=False))
+    grasp = select_contacts(setup, np.eye(3), centre)
+    pose = pin.SE3(np.eye(3), np.asarray(centre))
+    fingers = [f.index for f in setup.hand.fingers]
+    for lifted in fingers:
+        others = [f for f in fingers if f != lifted]
+        check = grasp_check(setup, pose, grasp.fitted[[f - 1 for f in others]], q=grasp.q, fingers=others)
+        assert check.holds, (lifted, check.reason)
+        assert check.margin >= 1.0
+    state = GraspState(np.eye(3), np.asarray(centre), grasp.fitted, grasp.q)
+    limits = setup.state_limits()
+    assert limits.check(state, kinds=("joint_position", "singularity", "link_object", "link_link")) == []
+    for f in setup.hand.fingers:  # each contact is where its fingertip's centre is
+        tip = setup.hand.fingertip_position(grasp.q, f.index)
+        assert np.linalg.norm(tip - setup.obj.fitted_to_point(grasp.fitted[f.index - 1], pose)) < 1e-9

@@ -39,6 +39,14 @@ where it lands, half of it on its way;
 The grasp carries that check (`Grasp.relocations_clear`), so that the planner's own choice
 of the order keeps it too.
 
+Those candidates lie near the preferred points. Where no combination of them will do
+(``wide``), the search runs once more on candidates from each finger's whole grid, thinned
+to points half the object's radius apart, nearest first (a point checked before keeps its
+verdict): grasps whose fingers oppose each other across the object, where the preferred
+points lie side by side. The LEAP hand's ball at mu 0.5 has no grasp near its preferred
+points that holds with any finger lifted (fingers 1-3 collide or slip without the thumb);
+the wide search finds one.
+
 Where the planner lets fingers keep their contacts (`GraspRequest.may_stay`: Algorithms 8
 and 9) and no such grasp relocates every finger, the search runs again with each finger's
 held contact as its first candidate, taken if the finger can go on holding it at the later
@@ -99,6 +107,9 @@ class SelectedContacts:
         prefer: A contact rule whose contacts are each finger's first candidate (the
             ``"auto"`` rule: the thesis rule's), taken where they keep every check above;
             None: the grid's points only.
+        wide: When no combination of those candidates will do, search once more with each
+            finger's candidates from its whole grid, half the object's radius apart (the
+            wide search).
     """
 
     name: str = "selected"
@@ -112,6 +123,7 @@ class SelectedContacts:
     grid: tuple[int, int] = (25, 72)
     max_tries: int = 400
     prefer: ContactRule | None = None
+    wide: bool = True
 
     def __post_init__(self) -> None:
         for knob in ("quadrant_margin", "clearance", "joint_margin", "sigma_min", "pole_margin", "spread"):
@@ -201,6 +213,8 @@ class _Search(Combinations):
         self.uv, pts_obj = candidate_grid(setup.obj, rule.pole_margin, *rule.grid)
         self.points = pts_obj @ self.pose.rotation.T + self.pose.translation
         self.rejected = {f.index: Rejections() for f in setup.hand.fingers}
+        #: (finger, grid index) -> the joints it takes the point with, or None (rejected): each point checked once.
+        self.verdicts: dict[tuple[int, int], FloatArray | None] = {}
         # The first three-finger grasp that did not hold (its grid indices, joints, fingers).
         self.weakest: tuple[tuple[int, ...], FloatArray, list[int], tuple[int, ...]] | None = None
         #: Finger -> index of its preferred rule's contact (appended to the grid's points).
@@ -244,8 +258,11 @@ class _Search(Combinations):
             inside &= np.linalg.norm(self.points - old, axis=1) >= self.min_shift
         return inside, preferred
 
-    def admissible(self, finger: int) -> Iterator[tuple[int, FloatArray]]:
-        """The finger's admissible contacts ``(grid index, joints)``, nearest to its preferred point first."""
+    def admissible(self, finger: int, wide: bool = False) -> Iterator[tuple[int, FloatArray]]:
+        """The finger's admissible contacts ``(grid index, joints)``, nearest to its preferred point first.
+
+        ``wide``: from the whole grid, at least `wide_spread()` apart (the wide search).
+        """
         inside, preferred = self.preferred(finger)
         pts = self.points
         dist = np.where(inside, np.linalg.norm(pts - preferred, axis=1), np.inf)
@@ -254,36 +271,49 @@ class _Search(Combinations):
         dist[list(self.kept.values())] = np.inf  # held contacts come first, or not at all
         if finger in self.kept and (kept := self.keeps(finger)) is not None:
             yield kept
-        spread = self.rule.knob("spread", self.setup.length_scale)
+        spread = self.wide_spread() if wide else self.rule.knob("spread", self.setup.length_scale)
         taken: list[FloatArray] = []
-        why = self.rejected[finger]
-        order = [int(k) for k in np.argsort(dist)[: self.rule.max_tries] if np.isfinite(dist[k])]
+        tries = len(dist) if wide else self.rule.max_tries
+        order = [int(k) for k in np.argsort(dist)[:tries] if np.isfinite(dist[k])]
+        if wide:  # a coarse grid: each point tried is that far from the ones tried before
+            order = _thinned(order, pts, spread)
         solved: dict[int, IKResult | PlanningError] = {}
         for n, k in enumerate(order):
             if any(np.linalg.norm(pts[k] - c) < spread for c in taken):
                 continue
-            if k not in solved:  # the next candidates' IK at once, more each time (most are asked for)
-                chunk = order[n : n + min(8 << len(solved) // 8, 64)]
-                solved.update(zip(chunk, inverse_kinematics_each(self.setup.hand, finger, pts[chunk])))
-            ik = solved[k]
-            if not isinstance(ik, IKResult):
-                why.add("out of reach", int(k))
-                continue
-            found = self.strict.check(
-                self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *REACH[1:])
-            )
-            if found:
-                why.add(found[0].kind.replace("_", "-") + " limit", int(k))
-                continue
-            if not self.holds_later(finger, int(k), ik.q):
-                why.add("not held at the next poses", int(k))
-                continue
-            if not self.relocation_reachable(finger, int(k)):
-                why.add("relocation path blocked", int(k))
-                continue
-            why.tried.append((int(k), ADMISSIBLE))
-            taken.append(pts[k])
-            yield int(k), ik.q
+            if (finger, k) not in self.verdicts:
+                if k not in solved:  # the next candidates' IK at once, more each time (most are asked for)
+                    ahead = order[n : n + min(8 << len(solved) // 8, 64)]
+                    chunk = [j for j in ahead if (finger, j) not in self.verdicts]
+                    solved.update(zip(chunk, inverse_kinematics_each(self.setup.hand, finger, pts[chunk])))
+                self.verdicts[finger, k] = self._verdict(finger, k, solved[k])
+            if (q := self.verdicts[finger, k]) is not None:
+                taken.append(pts[k])
+                yield k, q
+
+    def _verdict(self, finger: int, k: int, ik: IKResult | PlanningError) -> FloatArray | None:
+        """Grid point ``k``'s joints if the finger may take it (its IK ``ik``), else None (the rejection recorded)."""
+        why = self.rejected[finger]
+        if not isinstance(ik, IKResult):
+            why.add("out of reach", k)
+            return None
+        found = self.strict.check(
+            self._state(finger, ik.q, self.pose), (finger,), ("joint_position", "singularity", *REACH[1:])
+        )
+        if found:
+            why.add(found[0].kind.replace("_", "-") + " limit", k)
+        elif not self.holds_later(finger, k, ik.q):
+            why.add("not held at the next poses", k)
+        elif not self.relocation_reachable(finger, k):
+            why.add("relocation path blocked", k)
+        else:
+            why.tried.append((k, ADMISSIBLE))
+            return ik.q
+        return None
+
+    def wide_spread(self) -> float:
+        """The wide search's spacing of a finger's candidates [m]: half the object's radius."""
+        return 0.5 * self.setup.object_radius
 
     # -- the combination ------------------------------------------------------------------
     def select(self) -> Grasp:
@@ -316,6 +346,11 @@ class _Search(Combinations):
             if isinstance(chosen, Grasp):
                 return chosen
             reason, tried = chosen or reason, count
+        if self.rule.wide:  # candidates far from the preferred points: the whole grid, coarsely
+            wide = [Candidates(self.admissible(f.index, wide=True)) for f in hand.fingers]
+            if isinstance(chosen := self._best_combination(wide, 4 * first, 0, holds), Grasp):
+                return chosen
+            reason = chosen or reason
         if self.weakest is not None:  # the lowest-ranked combination that did not hold: why not
             key, q, fingers, ks = self.weakest
             fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
@@ -324,6 +359,15 @@ class _Search(Combinations):
         raise no_grasp(
             self, None, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
         )
+
+
+def _thinned(order: list[int], points: FloatArray, spread: float) -> list[int]:
+    """The points of ``order`` at least ``spread`` from every earlier one kept, in that order."""
+    kept: list[int] = []
+    for k in order:
+        if not kept or np.min(np.linalg.norm(points[kept] - points[k], axis=1)) >= spread:
+            kept.append(k)
+    return kept
 
 
 def select_contacts(
