@@ -35,7 +35,7 @@ import numpy as np
 
 import fingerplan as fp
 from fingerplan.errors import FingerplanError
-from fingerplan.manipulation.contact_selection import regrasp_contacts, select_contacts
+from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, regrasp_targets
 from fingerplan.manipulation.physical import PhysicalSettings, hand_scene
 from fingerplan.model.object_set import everyday_objects
 
@@ -48,10 +48,9 @@ AXES = {"turn_x": (1.0, 0.0, 0.0), "turn_y": (0.0, 1.0, 0.0), "turn_z": (0.0, 0.
 
 def _task(kind: str, setup: fp.ManipulationSetup, centre: np.ndarray, angle_deg: float = 30.0) -> fp.ObjectTask:
     origin = np.asarray(centre, dtype=float)
-    if kind == "regrasp":
-        start = select_contacts(setup, np.eye(3), origin)
-        new = regrasp_contacts(setup, np.eye(3), origin, start.fitted)
-        return fp.regrasp_task(new.fitted[:, :2], position=origin)
+    if kind == "regrasp":  # as `fingerplan plan --regrasp` with {"contacts": "auto"} makes it
+        new = regrasp_targets(setup, AUTO_CONTACTS, np.eye(3), origin)
+        return fp.regrasp_task(new.fitted[:, :2], position=origin, keep=new.staying)
     return fp.rotation_task(AXES[kind], math.radians(angle_deg), position=origin)
 
 
@@ -73,7 +72,9 @@ def run_task(
     wall, cpu = time.perf_counter(), time.process_time()
     row: dict[str, object] = {"object": name, "task": kind}
     try:
-        plan = fp.plan(_task(kind, setup, centre, angle_deg), setup, planner="decomposed")
+        task = _task(kind, setup, centre, angle_deg)
+        row["keep"] = list(task.keep)  # a regrasp's fingers that keep their contacts
+        plan = fp.plan(task, setup, planner="decomposed")
     except FingerplanError as exc:
         row |= {"verified": False, "reason": f"{type(exc).__name__}: {exc}"}
         plan = None

@@ -131,14 +131,15 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup, position: list[flo
         return pose_task(data["rotation"], data.get("position", position), position0=position)
     if getattr(args, "regrasp", None) is not None:
         data = _json_file(args.regrasp, "--regrasp")
-        contacts = data.get("contacts")
+        contacts, keep = data.get("contacts"), data.get("keep")
+        if keep is not None and (not isinstance(keep, list) or not all(isinstance(f, int) for f in keep)):
+            raise InvalidInputError(f'--regrasp: "keep" must be a list of fingers (1-based), got {keep!r}', keep)
         if contacts == "auto":
-            contacts = regrasp_targets(
-                setup, contact_rule(args.contacts), np.eye(3), position, data.get("shift")
-            ).fitted
+            grasp = regrasp_targets(setup, contact_rule(args.contacts), np.eye(3), position, data.get("shift"), keep)
+            contacts, keep = grasp.fitted, grasp.staying
         elif contacts is None:
             raise InvalidInputError(f'--regrasp: {str(args.regrasp)!r} has no "contacts"', str(args.regrasp))
-        return regrasp_task(contacts, position=position)
+        return regrasp_task(contacts, position=position, keep=keep or ())
     return rotation_task(args.axis, math.radians(args.angle), position=position)
 
 

@@ -221,7 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
             type=Path,
             default=None,
             help="instead of a rotation, hold the object still and move the fingers to new contacts, from a JSON "
-            'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]} (default: none)',
+            'file: {"contacts": [[u, v], ...] one per finger, or "auto" with an optional "shift" [m]; optional "keep": '
+            '[fingers that keep their contacts]; with "auto" and no "keep", a finger the others cannot hold the '
+            "object without keeps its contact} (default: none)",
         )
 
     d = sub.add_parser("demo", help="the egg rotation with every planner, all outputs into a folder")

@@ -806,6 +806,33 @@ def test_regrasp_with_the_object_held_still(setup, fn):
         regrasp_task(None)
 
 
+@pytest.mark.parametrize("fn", [SEMI, DECOMPOSED], ids=["semi", "decomposed"])
+def test_a_regrasp_that_keeps_a_finger_moves_only_the_others(setup, fn):
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[:, :2]
+    goal = start + np.array([[0.06, 0.05], [-0.05, -0.04], [0.04, -0.05], [-0.06, 0.05]])
+    plan = fn.plan(regrasp_task(goal, keep=[2]), setup, FAST)
+    assert plan.report.ok and plan.task.keep == (2,)
+    kept = plan.fitted_coordinates(2)  # finger 2 holds its start contact at every sample
+    np.testing.assert_allclose(kept[:, :2], np.broadcast_to(start[1], kept[:, :2].shape), atol=1e-9)
+    assert np.max(np.abs(kept[:, 2])) < 1e-9
+    for finger in (1, 3, 4):
+        np.testing.assert_allclose(plan.fitted_coordinates(finger)[-1, :2], goal[finger - 1], atol=1e-9)
+    assert plan.phase_counts()["lift"] == 3
+    assert sorted(p.finger for p in plan.phases if p.finger is not None and p.kind.value == "lift") == [1, 3, 4]
+
+
+def test_a_regrasp_keeping_fingers_is_checked_and_the_stratified_planner_refuses_it(setup):
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[:, :2]
+    for bad in ([0], [2, 2], [1.5], [True]):
+        with pytest.raises(DomainError, match="keep must name distinct fingers"):
+            regrasp_task(start, keep=bad)
+    with pytest.raises(InvalidInputError, match=r"does not plan a regrasp that keeps fingers \[3\]"):
+        STRATIFIED.plan(regrasp_task(start, keep=[3]), setup, FAST)
+    with pytest.raises(DomainError, match=r"keeps fingers \[5\]; the hand has fingers 1 to 4"):
+        SEMI.plan(regrasp_task(start, keep=[5]), setup, FAST)
+    assert regrasp_task(start, keep=[4, 1]).to_dict()["keep"] == [1, 4]
+
+
 def test_stable_relocation_order(setup):
     from fingerplan.manipulation.holding import grasp_holds, stable_relocation_order
     from fingerplan.model.stability import StabilitySpec

@@ -420,3 +420,38 @@ def test_the_wide_search_finds_the_leap_a_grasp_that_holds_with_any_finger_lifte
     for f in setup.hand.fingers:  # each contact is where its fingertip's centre is
         tip = setup.hand.fingertip_position(grasp.q, f.index)
         assert np.linalg.norm(tip - setup.obj.fitted_to_point(grasp.fitted[f.index - 1], pose)) < 1e-9
+
+
+@pytest.mark.slow
+@needs_allegro
+def test_the_allegro_regrasps_at_mu_half_keeping_the_thumb_it_cannot_hold_the_ball_without(tmp_path, capsys):
+    """`--regrasp {"contacts": "auto"}` on the right Allegro at its defaults (mu 0.5).
+
+    Fingers 1-3 cannot hold the ball alone at the start grasp (the margin LP says so), so the
+    auto regrasp keeps the thumb's contact and moves the others; the plan verifies, the
+    thumb's fingertip stays where it was at every sample, each other finger lands at least
+    the regrasp's shift away, and MuJoCo's replay ends within 1 degree.
+    """
+    from fingerplan.manipulation.contact_rules import AUTO_CONTACTS, regrasp_targets
+    from fingerplan.manipulation.grasp_request import GraspRequest
+    from fingerplan.manipulation.holding import grasp_check
+
+    setup, centre = hand_scene("allegro-right")
+    pose = pin.SE3(np.eye(3), np.asarray(centre))
+    start = AUTO_CONTACTS.grasp(setup, GraspRequest(rotation=np.eye(3), position=np.asarray(centre), may_stay=True))
+    alone = grasp_check(setup, pose, start.fitted[:3], q=start.q, fingers=[1, 2, 3])
+    assert not alone.holds  # why the thumb must stay
+    assert regrasp_targets(setup, AUTO_CONTACTS, np.eye(3), centre).staying == (4,)
+    spec, out = tmp_path / "regrasp.json", tmp_path / "plan.json"
+    spec.write_text(json.dumps({"contacts": "auto"}))
+    assert main(["plan", "--hand", "allegro-right", "--regrasp", str(spec), "--out", str(out)]) == EXIT_OK
+    assert "verdict                  PASS" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["task"]["keep"] == [4] and data["setup"]["stability"]["mu"] == 0.5
+    tips = np.array(data["samples"]["fingertips_palm"])  # (samples, fingers, 3)
+    assert np.max(np.linalg.norm(tips[:, 3] - tips[0, 3], axis=1)) < 1e-9
+    shift = 0.15 * setup.length_scale
+    assert all(np.linalg.norm(tips[-1, f] - tips[0, f]) >= shift - 1e-9 for f in range(3))
+    assert main(["simulate", str(out), "--out", str(tmp_path / "sim"), "--tolerance", "1"]) == EXIT_OK
+    replay = json.loads((tmp_path / "sim" / "simulation.json").read_text())
+    assert replay["final_orientation_error_deg"] <= 1.0 and not replay["dropped"]

@@ -84,6 +84,7 @@ def from_file(loaded: LoadedPlan, setup: ManipulationSetup) -> tuple[FilePlan, P
                 task_data["position0"],
                 task_data.get("final_contacts"),
             )
+        task = replace(task, keep=tuple(int(f) for f in task_data.get("keep") or ()))  # a regrasp's kept fingers
     except (KeyError, TypeError, ValueError, InvalidInputError) as exc:
         raise PlanFileError(loaded.path, f"cannot re-plan from it: {type(exc).__name__} {exc}") from exc
     tr = loaded.trajectory

@@ -15,6 +15,7 @@ line, sweep task files) into rules.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -101,12 +102,20 @@ def contact_rule(name: str) -> ContactRule:
 
 
 def regrasp_targets(
-    setup: ManipulationSetup, rule: ContactRule, rotation: Any, position: Any, shift: float | None = None
+    setup: ManipulationSetup,
+    rule: ContactRule,
+    rotation: Any,
+    position: Any,
+    shift: float | None = None,
+    keep: Sequence[int] | None = None,
 ) -> Grasp:
     """New contacts for a regrasp of the object held at a pose by ``rule``'s grasp there (a regrasp "auto").
 
-    The fingers hold the contacts ``rule`` chooses at the pose; the new ones are each
-    ``shift`` [m] or more away ([`regrasp_contacts()`][fingerplan.manipulation.contact_selection.regrasp_contacts]).
+    The fingers hold the contacts ``rule`` chooses at the pose, as a planner's start grasp
+    that lets fingers keep contacts (`GraspRequest.may_stay`); the new ones are each
+    ``shift`` [m] or more away, but for the fingers ``keep`` (default: none if every finger
+    can move, else one the others cannot hold the object without; the grasp's ``staying``:
+    [`regrasp_contacts()`][fingerplan.manipulation.contact_selection.regrasp_contacts]).
 
     Raises:
         InvalidInputError: an object far too small for the hand (`ManipulationSetup.check_size()`).
@@ -114,5 +123,5 @@ def regrasp_targets(
     """
     setup.check_size()
     pose = pose_from(rotation, position)
-    current = rule.grasp(setup, GraspRequest(rotation=pose.rotation, position=pose.translation))
-    return regrasp_contacts(setup, pose.rotation, pose.translation, current.fitted, shift)
+    current = rule.grasp(setup, GraspRequest(rotation=pose.rotation, position=pose.translation, may_stay=True))
+    return regrasp_contacts(setup, pose.rotation, pose.translation, current.fitted, shift, keep=keep)

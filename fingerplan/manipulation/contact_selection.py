@@ -39,13 +39,19 @@ where it lands, half of it on its way;
 The grasp carries that check (`Grasp.relocations_clear`), so that the planner's own choice
 of the order keeps it too.
 
-Those candidates lie near the preferred points. Where no combination of them will do
-(``wide``), the search runs once more on candidates from each finger's whole grid, thinned
-to points half the object's radius apart, nearest first (a point checked before keeps its
-verdict): grasps whose fingers oppose each other across the object, where the preferred
-points lie side by side. The LEAP hand's ball at mu 0.5 has no grasp near its preferred
-points that holds with any finger lifted (fingers 1-3 collide or slip without the thumb);
-the wide search finds one.
+Those candidates lie near the preferred points. Where no combination of them will do,
+relocating every finger or keeping contacts, the wide search (``wide``) runs in the same
+order on candidates from each finger's whole grid, thinned to points half the object's
+radius apart, nearest first (a point checked before keeps its verdict): grasps whose
+fingers oppose each other across the object, where the preferred points lie side by side.
+The LEAP hand's ball at mu 0.5 has no grasp near its preferred points that holds with any
+finger lifted (fingers 1-3 collide or slip without the thumb); the wide search finds one.
+It runs last because its grasps are less alike from one subsegment to the next: run
+before the search that keeps contacts, it took the LEAP's turn about y through grasps that
+verify but drop the ball in MuJoCo.
+
+`regrasp_contacts()` moves every finger where a grasp lets it, else keeps one finger's
+contact (the one the others cannot hold the object without): the Allegro's thumb at mu 0.5.
 
 Where the planner lets fingers keep their contacts (`GraspRequest.may_stay`: Algorithms 8
 and 9) and no such grasp relocates every finger, the search runs again with each finger's
@@ -58,7 +64,7 @@ After a grasp that kept a contact, the next search keeps contacts first (`GraspR
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -154,17 +160,22 @@ class SelectedContacts:
 
         With ``may_stay``, a grasp relocating every finger is searched, then one with each
         finger's held contact its first candidate (`_Search` with ``stays``), in the other
-        order with ``stays_first``. If neither is found, the error says why for both (the
-        record of candidates, ``explain()``, is that of the search relocating all).
+        order with ``stays_first``. Only if neither finds one, the wide search (``wide``) runs
+        in the same order. If none is found, the error says why for both modes near the
+        preferred points (the record of candidates, ``explain()``, is that of the search
+        relocating all).
         """
-        modes, failed = ((True, False) if request.stays_first else (False, True)) if request.may_stay else (False,), {}
-        for stays in modes:
-            try:
-                return _Search(setup, request, self, stays=stays).select()
-            except GraspUnreachableError as exc:
-                if len(modes) == 1:
-                    raise
-                failed[stays] = exc
+        modes = ((True, False) if request.stays_first else (False, True)) if request.may_stay else (False,)
+        searches = {stays: _Search(setup, request, self, stays=stays) for stays in modes}
+        failed: dict[bool, GraspUnreachableError] = {}
+        for wide in (False, True) if self.wide else (False,):  # the wide search only where no mode finds one
+            for stays in modes:
+                try:
+                    return searches[stays].select(wide)
+                except GraspUnreachableError as exc:
+                    failed.setdefault(stays, exc)  # the error that says why: the search near the preferred points
+        if len(modes) == 1:
+            raise failed[False]
         first, kept = failed[False], failed[True]
         finger = first.finger if first.finger is not None else kept.finger  # the one to blame, if either names one
         why = f"{first.reason}; nor with fingers keeping their contacts: {kept.reason}"
@@ -183,11 +194,14 @@ class _Search(Combinations):
         rule: SelectedContacts,
         min_shift: float = 0.0,
         stays: bool = False,
+        keep: tuple[int, ...] = (),
     ) -> None:
         self.setup, self.request, self.rule, self.min_shift = setup, request, rule, float(min_shift)
         #: Fingers may keep their contacts (the held one each finger's first candidate), and
         #: a grasp at the start may have one three-finger subset that does not hold.
         self.stays = stays
+        #: Fingers whose only candidate is the contact they hold (a regrasp's kept fingers).
+        self.keep = keep
         scale = setup.length_scale
         limits = request.limits_of(setup)
         clearance, margin = rule.knob("clearance", scale), rule.joint_margin
@@ -215,6 +229,8 @@ class _Search(Combinations):
         self.rejected = {f.index: Rejections() for f in setup.hand.fingers}
         #: (finger, grid index) -> the joints it takes the point with, or None (rejected): each point checked once.
         self.verdicts: dict[tuple[int, int], FloatArray | None] = {}
+        #: Which three-finger grasps (fingers and grid indices) hold the weight: each decided once.
+        self.holds: dict[tuple[int, ...], bool] = {}
         # The first three-finger grasp that did not hold (its grid indices, joints, fingers).
         self.weakest: tuple[tuple[int, ...], FloatArray, list[int], tuple[int, ...]] | None = None
         #: Finger -> index of its preferred rule's contact (appended to the grid's points).
@@ -223,8 +239,8 @@ class _Search(Combinations):
             self._append_preferred(rule.prefer)
         #: Finger -> index of the contact it holds now (appended to the grid's points), with ``stays``.
         self.kept: dict[int, int] = {}
-        if stays and self.previous is not None:
-            self._append_held(self.previous)
+        if (stays or keep) and self.previous is not None:
+            self._append_held(self.previous, keep)
         self.failed_combinations = dict.fromkeys(COMBINATION_FAILURES, 0)  # by why (for explain_selection())
         self.pairs = PairClearance.beside_held(setup, self.pose, request, self.limits, (self.strict, self.along))
         self.prefer_at = PreferredPoints(setup, self.pose)
@@ -240,13 +256,13 @@ class _Search(Combinations):
         self.points = np.vstack([self.points, grasp.points])
         self.first = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers)}
 
-    def _append_held(self, previous: FloatArray) -> None:
-        """The contacts held now (``previous``), appended to the candidates."""
+    def _append_held(self, previous: FloatArray, only: tuple[int, ...] = ()) -> None:
+        """The contacts held now (``previous``), appended to the candidates (kept by the fingers ``only``, if given)."""
         held = np.column_stack([previous[:, :2], np.zeros(len(previous))])
         n = len(self.uv)
         self.uv = np.vstack([self.uv, held[:, :2]])
         self.points = np.vstack([self.points, [self.setup.obj.fitted_to_point(c, self.pose) for c in held]])
-        self.kept = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers)}
+        self.kept = {f.index: n + c for c, f in enumerate(self.setup.hand.fingers) if not only or f.index in only}
 
     def preferred(self, finger: int) -> tuple[np.ndarray, FloatArray]:
         """Which grid points the finger may take, and the point it prefers."""
@@ -271,6 +287,8 @@ class _Search(Combinations):
         dist[list(self.kept.values())] = np.inf  # held contacts come first, or not at all
         if finger in self.kept and (kept := self.keeps(finger)) is not None:
             yield kept
+        if finger in self.keep:
+            return
         spread = self.wide_spread() if wide else self.rule.knob("spread", self.setup.length_scale)
         taken: list[FloatArray] = []
         tries = len(dist) if wide else self.rule.max_tries
@@ -316,15 +334,15 @@ class _Search(Combinations):
         return 0.5 * self.setup.object_radius
 
     # -- the combination ------------------------------------------------------------------
-    def select(self) -> Grasp:
-        """The grasp (see the module documentation).
+    def select(self, wide: bool = False) -> Grasp:
+        """The grasp (see the module documentation); ``wide``: by the wide search (run after the other failed).
 
         Raises:
             GraspUnreachableError: a finger has no admissible contact (it is named, with what
                 its candidates failed), or no three-finger subset can hold the weight.
         """
         hand = self.setup.hand
-        self.options = options = [Candidates(self.admissible(f.index)) for f in hand.fingers]
+        options = [Candidates(self.admissible(f.index, wide)) for f in hand.fingers]
         for f, found in zip(hand.fingers, options):
             if found.get(0) is None:
                 where = "in its quadrant " if f.quadrant is not None else ""
@@ -334,23 +352,19 @@ class _Search(Combinations):
                     f"no contact {where}that it reaches keeping the limits (grid points rejected: "
                     f"{self.rejected[f.index]})",
                 )
+        if not wide:
+            self.options = options
         reason = ""
-        holds: dict[tuple[int, ...], bool] = {}
         # The candidates are gathered lazily: the combinations of the first ``candidates`` a
         # finger first, then of twice and four times as many only if none of those holds (then
         # only the new combinations); a finger's candidates are drawn only as deep as the
-        # combinations tried reach.
+        # combinations tried reach. The wide search takes them four times as many at once.
         tried, first = 0, self.rule.candidates
-        for count in (first, 2 * first, 4 * first):
-            chosen = self._best_combination(options, count, tried, holds)
+        for count in (4 * first,) if wide else (first, 2 * first, 4 * first):
+            chosen = self._best_combination(options, count, tried, self.holds)
             if isinstance(chosen, Grasp):
                 return chosen
             reason, tried = chosen or reason, count
-        if self.rule.wide:  # candidates far from the preferred points: the whole grid, coarsely
-            wide = [Candidates(self.admissible(f.index, wide=True)) for f in hand.fingers]
-            if isinstance(chosen := self._best_combination(wide, 4 * first, 0, holds), Grasp):
-                return chosen
-            reason = chosen or reason
         if self.weakest is not None:  # the lowest-ranked combination that did not hold: why not
             key, q, fingers, ks = self.weakest
             fitted = np.column_stack([self.uv[list(key)], np.zeros(len(key))])
@@ -359,6 +373,19 @@ class _Search(Combinations):
         raise no_grasp(
             self, None, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
         )
+
+    def select_staged(self) -> Grasp:
+        """`select()`, and where it finds none the wide search (if the rule's ``wide``); the first error if neither."""
+        try:
+            return self.select()
+        except GraspUnreachableError as exc:
+            first = exc
+        if self.rule.wide:
+            try:
+                return self.select(wide=True)
+            except GraspUnreachableError:
+                pass
+        raise first
 
 
 def _thinned(order: list[int], points: FloatArray, spread: float) -> list[int]:
@@ -393,7 +420,7 @@ def select_contacts(
     pose = pose_from(rotation, position)
     base = request if request is not None else GraspRequest(rotation=pose.rotation, position=pose.translation)
     asked = replace(base, rotation=pose.rotation, position=pose.translation, subsegment=subsegment)
-    return _Search(setup, asked, rule or SelectedContacts()).select()
+    return _Search(setup, asked, rule or SelectedContacts()).select_staged()
 
 
 def regrasp_contacts(
@@ -403,6 +430,7 @@ def regrasp_contacts(
     current: Any,
     shift: float | None = None,
     rule: SelectedContacts | None = None,
+    keep: Sequence[int] | None = None,
 ) -> Grasp:
     """New contacts for a regrasp of the object held at a pose: each finger ``shift`` [m] or more from its current one.
 
@@ -410,8 +438,13 @@ def regrasp_contacts(
     ``shift`` defaults to 0.15 m times the set-up's length scale. The contacts are chosen as
     `select_contacts()` chooses them (``rule``'s knobs), with every finger's relocation path
     from its current contact checked and an order of relocating them that keeps every grasp
-    stable; pass the result's ``fitted[:, :2]`` to
+    stable; pass the result's ``fitted[:, :2]`` and ``staying`` to
     [`regrasp_task()`][fingerplan.manipulation.tasks.regrasp_task].
+
+    ``keep`` names the fingers that keep their contacts (the others move). By default every
+    finger moves if some grasp lets it; if none does (a finger the others cannot hold the
+    object without), one finger keeps its contact: the one the first grasp that failed to
+    hold left out, then each other in turn. The grasp's ``staying`` says which.
 
     Raises:
         GraspUnreachableError: no such contacts (the finger is named).
@@ -421,4 +454,26 @@ def regrasp_contacts(
     previous = np.column_stack([held[:, :2], np.zeros(len(held))])
     pose = pose_from(rotation, position)
     request = GraspRequest(rotation=pose.rotation, position=pose.translation, previous=previous)
-    return _Search(setup, request, rule or SelectedContacts(), min_shift=shift).select()
+    fingers = [f.index for f in setup.hand.fingers]
+    if keep is not None:
+        if unknown := sorted(set(keep) - set(fingers)):
+            raise InvalidInputError(f"keep names fingers {unknown}; the hand has fingers {fingers}", keep)
+        return _Search(setup, request, rule or SelectedContacts(), shift, keep=tuple(sorted(set(keep)))).select_staged()
+    search = _Search(setup, request, rule or SelectedContacts(), min_shift=shift)
+    try:
+        return search.select_staged()
+    except GraspUnreachableError as exc:
+        if search.weakest is None:  # no grasp failed to hold: keeping a contact would not help
+            raise
+        first = exc
+        left_out = [f for f in fingers if f not in search.weakest[2]]
+    for f in left_out + [f for f in fingers if f not in left_out]:
+        try:
+            return _Search(setup, request, rule or SelectedContacts(), shift, keep=(f,)).select_staged()
+        except GraspUnreachableError:
+            continue
+    both = GraspUnreachableError(
+        first.finger, first.subsegment, f"{first.reason}; nor with any one finger keeping its contact"
+    )
+    both.explain = first.explain
+    raise both from None

@@ -94,17 +94,25 @@ def lookahead(task: ObjectTask, settings: ResolvedSettings, frac: float, axis_fl
     return out
 
 
-def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int) -> FloatArray:
-    """The task's final contacts as fitted ``(u, v, 0)``, checked on the chart and for reach."""
+def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub: int, held: FloatArray) -> FloatArray:
+    """The task's final contacts as fitted ``(u, v, 0)``, checked on the chart and for reach.
+
+    The fingers the task keeps (`ObjectTask.keep`) end at the contacts they hold, ``held``.
+    """
     fc = task.final_contacts
     if fc is None:
         raise DomainError("the task has no final contacts", fc)
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
         raise DomainError(f"{fc.shape[0]} final contacts given for {nf} fingers", fc)
+    if unknown := [f for f in task.keep if f > nf]:
+        raise DomainError(f"the task keeps fingers {unknown}; the hand has fingers 1 to {nf}", task.keep)
     out = np.zeros((nf, 3))
     pose = pin.SE3(task.rotation_at(frac), task.position_at(frac))
     for f in setup.hand.fingers:
+        if f.index in task.keep:
+            out[f.index - 1] = np.asarray(held, dtype=float)[f.index - 1]
+            continue
         u, v = fc[f.index - 1]
         try:
             uu, vv = setup.surface.check_uv(u, v)
@@ -172,7 +180,9 @@ def contact_targets(
     """
     context.check("subsegments", subsegment)
     if end >= 1.0 - 1e-12 and task.final_contacts is not None:
-        return Targets(_final_contacts(setup, task, end, subsegment), ("task",) * setup.hand.num_fingers)
+        final = _final_contacts(setup, task, end, subsegment, np.asarray(state.contacts))
+        by = tuple("kept" if f.index in task.keep else "task" for f in setup.hand.fingers)
+        return Targets(final, by, staying=task.keep)
     request = GraspRequest(
         rotation=task.rotation_at(end),
         position=task.position_at(end),

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan.errors import InvalidInputError
 from fingerplan.manipulation.context import PlanningContext
 from fingerplan.manipulation.fitted_flows import ALGORITHM7_PATH, stratified_phases
 from fingerplan.manipulation.holding import stable_relocation_order
@@ -59,7 +60,14 @@ class StratifiedPlanner:
             TransformError: the joints cannot follow (reach, singularity, limits).
             VerificationError: the replay fails a check.
             PlanningTimeoutError: the context's time budget is spent.
+            InvalidInputError: a regrasp that keeps fingers (`ObjectTask.keep`).
         """
+        if task.keep:
+            raise InvalidInputError(
+                f"the stratified planner (Algorithm 7) lifts every finger each subsegment: it does not plan a "
+                f"regrasp that keeps fingers {list(task.keep)}; the decomposed and semi-stratified planners do",
+                task.keep,
+            )
         setup, resolved, ctx = prepare(task, setup, settings, context)
         start, start_by = initial_state(setup, task, resolved, ALGORITHM7_PATH, axis_flows=True)
         rollout = Rollout(setup, resolved, start, ctx)

@@ -18,6 +18,7 @@ planner (Algorithm 9) follows the prescribed path itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,6 +67,8 @@ class ObjectTask:
         axis: The fixed axis of a `rotation_task()` (else None).
         angle: Its angle [rad] (else None).
         description: A readable summary.
+        keep: The fingers (1-based) that keep the contacts they hold to the end, whatever
+            ``final_contacts`` says for them (a regrasp of the others; `regrasp_task()`).
     """
 
     rotation_path: Curve
@@ -76,6 +79,7 @@ class ObjectTask:
     axis: FloatArray | None = None
     angle: float | None = None
     description: str = ""
+    keep: tuple[int, ...] = ()
 
     def rotation_at(self, s: float) -> FloatArray:
         """Desired orientation at path parameter ``s``."""
@@ -125,6 +129,7 @@ class ObjectTask:
             "goal_rotation": self.goal_rotation.tolist(),
             "goal_position": self.goal_position.tolist(),
             "final_contacts": None if self.final_contacts is None else self.final_contacts.tolist(),
+            "keep": list(self.keep),
         }
 
 
@@ -239,16 +244,30 @@ def path_task(
     )
 
 
-def regrasp_task(final_contacts: Any, rotation: Any | None = None, position: Any | None = None) -> ObjectTask:
+def regrasp_task(
+    final_contacts: Any, rotation: Any | None = None, position: Any | None = None, keep: Sequence[int] = ()
+) -> ObjectTask:
     """Hold the object still at a pose and move the fingers to ``final_contacts`` (finger gaiting).
 
+    The fingers ``keep`` (1-based) keep the contacts they hold instead (their rows of
+    ``final_contacts`` are not used): the regrasp of a hand that cannot let go of them, e.g.
+    `regrasp_contacts()`'s ``staying``. The planners that let fingers keep contacts
+    (decomposed, semi-stratified) plan it; the stratified planner lifts every finger.
+
     Raises:
-        DomainError: no final contacts, contacts off the surface, or a matrix that is no
-            rotation.
+        DomainError: no final contacts, contacts off the surface, a matrix that is no
+            rotation, or ``keep`` not distinct fingers >= 1 (the hand's count is checked
+            when it is planned).
     """
     contacts = _check_contacts(final_contacts)
     if contacts is None:
         raise DomainError("a regrasp needs final contacts", final_contacts)
+    kept = [f for f in keep if isinstance(f, (int, np.integer)) and not isinstance(f, bool) and f >= 1]
+    if len(kept) != len(keep) or len(set(kept)) != len(kept):
+        raise DomainError(f"keep must name distinct fingers (1-based integers), got {list(keep)!r}", keep)
     r = np.eye(3) if rotation is None else as_rotation("rotation", rotation)
     p = np.zeros(3) if position is None else as_vector("position", position, 3)
-    return ObjectTask(lambda s: r.copy(), lambda s: p.copy(), 0.0, 0.0, contacts, description="regrasp")
+    return ObjectTask(
+        lambda s: r.copy(), lambda s: p.copy(), 0.0, 0.0, contacts, description="regrasp",
+        keep=tuple(sorted(int(f) for f in kept)),
+    )  # fmt: skip
