@@ -3,10 +3,11 @@
 Every named hand (`fingerplan hands`) is set up as ``fingerplan plan --hand NAME`` sets it
 up (`hand_scene`: its default object, centre, gravity and density, friction 0.5 unless
 ``--mu``), and given a regrasp (new contacts 0.15 m times the hand's length scale from the
-ones contact selection takes, the object held still) and turns of 20 degrees about x, y
-and z, each planned by the decomposed planner at `PlannerSettings()`. A verified plan is
-replayed in MuJoCo (`fingerplan simulate`'s replay) and its final orientation error
-recorded; a failure is recorded with the planner's named reason.
+ones contact selection takes, the object held still; a finger the others cannot hold the
+object without keeps its contact, as ``--regrasp`` with ``{"contacts": "auto"}`` plans it)
+and turns of 20 degrees about x, y and z, each planned by the decomposed planner at
+`PlannerSettings()`. A verified plan is replayed in MuJoCo (`fingerplan simulate`'s
+replay) and its final orientation error recorded; a failure is recorded with the planner's named reason.
 
 ``allegro-right-mjcf`` is the right Allegro as a lab with MuJoCo would hand it over: an MJCF
 that MuJoCo's compiler writes from the example-robot-data URDF (``fusestatic="false"``,
@@ -91,9 +92,9 @@ def markdown_table(result: dict) -> str:
             outcome = "verified" + ("" if replay.get("ok", True) else " (drops in MuJoCo)")
         else:
             outcome, error = _refusal(str(row["reason"])), "-"
+        task = row["task"] + (f" (keeps {', '.join(map(str, row['keep']))})" if row.get("keep") else "")
         lines.append(
-            f"| {row['object']} | {row['shape']} | {row['task']} | {row['mu']:g} | {outcome} "
-            f"| {row['cpu_s']:.0f} | {error} |"
+            f"| {row['object']} | {row['shape']} | {task} | {row['mu']:g} | {outcome} | {row['cpu_s']:.0f} | {error} |"
         )
     return "\n".join(lines)
 

@@ -71,7 +71,7 @@ def make_task(kind: str, setup: fp.ManipulationSetup, position: np.ndarray) -> f
     if kind == "regrasp":  # new contacts 0.15 m from the ones contact selection takes now
         start = select_contacts(setup, np.eye(3), position)
         new = fp.regrasp_contacts(setup, np.eye(3), position, start.fitted)
-        return fp.regrasp_task(new.fitted[:, :2], position=position)
+        return fp.regrasp_task(new.fitted[:, :2], position=position, keep=new.staying)
     axis = [1.0, 0.0, 0.0] if kind == "rotate_x" else [0.0, 0.0, 1.0]
     return fp.rotation_task(axis, math.radians(20.0), position=position)
 

@@ -1124,14 +1124,20 @@ def test_when_both_searches_fail_the_error_blames_the_finger_either_one_names(mo
     # With may_stay, the grasp relocating every finger and the one keeping held contacts are
     # searched in turn; when both fail, the error says why for both, and names the finger the
     # relocating search names, else the keeping one's (the planner backs up for that finger);
-    # the record of candidates is the relocating search's. The searches are stood in for.
+    # the record of candidates is the relocating search's (the wide search's, run after both,
+    # fails too and is not what the error reports). The searches are stood in for.
     from fingerplan.manipulation import contact_selection
     from fingerplan.manipulation.grasp_request import GraspRequest
 
-    def failed(search):
+    calls = []
+
+    def failed(search, wide=False):
+        calls.append((search.stays, wide))
         finger = keeping if search.stays else relocating
         exc = GraspUnreachableError(finger, 4, "kept: none holds" if search.stays else "relocating: none holds")
         exc.explain = (lambda: {"kept": True}) if search.stays else (lambda: {"kept": False})
+        if wide:  # the wide search, run after both: its errors are not the ones that say why
+            exc = GraspUnreachableError(1, 4, "wide: none holds")
         raise exc
 
     monkeypatch.setattr(contact_selection._Search, "select", failed)
@@ -1139,8 +1145,11 @@ def test_when_both_searches_fail_the_error_blames_the_finger_either_one_names(mo
     start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0)
     ask = {"rotation": np.eye(3), "position": np.zeros(3), "subsegment": 4, "previous": start.fitted, "joints": start.q}
     for first in (False, True):
+        calls.clear()
         with pytest.raises(GraspUnreachableError) as caught:
             SelectedContacts().grasp(setup, GraspRequest(**ask, may_stay=True, stays_first=first))
+        modes = [first, not first]
+        assert calls == [(m, False) for m in modes] + [(m, True) for m in modes]  # wide only after both
         assert caught.value.finger == blamed and caught.value.subsegment == 4
         assert (
             caught.value.reason == "relocating: none holds; nor with fingers keeping their contacts: kept: none holds"
