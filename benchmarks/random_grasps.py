@@ -10,8 +10,12 @@ moves every finger needs at its start), each by `grasp_holds()` with the joint t
 
 It answers "is there a grasp the search misses, or none at all?" for docs/hands.md.
 
-Run: python benchmarks/random_grasps.py [--hand allegro-right] [--mu 0.5] [--samples 40000] [--seed 1]
-[--out out/bench/random_grasps.json]
+Writes JSON: a run per hand (``--hands``, comma-separated), and ``--commit`` if given. The
+committed ``benchmarks/random_grasps.json`` is ``--hands allegro-right,leap --commit 72c98ff``
+(its two runs were made as two processes at once, one hand each, and put together).
+
+Run: python benchmarks/random_grasps.py [--hands allegro-right,leap] [--mu 0.5] [--samples 40000] [--seed 1]
+[--commit ID] [--out out/bench/random_grasps.json]
 """
 
 from __future__ import annotations
@@ -52,28 +56,22 @@ def reachable(setup, centre: np.ndarray) -> tuple[np.ndarray, dict[int, list[tup
     return uv, out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hand", default="allegro-right")
-    parser.add_argument("--mu", type=float, default=0.5)
-    parser.add_argument("--samples", type=int, default=40000)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--out", type=Path, default=Path("out/bench/random_grasps.json"))
-    args = parser.parse_args()
-    setup, centre = hand_scene(args.hand, PhysicalSettings(mu=args.mu))
+def run(hand: str, mu: float, samples: int, seed: int) -> dict[str, object]:
+    """One hand's run: its reachable points and the counts of random combinations (see the module documentation)."""
+    setup, centre = hand_scene(hand, PhysicalSettings(mu=mu))
     centre = np.asarray(centre, dtype=float)
-    hand, n = setup.hand, setup.hand.num_fingers
+    n, limits = setup.hand.num_fingers, setup.state_limits()
     wall, cpu = time.perf_counter(), time.process_time()
     uv, reach = reachable(setup, centre)
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(seed)
     counts = {"links_clear": 0, "without_last_holds": 0, "every_subset_holds": 0}
-    for _ in range(args.samples):
+    for _ in range(samples):
         pick = [reach[f][rng.integers(len(reach[f]))] for f in range(1, n + 1)]
         fitted = np.array([[*uv[k], 0.0] for k, _ in pick])
-        q = hand.neutral()
+        q = setup.hand.neutral()
         for f, (_, qf) in enumerate(pick, start=1):
-            q = hand.set_finger_q(q, f, qf)
-        if setup.state_limits().check(GraspState(np.eye(3), centre, fitted, q), kinds=("link_link",)):
+            q = setup.hand.set_finger_q(q, f, qf)
+        if limits.check(GraspState(np.eye(3), centre, fitted, q), kinds=("link_link",)):
             continue
         counts["links_clear"] += 1
         if not grasp_holds(setup, np.eye(3), centre, fitted[: n - 1], q=q, fingers=list(range(1, n))):
@@ -82,17 +80,29 @@ def main() -> None:
         subsets = ([g for g in range(1, n + 1) if g != lifted] for lifted in range(1, n))
         if all(grasp_holds(setup, np.eye(3), centre, fitted[[g - 1 for g in s]], q=q, fingers=s) for s in subsets):
             counts["every_subset_holds"] += 1
-    result = {
-        "benchmark": "random_grasps",
-        "hand": args.hand,
-        "mu": args.mu,
-        "samples": args.samples,
-        "seed": args.seed,
+    return {
+        "hand": hand,
+        "mu": mu,
+        "samples": samples,
+        "seed": seed,
         "reachable_points": {str(f): len(v) for f, v in reach.items()},
         **counts,
         "wall_s": time.perf_counter() - wall,
         "cpu_s": time.process_time() - cpu,
     }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--hands", default="allegro-right,leap", help="comma-separated named hands")
+    parser.add_argument("--mu", type=float, default=0.5)
+    parser.add_argument("--samples", type=int, default=40000)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--commit", default=None, help="the commit measured, recorded in the JSON")
+    parser.add_argument("--out", type=Path, default=Path("out/bench/random_grasps.json"))
+    args = parser.parse_args()
+    runs = [run(h, args.mu, args.samples, args.seed) for h in args.hands.split(",") if h]
+    result = {"benchmark": "random_grasps", **({"commit": args.commit} if args.commit else {}), "runs": runs}
     print(json.dumps(result, indent=1))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))

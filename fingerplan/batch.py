@@ -47,7 +47,7 @@ from fingerplan.manipulation.physical import PHYSICAL_FIELDS, PhysicalSettings, 
 from fingerplan.manipulation.planners import PLANNERS, get_planner
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import ObjectTask, pose_task, regrasp_task, rotation_task
+from fingerplan.manipulation.tasks import ObjectTask, check_keep, pose_task, regrasp_task, rotation_task
 from fingerplan.model.named_hands import NAMED_HANDS
 
 __all__ = [
@@ -91,6 +91,7 @@ class TaskSpec:
             turns by ``angle_deg`` (which may be 0) about ``axis``; None: it turns in place.
         final_contacts: The fitted ``(u, v)`` of each finger's contact at the end; with
             ``angle_deg`` 0 and no ``goal_position``, a regrasp of the object held still.
+        keep: A regrasp's fingers that keep their contacts (`regrasp_task()`; a list is made a tuple).
     """
 
     name: str
@@ -106,6 +107,7 @@ class TaskSpec:
     hand: str | None = None
     goal_position: tuple[float, float, float] | None = None
     final_contacts: tuple[tuple[float, float], ...] | None = None
+    keep: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name or not set(self.name) <= _NAME_CHARS or self.name.startswith("."):
@@ -128,6 +130,12 @@ class TaskSpec:
             raise InvalidInputError(
                 f"task {self.name}: nothing to do: give an angle_deg, a goal_position or final_contacts", self
             )
+        if self.keep and (contacts == () or self.angle_deg != 0.0 or self.goal_position is not None):
+            raise InvalidInputError(f"task {self.name}: keep is for a regrasp (final_contacts, angle_deg 0)", self)
+        try:
+            object.__setattr__(self, "keep", check_keep(self.keep))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"task {self.name}: {exc}", self) from exc
         if self.rate_hz < 1 or self.step_deg <= 0:
             raise InvalidInputError(f"task {self.name}: rate_hz must be >= 1 and step_deg > 0", self)
         if not isinstance(self.physics, PhysicalSettings):
@@ -204,7 +212,8 @@ class TaskSpec:
         if self.goal_position is not None:
             return setup, pose_task(turn, self.goal_position, position0=start, final_contacts=contacts)
         if self.angle_deg == 0.0:
-            return setup, regrasp_task(contacts, position=start)
+            check_keep(self.keep, setup.hand.num_fingers)
+            return setup, regrasp_task(contacts, position=start, keep=self.keep)
         return setup, rotation_task(self.axis, math.radians(self.angle_deg), position=start, final_contacts=contacts)
 
     def settings(self) -> PlannerSettings:

@@ -90,7 +90,7 @@ from fingerplan.manipulation.planners import PLANNERS, Planner, planner_named
 from fingerplan.manipulation.relocation import RELOCATIONS
 from fingerplan.manipulation.settings import PlannerSettings
 from fingerplan.manipulation.setup import ManipulationSetup
-from fingerplan.manipulation.tasks import pose_task, regrasp_task, rotation_task
+from fingerplan.manipulation.tasks import check_keep, pose_task, regrasp_task, rotation_task
 from fingerplan.manipulation.verify import verify
 from fingerplan.model.named_hands import NAMED_HANDS
 from fingerplan.viz.playback import PlaybackScene
@@ -132,8 +132,11 @@ def _task(args: argparse.Namespace, setup: ManipulationSetup, position: list[flo
     if getattr(args, "regrasp", None) is not None:
         data = _json_file(args.regrasp, "--regrasp")
         contacts, keep = data.get("contacts"), data.get("keep")
-        if keep is not None and (not isinstance(keep, list) or not all(isinstance(f, int) for f in keep)):
-            raise InvalidInputError(f'--regrasp: "keep" must be a list of fingers (1-based), got {keep!r}', keep)
+        if keep is not None:
+            try:
+                keep = check_keep(keep, setup.hand.num_fingers)
+            except InvalidInputError as exc:
+                raise InvalidInputError(f"--regrasp: {exc}", keep) from exc
         if contacts == "auto":
             grasp = regrasp_targets(setup, contact_rule(args.contacts), np.eye(3), position, data.get("shift"), keep)
             contacts, keep = grasp.fitted, grasp.staying

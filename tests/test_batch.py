@@ -333,7 +333,7 @@ def test_task_files_take_pose_tasks_and_regrasps_and_are_checked_whole_at_load(t
 
     new = regrasp_targets(ManipulationSetup(), AUTO_CONTACTS, np.eye(3), np.zeros(3), 0.2).fitted[:, :2]
     pose = TaskSpec("move", (0.0, 0.0, 1.0), 3.0, goal_position=(0.02, 0.0, 0.0), rate_hz=10.0)
-    regrasp = TaskSpec("regrasp", (0.0, 0.0, 1.0), 0.0, final_contacts=tuple(map(tuple, new)), rate_hz=10.0)
+    regrasp = TaskSpec("regrasp", (0.0, 0.0, 1.0), 0.0, final_contacts=tuple(map(tuple, new)), rate_hz=10.0, keep=(2,))
     path = tmp_path / "tasks.jsonl"
     write_tasks([pose, regrasp], path)
     loaded = load_tasks(path)
@@ -343,11 +343,16 @@ def test_task_files_take_pose_tasks_and_regrasps_and_are_checked_whole_at_load(t
     moved, held = (json.loads((tmp_path / "out" / r.plan_file).read_text()) for r in results)
     assert np.allclose(moved["samples"]["object_position"][-1], [0.02, 0.0, 0.0], atol=1e-9)
     assert held["task"]["description"] == "regrasp" and np.allclose(held["task"]["final_contacts"], new)
+    assert held["task"]["keep"] == [2]  # finger 2 keeps its contact: its fingertip does not move
+    tips = np.array(held["samples"]["fingertips_palm"])
+    assert np.max(np.linalg.norm(tips[:, 1] - tips[0, 1], axis=1)) < 1e-9 < np.linalg.norm(tips[-1, 0] - tips[0, 0])
     # Checked at load, before any task runs: the set-up is built and the task made on it.
     for bad, why in [
         ({"final_contacts": [[0.1, 0.2]] * 3}, "line 1: task x: 3 final_contacts for a hand of 4 fingers"),
         ({"angle_deg": 0.0}, "nothing to do"),
         ({"setup": "{}"}, "line 1:"),
+        ({"keep": [1]}, "line 1: task x: keep is for a regrasp"),
+        ({"angle_deg": 0.0, "final_contacts": [[0.1, 0.2]] * 4, "keep": [5]}, "keep must name distinct fingers 1 to 4"),
     ]:
         path.write_text(json.dumps({"name": "x", "axis": [0, 0, 1], "angle_deg": 5.0} | bad) + "\n")
         with pytest.raises(InvalidInputError, match=re.escape(why)):

@@ -359,6 +359,11 @@ def test_plan_a_target_pose_and_a_regrasp_from_json_files(tmp_path, capsys):
     assert 'has no "rotation"' in capsys.readouterr().err
     assert main(["plan", "--regrasp", str(bad), "--out", str(tmp_path / "x.json")]) == EXIT_INPUT
     assert 'has no "contacts"' in capsys.readouterr().err
+    for keep, said in (([7], "fingers 1 to 4, got [7]"), ([1, 2, 3, 4], "names every finger"), ("4", "a list")):
+        bad.write_text(json.dumps({"contacts": "auto", "keep": keep}))
+        assert main(["plan", "--regrasp", str(bad), "--out", str(tmp_path / "x.json")]) == EXIT_INPUT
+        err = capsys.readouterr().err
+        assert "--regrasp: keep" in err and said in err and "Traceback" not in err
     assert not (tmp_path / "x.json").exists()
     with pytest.raises(SystemExit):  # argparse: one goal at a time
         main(["plan", "--pose", str(pose), "--regrasp", str(regrasp), "--out", str(tmp_path / "x.json")])

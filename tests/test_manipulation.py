@@ -821,15 +821,34 @@ def test_a_regrasp_that_keeps_a_finger_moves_only_the_others(setup, fn):
     assert sorted(p.finger for p in plan.phases if p.finger is not None and p.kind.value == "lift") == [1, 3, 4]
 
 
+def test_regrasp_contacts_keep_the_fingers_named_and_move_the_others_by_the_shift(setup):
+    from fingerplan.manipulation.contact_selection import regrasp_contacts
+
+    start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0)
+    moved = regrasp_contacts(setup, np.eye(3), np.zeros(3), start.fitted, shift=0.2)
+    assert moved.staying == ()  # the thesis hand can let go of any finger: every one moves
+    new = regrasp_contacts(setup, np.eye(3), np.zeros(3), start.fitted, shift=0.2, keep=[3])
+    assert new.staying == (3,)
+    np.testing.assert_allclose(new.fitted[2, :2], start.fitted[2, :2], atol=1e-12)
+    for f in (0, 1, 3):
+        assert np.linalg.norm(new.points[f] - start.points[f]) >= 0.2 - 1e-9
+    with pytest.raises(DomainError, match=r"keep must name distinct fingers 1 to 4, got \[5, 0\]"):
+        regrasp_contacts(setup, np.eye(3), np.zeros(3), start.fitted, keep=[5, 0])
+    with pytest.raises(DomainError, match="keep names every finger"):
+        regrasp_contacts(setup, np.eye(3), np.zeros(3), start.fitted, keep=[1, 2, 3, 4])
+
+
 def test_a_regrasp_keeping_fingers_is_checked_and_the_stratified_planner_refuses_it(setup):
     start = thesis_contacts(setup, np.eye(3), np.zeros(3), 0).fitted[:, :2]
-    for bad in ([0], [2, 2], [1.5], [True]):
-        with pytest.raises(DomainError, match="keep must name distinct fingers"):
+    for bad in ([0], [2, 2], [1.5], [True], ["2"], 3):
+        with pytest.raises(DomainError, match="keep must"):
             regrasp_task(start, keep=bad)
     with pytest.raises(InvalidInputError, match=r"does not plan a regrasp that keeps fingers \[3\]"):
         STRATIFIED.plan(regrasp_task(start, keep=[3]), setup, FAST)
-    with pytest.raises(DomainError, match=r"keeps fingers \[5\]; the hand has fingers 1 to 4"):
+    with pytest.raises(DomainError, match=r"keep must name distinct fingers 1 to 4, got \[5\]"):
         SEMI.plan(regrasp_task(start, keep=[5]), setup, FAST)
+    with pytest.raises(DomainError, match="keep must"):  # a plan file's task, rebuilt, is checked the same way
+        replace(regrasp_task(start), keep=(0,))
     assert regrasp_task(start, keep=[4, 1]).to_dict()["keep"] == [1, 4]
 
 

@@ -455,3 +455,24 @@ def test_the_allegro_regrasps_at_mu_half_keeping_the_thumb_it_cannot_hold_the_ba
     assert main(["simulate", str(out), "--out", str(tmp_path / "sim"), "--tolerance", "1"]) == EXIT_OK
     replay = json.loads((tmp_path / "sim" / "simulation.json").read_text())
     assert replay["final_orientation_error_deg"] <= 1.0 and not replay["dropped"]
+
+
+@pytest.mark.slow
+@needs_allegro
+def test_a_wide_search_that_fails_too_leaves_the_record_of_the_search_that_says_why():
+    """The right Allegro at mu 0.5 has no grasp holding with any finger lifted, near its preferred points or wide.
+
+    The error and its record of candidates (``explain()``) are those of the search near the
+    preferred points, as without the wide search (which tried more grid points meanwhile).
+    """
+    from fingerplan.errors import GraspUnreachableError
+    from fingerplan.manipulation.contact_selection import SelectedContacts, select_contacts
+
+    setup, centre = hand_scene("allegro-right")
+    found = {}
+    for wide in (False, True):
+        with pytest.raises(GraspUnreachableError) as caught:
+            select_contacts(setup, np.eye(3), centre, rule=SelectedContacts(wide=wide))
+        found[wide] = (str(caught.value), caught.value.explain())
+    assert found[True] == found[False]
+    assert "it holds with any one finger lifted, at this pose, from mu 0.66" in found[True][0]

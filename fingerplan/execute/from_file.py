@@ -84,7 +84,7 @@ def from_file(loaded: LoadedPlan, setup: ManipulationSetup) -> tuple[FilePlan, P
                 task_data["position0"],
                 task_data.get("final_contacts"),
             )
-        task = replace(task, keep=tuple(int(f) for f in task_data.get("keep") or ()))  # a regrasp's kept fingers
+        task = replace(task, keep=tuple(task_data.get("keep") or ()))  # a regrasp's kept fingers (checked)
     except (KeyError, TypeError, ValueError, InvalidInputError) as exc:
         raise PlanFileError(loaded.path, f"cannot re-plan from it: {type(exc).__name__} {exc}") from exc
     tr = loaded.trajectory

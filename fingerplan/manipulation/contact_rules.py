@@ -120,6 +120,7 @@ def regrasp_targets(
     Raises:
         InvalidInputError: an object far too small for the hand (`ManipulationSetup.check_size()`).
         GraspUnreachableError: the rule has no grasp there, or there are no such new contacts.
+        DomainError: ``keep`` is not distinct fingers of the hand, or names every finger.
     """
     setup.check_size()
     pose = pose_from(rotation, position)

@@ -80,6 +80,7 @@ from fingerplan.manipulation.grasp_request import ContactRule, GraspRequest
 from fingerplan.manipulation.holding import why_not_held
 from fingerplan.manipulation.relocation import PathParams
 from fingerplan.manipulation.setup import ManipulationSetup
+from fingerplan.manipulation.tasks import check_keep
 from fingerplan.model._ik_batch import inverse_kinematics_each
 from fingerplan.model.contacts import pose_from
 from fingerplan.model.grasp import Grasp
@@ -166,12 +167,15 @@ class SelectedContacts:
         relocating all).
         """
         modes = ((True, False) if request.stays_first else (False, True)) if request.may_stay else (False,)
-        searches = {stays: _Search(setup, request, self, stays=stays) for stays in modes}
+        searches: dict[bool, _Search] = {}
         failed: dict[bool, GraspUnreachableError] = {}
         for wide in (False, True) if self.wide else (False,):  # the wide search only where no mode finds one
             for stays in modes:
+                if stays not in searches:  # built when first asked (the second mode only if the first fails)
+                    searches[stays] = _Search(setup, request, self, stays=stays)
+                search = searches[stays]
                 try:
-                    return searches[stays].select(wide)
+                    return search.select_wide() if wide else search.select()
                 except GraspUnreachableError as exc:
                     failed.setdefault(stays, exc)  # the error that says why: the search near the preferred points
         if len(modes) == 1:
@@ -374,6 +378,20 @@ class _Search(Combinations):
             self, None, f"no stable grasp among the candidate contacts ({reason or 'no candidate contacts'})"
         )
 
+    def select_wide(self) -> Grasp:
+        """`select()` by the wide search, after the other failed: if it fails too, the record is the other's again.
+
+        The error raised then is the wide search's; the one that says why is the other's,
+        whose ``explain()`` reads this search's record of candidates, restored here.
+        """
+        record = ({f: replace(r, counts=dict(r.counts), tried=list(r.tried)) for f, r in self.rejected.items()},
+                  dict(self.failed_combinations), self.weakest)  # fmt: skip
+        try:
+            return self.select(wide=True)
+        except GraspUnreachableError:
+            self.rejected, self.failed_combinations, self.weakest = record
+            raise
+
     def select_staged(self) -> Grasp:
         """`select()`, and where it finds none the wide search (if the rule's ``wide``); the first error if neither."""
         try:
@@ -382,7 +400,7 @@ class _Search(Combinations):
             first = exc
         if self.rule.wide:
             try:
-                return self.select(wide=True)
+                return self.select_wide()
             except GraspUnreachableError:
                 pass
         raise first
@@ -443,33 +461,34 @@ def regrasp_contacts(
 
     ``keep`` names the fingers that keep their contacts (the others move). By default every
     finger moves if some grasp lets it; if none does (a finger the others cannot hold the
-    object without), one finger keeps its contact: the one the first grasp that failed to
-    hold left out, then each other in turn. The grasp's ``staying`` says which.
+    object without, or one with no new contact), one finger keeps its contact: the one the
+    error names, else the one the first grasp that failed to hold left out, then each other
+    in turn. The grasp's ``staying`` says which.
 
     Raises:
         GraspUnreachableError: no such contacts (the finger is named).
+        DomainError: ``keep`` is not distinct fingers of the hand, or names every finger.
     """
     shift = 0.15 * setup.length_scale if shift is None else as_positive("shift", shift)
     held = np.asarray(current, dtype=float)
     previous = np.column_stack([held[:, :2], np.zeros(len(held))])
     pose = pose_from(rotation, position)
     request = GraspRequest(rotation=pose.rotation, position=pose.translation, previous=previous)
-    fingers = [f.index for f in setup.hand.fingers]
+    fingers, rule = [f.index for f in setup.hand.fingers], rule or SelectedContacts()
     if keep is not None:
-        if unknown := sorted(set(keep) - set(fingers)):
-            raise InvalidInputError(f"keep names fingers {unknown}; the hand has fingers {fingers}", keep)
-        return _Search(setup, request, rule or SelectedContacts(), shift, keep=tuple(sorted(set(keep)))).select_staged()
-    search = _Search(setup, request, rule or SelectedContacts(), min_shift=shift)
+        return _Search(setup, request, rule, shift, keep=check_keep(keep, len(fingers))).select_staged()
+    search = _Search(setup, request, rule, min_shift=shift)
     try:
         return search.select_staged()
     except GraspUnreachableError as exc:
-        if search.weakest is None:  # no grasp failed to hold: keeping a contact would not help
-            raise
         first = exc
-        left_out = [f for f in fingers if f not in search.weakest[2]]
-    for f in left_out + [f for f in fingers if f not in left_out]:
+    # First the finger the error names (no new contact for it), then the one the first grasp
+    # that failed to hold left out, then each other.
+    named = [first.finger] if first.finger is not None else []
+    left_out = [f for f in fingers if search.weakest is not None and f not in search.weakest[2]]
+    for f in dict.fromkeys(named + left_out + fingers):
         try:
-            return _Search(setup, request, rule or SelectedContacts(), shift, keep=(f,)).select_staged()
+            return _Search(setup, request, rule, shift, keep=(f,)).select_staged()
         except GraspUnreachableError:
             continue
     both = GraspUnreachableError(

@@ -41,7 +41,7 @@ from fingerplan.manipulation.rollout import Rollout
 from fingerplan.manipulation.settings import PlannerSettings, ResolvedSettings
 from fingerplan.manipulation.setup import ManipulationSetup
 from fingerplan.manipulation.state import GraspState, Subsegment
-from fingerplan.manipulation.tasks import ObjectTask
+from fingerplan.manipulation.tasks import ObjectTask, check_keep
 from fingerplan.manipulation.timing import time_parametrise
 from fingerplan.manipulation.trajectory import MIN_PHASE_SAMPLES, axis_rotation
 from fingerplan.manipulation.verify import verify_plan
@@ -105,8 +105,7 @@ def _final_contacts(setup: ManipulationSetup, task: ObjectTask, frac: float, sub
     nf = setup.hand.num_fingers
     if fc.shape[0] != nf:
         raise DomainError(f"{fc.shape[0]} final contacts given for {nf} fingers", fc)
-    if unknown := [f for f in task.keep if f > nf]:
-        raise DomainError(f"the task keeps fingers {unknown}; the hand has fingers 1 to {nf}", task.keep)
+    check_keep(task.keep, nf)
     out = np.zeros((nf, 3))
     pose = pin.SE3(task.rotation_at(frac), task.position_at(frac))
     for f in setup.hand.fingers:

@@ -28,7 +28,24 @@ import pinocchio as pin
 from fingerplan._validation import Curve, FloatArray, as_finite, as_positive_int, as_rotation, as_vector
 from fingerplan.errors import DomainError, InvalidInputError
 
-__all__ = ["ObjectTask", "path_task", "pose_task", "regrasp_task", "rotation_task"]
+__all__ = ["ObjectTask", "check_keep", "path_task", "pose_task", "regrasp_task", "rotation_task"]
+
+
+def check_keep(keep: Any, num_fingers: int | None = None) -> tuple[int, ...]:
+    """A regrasp's kept fingers, sorted: distinct integers 1 to ``num_fingers`` (if given), not every finger.
+
+    Raises:
+        DomainError: anything else (the value and the range in the message).
+    """
+    values = list(keep) if isinstance(keep, (list, tuple)) else None
+    if values is None or any(not isinstance(f, (int, np.integer)) or isinstance(f, bool) for f in values):
+        raise DomainError(f"keep must be a list of fingers (1-based integers), got {keep!r}", keep)
+    top = "" if num_fingers is None else f" to {num_fingers}"
+    if len(set(values)) != len(values) or any(f < 1 or (num_fingers is not None and f > num_fingers) for f in values):
+        raise DomainError(f"keep must name distinct fingers 1{top}, got {values}", keep)
+    if num_fingers is not None and len(values) >= num_fingers:
+        raise DomainError(f"keep names every finger ({values}): a regrasp must move at least one", keep)
+    return tuple(sorted(int(f) for f in values))
 
 
 def _check_contacts(contacts: Any | None) -> FloatArray | None:
@@ -80,6 +97,9 @@ class ObjectTask:
     angle: float | None = None
     description: str = ""
     keep: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "keep", check_keep(self.keep))
 
     def rotation_at(self, s: float) -> FloatArray:
         """Desired orientation at path parameter ``s``."""
@@ -256,18 +276,16 @@ def regrasp_task(
 
     Raises:
         DomainError: no final contacts, contacts off the surface, a matrix that is no
-            rotation, or ``keep`` not distinct fingers >= 1 (the hand's count is checked
-            when it is planned).
+            rotation, or ``keep`` not distinct integers >= 1 (`check_keep()`; the hand's
+            count is checked when it is planned).
     """
     contacts = _check_contacts(final_contacts)
     if contacts is None:
         raise DomainError("a regrasp needs final contacts", final_contacts)
-    kept = [f for f in keep if isinstance(f, (int, np.integer)) and not isinstance(f, bool) and f >= 1]
-    if len(kept) != len(keep) or len(set(kept)) != len(kept):
-        raise DomainError(f"keep must name distinct fingers (1-based integers), got {list(keep)!r}", keep)
+    kept = check_keep(keep)
     r = np.eye(3) if rotation is None else as_rotation("rotation", rotation)
     p = np.zeros(3) if position is None else as_vector("position", position, 3)
     return ObjectTask(
         lambda s: r.copy(), lambda s: p.copy(), 0.0, 0.0, contacts, description="regrasp",
-        keep=tuple(sorted(int(f) for f in kept)),
+        keep=kept,
     )  # fmt: skip
