@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from fingerplan._interrupts import raise_if_interrupted, watching
 from fingerplan._io import check_writable
 from fingerplan._plan_outputs import check_outputs, check_scene, explain_failure, write_outputs
 from fingerplan._progress import progress_bar
@@ -232,6 +233,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             explain_failure(exc, args.explain)
         raise
     summary = plan_summary(plan, time.perf_counter() - t0)
+    raise_if_interrupted()  # nothing written after a Ctrl-C, even one a library swallowed
     write_outputs(args, plan, setup, scene)
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -414,7 +416,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:  # not the main thread: leave the signals alone
         previous = None
     try:
-        return commands[args.command](args)
+        with watching():
+            return commands[args.command](args)
     except ClusterLostError as exc:
         print(f"fingerplan: {exc}", file=sys.stderr)
         return EXIT_CLUSTER

@@ -550,3 +550,30 @@ def test_progress_after_a_plan_backs_up_counts_again_and_estimates_from_the_new_
         "fingerplan: decomposed: verifying 2/4, 101 s, about 69 s left",
         "fingerplan: semi: subsegments 1/10, 110 s, about 81 s left",  # 9 s since the last report
     ]
+
+
+def test_a_ctrl_c_that_a_library_swallows_still_stops_the_plan_and_nothing_is_written(tmp_path, monkeypatch, capsys):
+    """A library that runs code in ``except BaseException`` swallows the KeyboardInterrupt; the plan stops anyway."""
+    import os
+    import signal
+    import time
+
+    from fingerplan.manipulation import pipeline
+
+    original = pipeline.initial_state
+
+    def swallowing(*args, **kwargs):
+        try:  # what a library's `except BaseException: pass` around our Ctrl-C does
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
+        except BaseException:  # the point of the test
+            pass
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "initial_state", swallowing)
+    out = tmp_path / "p.json"
+    assert main(["plan", "--out", str(out), *FAST]) == 130
+    assert capsys.readouterr().err.endswith("fingerplan: interrupted\n") and not out.exists()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the command's handler is gone
+    monkeypatch.setattr(pipeline, "initial_state", original)
+    assert main(["plan", "--out", str(out), *FAST]) == EXIT_OK  # and the next command runs as usual

@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from fingerplan._interrupts import raise_if_interrupted
 from fingerplan._validation import as_positive
 from fingerplan.errors import InvalidInputError, PlanningTimeoutError
 
@@ -76,5 +77,6 @@ class PlanningContext:
         if self.progress is not None:
             count = self.subsegment if done is None else int(done)
             self.report(stage, count, max(self.total_subsegments, count) if total is None else int(total))
+        raise_if_interrupted()  # a Ctrl-C that a library swallowed (while the command watches)
         if self._deadline is not None and time.monotonic() > self._deadline:
             raise PlanningTimeoutError(float(self.time_budget or 0.0), self.subsegment, stage)
