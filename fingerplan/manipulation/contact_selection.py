@@ -166,7 +166,9 @@ class SelectedContacts:
         preferred points (the record of candidates, ``explain()``, is that of the search
         relocating all).
         """
-        modes = ((True, False) if request.stays_first else (False, True)) if request.may_stay else (False,)
+        if not request.may_stay:  # one mode: near the preferred points, then wide
+            return _Search(setup, request, self).select_staged()
+        modes = (True, False) if request.stays_first else (False, True)
         searches: dict[bool, _Search] = {}
         failed: dict[bool, GraspUnreachableError] = {}
         for wide in (False, True) if self.wide else (False,):  # the wide search only where no mode finds one
@@ -178,8 +180,6 @@ class SelectedContacts:
                     return search.select_wide() if wide else search.select()
                 except GraspUnreachableError as exc:
                     failed.setdefault(stays, exc)  # the error that says why: the search near the preferred points
-        if len(modes) == 1:
-            raise failed[False]
         first, kept = failed[False], failed[True]
         finger = first.finger if first.finger is not None else kept.finger  # the one to blame, if either names one
         why = f"{first.reason}; nor with fingers keeping their contacts: {kept.reason}"
